@@ -1,0 +1,12 @@
+# Motion-platform command from amphib_dynamics/motion_cue (classical washout).
+# Platform frame `platform` : x fwd, y left, z up (REP-103), neutral = all zero.
+std_msgs/Header header
+geometry_msgs/Pose pose               # m, quaternion: commanded platform pose
+geometry_msgs/Twist velocity          # m/s, rad/s: commanded platform velocity
+geometry_msgs/Vector3 acceleration    # m/s^2: commanded platform linear acceleration
+geometry_msgs/Vector3 specific_force_in   # m/s^2: vehicle specific force received (body)
+geometry_msgs/Vector3 angular_rate_in     # rad/s: vehicle angular rate received (body)
+geometry_msgs/Vector3 specific_force_cued # m/s^2: specific force the driver feels (incl. tilt)
+bool stale                            # true while input is older than the stale timeout
+bool limited                          # true when a workspace limit clipped this command
+float64 workspace_usage               # 1, max over axes of |command| / limit (0..1)

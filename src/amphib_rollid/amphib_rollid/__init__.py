@@ -1,0 +1,1 @@
+"""amphib_rollid."""
