@@ -23,6 +23,10 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'console = amphib_console.nodes.console:main',
+            'record = amphib_console.nodes.record:main',
+            'recover = amphib_console.recover:main',
+            'replay = amphib_console.nodes.replay:main',
         ],
     },
 )

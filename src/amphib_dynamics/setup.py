@@ -23,6 +23,10 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'sim = amphib_dynamics.nodes.sim:main',
+            'tank_test = amphib_dynamics.nodes.tank_test:main',
+            'motion_cue = amphib_dynamics.nodes.motion_cue:main',
+            'ramp_figure = amphib_dynamics.figures:main',
         ],
     },
 )

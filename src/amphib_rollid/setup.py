@@ -23,6 +23,8 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'rollid = amphib_rollid.cli:main',
+            'identify = amphib_rollid.nodes.identify:main',
         ],
     },
 )
