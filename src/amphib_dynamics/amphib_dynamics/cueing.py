@@ -1,0 +1,575 @@
+"""Classical washout motion cueing for a 6-DOF motion platform (pure, no rclpy).
+
+Turns the vehicle's specific force and angular rates (body frame, REP-103: x forward,
+y left, z up; at rest the specific force is (0, 0, +g)) into platform pose, velocity and
+acceleration commands that never leave the platform's workspace.
+
+Structure, after the classical algorithm of Reid & Nahon [1]_ and Nahon & Reid [2]_:
+
+* **translational channel**: the scaled specific force is turned into a platform-frame
+  acceleration (``a = R f - g``), high-pass filtered (2nd order, optionally followed by a
+  1st-order high pass: 3rd order overall, which brings the platform back to neutral after a
+  sustained acceleration) and integrated twice to a position;
+* **rotational channel**: the scaled body rates become Euler-angle rates (with the platform's
+  attitude), high-pass filtered (2nd order) and integrated once to angles;
+* **tilt coordination**: the sustained (low-pass filtered) longitudinal/lateral specific force
+  is rendered by tilting the platform so that gravity supplies it; the tilt angle is
+  rate-limited below the rotation perception threshold;
+* **final limiter** (ours): per axis a smooth saturation of the position/angle target (linear up
+  to a knee, then a ``tanh`` approach that never reaches the limit), followed by a tracker
+  whose acceleration is chosen every step from the set that keeps |acceleration|,
+  |velocity| and |position| within their limits *now and in the future* (the platform can
+  always brake before the position limit: ``p + v|v| / (2 A) <= P``). The output therefore
+  never exceeds any of the four limits, whatever the input;
+* **staleness**: with no input for ``stale_timeout_s`` the target becomes neutral and the
+  tracker drives there with a fraction of the limits (smooth, bounded velocity and
+  acceleration); when input returns the filters restart at the steady state of the new input
+  and a decaying offset hands over from the current pose, so the command does not jump.
+
+Angular velocities and accelerations of the output are derivatives of the commanded Euler
+angles (roll, pitch, yaw; ZYX, REP-103), the axes a hexapod controller takes and limits.
+
+References
+----------
+.. [1] L. D. Reid and M. A. Nahon, "Flight simulation motion-base drive algorithms: part 1 -
+   developing and testing the equations", UTIAS Report 296, University of Toronto, 1985.
+.. [2] M. A. Nahon and L. D. Reid, "Simulator motion-drive algorithms: a designer's
+   perspective", J. Guidance, Control, and Dynamics 13(2), 356-362, 1990.
+.. [3] E. L. Groen and W. Bles, "How to use body tilt for the simulation of linear
+   self-motion", J. Vestibular Research 14(5), 375-385, 2004 (tilt-rate threshold ~3 deg/s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import expm
+
+G_MPS2 = 9.80665
+"""Standard gravity, m/s^2 (ISO 80000-3)."""
+
+Vec3 = tuple[float, float, float]
+_AXES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
+
+
+def _deg3(a: float, b: float, c: float) -> Vec3:
+    return (math.radians(a), math.radians(b), math.radians(c))
+
+
+def _meta(unit: str, lo: float, hi: float, description: str, source: str) -> dict[str, Any]:
+    return {'unit': unit, 'range': (lo, hi), 'description': description, 'source': source}
+
+
+_HEXAPOD = ('representative electric 6-DOF hexapod (MOOG 6DOF2000E class datasheet, rounded '
+            'and made symmetric; set your platform\'s values)')
+_TUNED = 'tuned here for a 20-30 t tracked vehicle; order of the values in Reid & Nahon (1985)'
+
+
+@dataclass(frozen=True)
+class CueingParams:
+    """Parameters of the classical washout and of the platform workspace (SI units, rad).
+
+    Every field carries ``metadata`` with ``unit``, ``range`` (inclusive, per element for
+    3-tuples), ``description`` and ``source``; :meth:`__post_init__` enforces the ranges and
+    raises ``ValueError`` naming the field, its unit and range.
+    Per-axis tuples are (x, y, z) for translation and (roll, pitch, yaw) for rotation.
+    """
+
+    # --- workspace of the platform (the output never exceeds these) ---
+    position_limit_m: Vec3 = field(default=(0.25, 0.25, 0.18), metadata=_meta(
+        'm', 0.001, 10.0, 'platform excursion limit per axis, +/- (x, y, z)', _HEXAPOD))
+    angle_limit_rad: Vec3 = field(default=_deg3(21.0, 22.0, 22.0), metadata=_meta(
+        'rad', 0.001, 1.2, 'platform angle limit per axis, +/- (roll, pitch, yaw)', _HEXAPOD))
+    velocity_limit_mps: Vec3 = field(default=(0.5, 0.5, 0.3), metadata=_meta(
+        'm/s', 0.001, 20.0, 'platform velocity limit per axis, +/- (x, y, z)', _HEXAPOD))
+    angular_rate_limit_rps: Vec3 = field(default=_deg3(30.0, 30.0, 40.0), metadata=_meta(
+        'rad/s', 0.001, 10.0, 'platform Euler-angle rate limit, +/- (roll, pitch, yaw)',
+        _HEXAPOD))
+    acceleration_limit_mps2: Vec3 = field(default=(5.9, 5.9, 4.9), metadata=_meta(
+        'm/s^2', 0.01, 100.0, 'platform acceleration limit per axis, +/- (x, y, z) '
+        '(0.6 g, 0.6 g, 0.5 g)', _HEXAPOD))
+    angular_accel_limit_rps2: Vec3 = field(default=_deg3(300.0, 300.0, 500.0), metadata=_meta(
+        'rad/s^2', 0.01, 200.0, 'platform Euler-angle acceleration limit (roll, pitch, yaw)',
+        _HEXAPOD))
+    # --- washout ---
+    translational_gain: Vec3 = field(default=(0.5, 0.5, 0.5), metadata=_meta(
+        '1', 0.0, 1.0, 'scale of the specific-force deviation from (0, 0, g) (x, y, z)',
+        _TUNED))
+    rotational_gain: Vec3 = field(default=(0.5, 0.5, 0.5), metadata=_meta(
+        '1', 0.0, 1.0, 'scale of the angular rates (roll, pitch, yaw)', _TUNED))
+    translational_hp_omega_rps: Vec3 = field(default=(2.5, 2.5, 4.0), metadata=_meta(
+        'rad/s', 0.05, 50.0, 'natural frequency of the 2nd-order translational high pass',
+        _TUNED))
+    translational_hp_zeta: float = field(default=1.0, metadata=_meta(
+        '1', 0.1, 5.0, 'damping ratio of the translational high pass', _TUNED))
+    translational_hp_break_rps: float = field(default=0.5, metadata=_meta(
+        'rad/s', 0.0, 20.0, 'break frequency of the extra 1st-order translational high pass '
+        '(0 = 2nd order only: a sustained acceleration leaves a residual offset)', _TUNED))
+    rotational_hp_omega_rps: Vec3 = field(default=(1.0, 1.0, 1.0), metadata=_meta(
+        'rad/s', 0.05, 50.0, 'natural frequency of the 2nd-order rotational high pass', _TUNED))
+    rotational_hp_zeta: float = field(default=1.0, metadata=_meta(
+        '1', 0.1, 5.0, 'damping ratio of the rotational high pass', _TUNED))
+    tilt_lp_omega_rps: float = field(default=3.0, metadata=_meta(
+        'rad/s', 0.05, 50.0, 'natural frequency of the 2nd-order tilt-coordination low pass',
+        _TUNED))
+    tilt_lp_zeta: float = field(default=1.0, metadata=_meta(
+        '1', 0.1, 5.0, 'damping ratio of the tilt-coordination low pass', _TUNED))
+    tilt_rate_limit_rps: float = field(default=math.radians(3.0), metadata=_meta(
+        'rad/s', 0.0, 1.0, 'tilt-coordination rate limit (below the rotation threshold)',
+        'Groen & Bles (2004): ~3 deg/s'))
+    tilt_max_rad: float = field(default=math.radians(15.0), metadata=_meta(
+        'rad', 0.0, 0.8, 'largest tilt used for tilt coordination', _TUNED))
+    # --- final limiter ---
+    knee_fraction: float = field(default=0.8, metadata=_meta(
+        '1', 0.1, 0.99, 'soft saturation: linear up to this share of each limit, then tanh',
+        'ours'))
+    tracker_omega_rps: float = field(default=25.0, metadata=_meta(
+        'rad/s', 1.0, 200.0, 'bandwidth of the limit-respecting tracker (critically damped)',
+        'ours; well above the washout, below the 100 Hz output rate'))
+    # --- staleness ---
+    stale_timeout_s: float = field(default=0.1, metadata=_meta(
+        's', 0.005, 10.0, 'input older than this is stale (drive to neutral)',
+        'ours: 10 missed IMU samples at 100 Hz'))
+    neutral_fraction: float = field(default=0.25, metadata=_meta(
+        '1', 0.01, 1.0, 'share of the velocity and acceleration limits used to return to '
+        'neutral while stale', 'ours (gentle return)'))
+    resume_blend_s: float = field(default=0.5, metadata=_meta(
+        's', 0.01, 10.0, 'time constant of the offset that hands over from the current pose '
+        'to the washout when input returns', 'ours'))
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            lo, hi = f.metadata['range']
+            value = getattr(self, f.name)
+            values = value if isinstance(value, tuple) else (value,)
+            if isinstance(f.default, tuple) and len(values) != 3:
+                raise ValueError(f'cueing.{f.name}: expected 3 values (per axis), got '
+                                 f'{len(values)}')
+            for v in values:
+                if isinstance(v, bool) or not isinstance(v, (int, float)):
+                    raise ValueError(f'cueing.{f.name}: {v!r} is not a number')
+                if not (lo <= float(v) <= hi):  # also rejects NaN
+                    raise ValueError(f'cueing.{f.name} = {v} {f.metadata["unit"]} out of range '
+                                     f'[{lo}, {hi}]')
+        if self.tilt_max_rad > min(self.angle_limit_rad[:2]):
+            raise ValueError(f'cueing.tilt_max_rad = {self.tilt_max_rad} rad exceeds the roll/'
+                             f'pitch angle limit {min(self.angle_limit_rad[:2])} rad')
+
+    @classmethod
+    def from_flat(cls, values: dict[str, Any]) -> CueingParams:
+        """Build from ``{field: value}`` (lists become tuples); unknown keys raise ValueError."""
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - names)
+        if unknown:
+            raise ValueError(f'cueing: unknown parameter {unknown[0]!r}')
+        clean: dict[str, Any] = {
+            k: tuple(float(x) for x in v) if isinstance(v, (list, tuple)) else v
+            for k, v in values.items()}
+        return cls(**clean)
+
+    def limits(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Position, velocity and acceleration limits over the 6 axes (x, y, z, r, p, y)."""
+        p = np.array(self.position_limit_m + self.angle_limit_rad, dtype=float)
+        v = np.array(self.velocity_limit_mps + self.angular_rate_limit_rps, dtype=float)
+        a = np.array(self.acceleration_limit_mps2 + self.angular_accel_limit_rps2, dtype=float)
+        return p, v, a
+
+    def neutral_time_bound_s(self) -> float:
+        """Upper bound on the time from any in-limit state to neutral once input is stale.
+
+        With the reduced limits ``V' = f V``, ``A' = f A`` (f = ``neutral_fraction``): braking
+        from |v| <= V takes ``V / A'``, travelling back at most ``2 P / V'`` and the final
+        approach ``2 V' / A'``; the critically damped tracker then settles within ``8 /
+        omega`` to well under 0.1 % of the limit. Plus ``stale_timeout_s`` to notice it.
+        """
+        p, v, a = self.limits()
+        f = self.neutral_fraction
+        per_axis = v / (f * a) + 2.0 * p / (f * v) + 2.0 * f * v / (f * a)
+        return float(self.stale_timeout_s + per_axis.max() + 8.0 / self.tracker_omega_rps)
+
+
+@dataclass(frozen=True)
+class CueOutput:
+    """One platform command (platform frame: x forward, y left, z up; neutral = zeros)."""
+
+    t_s: float
+    position_m: Vec3
+    rpy_rad: Vec3                      # roll, pitch, yaw (ZYX, REP-103)
+    velocity_mps: Vec3
+    rpy_rate_rps: Vec3                 # d/dt of rpy_rad
+    acceleration_mps2: Vec3
+    rpy_accel_rps2: Vec3
+    quat_xyzw: tuple[float, float, float, float]
+    specific_force_in: Vec3            # last vehicle input (body), m/s^2
+    angular_rate_in: Vec3              # last vehicle input (body), rad/s
+    specific_force_cued: Vec3          # what the driver on the platform feels (platform body)
+    stale: bool
+    limited: bool                      # a limit shaped this command
+    workspace_usage: float             # max over the 6 axes of |pose| / limit
+
+
+def rotation_matrix(roll: float, pitch: float, yaw: float) -> NDArray[np.float64]:
+    """Body -> world rotation for ZYX Euler angles (REP-103)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+def quaternion_xyzw(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) of ZYX Euler angles (REP-103)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
+
+
+def _discretize(a: NDArray[np.float64], b: NDArray[np.float64],
+                dt_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Exact zero-order-hold discretisation of x' = A x + B u (one input)."""
+    n = a.shape[0]
+    m = np.zeros((n + 1, n + 1))
+    m[:n, :n] = a * dt_s
+    m[:n, n] = b * dt_s
+    e = expm(m)
+    return e[:n, :n], e[:n, n]
+
+
+class _Filter:
+    """A bank of single-input LTI filters in controllable canonical form, ZOH-discretised.
+
+    ``x`` has shape (n_axes, order); the characteristic polynomial per axis is
+    ``s^n + c[n-1] s^(n-1) + ... + c[0]``; the state is (z, z', ..., z^(n-1)).
+    """
+
+    def __init__(self, coeffs: list[list[float]], dt_s: float):
+        ad = []
+        bd = []
+        self.c = np.array(coeffs, dtype=float)
+        for c in coeffs:
+            n = len(c)
+            a = np.zeros((n, n))
+            a[:-1, 1:] = np.eye(n - 1)
+            a[-1, :] = -np.array(c)
+            b = np.zeros(n)
+            b[-1] = 1.0
+            a_d, b_d = _discretize(a, b, dt_s)
+            ad.append(a_d)
+            bd.append(b_d)
+        self.ad = np.array(ad)
+        self.bd = np.array(bd)
+        self.x = np.zeros((len(coeffs), len(coeffs[0])))
+
+    def step(self, u: NDArray[np.float64]) -> None:
+        self.x = np.einsum('ijk,ik->ij', self.ad, self.x) + self.bd * u[:, None]
+
+    def top(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Highest derivative z^(n) = u - sum c_k z^(k) at the current state."""
+        return u - np.sum(self.c * self.x, axis=1)
+
+    def set_steady(self, u: NDArray[np.float64]) -> None:
+        """Equilibrium under constant input ``u``: z^(k) = u / c[k], k the first c[k] != 0."""
+        self.x[:] = 0.0
+        for i in range(self.x.shape[0]):
+            nonzero = np.flatnonzero(self.c[i])
+            if nonzero.size:
+                k = int(nonzero[0])
+                self.x[i, k] = u[i] / self.c[i, k]
+
+
+def _soft_sat(x: NDArray[np.float64], lim: NDArray[np.float64],
+              knee: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Linear up to ``knee * lim``, then a tanh approach to ``lim``; value and slope (C1)."""
+    k = knee * lim
+    w = lim - k
+    ax = np.abs(x)
+    over = ax > k
+    y = np.where(over, np.sign(x) * (k + w * np.tanh((ax - k) / w)), x)
+    slope = np.where(over, 1.0 / np.cosh(np.minimum((ax - k) / w, 350.0)) ** 2, 1.0)
+    return y, slope
+
+
+class MotionCueing:
+    """Classical washout with a workspace-respecting limiter and stale-input handling.
+
+    Parameters
+    ----------
+    params : CueingParams
+    dt_s : float, s
+        Fixed output step (the filters are discretised exactly for it), e.g. 0.01 at 100 Hz.
+
+    Examples
+    --------
+    >>> mc = MotionCueing(CueingParams(), dt_s=0.01)
+    >>> mc.feed(0.0, (1.0, 0.0, 9.81), (0.0, 0.0, 0.0))
+    >>> out = mc.step(0.01)
+    """
+
+    def __init__(self, params: CueingParams, dt_s: float):
+        if not (1e-4 <= dt_s <= 0.1):
+            raise ValueError(f'cueing: dt_s = {dt_s} s out of range [0.0001, 0.1]')
+        self.params = params
+        self.dt_s = dt_s
+        p = params
+        wb = p.translational_hp_break_rps
+        trans = []
+        for w in p.translational_hp_omega_rps:
+            # (s^2 + 2 zeta w s + w^2)(s + wb): denominator of the 3rd-order high pass [1]
+            z = p.translational_hp_zeta
+            trans.append([w * w * wb, w * w + 2 * z * w * wb, 2 * z * w + wb])
+        self._trans = _Filter(trans, dt_s)     # position = z', velocity = z'', accel = z'''
+        rot = [[w * w, 2 * p.rotational_hp_zeta * w] for w in p.rotational_hp_omega_rps]
+        self._rot = _Filter(rot, dt_s)         # angle = z', rate = z''
+        wl = p.tilt_lp_omega_rps
+        self._tilt_lp = _Filter([[wl * wl, 2 * p.tilt_lp_zeta * wl]] * 2, dt_s)  # f_lp = w^2 z
+        tau = p.resume_blend_s
+        # hand-over offset: critically damped free decay, state (offset, offset rate)
+        self._offset = _Filter([[1.0 / tau**2, 2.0 / tau]] * 6, dt_s)
+        self._plim, self._vlim, self._alim = p.limits()
+        self.reset()
+
+    # ---------------------------------------------------------------- state
+    def reset(self) -> None:
+        """Neutral, no input received."""
+        self._pos = np.zeros(6)
+        self._vel = np.zeros(6)
+        self._acc = np.zeros(6)
+        self._tilt = np.zeros(2)                 # roll, pitch from tilt coordination
+        self._tilt_rate = np.zeros(2)
+        self._tilt_acc = np.zeros(2)
+        self._offset.x[:] = 0.0
+        self._f_in = np.array([0.0, 0.0, G_MPS2])
+        self._w_in = np.zeros(3)
+        self._t_rx: float | None = None
+        self._engaged = False                    # washout running (input fresh)
+        self.stale_count = 0                     # transitions to stale
+        self.rejected_inputs = 0                 # non-finite inputs ignored
+
+    def transfer_state_from(self, other: MotionCueing) -> None:
+        """Continue from ``other``'s output and input (after a parameter change).
+
+        The washout re-engages bumplessly from the current pose; if the new limits are
+        tighter than the current state, the tracker brakes at its acceleration limit.
+        """
+        self._pos = other._pos.copy()
+        self._vel = other._vel.copy()
+        self._acc = np.zeros(6)
+        self._f_in = other._f_in.copy()
+        self._w_in = other._w_in.copy()
+        self._t_rx = other._t_rx
+        self._engaged = False
+
+    def feed(self, t_s: float, specific_force_body: Vec3 | NDArray[np.float64],
+             angular_rate_body: Vec3 | NDArray[np.float64]) -> bool:
+        """Store a new vehicle sample received at ``t_s`` (s); False if non-finite (ignored).
+
+        Parameters
+        ----------
+        t_s : float, s
+            Receive time (the clock of :meth:`step`).
+        specific_force_body : 3 floats, m/s^2
+            What an IMU at the driver measures (REP-103 body; at rest (0, 0, +g)).
+        angular_rate_body : 3 floats, rad/s
+        """
+        f = np.asarray(specific_force_body, dtype=float)
+        w = np.asarray(angular_rate_body, dtype=float)
+        if f.shape != (3,) or w.shape != (3,) or not (np.all(np.isfinite(f))
+                                                      and np.all(np.isfinite(w))):
+            self.rejected_inputs += 1
+            return False
+        self._f_in = np.clip(f, -20.0 * G_MPS2, 20.0 * G_MPS2)
+        self._w_in = np.clip(w, -50.0, 50.0)
+        self._t_rx = t_s
+        return True
+
+    def is_stale(self, t_s: float) -> bool:
+        """True when no input was received within ``stale_timeout_s`` before ``t_s``."""
+        return self._t_rx is None or (t_s - self._t_rx) > self.params.stale_timeout_s
+
+    # ---------------------------------------------------------------- washout
+    def _inputs(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        p = self.params
+        g = np.array([0.0, 0.0, G_MPS2])
+        f = g + np.asarray(p.translational_gain) * (self._f_in - g)   # scaled deviation
+        w = np.asarray(p.rotational_gain) * self._w_in
+        return f, w
+
+    def _euler_rates(self, w: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Body rates -> Euler-angle rates at the platform's current attitude [1]."""
+        r, pt = self._pos[3], self._pos[4]
+        cp = max(math.cos(pt), 0.1)
+        tp = math.tan(pt)
+        sr, cr = math.sin(r), math.cos(r)
+        return np.array([w[0] + sr * tp * w[1] + cr * tp * w[2],
+                         cr * w[1] - sr * w[2],
+                         (sr * w[1] + cr * w[2]) / cp])
+
+    def _accel_platform(self, f: NDArray[np.float64]) -> NDArray[np.float64]:
+        """a = R(beta) f + g_vec: specific force -> platform inertial acceleration [1]."""
+        rot = rotation_matrix(*self._pos[3:6])
+        return rot @ f - np.array([0.0, 0.0, G_MPS2])
+
+    def _tilt_target(self, f_lp: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Roll, pitch at which gravity gives the sustained specific force (ZYX, REP-103).
+
+        At rest in body axes f = g (-sin(pitch), sin(roll) cos(pitch), ...), so a forward
+        specific force is rendered nose-up (negative pitch) and a leftward one left-side-up.
+        """
+        smax = math.sin(self.params.tilt_max_rad)
+        pitch = -math.asin(float(np.clip(f_lp[0] / G_MPS2, -smax, smax)))
+        roll = math.asin(float(np.clip(f_lp[1] / (G_MPS2 * math.cos(pitch)), -smax, smax)))
+        return np.array([roll, pitch])
+
+    def _engage(self, t_s: float) -> None:
+        """Restart the washout at the steady state of the current input (bumpless)."""
+        f, w = self._inputs()
+        self._trans.set_steady(self._accel_platform(f))
+        self._rot.set_steady(self._euler_rates(w))
+        self._tilt_lp.set_steady(f[:2])
+        tmax = self.params.tilt_max_rad
+        self._tilt = np.clip(self._pos[3:5], -tmax, tmax)
+        self._tilt_rate[:] = 0.0
+        self._tilt_acc[:] = 0.0
+        desired, dvel, _ = self._washout_outputs(self._accel_platform(f), self._euler_rates(w))
+        self._offset.x[:, 0] = self._pos - desired
+        self._offset.x[:, 1] = self._vel - dvel
+        self._engaged = True
+
+    def _washout_outputs(self, a_in: NDArray[np.float64], r_in: NDArray[np.float64]
+                         ) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                    NDArray[np.float64]]:
+        pos = np.zeros(6)
+        vel = np.zeros(6)
+        acc = np.zeros(6)
+        xt = self._trans.x
+        pos[:3] = xt[:, 1]
+        vel[:3] = xt[:, 2]
+        acc[:3] = self._trans.top(a_in)
+        xr = self._rot.x
+        pos[3:] = xr[:, 1]
+        vel[3:] = self._rot.top(r_in)
+        pos[3:5] += self._tilt
+        vel[3:5] += self._tilt_rate
+        acc[3:5] += self._tilt_acc
+        return pos, vel, acc
+
+    # ---------------------------------------------------------------- step
+    def step(self, t_s: float) -> CueOutput:
+        """Advance one output step ending at ``t_s`` (s) and return the platform command."""
+        p = self.params
+        dt = self.dt_s
+        stale = self.is_stale(t_s)
+        if stale:
+            if self._engaged:
+                self.stale_count += 1
+            self._engaged = False
+            target = np.zeros(6)
+            tvel = np.zeros(6)
+            tacc = np.zeros(6)
+            vsoft: NDArray[np.float64] | None = self._vlim * p.neutral_fraction
+            asoft: NDArray[np.float64] | None = self._alim * p.neutral_fraction
+            shaped = False
+        else:
+            if not self._engaged:
+                self._engage(t_s)
+            f, w = self._inputs()
+            a_in = self._accel_platform(f)
+            r_in = self._euler_rates(w)
+            self._trans.step(a_in)
+            self._rot.step(r_in)
+            self._tilt_lp.step(f[:2])
+            wl = p.tilt_lp_omega_rps
+            f_lp = wl * wl * self._tilt_lp.x[:, 0]          # LP output = w^2 z
+            step_max = p.tilt_rate_limit_rps * dt            # tilt-rate limit
+            dtilt = np.clip(self._tilt_target(f_lp) - self._tilt, -step_max, step_max)
+            self._tilt += dtilt
+            self._tilt_acc = (dtilt / dt - self._tilt_rate) / dt
+            self._tilt_rate = dtilt / dt
+            self._offset.step(np.zeros(6))
+            desired, dvel, dacc = self._washout_outputs(a_in, r_in)
+            zero6 = np.zeros(6)
+            desired = desired + self._offset.x[:, 0]
+            dvel = dvel + self._offset.x[:, 1]
+            dacc = dacc + self._offset.top(zero6)
+            target, slope = _soft_sat(desired, self._plim, p.knee_fraction)
+            tvel = slope * dvel
+            tacc = slope * dacc
+            shaped = bool(np.any(slope < 1.0))
+            vsoft = asoft = None
+        clipped = self._track(target, tvel, tacc, vsoft, asoft)
+        return self._output(t_s, stale, shaped or clipped)
+
+    def _track(self, target: NDArray[np.float64], tvel: NDArray[np.float64],
+               tacc: NDArray[np.float64], vsoft: NDArray[np.float64] | None,
+               asoft: NDArray[np.float64] | None) -> bool:
+        """Pick the acceleration nearest the tracker's demand inside the set that keeps all limits.
+
+        Demand: ``a = tacc + 2 w (v_ref - v)``, ``v_ref = tvel + (w / 2)(target - p)``
+        (critically damped, bandwidth w); while stale ``v_ref`` and ``a`` are first limited to
+        the gentle ``vsoft``/``asoft``. Hard set (semi-implicit Euler: v1 = v0 + a dt,
+        p1 = p0 + v1 dt): |a| <= A, |v1| <= V and p1 + v1 |v1| / (2 A) within +/- P (the
+        platform can still brake in time; the continuous braking distance bounds the
+        discrete one). It is an interval of a, never empty for a state that met the same
+        conditions one step before; a demand outside it is moved to its nearest end.
+        """
+        dt = self.dt_s
+        wt = self.params.tracker_omega_rps
+        p0, v0 = self._pos, self._vel
+        plim, vlim, amax = self._plim, self._vlim, self._alim
+        # position error against the target one step back (target - tvel dt), so that a
+        # matched state follows an exact trajectory with a = tacc
+        v_ref = tvel + 0.5 * wt * (target - tvel * dt - p0)
+        if vsoft is not None:
+            v_ref = np.clip(v_ref, -vsoft, vsoft)
+        a_des = tacc + 2.0 * wt * (v_ref - v0)
+        if asoft is not None:
+            a_des = np.clip(a_des, -asoft, asoft)
+        room_hi = np.maximum(plim - p0, 0.0)
+        room_lo = np.maximum(plim + p0, 0.0)
+        v_hi = np.minimum(amax * (-dt + np.sqrt(dt * dt + 2.0 * room_hi / amax)), vlim)
+        v_lo = np.maximum(-amax * (-dt + np.sqrt(dt * dt + 2.0 * room_lo / amax)), -vlim)
+        a_lo = np.maximum((v_lo - v0) / dt, -amax)
+        a_hi = np.minimum((v_hi - v0) / dt, amax)
+        # empty only after a limit change below the current state: brake hardest
+        empty = a_lo > a_hi
+        a = np.minimum(np.maximum(a_des, a_lo), a_hi)
+        if empty.any():
+            a = np.where(empty, -np.sign(v0) * amax, a)
+        clipped = bool(np.any(np.abs(a - a_des) > 1e-9 * (1.0 + np.abs(a_des))))
+        v1 = v0 + a * dt
+        p1 = p0 + v1 * dt
+        self._acc = a
+        self._vel = v1
+        self._pos = np.clip(p1, -plim, plim)   # exact arithmetic never needs it; rounding can
+        return clipped
+
+    def _output(self, t_s: float, stale: bool, limited: bool) -> CueOutput:
+        pos, vel, acc = self._pos, self._vel, self._acc
+        rot = rotation_matrix(*pos[3:6])
+        f_cued = rot.T @ (acc[:3] + np.array([0.0, 0.0, G_MPS2]))
+        usage = float(np.max(np.abs(pos) / self._plim))
+
+        def t3(a: NDArray[np.float64]) -> Vec3:
+            return (float(a[0]), float(a[1]), float(a[2]))
+
+        return CueOutput(
+            t_s=t_s, position_m=t3(pos[:3]), rpy_rad=t3(pos[3:]), velocity_mps=t3(vel[:3]),
+            rpy_rate_rps=t3(vel[3:]), acceleration_mps2=t3(acc[:3]),
+            rpy_accel_rps2=t3(acc[3:]), quat_xyzw=quaternion_xyzw(*pos[3:6]),
+            specific_force_in=t3(self._f_in), angular_rate_in=t3(self._w_in),
+            specific_force_cued=t3(f_cued), stale=stale, limited=limited,
+            workspace_usage=min(usage, 1.0))
+
+    def state_vectors(self) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                     NDArray[np.float64]]:
+        """Copies of the 6-axis output position, velocity and acceleration (x..yaw)."""
+        return self._pos.copy(), self._vel.copy(), self._acc.copy()
