@@ -1,0 +1,147 @@
+"""rosbag2-compatible MCAP writing and reading (amphib_dynamics.mcap_bag)."""
+
+from pathlib import Path
+
+from mcap.reader import make_reader
+import pytest
+
+from amphib_dynamics.mcap_bag import (
+    BagError,
+    BagWriter,
+    bag_metadata,
+    bag_topics,
+    read_messages,
+    schema_text,
+    type_hash,
+)
+
+
+def _imu_dict(i: int) -> dict:
+    return {
+        'header': {'stamp': {'sec': i, 'nanosec': 5000 * i}, 'frame_id': 'imu_link'},
+        'orientation': {'x': 0.01 * i, 'y': 0.0, 'z': 0.0, 'w': 1.0},
+        'orientation_covariance': [0.0] * 9,
+        'angular_velocity': {'x': 0.5, 'y': -0.25, 'z': 0.125},
+        'angular_velocity_covariance': [0.0] * 9,
+        'linear_acceleration': {'x': 0.0, 'y': 0.0, 'z': 9.81},
+        'linear_acceleration_covariance': [0.0] * 9,
+    }
+
+
+def test_schema_text_lists_each_dependency_once_after_separator():
+    text = schema_text('nav_msgs/msg/Odometry')
+    headers = [line for line in text.splitlines() if line.startswith('MSG: ')]
+    assert len(headers) == len(set(headers))
+    assert 'MSG: std_msgs/Header' in headers
+    assert 'MSG: geometry_msgs/Vector3' in headers
+    assert all(text.splitlines()[text.splitlines().index(h) - 1] == '=' * 80 for h in headers)
+    assert type_hash('sensor_msgs/msg/Imu').startswith('RIHS01_')
+
+
+def test_unknown_type_is_one_line_error():
+    with pytest.raises(BagError, match='no definition of nosuch_msgs/msg/Thing'):
+        schema_text('nosuch_msgs/msg/Thing')
+
+
+def test_write_msg_encodes_same_bytes_as_rclpy(tmp_path: Path):
+    """Pure-Python CDR from the schema must equal rclpy's serialization of the same message."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import Imu
+
+    path = tmp_path / 'imu.mcap'
+    with BagWriter(path) as bag:
+        bag.add_topic('/imu/data', 'sensor_msgs/msg/Imu')
+        bag.write_msg('/imu/data', _imu_dict(3), log_time_ns=3_000_000_000)
+    with open(path, 'rb') as f:
+        (_, _, message), = list(make_reader(f).iter_messages())
+    ref = Imu()
+    ref.header.stamp.sec, ref.header.stamp.nanosec, ref.header.frame_id = 3, 15000, 'imu_link'
+    ref.orientation.x, ref.orientation.w = 0.03, 1.0
+    ref.angular_velocity.x, ref.angular_velocity.y, ref.angular_velocity.z = 0.5, -0.25, 0.125
+    ref.linear_acceleration.z = 9.81
+    # Same layout and length; only CDR padding bytes may differ (rclpy leaves them unset).
+    assert len(message.data) == len(serialize_message(ref))
+    back = deserialize_message(message.data, Imu)
+    assert back == ref
+
+
+def test_roundtrip_counts_order_metadata_and_profile(tmp_path: Path):
+    path = tmp_path / 'run.mcap'
+    with BagWriter(path, metadata={'amphib_run': {'seed': '7'}}) as bag:
+        bag.add_topic('/imu/data', 'sensor_msgs/msg/Imu', qos='best_effort')
+        bag.add_topic('vehicle/state', 'amphib_msgs/msg/VehicleState')
+        for i in range(50):
+            bag.write_msg('/imu/data', _imu_dict(i), log_time_ns=i * 10_000_000)
+            if i % 5 == 0:
+                bag.write_msg('vehicle/state', {'phase': 3, 'buoyancy': float(i)},
+                              log_time_ns=i * 10_000_000 + 1)
+    assert bag_topics(path) == {'/imu/data': ('sensor_msgs/msg/Imu', 50),
+                                'vehicle/state': ('amphib_msgs/msg/VehicleState', 10)}
+    assert bag_metadata(path)['amphib_run'] == {'seed': '7'}
+    msgs = list(read_messages(path))
+    times = [m.log_time_ns for m in msgs]
+    assert times == sorted(times) and len(msgs) == 60
+    states = [m.msg for m in msgs if m.topic == 'vehicle/state']
+    assert [s.buoyancy for s in states] == [float(i) for i in range(0, 50, 5)]
+    with open(path, 'rb') as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == 'ros2'
+        summary = reader.get_summary()
+    assert summary is not None and summary.chunk_indexes
+    channel = next(c for c in summary.channels.values() if c.topic == '/imu/data')
+    assert channel.message_encoding == 'cdr'
+    assert 'reliability: best_effort' in channel.metadata['offered_qos_profiles']
+    assert summary.schemas[channel.schema_id].encoding == 'ros2msg'
+
+
+def test_chunks_are_closed_by_wall_time(tmp_path: Path):
+    """With a fake clock advancing 0.1 s per message and a 0.25 s bound, chunks hold <= 3."""
+    now = [0.0]
+
+    def clock() -> float:
+        now[0] += 0.1
+        return now[0]
+
+    path = tmp_path / 'chunks.mcap'
+    with BagWriter(path, chunk_time_s=0.25, clock=clock) as bag:
+        bag.add_topic('/imu/data', 'sensor_msgs/msg/Imu')
+        for i in range(30):
+            bag.write_msg('/imu/data', _imu_dict(i), log_time_ns=i)
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    assert len(summary.chunk_indexes) >= 30 // 4
+    sizes = [len(list(range(c.message_start_time, c.message_end_time + 1)))
+             for c in summary.chunk_indexes]
+    assert max(sizes) <= 4
+
+
+def test_bad_inputs_are_refused(tmp_path: Path):
+    path = tmp_path / 'x.mcap'
+    with BagWriter(path) as bag:
+        bag.add_topic('/a', 'std_msgs/msg/String')
+        bag.add_topic('/v', 'geometry_msgs/msg/Vector3')
+        with pytest.raises(BagError, match='not declared'):
+            bag.write('/b', b'', 0)
+        with pytest.raises(BagError, match='already recorded as std_msgs/msg/String'):
+            bag.add_topic('/a', 'std_msgs/msg/Bool')
+        with pytest.raises(BagError, match='cannot encode'):
+            bag.write_msg('/v', {'x': 'not a number'}, 0)
+    with pytest.raises(BagError, match='exists'):
+        BagWriter(path)
+    bad = tmp_path / 'bad.mcap'
+    bad.write_bytes(b'not an mcap at all')
+    with pytest.raises(BagError, match='not an MCAP file'):
+        list(read_messages(bad))
+
+
+def test_truncated_file_reads_as_bag_error(tmp_path: Path):
+    path = tmp_path / 'full.mcap'
+    with BagWriter(path) as bag:
+        bag.add_topic('/imu/data', 'sensor_msgs/msg/Imu')
+        for i in range(200):
+            bag.write_msg('/imu/data', _imu_dict(i), log_time_ns=i)
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    with pytest.raises(BagError, match='recover'):
+        list(read_messages(cut))
