@@ -1,0 +1,126 @@
+"""The workspace as a new user gets it: set-up's refusals, installed executables, messages."""
+
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EXECUTABLES = {
+    'amphib_dynamics': ['sim', 'tank_test', 'motion_cue', 'ramp_figure'],
+    'amphib_console': ['console', 'record', 'recover', 'replay'],
+    'amphib_rollid': ['rollid', 'identify'],
+}
+
+
+def _setup_copy(tmp_path: Path) -> Path:
+    """A throw-away copy of the set-up inputs, so refusals can be provoked safely."""
+    repo = tmp_path / 'repo'
+    (repo / 'scripts').mkdir(parents=True)
+    shutil.copy(ROOT / 'scripts' / 'setup.sh', repo / 'scripts' / 'setup.sh')
+    shutil.copy(ROOT / 'requirements.txt', repo / 'requirements.txt')
+    (repo / 'src').mkdir()
+    return repo
+
+
+def _run_setup(repo: Path, env_extra: dict[str, str], path: str | None = None):
+    env = {'HOME': str(repo), 'PATH': path or '/usr/bin:/bin', **env_extra}
+    return subprocess.run(['bash', str(repo / 'scripts' / 'setup.sh')], env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+def _fake_python(tmp_path: Path, version: str) -> Path:
+    fake = tmp_path / f'python{version}'
+    fake.write_text(f'#!/bin/sh\necho {version}\n')
+    fake.chmod(0o755)
+    return fake
+
+
+def test_setup_refuses_wrong_python_in_one_line(tmp_path: Path):
+    repo = _setup_copy(tmp_path)
+    res = _run_setup(repo, {'AMPHIB_PYTHON': str(_fake_python(tmp_path, '3.10'))})
+    assert res.returncode == 1
+    assert res.stderr.strip().count('\n') == 0
+    assert 'Python 3.11 is required' in res.stderr and '3.10' in res.stderr
+    assert 'Traceback' not in res.stderr and not (repo / '.venv').exists()
+
+
+def test_setup_refuses_missing_compiler_in_one_line(tmp_path: Path):
+    repo = _setup_copy(tmp_path)
+    bin_dir = tmp_path / 'bin'
+    bin_dir.mkdir()
+    for tool in ('bash', 'sh', 'dirname', 'cat', 'mkdir'):
+        found = shutil.which(tool)
+        assert found
+        (bin_dir / tool).symlink_to(found)
+    res = _run_setup(repo, {'AMPHIB_PYTHON': sys.executable}, path=str(bin_dir))
+    assert res.returncode == 1
+    assert res.stderr.strip().count('\n') == 0
+    assert "'cmake' not found" in res.stderr and 'apt-get install' in res.stderr
+
+
+@pytest.mark.slow
+def test_setup_reports_failed_download_in_one_line(tmp_path: Path):
+    repo = _setup_copy(tmp_path)
+    (repo / 'requirements.txt').write_text('amphib-no-such-distribution==0.0.1\n')
+    base = shutil.which('python3.11') or sys.executable
+    res = _run_setup(repo, {'AMPHIB_PYTHON': base, 'PIP_NO_INDEX': '1'},
+                     path=f'{Path(base).parent}:/usr/bin:/bin')
+    assert res.returncode == 1
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.startswith('setup: pip install of requirements.txt failed')
+    assert (repo / 'log' / 'setup' / 'pip.log').exists()
+
+
+def test_setup_second_run_only_checks():
+    res = subprocess.run(['bash', str(ROOT / 'scripts' / 'setup.sh')], capture_output=True,
+                         text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip().splitlines() == [f'setup: ready ({ROOT}/install)']
+
+
+@pytest.mark.parametrize('pkg,exe', [(p, e) for p, es in EXECUTABLES.items() for e in es])
+def test_executable_is_where_ros2_run_looks(pkg: str, exe: str):
+    path = ROOT / 'install' / pkg / 'lib' / pkg / exe
+    assert path.is_file() and path.stat().st_mode & 0o111
+    res = subprocess.run([str(path), '--help'], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert 'usage' in (res.stdout + res.stderr).lower()
+
+
+def test_custom_messages_round_trip_through_rclpy_serialization():
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from amphib_msgs.msg import MotionCue, RollIdResult, RollTerm, VehicleState
+    from amphib_msgs.srv import SimCommand
+
+    state = VehicleState(phase=VehicleState.RAMP_STAGE2, phase_name='RAMP_STAGE2',
+                         buoyancy=1.25e5, slip=True, pitch=-0.1)
+    back = deserialize_message(serialize_message(state), VehicleState)
+    assert back == state and back.phase == 2
+    result = RollIdResult(terms=['linear_damping', 'linear_restoring'],
+                          params=[RollTerm(name='N/Ix', value=0.12, ci_low=0.1, ci_high=0.14)])
+    assert deserialize_message(serialize_message(result), RollIdResult) == result
+    cue = MotionCue(stale=True, workspace_usage=0.5)
+    assert deserialize_message(serialize_message(cue), MotionCue) == cue
+    req = SimCommand.Request(command=SimCommand.Request.LOAD_SCENARIO, scenario_yaml='name: x')
+    assert deserialize_message(serialize_message(req), SimCommand.Request) == req
+
+
+@pytest.mark.parametrize('pkg', ['amphib_dynamics', 'amphib_rollid', 'amphib_console'])
+def test_pure_modules_do_not_import_rclpy(pkg: str):
+    """Every module outside nodes/ imports without pulling in rclpy or amphib_msgs."""
+    code = (
+        'import importlib, pkgutil, sys\n'
+        f'import {pkg}\n'
+        f'for m in pkgutil.walk_packages({pkg}.__path__, "{pkg}."):\n'
+        '    if ".nodes" not in m.name:\n'
+        '        importlib.import_module(m.name)\n'
+        'bad = [m for m in ("rclpy", "amphib_msgs") if m in sys.modules]\n'
+        'print(",".join(bad))\n')
+    res = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip() == ''
