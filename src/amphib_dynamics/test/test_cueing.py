@@ -6,9 +6,10 @@ from collections.abc import Callable
 from dataclasses import replace
 import math
 
-from amphib_dynamics.cueing import G_MPS2, CueingParams, MotionCueing
 import numpy as np
 import pytest
+
+from amphib_dynamics.cueing import G_MPS2, CueingParams, MotionCueing
 
 DT = 0.01
 Profile = Callable[[float], tuple[tuple[float, float, float], tuple[float, float, float]]]

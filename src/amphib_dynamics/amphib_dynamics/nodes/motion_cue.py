@@ -1,0 +1,191 @@
+"""``motion_cue`` node: classical washout from ``imu/data`` to ``motion/cue`` (thin adapter).
+
+Subscribes ``imu/data`` (sensor_msgs/Imu: ``linear_acceleration`` = specific force, body,
+REP-103; ``angular_velocity``) and publishes ``motion/cue`` (amphib_msgs/MotionCue) at
+``rate_hz``. The washout itself is :class:`amphib_dynamics.cueing.MotionCueing`.
+
+Timing: a fresh IMU sample is processed as it arrives (one washout step, published at once,
+at most one step per output period), so the command lags the vehicle only by transport and
+processing, not by a timer's phase; a timer at ``rate_hz`` steps whenever no sample came
+for a period, which is what drives the platform to neutral when the input goes stale.
+Staleness is judged by *receive* time on the steady clock. ``header.stamp`` of a command is
+the stamp of the IMU sample it renders (while stale: this node's clock), so latency can be
+measured end to end from stamps.
+
+Parameters: one per :class:`~amphib_dynamics.cueing.CueingParams` field (description with
+unit and source; range enforced by constructing the dataclass in the on-set callback, the
+post-set callback swaps the filter in, continuing from the current platform pose), plus
+``rate_hz`` (read-only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields, replace
+import math
+import time
+from typing import Any
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Imu
+
+from amphib_dynamics.cueing import CueingParams, CueOutput, MotionCueing
+from amphib_msgs.msg import MotionCue
+
+NODE_NAME = 'motion_cue'
+
+
+def cueing_descriptors() -> dict[str, tuple[Any, ParameterDescriptor]]:
+    """ROS parameter (default, descriptor) for every CueingParams field."""
+    out: dict[str, tuple[Any, ParameterDescriptor]] = {}
+    defaults = CueingParams()
+    for f in fields(CueingParams):
+        meta = f.metadata
+        lo, hi = meta['range']
+        value = getattr(defaults, f.name)
+        desc = (f'{meta["description"]} [{meta["unit"]}], range [{lo}, {hi}]'
+                f'{" per element" if isinstance(value, tuple) else ""}; '
+                f'source: {meta["source"]}')
+        if isinstance(value, tuple):
+            d = ParameterDescriptor(name=f.name, type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                    description=desc)
+            out[f.name] = ([float(x) for x in value], d)
+        else:
+            d = ParameterDescriptor(
+                name=f.name, type=ParameterType.PARAMETER_DOUBLE, description=desc,
+                floating_point_range=[FloatingPointRange(from_value=float(lo),
+                                                         to_value=float(hi), step=0.0)])
+            out[f.name] = (float(value), d)
+    return out
+
+
+def _v3(vec: Any, xyz: tuple[float, float, float]) -> None:
+    vec.x, vec.y, vec.z = xyz
+
+
+def fill_cue(msg: MotionCue, out: CueOutput) -> MotionCue:
+    """Copy a :class:`CueOutput` into a MotionCue message (header left to the caller)."""
+    _v3(msg.pose.position, out.position_m)
+    q = msg.pose.orientation
+    q.x, q.y, q.z, q.w = out.quat_xyzw
+    _v3(msg.velocity.linear, out.velocity_mps)
+    _v3(msg.velocity.angular, out.rpy_rate_rps)
+    _v3(msg.acceleration, out.acceleration_mps2)
+    _v3(msg.specific_force_in, out.specific_force_in)
+    _v3(msg.angular_rate_in, out.angular_rate_in)
+    _v3(msg.specific_force_cued, out.specific_force_cued)
+    msg.stale = out.stale
+    msg.limited = out.limited
+    msg.workspace_usage = out.workspace_usage
+    return msg
+
+
+class MotionCueNode(Node):
+    """Washout from the vehicle IMU to the motion platform command."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        self.declare_parameter('rate_hz', 100.0, ParameterDescriptor(
+            description='output rate [Hz] (read-only; the filters are discretised for it); '
+                        'range [10, 1000]; default 100 Hz = the sim\'s output rate',
+            read_only=True,
+            floating_point_range=[FloatingPointRange(from_value=10.0, to_value=1000.0)]))
+        self._rate_hz = float(self.get_parameter('rate_hz').value)
+        values: dict[str, Any] = {}
+        for name, (default, desc) in cueing_descriptors().items():
+            values[name] = self.declare_parameter(name, default, desc).value
+        try:
+            self._params = CueingParams.from_flat(values)
+        except ValueError as err:
+            raise SystemExit(f'{NODE_NAME}: {err}') from None
+        self._dt = 1.0 / self._rate_hz
+        self._mc = MotionCueing(self._params, self._dt)
+        self._last_step = -math.inf
+        self._last_stamp = None
+        self._was_stale = True
+        self.add_on_set_parameters_callback(self._on_set)
+        self.add_post_set_parameters_callback(self._post_set)
+        self._pub = self.create_publisher(MotionCue, 'motion/cue', 10)
+        self._sub = self.create_subscription(Imu, 'imu/data', self._on_imu, 10)
+        self._timer = self.create_timer(self._dt, self._on_timer)
+        self.get_logger().info(f'{NODE_NAME}: washout at {self._rate_hz:g} Hz, stale after '
+                               f'{self._params.stale_timeout_s:g} s')
+
+    # ------------------------------------------------------------ parameters (style 3.5)
+    def _changes(self, params: list[Parameter]) -> dict[str, Any]:
+        return {p.name: (tuple(float(x) for x in p.value)
+                         if isinstance(p.value, (list, tuple)) or hasattr(p.value, 'tolist')
+                         else p.value) for p in params if p.name != 'rate_hz'}
+
+    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        try:
+            replace(self._params, **self._changes(params))
+        except (TypeError, ValueError) as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def _post_set(self, params: list[Parameter]) -> None:
+        changes = self._changes(params)
+        if not changes:
+            return
+        self._params = replace(self._params, **changes)
+        new = MotionCueing(self._params, self._dt)
+        new.transfer_state_from(self._mc)
+        self._mc = new
+
+    # ------------------------------------------------------------ callbacks
+    def _on_imu(self, msg: Imu) -> None:
+        now = time.monotonic()
+        a, w = msg.linear_acceleration, msg.angular_velocity
+        if not self._mc.feed(now, (a.x, a.y, a.z), (w.x, w.y, w.z)):
+            self.get_logger().warning(
+                f'{NODE_NAME}: non-finite IMU sample ignored ({self._mc.rejected_inputs} so far)',
+                throttle_duration_sec=5.0)
+            return
+        self._last_stamp = msg.header.stamp
+        if now - self._last_step >= 0.5 * self._dt:
+            self._step(now, msg.header.stamp)
+
+    def _on_timer(self) -> None:
+        now = time.monotonic()
+        if now - self._last_step >= 1.2 * self._dt:
+            self._step(now, None)
+
+    def _step(self, now: float, stamp: Any) -> None:
+        self._last_step = now
+        out = self._mc.step(now)
+        msg = fill_cue(MotionCue(), out)
+        if stamp is not None and not out.stale:
+            msg.header.stamp = stamp
+        else:
+            msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = 'platform'
+        self._pub.publish(msg)
+        if out.stale != self._was_stale:
+            self._was_stale = out.stale
+            if out.stale:
+                self.get_logger().warning(f'{NODE_NAME}: imu/data stale (> '
+                                          f'{self._params.stale_timeout_s:g} s): platform to '
+                                          'neutral')
+            else:
+                self.get_logger().info(f'{NODE_NAME}: imu/data fresh: washout engaged')
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = MotionCueNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
