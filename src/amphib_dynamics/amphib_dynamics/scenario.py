@@ -1,0 +1,242 @@
+"""Scenarios: initial conditions, parameters, a driver profile and what to record (contract D).
+
+YAML form::
+
+    name: ramp_entry
+    duration_s: 60
+    seed: 0
+    soil: sandy_loam            # optional: a SOILS name for the dry soil
+    initial: {x_m: 0, y_m: 0, yaw_rad: 0, speed_mps: 0}
+    params: {vehicle: {mass_kg: 25000}, ramp: {slope_rad: 0.26}}
+    driver:                     # breakpoints, held (zero-order) until the next one
+      - {t_s: 0, throttle: 0.6, gear: 1}
+      - {t_s: 20, throttle: 0.3, gear: 1, mode: auto}
+    record: {topics: [vehicle/state, imu/data]}
+
+Driver breakpoints are *held* from their ``t_s`` until the next one (a scripted driver
+moves the controls in steps); fields left out of a breakpoint keep their previous value.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+import dataclasses
+from dataclasses import dataclass
+import math
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from amphib_dynamics.params import (
+    SOILS,
+    ParamError,
+    SimParams,
+    from_mapping,
+    to_mapping,
+)
+from amphib_dynamics.vehicle import DriverCommand, InitialConditions
+
+
+class ScenarioError(ValueError):
+    """A scenario is invalid; ``str(err)`` is one line."""
+
+
+_CMD_FIELDS = {f.name for f in dataclasses.fields(DriverCommand)}
+
+
+class DriverProfile:
+    """Piecewise-constant driver commands from time-stamped breakpoints."""
+
+    def __init__(self, breakpoints: list[tuple[float, DriverCommand]] | None = None) -> None:
+        bps = sorted(breakpoints or [(0.0, DriverCommand())], key=lambda b: b[0])
+        self.breakpoints: tuple[tuple[float, DriverCommand], ...] = tuple(bps)
+        self._times = [b[0] for b in bps]
+
+    def at(self, t_s: float) -> DriverCommand:
+        """Command in force at ``t_s`` (the first breakpoint's before it starts)."""
+        times = self._times
+        lo, hi = 0, len(times)
+        while lo < hi:  # last breakpoint with time <= t_s
+            mid = (lo + hi) // 2
+            if times[mid] <= t_s:
+                lo = mid + 1
+            else:
+                hi = mid
+        return self.breakpoints[max(lo - 1, 0)][1]
+
+    @classmethod
+    def from_list(cls, items: object) -> DriverProfile:
+        """From YAML breakpoints ``[{t_s, throttle, brake, steering, mode, gear}, ...]``."""
+        if items is None:
+            return cls()
+        if not isinstance(items, list) or not items:
+            raise ScenarioError('driver: expected a non-empty list of breakpoints')
+        out: list[tuple[float, DriverCommand]] = []
+        prev = DriverCommand()
+        for i, item in enumerate(items):
+            if not isinstance(item, Mapping):
+                raise ScenarioError(f'driver[{i}]: expected a mapping, got {item!r}')
+            unknown = set(item) - _CMD_FIELDS - {'t_s'}
+            if unknown:
+                key = sorted(unknown)[0]
+                hint = ' (did you mean t_s?)' if key in ('t', 'time') else ''
+                raise ScenarioError(f'driver[{i}].{key}: unknown key{hint}; valid keys: t_s, '
+                                    f'{", ".join(sorted(_CMD_FIELDS))}')
+            if 't_s' not in item:
+                raise ScenarioError(f'driver[{i}]: missing t_s (s)')
+            t = _num(item['t_s'], f'driver[{i}].t_s', 0.0, 1e6, 's')
+            ch = {k: v for k, v in item.items() if k != 't_s'}
+            try:
+                prev = dataclasses.replace(prev, **ch)
+            except (TypeError, ValueError) as err:
+                raise ScenarioError(f'driver[{i}]: {err}') from None
+            out.append((t, prev))
+        return cls(out)
+
+    def to_list(self) -> list[dict[str, object]]:
+        """YAML form of the breakpoints."""
+        return [{'t_s': t, **dataclasses.asdict(c)} for t, c in self.breakpoints]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A scripted training run."""
+
+    name: str
+    params: SimParams
+    initial: InitialConditions
+    driver: DriverProfile
+    duration_s: float
+    record_topics: tuple[str, ...] | None
+    seed: int
+
+
+_TOP = ('name', 'duration_s', 'seed', 'initial', 'params', 'soil', 'driver', 'record')
+
+
+def _num(v: object, name: str, lo: float, hi: float, unit: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
+            or not lo <= v <= hi:
+        raise ScenarioError(f'{name} = {v!r}: must be a number in {lo:g} .. {hi:g} {unit}')
+    return float(v)
+
+
+def load_scenario(path_or_yaml_text: str | Path) -> Scenario:
+    """Scenario from a YAML file path or YAML text.
+
+    Raises
+    ------
+    ScenarioError
+        One line: unknown key, bad value, or a parameter error (its text).
+    OSError
+        The file cannot be read.
+    """
+    src = path_or_yaml_text
+    if isinstance(src, Path) or (isinstance(src, str) and '\n' not in src
+                                 and src.strip().endswith(('.yaml', '.yml'))):
+        text = Path(src).read_text()
+        where = str(src)
+    else:
+        text = str(src)
+        where = 'scenario'
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ScenarioError(f'{where}: not valid YAML ({str(err).splitlines()[0]})') from None
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f'{where}: expected a mapping with keys {", ".join(_TOP)}')
+    try:
+        return _from_mapping(data)
+    except ScenarioError as err:
+        raise ScenarioError(f'{where}: {err}') from None
+
+
+def _from_mapping(d: Mapping[str, Any]) -> Scenario:
+    for key in d:
+        if key not in _TOP:
+            raise ScenarioError(f'{key}: unknown key; valid keys: {", ".join(_TOP)}')
+    pmap = d.get('params') or {}
+    if not isinstance(pmap, Mapping):
+        raise ScenarioError('params: expected a mapping {group: {field: value}}')
+    pmap = dict(pmap)
+    if 'soil' in d:
+        soil = d['soil']
+        if soil not in SOILS:
+            raise ScenarioError(f'soil = {soil!r}: unknown soil; valid: {", ".join(SOILS)}')
+        base = dict(pmap.get('soil') or {})
+        pmap['soil'] = {'name': soil, **base}
+    try:
+        params = from_mapping(pmap)
+    except ParamError as err:
+        raise ScenarioError(f'params: {err}') from None
+    init = d.get('initial') or {}
+    if not isinstance(init, Mapping):
+        raise ScenarioError('initial: expected a mapping')
+    names = {f.name for f in dataclasses.fields(InitialConditions)}
+    for key in init:
+        if key not in names:
+            unitful = [n for n in names if n.startswith(f'{key}_')]
+            hint = f'; did you mean initial.{unitful[0]}?' if unitful else \
+                f'; valid keys: {", ".join(sorted(names))}'
+            raise ScenarioError(f'initial.{key}: unknown key{hint}')
+    try:
+        initial = InitialConditions(**init)
+    except (TypeError, ValueError) as err:
+        raise ScenarioError(f'initial: {err}') from None
+    record = d.get('record')
+    topics: tuple[str, ...] | None = None
+    if record is not None:
+        if not isinstance(record, Mapping) or set(record) - {'topics'}:
+            raise ScenarioError('record: expected {topics: [topic, ...]}')
+        t = record.get('topics')
+        if t is not None:
+            if not isinstance(t, list) or not all(isinstance(x, str) for x in t):
+                raise ScenarioError('record.topics: expected a list of topic names')
+            topics = tuple(t)
+    seed = d.get('seed', 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError(f'seed = {seed!r}: must be an integer >= 0')
+    name = d.get('name', 'scenario')
+    if not isinstance(name, str):
+        raise ScenarioError(f'name = {name!r}: must be a string')
+    return Scenario(
+        name=name, params=params, initial=initial, driver=DriverProfile.from_list(d.get('driver')),
+        duration_s=_num(d.get('duration_s', 60.0), 'duration_s', 1e-3, 1e6, 's'),
+        record_topics=topics, seed=seed)
+
+
+def scenario_to_yaml(s: Scenario) -> str:
+    """YAML text that :func:`load_scenario` turns back into an equal scenario."""
+    d: dict[str, object] = {
+        'name': s.name, 'duration_s': s.duration_s, 'seed': s.seed,
+        'initial': dataclasses.asdict(s.initial), 'params': to_mapping(s.params),
+        'driver': s.driver.to_list(),
+    }
+    if s.record_topics is not None:
+        d['record'] = {'topics': list(s.record_topics)}
+    return yaml.safe_dump(d, sort_keys=False)
+
+
+def default_scenario_path() -> Path:
+    """Path of the shipped ``ramp_entry.yaml`` (installed share/, else the source tree)."""
+    try:
+        from ament_index_python.packages import (
+            PackageNotFoundError,
+            get_package_share_directory,
+        )
+        try:
+            p = Path(get_package_share_directory('amphib_dynamics')) / 'config' / \
+                'ramp_entry.yaml'
+            if p.exists():
+                return p
+        except PackageNotFoundError:
+            pass
+    except ImportError:
+        pass
+    return Path(__file__).resolve().parent.parent / 'config' / 'ramp_entry.yaml'
+
+
+def default_scenario() -> Scenario:
+    """The shipped ramp-entry scenario."""
+    return load_scenario(default_scenario_path())

@@ -1,0 +1,18 @@
+# Default Amphib scenario: drive from flat land down a 15 deg bank ramp into the water.
+# Flat approach (sandy loam), ramp crest at odom X = 30 m, waterline 12 m down the slope,
+# wet bank soil over the last 2 m above the waterline (params.py defaults), calm water.
+# The driver: first gear, part throttle on land, eases off on the ramp, full throttle
+# (water jets in auto mode) once afloat.
+name: ramp_entry
+duration_s: 60.0
+seed: 0
+soil: sandy_loam
+initial: {x_m: 0.0, y_m: 0.0, yaw_rad: 0.0, speed_mps: 0.0}
+params:
+  ramp: {crest_x_m: 30.0, slope_rad: 0.2618, length_m: 40.0, waterline_distance_m: 12.0}
+driver:
+  - {t_s: 0.0, throttle: 0.5, brake: 0.0, steering: 0.0, mode: auto, gear: 1}
+  - {t_s: 12.0, throttle: 0.2, gear: 1}
+  - {t_s: 22.0, throttle: 1.0, gear: 1}
+record:
+  topics: [vehicle/state, vehicle/odom, imu/data]
