@@ -1,0 +1,686 @@
+"""``sim`` node: the AmphibVehicle paced to the wall clock, and its ``--batch`` runner.
+
+Live (contract G): ``ros2 run amphib_dynamics sim [--ros-args --params-file P.yaml]``
+
+* starts IDLE (publishing at the output rate, time not advancing); ``sim/command``
+  (amphib_msgs/srv/SimCommand) START / PAUSE / RESUME / RESET / EXIT / LOAD_SCENARIO with
+  state-machine refusals that say why;
+* a dedicated thread paces the vehicle: every output period (``output_rate_hz``, 100 Hz) it
+  wakes, integrates the elapsed wall time in fixed steps of ``solver.dt_s`` (1 kHz), catching
+  up after a late wake-up with extra substeps (at most ``max_catchup_steps``; beyond that the
+  steps are dropped, counted, and the sim falls behind the wall clock) and publishes
+  ``/clock``, ``vehicle/odom``, ``imu/data``, ``vehicle/state``, ``visual/pose``; ``sound/cue`` and
+  ``cockpit/instruments`` at ``feeds_rate_hz`` (20 Hz); ``diagnostics`` at 1 Hz with its own
+  timing (lateness percentiles, substeps, real-time factor, dropped steps, CPU, driver-input
+  counters). With ``realtime: false`` it runs as fast as possible;
+* ``driver/input`` (amphib_msgs/DriverInput): NaN/inf or an unknown mode is rejected,
+  out-of-range values are clamped; both are counted and reported, never integrated;
+* every vehicle/terrain/ramp/wave/solver setting is a ROS parameter generated from
+  :func:`amphib_dynamics.params.param_specs` (``group.field``, description with unit, range,
+  source); a set of changes is validated as a whole by :func:`~amphib_dynamics.params.updated`
+  and rejected atomically with its reason; changes are applied at once while IDLE, otherwise
+  at the next RESET (the result's reason says so).
+
+Batch: ``sim --batch SCENARIO.yaml [--duration S] --record OUT.mcap`` (parsed before any
+rclpy initialisation; no DDS): the same vehicle, driver profile of the scenario, the same
+topics and conversions (:mod:`amphib_dynamics.nodes.convert`) with simulation-time stamps,
+as fast as possible, into a rosbag2-compatible MCAP (:class:`amphib_dynamics.mcap_bag.
+BagWriter`); one summary line on stdout; a bad scenario gives one line on stderr, exit 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, fields, replace
+import math
+import re
+import sys
+import threading
+import time
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+
+from amphib_dynamics.feeds import FeedParams, FeedState
+from amphib_dynamics.mcap_bag import BagError, BagWriter
+from amphib_dynamics.nodes import convert
+from amphib_dynamics.params import ParamError, SimParams, flatten, param_specs, updated
+from amphib_dynamics.scenario import Scenario, ScenarioError, load_scenario
+from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand, InitialConditions, Phase
+from amphib_msgs.msg import CockpitInstruments, DriverInput, SoundCue, VehicleState
+from amphib_msgs.srv import SimCommand
+
+NODE_NAME = 'sim'
+RUN_IDLE, RUN_RUNNING, RUN_PAUSED = 0, 1, 2
+RUN_NAMES = {RUN_IDLE: 'IDLE', RUN_RUNNING: 'RUNNING', RUN_PAUSED: 'PAUSED'}
+
+#: (topic, type) published at the output rate, then at the feeds rate (contract G)
+FAST_TOPICS = (('/clock', 'rosgraph_msgs/msg/Clock'), ('vehicle/odom', 'nav_msgs/msg/Odometry'),
+               ('imu/data', 'sensor_msgs/msg/Imu'),
+               ('vehicle/state', 'amphib_msgs/msg/VehicleState'),
+               ('visual/pose', 'geometry_msgs/msg/PoseStamped'))
+FEED_TOPICS = (('sound/cue', 'amphib_msgs/msg/SoundCue'),
+               ('cockpit/instruments', 'amphib_msgs/msg/CockpitInstruments'))
+
+
+def max_gear() -> int:
+    """Highest forward gear: the number of ``driveline.gearN_ratio`` parameters."""
+    n = [int(m.group(1)) for s in param_specs()
+         if (m := re.fullmatch(r'driveline\.gear(\d+)_ratio', s.name))]
+    return max(n) if n else 1
+
+
+def _percentile(values: list[float], q: float) -> float:
+    if not values:
+        return 0.0
+    s = sorted(values)
+    k = min(int(math.ceil(q / 100.0 * len(s))) - 1, len(s) - 1)
+    return s[max(k, 0)]
+
+
+# ------------------------------------------------------------------------- shared core
+class SimCore:
+    """Vehicle + driver + feeds + the message set of one output instant (live and batch)."""
+
+    def __init__(self, params: SimParams, initial: InitialConditions | None = None,
+                 feed_params: FeedParams | None = None):
+        self.params = params
+        self.initial = initial or InitialConditions()
+        self.vehicle = AmphibVehicle(params, self.initial)
+        self.feeds = FeedState(feed_params)
+        self.command = DriverCommand()
+        self.steps = 0
+        self.phases_reached: list[str] = [Phase.LAND.name]
+
+    @property
+    def dt_s(self) -> float:
+        return self.params.solver.dt_s
+
+    def reset(self, params: SimParams | None = None,
+              initial: InitialConditions | None = None) -> None:
+        if params is not None and params is not self.params:
+            self.params = params
+            self.vehicle = AmphibVehicle(params, initial or self.initial)
+        if initial is not None:
+            self.initial = initial
+        self.vehicle.reset(self.initial)
+        self.feeds.reset()
+        self.steps = 0
+        self.phases_reached = [Phase.LAND.name]
+
+    def advance(self, n: int, driver: Callable[[float], DriverCommand] | None = None) -> None:
+        """``n`` fixed steps; ``driver(t_s)`` (a scenario profile) or the held command."""
+        dt = self.dt_s
+        veh = self.vehicle
+        for _ in range(n):
+            cmd = driver(veh.t_s) if driver is not None else self.command
+            veh.step(dt, cmd)
+            self.steps += 1
+            snap = veh.snapshot()
+            if snap.events or snap.forces.slip:
+                self.feeds.observe(snap)
+            name = snap.phase.name
+            if name != self.phases_reached[-1]:
+                self.phases_reached.append(name)
+
+    def messages(self, run_state: int, with_feeds: bool) -> Iterator[tuple[str, Any]]:
+        """(topic, message) of this instant, stamped with simulation time."""
+        snap = self.vehicle.snapshot()
+        t = convert.stamp(snap.t_s)
+        yield '/clock', convert.clock(snap.t_s)
+        yield 'vehicle/odom', convert.odometry(snap, t)
+        yield 'imu/data', convert.imu(snap, t)
+        yield 'vehicle/state', convert.vehicle_state(snap, t, run_state)
+        yield 'visual/pose', convert.pose_stamped(snap, t)
+        if with_feeds:
+            yield 'sound/cue', convert.sound_cue(self.feeds.sound(snap), t)
+            yield 'cockpit/instruments', convert.cockpit(
+                self.feeds.cockpit(snap, self.command.mode), t)
+
+
+# ------------------------------------------------------------------------- batch mode
+def batch_main(argv: list[str]) -> int:
+    """``sim --batch SCENARIO.yaml --duration S --record OUT.mcap``; returns the exit code."""
+    ap = argparse.ArgumentParser(
+        prog='sim --batch', description='Run a scenario as fast as possible into an MCAP.')
+    ap.add_argument('--batch', metavar='SCENARIO.yaml', required=True)
+    ap.add_argument('--duration', type=float, default=None, metavar='S',
+                    help='simulated seconds (default: the scenario\'s duration_s)')
+    ap.add_argument('--record', metavar='OUT.mcap', required=True)
+    ap.add_argument('--rate', type=float, default=100.0, metavar='HZ',
+                    help='output rate of odom/imu/state/pose/clock (default 100)')
+    ap.add_argument('--feeds-rate', type=float, default=20.0, metavar='HZ',
+                    help='rate of sound/cue and cockpit/instruments (default 20)')
+    args = ap.parse_args(argv)
+    t_wall = time.perf_counter()
+    try:
+        scen = load_scenario(args.batch)
+        duration = scen.duration_s if args.duration is None else args.duration
+        if not (0.0 < duration <= 1e6) or not math.isfinite(duration):
+            raise ScenarioError(f'--duration {args.duration}: must be in (0, 1e6] s')
+        if not (1.0 <= args.rate <= 1000.0 and 0.1 <= args.feeds_rate <= args.rate):
+            raise ScenarioError('--rate must be 1..1000 Hz and --feeds-rate 0.1..rate')
+        core = SimCore(scen.params, scen.initial)
+        steps_out = max(int(round(1.0 / (args.rate * core.dt_s))), 1)
+        feed_every = max(int(round(args.rate / args.feeds_rate)), 1)
+        wanted = _wanted_topics(scen)
+        n_out = int(math.floor(duration / (steps_out * core.dt_s) + 1e-9))
+        with BagWriter(args.record, metadata={'amphib_run': _run_metadata(scen, duration)}) \
+                as bag:
+            for topic, msg_type in FAST_TOPICS + FEED_TOPICS:
+                if _full(topic) in wanted:
+                    bag.add_topic(_full(topic), msg_type)
+            for k in range(n_out + 1):
+                if k:
+                    core.advance(steps_out, scen.driver.at)
+                ns = convert.stamp_ns(core.vehicle.t_s)
+                for topic, msg in core.messages(RUN_RUNNING, k % feed_every == 0):
+                    if _full(topic) in wanted:
+                        bag.write(_full(topic), serialize_message(msg), ns, ns)
+            counts = dict(bag.message_counts)
+    except (ScenarioError, ParamError, BagError, OSError, ValueError) as err:
+        print(f'sim --batch: {err}', file=sys.stderr)
+        return 1
+    wall = time.perf_counter() - t_wall
+    sim_t = core.vehicle.t_s
+    print(f'sim --batch: {scen.name}: {sim_t:.2f} s simulated in {wall:.2f} s '
+          f'({sim_t / max(wall, 1e-9):.0f}x real time), phases '
+          f'{" > ".join(core.phases_reached)}, {sum(counts.values())} messages on '
+          f'{len(counts)} topics -> {args.record}')
+    return 0
+
+
+def _full(topic: str) -> str:
+    return topic if topic.startswith('/') else '/' + topic
+
+
+def _wanted_topics(scen: Scenario) -> set[str]:
+    every = {_full(t) for t, _ in FAST_TOPICS + FEED_TOPICS}
+    if not scen.record_topics:
+        return every
+    wanted = {_full(t) for t in scen.record_topics}
+    unknown = sorted(wanted - every)
+    if unknown:
+        raise ScenarioError(f'record.topics: {unknown[0]} is not a sim topic (sim topics: '
+                            f'{", ".join(sorted(every))})')
+    return wanted
+
+
+def _run_metadata(scen: Scenario, duration: float) -> dict[str, str]:
+    from amphib_dynamics.scenario import scenario_to_yaml  # noqa: PLC0415
+    try:
+        from importlib.metadata import version  # noqa: PLC0415
+        ver = version('amphib_dynamics')
+    except Exception:  # noqa: BLE001 (a missing dist-info must not stop a run)
+        ver = 'unknown'
+    return {'scenario': scen.name, 'seed': str(scen.seed), 'duration_s': f'{duration:g}',
+            'mode': 'batch', 'software': f'amphib_dynamics {ver}',
+            'scenario_yaml': scenario_to_yaml(scen)}
+
+
+# ------------------------------------------------------------------------- live node
+_TYPES = {'/clock': Clock, 'vehicle/odom': Odometry, 'imu/data': Imu,
+          'vehicle/state': VehicleState, 'visual/pose': PoseStamped, 'sound/cue': SoundCue,
+          'cockpit/instruments': CockpitInstruments}
+
+
+class StartupError(Exception):
+    """Invalid start-up configuration (one line)."""
+
+
+@dataclass
+class _Timing:
+    """Timing counters of one diagnostics window (wall clock)."""
+
+    t0_wall: float
+    t0_cpu: float
+    t0_sim: float
+    lateness_s: list[float]
+    substeps: list[int]
+    running_wall_s: float = 0.0
+    running_sim_s: float = 0.0
+
+
+def _sim_descriptors() -> list[tuple[str, Any, ParameterDescriptor]]:
+    """(name, default, descriptor) for every SimParams parameter."""
+    out = []
+    for s in param_specs():
+        rng = ('any value' if s.lo is None and s.hi is None else
+               f'{"-inf" if s.lo is None else f"{s.lo:g}"} .. '
+               f'{"inf" if s.hi is None else f"{s.hi:g}"}')
+        desc = (f'{s.description} [{s.unit}]; range {rng}; default {s.default!r} '
+                f'(source: {s.source})' + ('; change applies at the next RESET'
+                                           if s.needs_reset else ''))
+        d = ParameterDescriptor(name=s.name, description=desc)
+        if s.type is float:
+            d.type = ParameterType.PARAMETER_DOUBLE
+            d.dynamic_typing = True   # an integer in a params file is fine (checked below)
+            if s.lo is not None and s.hi is not None:
+                d.floating_point_range = [FloatingPointRange(
+                    from_value=float(s.lo), to_value=float(s.hi), step=0.0)]
+        elif s.type is int:
+            d.type = ParameterType.PARAMETER_INTEGER
+            if s.lo is not None and s.hi is not None:
+                d.integer_range = [IntegerRange(from_value=int(s.lo), to_value=int(s.hi),
+                                                step=1)]
+        elif s.type is bool:
+            d.type = ParameterType.PARAMETER_BOOL
+        else:
+            d.type = ParameterType.PARAMETER_STRING
+        out.append((s.name, s.default, d))
+    return out
+
+
+class SimNode(Node):
+    """The live simulator (contract G)."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        self._lock = threading.RLock()
+        self._specs = {s.name: s for s in param_specs()}
+        # --- own parameters
+        ro = {'read_only': True}
+        self._out_rate = self._declare_float(
+            'output_rate_hz', 100.0, 10.0, 1000.0,
+            'rate of /clock, odom, imu, state, pose [Hz] (contract G: 100 Hz)', **ro)
+        self._feeds_rate = self._declare_float(
+            'feeds_rate_hz', 20.0, 1.0, 100.0,
+            'rate of sound/cue and cockpit/instruments [Hz] (contract G: 20 Hz)', **ro)
+        self._diag_rate = self._declare_float(
+            'diagnostics_rate_hz', 1.0, 0.1, 10.0, 'rate of diagnostics [Hz]', **ro)
+        self._realtime = bool(self.declare_parameter('realtime', True, ParameterDescriptor(
+            description='true: paced to the wall clock; false: as fast as possible')).value)
+        self._max_catchup = int(self.declare_parameter(
+            'max_catchup_steps', 100, ParameterDescriptor(
+                description='most substeps in one output period to catch up after a late '
+                            'wake-up [steps] (beyond: dropped and counted); range 1 .. '
+                            '100000',
+                integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)])).value)
+        self._use_scenario_driver = bool(self.declare_parameter(
+            'use_scenario_driver', False, ParameterDescriptor(
+                description='true: the loaded scenario\'s driver profile drives; false: '
+                            'driver/input')).value)
+        scenario_path = str(self.declare_parameter('scenario', '', ParameterDescriptor(
+            description='scenario YAML loaded at start-up ("" = none)', read_only=True)).value)
+        autostart = bool(self.declare_parameter('autostart', False, ParameterDescriptor(
+            description='START right after start-up', read_only=True)).value)
+        feed_values = {}
+        for f in fields(FeedParams):
+            lo, hi = f.metadata['range']
+            feed_values[f.name] = self._declare_float(
+                f'feeds.{f.name}', float(f.default), lo, hi,  # type: ignore[arg-type]
+                f'{f.metadata["description"]} [{f.metadata["unit"]}] ({f.metadata["source"]})')
+        # --- vehicle parameters
+        values: dict[str, Any] = {}
+        for name, default, desc in _sim_descriptors():
+            values[name] = self.declare_parameter(name, default, desc).value
+        try:
+            params = updated(SimParams(), values)
+            feed_params = FeedParams(**feed_values)
+        except (ParamError, ValueError) as err:
+            raise StartupError(f'{NODE_NAME}: {err}') from None
+        self._scenario: Scenario | None = None
+        initial = None
+        if scenario_path:
+            try:
+                self._scenario = load_scenario(scenario_path)
+            except (ScenarioError, OSError) as err:
+                raise StartupError(f'{NODE_NAME}: scenario {scenario_path}: {err}') from None
+            params = self._scenario.params
+            initial = self._scenario.initial
+        self._core = SimCore(params, initial, feed_params)
+        self._pending: SimParams | None = None
+        self._run_state = RUN_IDLE
+        self._inputs = convert.InputCheck(max_gear())
+        self._steps_per_output = max(int(round(1.0 / (self._out_rate * self._core.dt_s))), 1)
+        self._feed_every = max(int(round(self._out_rate / self._feeds_rate)), 1)
+        self._anchor_wall = time.monotonic()
+        self._anchor_steps = 0
+        self._dropped = 0
+        self._late_wakeups = 0
+        self._exit_requested = False
+        self._last_running_wake: float | None = None
+        self._stop = threading.Event()
+        # --- interfaces
+        self._pubs = {topic: self.create_publisher(_TYPES[topic], topic, 10)
+                      for topic, _ in FAST_TOPICS + FEED_TOPICS}
+        self._diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self.create_subscription(DriverInput, 'driver/input', self._on_driver, 10)
+        self.create_service(SimCommand, 'sim/command', self._on_command)
+        self.add_on_set_parameters_callback(self._on_set)
+        self.add_post_set_parameters_callback(self._post_set)
+        if self._scenario is not None:
+            self._sync_ros_params(self._core.params)
+        if autostart:
+            self._run_state = RUN_RUNNING
+        self._thread = threading.Thread(target=self._loop, name='sim-pacer', daemon=True)
+        self._thread.start()
+        self.get_logger().info(
+            f'{NODE_NAME}: IDLE; step {self._core.dt_s * 1e3:g} ms, output '
+            f'{self._out_rate:g} Hz, feeds {self._feeds_rate:g} Hz, '
+            f'{"real time" if self._realtime else "as fast as possible"}')
+
+    def _declare_float(self, name: str, default: float, lo: float, hi: float, text: str,
+                       read_only: bool = False) -> float:
+        d = ParameterDescriptor(
+            description=f'{text}; range {lo:g} .. {hi:g}; default {default:g}',
+            read_only=read_only,
+            floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi, step=0.0)])
+        return float(self.declare_parameter(name, float(default), d).value)
+
+    # ------------------------------------------------------------- pacing thread
+    def _loop(self) -> None:
+        period = 1.0 / self._out_rate
+        diag_period = 1.0 / self._diag_rate
+        next_t = time.monotonic()
+        k = 0
+        self._timing = _Timing(time.monotonic(), time.process_time(), 0.0, [], [])
+        next_diag = next_t + diag_period
+        while not self._stop.is_set():
+            if self._realtime:
+                delay = next_t - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+            wake = time.monotonic()
+            with self._lock:
+                n = self._advance(wake)
+                state = self._run_state
+                msgs = list(self._core.messages(state, k % self._feed_every == 0))
+            for topic, msg in msgs:
+                self._pubs[topic].publish(msg)
+            done = time.monotonic()
+            tm = self._timing
+            if self._realtime:
+                tm.lateness_s.append(done - next_t)
+            tm.substeps.append(n)
+            k += 1
+            if done >= next_diag:
+                self._publish_diagnostics(done)
+                next_diag += diag_period
+                if next_diag < done:
+                    next_diag = done + diag_period
+            if self._realtime:
+                next_t += period
+                if done - next_t > 0.5:      # stalled for > 0.5 s: resynchronise the grid
+                    self._late_wakeups += 1
+                    next_t = done
+            else:
+                next_t = done
+                time.sleep(0)                # let the executor thread take the GIL
+
+    def _advance(self, wake: float) -> int:
+        """Substeps due at ``wake`` while RUNNING (bounded catch-up; the rest dropped)."""
+        if self._run_state != RUN_RUNNING:
+            self._last_running_wake = None
+            return 0
+        core = self._core
+        if self._realtime:
+            due = int((wake - self._anchor_wall) / core.dt_s) + self._anchor_steps - core.steps
+        else:
+            due = self._steps_per_output
+        n = min(max(due, 0), self._max_catchup)
+        if due > n:
+            self._dropped += due - n
+            self._anchor_wall += (due - n) * core.dt_s   # the sim falls behind for good
+        driver = (self._scenario.driver.at
+                  if self._use_scenario_driver and self._scenario is not None else None)
+        t0 = core.vehicle.t_s
+        core.advance(n, driver)
+        tm = getattr(self, '_timing', None)
+        if tm is not None:
+            tm.running_sim_s += core.vehicle.t_s - t0
+            if self._last_running_wake is not None:
+                tm.running_wall_s += wake - self._last_running_wake
+        self._last_running_wake = wake
+        return n
+
+    def _set_anchor(self) -> None:
+        self._anchor_wall = time.monotonic()
+        self._anchor_steps = self._core.steps
+        self._last_running_wake = None
+
+    def _publish_diagnostics(self, now: float) -> None:
+        with self._lock:
+            tm = self._timing
+            wall = max(now - tm.t0_wall, 1e-9)
+            cpu = time.process_time() - tm.t0_cpu
+            sim_dt = tm.running_sim_s
+            running = self._run_state == RUN_RUNNING
+            rtf = sim_dt / tm.running_wall_s if running and tm.running_wall_s > 0 else 0.0
+            lat = tm.lateness_s
+            p50, p99 = _percentile(lat, 50), _percentile(lat, 99)
+            lmax = max(lat) if lat else 0.0
+            subs = tm.substeps
+            values = {
+                'run_state': RUN_NAMES[self._run_state],
+                'sim_time_s': f'{self._core.vehicle.t_s:.3f}',
+                'phase': self._core.vehicle.snapshot().phase.name,
+                'real_time_factor': f'{rtf:.4f}',
+                'lateness_p50_ms': f'{p50 * 1e3:.3f}',
+                'lateness_p99_ms': f'{p99 * 1e3:.3f}',
+                'lateness_max_ms': f'{lmax * 1e3:.3f}',
+                'outputs': str(len(subs)),
+                'substeps_mean': f'{sum(subs) / max(len(subs), 1):.2f}',
+                'substeps_max': str(max(subs) if subs else 0),
+                'steps_total': str(self._core.steps),
+                'dropped_steps_total': str(self._dropped),
+                'resyncs_total': str(self._late_wakeups),
+                'cpu_percent': f'{100.0 * cpu / wall:.1f}',
+                'wall_minus_sim_s':   # CLOCK_MONOTONIC of the current running segment
+                    f'{self._anchor_wall - self._anchor_steps * self._core.dt_s:.6f}',
+                'driver_input_received': str(self._inputs.received),
+                'driver_input_rejected': str(self._inputs.rejected),
+                'driver_input_clamped': str(self._inputs.clamped),
+                'driver_input_last_problem': self._inputs.last_problem,
+                'step_s': f'{self._core.dt_s:g}',
+                'output_rate_hz': f'{self._out_rate:g}',
+                'realtime': str(self._realtime).lower(),
+            }
+            self._timing = _Timing(now, time.process_time(), 0.0, [], [])
+        warn = []
+        if running and self._realtime and abs(rtf - 1.0) > 0.01:
+            warn.append(f'real-time factor {rtf:.3f}')
+        if p99 > 0.005:
+            warn.append(f'p99 lateness {p99 * 1e3:.1f} ms')
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
+            name=f'{self.get_name()}: timing', hardware_id='amphib_sim',
+            message='; '.join(warn) if warn else f'{values["run_state"]}, timing ok',
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = convert.stamp(self._core.vehicle.t_s)
+        self._diag_pub.publish(arr)
+
+    # ------------------------------------------------------------- driver input
+    def _on_driver(self, msg: DriverInput) -> None:
+        with self._lock:
+            res = self._inputs.check(msg.throttle, msg.brake, msg.steering,
+                                     msg.propulsion_mode, msg.gear)
+            if res is not None:
+                th, br, st, mode, gear = res
+                self._core.command = DriverCommand(throttle=th, brake=br, steering=st,
+                                                   mode=mode, gear=gear)
+                return
+            problem = self._inputs.last_problem
+        self.get_logger().warning(f'{NODE_NAME}: driver/input {problem}',
+                                  throttle_duration_sec=2.0)
+
+    # ------------------------------------------------------------- commands
+    def _on_command(self, req: SimCommand.Request,
+                    res: SimCommand.Response) -> SimCommand.Response:
+        with self._lock:
+            ok, reason = self._command(req.command, req.scenario_yaml)
+            res.success = ok
+            res.reason = reason
+            res.run_state = self._run_state
+        if ok:
+            self.get_logger().info(f'{NODE_NAME}: {reason}')
+        else:
+            self.get_logger().warning(f'{NODE_NAME}: {reason}')
+        return res
+
+    def _command(self, cmd: int, text: str) -> tuple[bool, str]:
+        state = RUN_NAMES[self._run_state]
+        if cmd == SimCommand.Request.START:
+            if self._run_state != RUN_IDLE:
+                return False, f'start refused: sim is {state}, not IDLE (RESUME or RESET)'
+            self._run_state = RUN_RUNNING
+            self._set_anchor()
+            return True, 'started: RUNNING'
+        if cmd == SimCommand.Request.PAUSE:
+            if self._run_state != RUN_RUNNING:
+                return False, f'pause refused: sim is {state}, not RUNNING'
+            self._run_state = RUN_PAUSED
+            return True, f'paused at t = {self._core.vehicle.t_s:.3f} s'
+        if cmd == SimCommand.Request.RESUME:
+            if self._run_state != RUN_PAUSED:
+                return False, f'resume refused: sim is {state}, not PAUSED'
+            self._run_state = RUN_RUNNING
+            self._set_anchor()
+            return True, 'resumed: RUNNING'
+        if cmd == SimCommand.Request.RESET:
+            applied = self._pending is not None
+            self._core.reset(self._pending)
+            self._pending = None
+            self._run_state = RUN_IDLE
+            return True, 'reset: IDLE at the initial conditions' + (
+                ' (pending parameter changes applied)' if applied else '')
+        if cmd == SimCommand.Request.EXIT:
+            self._exit_requested = True
+            self._run_state = RUN_IDLE
+            self.create_timer(0.05, self._exit_now)
+            return True, 'exiting'
+        if cmd == SimCommand.Request.LOAD_SCENARIO:
+            if self._run_state == RUN_RUNNING:
+                return False, 'load_scenario refused: sim is RUNNING, not IDLE or PAUSED ' \
+                              '(PAUSE or RESET first)'
+            if not text.strip():
+                return False, 'load_scenario refused: scenario_yaml is empty'
+            try:
+                scen = load_scenario(text if '\n' in text else text + '\n')
+            except (ScenarioError, OSError, ValueError) as err:
+                return False, f'load_scenario refused: {err}'
+            changed = self._sync_ros_params(scen.params)
+            self._scenario = scen
+            self._pending = None
+            self._core.reset(scen.params, scen.initial)
+            self._run_state = RUN_IDLE
+            return True, (f'loaded scenario {scen.name!r} ({changed} parameters changed); '
+                          'reset: IDLE at its initial conditions')
+        return False, f'unknown command {cmd} (START 0, PAUSE 1, RESUME 2, RESET 3, EXIT 4, ' \
+                      'LOAD_SCENARIO 5)'
+
+    def _exit_now(self) -> None:
+        raise SystemExit(0)
+
+    # ------------------------------------------------------------- parameters
+    def _sync_ros_params(self, params: SimParams) -> int:
+        """Make the ROS parameters show ``params`` (bypassing the change policy)."""
+        current = {p: self.get_parameter(p).value for p in self._specs}
+        new = flatten(params)
+        changes = [Parameter(k, value=v) for k, v in new.items() if current.get(k) != v]
+        if changes:
+            self._syncing = True
+            try:
+                self.set_parameters(changes)
+            finally:
+                self._syncing = False
+        return len(changes)
+
+    def _split(self, params: list[Parameter]) -> tuple[dict[str, Any], dict[str, Any], list]:
+        sim, feeds, other = {}, {}, []
+        for p in params:
+            if p.name in self._specs:
+                sim[p.name] = p.value
+            elif p.name.startswith('feeds.'):
+                feeds[p.name[len('feeds.'):]] = p.value
+            else:
+                other.append(p)
+        return sim, feeds, other
+
+    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        if getattr(self, '_syncing', False):
+            return SetParametersResult(successful=True)
+        sim, feeds, _ = self._split(params)
+        with self._lock:
+            base = self._pending or self._core.params
+            try:
+                updated(base, sim)
+                replace(self._core.feeds.params, **feeds)
+            except (ParamError, ValueError, TypeError) as err:
+                return SetParametersResult(successful=False, reason=str(err))
+            idle = self._run_state == RUN_IDLE
+        if sim and not idle:
+            names = ', '.join(sorted(sim))
+            return SetParametersResult(successful=True, reason=(
+                f'accepted; {names} applies at the next RESET (sim is '
+                f'{RUN_NAMES[self._run_state]})'))
+        return SetParametersResult(successful=True, reason='accepted')
+
+    def _post_set(self, params: list[Parameter]) -> None:
+        if getattr(self, '_syncing', False):
+            return
+        sim, feeds, other = self._split(params)
+        with self._lock:
+            if feeds:
+                self._core.feeds.params = replace(self._core.feeds.params, **feeds)
+            if sim:
+                base = self._pending or self._core.params
+                new = updated(base, sim)
+                if self._run_state == RUN_IDLE:
+                    self._core.reset(new)
+                    self._pending = None
+                else:
+                    self._pending = new
+            for p in other:
+                if p.name == 'realtime':
+                    self._realtime = bool(p.value)
+                    self._set_anchor()
+                elif p.name == 'max_catchup_steps':
+                    self._max_catchup = int(p.value)
+                elif p.name == 'use_scenario_driver':
+                    self._use_scenario_driver = bool(p.value)
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+
+
+def main(args: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if args is None else list(args)
+    if '--batch' in argv:
+        cut = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
+        sys.exit(batch_main(argv[:cut]))
+    rclpy.init(args=args)
+    try:
+        node = SimNode()
+    except StartupError as err:
+        print(str(err), file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(1)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.stop()
+        node.destroy_node()
+        rclpy.try_shutdown()
