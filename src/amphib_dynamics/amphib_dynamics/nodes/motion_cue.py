@@ -91,8 +91,8 @@ def fill_cue(msg: MotionCue, out: CueOutput) -> MotionCue:
 class MotionCueNode(Node):
     """Washout from the vehicle IMU to the motion platform command."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
         self.declare_parameter('rate_hz', 100.0, ParameterDescriptor(
             description='output rate [Hz] (read-only; the filters are discretised for it); '
                         'range [10, 1000]; default 100 Hz = the sim\'s output rate',

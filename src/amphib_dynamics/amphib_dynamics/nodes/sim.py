@@ -115,7 +115,8 @@ class SimCore:
 
     def reset(self, params: SimParams | None = None,
               initial: InitialConditions | None = None) -> None:
-        if params is not None and params is not self.params:
+        if params is not None and (params is not self.params
+                                   or params is not self.vehicle.params):
             self.params = params
             self.vehicle = AmphibVehicle(params, initial or self.initial)
         if initial is not None:
@@ -124,6 +125,22 @@ class SimCore:
         self.feeds.reset()
         self.steps = 0
         self.phases_reached = [Phase.LAND.name]
+
+    def apply_live(self, params: SimParams) -> None:
+        """Swap in parameters that do not need a reset, keeping the vehicle's state.
+
+        AmphibVehicle (contract C) has no public way to change parameters in motion; its
+        constants are derived in ``_setup()`` from ``params`` and its state lives apart, so
+        re-deriving them is what a change without ``needs_reset`` means. Falls back to
+        keeping the change for the next reset if the vehicle ever lacks ``_setup``.
+        """
+        self.params = params
+        setup = getattr(self.vehicle, 'set_params', None)
+        if callable(setup):
+            setup(params)
+        elif callable(getattr(self.vehicle, '_setup', None)):
+            self.vehicle.params = params
+            self.vehicle._setup()
 
     def advance(self, n: int, driver: Callable[[float], DriverCommand] | None = None) -> None:
         """``n`` fixed steps; ``driver(t_s)`` (a scenario profile) or the held command."""
@@ -291,8 +308,8 @@ def _sim_descriptors() -> list[tuple[str, Any, ParameterDescriptor]]:
 class SimNode(Node):
     """The live simulator (contract G)."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
         self._lock = threading.RLock()
         self._specs = {s.name: s for s in param_specs()}
         # --- own parameters
@@ -346,7 +363,6 @@ class SimNode(Node):
             params = self._scenario.params
             initial = self._scenario.initial
         self._core = SimCore(params, initial, feed_params)
-        self._pending: SimParams | None = None
         self._run_state = RUN_IDLE
         self._inputs = convert.InputCheck(max_gear())
         self._steps_per_output = max(int(round(1.0 / (self._out_rate * self._core.dt_s))), 1)
@@ -556,12 +572,9 @@ class SimNode(Node):
             self._set_anchor()
             return True, 'resumed: RUNNING'
         if cmd == SimCommand.Request.RESET:
-            applied = self._pending is not None
-            self._core.reset(self._pending)
-            self._pending = None
+            self._core.reset()
             self._run_state = RUN_IDLE
-            return True, 'reset: IDLE at the initial conditions' + (
-                ' (pending parameter changes applied)' if applied else '')
+            return True, 'reset: IDLE at the initial conditions'
         if cmd == SimCommand.Request.EXIT:
             self._exit_requested = True
             self._run_state = RUN_IDLE
@@ -579,7 +592,6 @@ class SimNode(Node):
                 return False, f'load_scenario refused: {err}'
             changed = self._sync_ros_params(scen.params)
             self._scenario = scen
-            self._pending = None
             self._core.reset(scen.params, scen.initial)
             self._run_state = RUN_IDLE
             return True, (f'loaded scenario {scen.name!r} ({changed} parameters changed); '
@@ -616,23 +628,28 @@ class SimNode(Node):
         return sim, feeds, other
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        """Validate the whole set (atomic); a needs-reset change is refused unless IDLE.
+
+        rclpy drops the reason of a *successful* result, so "needs a reset" is said by
+        refusing the change while RUNNING/PAUSED (the shown parameter then never differs
+        from what the vehicle uses).
+        """
         if getattr(self, '_syncing', False):
             return SetParametersResult(successful=True)
         sim, feeds, _ = self._split(params)
         with self._lock:
-            base = self._pending or self._core.params
             try:
-                updated(base, sim)
+                updated(self._core.params, sim)
                 replace(self._core.feeds.params, **feeds)
             except (ParamError, ValueError, TypeError) as err:
                 return SetParametersResult(successful=False, reason=str(err))
-            idle = self._run_state == RUN_IDLE
-        if sim and not idle:
-            names = ', '.join(sorted(sim))
-            return SetParametersResult(successful=True, reason=(
-                f'accepted; {names} applies at the next RESET (sim is '
-                f'{RUN_NAMES[self._run_state]})'))
-        return SetParametersResult(successful=True, reason='accepted')
+            state = self._run_state
+        reset_needed = sorted(k for k in sim if self._specs[k].needs_reset)
+        if reset_needed and state != RUN_IDLE:
+            return SetParametersResult(successful=False, reason=(
+                f'{", ".join(reset_needed)}: needs a reset; the sim is {RUN_NAMES[state]}: '
+                'send RESET, then set it while IDLE'))
+        return SetParametersResult(successful=True)
 
     def _post_set(self, params: list[Parameter]) -> None:
         if getattr(self, '_syncing', False):
@@ -642,13 +659,11 @@ class SimNode(Node):
             if feeds:
                 self._core.feeds.params = replace(self._core.feeds.params, **feeds)
             if sim:
-                base = self._pending or self._core.params
-                new = updated(base, sim)
+                new = updated(self._core.params, sim)
                 if self._run_state == RUN_IDLE:
                     self._core.reset(new)
-                    self._pending = None
                 else:
-                    self._pending = new
+                    self._core.apply_live(new)
             for p in other:
                 if p.name == 'realtime':
                     self._realtime = bool(p.value)

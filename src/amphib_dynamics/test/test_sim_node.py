@@ -1,0 +1,195 @@
+"""In-process tests of the ``sim`` node: command state machine, parameters, driver input."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+import math
+from pathlib import Path
+import threading
+import time
+
+from amphib_msgs.msg import DriverInput
+from amphib_msgs.srv import SimCommand
+from diagnostic_msgs.msg import DiagnosticArray
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.exceptions import ParameterNotDeclaredException
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from amphib_dynamics.nodes.sim import RUN_IDLE, RUN_PAUSED, RUN_RUNNING, SimNode
+from amphib_dynamics.scenario import default_scenario_path
+
+CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'ramp_entry.yaml'
+Req = SimCommand.Request
+
+
+def wait_for(pred: Callable[[], bool], timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if pred():
+            return
+        time.sleep(0.01)
+    pytest.fail(f'timed out after {timeout_s} s waiting for {what}')
+
+
+class Rig:
+    """A SimNode and a client node spun by a background executor in a private context."""
+
+    def __init__(self, overrides: list[Parameter] | None = None):
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.sim = SimNode(context=self.context, parameter_overrides=overrides or [])
+        self.client_node = Node('sim_test_client', context=self.context)
+        self.cli = self.client_node.create_client(SimCommand, 'sim/command')
+        self.driver = self.client_node.create_publisher(DriverInput, 'driver/input', 10)
+        self.diags: list[DiagnosticArray] = []
+        self.client_node.create_subscription(DiagnosticArray, 'diagnostics',
+                                             self.diags.append, 10)
+        self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+        self.executor.add_node(self.sim)
+        self.executor.add_node(self.client_node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+        assert self.cli.wait_for_service(timeout_sec=10.0), 'sim/command not available'
+
+    def command(self, cmd: int, yaml_text: str = '') -> SimCommand.Response:
+        res = self.cli.call(Req(command=cmd, scenario_yaml=yaml_text), timeout_sec=10.0)
+        assert res is not None, 'no response from sim/command'
+        return res
+
+    def close(self) -> None:
+        self.sim.stop()
+        self.executor.shutdown(timeout_sec=2.0)
+        self.sim.destroy_node()
+        self.client_node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def rig() -> Iterator[Rig]:
+    r = Rig([Parameter('scenario', value=str(CONFIG)),
+             Parameter('use_scenario_driver', value=True)])
+    yield r
+    r.close()
+
+
+def test_command_state_machine_refuses_with_reasons_and_time_only_runs_when_running(
+        rig: Rig) -> None:
+    res = rig.command(Req.RESUME)
+    assert not res.success and res.reason == 'resume refused: sim is IDLE, not PAUSED'
+    assert res.run_state == RUN_IDLE
+    assert not rig.command(Req.PAUSE).success
+    t_idle = rig.sim._core.vehicle.t_s
+    assert t_idle == 0.0
+    res = rig.command(Req.START)
+    assert res.success and res.run_state == RUN_RUNNING
+    res = rig.command(Req.START)
+    assert not res.success and 'RUNNING' in res.reason and res.run_state == RUN_RUNNING
+    wait_for(lambda: rig.sim._core.vehicle.t_s > 0.3, 5.0, 'sim time to advance')
+    res = rig.command(Req.LOAD_SCENARIO, CONFIG.read_text())
+    assert not res.success and 'RUNNING' in res.reason
+    res = rig.command(Req.PAUSE)
+    assert res.success and res.run_state == RUN_PAUSED
+    t_paused = rig.sim._core.vehicle.t_s
+    time.sleep(0.2)    # time must NOT advance while paused (checking a negative needs a wait)
+    assert rig.sim._core.vehicle.t_s == t_paused
+    res = rig.command(Req.LOAD_SCENARIO, 'name: x\nbogus_key: 3\n')
+    assert not res.success and 'bogus_key' in res.reason and res.run_state == RUN_PAUSED
+    res = rig.command(Req.RESUME)
+    assert res.success and res.run_state == RUN_RUNNING
+    wait_for(lambda: rig.sim._core.vehicle.t_s > t_paused + 0.1, 5.0, 'time after resume')
+    res = rig.command(Req.RESET)
+    assert res.success and res.run_state == RUN_IDLE
+    assert rig.sim._core.vehicle.t_s == 0.0
+    assert rig.command(99).success is False
+
+
+def test_load_scenario_applies_parameters_and_shows_them_as_ros_parameters(rig: Rig) -> None:
+    text = CONFIG.read_text().replace('slope_rad: 0.2618', 'slope_rad: 0.3')
+    assert 'slope_rad: 0.3,' in text
+    res = rig.command(Req.LOAD_SCENARIO, text)
+    assert res.success, res.reason
+    assert rig.sim.get_parameter('ramp.slope_rad').value == pytest.approx(0.3)
+    assert rig.sim._core.params.ramp.slope_rad == pytest.approx(0.3)
+
+
+def test_invalid_parameters_rejected_atomically_with_reason(rig: Rig) -> None:
+    mass = rig.sim.get_parameter('vehicle.mass_kg').value
+    res = rig.sim.set_parameters_atomically([
+        Parameter('vehicle.cg_height_m', value=1.3),
+        Parameter('vehicle.mass_kg', value=-5.0)])
+    assert not res.successful
+    assert 'mass_kg' in res.reason
+    assert rig.sim.get_parameter('vehicle.mass_kg').value == mass
+    assert rig.sim.get_parameter('vehicle.cg_height_m').value != 1.3
+    # a cross-field check: the ramp must reach the water
+    length = rig.sim.get_parameter('ramp.length_m').value
+    res = rig.sim.set_parameters([Parameter('ramp.waterline_distance_m', value=length + 1.0)])[0]
+    assert not res.successful and 'waterline_distance_m' in res.reason
+    # a unit-less / unknown name is not declared at all: rclpy refuses it
+    with pytest.raises(ParameterNotDeclaredException):
+        rig.sim.set_parameters([Parameter('vehicle.mass', value=1.0)])
+
+
+def test_parameter_needing_reset_refused_while_running_others_apply_live(rig: Rig) -> None:
+    # IDLE: applied at once
+    assert rig.sim.set_parameters([Parameter('vehicle.mass_kg', value=24000.0)])[0].successful
+    assert rig.sim._core.params.vehicle.mass_kg == 24000.0
+    assert rig.sim._core.vehicle.params.vehicle.mass_kg == 24000.0
+    rig.command(Req.START)
+    res = rig.sim.set_parameters([Parameter('vehicle.mass_kg', value=26000.0)])[0]
+    assert not res.successful and 'needs a reset' in res.reason and 'RUNNING' in res.reason
+    assert rig.sim.get_parameter('vehicle.mass_kg').value == 24000.0
+    live = next(s for s in rig.sim._specs.values()
+                if not s.needs_reset and s.type is float and s.lo is not None
+                and s.hi is not None and s.lo < s.hi and s.default != s.hi)
+    wait_for(lambda: rig.sim._core.vehicle.t_s > 0.1, 5.0, 'running')
+    t_before = rig.sim._core.vehicle.t_s
+    res = rig.sim.set_parameters([Parameter(live.name, value=float(live.hi))])[0]
+    assert res.successful, res.reason
+    group, field = live.name.split('.')
+    assert getattr(getattr(rig.sim._core.vehicle.params, group), field) == live.hi
+    assert rig.sim._core.vehicle.t_s >= t_before      # state kept: no reset
+    assert rig.command(Req.RESET).success
+    assert rig.sim.set_parameters([Parameter('vehicle.mass_kg', value=26000.0)])[0].successful
+
+
+def test_driver_input_sanitised_and_counted_never_propagated(rig: Rig) -> None:
+    wait_for(lambda: rig.client_node.count_subscribers('driver/input') > 0, 5.0, 'discovery')
+    good = DriverInput(throttle=0.4, brake=0.0, steering=0.1, propulsion_mode=0, gear=1)
+    bad = [DriverInput(throttle=math.nan, gear=1), DriverInput(steering=math.inf, gear=1),
+           DriverInput(brake=-math.inf, gear=1), DriverInput(propulsion_mode=9, gear=1)]
+    clamp = DriverInput(throttle=3.0, brake=0.0, steering=-7.0, gear=12)
+    rig.driver.publish(good)
+    wait_for(lambda: rig.sim._inputs.received >= 1, 5.0, 'first driver input')
+    for m in bad:
+        rig.driver.publish(m)
+    rig.driver.publish(clamp)
+    wait_for(lambda: rig.sim._inputs.received >= 6, 5.0, 'all driver inputs')
+    assert rig.sim._inputs.rejected == 4
+    assert rig.sim._inputs.clamped == 1
+    cmd = rig.sim._core.command
+    assert (cmd.throttle, cmd.steering, cmd.gear) == (1.0, -1.0, 5)
+    assert all(math.isfinite(v) for v in (cmd.throttle, cmd.brake, cmd.steering))
+    # run with the sanitised command: the state stays finite
+    rig.sim.set_parameters([Parameter('use_scenario_driver', value=False)])
+    rig.command(Req.START)
+    wait_for(lambda: rig.sim._core.vehicle.t_s > 0.2, 5.0, 'sim to run')
+    snap = rig.sim._core.vehicle.snapshot()
+    assert all(math.isfinite(v) for v in snap.position_m + snap.velocity_body_mps)
+
+    def reported() -> bool:
+        for arr in rig.diags:
+            values = {kv.key: kv.value for kv in arr.status[0].values}
+            if values.get('driver_input_rejected') == '4' and \
+                    values.get('driver_input_clamped') == '1':
+                return True
+        return False
+    wait_for(reported, 5.0, 'diagnostics reporting the driver-input counters')
+
+
+def test_default_scenario_path_exists() -> None:
+    assert default_scenario_path().exists()
