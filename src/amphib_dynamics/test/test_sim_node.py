@@ -8,8 +8,6 @@ from pathlib import Path
 import threading
 import time
 
-from amphib_msgs.msg import DriverInput
-from amphib_msgs.srv import SimCommand
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 import rclpy
@@ -21,6 +19,8 @@ from rclpy.parameter import Parameter
 
 from amphib_dynamics.nodes.sim import RUN_IDLE, RUN_PAUSED, RUN_RUNNING, SimNode
 from amphib_dynamics.scenario import default_scenario_path
+from amphib_msgs.msg import DriverInput
+from amphib_msgs.srv import SimCommand
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'ramp_entry.yaml'
 Req = SimCommand.Request
