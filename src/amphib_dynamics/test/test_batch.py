@@ -1,0 +1,108 @@
+"""``sim --batch``: the MCAP decodes with mcap_ros2's own decoder, right topics/counts/stamps."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+import math
+from pathlib import Path
+import subprocess
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import pytest
+
+from amphib_dynamics.nodes.sim import batch_main
+from amphib_dynamics.scenario import load_scenario
+from amphib_dynamics.vehicle import AmphibVehicle
+
+ROOT = Path(__file__).resolve().parents[3]
+CONFIG = ROOT / 'src' / 'amphib_dynamics' / 'config' / 'ramp_entry.yaml'
+FAST = ['/clock', '/vehicle/odom', '/imu/data', '/vehicle/state', '/visual/pose']
+FEEDS = ['/sound/cue', '/cockpit/instruments']
+
+
+def _scenario_without_record(tmp_path: Path) -> Path:
+    text = CONFIG.read_text().split('record:')[0]
+    path = tmp_path / 'scen.yaml'
+    path.write_text(text)
+    return path
+
+
+def _decode(path: Path) -> dict[str, list[tuple[int, object]]]:
+    out: dict[str, list[tuple[int, object]]] = defaultdict(list)
+    with open(path, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == 'ros2'
+        for _schema, channel, message, decoded in reader.iter_decoded_messages():
+            assert channel.message_encoding == 'cdr'
+            out[channel.topic].append((message.log_time, decoded))
+    return out
+
+
+def test_batch_mcap_has_all_topics_counts_and_sim_time_stamps(tmp_path: Path, capsys) -> None:
+    out = tmp_path / 'run.mcap'
+    duration = 3.0
+    rc = batch_main(['--batch', str(_scenario_without_record(tmp_path)),
+                     '--duration', str(duration), '--record', str(out)])
+    assert rc == 0
+    line = capsys.readouterr().out.strip()
+    assert line.startswith('sim --batch: ramp_entry:') and '\n' not in line
+    msgs = _decode(out)
+    assert sorted(msgs) == sorted(FAST + FEEDS)
+    n_fast = int(round(duration * 100)) + 1          # t = 0, 0.01, ..., 3.00
+    for topic in FAST:
+        assert len(msgs[topic]) == n_fast, topic
+    for topic in FEEDS:
+        assert len(msgs[topic]) == math.ceil(n_fast / 5), topic
+    # sim-time stamps: log time == header stamp == k * 10 ms, and /clock agrees
+    for topic in FAST[1:] + FEEDS:
+        for k, (log_ns, m) in enumerate(msgs[topic]):
+            st = m.header.stamp
+            stamp_ns = st.sec * 1_000_000_000 + st.nanosec
+            assert stamp_ns == log_ns
+            step = 10_000_000 if topic in FAST else 50_000_000
+            assert log_ns == k * step, topic
+    clock = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in msgs['/clock']]
+    assert clock == [k * 10_000_000 for k in range(n_fast)]
+    states = [m for _, m in msgs['/vehicle/state']]
+    assert all(s.run_state == 1 and s.phase_name == 'LAND' for s in states)
+    assert states[-1].sim_time == pytest.approx(duration)
+    assert {m.header.frame_id for _, m in msgs['/imu/data']} == {'imu_link'}
+    assert {m.child_frame_id for _, m in msgs['/vehicle/odom']} == {'base_link'}
+
+
+def test_batch_runs_the_same_dynamics_as_the_vehicle(tmp_path: Path) -> None:
+    """The batch output equals an independent AmphibVehicle run of the scenario's driver."""
+    out = tmp_path / 'run.mcap'
+    duration = 4.0
+    scen = load_scenario(CONFIG)
+    assert batch_main(['--batch', str(CONFIG), '--duration', str(duration),
+                       '--record', str(out)]) == 0
+    msgs = _decode(out)
+    assert sorted(msgs) == sorted('/' + t for t in scen.record_topics or ())
+    veh = AmphibVehicle(scen.params, scen.initial)
+    dt = scen.params.solver.dt_s
+    for _ in range(int(round(duration / dt))):
+        veh.step(dt, scen.driver.at(veh.t_s))
+    snap = veh.snapshot()
+    odom = msgs['/vehicle/odom'][-1][1]
+    assert odom.pose.pose.position.x == pytest.approx(snap.position_m[0], abs=1e-9)
+    assert odom.pose.pose.position.x > scen.initial.x_m + 0.5      # it did drive
+    imu = msgs['/imu/data'][-1][1]
+    assert imu.linear_acceleration.x == pytest.approx(snap.specific_force_body_mps2[0])
+    state = msgs['/vehicle/state'][-1][1]
+    assert state.traction == pytest.approx(snap.forces.traction)
+
+
+def test_bad_scenario_gives_one_line_and_exit_1(tmp_path: Path) -> None:
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('name: x\nduration_s: 2\nbogus_key: 1\n')
+    exe = ROOT / 'install' / 'amphib_dynamics' / 'lib' / 'amphib_dynamics' / 'sim'
+    if not exe.exists():
+        pytest.fail(f'{exe} not found: run scripts/setup.sh')
+    res = subprocess.run([str(exe), '--batch', str(bad), '--record', str(tmp_path / 'o.mcap')],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 1
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'bogus_key' in lines[0], res.stderr
+    assert 'Traceback' not in res.stderr
