@@ -1,0 +1,157 @@
+"""sim and motion_cue as real processes over loopback DDS (contract G).
+
+START through ``sim/command`` makes the odometry move; the motion cue stays inside the
+platform workspace; killing the sim makes motion_cue go stale and return to neutral; EXIT
+ends the sim with status 0. Every wait is a timeout on a condition, never a fixed sleep.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+import math
+from pathlib import Path
+import signal
+import time
+
+from nav_msgs.msg import Odometry
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from amphib_dynamics.cueing import CueingParams
+from amphib_msgs.msg import MotionCue
+from amphib_msgs.srv import SimCommand
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / 'src' / 'amphib_dynamics' / 'config' / 'ramp_entry.yaml'
+
+
+class Probe:
+    """A client node in its own context, in the test's ROS domain."""
+
+    def __init__(self, domain_id: int):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = Node('graph_probe', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.odom: list[Odometry] = []
+        self.cues: list[tuple[float, MotionCue]] = []
+        self.node.create_subscription(Odometry, 'vehicle/odom', self.odom.append, 10)
+        self.node.create_subscription(
+            MotionCue, 'motion/cue', lambda m: self.cues.append((time.monotonic(), m)), 100)
+        self.cli = self.node.create_client(SimCommand, 'sim/command')
+
+    def spin_until(self, pred: Callable[[], bool], timeout_s: float, what: str) -> None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.02)
+            if pred():
+                return
+        pytest.fail(f'timed out after {timeout_s} s waiting for {what}')
+
+    def command(self, cmd: int) -> SimCommand.Response:
+        fut = self.cli.call_async(SimCommand.Request(command=cmd))
+        self.spin_until(fut.done, 10.0, f'reply to command {cmd}')
+        res = fut.result()
+        assert res is not None
+        return res
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def _rpy(q) -> tuple[float, float, float]:
+    roll = math.atan2(2 * (q.w * q.x + q.y * q.z), 1 - 2 * (q.x * q.x + q.y * q.y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (q.w * q.y - q.z * q.x))))
+    yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+    return roll, pitch, yaw
+
+
+def _within_limits(m: MotionCue, p: CueingParams) -> list[str]:
+    tol = 1e-6
+    bad = []
+    checks = [
+        ('position', (m.pose.position.x, m.pose.position.y, m.pose.position.z),
+         p.position_limit_m),
+        ('angle', _rpy(m.pose.orientation), p.angle_limit_rad),
+        ('velocity', (m.velocity.linear.x, m.velocity.linear.y, m.velocity.linear.z),
+         p.velocity_limit_mps),
+        ('rate', (m.velocity.angular.x, m.velocity.angular.y, m.velocity.angular.z),
+         p.angular_rate_limit_rps),
+        ('acceleration', (m.acceleration.x, m.acceleration.y, m.acceleration.z),
+         p.acceleration_limit_mps2),
+    ]
+    for name, vals, lims in checks:
+        for v, lim in zip(vals, lims):
+            if not abs(v) <= lim * (1 + tol):
+                bad.append(f'{name} {v} > {lim}')
+    return bad
+
+
+@pytest.fixture
+def probe(ros_env: dict[str, str]):
+    p = Probe(int(ros_env['ROS_DOMAIN_ID']))
+    yield p
+    p.close()
+
+
+def test_sim_and_motion_cue_graph(launch, probe: Probe) -> None:
+    sim = launch('amphib_dynamics', 'sim', '--ros-args', '-p', f'scenario:={SCENARIO}',
+                 '-p', 'use_scenario_driver:=true')
+    launch('amphib_dynamics', 'motion_cue')
+    assert probe.cli.wait_for_service(timeout_sec=20.0), 'sim/command never appeared'
+    probe.spin_until(lambda: len(probe.odom) > 5 and len(probe.cues) > 5, 20.0,
+                     'odometry and motion cues')
+    # IDLE: time does not advance, the vehicle stays put
+    x0 = probe.odom[-1].pose.pose.position.x
+    res = probe.command(SimCommand.Request.RESUME)
+    assert not res.success and 'not PAUSED' in res.reason
+    t_start = time.monotonic()
+    res = probe.command(SimCommand.Request.START)
+    assert res.success, res.reason
+    # START takes effect quickly (< 100 ms of sim time after the reply, plus transport)
+    probe.spin_until(lambda: probe.odom[-1].header.stamp.nanosec > 0 or
+                     probe.odom[-1].header.stamp.sec > 0, 5.0, 'time to advance')
+    assert time.monotonic() - t_start < 2.0
+    probe.spin_until(lambda: probe.odom[-1].pose.pose.position.x > x0 + 0.5, 20.0,
+                     'odometry to move after START')
+    # motion cue: fresh and inside the workspace while the vehicle drives
+    n0 = len(probe.cues)
+    probe.spin_until(lambda: len(probe.cues) > n0 + 150, 20.0, '1.5 s of motion cues')
+    params = CueingParams()
+    driving = [m for _, m in probe.cues[n0:]]
+    assert not any(m.stale for m in driving[10:])
+    assert max(m.workspace_usage for m in driving) > 0.0
+    problems = [p for m in probe.cues for p in _within_limits(m[1], params)]
+    assert not problems, problems[:5]
+    # kill the sim: motion_cue goes stale, then smoothly back to neutral
+    sim.signal(signal.SIGKILL)
+    t_kill = time.monotonic()
+    probe.spin_until(lambda: probe.cues[-1][1].stale, 10.0, 'motion cue to go stale')
+    bound = params.neutral_time_bound_s()
+
+    def neutral() -> bool:
+        m = probe.cues[-1][1]
+        pos = (m.pose.position.x, m.pose.position.y, m.pose.position.z)
+        return m.stale and all(abs(v) <= 1e-3 * lim for v, lim in
+                               zip(pos + _rpy(m.pose.orientation),
+                                   params.position_limit_m + params.angle_limit_rad))
+    probe.spin_until(neutral, bound + 10.0, 'platform back at neutral')
+    after = [m for t, m in probe.cues if t > t_kill]
+    problems = [p for m in after for p in _within_limits(m, params)]
+    assert not problems, problems[:5]
+
+
+def test_exit_command_ends_the_sim_with_status_0(launch, probe: Probe) -> None:
+    sim = launch('amphib_dynamics', 'sim')
+    assert probe.cli.wait_for_service(timeout_sec=20.0)
+    res = probe.command(SimCommand.Request.EXIT)
+    assert res.success
+    deadline = time.monotonic() + 10.0
+    while sim.popen.poll() is None and time.monotonic() < deadline:
+        probe.executor.spin_once(timeout_sec=0.05)
+    assert sim.popen.poll() == 0, sim.stderr
