@@ -370,7 +370,7 @@ class SimNode(Node):
         self._anchor_wall = time.monotonic()
         self._anchor_steps = 0
         self._dropped = 0
-        self._late_wakeups = 0
+        self._skipped_outputs = 0
         self._exit_requested = False
         self._last_running_wake: float | None = None
         self._stop = threading.Event()
@@ -403,20 +403,36 @@ class SimNode(Node):
 
     # ------------------------------------------------------------- pacing thread
     def _loop(self) -> None:
+        """Output grid ``next_t`` (one period apart); each tick advances the sim to it.
+
+        The sim time of an output is the grid instant it belongs to (the anchor is put on
+        the grid at START/RESUME), so stamps are multiples of the output period and
+        ``stamp + wall_minus_sim_s`` is the instant it was due; lateness = publication
+        finished minus that instant. A wake-up later than a whole period skips the missed
+        grid points and integrates up to the latest one with extra substeps (bounded by
+        ``max_catchup_steps``; beyond: dropped and counted).
+        """
         period = 1.0 / self._out_rate
+        self._period = period
         diag_period = 1.0 / self._diag_rate
-        next_t = time.monotonic()
+        self._next_t = time.monotonic()
         k = 0
         self._timing = _Timing(time.monotonic(), time.process_time(), 0.0, [], [])
-        next_diag = next_t + diag_period
+        next_diag = self._next_t + diag_period
         while not self._stop.is_set():
             if self._realtime:
-                delay = next_t - time.monotonic()
+                delay = self._next_t - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
             wake = time.monotonic()
             with self._lock:
-                n = self._advance(wake)
+                if self._realtime:
+                    behind = int((wake - self._next_t) / period)
+                    if behind > 0:                    # late by whole periods: skip them
+                        self._next_t += behind * period
+                        self._skipped_outputs += behind
+                due_at = self._next_t
+                n = self._advance(due_at)
                 state = self._run_state
                 msgs = list(self._core.messages(state, k % self._feed_every == 0))
             for topic, msg in msgs:
@@ -424,7 +440,7 @@ class SimNode(Node):
             done = time.monotonic()
             tm = self._timing
             if self._realtime:
-                tm.lateness_s.append(done - next_t)
+                tm.lateness_s.append(done - due_at)
             tm.substeps.append(n)
             k += 1
             if done >= next_diag:
@@ -432,23 +448,23 @@ class SimNode(Node):
                 next_diag += diag_period
                 if next_diag < done:
                     next_diag = done + diag_period
-            if self._realtime:
-                next_t += period
-                if done - next_t > 0.5:      # stalled for > 0.5 s: resynchronise the grid
-                    self._late_wakeups += 1
-                    next_t = done
-            else:
-                next_t = done
+            with self._lock:
+                if self._realtime:
+                    self._next_t = due_at + period
+                else:
+                    self._next_t = done
+            if not self._realtime:
                 time.sleep(0)                # let the executor thread take the GIL
 
-    def _advance(self, wake: float) -> int:
-        """Substeps due at ``wake`` while RUNNING (bounded catch-up; the rest dropped)."""
+    def _advance(self, due_at: float) -> int:
+        """Substeps that bring the sim to the grid instant ``due_at`` (bounded catch-up)."""
         if self._run_state != RUN_RUNNING:
             self._last_running_wake = None
             return 0
         core = self._core
         if self._realtime:
-            due = int((wake - self._anchor_wall) / core.dt_s) + self._anchor_steps - core.steps
+            due = int(round((due_at - self._anchor_wall) / core.dt_s)) + self._anchor_steps \
+                - core.steps
         else:
             due = self._steps_per_output
         n = min(max(due, 0), self._max_catchup)
@@ -463,12 +479,19 @@ class SimNode(Node):
         if tm is not None:
             tm.running_sim_s += core.vehicle.t_s - t0
             if self._last_running_wake is not None:
-                tm.running_wall_s += wake - self._last_running_wake
-        self._last_running_wake = wake
+                tm.running_wall_s += due_at - self._last_running_wake
+        self._last_running_wake = due_at
         return n
 
     def _set_anchor(self) -> None:
-        self._anchor_wall = time.monotonic()
+        """Running from now on: sim time continues at the next output grid instant."""
+        nxt = getattr(self, '_next_t', None)
+        now = time.monotonic()
+        if nxt is None or not self._realtime:
+            nxt = now
+        elif nxt < now:
+            nxt += math.ceil((now - nxt) / self._period) * self._period
+        self._anchor_wall = nxt
         self._anchor_steps = self._core.steps
         self._last_running_wake = None
 
@@ -497,7 +520,7 @@ class SimNode(Node):
                 'substeps_max': str(max(subs) if subs else 0),
                 'steps_total': str(self._core.steps),
                 'dropped_steps_total': str(self._dropped),
-                'resyncs_total': str(self._late_wakeups),
+                'skipped_outputs_total': str(self._skipped_outputs),
                 'cpu_percent': f'{100.0 * cpu / wall:.1f}',
                 'wall_minus_sim_s':   # CLOCK_MONOTONIC of the current running segment
                     f'{self._anchor_wall - self._anchor_steps * self._core.dt_s:.6f}',

@@ -1,0 +1,181 @@
+#!/usr/bin/env python3
+"""Benchmark of the live graph: sim at 1 kHz internal / 100 Hz output, and motion_cue.
+
+Starts ``sim`` (default ramp-entry scenario, its driver profile) and ``motion_cue`` as real
+processes on loopback DDS in a private ROS domain, sends START, listens for ``--duration``
+seconds and reports:
+
+* real-time factor (sim time advanced / wall time, from the sim's diagnostics windows and
+  end to end from the IMU stamps);
+* publish lateness: the sim's own (publication finished minus the scheduled output instant,
+  per diagnostics window: median of the p50s, max of the p99s) and as received here
+  (receive time minus the scheduled wall instant of the sample: ``stamp + wall_minus_sim``);
+* dropped steps, substeps, CPU of the sim and motion_cue processes (from /proc);
+* sim -> motion_cue -> platform latency, stamp-based: a MotionCue carries the stamp of the
+  IMU sample it renders; latency = its receive time minus that sample's scheduled instant
+  (end to end), and minus the IMU's receive time here (the motion_cue hop alone).
+
+Usage: ``scripts/bench_sim.py [--duration 60] [--json out.json]`` (after scripts/setup.sh;
+source scripts/env.sh first). Numbers measured on a shared machine are provisional.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+import random
+import signal
+import statistics
+import subprocess
+import sys
+import time
+
+ROOT = Path(__file__).resolve().parents[1]
+LIB = ROOT / 'install' / 'amphib_dynamics' / 'lib' / 'amphib_dynamics'
+SCENARIO = ROOT / 'src' / 'amphib_dynamics' / 'config' / 'ramp_entry.yaml'
+
+
+def _cpu_s(pid: int) -> float:
+    """utime + stime of a process and its children that were waited for (s)."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    ticks = os.sysconf('SC_CLK_TCK')
+    return (int(fields[11]) + int(fields[12])) / ticks
+
+
+def _pct(values: list[float], q: float) -> float:
+    if not values:
+        return float('nan')
+    s = sorted(values)
+    return s[min(int(q / 100.0 * len(s)), len(s) - 1)]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--duration', type=float, default=60.0, help='seconds of RUNNING (60)')
+    ap.add_argument('--json', type=Path, default=None, help='also write the results here')
+    args = ap.parse_args()
+    if not (LIB / 'sim').exists():
+        print(f'bench_sim: {LIB / "sim"} not found: run scripts/setup.sh', file=sys.stderr)
+        return 1
+    domain = random.SystemRandom().randrange(101, 231)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               PYTHONUNBUFFERED='1')
+    os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+
+    import rclpy  # noqa: PLC0415 (after the domain is chosen)
+    from amphib_msgs.msg import MotionCue  # noqa: PLC0415
+    from amphib_msgs.srv import SimCommand  # noqa: PLC0415
+    from diagnostic_msgs.msg import DiagnosticArray  # noqa: PLC0415
+    from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
+    from rclpy.node import Node  # noqa: PLC0415
+    from sensor_msgs.msg import Imu  # noqa: PLC0415
+
+    procs = []
+    log = Path(os.environ.get('TMPDIR', '/tmp'))
+    for exe, extra in (('sim', ['-p', f'scenario:={SCENARIO}', '-p', 'use_scenario_driver:=true']),
+                       ('motion_cue', [])):
+        err = open(log / f'bench_sim_{exe}.err', 'wb')
+        procs.append(subprocess.Popen([str(LIB / exe), '--ros-args', *extra], env=env,
+                                      stdout=subprocess.DEVNULL, stderr=err,
+                                      start_new_session=True))
+    rclpy.init()
+    node = Node('bench_sim')
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    imu_rx: dict[int, float] = {}
+    cue_rx: list[tuple[int, float, bool]] = []
+    diags: list[dict[str, str]] = []
+
+    def ns(stamp) -> int:
+        return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+    node.create_subscription(Imu, 'imu/data',
+                             lambda m: imu_rx.__setitem__(ns(m.header.stamp), time.monotonic()),
+                             1000)
+    node.create_subscription(MotionCue, 'motion/cue', lambda m: cue_rx.append(
+        (ns(m.header.stamp), time.monotonic(), m.stale)), 1000)
+    node.create_subscription(DiagnosticArray, 'diagnostics', lambda m: diags.append(
+        {kv.key: kv.value for kv in m.status[0].values}), 100)
+    cli = node.create_client(SimCommand, 'sim/command')
+    try:
+        if not cli.wait_for_service(timeout_sec=30.0):
+            print('bench_sim: sim/command did not appear within 30 s', file=sys.stderr)
+            return 1
+        deadline = time.monotonic() + 30.0
+        while (not cue_rx or not imu_rx) and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+        cpu0 = [_cpu_s(p.pid) for p in procs]
+        fut = cli.call_async(SimCommand.Request(command=SimCommand.Request.START))
+        while not fut.done():
+            ex.spin_once(timeout_sec=0.05)
+        t0 = time.monotonic()
+        imu_rx.clear()
+        cue_rx.clear()
+        n_diag0 = len(diags)
+        while time.monotonic() - t0 < args.duration + 1.2:
+            ex.spin_once(timeout_sec=0.05)
+        wall = time.monotonic() - t0
+        cpu1 = [_cpu_s(p.pid) for p in procs]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+        for p in procs:
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+    windows = [d for d in diags[n_diag0:] if d.get('run_state') == 'RUNNING']
+    full = windows[1:-1] if len(windows) > 2 else windows   # first/last window partial
+    offset = float(windows[-1]['wall_minus_sim_s']) if windows else float('nan')
+    stamps = sorted(imu_rx)
+    rx_late = [(imu_rx[s] - (s * 1e-9 + offset)) * 1e3 for s in stamps]
+    rtf_e2e = ((stamps[-1] - stamps[0]) * 1e-9 / (imu_rx[stamps[-1]] - imu_rx[stamps[0]])
+               if len(stamps) > 1 else float('nan'))
+    fresh = [(s, r) for s, r, stale in cue_rx if not stale and s in imu_rx]
+    lat_e2e = [(r - (s * 1e-9 + offset)) * 1e3 for s, r in fresh]
+    lat_hop = [(r - imu_rx[s]) * 1e3 for s, r in fresh]
+    res = {
+        'duration_s': round(wall, 2),
+        'rtf_windows_mean': round(statistics.fmean(float(d['real_time_factor']) for d in full),
+                                  5) if full else None,
+        'rtf_windows_min': min(float(d['real_time_factor']) for d in full) if full else None,
+        'rtf_end_to_end': round(rtf_e2e, 5),
+        'sim_lateness_p50_ms_median': statistics.median(float(d['lateness_p50_ms'])
+                                                        for d in full) if full else None,
+        'sim_lateness_p99_ms_max': max(float(d['lateness_p99_ms']) for d in full)
+        if full else None,
+        'sim_lateness_p99_ms_median': statistics.median(float(d['lateness_p99_ms'])
+                                                        for d in full) if full else None,
+        'sim_lateness_max_ms': max(float(d['lateness_max_ms']) for d in full) if full else None,
+        'rx_lateness_p50_ms': round(_pct(rx_late, 50), 3),
+        'rx_lateness_p99_ms': round(_pct(rx_late, 99), 3),
+        'dropped_steps': int(windows[-1]['dropped_steps_total']) if windows else None,
+        'substeps_max': max(int(d['substeps_max']) for d in windows) if windows else None,
+        'imu_messages': len(stamps),
+        'cue_messages': len(cue_rx),
+        'cue_stale_messages': sum(1 for _, _, st in cue_rx if st),
+        'sim_cpu_percent': round(100.0 * (cpu1[0] - cpu0[0]) / wall, 1),
+        'sim_cpu_percent_diag_median': statistics.median(float(d['cpu_percent'])
+                                                         for d in full) if full else None,
+        'motion_cue_cpu_percent': round(100.0 * (cpu1[1] - cpu0[1]) / wall, 1),
+        'latency_e2e_ms_p50': round(_pct(lat_e2e, 50), 3),
+        'latency_e2e_ms_p99': round(_pct(lat_e2e, 99), 3),
+        'latency_hop_ms_p50': round(_pct(lat_hop, 50), 3),
+        'latency_hop_ms_p99': round(_pct(lat_hop, 99), 3),
+        'load_average': os.getloadavg(),
+    }
+    text = json.dumps(res, indent=1)
+    print(text)
+    if args.json:
+        args.json.write_text(text + '\n')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
