@@ -64,13 +64,14 @@ def main() -> int:
                PYTHONUNBUFFERED='1')
     os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
 
-    import rclpy  # noqa: PLC0415 (after the domain is chosen)
-    from amphib_msgs.msg import MotionCue  # noqa: PLC0415
-    from amphib_msgs.srv import SimCommand  # noqa: PLC0415
     from diagnostic_msgs.msg import DiagnosticArray  # noqa: PLC0415
+    import rclpy  # noqa: PLC0415 (after the domain is chosen)
     from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
     from rclpy.node import Node  # noqa: PLC0415
     from sensor_msgs.msg import Imu  # noqa: PLC0415
+
+    from amphib_msgs.msg import MotionCue  # noqa: PLC0415
+    from amphib_msgs.srv import SimCommand  # noqa: PLC0415
 
     procs = []
     log = Path(os.environ.get('TMPDIR', '/tmp'))
