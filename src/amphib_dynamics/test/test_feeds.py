@@ -83,3 +83,13 @@ def test_feed_params_validated() -> None:
         replace(FeedParams(), heel_warn_rad=-0.1)
     with pytest.raises(ValueError, match='bow_down_warn_rad'):
         FeedParams(bow_down_warn_rad=math.nan)
+
+
+def test_cueing_and_feeds_do_not_import_rclpy() -> None:
+    import subprocess
+    import sys
+    code = ('import sys, amphib_dynamics.cueing, amphib_dynamics.feeds\n'
+            'assert "rclpy" not in sys.modules\nprint("ok")\n')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == 'ok', out.stderr
