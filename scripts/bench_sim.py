@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 from pathlib import Path
 import random
@@ -98,7 +99,7 @@ def main() -> int:
     node.create_subscription(MotionCue, 'motion/cue', lambda m: cue_rx.append(
         (ns(m.header.stamp), time.monotonic(), m.stale)), 1000)
     node.create_subscription(DiagnosticArray, 'diagnostics', lambda m: diags.append(
-        {kv.key: kv.value for kv in m.status[0].values}), 100)
+        {**{kv.key: kv.value for kv in m.status[0].values}, 'rx': time.monotonic()}), 100)
     cli = node.create_client(SimCommand, 'sim/command')
     try:
         if not cli.wait_for_service(timeout_sec=30.0):
@@ -133,13 +134,19 @@ def main() -> int:
 
     windows = [d for d in diags[n_diag0:] if d.get('run_state') == 'RUNNING']
     full = windows[1:-1] if len(windows) > 2 else windows   # first/last window partial
-    offset = float(windows[-1]['wall_minus_sim_s']) if windows else float('nan')
+    # sim time -> scheduled wall instant: the offset the sim reported in the first
+    # diagnostics received after the sample (it changes only when steps are dropped)
+    offsets = [(float(d['rx']), float(d['wall_minus_sim_s'])) for d in windows]
+
+    def offset(rx: float) -> float:
+        return next((o for t, o in offsets if t >= rx), offsets[-1][1] if offsets else math.nan)
+
     stamps = sorted(imu_rx)
-    rx_late = [(imu_rx[s] - (s * 1e-9 + offset)) * 1e3 for s in stamps]
+    rx_late = [(imu_rx[s] - (s * 1e-9 + offset(imu_rx[s]))) * 1e3 for s in stamps]
     rtf_e2e = ((stamps[-1] - stamps[0]) * 1e-9 / (imu_rx[stamps[-1]] - imu_rx[stamps[0]])
                if len(stamps) > 1 else float('nan'))
     fresh = [(s, r) for s, r, stale in cue_rx if not stale and s in imu_rx]
-    lat_e2e = [(r - (s * 1e-9 + offset)) * 1e3 for s, r in fresh]
+    lat_e2e = [(r - (s * 1e-9 + offset(r))) * 1e3 for s, r in fresh]
     lat_hop = [(r - imu_rx[s]) * 1e3 for s, r in fresh]
     res = {
         'duration_s': round(wall, 2),

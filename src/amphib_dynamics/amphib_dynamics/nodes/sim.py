@@ -325,7 +325,7 @@ class SimNode(Node):
         self._realtime = bool(self.declare_parameter('realtime', True, ParameterDescriptor(
             description='true: paced to the wall clock; false: as fast as possible')).value)
         self._max_catchup = int(self.declare_parameter(
-            'max_catchup_steps', 100, ParameterDescriptor(
+            'max_catchup_steps', 500, ParameterDescriptor(
                 description='most substeps in one output period to catch up after a late '
                             'wake-up [steps] (beyond: dropped and counted); range 1 .. '
                             '100000',
@@ -435,8 +435,13 @@ class SimNode(Node):
                 n = self._advance(due_at)
                 state = self._run_state
                 msgs = list(self._core.messages(state, k % self._feed_every == 0))
-            for topic, msg in msgs:
-                self._pubs[topic].publish(msg)
+            try:
+                for topic, msg in msgs:
+                    self._pubs[topic].publish(msg)
+            except RuntimeError:             # rclpy's RCLError once the context shut down
+                if not self.context.ok():
+                    break
+                raise
             done = time.monotonic()
             tm = self._timing
             if self._realtime:
@@ -545,7 +550,11 @@ class SimNode(Node):
             values=[KeyValue(key=k, value=v) for k, v in values.items()])
         arr = DiagnosticArray(status=[status])
         arr.header.stamp = convert.stamp(self._core.vehicle.t_s)
-        self._diag_pub.publish(arr)
+        try:
+            self._diag_pub.publish(arr)
+        except RuntimeError:                 # rclpy's RCLError once the context shut down
+            if self.context.ok():
+                raise
 
     # ------------------------------------------------------------- driver input
     def _on_driver(self, msg: DriverInput) -> None:
