@@ -17,7 +17,8 @@ from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from amphib_dynamics.nodes.sim import RUN_IDLE, RUN_PAUSED, RUN_RUNNING, SimNode
+from amphib_dynamics.nodes.motion_cue import MotionCueNode
+from amphib_dynamics.nodes.sim import RUN_IDLE, RUN_PAUSED, RUN_RUNNING, SimNode, StartupError
 from amphib_dynamics.scenario import default_scenario_path
 from amphib_msgs.msg import DriverInput
 from amphib_msgs.srv import SimCommand
@@ -193,3 +194,42 @@ def test_driver_input_sanitised_and_counted_never_propagated(rig: Rig) -> None:
 
 def test_default_scenario_path_exists() -> None:
     assert default_scenario_path().exists()
+
+
+def test_params_file_loads_with_integer_values_and_bad_values_stop_startup(
+        tmp_path: Path) -> None:
+    good = tmp_path / 'p.yaml'
+    good.write_text('sim:\n  ros__parameters:\n    vehicle:\n      mass_kg: 24000\n'
+                    '    ramp:\n      slope_rad: 0.3\n')
+    ctx = Context()
+    rclpy.init(context=ctx, args=['--ros-args', '--params-file', str(good)])
+    try:
+        node = SimNode(context=ctx)
+        assert node._core.params.vehicle.mass_kg == 24000.0
+        assert node._core.params.ramp.slope_rad == 0.3
+        node.stop()
+        node.destroy_node()
+        for value, word in ((-1.0, 'mass_kg'), ('heavy', 'must be a number')):
+            with pytest.raises(StartupError, match=word):
+                SimNode(context=ctx, parameter_overrides=[Parameter('vehicle.mass_kg',
+                                                                    value=value)])
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_motion_cue_parameters_validated_by_the_dataclass_and_swapped() -> None:
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        node = MotionCueNode(context=ctx)
+        res = node.set_parameters([Parameter('position_limit_m', value=[0.2, -0.1, 0.1])])[0]
+        assert not res.successful and 'position_limit_m' in res.reason
+        res = node.set_parameters([Parameter('tilt_max_rad', value=0.5)])[0]
+        assert not res.successful and 'tilt_max_rad' in res.reason   # above the angle limit
+        old = node._mc
+        res = node.set_parameters([Parameter('position_limit_m', value=[0.2, 0.2, 0.1])])[0]
+        assert res.successful
+        assert node._mc is not old and node._mc.params.position_limit_m == (0.2, 0.2, 0.1)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from dataclasses import fields, replace
 import math
+import sys
 import time
 from typing import Any
 
@@ -32,6 +33,7 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -88,11 +90,21 @@ def fill_cue(msg: MotionCue, out: CueOutput) -> MotionCue:
     return msg
 
 
+class StartupError(Exception):
+    """Invalid start-up configuration (one line)."""
+
+
 class MotionCueNode(Node):
     """Washout from the vehicle IMU to the motion platform command."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
+        try:
+            self._init()
+        except ParameterException as err:     # out of range / wrong type at start-up
+            raise StartupError(f'{NODE_NAME}: ' + ' '.join(str(err).split())) from None
+
+    def _init(self) -> None:
         self.declare_parameter('rate_hz', 100.0, ParameterDescriptor(
             description='output rate [Hz] (read-only; the filters are discretised for it); '
                         'range [10, 1000]; default 100 Hz = the sim\'s output rate',
@@ -105,7 +117,7 @@ class MotionCueNode(Node):
         try:
             self._params = CueingParams.from_flat(values)
         except ValueError as err:
-            raise SystemExit(f'{NODE_NAME}: {err}') from None
+            raise StartupError(f'{NODE_NAME}: {err}') from None
         self._dt = 1.0 / self._rate_hz
         self._mc = MotionCueing(self._params, self._dt)
         self._last_step = -math.inf
@@ -181,7 +193,12 @@ class MotionCueNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
-    node = MotionCueNode()
+    try:
+        node = MotionCueNode()
+    except StartupError as err:
+        print(str(err), file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(1)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -51,6 +51,7 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -312,6 +313,12 @@ class SimNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         self._lock = threading.RLock()
         self._specs = {s.name: s for s in param_specs()}
+        try:
+            self._init()
+        except ParameterException as err:     # out of range / wrong type at start-up
+            raise StartupError(f'{NODE_NAME}: ' + ' '.join(str(err).split())) from None
+
+    def _init(self) -> None:
         # --- own parameters
         ro = {'read_only': True}
         self._out_rate = self._declare_float(
