@@ -56,6 +56,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--duration', type=float, default=60.0, help='seconds of RUNNING (60)')
     ap.add_argument('--json', type=Path, default=None, help='also write the results here')
+    ap.add_argument('--rt-priority', type=int, default=0,
+                    help='SCHED_FIFO priority for the sim pacer and motion_cue (0 = off)')
     args = ap.parse_args()
     if not (LIB / 'sim').exists():
         print(f'bench_sim: {LIB / "sim"} not found: run scripts/setup.sh', file=sys.stderr)
@@ -76,8 +78,10 @@ def main() -> int:
 
     procs = []
     log = Path(os.environ.get('TMPDIR', '/tmp'))
-    for exe, extra in (('sim', ['-p', f'scenario:={SCENARIO}', '-p', 'use_scenario_driver:=true']),
-                       ('motion_cue', [])):
+    rt = ['-p', f'rt_priority:={args.rt_priority}']
+    for exe, extra in (('sim', ['-p', f'scenario:={SCENARIO}', '-p', 'use_scenario_driver:=true',
+                                *rt]),
+                       ('motion_cue', rt)):
         err = open(log / f'bench_sim_{exe}.err', 'wb')
         procs.append(subprocess.Popen([str(LIB / exe), '--ros-args', *extra], env=env,
                                       stdout=subprocess.DEVNULL, stderr=err,
@@ -161,6 +165,12 @@ def main() -> int:
         'sim_lateness_p99_ms_median': statistics.median(float(d['lateness_p99_ms'])
                                                         for d in full) if full else None,
         'sim_lateness_max_ms': max(float(d['lateness_max_ms']) for d in full) if full else None,
+        'sim_wake_late_p99_ms_median': statistics.median(float(d['wake_late_p99_ms'])
+                                                         for d in full) if full else None,
+        'sim_work_p50_ms_median': statistics.median(float(d['work_p50_ms'])
+                                                    for d in full) if full else None,
+        'sim_work_p99_ms_median': statistics.median(float(d['work_p99_ms'])
+                                                    for d in full) if full else None,
         'rx_lateness_p50_ms': round(_pct(rx_late, 50), 3),
         'rx_lateness_p99_ms': round(_pct(rx_late, 99), 3),
         'dropped_steps': int(windows[-1]['dropped_steps_total']) if windows else None,
@@ -176,6 +186,7 @@ def main() -> int:
         'latency_e2e_ms_p99': round(_pct(lat_e2e, 99), 3),
         'latency_hop_ms_p50': round(_pct(lat_hop, 50), 3),
         'latency_hop_ms_p99': round(_pct(lat_hop, 99), 3),
+        'rt_priority': args.rt_priority,
         'load_average': os.getloadavg(),
     }
     text = json.dumps(res, indent=1)

@@ -28,6 +28,7 @@ from typing import Any
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
+    IntegerRange,
     ParameterDescriptor,
     ParameterType,
     SetParametersResult,
@@ -40,6 +41,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu
 
 from amphib_dynamics.cueing import CueingParams, CueOutput, MotionCueing
+from amphib_dynamics.nodes.rt import set_realtime_priority
 from amphib_msgs.msg import MotionCue
 
 NODE_NAME = 'motion_cue'
@@ -111,6 +113,11 @@ class MotionCueNode(Node):
             read_only=True,
             floating_point_range=[FloatingPointRange(from_value=10.0, to_value=1000.0)]))
         self._rate_hz = float(self.get_parameter('rate_hz').value)
+        self.rt_priority = int(self.declare_parameter('rt_priority', 0, ParameterDescriptor(
+            description='0: normal scheduling; 1 .. 99: SCHED_FIFO priority of the executor '
+                        'thread (needs CAP_SYS_NICE; falls back with a warning)',
+            read_only=True, integer_range=[IntegerRange(from_value=0, to_value=99,
+                                                        step=1)])).value)
         values: dict[str, Any] = {}
         for name, (default, desc) in cueing_descriptors().items():
             values[name] = self.declare_parameter(name, default, desc).value
@@ -199,6 +206,8 @@ def main(args: list[str] | None = None) -> None:
         print(str(err), file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(1)
+    if node.rt_priority > 0:
+        set_realtime_priority(node.rt_priority, node.get_logger())
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 import math
 import re
 import sys
@@ -62,6 +62,7 @@ from sensor_msgs.msg import Imu
 from amphib_dynamics.feeds import FeedParams, FeedState
 from amphib_dynamics.mcap_bag import BagError, BagWriter
 from amphib_dynamics.nodes import convert
+from amphib_dynamics.nodes.rt import set_realtime_priority
 from amphib_dynamics.params import ParamError, SimParams, flatten, param_specs, updated
 from amphib_dynamics.scenario import Scenario, ScenarioError, load_scenario
 from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand, InitialConditions, Phase
@@ -272,6 +273,8 @@ class _Timing:
     t0_sim: float
     lateness_s: list[float]
     substeps: list[int]
+    wake_s: list[float] = field(default_factory=list)   # woke up after the due instant
+    work_s: list[float] = field(default_factory=list)   # stepping + messages + publish
     running_wall_s: float = 0.0
     running_sim_s: float = 0.0
 
@@ -337,6 +340,15 @@ class SimNode(Node):
                             'wake-up [steps] (beyond: dropped and counted); range 1 .. '
                             '100000',
                 integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)])).value)
+        self._rt_priority = int(self.declare_parameter('rt_priority', 0, ParameterDescriptor(
+            description='0: normal scheduling; 1 .. 99: SCHED_FIFO priority of the pacing '
+                        'thread (needs CAP_SYS_NICE; falls back with a warning)',
+            read_only=True, integer_range=[IntegerRange(from_value=0, to_value=99,
+                                                        step=1)])).value)
+        self._switch_interval_s = self._declare_float(
+            'gil_switch_interval_s', 0.0005, 1e-5, 0.1,
+            'CPython GIL switch interval of the sim process [s] (default of CPython 0.005: '
+            'too coarse for a 10 ms output period)', read_only=True)
         self._use_scenario_driver = bool(self.declare_parameter(
             'use_scenario_driver', False, ParameterDescriptor(
                 description='true: the loaded scenario\'s driver profile drives; false: '
@@ -419,6 +431,11 @@ class SimNode(Node):
         grid points and integrates up to the latest one with extra substeps (bounded by
         ``max_catchup_steps``; beyond: dropped and counted).
         """
+        if self._rt_priority > 0:
+            set_realtime_priority(self._rt_priority, self.get_logger())
+        # The executor thread may hold the GIL when the pacer wakes; by default CPython hands
+        # it over only after 5 ms (sys.getswitchinterval), a full half output period.
+        sys.setswitchinterval(self._switch_interval_s)
         period = 1.0 / self._out_rate
         self._period = period
         diag_period = 1.0 / self._diag_rate
@@ -453,6 +470,8 @@ class SimNode(Node):
             tm = self._timing
             if self._realtime:
                 tm.lateness_s.append(done - due_at)
+                tm.wake_s.append(wake - due_at)
+            tm.work_s.append(done - wake)
             tm.substeps.append(n)
             k += 1
             if done >= next_diag:
@@ -527,6 +546,9 @@ class SimNode(Node):
                 'lateness_p50_ms': f'{p50 * 1e3:.3f}',
                 'lateness_p99_ms': f'{p99 * 1e3:.3f}',
                 'lateness_max_ms': f'{lmax * 1e3:.3f}',
+                'wake_late_p99_ms': f'{_percentile(tm.wake_s, 99) * 1e3:.3f}',
+                'work_p50_ms': f'{_percentile(tm.work_s, 50) * 1e3:.3f}',
+                'work_p99_ms': f'{_percentile(tm.work_s, 99) * 1e3:.3f}',
                 'outputs': str(len(subs)),
                 'substeps_mean': f'{sum(subs) / max(len(subs), 1):.2f}',
                 'substeps_max': str(max(subs) if subs else 0),
