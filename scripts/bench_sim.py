@@ -113,9 +113,15 @@ def main() -> int:
         while (not cue_rx or not imu_rx) and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
         cpu0 = [_cpu_s(p.pid) for p in procs]
+        warm = cli.call_async(SimCommand.Request(command=SimCommand.Request.RESUME))
+        while not warm.done():            # first call on a fresh client: DDS matching
+            ex.spin_once(timeout_sec=0.01)
+        imu_rx.clear()
+        t_start = time.monotonic()
         fut = cli.call_async(SimCommand.Request(command=SimCommand.Request.START))
-        while not fut.done():
-            ex.spin_once(timeout_sec=0.05)
+        while not fut.done() or not any(s > 0 for s in imu_rx):
+            ex.spin_once(timeout_sec=0.001)
+        start_effect = min(r for s, r in imu_rx.items() if s > 0) - t_start
         t0 = time.monotonic()
         imu_rx.clear()
         cue_rx.clear()
@@ -124,6 +130,21 @@ def main() -> int:
             ex.spin_once(timeout_sec=0.05)
         wall = time.monotonic() - t0
         cpu1 = [_cpu_s(p.pid) for p in procs]
+        # PAUSE and RESUME: receive time of the last / first advancing sample after the request
+        pause_rx: dict[int, float] = {}
+        node.create_subscription(Imu, 'imu/data', lambda m: pause_rx.setdefault(
+            ns(m.header.stamp), time.monotonic()), 1000)
+        t_pause = time.monotonic()
+        fut = cli.call_async(SimCommand.Request(command=SimCommand.Request.PAUSE))
+        while time.monotonic() - t_pause < 1.0:
+            ex.spin_once(timeout_sec=0.005)
+        s_last = max(pause_rx)
+        pause_effect = pause_rx[s_last] - t_pause
+        t_resume = time.monotonic()
+        fut = cli.call_async(SimCommand.Request(command=SimCommand.Request.RESUME))
+        while time.monotonic() - t_resume < 1.0 and max(pause_rx) == s_last:
+            ex.spin_once(timeout_sec=0.001)
+        resume_effect = pause_rx[max(pause_rx)] - t_resume
     finally:
         for p in procs:
             if p.poll() is None:
@@ -186,6 +207,9 @@ def main() -> int:
         'latency_e2e_ms_p99': round(_pct(lat_e2e, 99), 3),
         'latency_hop_ms_p50': round(_pct(lat_hop, 50), 3),
         'latency_hop_ms_p99': round(_pct(lat_hop, 99), 3),
+        'start_effect_ms': round(start_effect * 1e3, 1),
+        'pause_effect_ms': round(pause_effect * 1e3, 1),
+        'resume_effect_ms': round(resume_effect * 1e3, 1),
         'rt_priority': args.rt_priority,
         'load_average': os.getloadavg(),
     }

@@ -340,7 +340,7 @@ class SimNode(Node):
                             'wake-up [steps] (beyond: dropped and counted); range 1 .. '
                             '100000',
                 integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)])).value)
-        self._rt_priority = int(self.declare_parameter('rt_priority', 0, ParameterDescriptor(
+        self.rt_priority = int(self.declare_parameter('rt_priority', 0, ParameterDescriptor(
             description='0: normal scheduling; 1 .. 99: SCHED_FIFO priority of the pacing '
                         'thread (needs CAP_SYS_NICE; falls back with a warning)',
             read_only=True, integer_range=[IntegerRange(from_value=0, to_value=99,
@@ -431,8 +431,8 @@ class SimNode(Node):
         grid points and integrates up to the latest one with extra substeps (bounded by
         ``max_catchup_steps``; beyond: dropped and counted).
         """
-        if self._rt_priority > 0:
-            set_realtime_priority(self._rt_priority, self.get_logger())
+        if self.rt_priority > 0:
+            set_realtime_priority(self.rt_priority, self.get_logger())
         # The executor thread may hold the GIL when the pacer wakes; by default CPython hands
         # it over only after 5 ms (sys.getswitchinterval), a full half output period.
         sys.setswitchinterval(self._switch_interval_s)
@@ -752,6 +752,10 @@ def main(args: list[str] | None = None) -> None:
         print(str(err), file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(1)
+    if node.rt_priority > 0:
+        # the executor thread too: a GIL held by a preempted normal thread would otherwise
+        # stall the real-time pacer (priority inversion through the GIL)
+        set_realtime_priority(node.rt_priority, node.get_logger())
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
