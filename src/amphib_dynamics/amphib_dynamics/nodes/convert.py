@@ -7,8 +7,8 @@ Stamps are simulation time (the time ``/clock`` publishes).
 Covariances: the simulated IMU values are noise-free truth at the CG; the covariances are
 the documented accuracy of the MTi-class sensor the paper used (what a consumer of a real
 sensor in the loop would assume), see :data:`IMU_ORIENTATION_VAR`. Odometry is the exact
-simulated state: its covariances are zero with element 0 = -1 ("unknown", as
-sensor_msgs/Imu defines it), because a simulated truth has no estimated uncertainty.
+simulated state: its covariances are all zero (no estimate; nav_msgs has no "unknown"
+marker, and a negative variance would upset estimators such as robot_localization).
 """
 
 from __future__ import annotations
@@ -73,9 +73,7 @@ def odometry(snap: Any, t: Time) -> Odometry:
     tw = msg.twist.twist
     tw.linear.x, tw.linear.y, tw.linear.z = (float(v) for v in snap.velocity_body_mps)
     tw.angular.x, tw.angular.y, tw.angular.z = (float(v) for v in snap.angular_rate_body_rps)
-    unknown = [-1.0] + [0.0] * 35
-    msg.pose.covariance = unknown
-    msg.twist.covariance = unknown
+    # covariances stay all zero: the exact simulated state, no estimate (see module doc)
     return msg
 
 
