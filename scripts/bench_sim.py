@@ -168,8 +168,15 @@ def main() -> int:
 
     stamps = sorted(imu_rx)
     rx_late = [(imu_rx[s] - (s * 1e-9 + offset(imu_rx[s]))) * 1e3 for s in stamps]
-    rtf_e2e = ((stamps[-1] - stamps[0]) * 1e-9 / (imu_rx[stamps[-1]] - imu_rx[stamps[0]])
-               if len(stamps) > 1 else float('nan'))
+    # end to end from the least-delayed samples of the first and last 5 s (lower envelope
+    # of receive - stamp), so a stall of this receiving process does not bias it
+    rtf_e2e = float('nan')
+    if len(stamps) > 1000:
+        head, tail = stamps[:500], stamps[-500:]
+        off0 = min(imu_rx[s] - s * 1e-9 for s in head)
+        off1 = min(imu_rx[s] - s * 1e-9 for s in tail)
+        span = (tail[-1] - head[0]) * 1e-9
+        rtf_e2e = span / (span + off1 - off0)
     fresh = [(s, r) for s, r, stale in cue_rx if not stale and s in imu_rx]
     lat_e2e = [(r - (s * 1e-9 + offset(r))) * 1e3 for s, r in fresh]
     lat_hop = [(r - imu_rx[s]) * 1e3 for s, r in fresh]
@@ -204,7 +211,10 @@ def main() -> int:
                                                          for d in full) if full else None,
         'motion_cue_cpu_percent': round(100.0 * (cpu1[1] - cpu0[1]) / wall, 1),
         'latency_e2e_ms_p50': round(_pct(lat_e2e, 50), 3),
+        'latency_e2e_ms_p95': round(_pct(lat_e2e, 95), 3),
         'latency_e2e_ms_p99': round(_pct(lat_e2e, 99), 3),
+        'latency_e2e_share_over_5ms': round(sum(x > 5.0 for x in lat_e2e)
+                                            / max(len(lat_e2e), 1), 4),
         'latency_hop_ms_p50': round(_pct(lat_hop, 50), 3),
         'latency_hop_ms_p99': round(_pct(lat_hop, 99), 3),
         'start_effect_ms': round(start_effect * 1e3, 1),
