@@ -97,8 +97,8 @@ def main() -> int:
     def ns(stamp) -> int:
         return stamp.sec * 1_000_000_000 + stamp.nanosec
 
-    node.create_subscription(Imu, 'imu/data',
-                             lambda m: imu_rx.__setitem__(ns(m.header.stamp), time.monotonic()),
+    node.create_subscription(Imu, 'imu/data',  # first receipt of each stamp
+                             lambda m: imu_rx.setdefault(ns(m.header.stamp), time.monotonic()),
                              1000)
     node.create_subscription(MotionCue, 'motion/cue', lambda m: cue_rx.append(
         (ns(m.header.stamp), time.monotonic(), m.stale)), 1000)
@@ -130,6 +130,10 @@ def main() -> int:
             ex.spin_once(timeout_sec=0.05)
         wall = time.monotonic() - t0
         cpu1 = [_cpu_s(p.pid) for p in procs]
+        # freeze the measurement before PAUSE (while paused, the same stamp repeats)
+        imu_meas = dict(imu_rx)
+        cue_meas = list(cue_rx)
+        diag_meas = list(diags)
         # PAUSE and RESUME: receive time of the last / first advancing sample after the request
         pause_rx: dict[int, float] = {}
         node.create_subscription(Imu, 'imu/data', lambda m: pause_rx.setdefault(
@@ -157,7 +161,7 @@ def main() -> int:
         node.destroy_node()
         rclpy.try_shutdown()
 
-    windows = [d for d in diags[n_diag0:] if d.get('run_state') == 'RUNNING']
+    windows = [d for d in diag_meas[n_diag0:] if d.get('run_state') == 'RUNNING']
     full = windows[1:-1] if len(windows) > 2 else windows   # first/last window partial
     # sim time -> scheduled wall instant: the offset the sim reported in the first
     # diagnostics received after the sample (it changes only when steps are dropped)
@@ -166,20 +170,24 @@ def main() -> int:
     def offset(rx: float) -> float:
         return next((o for t, o in offsets if t >= rx), offsets[-1][1] if offsets else math.nan)
 
-    stamps = sorted(imu_rx)
-    rx_late = [(imu_rx[s] - (s * 1e-9 + offset(imu_rx[s]))) * 1e3 for s in stamps]
+    stamps = sorted(imu_meas)
+    rx_late = [(imu_meas[s] - (s * 1e-9 + offset(imu_meas[s]))) * 1e3 for s in stamps]
     # end to end from the least-delayed samples of the first and last 5 s (lower envelope
     # of receive - stamp), so a stall of this receiving process does not bias it
     rtf_e2e = float('nan')
     if len(stamps) > 1000:
         head, tail = stamps[:500], stamps[-500:]
-        off0 = min(imu_rx[s] - s * 1e-9 for s in head)
-        off1 = min(imu_rx[s] - s * 1e-9 for s in tail)
+        off0 = min(imu_meas[s] - s * 1e-9 for s in head)
+        off1 = min(imu_meas[s] - s * 1e-9 for s in tail)
         span = (tail[-1] - head[0]) * 1e-9
         rtf_e2e = span / (span + off1 - off0)
-    fresh = [(s, r) for s, r, stale in cue_rx if not stale and s in imu_rx]
+    first_cue: dict[int, float] = {}
+    for s, r, stale in cue_meas:
+        if not stale:
+            first_cue.setdefault(s, r)
+    fresh = [(s, r) for s, r in first_cue.items() if s in imu_meas]
     lat_e2e = [(r - (s * 1e-9 + offset(r))) * 1e3 for s, r in fresh]
-    lat_hop = [(r - imu_rx[s]) * 1e3 for s, r in fresh]
+    lat_hop = [(r - imu_meas[s]) * 1e3 for s, r in fresh]
     res = {
         'duration_s': round(wall, 2),
         'rtf_windows_mean': round(statistics.fmean(float(d['real_time_factor']) for d in full),
@@ -204,8 +212,8 @@ def main() -> int:
         'dropped_steps': int(windows[-1]['dropped_steps_total']) if windows else None,
         'substeps_max': max(int(d['substeps_max']) for d in windows) if windows else None,
         'imu_messages': len(stamps),
-        'cue_messages': len(cue_rx),
-        'cue_stale_messages': sum(1 for _, _, st in cue_rx if st),
+        'cue_messages': len(cue_meas),
+        'cue_stale_messages': sum(1 for _, _, st in cue_meas if st),
         'sim_cpu_percent': round(100.0 * (cpu1[0] - cpu0[0]) / wall, 1),
         'sim_cpu_percent_diag_median': statistics.median(float(d['cpu_percent'])
                                                          for d in full) if full else None,
