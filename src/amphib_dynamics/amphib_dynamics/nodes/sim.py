@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, fields, replace
+import importlib.metadata
 import math
 import re
 import sys
@@ -117,8 +118,8 @@ class SimCore:
 
     def reset(self, params: SimParams | None = None,
               initial: InitialConditions | None = None) -> None:
-        if params is not None and (params is not self.params
-                                   or params is not self.vehicle.params):
+        params = params if params is not None else self.params
+        if params is not self.vehicle.params:
             self.params = params
             self.vehicle = AmphibVehicle(params, initial or self.initial)
         if initial is not None:
@@ -214,7 +215,7 @@ def batch_main(argv: list[str]) -> int:
                     if _full(topic) in wanted:
                         bag.write(_full(topic), serialize_message(msg), ns, ns)
             counts = dict(bag.message_counts)
-    except (ScenarioError, ParamError, BagError, OSError, ValueError) as err:
+    except (ScenarioError, ParamError, BagError, OSError) as err:
         print(f'sim --batch: {err}', file=sys.stderr)
         return 1
     wall = time.perf_counter() - t_wall
@@ -245,9 +246,8 @@ def _wanted_topics(scen: Scenario) -> set[str]:
 def _run_metadata(scen: Scenario, duration: float) -> dict[str, str]:
     from amphib_dynamics.scenario import scenario_to_yaml  # noqa: PLC0415
     try:
-        from importlib.metadata import version  # noqa: PLC0415
-        ver = version('amphib_dynamics')
-    except Exception:  # noqa: BLE001 (a missing dist-info must not stop a run)
+        ver = importlib.metadata.version('amphib_dynamics')
+    except importlib.metadata.PackageNotFoundError:
         ver = 'unknown'
     return {'scenario': scen.name, 'seed': str(scen.seed), 'duration_s': f'{duration:g}',
             'mode': 'batch', 'software': f'amphib_dynamics {ver}',
@@ -721,10 +721,15 @@ class SimNode(Node):
                 self._core.feeds.params = replace(self._core.feeds.params, **feeds)
             if sim:
                 new = updated(self._core.params, sim)
+                dt_changed = new.solver.dt_s != self._core.dt_s
                 if self._run_state == RUN_IDLE:
                     self._core.reset(new)
                 else:
                     self._core.apply_live(new)
+                if dt_changed:   # the step count to wall-time mapping starts afresh
+                    self._steps_per_output = max(
+                        int(round(1.0 / (self._out_rate * self._core.dt_s))), 1)
+                    self._set_anchor()
             for p in other:
                 if p.name == 'realtime':
                     self._realtime = bool(p.value)
