@@ -85,14 +85,93 @@ def box_immersion(box: Box, n: tuple[float, float, float], d: float
     vol_box = 8.0 * a[0] * a[1] * a[2]
     if t0 >= reach:  # fully wet
         return vol_box, vol_box * c[0], vol_box * c[1], vol_box * c[2], 0.0
-    # regular axes first (at least one: n is a unit vector), degenerate ones last
-    order = sorted(range(3), key=lambda j: -abs(n[j]) * a[j])
-    vol = _integrate(order, n, a, t0, -1, 0)
-    area = _integrate(order, n, a, t0, -1, -1)
-    m = [0.0, 0.0, 0.0]
-    for j in range(3):
-        m[j] = _integrate(order, n, a, t0, j, 0) + c[j] * vol
-    return vol, m[0], m[1], m[2], area
+    l0, l1, l2 = n[0] * a[0], n[1] * a[1], n[2] * a[2]
+    e0, e1, e2 = abs(l0) >= _EPS_LEVER_M, abs(l1) >= _EPS_LEVER_M, abs(l2) >= _EPS_LEVER_M
+    if e0 and e1 and e2:
+        vol, m0, m1, m2, area = _box3(n, a, t0, l0, l1, l2)
+    elif e0 and e2 and n[1] == 0.0:
+        vol, m0, m1, m2, area = _box2(n, a, t0, l0, l2)
+    elif e2 and n[1] == 0.0:
+        # level trim: interpolate linearly between +-eps (exact to O(eps^2), keeps the
+        # first-order trim moment), instead of the slow generic path
+        ep = _EPS_LEVER_M
+        hi = _box2((ep / a[0], 0.0, n[2]), a, t0, ep, l2)
+        lo = _box2((-ep / a[0], 0.0, n[2]), a, t0, -ep, l2)
+        f = (l0 + ep) / (2.0 * ep)
+        vol, m0, m1, m2, area = (lo[i] + (hi[i] - lo[i]) * f for i in range(5))
+    else:
+        order = sorted(range(3), key=lambda j: -abs(n[j]) * a[j])
+        vol = _integrate(order, n, a, t0, -1, 0)
+        area = _integrate(order, n, a, t0, -1, -1)
+        m0 = _integrate(order, n, a, t0, 0, 0)
+        m1 = _integrate(order, n, a, t0, 1, 0)
+        m2 = _integrate(order, n, a, t0, 2, 0)
+    return vol, m0 + c[0] * vol, m1 + c[1] * vol, m2 + c[2] * vol, area
+
+
+def _box3(n: tuple[float, float, float], a: tuple[float, float, float], t0: float,
+          l0: float, l1: float, l2: float) -> tuple[float, float, float, float, float]:
+    """Regular case of :func:`box_immersion`, unrolled (moments about the box centre).
+
+    With P = 1/(n0 n1 n2), sigma = e0 e1 e2 over the vertices (e_j = +-1) and
+    s = t0 - sum e_j n_j a_j:  V = -P sum sigma s+^3/6,
+    M_j = -a_j P sum (sigma e_j) s+^3/6 - P sum sigma s+^4/(24 n_j),  A = -P sum sigma s+^2/2.
+    """
+    s2 = s3 = s4 = s3x = s3y = s3z = 0.0
+    for e0 in (1.0, -1.0):
+        u0 = t0 - e0 * l0
+        for e1 in (1.0, -1.0):
+            u1 = u0 - e1 * l1
+            for e2 in (1.0, -1.0):
+                s = u1 - e2 * l2
+                if s <= 0.0:
+                    continue
+                sig = e0 * e1 * e2
+                q2 = s * s
+                q3 = q2 * s
+                t3 = sig * q3
+                s2 += sig * q2
+                s3 += t3
+                s4 += t3 * s
+                s3x += e1 * e2 * q3
+                s3y += e0 * e2 * q3
+                s3z += e0 * e1 * q3
+    pp = 1.0 / (n[0] * n[1] * n[2])
+    vol = -pp * s3 / 6.0
+    m0 = -a[0] * pp * s3x / 6.0 - pp * s4 / (24.0 * n[0])
+    m1 = -a[1] * pp * s3y / 6.0 - pp * s4 / (24.0 * n[1])
+    m2 = -a[2] * pp * s3z / 6.0 - pp * s4 / (24.0 * n[2])
+    return vol, m0, m1, m2, -pp * s2 / 2.0
+
+
+def _box2(n: tuple[float, float, float], a: tuple[float, float, float], t0: float,
+          l0: float, l2: float) -> tuple[float, float, float, float, float]:
+    """Zero heel (n_y = 0) case: the x-z section times the beam, unrolled.
+
+    With P = 1/(n0 n2) over the 4 x-z vertices: area = P sum e0 e2 s+^2/2,
+    M_0 = P sum (a0 e2 s+^2/2 + e0 e2 s+^3/(6 n0)), likewise M_2; waterline length
+    P sum e0 e2 s+. Volume/moments are 2 a_y times these; M_y = 0.
+    """
+    s1 = s2 = s3 = s2x = s2z = 0.0
+    for e0 in (1.0, -1.0):
+        u0 = t0 - e0 * l0
+        for e2 in (1.0, -1.0):
+            s = u0 - e2 * l2
+            if s <= 0.0:
+                continue
+            sig = e0 * e2
+            q2 = s * s
+            s1 += sig * s
+            s2 += sig * q2
+            s3 += sig * q2 * s
+            s2x += e2 * q2
+            s2z += e0 * q2
+    pp = 1.0 / (n[0] * n[2])
+    w = 2.0 * a[1]
+    vol = w * pp * s2 / 2.0
+    m0 = w * pp * (a[0] * s2x / 2.0 + s3 / (6.0 * n[0]))
+    m2 = w * pp * (a[2] * s2z / 2.0 + s3 / (6.0 * n[2]))
+    return vol, m0, 0.0, m2, w * pp * s1
 
 
 def _integrate(order: list[int], n: tuple[float, float, float], a: tuple[float, float, float],

@@ -81,6 +81,18 @@ def engine_torque(d: DrivelineParams, omega_rps: float, throttle: float) -> floa
     return t_full * throttle
 
 
+def engine_friction(d: DrivelineParams, omega_rps: float) -> float:
+    """Engine motoring (friction) torque, 0 at idle rising linearly to the max-speed value, N m.
+
+    Acts on the tracks (engine braking) only with the clutch engaged, i.e. when the
+    track-locked engine speed is above idle.
+    """
+    w0 = d.engine_idle_speed_rps
+    if omega_rps <= w0:
+        return 0.0
+    return d.engine_friction_torque_nm * (omega_rps - w0) / (d.engine_max_speed_rps - w0)
+
+
 def engine_speed(p: SimParams, speed_mps: float, gear: int) -> float:
     """Engine speed: track-locked ``|v| i / r_z`` but not below idle (slipping clutch), rad/s."""
     i_tot = gear_ratio(p.driveline, gear) * p.driveline.final_drive_ratio
@@ -91,14 +103,16 @@ def engine_speed(p: SimParams, speed_mps: float, gear: int) -> float:
 def traction_demand(p: SimParams, speed_mps: float, throttle: float, gear: int) -> float:
     """Traction the driveline delivers at the track-ground contact, N (before adhesion).
 
-    F = T_e(omega_e) * throttle * i_gear * i_fd * eta / r_z; negative in reverse, 0 in neutral.
+    F = (T_e(omega_e) throttle - T_friction(omega_e)) i_gear i_fd eta / r_z (the friction
+    torque is passed back without the efficiency loss); negative in reverse, 0 in neutral.
     """
     d = p.driveline
     i_tot = gear_ratio(d, gear) * d.final_drive_ratio
     if i_tot == 0.0:
         return 0.0
-    t_e = engine_torque(d, engine_speed(p, speed_mps, gear), throttle)
-    f = t_e * i_tot * d.efficiency / p.vehicle.sprocket_radius_m
+    omega = engine_speed(p, speed_mps, gear)
+    t_e = engine_torque(d, omega, throttle)
+    f = (t_e * d.efficiency - engine_friction(d, omega)) * i_tot / p.vehicle.sprocket_radius_m
     return -f if gear < 0 else f
 
 

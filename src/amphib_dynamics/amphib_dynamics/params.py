@@ -184,6 +184,11 @@ class DrivelineParams(_Group):
     engine_peak_torque_nm: float = _p(1800.0, 'N m', 0.0, 2.0e4, 'peak full-throttle torque')
     engine_torque_max_speed_nm: float = _p(1300.0, 'N m', 0.0, 2.0e4,
                                            'full-throttle torque at the governed speed')
+    engine_friction_torque_nm: float = _p(150.0, 'N m', 0.0, 2.0e3,
+                                          'engine motoring (friction) torque at max speed, '
+                                          'rising linearly from 0 at idle (engine braking)',
+                                          source='assumed ~8 % of peak torque, typical of '
+                                                 'diesels')
     governor_droop: float = _p(0.05, '1', 0.005, 0.5,
                                'torque falls linearly to 0 between max speed and '
                                '(1 + droop) x max speed')
@@ -297,7 +302,7 @@ class SoilParams(_Group):
     friction_angle_rad: float = _p(math.radians(29.0), 'rad', 0.0, 1.2,
                                    'internal friction angle rho of eq. (4)', source=_WONG)
     cohesion_pa: float = _p(1720.0, 'Pa', 0.0, 2.0e5, 'cohesion c', source=_WONG)
-    adhesion_coeff: float = _p(0.58, '1', 0.02, 1.5, 'adhesion coefficient u_R (eq. 3)',
+    adhesion_coeff: float = _p(0.584, '1', 0.02, 1.5, 'adhesion coefficient u_R (eq. 3)',
                                source=_WONG)
     rigid: bool = _p(False, '', None, None,
                      'rigid surface: no sinkage, no bulldozing/compaction resistance')

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 import math
 
+from amphib_dynamics import afloat as _afloat
 from amphib_dynamics import hull as _hull
 from amphib_dynamics import land as _land
 from amphib_dynamics import water_entry as _we
@@ -164,7 +165,14 @@ def _world_to_body(roll: float, pitch: float, yaw: float, v: tuple[float, float,
 
 
 class AmphibVehicle:
-    """The amphibious tracked vehicle (contract C); see the module docstring for the model."""
+    """The amphibious tracked vehicle (contract C); see the module docstring for the model.
+
+    The per-step code works on plain floats with constants precomputed in ``_setup`` (no
+    NumPy, no allocation except the force tuple): the core runs at several hundred times
+    real time at 1 kHz (scripts/bench_dynamics.py, docs/dynamics.md). The same physics as
+    pure, documented functions lives in land.py, water_entry.py, afloat.py and hull.py,
+    which the tests compare against.
+    """
 
     def __init__(self, params: SimParams, initial: InitialConditions | None = None) -> None:
         self.params = params
@@ -174,20 +182,33 @@ class AmphibVehicle:
     # ------------------------------------------------------------------ constants
     def _setup(self) -> None:
         p = self.params
-        v, h, r, d = p.vehicle, p.hull, p.ramp, p.driveline
+        v, h, r, d, air = p.vehicle, p.hull, p.ramp, p.driveline, p.air
         self._m = v.mass_kg
         self._w = v.mass_kg * G_MPS2
         self._delta = [_land.mass_factor(p, g) for g in range(-1, 6)]
-        self._itot = [_land.gear_ratio(d, g) * d.final_drive_ratio for g in range(-1, 6)]
+        self._delta_m = [x * v.mass_kg for x in self._delta]
+        self._itr = [_land.gear_ratio(d, g) * d.final_drive_ratio / v.sprocket_radius_m
+                     for g in range(-1, 6)]  # engine rad/s per m/s of track speed
+        self._idle = d.engine_idle_speed_rps
+        self._w1 = d.engine_peak_torque_speed_rps
+        self._w2 = d.engine_max_speed_rps
+        self._t0 = d.engine_torque_idle_nm
+        self._t1 = d.engine_peak_torque_nm
+        self._t2 = d.engine_torque_max_speed_nm
+        self._sl01 = (self._t1 - self._t0) / (self._w1 - self._idle)
+        self._sl12 = (self._t2 - self._t1) / (self._w2 - self._w1)
+        self._droop_w = d.governor_droop * self._w2
+        self._fric_k = d.engine_friction_torque_nm / (self._w2 - self._idle)
+        self._eff = d.efficiency
         self._a = v.contact_length_m / 2.0 + v.cg_forward_m  # rear edge -> CG, along track
         self._hcg = v.cg_height_m
         self._l = v.contact_length_m
         self._b = v.track_width_m
-        self._iy = v.inertia_pitch_kgm2
         self._ip = v.inertia_pitch_kgm2 + self._m * (self._a ** 2 + self._hcg ** 2)
         self._xc = r.crest_x_m
         self._alpha = r.slope_rad
         self._tan_a = math.tan(r.slope_rad)
+        self._cos_a = math.cos(r.slope_rad)
         self._x_end = r.crest_x_m + r.length_m * math.cos(r.slope_rad)
         self._z_bottom = -r.length_m * math.sin(r.slope_rad)
         self._z_water = -r.waterline_distance_m * math.sin(r.slope_rad)
@@ -200,30 +221,29 @@ class AmphibVehicle:
             math.sqrt(b.cx ** 2 + b.cz ** 2) + math.sqrt(b.ax ** 2 + b.az ** 2) + b.ay
             for b in self._boxes)
         self._vol_float = self._m / self._rho
-        d0 = _hull.float_equilibrium(self._boxes, self._m, self._rho)
-        self._d_float = d0
-        _, _, awp = _hull.immersion(self._boxes, 0.0, 0.0, d0)
-        self._awp_float = awp
+        self._af = _afloat.AfloatModel.from_params(p, self._boxes)
         self._soil_dry = _we.SoilBlend.from_soil(p.soil, self._b)
         self._soil_wet = _we.SoilBlend.from_soil(p.wet_soil, self._b)
         self._tan_entry = math.tan(v.track_entry_angle_rad)
-        # afloat inertias and damping (linear equivalents, hull.py stiffness at level float)
-        self._m_surge = self._m * (1.0 + h.added_mass_surge_frac)
-        self._m_heave = self._m * (1.0 + h.added_mass_heave_frac)
-        self._i_pitch = v.inertia_pitch_kgm2 * (1.0 + h.added_inertia_pitch_frac)
-        self._i_roll = v.inertia_roll_kgm2 * (1.0 + p.roll.added_inertia_frac)
-        k_heave = self._rho_g * awp
-        self._c_heave = 2.0 * h.heave_damping_ratio * math.sqrt(k_heave * self._m_heave)
-        k_pitch = _we.pitch_stiffness(self._boxes, self._m, self._rho, d0)
-        self._c_pitch = 2.0 * h.pitch_damping_ratio * math.sqrt(max(k_pitch, 0.0)
-                                                                 * self._i_pitch)
+        self._k_air = 0.5 * air.density_kg_m3 * v.drag_coeff * v.frontal_area_m2  # Eq. (6)
+        self._wind = (air.wind_x_mps, air.wind_y_mps)
+        self._jet_t0 = d.bollard_thrust_n
+        self._jet_u0 = d.thrust_zero_speed_mps
+        self._jet_arm = d.thrust_arm_m
+        self._k_res = h.resistance_coeff_n_s2_m2
+        self._n_yaw = h.yaw_damping_n_m_s
+        self._brake_max = v.max_brake_force_n
+        self._yaw_max = v.max_yaw_rate_rps
+        self._roll_n = p.roll.linear_damping_n_m_s
+        self._roll_d = p.roll.quadratic_damping_n_m_s2
         self._wave = _we.RegularWave.from_params(p)
         self._hull_every = p.solver.hull_update_steps
-        self._dt_nominal = p.solver.dt_s
+        self._fn_afloat = p.solver.afloat_support_frac * self._w
+        self._hold_s = p.solver.afloat_hold_s
 
     # ------------------------------------------------------------------ state
     def reset(self, initial: InitialConditions | None = None) -> None:
-        """Back to the initial conditions (land, at rest unless ``speed_mps``)."""
+        """Back to the initial conditions (on land, moving at ``speed_mps``)."""
         ic = initial if initial is not None else InitialConditions()
         self._ic = ic
         self._t = 0.0
@@ -231,10 +251,9 @@ class AmphibVehicle:
         self._xr = ic.x_m - self._a  # rear contact edge, odom X (x_m is the CG X on flat land)
         self._y = ic.y_m
         self._yaw = ic.yaw_rad
+        self._cyaw, self._syaw = math.cos(self._yaw), math.sin(self._yaw)
         self._v = ic.speed_mps
-        self._th = 0.0
-        self._thd = 0.0
-        self._thdd = 0.0
+        self._th = self._thd = self._thdd = 0.0
         self._acc = 0.0
         self._yaw_rate = 0.0
         # afloat state (valid in AFLOAT): CG X, Z, pitch (bow down), their rates; roll
@@ -250,18 +269,18 @@ class AmphibVehicle:
         self._d_hull = 0.0
         self._wetted_once = False
         self._splashed = False
-        self._fn = self._w * math.cos(self._slope_at(self._xr))
         self._low_support_s = 0.0
         self._events: tuple[str, ...] = ()
         self._slipping = False
-        self._f = ForceBreakdown()
+        self._fr: tuple[float, ...] = (0.0,) * 13
         self._sinkage = 0.0
         self._support_pt = self._l / 2.0
-        self._eng = self.params.driveline.engine_idle_speed_rps
+        self._eng = self._idle
         self._load = 0.0
         self._track_speed = self._v
         self._gear = 1
         self._pose_ground()
+        self._fn = self._w * self._cg
 
     @property
     def t_s(self) -> float:
@@ -270,10 +289,18 @@ class AmphibVehicle:
 
     @property
     def phase(self) -> Phase:
+        """Current phase."""
         return self._phase
 
-    def _slope_at(self, xr: float) -> float:
-        return self._alpha if self._xc <= xr < self._x_end else 0.0
+    @property
+    def boxes(self) -> tuple[_hull.Box, ...]:
+        """Hull and side-body boxes (body axes about the CG)."""
+        return self._boxes
+
+    @property
+    def afloat_model(self) -> _afloat.AfloatModel:
+        """Afloat constants (inertias incl. added mass, damping, hydrostatic stiffness)."""
+        return self._af
 
     def _pose_ground(self) -> None:
         """CG position and bow-down pitch from the ground state (xr, theta)."""
@@ -285,21 +312,37 @@ class AmphibVehicle:
         else:
             zr = self._z_bottom
         frac = (xr - self._xc + self._l) / self._l  # kinematic crest: slope share of contact
-        frac = 0.0 if frac < 0.0 else (1.0 if frac > 1.0 else frac)
-        if xr >= self._x_end:
-            frac = 0.0
-        self._gamma = self._alpha * frac if frac < 1.0 else self._alpha
-        pb = self._gamma - self._th
-        cp, sp = math.cos(pb), math.sin(pb)
-        self._pitch = pb
+        if xr >= self._x_end or frac <= 0.0:
+            gamma = 0.0
+        elif frac < 1.0:
+            gamma = self._alpha * frac
+        else:
+            gamma = self._alpha
+        if gamma != self._gamma_cached:
+            self._gamma_cached = gamma
+            self._cg, self._sg = math.cos(gamma), math.sin(gamma)
+        self._gamma = gamma
+        th = self._th
+        if th == 0.0:
+            cp, sp = self._cg, self._sg
+            self._xcg, self._ncg = self._a, self._hcg
+        else:
+            cp, sp = math.cos(gamma - th), math.sin(gamma - th)
+            ct, st = math.cos(th), math.sin(th)
+            self._xcg = self._a * ct - self._hcg * st
+            self._ncg = self._a * st + self._hcg * ct
+        self._pitch = gamma - th
+        self._cpb, self._spb = cp, sp
         self._X = xr + self._a * cp + self._hcg * sp
         self._Z = zr - self._a * sp + self._hcg * cp
+
+    _gamma_cached = float('nan')
 
     # ------------------------------------------------------------------ step
     def step(self, dt_s: float, cmd: DriverCommand) -> None:
         """Advance by one fixed step ``dt_s`` under ``cmd`` (1 kHz default)."""
         self._events = ()
-        if self._phase == Phase.AFLOAT:
+        if self._phase == 3:
             self._step_afloat(dt_s, cmd)
         else:
             self._step_ground(dt_s, cmd)
@@ -313,283 +356,292 @@ class AmphibVehicle:
             vol, cob, awp = _hull.immersion(self._boxes, roll, pitch, d)
             self._vol, self._cob, self._awp, self._d_hull = vol, cob, awp, d
             return vol
-        if self._vol <= 0.0 and self._awp <= 0.0:
-            return 0.0
+        if self._awp <= 0.0:
+            return self._vol
         vol = self._vol + self._awp * (d - self._d_hull)
         return vol if vol > 0.0 else 0.0
 
     def _step_ground(self, dt: float, cmd: DriverCommand) -> None:
-        m, w = self._m, self._w
+        w = self._w
         gear = cmd.gear
         self._gear = gear
         v = self._v
-        gamma = self._gamma
-        cg, sg = math.cos(gamma), math.sin(gamma)
-        # --- buoyancy (hull.py), only once the hull can reach the water
+        cg, sg = self._cg, self._sg
+        xcg, ncg = self._xcg, self._ncg
+        phase = self._phase
+        # --- buoyancy Q (hull.py), once the hull can reach the water
         d = self._z_water - self._Z
         q_b = 0.0
-        mq = 0.0
+        q_theta = -w * (xcg * cg + ncg * sg)  # gravity moment about the rear edge (bow up +)
+        bs = bn = 0.0
         if d > -self._reach:
             vol = self._update_hull(d, 0.0, self._pitch)
             if vol > 0.0:
                 q_b = self._rho_g * vol
                 cx, _, cz = self._cob
-                cp, sp = math.cos(self._pitch), math.sin(self._pitch)
-                rh = cp * cx + sp * cz      # CB ahead of CG, horizontal
-                rz = -sp * cx + cp * cz     # CB above CG
-                th = self._th
-                ct, st = math.cos(th), math.sin(th)
-                xcg = self._a * ct - self._hcg * st
-                ncg = self._a * st + self._hcg * ct
-                # CB relative to the edge, ramp axes (e_s down-slope, e_n normal)
-                bs = xcg + rh * cg - rz * sg
+                cp, sp = self._cpb, self._spb
+                rh = cp * cx + sp * cz      # CB ahead of the CG, horizontal
+                rz = -sp * cx + cp * cz     # CB above the CG
+                bs = xcg + rh * cg - rz * sg  # CB from the edge, ramp axes
                 bn = ncg + rh * sg + rz * cg
-                mq = q_b * (bs * cg + bn * sg)  # buoyancy moment about the edge, bow up
+                q_theta += q_b * (bs * cg + bn * sg)  # + buoyancy moment about the edge
                 if not self._wetted_once:
                     self._wetted_once = True
                     self._events = ('water_contact',)
-                    if self._phase == Phase.LAND:
-                        self._phase = Phase.RAMP_STAGE1
+                    if phase == 0:
+                        phase = self._phase = Phase.RAMP_STAGE1
                 if not self._splashed and vol > 0.25 * self._vol_float:
                     self._splashed = True
                     self._events = (*self._events, 'splash')
-        th = self._th
-        ct, st = math.cos(th), math.sin(th)
-        xcg = self._a * ct - self._hcg * st
-        ncg = self._a * st + self._hcg * ct
-        mg = -w * (xcg * cg + ncg * sg)  # gravity moment about the edge (bow up +)
-        q_theta = mg + mq
-        # --- wave force (Froude-Krylov), zero in calm water
+        # --- wave force (Froude-Krylov, water_entry.py), zero in calm water
         fw_s = fw_n = 0.0
-        if self._wave.active and q_b > 0.0:
+        if q_b > 0.0 and self._wave.active:
             fx, fz = self._wave.force(self._t, self._X, self._y, self._yaw,
                                       self._vol / max(self._awp, 1e-9))
             fw_s = fx * cg - fz * sg
             fw_n = fx * sg + fz * cg
-        # --- ground support F_N (constraint normal to the ground)
-        if self._phase == Phase.RAMP_STAGE2:
-            fn = m * (xcg * self._thdd - ncg * self._thd ** 2) + (w - q_b) * cg - fw_n
-        else:
-            fn = (w - q_b) * cg - fw_n  # Eq. (7), F_z row with dv_z/dt = 0
-        self._fn = fn
-        # support point from the moment balance about the edge (trapezoid, water_entry.py)
-        if self._phase == Phase.RAMP_STAGE2:
+            # FK force applied at the centre of buoyancy (pressure on the wetted hull)
+            q_theta += fz * (bs * cg + bn * sg) + fx * (bs * sg - bn * cg)
+        # --- ground support F_N, normal to the ground
+        if phase == 2:
+            fn = self._m * (xcg * self._thdd - ncg * self._thd * self._thd) \
+                + (w - q_b) * cg - fw_n
             x_n = 0.0
         else:
-            x_n = -q_theta / fn if fn > 1e-9 else 0.0
+            fn = (w - q_b) * cg - fw_n  # Eq. (7), F_z row with dv_z/dt = 0
+            x_n = -q_theta / fn if fn > 1e-9 else 0.0  # support point from the edge
+        self._fn = fn
         self._support_pt = x_n
-        l_eff = _we.effective_contact_length(self._l, x_n)
-        # --- soil (dry -> wet along the ramp) and Bekker resistances, eqs. (4), (5)
-        xi = (self._xr - self._xc) / math.cos(self._alpha) + 0.5 * self._l
-        wet = 1.0 - (self._wl - xi) / self._wet_band if self._wet_band > 0 else \
-            (1.0 if xi >= self._wl else 0.0)
-        wet = 0.0 if wet < 0.0 else (1.0 if wet > 1.0 else wet)
-        sd, sw = self._soil_dry, self._soil_wet
-        if wet == 0.0:
-            soil = sd
-        elif wet == 1.0:
-            soil = sw
-        else:
-            soil = sd.blend(sw, wet)
         fn_pos = fn if fn > 0.0 else 0.0
+        # --- soil (dry -> wet along the ramp), Bekker eq. (5), eq. (4), compaction
+        soil = self._soil_dry
+        if self._xr > self._xc:
+            xi = (self._xr - self._xc) / self._cos_a + 0.5 * self._l
+            if self._wet_band > 0.0:
+                wet = 1.0 - (self._wl - xi) / self._wet_band
+            else:
+                wet = 1.0 if xi >= self._wl else 0.0
+            if wet >= 1.0:
+                soil = self._soil_wet
+            elif wet > 0.0:
+                soil = soil.blend(self._soil_wet, wet)
         if soil.rigid or fn_pos == 0.0:
-            zs = 0.0
-            f_bug = r_c = 0.0
+            zs = f_bug = r_c = 0.0
         else:
-            pres = fn_pos / (2.0 * self._b * l_eff)
+            le = self._l
+            if phase:
+                le = _we.effective_contact_length(le, x_n)
+            pres = fn_pos / (2.0 * self._b * le)
             zs = (pres / soil.k_eq) ** soil.inv_n  # Eq. (5) solved for t_g
             f_bug = 2.0 * self._b * zs * pres * (soil.tan_phi + self._tan_entry)  # Eq. (4)
-            r_c = 2.0 * self._b * soil.k_eq * zs ** (soil.n + 1.0) / (soil.n + 1.0)  # Bekker
+            n1 = soil.n + 1.0
+            r_c = 2.0 * self._b * soil.k_eq * zs ** n1 / n1  # Bekker compaction resistance
         self._sinkage = zs
-        # --- driveline traction, eq. (3) cap
-        it = self._itot[gear + 1]
-        drive_tracks = cmd.mode != 'water'
-        if it != 0.0 and drive_tracks:
-            dp = self.params.driveline
-            omega = abs(v) * it / self.params.vehicle.sprocket_radius_m
-            if omega < dp.engine_idle_speed_rps:
-                omega = dp.engine_idle_speed_rps
-            te = _land.engine_torque(dp, omega, cmd.throttle)
-            demand = te * it * dp.efficiency / self.params.vehicle.sprocket_radius_m
+        # --- driveline (land.traction_demand inlined), adhesion cap eq. (3)
+        itr = self._itr[gear + 1]
+        thr = cmd.throttle
+        demand = 0.0
+        omega = self._idle
+        load = 0.0
+        if itr != 0.0 and cmd.mode != 'water':
+            om = (v if v > 0.0 else -v) * itr
+            fric = 0.0
+            if om > omega:
+                omega = om
+                fric = self._fric_k * (om - self._idle)
+            if omega <= self._w1:
+                t_full = self._t0 + self._sl01 * (omega - self._idle)
+            elif omega <= self._w2:
+                t_full = self._t1 + self._sl12 * (omega - self._w1)
+            else:
+                g = 1.0 - (omega - self._w2) / self._droop_w
+                t_full = self._t2 * g if g > 0.0 else 0.0
+            demand = (t_full * thr * self._eff - fric) * itr
             if gear < 0:
                 demand = -demand
-            t_full = _land.engine_torque(dp, omega, 1.0)
-            self._load = te / t_full if t_full > 0 else 0.0
-        else:
-            omega = self.params.driveline.engine_idle_speed_rps
-            demand = 0.0
-            self._load = 0.0
+            load = thr
         self._eng = omega
+        self._load = load
         lim = soil.u_r * fn_pos  # Eq. (3)
-        brake = cmd.brake * self.params.vehicle.max_brake_force_n
-        vs = v / 0.05
-        vs = -1.0 if vs < -1.0 else (1.0 if vs > 1.0 else vs)  # regularised sign(v)
+        brake = cmd.brake * self._brake_max
+        vs = v * 20.0
+        vs = -1.0 if vs < -1.0 else (1.0 if vs > 1.0 else vs)  # sign(v), regularised at 5 cm/s
         f_ground = demand - brake * vs
-        slip = abs(f_ground) > lim
-        ft = math.copysign(lim, f_ground) if slip else f_ground
-        traction = math.copysign(min(abs(demand), lim), demand) if slip else demand
-        if slip and not self._slipping:
-            self._events = (*self._events, 'slip')
+        slip = (f_ground if f_ground > 0.0 else -f_ground) > lim
+        if slip:
+            ft = lim if f_ground > 0.0 else -lim
+            traction = lim if demand > 0.0 else -lim
+            if not self._slipping:
+                self._events = (*self._events, 'slip')
+            excess = (abs(f_ground) - lim) / lim if lim > 0.0 else 2.0
+            slip_v = 0.5 * (excess if excess < 2.0 else 2.0)  # indicative spin-up, m/s
+        else:
+            ft = f_ground
+            traction = demand
+            slip_v = 0.0
         self._slipping = slip
-        self._track_speed = v * (1.0 + (abs(f_ground) - lim) / lim) if slip and lim > 0 else v
-        # --- air drag, eq. (6), relative to the wind along the heading
-        air = self.params.air
-        cy, sy = math.cos(self._yaw), math.sin(self._yaw)
+        # --- air drag eq. (6) relative to the wind along the heading; jets once wet
+        cy, sy = self._cyaw, self._syaw
         v_h = v * cg
-        v_rel = v_h - (air.wind_x_mps * cy + air.wind_y_mps * sy)
-        veh = self.params.vehicle
-        f_l = 0.5 * air.density_kg_m3 * v_rel * abs(v_rel) * veh.drag_coeff * \
-            veh.frontal_area_m2  # Eq. (6)
-        # water jets help once immersed (mode auto/water)
+        v_rel = v_h - (self._wind[0] * cy + self._wind[1] * sy)
+        f_l = self._k_air * v_rel * (v_rel if v_rel > 0.0 else -v_rel)  # Eq. (6)
         thrust = 0.0
-        if cmd.mode != 'land' and q_b > 0.0:
-            thrust = self._jet_thrust(v_h, cmd.throttle) * min(q_b / w, 1.0)
+        if q_b > 0.0 and cmd.mode != 'land':
+            frac = 1.0 - v_h / self._jet_u0
+            if frac > 0.0:
+                thrust = self._jet_t0 * thr * frac * (q_b / w if q_b < w else 1.0)
         # --- generalised force along the ramp, eqs. (1), (7), (8)
-        grade = (w - q_b) * sg
-        q_s = ft - (f_bug + r_c) * vs + grade - f_l * cg + thrust * cg + fw_s
-        delta_m = self._delta[gear + 1] * m
-        if self._phase == Phase.RAMP_STAGE1 and q_theta > 0.0:
-            self._phase = Phase.RAMP_STAGE2  # buoyancy moment > gravity moment (eq. 8)
+        grade = (w - q_b) * sg  # (F_G - Q) sin(alpha), + down-slope
+        drive = ft + grade + (thrust - f_l) * cg + fw_s
+        resist = f_bug + r_c
+        q_s = drive - resist * vs
+        delta_m = self._delta_m[gear + 1]
+        if phase == 1 and q_theta > 0.0:
+            phase = self._phase = Phase.RAMP_STAGE2  # buoyancy moment > gravity moment
             self._events = (*self._events, 'stage2')
-        if self._phase == Phase.RAMP_STAGE2:
+        if phase == 2:
+            m = self._m
             b_ = -m * ncg
-            r1 = q_s + m * xcg * self._thd ** 2
+            r1 = q_s + m * xcg * self._thd * self._thd
             det = delta_m * self._ip - b_ * b_
             acc = (r1 * self._ip - b_ * q_theta) / det
             thdd = (delta_m * q_theta - b_ * r1) / det
         else:
-            acc = q_s / delta_m  # Eq. (1) / (7): delta m dv/dt = sum F_x
+            acc = q_s / delta_m  # Eq. (1) / (7): delta (F_G/g) dv/dt = sum F_x
             thdd = 0.0
-        # hold still when the resistances exceed the drive at rest (static friction)
-        if v == 0.0 and abs(ft + grade + thrust * cg + fw_s - f_l * cg) <= f_bug + r_c \
-                and thdd == 0.0:
-            acc = 0.0
+        if v == 0.0 and (drive if drive > 0.0 else -drive) <= resist + brake:
+            acc = 0.0  # static: soil resistance and brakes hold the vehicle
         self._acc = acc
         self._thdd = thdd
-        # --- semi-implicit Euler
+        # --- semi-implicit Euler: velocities, then positions with the new velocities
         v_new = v + acc * dt
-        if v != 0.0 and v_new * v < 0.0 and (brake > 0.0 or demand == 0.0):
+        if v_new * v < 0.0 and (brake > 0.0 or demand == 0.0):
             v_new = 0.0  # brakes/resistances stop the vehicle, they do not reverse it
         self._v = v_new
-        if thdd != 0.0 or self._thd != 0.0:
+        self._track_speed = v_new + (slip_v if f_ground > 0.0 else -slip_v)
+        if phase == 2:
             self._thd += thdd * dt
             self._th += self._thd * dt
             if self._th < 0.0:
                 self._th = 0.0
-                self._thd = max(self._thd, 0.0)
-        self._xr += v_new * cg * cy * dt
-        self._y += v_new * cg * sy * dt
-        vmax = 1.0 if abs(v_new) < 1.0 else abs(v_new)
-        self._yaw_rate = cmd.steering * veh.max_yaw_rate_rps * (v_new / vmax if v_new else 0.0)
-        self._yaw += self._yaw_rate * dt
-        # forces report
-        self._f = ForceBreakdown(
-            traction=traction, traction_demand=demand, adhesion_limit=lim, slip=slip,
-            bulldozing_resistance=f_bug, compaction_resistance=r_c, air_drag=f_l,
-            grade_force=grade, buoyancy=q_b, ground_support=fn_pos, wave_force=fw_s,
-            water_resistance=0.0, thrust=thrust)
-        if self._phase == Phase.RAMP_STAGE2:
-            lost = fn < self.params.solver.afloat_support_frac * w
-            self._low_support_s = self._low_support_s + dt if lost else 0.0
-            if fn < 0.0 or (lost and self._low_support_s >= self.params.solver.afloat_hold_s):
-                self._pose_ground()
-                self._to_afloat()
-                return
+                if self._thd < 0.0:
+                    self._thd = 0.0
+        step = v_new * cg * dt
+        self._xr += step * cy
+        if sy != 0.0:
+            self._y += step * sy
+        steer = cmd.steering
+        if steer != 0.0 or self._yaw_rate != 0.0:
+            vmax = 1.0 if -1.0 < v_new < 1.0 else abs(v_new)
+            self._yaw_rate = steer * self._yaw_max * v_new / vmax  # skid steer, kinematic
+            self._yaw += self._yaw_rate * dt
+            self._cyaw, self._syaw = math.cos(self._yaw), math.sin(self._yaw)
+        self._fr = (traction, demand, lim, slip, f_bug, r_c, f_l, grade, q_b, fn_pos, fw_s,
+                    0.0, thrust)
         self._pose_ground()
-
-    def _jet_thrust(self, u: float, throttle: float) -> float:
-        d = self.params.driveline
-        frac = 1.0 - u / d.thrust_zero_speed_mps
-        return d.bollard_thrust_n * throttle * (frac if frac > 0.0 else 0.0)
+        if phase == 2:
+            low = fn < self._fn_afloat
+            self._low_support_s = self._low_support_s + dt if low else 0.0
+            if fn < 0.0 or (low and self._low_support_s >= self._hold_s):
+                self._to_afloat()
 
     def _ground_cg_velocity(self) -> tuple[float, float, float]:
         """CG velocity (horizontal along heading, vertical) and pitch rate in ground phases."""
-        ct, st = math.cos(self._th), math.sin(self._th)
-        xcg = self._a * ct - self._hcg * st
-        ncg = self._a * st + self._hcg * ct
-        xd = self._v - ncg * self._thd   # ramp axes
-        nd = xcg * self._thd
-        cg, sg = math.cos(self._gamma), math.sin(self._gamma)
+        xd = self._v - self._ncg * self._thd   # ramp axes
+        nd = self._xcg * self._thd
+        cg, sg = self._cg, self._sg
         return xd * cg + nd * sg, -xd * sg + nd * cg, -self._thd
 
     def _ground_cg_accel(self) -> tuple[float, float]:
-        ct, st = math.cos(self._th), math.sin(self._th)
-        xcg = self._a * ct - self._hcg * st
-        ncg = self._a * st + self._hcg * ct
+        xcg, ncg = self._xcg, self._ncg
         xdd = self._acc - ncg * self._thdd - xcg * self._thd ** 2
         ndd = xcg * self._thdd - ncg * self._thd ** 2
-        cg, sg = math.cos(self._gamma), math.sin(self._gamma)
+        cg, sg = self._cg, self._sg
         return xdd * cg + ndd * sg, -xdd * sg + ndd * cg
 
     def _to_afloat(self) -> None:
         """Switch to free floating with the CG velocity and pitch rate of the ground state."""
         vh, vz, q = self._ground_cg_velocity()
         self._u, self._wz, self._q = vh, vz, q
-        self._roll = 0.0
-        self._p = 0.0
+        self._roll = self._p = 0.0
         self._phase = Phase.AFLOAT
         self._events = (*self._events, 'afloat')
         self._k_hull = 0
+        self._th = self._thd = self._thdd = 0.0
 
     def _step_afloat(self, dt: float, cmd: DriverCommand) -> None:
-        d = self._z_water - self._Z
-        vol = self._update_hull(d, self._roll, self._pitch)
+        """Afloat equations of afloat.py, inlined (semi-implicit Euler)."""
+        af = self._af
+        roll, pitch = self._roll, self._pitch
+        vol = self._update_hull(self._z_water - self._Z, roll, pitch)
         q_b = self._rho_g * vol
-        cx, cy_, cz = self._cob
-        rh, ry, _ = _hull.body_to_level(self._roll, self._pitch, (cx, cy_, cz))
+        if self._k_hull == self._hull_every:  # fresh exact hull: CB levers, level frame
+            self._rh, self._ry, _ = _hull.body_to_level(roll, pitch, self._cob)
         u = self._u
+        thr = cmd.throttle
         thrust = 0.0
         if cmd.mode != 'land':
-            thrust = self._jet_thrust(u, cmd.throttle)
-        k = self.params.hull.resistance_coeff_n_s2_m2
-        r_w = k * u * abs(u)
-        air = self.params.air
-        cyw, syw = math.cos(self._yaw), math.sin(self._yaw)
-        v_rel = u - (air.wind_x_mps * cyw + air.wind_y_mps * syw)
-        veh = self.params.vehicle
-        f_l = 0.5 * air.density_kg_m3 * v_rel * abs(v_rel) * veh.drag_coeff * \
-            veh.frontal_area_m2  # Eq. (6)
+            frac = 1.0 - u / self._jet_u0
+            if frac > 0.0:
+                thrust = self._jet_t0 * thr * frac  # afloat.jet_thrust
+        r_w = self._k_res * u * (u if u > 0.0 else -u)  # afloat.water_resistance
+        cy, sy = self._cyaw, self._syaw
+        v_rel = u - (self._wind[0] * cy + self._wind[1] * sy)
+        f_l = self._k_air * v_rel * (v_rel if v_rel > 0.0 else -v_rel)  # Eq. (6)
         fwx = fwz = 0.0
         if self._wave.active and vol > 0.0:
             fwx, fwz = self._wave.force(self._t, self._X, self._y, self._yaw,
                                         vol / max(self._awp, 1e-9))
-        du = (thrust - r_w - f_l + fwx) / self._m_surge
-        dw = (q_b - self._w - self._c_heave * self._wz + fwz) / self._m_heave
-        m_pitch = -rh * q_b  # buoyancy ahead of the CG lifts the bow (pitch is bow-down +)
-        dq = (m_pitch - self._c_pitch * self._q) / self._i_pitch
-        rp = self.params.roll
+        du = (thrust - r_w - f_l + fwx) / af.m_surge
+        dw = (q_b - self._w - af.c_heave * self._wz + fwz) / af.m_heave
+        dq = (-self._rh * q_b - af.c_pitch * self._q) / af.i_pitch
         pr = self._p
-        m_roll = ry * q_b  # hydrostatic roll moment (REP-103: + lifts the left side)
-        dp = (m_roll - rp.linear_damping_n_m_s * pr
-              - rp.quadratic_damping_n_m_s2 * abs(pr) * pr) / self._i_roll
-        # TODO(dyn-roll): replace the roll line above by roll.py's model when it lands.
-        m_yaw = thrust * cmd.steering * self.params.driveline.thrust_arm_m
-        dr = (m_yaw - self.params.hull.yaw_damping_n_m_s * self._yaw_rate) / \
-            veh.inertia_yaw_kgm2
+        # TODO(dyn-roll): replace by roll.py's model (memory, side bodies) when it lands.
+        dp = (self._ry * q_b - self._roll_n * pr - self._roll_d * abs(pr) * pr) / af.i_roll
+        steer = cmd.steering
+        yr = self._yaw_rate
+        if steer != 0.0 or yr != 0.0:
+            dr = (thrust * steer * self._jet_arm - self._n_yaw * yr) / af.i_yaw
+            yr = self._yaw_rate = yr + dr * dt
+            self._yaw += yr * dt
+            self._cyaw, self._syaw = cy, sy = math.cos(self._yaw), math.sin(self._yaw)
         self._du, self._dw, self._dq, self._dp = du, dw, dq, dp
-        self._u += du * dt
+        u = self._u = u + du * dt
         self._wz += dw * dt
         self._q += dq * dt
-        self._p += dp * dt
-        self._yaw_rate += dr * dt
-        self._X += self._u * cyw * dt
-        self._y += self._u * syw * dt
+        self._p = pr + dp * dt
+        self._X += u * cy * dt
+        if sy != 0.0:
+            self._y += u * sy * dt
         self._Z += self._wz * dt
-        self._pitch += self._q * dt
-        self._roll += self._p * dt
-        self._yaw += self._yaw_rate * dt
+        self._pitch = pitch + self._q * dt
+        self._roll = roll + self._p * dt
         self._fn = 0.0
         self._sinkage = 0.0
-        self._eng = self.params.driveline.engine_idle_speed_rps + cmd.throttle * (
-            self.params.driveline.engine_max_speed_rps
-            - self.params.driveline.engine_idle_speed_rps)
-        self._load = cmd.throttle
+        self._eng = self._idle + thr * (self._w2 - self._idle)
+        self._load = thr
         self._track_speed = 0.0
         self._gear = cmd.gear
-        self._f = ForceBreakdown(buoyancy=q_b, wave_force=fwx, water_resistance=r_w,
-                                 thrust=thrust, air_drag=f_l)
+        self._fr = (0.0, 0.0, 0.0, False, 0.0, 0.0, f_l, 0.0, q_b, 0.0, fwx, r_w, thrust)
+
+    _rh = 0.0
+    _ry = 0.0
 
     # ------------------------------------------------------------------ output
+    def forces(self) -> ForceBreakdown:
+        """Force breakdown of the last step, N."""
+        f = self._fr
+        return ForceBreakdown(
+            traction=f[0], traction_demand=f[1], adhesion_limit=f[2], slip=bool(f[3]),
+            bulldozing_resistance=f[4], compaction_resistance=f[5], air_drag=f[6],
+            grade_force=f[7], buoyancy=f[8], ground_support=f[9], wave_force=f[10],
+            water_resistance=f[11], thrust=f[12])
+
+    def edge_moments(self) -> tuple[float, float]:
+        """Gravity and buoyancy moments about the rear contact edge now (exact hull), N m."""
+        return _we.edge_moments(self.params, self._boxes, self._pitch,
+                                self._z_water - self._Z, self._gamma, self._th)
+
     def snapshot(self) -> VehicleSnapshot:
         """The state now (contract C)."""
         if self._phase == Phase.AFLOAT:
@@ -608,8 +660,7 @@ class AmphibVehicle:
         acc_w = (ah * cy, ah * sy, az)
         vb = _world_to_body(roll, pitch, yaw, vel_w)
         fb = _world_to_body(roll, pitch, yaw, (acc_w[0], acc_w[1], acc_w[2] + G_MPS2))
-        # body rates for small combined angles: p ~ roll rate, q ~ pitch rate, r ~ yaw rate
-        ang = (p_rate, q, self._yaw_rate)
+        ang = (p_rate, q, self._yaw_rate)  # body rates, small-angle (roll, pitch small)
         d = self._z_water - self._Z
         n = _hull.up_in_body(roll, pitch)
         keel = min(n[0] * b.cx - abs(n[0]) * b.ax + n[1] * b.cy - abs(n[1]) * b.ay
@@ -617,10 +668,10 @@ class AmphibVehicle:
         draft = max(d - keel, 0.0)
         wetted = min(self._vol / self._vol_float, 1.0) if self._wetted_once else 0.0
         return VehicleSnapshot(
-            t_s=self._t, phase=self._phase, position_m=(self._X, self._y, self._Z),
+            t_s=self._t, phase=Phase(self._phase), position_m=(self._X, self._y, self._Z),
             rpy_rad=(roll, pitch, yaw), quat_xyzw=_quat_from_rpy(roll, pitch, yaw),
             velocity_body_mps=vb, angular_rate_body_rps=ang, specific_force_body_mps2=fb,
-            forces=self._f, sinkage_m=self._sinkage, draft_m=draft, speed_mps=speed,
+            forces=self.forces(), sinkage_m=self._sinkage, draft_m=draft, speed_mps=speed,
             engine_speed_rps=self._eng, engine_load=min(max(self._load, 0.0), 1.0),
             track_speed_mps=self._track_speed, wetted_fraction=max(wetted, 0.0),
             gear=self._gear, events=self._events, velocity_world_mps=vel_w,

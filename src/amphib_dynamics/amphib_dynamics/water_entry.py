@@ -138,17 +138,6 @@ def edge_moments(p: SimParams, boxes: tuple[_hull.Box, ...], pitch_rad: float, d
     return m_g, q * (bs * cg + bn * sg)
 
 
-def pitch_stiffness(boxes: tuple[_hull.Box, ...], mass_kg: float, rho: float,
-                    d_float_m: float, eps_rad: float = 1e-3) -> float:
-    """Hydrostatic pitch stiffness -dM/dpitch at level floating (exact hull, central diff.)."""
-    out = []
-    for s in (eps_rad, -eps_rad):
-        vol, cob, _ = _hull.immersion(boxes, 0.0, s, d_float_m)
-        rh, _, _ = _hull.body_to_level(0.0, s, cob)
-        out.append(-rh * rho * G_MPS2 * vol)
-    return -(out[0] - out[1]) / (2.0 * eps_rad)
-
-
 @dataclass(frozen=True)
 class RegularWave:
     """Regular deep-water Airy wave and its Froude-Krylov force on the box hull."""

@@ -1,0 +1,116 @@
+"""Afloat: surge with water-jet thrust and resistance, heave/pitch to equilibrium, roll, yaw.
+
+Equations (level heading frame: x forward horizontal, z up; REP-103 angles)::
+
+    (m + A11) du/dt = T(u) - k u|u| - F_L + F_WAV,x                        surge
+    (m + A33) dw/dt = rho g V - m g - c_w w + F_WAV,z                        heave
+    (I_y + A55) dq/dt = -x_B rho g V - c_q q                                 pitch (bow down +)
+    (I_x + A44) dp/dt = y_B rho g V - N p - d |p| p                          roll (left up +)
+    I_z dr/dt = T s b_jet - N_r r                                            yaw
+
+``V`` and the centre of buoyancy ``(x_B, y_B)`` (relative to the CG, level frame) come from
+the exact immersed geometry of hull.py (main box + side bodies), so the restoring forces
+and moments are the hydrostatics of that geometry at any heel/trim, not a linearisation.
+Damping in heave and pitch is a linear equivalent ``c = 2 zeta sqrt(K M)`` with ``K`` the
+exact hydrostatic stiffness at level floating (radiation + viscous damping lumped, the
+paper gives none). The thrust deduction is linear, T = T0 throttle (1 - u/u0), a common
+first model of water-jet thrust (e.g. ITTC 1996 water-jet committee report). Resistance
+``k u|u|``: the paper neglects water resistance on the ramp and gives no formula afloat.
+
+Roll: branch ``dyn-roll`` owns the roll model (``roll.py``: nonlinear restoring with side
+bodies lifting out, quadratic/cubic damping, Cummins radiation memory). Until it lands the
+vehicle uses the simple model above with the params ``roll`` group.
+TODO(dyn-roll): call roll.py's model from :meth:`AmphibVehicle._step_afloat`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+from amphib_dynamics import hull as _hull
+from amphib_dynamics.params import G_MPS2, SimParams
+
+
+def jet_thrust(bollard_n: float, zero_speed_mps: float, throttle: float, u_mps: float) -> float:
+    """Water-jet thrust T = T0 throttle max(0, 1 - u/u0), N."""
+    frac = 1.0 - u_mps / zero_speed_mps
+    return bollard_n * throttle * (frac if frac > 0.0 else 0.0)
+
+
+def water_resistance(coeff_n_s2_m2: float, u_mps: float) -> float:
+    """Calm-water resistance k u|u| (sign of u), N."""
+    return coeff_n_s2_m2 * u_mps * abs(u_mps)
+
+
+def equivalent_damping(ratio: float, stiffness: float, inertia: float) -> float:
+    """Linear damping coefficient c = 2 zeta sqrt(K M) for damping ratio zeta."""
+    return 2.0 * ratio * math.sqrt(max(stiffness, 0.0) * inertia)
+
+
+def terminal_speed(bollard_n: float, zero_speed_mps: float, throttle: float,
+                   coeff_n_s2_m2: float) -> float:
+    """Speed where T(u) = k u^2 (no wind, calm water), m/s: root of k u^2 + T0 t u/u0 - T0 t."""
+    a = coeff_n_s2_m2
+    b = bollard_n * throttle / zero_speed_mps
+    c = -bollard_n * throttle
+    if a == 0.0:
+        return zero_speed_mps if b > 0 else 0.0
+    return (-b + math.sqrt(b * b - 4.0 * a * c)) / (2.0 * a)
+
+
+@dataclass(frozen=True)
+class AfloatModel:
+    """Constants of the afloat equations for one parameter set."""
+
+    m_surge: float
+    m_heave: float
+    i_pitch: float
+    i_roll: float
+    i_yaw: float
+    c_heave: float
+    c_pitch: float
+    heave_stiffness: float
+    pitch_stiffness: float
+    d_float_m: float
+
+    @classmethod
+    def from_params(cls, p: SimParams, boxes: tuple[_hull.Box, ...]) -> AfloatModel:
+        v, h = p.vehicle, p.hull
+        m, rho = v.mass_kg, p.water.density_kg_m3
+        d0 = _hull.float_equilibrium(boxes, m, rho)
+        _, _, awp = _hull.immersion(boxes, 0.0, 0.0, d0)
+        k_heave = rho * G_MPS2 * awp
+        k_pitch = pitch_stiffness(boxes, rho, d0)
+        m_heave = m * (1.0 + h.added_mass_heave_frac)
+        i_pitch = v.inertia_pitch_kgm2 * (1.0 + h.added_inertia_pitch_frac)
+        return cls(
+            m_surge=m * (1.0 + h.added_mass_surge_frac), m_heave=m_heave, i_pitch=i_pitch,
+            i_roll=v.inertia_roll_kgm2 * (1.0 + p.roll.added_inertia_frac),
+            i_yaw=v.inertia_yaw_kgm2,
+            c_heave=equivalent_damping(h.heave_damping_ratio, k_heave, m_heave),
+            c_pitch=equivalent_damping(h.pitch_damping_ratio, k_pitch, i_pitch),
+            heave_stiffness=k_heave, pitch_stiffness=k_pitch, d_float_m=d0)
+
+
+def pitch_stiffness(boxes: tuple[_hull.Box, ...], rho: float, d_float_m: float,
+                    eps_rad: float = 1e-3) -> float:
+    """Hydrostatic pitch stiffness -dM/dpitch at level floating, N m/rad (central difference
+    of the exact hull moment at fixed water height)."""
+    out = []
+    for s in (eps_rad, -eps_rad):
+        vol, cob, _ = _hull.immersion(boxes, 0.0, s, d_float_m)
+        rh, _, _ = _hull.body_to_level(0.0, s, cob)
+        out.append(-rh * rho * G_MPS2 * vol)
+    return -(out[0] - out[1]) / (2.0 * eps_rad)
+
+
+def roll_stiffness(boxes: tuple[_hull.Box, ...], rho: float, d_float_m: float,
+                   eps_rad: float = 1e-3) -> float:
+    """Hydrostatic roll stiffness -dM/droll at level floating, N m/rad (= rho g V GM_T)."""
+    out = []
+    for s in (eps_rad, -eps_rad):
+        vol, cob, _ = _hull.immersion(boxes, s, 0.0, d_float_m)
+        _, ry, _ = _hull.body_to_level(s, 0.0, cob)
+        out.append(ry * rho * G_MPS2 * vol)
+    return -(out[0] - out[1]) / (2.0 * eps_rad)

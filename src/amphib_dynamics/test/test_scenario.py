@@ -1,0 +1,69 @@
+"""Scenarios (contract D): default file, round trip, one-line refusals."""
+
+from pathlib import Path
+
+from amphib_dynamics.scenario import (
+    DriverProfile,
+    ScenarioError,
+    default_scenario,
+    default_scenario_path,
+    load_scenario,
+    scenario_to_yaml,
+)
+from amphib_dynamics.vehicle import DriverCommand
+import pytest
+
+
+def test_default_scenario_is_shipped_and_loads() -> None:
+    path = default_scenario_path()
+    assert path.name == 'ramp_entry.yaml' and path.exists()
+    s = default_scenario()
+    assert s.name == 'ramp_entry' and s.duration_s == 60.0
+    assert s.params.soil.name == 'sandy_loam'
+    assert s.record_topics is not None and 'vehicle/state' in s.record_topics
+
+
+def test_yaml_round_trip() -> None:
+    s = default_scenario()
+    again = load_scenario(scenario_to_yaml(s))
+    assert again.params == s.params and again.initial == s.initial
+    assert again.driver.breakpoints == s.driver.breakpoints
+    assert (again.duration_s, again.seed, again.record_topics) == (
+        s.duration_s, s.seed, s.record_topics)
+
+
+def test_driver_profile_holds_breakpoints_and_inherits_fields() -> None:
+    prof = DriverProfile.from_list([{'t_s': 0.0, 'throttle': 0.5, 'gear': 2},
+                                    {'t_s': 10.0, 'brake': 0.3}])
+    assert prof.at(-1.0) == prof.at(0.0) == DriverCommand(throttle=0.5, gear=2)
+    assert prof.at(9.999) == DriverCommand(throttle=0.5, gear=2)
+    assert prof.at(10.0) == DriverCommand(throttle=0.5, brake=0.3, gear=2)
+
+
+@pytest.mark.parametrize(('text', 'needle'), [
+    ('name: x\nduration: 5\n', 'duration: unknown key'),
+    ('params: {vehicle: {mass: 25000}}\n', 'vehicle.mass_kg'),
+    ('params: {vehicle: {mass_kg: -3}}\n', 'vehicle.mass_kg = -3'),
+    ('params: {hull: {beam: 3}}\n', 'hull.beam_m'),
+    ('params: {ramp: {length_m: 10, waterline_distance_m: 12}}\n',
+     'ramp.waterline_distance_m'),
+    ('soil: mud\n', "soil = 'mud'"),
+    ('initial: {x: 3}\n', 'initial.x_m'),
+    ('driver: [{t_s: 0, throttle: 2}]\n', 'throttle'),
+    ('driver: [{time: 0, throttle: 0.2}]\n', 't_s'),
+    ('duration_s: -1\n', 'duration_s'),
+])
+def test_bad_scenarios_are_refused_in_one_line(text: str, needle: str) -> None:
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(text)
+    msg = str(err.value)
+    assert '\n' not in msg and needle in msg
+
+
+def test_scenario_file_path(tmp_path: Path) -> None:
+    f = tmp_path / 'x.yaml'
+    f.write_text('name: flat\nduration_s: 5\nsoil: clay\n')
+    s = load_scenario(f)
+    assert s.params.soil.name == 'clay' and s.duration_s == 5.0
+    with pytest.raises(OSError):
+        load_scenario(tmp_path / 'missing.yaml')

@@ -1,0 +1,141 @@
+"""AmphibVehicle (contract C): continuity across phases, afloat equilibrium, steering."""
+
+import math
+
+from amphib_dynamics.params import G_MPS2, SimParams, updated
+from amphib_dynamics.scenario import DriverProfile, default_scenario
+from amphib_dynamics.vehicle import (
+    AmphibVehicle,
+    DriverCommand,
+    InitialConditions,
+    Phase,
+    VehicleSnapshot,
+)
+import pytest
+
+from amphib_dynamics import afloat, hull
+
+
+def _run(veh: AmphibVehicle, profile: DriverProfile, t_end: float) -> list[VehicleSnapshot]:
+    out = [veh.snapshot()]
+    while veh.t_s < t_end - 1e-9:
+        veh.step(1e-3, profile.at(veh.t_s))
+        out.append(veh.snapshot())
+    return out
+
+
+def test_velocity_continuous_across_every_phase_change() -> None:
+    sc = default_scenario()
+    snaps = _run(AmphibVehicle(sc.params, sc.initial), sc.driver, sc.duration_s)
+    changes = [i for i in range(1, len(snaps)) if snaps[i].phase != snaps[i - 1].phase]
+    assert [snaps[i].phase for i in changes] == [Phase.RAMP_STAGE1, Phase.RAMP_STAGE2,
+                                                 Phase.AFLOAT]
+    for i in changes:
+        a, b = snaps[i - 1], snaps[i]
+        amax = max(math.hypot(*a.accel_world_mps2), math.hypot(*b.accel_world_mps2))
+        dv = math.dist(a.velocity_world_mps, b.velocity_world_mps)
+        assert dv <= 1.5 * amax * 1e-3 + 1e-9, (b.phase, dv, amax)
+        dq = abs(a.angular_rate_body_rps[1] - b.angular_rate_body_rps[1])
+        assert dq < 0.01, (b.phase, dq)
+        assert math.dist(a.position_m, b.position_m) < 0.02
+
+
+def test_events_on_the_step_they_happen() -> None:
+    sc = default_scenario()
+    snaps = _run(AmphibVehicle(sc.params, sc.initial), sc.driver, sc.duration_s)
+    for ev, ph in (('water_contact', Phase.RAMP_STAGE1), ('stage2', Phase.RAMP_STAGE2),
+                   ('afloat', Phase.AFLOAT)):
+        hits = [i for i, s in enumerate(snaps) if ev in s.events]
+        assert len(hits) == 1, ev
+        assert snaps[hits[0]].phase == ph and snaps[hits[0] - 1].phase != ph
+    assert any('splash' in s.events for s in snaps)
+
+
+def test_afloat_settles_at_hydrostatic_equilibrium_and_closed_form_speed() -> None:
+    sc = default_scenario()
+    veh = AmphibVehicle(sc.params, sc.initial)
+    snaps = _run(veh, sc.driver, sc.duration_s)
+    last = snaps[-1]
+    assert last.phase == Phase.AFLOAT
+    p = sc.params
+    d0 = hull.float_equilibrium(veh.boxes, p.vehicle.mass_kg, p.water.density_kg_m3)
+    z_water = -p.ramp.waterline_distance_m * math.sin(p.ramp.slope_rad)
+    assert z_water - last.position_m[2] == pytest.approx(d0, abs=2e-3)
+    assert abs(last.rpy_rad[1]) < 1e-3
+    assert last.forces.buoyancy == pytest.approx(p.vehicle.mass_kg * G_MPS2, rel=1e-3)
+    d = p.driveline
+    u_t = afloat.terminal_speed(d.bollard_thrust_n, d.thrust_zero_speed_mps, 1.0,
+                                p.hull.resistance_coeff_n_s2_m2)
+    # air drag (calm air) makes it a little slower than the water-only closed form
+    assert last.speed_mps == pytest.approx(u_t, rel=0.01)
+    assert last.speed_mps < u_t
+
+
+def test_afloat_heave_period_matches_stiffness_and_added_mass() -> None:
+    # heave of the floating hull, undamped: period 2 pi sqrt((m + A33)/(rho g Awp))
+    p = updated(default_scenario().params, {'hull.heave_damping_ratio': 0.0,
+                                            'hull.pitch_damping_ratio': 0.0,
+                                            'side_bodies.enabled': False,
+                                            'solver.hull_update_steps': 1})
+    veh = AmphibVehicle(p)
+    af = veh.afloat_model
+    # place it afloat 5 cm high, at rest
+    veh._to_afloat()
+    veh._X, veh._pitch, veh._u, veh._wz, veh._q = 0.0, 0.0, 0.0, 0.0, 0.0
+    veh._Z = veh._z_water - af.d_float_m + 0.05
+    zs, ts = [], []
+    cmd = DriverCommand(throttle=0.0)
+    for _ in range(12000):
+        veh.step(1e-3, cmd)
+        zs.append(veh._Z)
+        ts.append(veh.t_s)
+    mean = veh._z_water - af.d_float_m
+    ups = [ts[i] for i in range(1, len(zs)) if zs[i - 1] < mean <= zs[i]]
+    period = (ups[-1] - ups[0]) / (len(ups) - 1)
+    truth = 2 * math.pi * math.sqrt(af.m_heave / af.heave_stiffness)
+    assert period == pytest.approx(truth, rel=0.01)
+
+
+def test_rest_on_land_specific_force_and_no_motion() -> None:
+    veh = AmphibVehicle(SimParams())
+    for _ in range(100):
+        veh.step(1e-3, DriverCommand(throttle=0.0, brake=1.0))
+    s = veh.snapshot()
+    assert s.speed_mps == 0.0
+    assert s.specific_force_body_mps2 == pytest.approx((0.0, 0.0, G_MPS2))
+    assert s.quat_xyzw == pytest.approx((0.0, 0.0, 0.0, 1.0))
+
+
+def test_positive_steering_turns_left_on_land_and_afloat() -> None:
+    veh = AmphibVehicle(SimParams(), InitialConditions(speed_mps=2.0))
+    for _ in range(2000):
+        veh.step(1e-3, DriverCommand(throttle=0.3, steering=0.5))
+    s = veh.snapshot()
+    assert s.rpy_rad[2] > 0.1 and s.position_m[1] > 0.0
+    sc = default_scenario()
+    veh = AmphibVehicle(sc.params, sc.initial)
+    while veh.phase != Phase.AFLOAT:
+        veh.step(1e-3, sc.driver.at(veh.t_s))
+    for _ in range(5000):
+        veh.step(1e-3, DriverCommand(throttle=1.0, steering=1.0))
+    assert veh.snapshot().rpy_rad[2] > 0.05
+
+
+def test_driver_command_and_initial_conditions_validate() -> None:
+    with pytest.raises(ValueError, match='throttle'):
+        DriverCommand(throttle=1.5)
+    with pytest.raises(ValueError, match='mode'):
+        DriverCommand(mode='fly')
+    with pytest.raises(ValueError, match='gear'):
+        DriverCommand(gear=9)
+    with pytest.raises(ValueError, match='speed_mps'):
+        InitialConditions(speed_mps=float('nan'))
+
+
+def test_reset_restores_initial_state() -> None:
+    sc = default_scenario()
+    veh = AmphibVehicle(sc.params, sc.initial)
+    first = veh.snapshot()
+    _run(veh, sc.driver, 5.0)
+    veh.reset(sc.initial)
+    assert veh.snapshot() == first
