@@ -15,7 +15,7 @@ params:
 driver:
   - {t_s: 0.0, throttle: 0.4, brake: 0.0, steering: 0.0, mode: auto, gear: 1}
   - {t_s: 11.0, throttle: 0.0, brake: 0.26}
-  - {t_s: 19.5, throttle: 0.6, brake: 0.0}
+  - {t_s: 19.5, throttle: 0.3, brake: 0.0}
   - {t_s: 30.0, throttle: 1.0}
 record:
   topics: [vehicle/state, vehicle/odom, imu/data]

@@ -3,7 +3,7 @@
 import subprocess
 import sys
 
-MODULES = ('params', 'land', 'hull', 'water_entry', 'afloat', 'vehicle', 'scenario')
+MODULES = ('params', 'land', 'hull', 'water_entry', 'afloat', 'vehicle', 'scenario', 'figures')
 
 
 def test_pure_modules_do_not_import_rclpy() -> None:
