@@ -407,7 +407,7 @@ class SolverParams(_Group):
 
     GROUP = 'solver'
     dt_s: float = _p(0.001, 's', 1.0e-4, 0.02, 'fixed internal step (1 kHz)')
-    hull_update_steps: int = _p(5, '1', 1, 100,
+    hull_update_steps: int = _p(10, '1', 1, 100,
                                 'exact hull buoyancy recomputed every this many steps '
                                 '(linear heave correction in between)')
     afloat_support_frac: float = _p(0.005, '1', 0.0, 0.5,
