@@ -18,14 +18,19 @@ first model of water-jet thrust (e.g. ITTC 1996 water-jet committee report). Res
 ``k u|u|``: the paper neglects water resistance on the ramp and gives no formula afloat.
 
 Roll: branch ``dyn-roll`` owns the roll model (``roll.py``: nonlinear restoring with side
-bodies lifting out, quadratic/cubic damping, Cummins radiation memory). Until it lands the
-vehicle uses the simple model above with the params ``roll`` group.
-TODO(dyn-roll): call roll.py's model from :meth:`AmphibVehicle._step_afloat`.
+bodies lifting out, quadratic/cubic damping, Cummins radiation memory). When ``roll.py`` is
+installed, :meth:`AfloatModel.from_params` takes the roll inertia ``I + A`` (incl. the side
+bodies' mass and added inertia) and the upright linear and quadratic damping from its
+``RollModel`` (built with ``RollParams.from_sim``); the restoring moment stays the exact 3-D
+hydrostatics of hull.py (the same box geometry). Otherwise the params ``roll`` group's
+placeholder coefficients are used. Radiation memory is not in the 1 kHz vehicle step.
+TODO(dyn-roll): the memory states and side-body emergence damping in the vehicle step.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+import importlib
 import math
 
 from amphib_dynamics import hull as _hull
@@ -73,6 +78,9 @@ class AfloatModel:
     heave_stiffness: float
     pitch_stiffness: float
     d_float_m: float
+    roll_linear_damping: float = 0.0
+    roll_quadratic_damping: float = 0.0
+    roll_source: str = 'params.roll'
 
     @classmethod
     def from_params(cls, p: SimParams, boxes: tuple[_hull.Box, ...]) -> AfloatModel:
@@ -84,13 +92,34 @@ class AfloatModel:
         k_pitch = pitch_stiffness(boxes, rho, d0)
         m_heave = m * (1.0 + h.added_mass_heave_frac)
         i_pitch = v.inertia_pitch_kgm2 * (1.0 + h.added_inertia_pitch_frac)
+        i_roll, n_roll, d_roll, src = _roll_coefficients(p)
         return cls(
             m_surge=m * (1.0 + h.added_mass_surge_frac), m_heave=m_heave, i_pitch=i_pitch,
-            i_roll=v.inertia_roll_kgm2 * (1.0 + p.roll.added_inertia_frac),
-            i_yaw=v.inertia_yaw_kgm2,
+            i_roll=i_roll, i_yaw=v.inertia_yaw_kgm2,
             c_heave=equivalent_damping(h.heave_damping_ratio, k_heave, m_heave),
             c_pitch=equivalent_damping(h.pitch_damping_ratio, k_pitch, i_pitch),
-            heave_stiffness=k_heave, pitch_stiffness=k_pitch, d_float_m=d0)
+            heave_stiffness=k_heave, pitch_stiffness=k_pitch, d_float_m=d0,
+            roll_linear_damping=n_roll, roll_quadratic_damping=d_roll, roll_source=src)
+
+
+def _roll_coefficients(p: SimParams) -> tuple[float, float, float, str]:
+    """Roll inertia I + A (kg m^2), linear (N m s) and quadratic (N m s^2) damping.
+
+    From dyn-roll's ``roll.RollModel`` when that module is installed and accepts these
+    parameters; else the ``roll`` group of params.py.
+    """
+    fallback = (p.vehicle.inertia_roll_kgm2 * (1.0 + p.roll.added_inertia_frac),
+                p.roll.linear_damping_n_m_s, p.roll.quadratic_damping_n_m_s2, 'params.roll')
+    try:
+        roll = importlib.import_module('amphib_dynamics.roll')
+    except ImportError:
+        return fallback
+    try:
+        model = roll.RollModel(roll.RollParams.from_sim(p))
+        inertia = float(model.inertia)
+        return inertia, float(model.n_ix) * inertia, float(model.d_ix) * inertia, 'roll.py'
+    except (AttributeError, TypeError, ValueError):  # roll.py of another shape: say so
+        return fallback
 
 
 def pitch_stiffness(boxes: tuple[_hull.Box, ...], rho: float, d_float_m: float,

@@ -222,6 +222,8 @@ class AmphibVehicle:
             for b in self._boxes)
         self._vol_float = self._m / self._rho
         self._af = _afloat.AfloatModel.from_params(p, self._boxes)
+        self._roll_n = self._af.roll_linear_damping
+        self._roll_d = self._af.roll_quadratic_damping
         self._soil_dry = _we.SoilBlend.from_soil(p.soil, self._b)
         self._soil_wet = _we.SoilBlend.from_soil(p.wet_soil, self._b)
         self._tan_entry = math.tan(v.track_entry_angle_rad)
@@ -234,8 +236,6 @@ class AmphibVehicle:
         self._n_yaw = h.yaw_damping_n_m_s
         self._brake_max = v.max_brake_force_n
         self._yaw_max = v.max_yaw_rate_rps
-        self._roll_n = p.roll.linear_damping_n_m_s
-        self._roll_d = p.roll.quadratic_damping_n_m_s2
         self._wave = _we.RegularWave.from_params(p)
         self._hull_every = p.solver.hull_update_steps
         self._fn_afloat = p.solver.afloat_support_frac * self._w
@@ -596,7 +596,8 @@ class AmphibVehicle:
         dw = (q_b - self._w - af.c_heave * self._wz + fwz) / af.m_heave
         dq = (-self._rh * q_b - af.c_pitch * self._q) / af.i_pitch
         pr = self._p
-        # TODO(dyn-roll): replace by roll.py's model (memory, side bodies) when it lands.
+        # roll: exact hydrostatic moment, I + A and damping from roll.py if present
+        # TODO(dyn-roll): radiation memory / side-body emergence damping (afloat.py).
         dp = (self._ry * q_b - self._roll_n * pr - self._roll_d * abs(pr) * pr) / af.i_roll
         steer = cmd.steering
         yr = self._yaw_rate

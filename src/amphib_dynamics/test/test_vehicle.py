@@ -24,9 +24,17 @@ def _run(veh: AmphibVehicle, profile: DriverProfile, t_end: float) -> list[Vehic
     return out
 
 
-def test_velocity_continuous_across_every_phase_change() -> None:
+@pytest.fixture(scope='module')
+def default_run() -> tuple[AmphibVehicle, list[VehicleSnapshot]]:
+    """The shipped scenario, one snapshot per 1 ms step (shared by the tests below)."""
     sc = default_scenario()
-    snaps = _run(AmphibVehicle(sc.params, sc.initial), sc.driver, sc.duration_s)
+    veh = AmphibVehicle(sc.params, sc.initial)
+    return veh, _run(veh, sc.driver, sc.duration_s)
+
+
+def test_velocity_continuous_across_every_phase_change(
+        default_run: tuple[AmphibVehicle, list[VehicleSnapshot]]) -> None:
+    snaps = default_run[1]
     changes = [i for i in range(1, len(snaps)) if snaps[i].phase != snaps[i - 1].phase]
     assert [snaps[i].phase for i in changes] == [Phase.RAMP_STAGE1, Phase.RAMP_STAGE2,
                                                  Phase.AFLOAT]
@@ -40,9 +48,9 @@ def test_velocity_continuous_across_every_phase_change() -> None:
         assert math.dist(a.position_m, b.position_m) < 0.02
 
 
-def test_events_on_the_step_they_happen() -> None:
-    sc = default_scenario()
-    snaps = _run(AmphibVehicle(sc.params, sc.initial), sc.driver, sc.duration_s)
+def test_events_on_the_step_they_happen(
+        default_run: tuple[AmphibVehicle, list[VehicleSnapshot]]) -> None:
+    snaps = default_run[1]
     for ev, ph in (('water_contact', Phase.RAMP_STAGE1), ('stage2', Phase.RAMP_STAGE2),
                    ('afloat', Phase.AFLOAT)):
         hits = [i for i, s in enumerate(snaps) if ev in s.events]
@@ -51,10 +59,10 @@ def test_events_on_the_step_they_happen() -> None:
     assert any('splash' in s.events for s in snaps)
 
 
-def test_afloat_settles_at_hydrostatic_equilibrium_and_closed_form_speed() -> None:
+def test_afloat_settles_at_hydrostatic_equilibrium_and_closed_form_speed(
+        default_run: tuple[AmphibVehicle, list[VehicleSnapshot]]) -> None:
     sc = default_scenario()
-    veh = AmphibVehicle(sc.params, sc.initial)
-    snaps = _run(veh, sc.driver, sc.duration_s)
+    veh, snaps = default_run
     last = snaps[-1]
     assert last.phase == Phase.AFLOAT
     p = sc.params
@@ -139,3 +147,38 @@ def test_reset_restores_initial_state() -> None:
     _run(veh, sc.driver, 5.0)
     veh.reset(sc.initial)
     assert veh.snapshot() == first
+
+
+def test_afloat_small_roll_period_from_exact_hull_geometry() -> None:
+    # undamped small roll of the floating vehicle: 2 pi sqrt((I + A) / K), K = rho g V GM
+    p = updated(SimParams(), {'roll.linear_damping_n_m_s': 0.0,
+                              'roll.quadratic_damping_n_m_s2': 0.0,
+                              'solver.hull_update_steps': 1})
+    veh = AmphibVehicle(p)
+    af = veh.afloat_model
+    if af.roll_source != 'params.roll':
+        pytest.skip('roll.py supplies the roll damping; undamped check needs the placeholder')
+    veh._to_afloat()
+    veh._X, veh._pitch, veh._u, veh._wz, veh._q = 0.0, 0.0, 0.0, 0.0, 0.0
+    veh._Z = veh._z_water - af.d_float_m
+    veh._roll = 0.02
+    k_roll = afloat.roll_stiffness(veh.boxes, p.water.density_kg_m3, af.d_float_m)
+    truth = 2 * math.pi * math.sqrt(af.i_roll / k_roll)
+    rolls, ts = [], []
+    cmd = DriverCommand(throttle=0.0)
+    while veh.t_s < 6 * truth:
+        veh.step(1e-3, cmd)
+        rolls.append(veh._roll)
+        ts.append(veh.t_s)
+    ups = [ts[i] for i in range(1, len(rolls)) if rolls[i - 1] < 0.0 <= rolls[i]]
+    period = (ups[-1] - ups[0]) / (len(ups) - 1)
+    assert period == pytest.approx(truth, rel=0.01)
+
+
+def test_roll_stiffness_agrees_with_dyn_roll_section_hydrostatics() -> None:
+    roll = pytest.importorskip('amphib_dynamics.roll')
+    p = SimParams()
+    veh = AmphibVehicle(p)
+    mine = afloat.roll_stiffness(veh.boxes, p.water.density_kg_m3, veh.afloat_model.d_float_m)
+    theirs = roll.RollModel(roll.RollParams.from_sim(p)).k_lin
+    assert mine == pytest.approx(theirs, rel=0.01)
