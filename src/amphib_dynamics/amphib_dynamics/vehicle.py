@@ -269,6 +269,7 @@ class AmphibVehicle:
         self._d_hull = 0.0
         self._wetted_once = False
         self._splashed = False
+        self._grounded = False
         self._low_support_s = 0.0
         self._events: tuple[str, ...] = ()
         self._slipping = False
@@ -577,6 +578,9 @@ class AmphibVehicle:
         q_b = self._rho_g * vol
         if self._k_hull == self._hull_every:  # fresh exact hull: CB levers, level frame
             self._rh, self._ry, _ = _hull.body_to_level(roll, pitch, self._cob)
+            if not self._grounded and self._track_below_ground():
+                self._grounded = True  # reported, not modelled (one-way afloat switch)
+                self._events = (*self._events, 'grounded')
         u = self._u
         thr = cmd.throttle
         thrust = 0.0
@@ -627,6 +631,27 @@ class AmphibVehicle:
 
     _rh = 0.0
     _ry = 0.0
+    _grounded = False
+
+    def terrain_z(self, x_m: float) -> float:
+        """Ground height of the bank/ramp/bottom profile at odom X, m."""
+        if x_m < self._xc:
+            return 0.0
+        if x_m < self._x_end:
+            return -(x_m - self._xc) * self._tan_a
+        return self._z_bottom
+
+    def _track_below_ground(self) -> bool:
+        """True when a track end (ground line at the rear/front contact edge) is below the
+        terrain by more than 2 cm (afloat: the vehicle touches the bottom)."""
+        cp, sp = math.cos(self._pitch), math.sin(self._pitch)
+        for x in (-self._a, self._l - self._a):
+            z = -self._hcg
+            wx = self._X + (cp * x + sp * z) * self._cyaw
+            wz = self._Z - sp * x + cp * z
+            if wz < self.terrain_z(wx) - 0.02:
+                return True
+        return False
 
     # ------------------------------------------------------------------ output
     def forces(self) -> ForceBreakdown:

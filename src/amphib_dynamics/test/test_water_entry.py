@@ -123,3 +123,20 @@ def test_ramp_entry_with_waves_still_reaches_afloat() -> None:
         veh.step(1e-3, sc.driver.at(veh.t_s))
     assert veh.phase == Phase.AFLOAT
     assert veh.snapshot().forces.wave_force != 0.0
+
+
+def test_grounding_afloat_is_reported() -> None:
+    sc = default_scenario()
+    veh = AmphibVehicle(sc.params, sc.initial)
+    while veh.phase != Phase.AFLOAT:
+        veh.step(1e-3, sc.driver.at(veh.t_s))
+    events: list[str] = []
+    for _ in range(100):  # free water below: nothing to report
+        veh.step(1e-3, sc.driver.at(veh.t_s))
+        events += veh.snapshot().events
+    assert 'grounded' not in events
+    veh._X = sc.params.ramp.crest_x_m + 8.0  # teleport over the ramp, below its surface
+    for _ in range(20):
+        veh.step(1e-3, sc.driver.at(veh.t_s))
+        events += veh.snapshot().events
+    assert events.count('grounded') == 1
