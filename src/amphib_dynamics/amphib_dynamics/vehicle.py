@@ -547,7 +547,17 @@ class AmphibVehicle:
                 self._to_afloat()
 
     def _ground_cg_velocity(self) -> tuple[float, float, float]:
-        """CG velocity (horizontal along heading, vertical) and pitch rate in ground phases."""
+        """CG velocity (horizontal along heading, vertical) and pitch rate in ground phases.
+
+        Over the crest (rear edge still on the flat, front on the slope) the kinematic
+        pitch-over rate ``alpha v cos(yaw) / l`` about the rear edge is included.
+        """
+        if 0.0 < self._gamma < self._alpha and self._xr < self._xc:
+            q = self._alpha * self._v * self._cyaw / self._l  # bow-down rate
+            pb = self._pitch
+            cp, sp = math.cos(pb), math.sin(pb)
+            return (self._v + q * (-self._a * sp + self._hcg * cp),
+                    q * (-self._a * cp - self._hcg * sp), q)
         xd = self._v - self._ncg * self._thd   # ramp axes
         nd = self._xcg * self._thd
         cg, sg = self._cg, self._sg
