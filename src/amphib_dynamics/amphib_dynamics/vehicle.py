@@ -527,7 +527,9 @@ class AmphibVehicle:
                 self._th = 0.0
                 if self._thd < 0.0:
                     self._thd = 0.0
-        step = v_new * cg * dt
+        # the rear edge runs on the flat before the crest and on the slope after it
+        c_rear = self._cos_a if self._xc <= self._xr < self._x_end else 1.0
+        step = v_new * c_rear * dt
         self._xr += step * cy
         if sy != 0.0:
             self._y += step * sy

@@ -182,3 +182,23 @@ def test_roll_stiffness_agrees_with_dyn_roll_section_hydrostatics() -> None:
     mine = afloat.roll_stiffness(veh.boxes, p.water.density_kg_m3, veh.afloat_model.d_float_m)
     theirs = roll.RollModel(roll.RollParams.from_sim(p)).k_lin
     assert mine == pytest.approx(theirs, rel=0.01)
+
+
+def test_reported_velocity_and_pitch_rate_are_the_derivatives_of_the_pose(
+        default_run: tuple[AmphibVehicle, list[VehicleSnapshot]]) -> None:
+    snaps = default_run[1]
+    err_v: list[float] = []
+    err_q: list[float] = []
+    for a, b in zip(snaps[:-1], snaps[1:]):
+        if a.phase != b.phase:
+            continue
+        dt = b.t_s - a.t_s
+        fd = [(b.position_m[i] - a.position_m[i]) / dt for i in (0, 2)]
+        err_v.append(max(abs(fd[0] - b.velocity_world_mps[0]),
+                         abs(fd[1] - b.velocity_world_mps[2])))
+        err_q.append(abs((b.rpy_rad[1] - a.rpy_rad[1]) / dt - b.angular_rate_body_rps[1]))
+    err_v.sort()
+    err_q.sort()
+    # all but the two kinematic crest corners (pitch-over starts/ends) are tight
+    assert err_v[-3] < 0.01 and err_v[-1] < 0.1  # m/s
+    assert err_q[-3] < 0.01 and err_q[-1] < 0.2  # rad/s
