@@ -449,6 +449,12 @@ def float_draft_m(p: SimParams) -> float:
     return p.vehicle.mass_kg / (p.water.density_kg_m3 * p.hull.length_m * p.hull.beam_m)
 
 
+def water_depth_at_foot_m(p: SimParams) -> float:
+    """Water depth where the ramp meets the flat bottom, (length - waterline) sin(slope), m."""
+    r = p.ramp
+    return (r.length_m - r.waterline_distance_m) * math.sin(r.slope_rad)
+
+
 def _check_cross(p: SimParams) -> None:
     """Checks that involve more than one field (each names the parameter to change)."""
     v, h, r = p.vehicle, p.hull, p.ramp
@@ -470,7 +476,7 @@ def _check_cross(p: SimParams) -> None:
                          f'never reaches the water (ramp.length_m = {r.length_m:g} m); valid '
                          f'range 0 .. {r.length_m:g} m')
     need_depth = draft + h.keel_clearance_m + 0.3
-    depth_end = (r.length_m - r.waterline_distance_m) * math.sin(r.slope_rad)
+    depth_end = water_depth_at_foot_m(p)
     if depth_end < need_depth:
         need_len = r.waterline_distance_m + need_depth / math.sin(r.slope_rad)
         raise ParamError(f'ramp.length_m = {r.length_m:g} m: the water at the ramp foot is '

@@ -119,7 +119,16 @@ class ForceBreakdown:
 
 @dataclass(frozen=True)
 class VehicleSnapshot:
-    """Full state at one instant (contract C)."""
+    """Full state at one instant (contract C).
+
+    ``events`` holds what happened on the step just taken: ``'water_contact'`` (the hull
+    first touches the water: LAND -> RAMP_STAGE1), ``'splash'`` (the immersed volume first
+    exceeds 25 % of the floating displacement), ``'stage2'`` (rotation about the rear
+    contact edge begins), ``'afloat'``, ``'slip'`` (the tracks start to slip) and
+    ``'grounded'`` (afloat, a track end touches the terrain). Extra fields beyond the
+    contract: CG velocity/acceleration in odom, the support point of F_N from the rear
+    contact edge (m) and the stage-2 rotation theta (rad, bow up).
+    """
 
     t_s: float
     phase: Phase
