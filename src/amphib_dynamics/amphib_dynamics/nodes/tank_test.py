@@ -1,0 +1,85 @@
+"""``tank_test``: write a virtual roll-decay tank test as an MTi MCAP (and MT export).
+
+An offline generator (no ROS graph, so no rclpy): ``ros2 run amphib_dynamics tank_test
+--scheme a --heel-deg 5 --side right --out trial.mcap``. Prints one summary line; a bad
+option gives one line on stderr and exit status 1 (argparse's own errors: 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from amphib_dynamics.mcap_bag import BagError
+from amphib_dynamics.roll import RollModel, RollParams
+from amphib_dynamics.schemes import SCHEMES, apply_scheme
+from amphib_dynamics.sensors import MtiNoise
+from amphib_dynamics.tank import EFFECT_SPECS, TankTestConfig, parse_effects, run_tank_test
+
+
+def build_parser() -> argparse.ArgumentParser:
+    effects = '\n'.join(f'  {k:21s} {v[1]} (default value {v[0] or "-"})'
+                        for k, v in EFFECT_SPECS.items())
+    ap = argparse.ArgumentParser(
+        prog='tank_test', formatter_class=argparse.RawDescriptionHelpFormatter,
+        description='Virtual roll-decay tank test (Luo et al. 2020, sec. 3.4) recorded as an '
+                    'Xsens MTi: /imu/data and /filter/euler into a rosbag2 MCAP.',
+        epilog='effects (--effect NAME[=STRENGTH], repeatable):\n' + effects)
+    ap.add_argument('--scheme', default='a', choices=sorted(SCHEMES),
+                    help='side-body scheme of Table 1 (default a)')
+    ap.add_argument('--heel-deg', type=float, default=5.0,
+                    help='initial heel, 2..7 deg (default 5)')
+    ap.add_argument('--side', default='right', choices=('left', 'right'),
+                    help='side pushed down (default right = positive roll)')
+    ap.add_argument('--duration', type=float, default=12.0,
+                    help='record length after release, s (default 12)')
+    ap.add_argument('--rate', type=float, default=100.0, help='output rate, 1..400 Hz')
+    ap.add_argument('--noise-deg', type=float, default=0.02,
+                    help='white orientation noise, deg RMS (default 0.02)')
+    ap.add_argument('--seed', type=int, default=0, help='random seed (default 0)')
+    ap.add_argument('--effect', action='append', default=[], metavar='NAME[=STRENGTH]',
+                    help='switch an effect on/off or set its strength (see below)')
+    ap.add_argument('--out', required=True, metavar='X.mcap', help='output MCAP file')
+    ap.add_argument('--mt-export', metavar='X.txt', help='also write an MT Manager export')
+    return ap
+
+
+def run(argv: list[str] | None = None) -> int | str:
+    args = build_parser().parse_args(argv)
+    try:
+        params = apply_scheme(RollParams(), args.scheme)
+        k_ix = RollModel(params).k_ix
+        effects = parse_effects(args.effect, k_ix=k_ix)
+        cfg = TankTestConfig(scheme=args.scheme, heel0_deg=args.heel_deg, side=args.side,
+                             duration_s=args.duration, rate_hz=args.rate,
+                             noise=MtiNoise(orient_noise_deg=args.noise_deg), seed=args.seed,
+                             effects=effects)
+        rec = run_tank_test(cfg)
+        from amphib_dynamics.tank import write_mcap
+        write_mcap(rec, args.out)
+        if args.mt_export:
+            from amphib_dynamics.mt_export import write_mt_export
+            write_mt_export(rec, args.mt_export)
+    except (ValueError, BagError) as err:
+        return f'tank_test: {err}'
+    except OSError as err:
+        return f'tank_test: {err.filename or ""}: {err.strerror}'
+    tr = rec.truth
+    print(f'tank_test: wrote {args.out} ({len(rec.t_s)} samples at {args.rate:g} Hz, '
+          f'scheme {args.scheme}, heel {args.heel_deg:g} deg {args.side}, release at '
+          f'{tr["t_release_s"]:.2f} s, T0 {tr["natural_period_s"]:.3f} s, '
+          f'peak roll {math.degrees(abs(rec.phi_rad).max()):.2f} deg)')
+    return 0
+
+
+def main(argv: list[str] | None = None) -> None:
+    rc = run(argv)
+    if isinstance(rc, str):
+        print(rc, file=sys.stderr)
+        sys.exit(1)
+    sys.exit(rc)
+
+
+if __name__ == '__main__':
+    main()

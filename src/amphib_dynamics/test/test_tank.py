@@ -1,0 +1,130 @@
+"""Virtual tank test: MCAP content read back with an independent reader, truth vs record."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+import subprocess
+import sys
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import numpy as np
+import pytest
+
+from amphib_dynamics.roll import RollEffects
+from amphib_dynamics.sensors import MtiNoise
+from amphib_dynamics.tank import TankTestConfig, parse_effects, run_tank_test, write_mcap
+
+
+def _read_independent(path: Path) -> tuple[dict[str, list], dict[str, dict[str, str]]]:
+    """Decode with mcap + mcap_ros2 directly (not amphib's mcap_bag)."""
+    out: dict[str, list] = {}
+    with open(path, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        for _schema, channel, message, ros in reader.iter_decoded_messages():
+            out.setdefault(channel.topic, []).append((message.log_time, ros))
+    return out, meta
+
+
+def _roll_from_quat(o) -> float:
+    return math.atan2(2.0 * (o.w * o.x + o.y * o.z), 1.0 - 2.0 * (o.x ** 2 + o.y ** 2))
+
+
+def test_mcap_decodes_and_quaternion_roll_matches_truth(tmp_path: Path) -> None:
+    cfg = TankTestConfig(scheme='a', heel0_deg=5.0, side='left', seed=3,
+                         noise=MtiNoise(orient_noise_deg=0.05))
+    rec = run_tank_test(cfg)
+    path = tmp_path / 'trial.mcap'
+    write_mcap(rec, path)
+    msgs, meta = _read_independent(path)
+    n = len(rec.t_s)
+    assert len(msgs['/imu/data']) == n and len(msgs['/filter/euler']) == n
+    roll_q = np.array([_roll_from_quat(m.orientation) for _, m in msgs['/imu/data']])
+    err_deg = np.degrees(roll_q - rec.phi_rad)
+    # white noise of 0.05 deg: the RMS error is that, the mean about 0
+    assert 0.04 < float(np.std(err_deg)) < 0.06
+    assert abs(float(np.mean(err_deg))) < 0.01
+    eul = np.array([m.vector.x for _, m in msgs['/filter/euler']])
+    np.testing.assert_allclose(eul, np.degrees(roll_q), atol=1e-9)
+    first = msgs['/imu/data'][0][1]
+    assert first.header.frame_id == 'imu_link'
+    assert abs(first.linear_acceleration.z - 9.81) < 0.05          # at rest: +g up
+    # stamps: 100 Hz, log time = header stamp
+    t_ns = np.array([t for t, _ in msgs['/imu/data']])
+    assert np.all(np.diff(t_ns) == 10_000_000)
+    # left side down = negative REP-103 roll at release
+    i_rel = int(round(rec.truth['t_release_s'] * 100))
+    assert rec.phi_rad[i_rel] == pytest.approx(-math.radians(5.0), abs=1e-12)
+    assert 'amphib_tank_test' in meta and meta['amphib_tank_test']['scheme'] == 'a'
+
+
+def test_held_before_release_then_decays() -> None:
+    rec = run_tank_test(TankTestConfig(heel0_deg=4.0, noise=MtiNoise(orient_noise_deg=0.0)))
+    t_rel = rec.truth['t_release_s']
+    hold = (rec.t_s > t_rel - 1.4) & (rec.t_s <= t_rel)
+    assert np.ptp(rec.phi_rad[hold]) < 1e-12                    # held still
+    assert np.all(np.abs(rec.phi_rad[:50]) < 1e-12)               # at rest before the push
+    after = rec.t_s > t_rel + 9.0
+    assert np.max(np.abs(rec.phi_rad[after])) < 0.5 * math.radians(4.0)
+
+
+def test_metadata_hides_effect_switches(tmp_path: Path) -> None:
+    meta_texts = []
+    for i, eff in enumerate([RollEffects.linear(),
+                             RollEffects.linear(coulomb_ix=0.02, cubic_damping_ix=3.0)]):
+        rec = run_tank_test(TankTestConfig(effects=eff, seed=1))
+        p = tmp_path / f'{i}.mcap'
+        write_mcap(rec, p)
+        _, meta = _read_independent(p)
+        meta_texts.append(meta)
+        text = repr(meta).lower()
+        for word in ('coulomb', 'cubic', 'effect', 'memory', 'linear', 'friction'):
+            assert word not in text
+    assert meta_texts[0] == meta_texts[1]
+
+
+def test_parse_effects_names_and_errors() -> None:
+    e = parse_effects(['linear', 'coulomb_friction=0.02', 'wave_excitation=0.1,3.2,0.5'])
+    assert e.restoring == 'linear' and e.coulomb_ix == 0.02 and e.wave_omega_rps == 3.2
+    assert e.memory_scale == 0.0
+    with pytest.raises(ValueError, match='unknown effect'):
+        parse_effects(['nope'])
+    with pytest.raises(ValueError, match='number'):
+        parse_effects(['coulomb_friction=abc'])
+
+
+def test_config_ranges() -> None:
+    with pytest.raises(ValueError, match='heel0_deg'):
+        TankTestConfig(heel0_deg=8.0)
+    with pytest.raises(ValueError, match='side'):
+        TankTestConfig(side='up')
+    with pytest.raises(ValueError, match='scheme'):
+        TankTestConfig(scheme='z')
+
+
+def _exe() -> list[str]:
+    here = Path(__file__).resolve().parents[3]
+    exe = here / 'install' / 'amphib_dynamics' / 'lib' / 'amphib_dynamics' / 'tank_test'
+    return [str(exe)] if exe.exists() else [sys.executable, '-m',
+                                            'amphib_dynamics.nodes.tank_test']
+
+
+def test_executable_writes_and_refuses_bad_options(tmp_path: Path) -> None:
+    out = tmp_path / 't.mcap'
+    txt = tmp_path / 't.txt'
+    r = subprocess.run(_exe() + ['--scheme', 'c', '--heel-deg', '3', '--side', 'left',
+                                 '--duration', '5', '--seed', '2', '--effect',
+                                 'coulomb_friction=0.01', '--out', str(out),
+                                 '--mt-export', str(txt)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert len(r.stdout.strip().splitlines()) == 1 and out.exists() and txt.exists()
+    bad = subprocess.run(_exe() + ['--heel-deg', '9', '--out', str(tmp_path / 'b.mcap')],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 1
+    assert len(bad.stderr.strip().splitlines()) == 1 and 'heel0_deg' in bad.stderr
+    again = subprocess.run(_exe() + ['--out', str(out)], capture_output=True, text=True,
+                           timeout=60)
+    assert again.returncode == 1 and 'Traceback' not in again.stderr
