@@ -435,6 +435,8 @@ class RollEffects:
     memory_delay_s: float | None = None       # s; override of tau_d (0 = no delay)
     offset_moment_ix: float = field(default=0.0, metadata=_meta(
         'rad/s^2', -100.0, 100.0, 'constant heeling moment M_0/Ix (heel at rest)'))
+    rest_heel_rad: float | None = None        # rad; heel at rest before the push when it
+    # differs from the equilibrium of M_0 (a loose mass that shifted during the push)
     sensor_bias_rad: float = field(default=0.0, metadata=_meta(
         'rad', -0.2, 0.2, 'IMU mounting roll bias (applied by the sensor model)'))
     pitch0_rad: float = field(default=0.005, metadata=_meta(
@@ -455,7 +457,8 @@ class RollEffects:
             raise ValueError(f'RollEffects.restoring = {self.restoring!r}: use one of '
                              f'{", ".join(RESTORING_MODES)}')
         _check_ranges(self)
-        for name in ('memory_a_ix', 'memory_tau_s', 'memory_omega_rps', 'memory_delay_s'):
+        for name in ('memory_a_ix', 'memory_tau_s', 'memory_omega_rps', 'memory_delay_s',
+                     'rest_heel_rad'):
             v = getattr(self, name)
             if v is not None and not math.isfinite(v):
                 raise ValueError(f'RollEffects.{name} must be finite or None, got {v!r}')
@@ -610,7 +613,7 @@ class RollModel:
         if np.any(a > _TABLE_MAX_RAD):
             raise ValueError(f'roll angle {math.degrees(float(np.max(a))):.1f} deg beyond '
                              f'the hydrostatic table (40 deg)')
-        return np.copysign(np.interp(a, self._phi_t, self._mr_t), phi)
+        return np.sign(phi) * np.interp(a, self._phi_t, self._mr_t)
 
     def restoring_potential(self, phi: FloatArray) -> FloatArray:
         """Potential energy (J) of the restoring moment, ``-int_0^phi M_r``, added terms

@@ -136,8 +136,10 @@ def run_tank_test(cfg: TankTestConfig, params: Any | None = None, *,
     rate = cfg.rate_hz
     sign = 1.0 if cfg.side == 'right' else -1.0        # REP-103: + = right side down
     phi_rest = model.equilibrium_heel()
+    # rest before the push: the equilibrium, unless a mass shifted during the push
+    phi_pre_rest = phi_rest if e.rest_heel_rad is None else e.rest_heel_rad
     phi_rel = sign * math.radians(cfg.heel0_deg)
-    sol = model.simulate(cfg.duration_s, rate, phi_rest + phi_rel)
+    sol = model.simulate(cfg.duration_s, rate, phi_pre_rest + phi_rel)
 
     n_pre = int(round(cfg.pre_release_s * rate))
     t_pre = np.arange(n_pre) / rate
@@ -148,7 +150,7 @@ def run_tank_test(cfg: TankTestConfig, params: Any | None = None, *,
                       0.5 * math.pi / cfg.push_s * np.sin(math.pi * s), 0.0)
     ramp_dd = np.where((s > 0.0) & (s < 1.0),
                        0.5 * (math.pi / cfg.push_s) ** 2 * np.cos(math.pi * s), 0.0)
-    phi_pre = phi_rest + phi_rel * ramp
+    phi_pre = phi_pre_rest + phi_rel * ramp
     th0 = e.pitch0_rad
     pitch_pre = th0 * ramp
     t_rel = n_pre / rate
@@ -166,7 +168,8 @@ def run_tank_test(cfg: TankTestConfig, params: Any | None = None, *,
     truth: dict[str, Any] = {
         't_release_s': t_rel,
         'phi_rest_rad': phi_rest,
-        'phi0_rad': phi_rest + phi_rel,
+        'phi0_rad': phi_pre_rest + phi_rel,
+        'phi_pre_rest_rad': phi_pre_rest,
         'moments_nm': moments,
         'inertia_kgm2': model.inertia,
         'k_ix': model.k_ix,

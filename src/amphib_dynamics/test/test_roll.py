@@ -1,0 +1,196 @@
+"""Roll model: hydrostatics from the geometry, period, energy, memory, linear closed form."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from amphib_dynamics.roll import (
+    RollEffects,
+    RollModel,
+    RollParams,
+    section_hydrostatics,
+    upright_hydrostatics,
+)
+from amphib_dynamics.schemes import apply_scheme
+
+UNDAMPED = RollEffects(linear_damping_scale=0.0, quadratic_damping_scale=0.0,
+                       memory_scale=0.0)
+
+
+def _independent_gm_and_inertia(p: RollParams) -> tuple[float, float, float]:
+    """GM (m), I + A (kg m^2) and V (m^3) from the dimensions, by hand (box formulas)."""
+    v = p.mass_kg / p.water_density_kg_m3
+    a_hull = p.hull_length_m * p.hull_beam_m
+    a_side = 4.0 * p.side_length_m * p.side_beam_m
+    t = (v + a_side * p.side_bottom_m) / (a_hull + a_side)     # side bodies partly immersed
+    assert p.side_bottom_m < t < p.side_bottom_m + p.side_depth_m
+    ds = t - p.side_bottom_m
+    kb = (a_hull * t * t / 2.0 + a_side * ds * (p.side_bottom_m + ds / 2.0)) / v
+    y_f = p.hull_beam_m / 2.0 + p.front_gap_m + p.side_beam_m / 2.0
+    y_r = p.hull_beam_m / 2.0 + p.rear_gap_m + p.side_beam_m / 2.0
+    b = p.side_beam_m
+    i_wp = p.hull_length_m * p.hull_beam_m ** 3 / 12.0 + sum(
+        2.0 * p.side_length_m * (b ** 3 / 12.0 + b * y * y) for y in (y_f, y_r))
+    gm = kb + i_wp / v - p.kg_m
+    a33 = p.water_density_kg_m3 * math.pi * b * b / 8.0 * p.side_length_m
+    inertia = (p.inertia_roll_kgm2 * (1.0 + p.added_inertia_frac)
+               + sum(2.0 * (p.side_mass_kg + a33) * y * y for y in (y_f, y_r)))
+    return gm, inertia, v
+
+
+def _period_from_crossings(t: np.ndarray, x: np.ndarray) -> float:
+    s = np.signbit(x)
+    idx = np.nonzero(s[1:] != s[:-1])[0]
+    tc = t[idx] - x[idx] * (t[idx + 1] - t[idx]) / (x[idx + 1] - x[idx])
+    return float(2.0 * np.mean(np.diff(tc)))
+
+
+@pytest.mark.parametrize('scheme', ['a', 'c', 'f'])
+def test_small_angle_period_from_geometry_within_1_percent(scheme: str) -> None:
+    p = apply_scheme(RollParams(), scheme)
+    gm, inertia, v = _independent_gm_and_inertia(p)
+    expected = 2.0 * math.pi * math.sqrt(inertia / (p.water_density_kg_m3 * p.gravity_mps2
+                                                    * v * gm))
+    model = RollModel(p, UNDAMPED)                      # exact GZ table, tiny amplitude
+    sol = model.simulate(30.0, 200.0, math.radians(0.2))
+    measured = _period_from_crossings(sol.t_s, sol.phi)
+    assert measured == pytest.approx(expected, rel=0.01)
+    assert model.hydrostatics.gm_m == pytest.approx(gm, rel=1e-9)
+
+
+def test_energy_conserved_without_damping_over_100_periods() -> None:
+    model = RollModel(RollParams(), UNDAMPED)            # exact GZ incl. side-body emergence
+    period = model.natural_period_s()
+    sol = model.simulate(100.0 * period * 1.15, 100.0, math.radians(6.0))
+    assert np.max(np.abs(sol.phi)) > math.radians(5.9)   # the side bodies leave the water
+    energy = 0.5 * model.inertia * sol.phi_dot ** 2 + model.restoring_potential(sol.phi)
+    rel = np.max(np.abs(energy - energy[0])) / energy[0]
+    assert rel < 1e-4
+
+
+def test_immersed_box_section_exact_against_quadrature() -> None:
+    rect = [(-1.6, 1.6, 0.0, 2.2, 7.0)]
+    for phi_deg, h in ((0.0, 1.1), (12.0, 0.9), (35.0, 1.0), (-20.0, 0.4)):
+        phi = math.radians(phi_deg)
+        vol, mu, mw, wl, _ = section_hydrostatics(rect, np.array([phi]), np.array([h]))
+        # independent: integrate along y the immersed height of each vertical strip
+        y = np.linspace(-1.6, 1.6, 400001)
+        c, s = math.cos(phi), math.sin(phi)
+        ztop = np.clip((h - y * s) / c, 0.0, 2.2)             # z below the water line
+        area = np.trapezoid(ztop, y)
+        # centroid in body axes, then world-horizontal u = y c - z s
+        my = np.trapezoid(y * ztop, y)
+        mz = np.trapezoid(ztop ** 2 / 2.0, y)
+        assert vol[0] == pytest.approx(7.0 * area, rel=1e-8)
+        assert mu[0] == pytest.approx(7.0 * (my * c - mz * s), rel=1e-6, abs=1e-9)
+        assert mw[0] == pytest.approx(7.0 * (my * s + mz * c), rel=1e-6)
+        wet = (h - y * s) / c
+        breadth = np.trapezoid(((wet > 0) & (wet < 2.2)).astype(float), y) / c
+        assert wl[0] == pytest.approx(7.0 * breadth, rel=1e-4)
+
+
+def test_gz_slope_is_gm_and_side_bodies_lifting_out_bend_it() -> None:
+    p = RollParams()
+    model = RollModel(p, RollEffects())
+    hs = upright_hydrostatics(p)
+    small = math.radians(0.5)
+    k_small = -float(model.restoring_moment(np.array([small]))[0]) / small
+    assert k_small == pytest.approx(model.weight_moment * hs.gm_m, rel=2e-3)
+    # above ~5 deg the high-side side bodies are out of the water: the slope drops
+    phis = np.radians([1.0, 2.0, 8.0, 9.0])
+    m = model.restoring_moment(phis)
+    slope_low = (m[1] - m[0]) / (phis[1] - phis[0])
+    slope_high = (m[3] - m[2]) / (phis[3] - phis[2])
+    assert slope_high > 0.7 * slope_low or slope_high < slope_low   # still restoring
+    assert abs(slope_high) < 0.85 * abs(slope_low)
+    # the high side's side bodies carry no volume there (independent check of the corner)
+    phi = math.radians(9.0)
+    y_in = p.hull_beam_m / 2.0 + p.front_gap_m
+    h = float(np.interp(phi, *_h_table(p)))
+    assert y_in * math.sin(phi) + p.side_bottom_m * math.cos(phi) > h
+
+
+def _h_table(p: RollParams) -> tuple[np.ndarray, np.ndarray]:
+    from amphib_dynamics.roll import _equilibrium_h
+    phi = np.radians(np.linspace(0.0, 20.0, 201))
+    return phi, _equilibrium_h(p, phi)
+
+
+def test_linear_truth_equals_closed_form_damped_oscillator() -> None:
+    model = RollModel(RollParams(), RollEffects.linear(), linear_damping_ix=0.4)
+    phi0 = math.radians(5.0)
+    sol = model.simulate(15.0, 100.0, phi0)
+    w0, n = model.omega0, model.n_ix
+    zeta = n / (2.0 * w0)
+    wd = w0 * math.sqrt(1.0 - zeta * zeta)
+    t = sol.t_s
+    exact = phi0 * np.exp(-zeta * w0 * t) * (np.cos(wd * t) + zeta * w0 / wd * np.sin(wd * t))
+    assert np.max(np.abs(sol.phi - exact)) < 1e-9
+    total = sum(sol.moments.values())
+    np.testing.assert_allclose(total, model.inertia * sol.phi_ddot, atol=1e-6 * model.k_lin)
+
+
+def test_memory_states_equal_direct_cummins_convolution() -> None:
+    eff = RollEffects.linear(memory_a_ix=1.5, memory_tau_s=1.2, memory_omega_rps=2.8,
+                             memory_delay_s=0.7)
+    model = RollModel(RollParams(), eff, linear_damping_ix=0.6)
+    sol = model.simulate(10.0, 1000.0, math.radians(5.0))
+    t, v = sol.t_s, sol.phi_dot
+    dt = t[1] - t[0]
+    tau = np.arange(0.0, 10.0 + dt / 2, dt)
+    kern = np.where(tau >= 0.7, 1.5 * np.exp(-(tau - 0.7) / 1.2) * np.cos(2.8 * (tau - 0.7)),
+                    0.0)
+    direct = -np.convolve(kern, v)[: len(t)] * dt * model.inertia   # N m
+    got = sol.moments['radiation_memory']
+    scale = np.max(np.abs(direct))
+    assert scale > 0.01 * model.k_lin * math.radians(5.0)   # the memory matters here
+    assert np.max(np.abs(got - direct)) < 0.01 * scale
+    assert np.all(got[t < 0.69] == 0.0)                    # nothing before the delay
+
+
+def test_scheme_a_roll_amplitude_grows_again_fig7() -> None:
+    def envelope(scheme: str) -> list[float]:
+        sol = RollModel(apply_scheme(RollParams(), scheme)).simulate(12.0, 100.0,
+                                                                     math.radians(5.0))
+        a = np.abs(sol.phi)
+        return [float(a[i]) for i in range(1, len(a) - 1)
+                if a[i] > a[i - 1] and a[i] >= a[i + 1]]
+
+    pk = envelope('a')
+    grows = [pk[i + 1] > pk[i] * 1.02 for i in range(len(pk) - 1)]
+    assert any(grows[:6])                  # an inverse increase after the first decay
+    assert pk[-1] < 0.3 * pk[0]            # and it decays again
+    pk_f = envelope('f')
+    assert not any(pk_f[i + 1] > pk_f[i] for i in range(len(pk_f) - 1))
+
+
+def test_parameter_ranges_raise_one_line_naming_the_field() -> None:
+    with pytest.raises(ValueError, match=r'RollParams.mass_kg = -1.0 kg: valid range'):
+        RollParams(mass_kg=-1.0)
+    with pytest.raises(ValueError, match='restoring'):
+        RollEffects(restoring='cubic')
+    with pytest.raises(ValueError, match='kg_m'):
+        RollParams(kg_m=5.0, hull_depth_m=2.2)
+    with pytest.raises(ValueError, match='capsizes'):
+        RollModel(RollParams(kg_m=3.9, hull_depth_m=4.0))
+    with pytest.raises(ValueError, match='rate_hz'):
+        RollModel(RollParams()).simulate(1.0, 5000.0, 0.05)
+
+
+def test_moment_breakdown_sums_to_inertia_times_acceleration() -> None:
+    eff = RollEffects(cubic_damping_ix=2.0, quadratic_restoring_ix=3.0,
+                      cubic_restoring_ix=-30.0, breakpoint_dk_ix=-1.0, coulomb_ix=0.01,
+                      wave_amp_ix=0.05, wave_omega_rps=2.5, wave_decay_1ps=0.1,
+                      offset_moment_ix=0.01, coupling_pitch_ix=2.0, pitch0_rad=0.01,
+                      second_mode_mu=0.05)
+    model = RollModel(RollParams(), eff)
+    sol = model.simulate(8.0, 100.0, math.radians(6.0))
+    total = sum(sol.moments.values())
+    err = np.max(np.abs(total - model.inertia * sol.phi_ddot))
+    assert err < 1e-9 * model.k_lin
+    for key in ('restoring_geometry', 'damping_emergence', 'radiation_memory', 'second_mode',
+                'coupling', 'wave_excitation', 'coulomb_friction'):
+        assert np.max(np.abs(sol.moments[key])) > 0.0, key
