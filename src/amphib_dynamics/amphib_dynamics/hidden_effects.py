@@ -130,6 +130,13 @@ def _effect_changes(effect: str, c: float, prm: dict[str, float]) -> dict[str, A
                      f'{", ".join(OUTSIDE)}')
 
 
+#: First guess of each effect's coefficient (library units), near a 3 % share.
+_PROBE: dict[str, float] = {
+    'quadratic_damping': 0.5, 'cubic_damping': 2.0, 'quadratic_restoring': 5.0,
+    'cubic_restoring': 50.0, 'coulomb_friction': 0.01, 'restoring_breakpoint': 0.7,
+    'wave_excitation': 0.02, 'radiation_memory': 0.07, 'roll_offset': 0.007, 'coupling': 2.0,
+    'second_mode': 0.1}
+
 #: Coefficient key of each effect in the rollid term library.
 _LIBRARY_KEY: dict[str, str] = {
     'quadratic_damping': 'd/Ix', 'cubic_damping': 'e/Ix', 'quadratic_restoring': 'p/Ix',
@@ -206,8 +213,15 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
         rec = run(base_eff)
         share = 0.0
     else:
-        c = 1.0
-        rec = run(replace(base_eff, **_effect_changes(effect, c, prm)))
+        c = _PROBE[effect]
+        for _ in range(12):
+            try:
+                rec = run(replace(base_eff, **_effect_changes(effect, c, prm)))
+                break
+            except ValueError:          # diverged (e.g. an active memory kernel): weaker
+                c *= 0.3
+        else:  # pragma: no cover
+            raise RuntimeError(f'hidden effect {effect}: no stable strength found')
         share = effect_share(rec, effect)
         target = strength_frac * 1.03
         for _ in range(8):

@@ -763,8 +763,11 @@ class RollModel:
         x, v = float(phi0), float(phi_dot0)
         zr = zi = 0.0
         q, qd = (-float(phi0), 0.0) if slosh else (0.0, 0.0)
-        hist = [0.0] * (delay_steps + 1)     # phi_dot at t - delay .. t (ring of past steps)
+        # ring buffer of phi_dot at the past steps t - delay .. t; hist[ih] is the oldest
+        n_hist = delay_steps + 1
+        hist = [0.0] * n_hist
         hist[-1] = v
+        ih = 0
         out = np.empty((n_out, 6))
         h = dt
         hh = 0.5 * dt
@@ -778,8 +781,8 @@ class RollModel:
                 u0, u1, u2 = ext[2 * k], ext[2 * k + 1], ext[2 * k + 2]
                 if mem:
                     if delay_steps:
-                        vd0 = hist[0]
-                        vd2 = hist[1]
+                        vd0 = hist[ih]
+                        vd2 = hist[ih + 1 if ih + 1 < n_hist else 0]
                         vd1 = 0.5 * (vd0 + vd2)
                     else:
                         vd0 = v
@@ -829,8 +832,8 @@ class RollModel:
                     zr += h / 6.0 * (zr1 + 2.0 * zr2 + 2.0 * zr3 + zr4)
                     zi += h / 6.0 * (zi1 + 2.0 * zi2 + 2.0 * zi3 + zi4)
                     if delay_steps:
-                        hist.pop(0)
-                        hist.append(v)
+                        hist[ih] = v
+                        ih = ih + 1 if ih + 1 < n_hist else 0
                 k += 1
                 if not abs(x) < _TABLE_MAX_RAD:
                     raise ValueError(f'roll diverged beyond 40 deg at t = {k * dt:.2f} s '

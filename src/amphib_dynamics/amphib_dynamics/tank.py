@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 import math
 from pathlib import Path
+import struct
 from typing import Any
 
 import numpy as np
@@ -207,6 +208,35 @@ def _cov(sigma: float) -> list[float]:
     return [v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v]
 
 
+def _header_struct(frame_id: str) -> tuple[str, bytes]:
+    """struct format (after the 4-byte CDR encapsulation) of a std_msgs/Header, padded to 8."""
+    fid = frame_id.encode() + b'\0'
+    pad = (-(12 + len(fid))) % 8
+    return f'iII{len(fid)}s{pad}x', fid
+
+
+def cdr_imu(stamp_ns: int, frame_id: str, quat: list[float], gyro: list[float],
+            accel: list[float], cov_o: list[float], cov_g: list[float],
+            cov_a: list[float]) -> bytes:
+    """CDR (little-endian, XCDR1) bytes of a sensor_msgs/msg/Imu, packed directly.
+
+    Byte-identical to the schema-driven encoder of :mod:`amphib_dynamics.mcap_bag` (a test
+    checks it), ~50x faster: the layout of this fixed message is known.
+    """
+    hfmt, fid = _header_struct(frame_id)
+    return b'\x00\x01\x00\x00' + struct.pack(
+        '<' + hfmt + '4d9d3d9d3d9d', stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000,
+        len(fid), fid, *quat, *cov_o, *gyro, *cov_g, *accel, *cov_a)
+
+
+def cdr_vector3_stamped(stamp_ns: int, frame_id: str, vec: list[float]) -> bytes:
+    """CDR bytes of a geometry_msgs/msg/Vector3Stamped (see :func:`cdr_imu`)."""
+    hfmt, fid = _header_struct(frame_id)
+    return b'\x00\x01\x00\x00' + struct.pack(
+        '<' + hfmt + '3d', stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000, len(fid),
+        fid, *vec)
+
+
 def write_mcap(record: TankRecord, path: str | Path) -> None:
     """Write the record as a rosbag2-compatible MCAP (contract E).
 
@@ -230,22 +260,15 @@ def write_mcap(record: TankRecord, path: str | Path) -> None:
     w = record.imu_gyro_rps.tolist()
     a = record.imu_accel_mps2.tolist()
     eu = record.euler_deg.tolist()
-    with BagWriter(path, metadata={'amphib_tank_test': dict(record.meta)}) as bag:
+    # offline: the whole file is written at once, so chunks are bounded by size, not time
+    with BagWriter(path, metadata={'amphib_tank_test': dict(record.meta)},
+                   chunk_time_s=10.0) as bag:
         bag.add_topic(IMU_TOPIC, 'sensor_msgs/msg/Imu')
         bag.add_topic(EULER_TOPIC, 'geometry_msgs/msg/Vector3Stamped')
         for i, ns in enumerate(stamps.tolist()):
-            header = {'stamp': {'sec': ns // 1_000_000_000, 'nanosec': ns % 1_000_000_000},
-                      'frame_id': FRAME_ID}
-            bag.write_msg(IMU_TOPIC, {
-                'header': header,
-                'orientation': dict(zip('xyzw', q[i])),
-                'orientation_covariance': cov_o,
-                'angular_velocity': dict(zip('xyz', w[i])),
-                'angular_velocity_covariance': cov_g,
-                'linear_acceleration': dict(zip('xyz', a[i])),
-                'linear_acceleration_covariance': cov_a,
-            }, ns)
-            bag.write_msg(EULER_TOPIC, {'header': header, 'vector': dict(zip('xyz', eu[i]))}, ns)
+            bag.write(IMU_TOPIC, cdr_imu(ns, FRAME_ID, q[i], w[i], a[i], cov_o, cov_g, cov_a),
+                      ns)
+            bag.write(EULER_TOPIC, cdr_vector3_stamped(ns, FRAME_ID, eu[i]), ns)
 
 
 def with_effects(cfg: TankTestConfig, **changes: Any) -> TankTestConfig:

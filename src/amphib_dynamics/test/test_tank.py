@@ -128,3 +128,29 @@ def test_executable_writes_and_refuses_bad_options(tmp_path: Path) -> None:
     again = subprocess.run(_exe() + ['--out', str(out)], capture_output=True, text=True,
                            timeout=60)
     assert again.returncode == 1 and 'Traceback' not in again.stderr
+
+
+def test_direct_cdr_packing_equals_the_schema_encoder() -> None:
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from amphib_dynamics.mcap_bag import schema_text
+    from amphib_dynamics.tank import cdr_imu, cdr_vector3_stamped
+
+    rng = np.random.default_rng(0)
+    q, w, a = rng.normal(size=4).tolist(), rng.normal(size=3).tolist(), rng.normal(size=3)
+    covs = [rng.normal(size=9).tolist() for _ in range(3)]
+    ns = 1_767_225_600_123_456_789
+    for frame in ('imu_link', 'x', 'a_longer_frame_name'):
+        header = {'stamp': {'sec': ns // 10 ** 9, 'nanosec': ns % 10 ** 9}, 'frame_id': frame}
+        enc = serialize_dynamic('sensor_msgs/msg/Imu', schema_text('sensor_msgs/msg/Imu'))
+        ref = enc['sensor_msgs/msg/Imu']({
+            'header': header, 'orientation': dict(zip('xyzw', q)),
+            'orientation_covariance': covs[0], 'angular_velocity': dict(zip('xyz', w)),
+            'angular_velocity_covariance': covs[1],
+            'linear_acceleration': dict(zip('xyz', a.tolist())),
+            'linear_acceleration_covariance': covs[2]})
+        assert cdr_imu(ns, frame, q, w, a.tolist(), *covs) == bytes(ref)
+        t = 'geometry_msgs/msg/Vector3Stamped'
+        ref_v = serialize_dynamic(t, schema_text(t))[t]({'header': header,
+                                                         'vector': dict(zip('xyz', w))})
+        assert cdr_vector3_stamped(ns, frame, w) == bytes(ref_v)
