@@ -89,6 +89,7 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 import functools
 import math
@@ -98,7 +99,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
-    'RESTORING_MODES', 'RollEffects', 'RollModel', 'RollParams', 'RollSolution',
+    'RESTORING_MODES', 'RollEffects', 'RollModel', 'RollParams', 'RollSolution', 'RollStepper',
     'section_hydrostatics', 'upright_hydrostatics',
 ]
 
@@ -665,37 +666,15 @@ class RollModel:
             ext += e.coupling_pitch_ix * pitch
         return ext
 
-    # -- integration -----------------------------------------------------------------------
-    def simulate(self, duration_s: float, rate_hz: float, phi0: float, phi_dot0: float = 0.0,
-                 *, min_internal_hz: float = 1000.0) -> RollSolution:
-        """Integrate eq. (1) from release (t = 0) and sample at ``rate_hz``.
+    def accel_function(self) -> Callable[[float, float, float, float, float, float],
+                                         tuple[float, float]]:
+        """The right-hand side of eq. (1) as a fast scalar function (pure Python floats).
 
-        Parameters
-        ----------
-        duration_s : float, s
-            Length after release (0.1 .. 3600).
-        rate_hz : float, Hz
-            Output rate (1 .. 1000); the internal RK4 step is ``1 / (rate_hz n)`` with the
-            smallest integer ``n`` giving >= ``min_internal_hz``.
-        phi0, phi_dot0 : float, rad, rad/s
-            State at release. The memory states start at 0 (the model was held still);
-            the sloshing mode starts with the liquid level (``q = -phi0``).
+        ``accel(phi, phi_dot, z_r, q, q_dot, u) -> (phi_ddot, q_ddot)``: ``z_r`` the real
+        memory state, ``q`` the sloshing mode, ``u`` the known external moment per unit
+        inertia (rad/s^2: wave + offset + coupling + anything the caller adds).
         """
-        if not 0.1 <= duration_s <= 3600.0:
-            raise ValueError(f'duration_s = {duration_s} s: valid range 0.1 .. 3600 s')
-        if not 1.0 <= rate_hz <= 1000.0:
-            raise ValueError(f'rate_hz = {rate_hz} Hz: valid range 1 .. 1000 Hz')
-        if not abs(phi0) < _TABLE_MAX_RAD:
-            raise ValueError(f'phi0 = {math.degrees(phi0):.1f} deg: valid range -40 .. 40 deg')
         e = self.effects
-        n_out = int(round(duration_s * rate_hz)) + 1
-        n_sub = max(1, math.ceil(min_internal_hz / rate_hz))
-        dt = 1.0 / (rate_hz * n_sub)
-        n_steps = (n_out - 1) * n_sub
-        t_half = np.arange(2 * n_steps + 1, dtype=np.float64) * (0.5 * dt)
-        th_half, _, _ = self.pitch(t_half, e.pitch0_rad)
-        ext = self._external(t_half, th_half).tolist()
-
         inv_i = 1.0 / self.inertia
         geometry = self.geometry
         k_ix = self.k_ix
@@ -712,8 +691,7 @@ class RollModel:
         e_ix, f_ix = e.cubic_damping_ix, e.coulomb_ix
         f_w = 1.0 / 1.0e-3
         mem = self.memory_on
-        a_m, s_m, w_m = self.mem_a, 1.0 / self.mem_tau, self.mem_omega
-        delay_steps = int(round(self.mem_delay / dt)) if mem else 0
+        a_m = self.mem_a
         slosh = e.second_mode_mu > 0.0
         mu, ws, zs, beta = (e.second_mode_mu, e.second_mode_omega_rps, e.second_mode_zeta,
                             e.second_mode_beta)
@@ -759,6 +737,45 @@ class RollModel:
                 acc += mu * fs
                 qdd = -acc - 2.0 * zs * ws * qd - fs
             return acc, qdd
+
+        return accel
+
+    # -- integration -----------------------------------------------------------------------
+    def simulate(self, duration_s: float, rate_hz: float, phi0: float, phi_dot0: float = 0.0,
+                 *, min_internal_hz: float = 1000.0) -> RollSolution:
+        """Integrate eq. (1) from release (t = 0) and sample at ``rate_hz``.
+
+        Parameters
+        ----------
+        duration_s : float, s
+            Length after release (0.1 .. 3600).
+        rate_hz : float, Hz
+            Output rate (1 .. 1000); the internal RK4 step is ``1 / (rate_hz n)`` with the
+            smallest integer ``n`` giving >= ``min_internal_hz``.
+        phi0, phi_dot0 : float, rad, rad/s
+            State at release. The memory states start at 0 (the model was held still);
+            the sloshing mode starts with the liquid level (``q = -phi0``).
+        """
+        if not 0.1 <= duration_s <= 3600.0:
+            raise ValueError(f'duration_s = {duration_s} s: valid range 0.1 .. 3600 s')
+        if not 1.0 <= rate_hz <= 1000.0:
+            raise ValueError(f'rate_hz = {rate_hz} Hz: valid range 1 .. 1000 Hz')
+        if not abs(phi0) < _TABLE_MAX_RAD:
+            raise ValueError(f'phi0 = {math.degrees(phi0):.1f} deg: valid range -40 .. 40 deg')
+        e = self.effects
+        n_out = int(round(duration_s * rate_hz)) + 1
+        n_sub = max(1, math.ceil(min_internal_hz / rate_hz))
+        dt = 1.0 / (rate_hz * n_sub)
+        n_steps = (n_out - 1) * n_sub
+        t_half = np.arange(2 * n_steps + 1, dtype=np.float64) * (0.5 * dt)
+        th_half, _, _ = self.pitch(t_half, e.pitch0_rad)
+        ext = self._external(t_half, th_half).tolist()
+
+        accel = self.accel_function()
+        mem = self.memory_on
+        s_m, w_m = 1.0 / self.mem_tau, self.mem_omega
+        delay_steps = int(round(self.mem_delay / dt)) if mem else 0
+        slosh = e.second_mode_mu > 0.0
 
         x, v = float(phi0), float(phi_dot0)
         zr = zi = 0.0
@@ -915,3 +932,99 @@ class RollModel:
             if abs(step) < 1e-12:
                 break
         return x
+
+
+class RollStepper:
+    """Step eq. (1) one fixed step at a time (for the live simulator's afloat phase).
+
+    Same right-hand side as :meth:`RollModel.simulate` (RK4), with the memory and sloshing
+    states kept between steps and the delayed roll rate of the memory kernel in a ring
+    buffer of past steps; the wave, offset and pitch coupling of ``model.effects`` are
+    evaluated at the stepper's own time (from :meth:`reset`), and the caller may add a
+    moment (e.g. the vehicle's wave or thrust moment) and the measured pitch.
+
+    Parameters
+    ----------
+    model : RollModel
+    dt_s : float, s
+        Fixed step (1e-4 .. 0.02).
+    """
+
+    def __init__(self, model: RollModel, dt_s: float = 1e-3) -> None:
+        if not 1e-4 <= dt_s <= 0.02:
+            raise ValueError(f'RollStepper.dt_s = {dt_s} s: valid range 0.0001 .. 0.02 s')
+        self.model = model
+        self.dt_s = dt_s
+        self._accel = model.accel_function()
+        self.reset()
+
+    def reset(self, phi: float = 0.0, phi_dot: float = 0.0) -> None:
+        """Restart at ``t = 0`` from ``(phi, phi_dot)`` (rad, rad/s) with the memory at rest."""
+        self.t_s = 0.0
+        self.phi, self.phi_dot = float(phi), float(phi_dot)
+        self.z = (0.0, 0.0)
+        self.q = (-float(phi), 0.0) if self.model.effects.second_mode_mu > 0.0 else (0.0, 0.0)
+        m = self.model
+        n = int(round(m.mem_delay / self.dt_s)) if m.memory_on else 0
+        self._hist = [0.0] * (n + 1)
+        self._hist[-1] = self.phi_dot
+        self._ih = 0
+        self.phi_ddot = self._accel(self.phi, self.phi_dot, 0.0, self.q[0], self.q[1],
+                                    self._known(0.0, 0.0))[0]
+
+    def _known(self, t: float, pitch: float) -> float:
+        e = self.model.effects
+        u = e.offset_moment_ix + e.coupling_pitch_ix * pitch
+        if e.wave_amp_ix:
+            u += e.wave_amp_ix * math.exp(-e.wave_decay_1ps * t) * math.cos(
+                e.wave_omega_rps * t + e.wave_phase_rad)
+        return u
+
+    def step(self, extra_moment_nm: float = 0.0, pitch_rad: float = 0.0) -> None:
+        """Advance one step; ``extra_moment_nm`` (N m) is held over the step."""
+        m = self.model
+        h, hh = self.dt_s, 0.5 * self.dt_s
+        extra = extra_moment_nm / m.inertia
+        t = self.t_s
+        u0 = self._known(t, pitch_rad) + extra
+        u1 = self._known(t + hh, pitch_rad) + extra
+        u2 = self._known(t + h, pitch_rad) + extra
+        mem, slosh = m.memory_on, m.effects.second_mode_mu > 0.0
+        s_m, w_m = 1.0 / m.mem_tau, m.mem_omega
+        delayed = len(self._hist) > 1
+        vd0 = vd2 = 0.0
+        if delayed:
+            vd0 = self._hist[self._ih]
+            vd2 = self._hist[(self._ih + 1) % len(self._hist)]
+        x, v = self.phi, self.phi_dot
+        zr, zi = self.z
+        q, qd = self.q
+
+        def f(y: list[float], u: float, vd: float) -> list[float]:
+            acc, qacc = self._accel(y[0], y[1], y[2], y[4], y[5], u)
+            if mem:
+                da, db = -s_m * y[2] - w_m * y[3] + vd, w_m * y[2] - s_m * y[3]
+            else:
+                da = db = 0.0
+            return [y[1], acc, da, db, (y[5] if slosh else 0.0), (qacc if slosh else 0.0)]
+
+        y = [x, v, zr, zi, q, qd]
+        k1 = f(y, u0, vd0 if delayed else v)
+        y2 = [yi + hh * ki for yi, ki in zip(y, k1)]
+        k2 = f(y2, u1, 0.5 * (vd0 + vd2) if delayed else y2[1])
+        y3 = [yi + hh * ki for yi, ki in zip(y, k2)]
+        k3 = f(y3, u1, 0.5 * (vd0 + vd2) if delayed else y3[1])
+        y4 = [yi + h * ki for yi, ki in zip(y, k3)]
+        k4 = f(y4, u2, vd2 if delayed else y4[1])
+        y = [yi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d)
+             for yi, a, b, c, d in zip(y, k1, k2, k3, k4)]
+        self.phi, self.phi_dot = y[0], y[1]
+        self.z, self.q = (y[2], y[3]), (y[4], y[5])
+        self.t_s = t + h
+        if delayed:
+            self._hist[self._ih] = self.phi_dot
+            self._ih = (self._ih + 1) % len(self._hist)
+        self.phi_ddot = self._accel(self.phi, self.phi_dot, self.z[0], self.q[0], self.q[1],
+                                    u2)[0]
+        if not abs(self.phi) < _TABLE_MAX_RAD:
+            raise ValueError(f'roll diverged beyond 40 deg at t = {self.t_s:.2f} s')

@@ -194,3 +194,51 @@ def test_moment_breakdown_sums_to_inertia_times_acceleration() -> None:
     for key in ('restoring_geometry', 'damping_emergence', 'radiation_memory', 'second_mode',
                 'coupling', 'wave_excitation', 'coulomb_friction'):
         assert np.max(np.abs(sol.moments[key])) > 0.0, key
+
+
+def test_stepper_reproduces_simulate() -> None:
+    from amphib_dynamics.roll import RollStepper
+
+    eff = RollEffects(wave_amp_ix=0.05, wave_omega_rps=2.5, second_mode_mu=0.03,
+                      coupling_pitch_ix=0.0)
+    model = RollModel(RollParams(), eff)
+    assert model.memory_on and model.mem_delay > 0.5
+    sol = model.simulate(6.0, 100.0, math.radians(5.0))
+    st = RollStepper(model, dt_s=1e-3)
+    st.reset(math.radians(5.0))
+    phis = [st.phi]
+    for _ in range(600):
+        for _ in range(10):
+            st.step()
+        phis.append(st.phi)
+    np.testing.assert_allclose(np.array(phis), sol.phi, atol=1e-9)
+    with pytest.raises(ValueError, match='dt_s'):
+        RollStepper(model, dt_s=1.0)
+
+
+def test_section_hydrostatics_agree_with_dyn_vehicle_3d_boxes() -> None:
+    """Cross-check against amphib_dynamics.hull (exact 3-D box integration, dyn-vehicle)."""
+    hull = pytest.importorskip('amphib_dynamics.hull')
+    from amphib_dynamics.roll import _equilibrium_h
+
+    p = RollParams()
+    kg = p.kg_m                                   # hull.py's body origin is the CG
+    boxes = [hull.Box(0.0, 0.0, -kg + p.hull_depth_m / 2, p.hull_length_m / 2,
+                      p.hull_beam_m / 2, p.hull_depth_m / 2)]
+    for gap, xc in ((p.front_gap_m, 2.2), (p.rear_gap_m, -2.2)):
+        yc = p.hull_beam_m / 2 + gap + p.side_beam_m / 2
+        for sd in (1.0, -1.0):
+            boxes.append(hull.Box(xc, sd * yc, -kg + p.side_bottom_m + p.side_depth_m / 2,
+                                  p.side_length_m / 2, p.side_beam_m / 2, p.side_depth_m / 2))
+    for deg in (0.0, 3.0, 6.0, 12.0, -7.0):
+        phi = math.radians(deg)
+        h = float(_equilibrium_h(p, np.array([phi]))[0])
+        vol, mu, mw, wl, _ = section_hydrostatics(p.rectangles(), np.array([phi]),
+                                                  np.array([h]))
+        c, s = math.cos(phi), math.sin(phi)
+        u, w = mu[0] / vol[0], mw[0] / vol[0]
+        v3, cob, wp = hull.immersion(tuple(boxes), phi, 0.0, h - kg * c)
+        assert v3 == pytest.approx(vol[0], rel=1e-9)
+        assert cob[1] == pytest.approx(u * c + w * s, abs=1e-9)
+        assert cob[2] == pytest.approx(-u * s + w * c - kg, abs=1e-9)
+        assert wp == pytest.approx(wl[0], rel=1e-9)
