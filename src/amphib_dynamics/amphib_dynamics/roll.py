@@ -385,7 +385,9 @@ def _tables(p: RollParams) -> tuple[FloatArray, FloatArray, FloatArray, FloatArr
     gz = u_g - u_b                              # righting lever: M_r = -rho g V GZ
     v0 = per_box[1:, :1]                        # upright immersed volume of each side body
     with np.errstate(divide='ignore', invalid='ignore'):
-        frac = np.where(v0 > 0.0, per_box[1:] / v0, 0.0)
+        frac = np.where(v0 > 0.0, np.clip(per_box[1:] / v0, 0.0, 1.0), 0.0)
+    # Damping share of each side body: its immersed fraction, capped at 1 (a side body
+    # pushed under keeps its drag and radiation, one lifting out loses them).
     # rows 0,1 front L/R; 2,3 rear L/R. Mean fraction of a pair (mirror symmetry):
     return phi, gz, 0.5 * (frac[0] + frac[1]), 0.5 * (frac[2] + frac[3])
 
