@@ -1,0 +1,464 @@
+"""Fixed-step free-run simulation of a term library, generated as one tight RK4 loop.
+
+For a library, :func:`compile_library` writes the Python source of a classical 4th-order
+Runge-Kutta loop over the data grid (``substeps`` equal steps per sample interval) with
+every term's contribution inlined from its expression template (:meth:`Term.code`), and
+compiles it twice:
+
+- ``scalar``: plain Python floats (``math`` functions) for one trajectory: no NumPy call
+  inside the loop, about 1-3 us per step on one core;
+- ``batch``: the same source on NumPy arrays of shape (P,) for P parameter sets at once
+  (a GA population, or the columns of a finite-difference Jacobian).
+
+Auxiliary channels are linearly interpolated between samples at the RK4 stage times;
+memory states start at 0 at the first sample. :class:`Problem` binds a library to one
+record (grid, measured roll, aux) and evaluates the output-error residual used by every
+estimator: ``r = phi_model(t_j) + offset - phi_measured(t_j)``.
+
+References
+----------
+.. [1] Luo, Song & Li (2020), eqs. (9)-(12).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+import functools
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from amphib_rollid.terms import MATH_NS, NUMPY_NS, DataScales, Term, TermLibrary
+
+Array = NDArray[np.float64]
+
+__all__ = ['compile_library', 'Problem', 'estimate_scales', 'auto_substeps']
+
+
+def _term_stage(t: Term, ti: int, cn: list[str], sn: list[str], an: dict[str, str],
+                xv: str, vv: str, tv: str, acc: str, srates: list[str]) -> list[str]:
+    """Statements adding term ``t``'s contribution to ``acc`` and setting ``srates``."""
+    lines = []
+    tpl = t.code(cn, sn, an)
+    if tpl is not None:
+        lines.append(f'{acc} += {tpl.format(x=xv, v=vv, t=tv)}')
+        for name, st in zip(srates, t.state_code(cn, sn, an)):
+            lines.append(f'{name} = {st.format(x=xv, v=vv, t=tv)}')
+    else:  # user term without a template: call its accel()/state_rate()
+        aux = '{' + ', '.join(f'{k!r}: {v}' for k, v in an.items()) + '}'
+        args = f'{xv}, {vv}, {tv}, ({", ".join(cn)},), {aux}, ({", ".join(sn)}{"," if sn else ""})'
+        lines.append(f'{acc} += _T{ti}.accel({args})')
+        if srates:
+            lines.append(f'{", ".join(srates)}, = _T{ti}.state_rate({args})')
+    return lines
+
+
+def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
+    """Python source of the RK4 loop for ``lib`` and the objects it refers to."""
+    ncoef = lib.n_params
+    nst = lib.n_states
+    auxn = lib.aux_names()
+    env: dict[str, Any] = {}
+    c_all = [f'c{i}' for i in range(ncoef)]
+    L = ['def _sim(tg, x, v, c, A, S, out, vout):']
+    if ncoef:
+        L.append(f'    {", ".join(c_all)}, = c')
+    if nst:
+        L.append(f'    {", ".join(f"s{i}" for i in range(nst))}, = S')
+    for k in range(len(auxn)):
+        L.append(f'    A{k} = A[{k}]')
+    obs = [t.output_code(c_all[sl]) for t, sl in zip(lib.terms, lib.slices())]
+    obs_s = ' + '.join(o for o in obs if o) or '0.0'
+    L.append(f'    ob = {obs_s}')
+    L.append('    out[0] = x + ob')
+    L.append('    vout[0] = v')
+    L.append('    n = len(tg)')
+    L.append('    for j in range(n - 1):')
+    L.append('        t0 = tg[j]')
+    L.append(f'        h = (tg[j + 1] - t0) / {float(substeps)!r}')
+    L.append('        hh = 0.5 * h')
+    L.append('        h6 = h / 6.0')
+    for k in range(len(auxn)):
+        L.append(f'        aL{k} = A{k}[j]')
+        L.append(f'        aD{k} = (A{k}[j + 1] - aL{k}) / {float(substeps)!r}')
+    ind = '        '
+    if substeps > 1:
+        L.append(f'        for i in range({substeps}):')
+        ind = '            '
+        L.append(ind + 'ta = t0 + i * h')
+        for k in range(len(auxn)):
+            L.append(ind + f'aa{k} = aL{k} + i * aD{k}')
+    else:
+        L.append(ind + 'ta = t0')
+        for k in range(len(auxn)):
+            L.append(ind + f'aa{k} = aL{k}')
+    L.append(ind + 'tm = ta + hh')
+    L.append(ind + 'tb = ta + h')
+    for k in range(len(auxn)):
+        L.append(ind + f'am{k} = aa{k} + 0.5 * aD{k}')
+        L.append(ind + f'ab{k} = aa{k} + aD{k}')
+    # four stages: (x, v, s) at stage points
+    stage_pts = [('x', 'v', [f's{i}' for i in range(nst)], 'ta', 'aa'),
+                 ('x2', 'v2', [f's{i}_2' for i in range(nst)], 'tm', 'am'),
+                 ('x3', 'v3', [f's{i}_3' for i in range(nst)], 'tm', 'am'),
+                 ('x4', 'v4', [f's{i}_4' for i in range(nst)], 'tb', 'ab')]
+    for si, (xv, vv, sv, tv, ap) in enumerate(stage_pts, start=1):
+        if si > 1:
+            px, pv, ps = ('v', f'k{si - 1}v', [f'k{si - 1}s{i}' for i in range(nst)])
+            prev_v = stage_pts[si - 2][1]
+            step = 'h' if si == 4 else 'hh'
+            L.append(ind + f'{xv} = x + {step} * {prev_v}')
+            L.append(ind + f'{vv} = v + {step} * {pv}')
+            for i in range(nst):
+                L.append(ind + f'{sv[i]} = s{i} + {step} * {ps[i]}')
+            del px
+        soff = 0
+        parts: list[str] = []
+        extra: list[str] = []
+        for ti, (t, sl) in enumerate(zip(lib.terms, lib.slices())):
+            env[f'_T{ti}'] = t
+            an = {a: f'{ap}{auxn.index(a)}' for a in t.aux_names()}
+            sn = sv[soff:soff + t.n_states]
+            rates = [f'k{si}s{soff + i}' for i in range(t.n_states)]
+            soff += t.n_states
+            lines = _term_stage(t, ti, c_all[sl], sn, an, xv, vv, tv, f'k{si}v', rates)
+            if t.code(c_all[sl], sn, an) is not None:  # fold templates into one expression
+                parts.append(lines[0].split(' += ', 1)[1])
+                extra += lines[1:]
+            else:
+                extra += lines
+        L.append(ind + f'k{si}v = ' + (' + '.join(f'({p})' for p in parts) or '0.0'))
+        for line in extra:
+            L.append(ind + line)
+    L.append(ind + 'x = x + h6 * (v + 2.0 * v2 + 2.0 * v3 + v4)')
+    L.append(ind + 'v = v + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)')
+    for i in range(nst):
+        L.append(ind + f's{i} = s{i} + h6 * (k1s{i} + 2.0 * k2s{i} + 2.0 * k3s{i} + k4s{i})')
+    L.append('        out[j + 1] = x + ob')
+    L.append('        vout[j + 1] = v')
+    L.append('    return out, vout')
+    return '\n'.join(L) + '\n', env
+
+
+@functools.lru_cache(maxsize=256)
+def compile_library(lib: TermLibrary, substeps: int, batch: bool) -> Callable[..., Any]:
+    """Compile the RK4 loop of ``lib``.
+
+    Parameters
+    ----------
+    lib : TermLibrary
+    substeps : int
+        RK4 steps per sample interval, >= 1.
+    batch : bool
+        False: Python floats (``out``, ``vout`` are lists); True: NumPy (P,) arrays
+        (``out``, ``vout`` are (n, P) arrays).
+
+    Returns
+    -------
+    callable
+        ``_sim(tg, x0, v0, coef, aux_cols, states0, out, vout) -> (out, vout)``.
+    """
+    if substeps < 1:
+        raise ValueError(f'substeps must be >= 1, got {substeps}')
+    src, env = _source(lib, substeps)
+    ns = dict(NUMPY_NS if batch else MATH_NS)
+    ns.update(env)
+    exec(compile(src, f'<rk4 {lib.spec()} x{substeps}>', 'exec'), ns)  # noqa: S102
+    fn: Callable[..., Any] = ns['_sim']
+    return fn
+
+
+@functools.lru_cache(maxsize=256)
+def compile_accel(lib: TermLibrary) -> Callable[..., Any] | None:
+    """Vectorised ``acc(x, v, t, c, A) -> phi_ddot`` (NumPy) of a stateless library whose
+    terms all have templates; None otherwise."""
+    if lib.n_states:
+        return None
+    auxn = lib.aux_names()
+    c_all = [f'c[{i}]' for i in range(lib.n_params)]
+    parts = []
+    for t, sl in zip(lib.terms, lib.slices()):
+        tpl = t.code(c_all[sl], [], {a: f'A[{auxn.index(a)}]' for a in t.aux_names()})
+        if tpl is None:
+            return None
+        parts.append('(' + tpl.format(x='x', v='v', t='t') + ')')
+    src = 'def _acc(x, v, t, c, A):\n    return ' + (' + '.join(parts) or '0.0*x') + '\n'
+    ns = dict(NUMPY_NS)
+    exec(compile(src, f'<acc {lib.spec()}>', 'exec'), ns)  # noqa: S102
+    fn: Callable[..., Any] = ns['_acc']
+    return fn
+
+
+def source_of(lib: TermLibrary, substeps: int = 1) -> str:
+    """The generated source (for inspection and debugging)."""
+    return _source(lib, substeps)[0]
+
+
+def estimate_scales(t_s: Array, phi: Array, aux: Mapping[str, Array] | None = None
+                    ) -> DataScales:
+    """Frequency (from zero crossings), amplitude and duration of a decay record.
+
+    The roll frequency is pi / (mean interval between successive zero crossings of
+    ``phi - median(phi)``), using the crossings of the first half of the crossings found
+    (larger amplitude, less noise); falls back to the spectral peak.
+    """
+    t = np.asarray(t_s, dtype=float)
+    y = np.asarray(phi, dtype=float)
+    dur = float(t[-1] - t[0])
+    amp = float(np.max(np.abs(y)))
+    if not amp > 0.0:
+        amp = 1e-6
+    yc = y - np.median(y)
+    noise = float(np.std(np.diff(yc))) if yc.size > 2 else 0.0
+    # hysteresis: a crossing counts once the signal leaves a band of 3 noise steps
+    band = 3.0 * noise
+    sgn = 0
+    tc: list[float] = []
+    for i in range(yc.size):
+        s = 1 if yc[i] > band else (-1 if yc[i] < -band else 0)
+        if s != 0 and s != sgn:
+            if sgn != 0:
+                tc.append(float(t[i]))
+            sgn = s
+    omega = 0.0
+    if len(tc) >= 3:
+        m = max(3, len(tc) // 2 + 1)
+        omega = math.pi / float(np.mean(np.diff(tc[:m])))
+    if not omega > 0.0 and y.size > 8:
+        f = np.fft.rfftfreq(y.size, float(np.median(np.diff(t))))
+        p = np.abs(np.fft.rfft(yc)) ** 2
+        p[0] = 0.0
+        omega = 2.0 * math.pi * float(f[int(np.argmax(p))])
+    if not omega > 0.0:
+        omega = 2.0 * math.pi / max(dur, 1e-3)
+    aux_std = {k: float(np.std(np.asarray(v, dtype=float))) for k, v in (aux or {}).items()}
+    return DataScales(omega_rps=omega, phi_amp_rad=amp, duration_s=max(dur, 1e-6),
+                      aux_std=aux_std)
+
+
+def auto_substeps(dt_s: float, omega_max_rps: float, target: float = 0.15) -> int:
+    """Substeps so that ``omega_max * h <= target`` (RK4 phase error < 1e-6 per step)."""
+    return max(1, int(math.ceil(dt_s * omega_max_rps / target)))
+
+
+@dataclass
+class Problem:
+    """A library bound to one record: the output-error residual and its bounds.
+
+    The parameter vector is ``theta = [coefficients of lib (in order), phi0, phi_dot0]``.
+
+    Parameters
+    ----------
+    lib : TermLibrary
+    t_s : ndarray, s
+    phi : ndarray, rad (measured)
+    aux : mapping of str to ndarray (same grid)
+    substeps : int
+    scales : DataScales
+    """
+
+    lib: TermLibrary
+    t_s: Array
+    phi: Array
+    aux: Mapping[str, Array]
+    substeps: int
+    scales: DataScales
+
+    def __post_init__(self) -> None:
+        self.t_s = np.ascontiguousarray(self.t_s, dtype=float)
+        self.phi = np.ascontiguousarray(self.phi, dtype=float)
+        missing = [a for a in self.lib.aux_names() if a not in self.aux]
+        if missing:
+            raise ValueError(f'terms need auxiliary channel(s) {", ".join(missing)} that the '
+                             f'trial does not have (has: {", ".join(self.aux) or "none"})')
+        self._tl = self.t_s.tolist()
+        self._aux_l = [np.asarray(self.aux[a], dtype=float).tolist()
+                       for a in self.lib.aux_names()]
+        self._aux_a = [np.asarray(self.aux[a], dtype=float) for a in self.lib.aux_names()]
+        self._f1 = compile_library(self.lib, self.substeps, False)
+        self._fb = compile_library(self.lib, self.substeps, True)
+        self._acc = compile_accel(self.lib)
+        self.n = int(self.t_s.size)
+        self.k = self.lib.n_params + 2
+        y0 = float(np.median(self.phi[:3]))
+        a, w = self.scales.phi_amp_rad, self.scales.rate_amp
+        lo = [p.lower for p in self.lib.param_defs] + [-3.0 * a, -3.0 * w]
+        hi = [p.upper for p in self.lib.param_defs] + [3.0 * a, 3.0 * w]
+        self.lower = np.array(lo, dtype=float)
+        self.upper = np.array(hi, dtype=float)
+        sb: list[tuple[float, float]] = []
+        for t in self.lib.terms:
+            sb += t.search_bounds(self.scales)
+        sb += [(y0 - 0.15 * a, y0 + 0.15 * a), (-0.3 * w, 0.3 * w)]
+        self.search_lower = np.clip(np.array([b[0] for b in sb]), self.lower, self.upper)
+        self.search_upper = np.clip(np.array([b[1] for b in sb]), self.lower, self.upper)
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """Names of theta's entries."""
+        return self.lib.keys + ('phi0', 'phi_dot0')
+
+    def start(self) -> Array:
+        """Data-scaled start (coefficients) with phi0 = first sample, phi_dot0 = 0."""
+        th: list[float] = []
+        for t in self.lib.terms:
+            th += t.start(self.scales)
+        th += [float(self.phi[0]), 0.0]
+        return np.clip(np.array(th, dtype=float), self.lower, self.upper)
+
+    def simulate(self, theta: ArrayLike) -> tuple[Array, Array]:
+        """Free run for one theta: (measured-roll model incl. offset, phi_dot), rad, rad/s."""
+        th = np.asarray(theta, dtype=np.float64).tolist()
+        nc = self.lib.n_params
+        out = [0.0] * self.n
+        vout = [0.0] * self.n
+        try:
+            self._f1(self._tl, th[nc], th[nc + 1], th[:nc], self._aux_l,
+                     [0.0] * self.lib.n_states, out, vout)
+        except (OverflowError, ZeroDivisionError, ValueError):
+            return np.full(self.n, np.inf), np.full(self.n, np.inf)
+        return np.array(out), np.array(vout)
+
+    def simulate_batch(self, thetas: Array) -> tuple[Array, Array]:
+        """Free runs for P parameter sets ``thetas`` (P, k): arrays (n, P)."""
+        th = np.asarray(thetas, dtype=float)
+        p = th.shape[0]
+        nc = self.lib.n_params
+        out = np.empty((self.n, p))
+        vout = np.empty((self.n, p))
+        coef = [th[:, i].copy() for i in range(nc)]
+        states = [np.zeros(p) for _ in range(self.lib.n_states)]
+        with np.errstate(all='ignore'):
+            self._fb(self._tl, th[:, nc].copy(), th[:, nc + 1].copy(), coef, self._aux_a,
+                     states, out, vout)
+        return out, vout
+
+    def residual(self, theta: ArrayLike) -> Array:
+        """Output-error residual ``model - measured`` (rad), length n; huge if unstable."""
+        y, _ = self.simulate(theta)
+        r = y - self.phi
+        if not np.all(np.isfinite(r)):
+            r = np.where(np.isfinite(r), r, 1e3)
+            r = np.clip(r, -1e3, 1e3)
+        return r
+
+    def cost(self, theta: ArrayLike) -> float:
+        """0.5 * sum of squared residuals (the scipy least_squares cost), rad^2."""
+        r = self.residual(theta)
+        return 0.5 * float(r @ r)
+
+    def cost_batch(self, thetas: Array) -> Array:
+        """Cost of each row of ``thetas``; inf for diverging runs."""
+        y, _ = self.simulate_batch(thetas)
+        with np.errstate(all='ignore'):
+            r = y - self.phi[:, None]
+            c = 0.5 * np.einsum('ij,ij->j', r, r)
+        c[~np.isfinite(c)] = np.inf
+        return c
+
+    def tangent_available(self) -> bool:
+        """True when :meth:`jacobian_tangent` applies (stateless, templated terms, output
+        offsets only from :class:`RollOffset` bias)."""
+        if self._acc is None:
+            return False
+        for t in self.lib.terms:
+            if t.output_code(['c']) is not None and not (
+                    t.name == 'roll_offset' and len(t.params) == 1):
+                return False
+        return True
+
+    def jacobian_tangent(self, theta: ArrayLike) -> Array:
+        """Jacobian of :meth:`residual` (n, k) from the tangent-linear (sensitivity) model.
+
+        Along the nominal free run, ``s' = A(t) s + B(t)`` with
+        ``A = [[0, 1], [df/dphi, df/dphi_dot]]`` and ``B = [0; df/dtheta]`` (central
+        differences of the vectorised right-hand side) is discretised per sample interval
+        with a 3rd-order Taylor expansion of ``expm(A h)`` at the interval's mean ``A``,
+        and the resulting affine recurrence ``s_{j+1} = M_j s_j + b_j`` is solved by a
+        parallel prefix scan (log2(n) vectorised steps). Accurate to O((omega h)^3) per
+        step: good for Gauss-Newton steps; the final confidence intervals use central
+        differences of the exact RK4 loop instead.
+        """
+        acc = self._acc
+        if acc is None:
+            raise ValueError('tangent Jacobian not available for this library')
+        th = np.asarray(theta, dtype=float)
+        nc = self.lib.n_params
+        y, v = self.simulate(th)
+        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(v))):
+            return self.jacobian_batch(th)
+        coef = list(th[:nc])
+        ob = 0.0
+        out_cols: list[int] = []
+        for term, sl in zip(self.lib.terms, self.lib.slices()):
+            if term.output_code(['c']) is not None:
+                ob += th[sl.start]
+                out_cols.append(sl.start)
+        x = y - ob
+        t = self.t_s
+        aux = self._aux_a
+        dx = 1e-6 * self.scales.phi_amp_rad
+        dv = 1e-6 * self.scales.rate_amp
+        fx = (acc(x + dx, v, t, coef, aux) - acc(x - dx, v, t, coef, aux)) / (2.0 * dx)
+        fv = (acc(x, v + dv, t, coef, aux) - acc(x, v - dv, t, coef, aux)) / (2.0 * dv)
+        k = th.size
+        fc = np.zeros((t.size, k))
+        typ = np.maximum(self.search_upper - self.search_lower, 1e-12)
+        for i in range(nc):
+            if i in out_cols:
+                continue
+            h = 1e-6 * max(abs(coef[i]), typ[i])
+            cp, cm = list(coef), list(coef)
+            cp[i] += h
+            cm[i] -= h
+            fc[:, i] = (acc(x, v, t, cp, aux) - acc(x, v, t, cm, aux)) / (2.0 * h)
+        fx = np.broadcast_to(fx, t.shape)
+        fv = np.broadcast_to(fv, t.shape)
+        h = np.diff(t)
+        m = t.size - 1
+        a_ = np.zeros((m, 2, 2))
+        a_[:, 0, 1] = 1.0
+        a_[:, 1, 0] = 0.5 * (fx[1:] + fx[:-1])
+        a_[:, 1, 1] = 0.5 * (fv[1:] + fv[:-1])
+        ah = a_ * h[:, None, None]
+        ah2 = ah @ ah
+        eye = np.eye(2)[None]
+        mm = eye + ah + ah2 / 2.0 + (ah2 @ ah) / 6.0
+        bb = np.zeros((m, 2, k))
+        bb[:, 1, :] = 0.5 * (fc[1:] + fc[:-1])
+        bb = (h[:, None, None] * (eye + ah / 2.0 + ah2 / 6.0)) @ bb
+        d = 1
+        while d < m:  # Hillis-Steele inclusive scan of affine maps
+            mm_new = mm.copy()
+            bb_new = bb.copy()
+            mm_new[d:] = mm[d:] @ mm[:-d]
+            bb_new[d:] = mm[d:] @ bb[:-d] + bb[d:]
+            mm, bb = mm_new, bb_new
+            d *= 2
+        s0 = np.zeros((2, k))
+        s0[0, nc] = 1.0
+        s0[1, nc + 1] = 1.0
+        sx = np.empty((t.size, k))
+        sx[0] = s0[0]
+        sx[1:] = (mm @ s0)[:, 0, :] + bb[:, 0, :]
+        for i in out_cols:
+            sx[:, i] = 1.0
+        return sx
+
+    def jacobian_batch(self, theta: Array, rel_step: float = 1e-6) -> Array:
+        """Forward-difference Jacobian of :meth:`residual` (n, k), one batched run.
+
+        Step ``h_i = rel_step * max(|theta_i|, typical_i)`` with ``typical`` from the search
+        box width, stepping inward at an upper bound.
+        """
+        th = np.asarray(theta, dtype=float)
+        typ = np.maximum(self.search_upper - self.search_lower, 1e-12)
+        h = rel_step * np.maximum(np.abs(th), 1e-3 * typ)
+        h = np.where(th + h > self.upper, -h, h)
+        pts = np.repeat(th[None, :], th.size + 1, axis=0)
+        pts[1:] += np.diag(h)
+        y, _ = self.simulate_batch(pts)
+        return (y[:, 1:] - y[:, :1]) / h[None, :]

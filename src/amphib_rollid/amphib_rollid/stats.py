@@ -1,0 +1,211 @@
+"""Statistics for identified roll models: information criteria, nested-model tests,
+residual whiteness and the effective sample size of autocorrelated residuals.
+
+All functions are plain functions over NumPy arrays (python-control style); they are used
+by :mod:`amphib_rollid.model` (confidence intervals, metrics) and by rollid-diagnose.
+
+Notes
+-----
+Free-run (output-error) residuals of a roll decay are rarely white: a small model error
+stays coherent over a cycle. Every test here therefore accepts an effective sample size
+``n_eff`` (:func:`effective_sample_size`), and the docstrings say what it changes.
+
+References
+----------
+.. [1] Ljung & Box (1978), "On a measure of lack of fit in time series models",
+   Biometrika 65(2).
+.. [2] Bayley & Hammersley (1946), effective number of independent observations;
+   Thiebaux & Zwiers (1984), J. Climate Appl. Meteor. 23, eq. (2.4).
+.. [3] Seber & Wild (1989), "Nonlinear Regression", sec. 5.3 (F test for nested models).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import stats as _st
+
+Array = NDArray[np.float64]
+
+__all__ = ['aic', 'bic', 'gaussian_loglik', 'acf', 'acf_band', 'ljung_box',
+           'effective_sample_size', 'NestedTest', 'nested_test', 'relative_error_rate',
+           'nrmse']
+
+
+def _check_n_k(n: float, k: int) -> None:
+    if not n > 0:
+        raise ValueError(f'n must be > 0 samples, got {n}')
+    if k < 0:
+        raise ValueError(f'k must be >= 0 parameters, got {k}')
+
+
+def gaussian_loglik(sse: float, n: float) -> float:
+    """Maximised Gaussian log-likelihood ``-n/2 (ln(2 pi sse/n) + 1)`` (sigma profiled)."""
+    _check_n_k(n, 0)
+    if not sse > 0.0:
+        sse = 1e-300
+    return -0.5 * n * (math.log(2.0 * math.pi * sse / n) + 1.0)
+
+
+def aic(sse: float, n: float, k: int) -> float:
+    """Akaike information criterion ``n ln(sse/n) + 2k`` (Gaussian, constants dropped).
+
+    Parameters
+    ----------
+    sse : float, rad^2
+        Sum of squared residuals.
+    n : float
+        Number of samples (or an effective sample size).
+    k : int
+        Number of fitted parameters (coefficients + initial state).
+    """
+    _check_n_k(n, k)
+    return n * math.log(max(sse, 1e-300) / n) + 2.0 * k
+
+
+def bic(sse: float, n: float, k: int) -> float:
+    """Bayesian information criterion ``n ln(sse/n) + k ln(n)`` (Gaussian)."""
+    _check_n_k(n, k)
+    return n * math.log(max(sse, 1e-300) / n) + k * math.log(n)
+
+
+def acf(x: Array, max_lag: int) -> Array:
+    """Sample autocorrelation ``rho[0..max_lag]`` (biased estimator, rho[0] = 1)."""
+    x = np.asarray(x, dtype=float)
+    n = x.size
+    if n < 2:
+        raise ValueError(f'acf needs at least 2 samples, got {n}')
+    max_lag = int(min(max(max_lag, 0), n - 1))
+    d = x - x.mean()
+    c0 = float(d @ d)
+    if c0 == 0.0:
+        out = np.zeros(max_lag + 1)
+        out[0] = 1.0
+        return out
+    # FFT autocovariance (zero-padded), O(n log n)
+    m = 1 << int(math.ceil(math.log2(2 * n)))
+    f = np.fft.rfft(d, m)
+    r = np.fft.irfft(f * np.conj(f), m)[:max_lag + 1]
+    return np.asarray(r / c0, dtype=float)
+
+
+def acf_band(n: int, level: float = 0.95) -> float:
+    """Half-width of the white-noise band of the sample ACF: ``z_{(1+level)/2} / sqrt(n)``."""
+    if not 0.0 < level < 1.0:
+        raise ValueError(f'level must be in (0, 1), got {level}')
+    return float(_st.norm.ppf(0.5 + 0.5 * level) / math.sqrt(n))
+
+
+def ljung_box(resid: Array, lags: int = 20, n_params: int = 0) -> tuple[float, float]:
+    """Ljung-Box portmanteau test of residual whiteness [1]_.
+
+    ``Q = n (n + 2) sum_{h=1}^{lags} rho_h^2 / (n - h)``, chi-square with
+    ``lags - n_params`` degrees of freedom under whiteness.
+
+    Returns
+    -------
+    (Q, p_value)
+        A small p-value (< 0.05) means the residual is not white: structure is left.
+    """
+    r = np.asarray(resid, dtype=float)
+    n = r.size
+    if lags < 1 or lags >= n:
+        raise ValueError(f'lags must be in [1, {n - 1}], got {lags}')
+    rho = acf(r, lags)[1:]
+    h = np.arange(1, lags + 1)
+    q = float(n * (n + 2) * np.sum(rho ** 2 / (n - h)))
+    dof = max(lags - n_params, 1)
+    return q, float(_st.chi2.sf(q, dof))
+
+
+def effective_sample_size(resid: Array, max_lag: int | None = None) -> float:
+    """Effective number of independent samples of an autocorrelated residual [2]_.
+
+    ``n_eff = n / (1 + 2 sum_{h>=1} rho_h)``, the sum truncated at the first lag where the
+    ACF drops below zero (initial-positive-sequence truncation); clipped to [2, n].
+    For white noise ``n_eff ~ n``; for a residual coherent over m samples ``n_eff ~ n/m``.
+    """
+    r = np.asarray(resid, dtype=float)
+    n = r.size
+    if n < 3:
+        return float(n)
+    max_lag = n // 2 if max_lag is None else max_lag
+    rho = acf(r, max_lag)
+    s = 0.0
+    for h in range(1, rho.size):
+        if rho[h] <= 0.0:
+            break
+        s += float(rho[h])
+    return float(min(max(n / (1.0 + 2.0 * s), 2.0), n))
+
+
+@dataclass(frozen=True)
+class NestedTest:
+    """Result of :func:`nested_test` (simple model 0 inside complex model 1)."""
+
+    f_stat: float
+    f_p: float
+    lr_stat: float
+    lr_p: float
+    delta_aic: float
+    delta_bic: float
+    n: float
+    df: int
+
+    def significant(self, alpha: float = 0.05) -> bool:
+        """True when the F test rejects the simpler model at level ``alpha``."""
+        return self.f_p < alpha
+
+
+def nested_test(sse0: float, k0: int, sse1: float, k1: int, n: float) -> NestedTest:
+    """F and likelihood-ratio tests of a nested pair of least-squares fits [3]_.
+
+    ``F = ((sse0 - sse1)/(k1 - k0)) / (sse1/(n - k1))`` ~ F(k1-k0, n-k1);
+    ``LR = n ln(sse0/sse1)`` ~ chi2(k1 - k0). Pass ``n = n_eff`` (effective sample size
+    of model 1's residual) to account for autocorrelated residuals honestly: with the raw
+    n both tests over-reject when the residual is coherent over many samples.
+    ``delta_aic``/``delta_bic`` are model 1 minus model 0 (negative favours model 1).
+    """
+    if k1 <= k0:
+        raise ValueError(f'nested_test: k1 ({k1}) must exceed k0 ({k0})')
+    if not n > k1 + 1:
+        raise ValueError(f'nested_test: n ({n}) must exceed k1 + 1 ({k1 + 1})')
+    sse0 = max(float(sse0), 1e-300)
+    sse1 = max(float(sse1), 1e-300)
+    df = k1 - k0
+    f = ((sse0 - sse1) / df) / (sse1 / (n - k1))
+    fp = float(_st.f.sf(f, df, n - k1)) if f > 0 else 1.0
+    lr = n * math.log(sse0 / sse1)
+    lrp = float(_st.chi2.sf(lr, df)) if lr > 0 else 1.0
+    return NestedTest(f_stat=float(f), f_p=fp, lr_stat=float(lr), lr_p=lrp,
+                      delta_aic=aic(sse1, n, k1) - aic(sse0, n, k0),
+                      delta_bic=bic(sse1, n, k1) - bic(sse0, n, k0), n=float(n), df=df)
+
+
+def nrmse(measured: Array, model: Array) -> float:
+    """NRMSE = RMS(measured - model) / (max - min of measured) (Amphib's definition)."""
+    y = np.asarray(measured, dtype=float)
+    m = np.asarray(model, dtype=float)
+    rng = float(np.max(y) - np.min(y))
+    if not rng > 0.0:
+        raise ValueError('nrmse: measured signal has zero range')
+    return float(np.sqrt(np.mean((y - m) ** 2)) / rng)
+
+
+def relative_error_rate(measured: Array, model: Array) -> float:
+    """The relative error rate of the paper's Fig. 6, as defined in Amphib.
+
+    ``RER = sum_j |measured_j - model_j| / sum_j |measured_j|`` over the window: the mean
+    absolute error relative to the mean absolute roll. (The paper plots a "relative error
+    rate" without a formula; a pointwise ``|e_j|/|phi_j|`` diverges at every zero
+    crossing, so Amphib uses this aggregate ratio, a fraction — x100 for percent.)
+    """
+    y = np.asarray(measured, dtype=float)
+    m = np.asarray(model, dtype=float)
+    den = float(np.sum(np.abs(y)))
+    if not den > 0.0:
+        raise ValueError('relative_error_rate: measured signal is identically zero')
+    return float(np.sum(np.abs(y - m)) / den)

@@ -1,0 +1,888 @@
+"""Named physical terms of the roll free-decay equation, composable with ``+``.
+
+A roll model is ``phi_ddot = sum of term contributions`` (all per unit roll inertia, so
+every coefficient is "something over I_x"). Each term is a small frozen dataclass with a
+``name``, a ``symbol`` (the moment it adds, as text), an ``equation`` reference, a physical
+``meaning`` and its coefficients as :class:`ParamDef` (key such as ``'N/Ix'``, unit, hard
+bounds, initial value). Terms are added like pysindy's feature libraries::
+
+    lib = LinearDamping() + LinearRestoring() + QuadraticDamping()
+
+The paper's models (Luo, Song & Li, eqs. 9 and 10) are ``terms_from_spec('linear')`` and
+``terms_from_spec('paper')``; the rest of the library (issue 6) models effects a tank test
+can hide: cubic restoring, Coulomb friction, a restoring breakpoint (side body leaving the
+water), wave excitation, radiation memory (two internal states), roll offset and coupling
+to a measured auxiliary channel.
+
+Fast simulation
+---------------
+Every built-in term also gives its contribution as a Python expression template
+(:meth:`Term.code`), so that :mod:`amphib_rollid.model` can generate one tight RK4 loop per
+library (pure-Python floats for one trajectory, NumPy arrays for a GA population). A user
+term only needs :meth:`Term.accel`; the generated loop then calls it (slower, still correct).
+
+User terms
+----------
+A user term is a frozen dataclass subclassing :class:`Term` that sets ``name``,
+``symbol``, ``meaning``, ``params`` and implements :meth:`Term.accel`. It is reached as
+``'path/to/file.py:ClassName'`` in a spec, or by name when a distribution declares it in
+the entry-point group ``amphib_rollid.terms`` (``name = module:ClassName``).
+
+References
+----------
+.. [1] Luo, Song & Li (2020), "Navigation stability of amphibious armored vehicles",
+   eqs. (9)-(12).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+import importlib.metadata
+import importlib.util
+import math
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    'ParamDef', 'Term', 'TermLibrary', 'DataScales', 'TERMS', 'terms_from_spec',
+    'LinearDamping', 'LinearRestoring', 'QuadraticDamping', 'CubicDamping',
+    'QuadraticRestoring', 'CubicRestoring', 'CoulombFriction', 'RestoringBreakpoint',
+    'WaveExcitation', 'RadiationMemory', 'RollOffset', 'Coupling', 'ENTRY_POINT_GROUP',
+]
+
+#: Entry-point group through which installed distributions contribute user terms.
+ENTRY_POINT_GROUP = 'amphib_rollid.terms'
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ParamDef:
+    """One coefficient of a term.
+
+    Parameters
+    ----------
+    key : str
+        Name used everywhere (JSON, equations, ``params_``), e.g. ``'N/Ix'``.
+    unit : str
+        SI unit of the coefficient, e.g. ``'1/s'``.
+    lower, upper : float
+        Hard bounds enforced by every estimator (``lower <= upper``).
+    initial : float
+        Default start value (used when no data-driven start is available).
+    linear : bool
+        True when the term's contribution is proportional to this coefficient (so that
+        equation-error least squares can estimate it directly).
+    null : float or None
+        Value at which the whole term contributes nothing (used to warm-start a nested
+        model exactly at the simpler optimum); None when the coefficient is not the one
+        switching the term off.
+    description : str
+        Physical meaning.
+    """
+
+    key: str
+    unit: str
+    lower: float
+    upper: float
+    initial: float
+    linear: bool = True
+    null: float | None = 0.0
+    description: str = ''
+
+    def __post_init__(self) -> None:
+        if not self.key:
+            raise ValueError('ParamDef.key must be a non-empty string')
+        for name in ('lower', 'upper', 'initial'):
+            if math.isnan(float(getattr(self, name))):
+                raise ValueError(f'ParamDef {self.key}: {name} must not be NaN')
+        if not self.lower <= self.upper:
+            raise ValueError(f'ParamDef {self.key}: lower {self.lower} must be <= upper '
+                             f'{self.upper} ({self.unit})')
+        if not self.lower <= self.initial <= self.upper:
+            raise ValueError(f'ParamDef {self.key}: initial {self.initial} outside '
+                             f'[{self.lower}, {self.upper}] {self.unit}')
+        if self.null is not None and not self.lower <= self.null <= self.upper:
+            raise ValueError(f'ParamDef {self.key}: null {self.null} outside '
+                             f'[{self.lower}, {self.upper}] {self.unit}')
+
+
+@dataclass(frozen=True)
+class DataScales:
+    """Scales of a decay record, used to place starting values and GA search boxes.
+
+    Parameters
+    ----------
+    omega_rps : float, rad/s
+        Estimated (damped) roll frequency, > 0.
+    phi_amp_rad : float, rad
+        Largest |phi| of the record, > 0.
+    duration_s : float, s
+        Length of the record, > 0.
+    aux_std : mapping of str to float
+        Standard deviation of each auxiliary channel (its own unit).
+    """
+
+    omega_rps: float
+    phi_amp_rad: float
+    duration_s: float
+    aux_std: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ('omega_rps', 'phi_amp_rad', 'duration_s'):
+            v = float(getattr(self, name))
+            if not (v > 0.0 and math.isfinite(v)):
+                raise ValueError(f'DataScales.{name} must be finite and > 0, got {v}')
+
+    @property
+    def rate_amp(self) -> float:
+        """Roll-rate scale omega * amplitude, rad/s."""
+        return self.omega_rps * self.phi_amp_rad
+
+    @property
+    def acc_amp(self) -> float:
+        """Roll-acceleration scale omega^2 * amplitude, rad/s^2."""
+        return self.omega_rps ** 2 * self.phi_amp_rad
+
+
+@dataclass(frozen=True)
+class Term:
+    """Base class of a named term: a contribution to ``phi_ddot`` (rad/s^2).
+
+    Subclasses set the fields' defaults and implement :meth:`accel` (and, for speed,
+    :meth:`code`). Terms with internal states (``n_states > 0``) implement
+    :meth:`state_rate` / :meth:`state_code`; terms reading measured channels list them in
+    :meth:`aux_names`; a measurement offset is :meth:`output_code`.
+
+    Attributes
+    ----------
+    name : str
+        Registry name, e.g. ``'quadratic_damping'``.
+    symbol : str
+        The contribution as text, e.g. ``'-(d/Ix)|phi_dot|phi_dot'``.
+    equation : str
+        Source of the term (equation number or model).
+    meaning : str
+        Physical meaning in words.
+    params : tuple of ParamDef
+        The coefficients, in the order ``coef`` is passed.
+    role : str
+        'damping', 'restoring', 'external', 'memory' or 'output' (what the term models;
+        :meth:`RollDecayModel.damping_ratio` uses the damping and restoring ones).
+    """
+
+    name: str = ''
+    symbol: str = ''
+    equation: str = ''
+    meaning: str = ''
+    params: tuple[ParamDef, ...] = ()
+    role: str = 'damping'
+
+    n_states: ClassVar[int] = 0
+
+    # --- evaluation -------------------------------------------------------------------
+    def accel(self, phi: Any, phi_dot: Any, t: Any, coef: Sequence[Any],
+              aux: Mapping[str, Any], state: Sequence[Any]) -> Any:
+        """Contribution to phi_ddot, rad/s^2 (NumPy arrays or floats).
+
+        Parameters
+        ----------
+        phi : float or ndarray, rad
+        phi_dot : float or ndarray, rad/s
+        t : float or ndarray, s (time since release)
+        coef : sequence of float
+            This term's coefficients, in the order of :attr:`params`.
+        aux : mapping of str to float or ndarray
+            Auxiliary channels at ``t`` (only those of :meth:`aux_names` are used).
+        state : sequence of float or ndarray
+            This term's internal states (empty when ``n_states == 0``).
+        """
+        src = self.code([f'coef[{i}]' for i in range(len(self.params))],
+                        [f'state[{i}]' for i in range(self.n_states)],
+                        {a: f'aux[{a!r}]' for a in self.aux_names()})
+        if src is None:
+            raise NotImplementedError(f'term {self.name}: accel() not implemented')
+        ns = dict(NUMPY_NS)
+        ns.update(x=phi, v=phi_dot, t=t, coef=coef, aux=aux, state=state)
+        return eval(src.format(x='x', v='v', t='t'), ns)  # noqa: S307 - own templates
+
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str | None:
+        """Python expression template of :meth:`accel` for the generated RK4 loop.
+
+        ``c``/``s``/``a`` are the variable names of the coefficients, states and aux
+        values; the template may use ``{x}``, ``{v}``, ``{t}`` (roll, rate, time) and the
+        functions ``abs, tanh, exp, cos, sin, copysign, sqrt``. None = no template (the
+        loop then calls :meth:`accel`).
+        """
+        return None
+
+    def state_rate(self, phi: Any, phi_dot: Any, t: Any, coef: Sequence[Any],
+                   aux: Mapping[str, Any], state: Sequence[Any]) -> list[Any]:
+        """Time derivatives of the internal states (empty list for stateless terms)."""
+        srcs = self.state_code([f'coef[{i}]' for i in range(len(self.params))],
+                               [f'state[{i}]' for i in range(self.n_states)],
+                               {a: f'aux[{a!r}]' for a in self.aux_names()})
+        ns = dict(NUMPY_NS)
+        ns.update(x=phi, v=phi_dot, t=t, coef=coef, aux=aux, state=state)
+        return [eval(src.format(x='x', v='v', t='t'), ns) for src in srcs]  # noqa: S307
+
+    def state_code(self, c: Sequence[str], s: Sequence[str],
+                   a: Mapping[str, str]) -> list[str]:
+        """Expression templates of the state derivatives (see :meth:`code`)."""
+        return []
+
+    def output_code(self, c: Sequence[str]) -> str | None:
+        """Expression of an additive offset of the measured roll (rad), or None."""
+        return None
+
+    def aux_names(self) -> tuple[str, ...]:
+        """Auxiliary channels (keys of ``Trial.aux``) this term reads."""
+        return ()
+
+    def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
+        """Data-scaled search box for each coefficient (GA box, clipped to hard bounds)."""
+        return [(p.lower, p.upper) for p in self.params]
+
+    def start(self, scales: DataScales) -> list[float]:
+        """Data-scaled starting value of each coefficient (inside the hard bounds)."""
+        return [p.initial for p in self.params]
+
+    # --- composition ------------------------------------------------------------------
+    def __add__(self, other: Term | TermLibrary) -> TermLibrary:
+        return TermLibrary((self,)) + other
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """Coefficient keys of this term."""
+        return tuple(p.key for p in self.params)
+
+
+def _clip(lo: float, hi: float, p: ParamDef) -> tuple[float, float]:
+    lo2, hi2 = max(lo, p.lower), min(hi, p.upper)
+    if lo2 > hi2:
+        return (p.lower, p.upper)
+    return (lo2, hi2)
+
+
+def _inside(v: float, p: ParamDef) -> float:
+    return float(min(max(v, p.lower), p.upper))
+
+
+# ------------------------------------------------------------------------------------
+# The paper's terms, eqs. (9) and (10)
+# ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LinearDamping(Term):
+    """Linear damping ``-2 (N/Ix) phi_dot`` of eq. (9)."""
+
+    name: str = 'linear_damping'
+    symbol: str = '-2(N/Ix)*phi_dot'
+    equation: str = 'Eq. (9) of Luo, Song & Li (2020)'
+    meaning: str = 'linear (wave-radiation and skin-friction) roll damping'
+    params: tuple[ParamDef, ...] = (
+        ParamDef('N/Ix', '1/s', 0.0, 100.0, 0.05, description='linear damping over inertia'),)
+
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str:
+        return f'-2.0*{c[0]}*{{v}}'  # Eq. (9)
+
+    def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
+        return [_clip(0.0, 0.5 * scales.omega_rps, self.params[0])]
+
+    def start(self, scales: DataScales) -> list[float]:
+        return [_inside(0.05 * scales.omega_rps, self.params[0])]
+
+
+@dataclass(frozen=True)
+class LinearRestoring(Term):
+    """Linear restoring ``-(k/Ix) phi`` of eq. (9)."""
+
+    name: str = 'linear_restoring'
+    symbol: str = '-(k/Ix)*phi'
+    equation: str = 'Eq. (9) of Luo, Song & Li (2020)'
+    meaning: str = 'hydrostatic restoring (GM) per unit inertia'
+    params: tuple[ParamDef, ...] = (
+        ParamDef('k/Ix', '1/s^2', 0.0, 1.0e5, 1.0, null=None,
+                 description='restoring stiffness over inertia (omega_n^2)'),)
+    role: str = 'restoring'
+
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str:
+        return f'-{c[0]}*{{x}}'  # Eq. (9)
+
+    def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
+        w2 = scales.omega_rps ** 2
+        return [_clip(0.5 * w2, 2.0 * w2, self.params[0])]
+
+    def start(self, scales: DataScales) -> list[float]:
+        return [_inside(scales.omega_rps ** 2, self.params[0])]
+
+
+@dataclass(frozen=True)
+class QuadraticDamping(Term):
+    """Quadratic (eddy/viscous) damping ``-(d/Ix)|phi_dot|phi_dot`` of eq. (10)."""
+
+    name: str = 'quadratic_damping'
+    symbol: str = '-(d/Ix)*|phi_dot|*phi_dot'
+    equation: str = 'Eq. (10) of Luo, Song & Li (2020)'
+    meaning: str = 'quadratic damping: eddy making and bilge/side-body vortex shedding'
+    params: tuple[ParamDef, ...] = (
+        ParamDef('d/Ix', '1/rad', 0.0, 1.0e4, 0.0, description='quadratic damping'),)
+
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str:
+        return f'-{c[0]}*abs({{v}})*{{v}}'  # Eq. (10)
+
+    def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
+        return [_clip(0.0, scales.omega_rps / scales.rate_amp, self.params[0])]
+
+
+@dataclass(frozen=True)
+class CubicDamping(Term):
+    """Cubic damping ``-(e/Ix) phi_dot^3`` of eq. (10)."""
+
+    name: str = 'cubic_damping'
+    symbol: str = '-(e/Ix)*phi_dot^3'
+    equation: str = 'Eq. (10) of Luo, Song & Li (2020)'
+    meaning: str = 'cubic damping (smooth odd nonlinearity of the damping moment)'
+    params: tuple[ParamDef, ...] = (
+        ParamDef('e/Ix', 's/rad^2', 0.0, 1.0e6, 0.0, description='cubic damping'),)
+
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str:
+        return f'-{c[0]}*{{v}}*{{v}}*{{v}}'  # Eq. (10)
+
+    def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
+        return [_clip(0.0, scales.omega_rps / scales.rate_amp ** 2, self.params[0])]
+
+
+@dataclass(frozen=True)
+class QuadraticRestoring(Term):
+    """Quadratic restoring ``-(p/Ix) phi|phi|`` of eq. (10)."""
+
+    name: str = 'quadratic_restoring'
+    symbol: str = '-(p/Ix)*phi*|phi|'
+    equation: str = 'Eq. (10) of Luo, Song & Li (2020)'
+    meaning: str = 'restoring that stiffens (p>0) or softens (p<0) with heel'
+    params: tuple[ParamDef, ...] = (
+        ParamDef('p/Ix', '1/(s^2 rad)', -1.0e6, 1.0e6, 0.0, description='quadratic restoring'),)
+    role: str = 'restoring'
+
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str:
+        return f'-{c[0]}*{{x}}*abs({{x}})'  # Eq. (10)
+
+    def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
+        b = scales.omega_rps ** 2 / scales.phi_amp_rad
+        return [_clip(-b, b, self.params[0])]
+
+
+# ------------------------------------------------------------------------------------
+# The rest of the library (issue 6)
+# ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class CubicRestoring(Term):
+    """Cubic restoring ``-(q/Ix) phi^3`` (nonlinear GZ curve)."""
+
+    name: str = 'cubic_restoring'
+    symbol: str = '-(q/Ix)*phi^3'
+    equation: str = 'GZ-curve expansion (odd cubic)'
+    meaning: str = 'nonlinear righting arm: stiffening or softening ~ phi^3'
+    params: tuple[ParamDef, ...] = (
+        ParamDef('q/Ix', '1/(s^2 rad^2)', -1.0e7, 1.0e7, 0.0, description='cubic restoring'),)
+    role: str = 'restoring'
+
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str:
+        return f'-{c[0]}*{{x}}*{{x}}*{{x}}'
+
+    def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
+        b = scales.omega_rps ** 2 / scales.phi_amp_rad ** 2
+        return [_clip(-b, b, self.params[0])]
+
+
+@dataclass(frozen=True)
+class CoulombFriction(Term):
+    """Coulomb friction ``-(f/Ix) tanh(phi_dot / width)``.
+
+    The sign function is smoothed with ``width_rps`` (default 1e-3 rad/s = 0.057 deg/s,
+    far below the roll rates of a decay, so the smoothing changes the moment only within
+    a few milliseconds of each rate reversal; it keeps the ODE Lipschitz for RK4).
+    """
+
+    name: str = 'coulomb_friction'
+    symbol: str = '-(f/Ix)*sign(phi_dot)'
+    equation: str = 'dry friction, sign smoothed by tanh(phi_dot/width)'
+    meaning: str = 'constant-magnitude friction moment (tether, guide, bearing)'
+    params: tuple[ParamDef, ...] = (
+        ParamDef('f/Ix', 'rad/s^2', 0.0, 1.0e3, 0.0, description='friction moment'),)
+    width_rps: float = 1.0e-3
+
+    def __post_init__(self) -> None:
+        if not self.width_rps > 0.0:
+            raise ValueError(f'CoulombFriction.width_rps must be > 0 rad/s, '
+                             f'got {self.width_rps}')
+
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str:
+        return f'-{c[0]}*tanh({{v}}*{1.0 / self.width_rps!r})'
+
+    def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
+        return [_clip(0.0, 0.3 * scales.acc_amp, self.params[0])]
+
+
+@dataclass(frozen=True)
+class RestoringBreakpoint(Term):
+    """Stiffness change beyond a heel angle: ``-(dk/Ix) sign(phi) max(|phi| - phi_b, 0)``.
+
+    Models a side body leaving (dk < 0) or entering (dk > 0) the water at ``phi_b``; the
+    restoring moment stays continuous, its slope jumps by dk/Ix.
+    """
+
+    name: str = 'restoring_breakpoint'
+    symbol: str = '-(dk/Ix)*sign(phi)*max(|phi|-phi_b, 0)'
+    equation: str = 'piecewise-linear GZ (side body emergence)'
+    meaning: str = 'restoring stiffness changes beyond heel phi_b (side body leaves the water)'
+    params: tuple[ParamDef, ...] = (
+        ParamDef('dk/Ix', '1/s^2', -1.0e5, 1.0e5, 0.0, description='stiffness change'),
+        ParamDef('phi_b', 'rad', 0.0, 1.0, 0.05, linear=False, null=None,
+                 description='breakpoint heel angle'),
+    )
+    role: str = 'restoring'
+
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str:
+        # 0.5*(u + |u|) = max(u, 0) for floats and arrays alike
+        return (f'-{c[0]}*copysign(0.5*(abs({{x}})-{c[1]}+abs(abs({{x}})-{c[1]})), {{x}})')
+
+    def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
+        w2 = scales.omega_rps ** 2
+        a = scales.phi_amp_rad
+        return [_clip(-w2, w2, self.params[0]), _clip(0.05 * a, 0.95 * a, self.params[1])]
+
+    def start(self, scales: DataScales) -> list[float]:
+        return [0.0, _inside(0.5 * scales.phi_amp_rad, self.params[1])]
+
+
+@dataclass(frozen=True)
+class WaveExcitation(Term):
+    """External harmonic moment ``(A_w) exp(-sigma_w t) cos(omega_w t + psi_w)``.
+
+    E.g. a tank wave or a seiche reflected from the walls, present during the decay.
+    """
+
+    name: str = 'wave_excitation'
+    symbol: str = 'A_w*exp(-sigma_w*t)*cos(omega_w*t + psi_w)'
+    equation: str = 'decaying harmonic forcing'
+    meaning: str = 'external harmonic moment (tank waves, seiche) with fitted decay'
+    params: tuple[ParamDef, ...] = (
+        ParamDef('A_w', 'rad/s^2', 0.0, 1.0e4, 0.0, description='moment amplitude / Ix'),
+        ParamDef('omega_w', 'rad/s', 0.01, 1.0e3, 1.0, linear=False, null=None,
+                 description='forcing frequency'),
+        ParamDef('psi_w', 'rad', -math.pi, math.pi, 0.0, linear=False, null=None,
+                 description='forcing phase at release'),
+        ParamDef('sigma_w', '1/s', 0.0, 100.0, 0.0, linear=False, null=None,
+                 description='forcing decay rate'),
+    )
+    role: str = 'external'
+
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str:
+        return f'{c[0]}*exp(-{c[3]}*{{t}})*cos({c[1]}*{{t}}+{c[2]})'
+
+    def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
+        w = scales.omega_rps
+        p = self.params
+        return [_clip(0.0, 0.5 * scales.acc_amp, p[0]), _clip(0.3 * w, 3.0 * w, p[1]),
+                (p[2].lower, p[2].upper), _clip(0.0, 0.5 * w, p[3])]
+
+    def start(self, scales: DataScales) -> list[float]:
+        return [0.0, _inside(scales.omega_rps, self.params[1]), 0.0, 0.0]
+
+
+@dataclass(frozen=True)
+class RadiationMemory(Term):
+    """Convolution (memory) damping ``-int_0^t K(tau) phi_dot(t - tau) dtau``.
+
+    Kernel ``K(tau) = a exp(-tau/tau_r) cos(omega_r tau)`` (Cummins-type retardation, e.g.
+    the wave reflected between side body and hull), realised exactly by two states
+    ``z = z1 + i z2``, ``z' = (-1/tau_r + i omega_r) z + phi_dot``; contribution ``-a z1``.
+    States start at 0 (the model is held still before release).
+    """
+
+    name: str = 'radiation_memory'
+    symbol: str = '-int K(tau) phi_dot(t-tau) dtau, K = a exp(-tau/tau_r) cos(omega_r tau)'
+    equation: str = 'Cummins (1962) convolution, 2-state realisation'
+    meaning: str = 'frequency-dependent (memory) damping: radiated wave reflected back'
+    params: tuple[ParamDef, ...] = (
+        ParamDef('a_r', '1/s^2', -1.0e5, 1.0e5, 0.0, description='kernel amplitude'),
+        ParamDef('tau_r', 's', 1.0e-3, 1.0e3, 0.5, linear=False, null=None,
+                 description='kernel decay time'),
+        ParamDef('omega_r', 'rad/s', 0.0, 1.0e3, 1.0, linear=False, null=None,
+                 description='kernel oscillation frequency'),
+    )
+    role: str = 'memory'
+    n_states: ClassVar[int] = 2
+
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str:
+        return f'-{c[0]}*{s[0]}'
+
+    def state_code(self, c: Sequence[str], s: Sequence[str],
+                   a: Mapping[str, str]) -> list[str]:
+        return [f'-{s[0]}/{c[1]}-{c[2]}*{s[1]}+{{v}}', f'{c[2]}*{s[0]}-{s[1]}/{c[1]}']
+
+    def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
+        w = scales.omega_rps
+        p = self.params
+        return [_clip(-w * w, w * w, p[0]), _clip(0.2 / w, 20.0 / w, p[1]),
+                _clip(0.0, 3.0 * w, p[2])]
+
+    def start(self, scales: DataScales) -> list[float]:
+        w = scales.omega_rps
+        return [0.0, _inside(2.0 / w, self.params[1]), _inside(w, self.params[2])]
+
+
+@dataclass(frozen=True)
+class RollOffset(Term):
+    """Roll offset: a sensor/mounting bias ``phi_meas = phi + b`` (``kind='bias'``) or a
+    constant heeling moment ``+m0/Ix`` (``kind='moment'``, heel at rest)."""
+
+    name: str = 'roll_offset'
+    symbol: str = 'phi_meas = phi + b'
+    equation: str = 'measurement bias / constant heeling moment'
+    meaning: str = 'heel at rest not removed, or IMU mounting bias'
+    params: tuple[ParamDef, ...] = (
+        ParamDef('b', 'rad', -0.5, 0.5, 0.0, description='roll offset'),)
+    role: str = 'output'
+    kind: str = 'bias'
+
+    def __post_init__(self) -> None:
+        if self.kind not in ('bias', 'moment'):
+            raise ValueError(f"RollOffset.kind must be 'bias' or 'moment', got {self.kind!r}")
+        if self.kind == 'moment' and self.params[0].key == 'b':
+            object.__setattr__(self, 'params', (
+                ParamDef('m0/Ix', 'rad/s^2', -1.0e4, 1.0e4, 0.0,
+                         description='constant heeling moment'),))
+            object.__setattr__(self, 'symbol', '+m0/Ix')
+            object.__setattr__(self, 'role', 'external')
+
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str:
+        return f'{c[0]}' if self.kind == 'moment' else '0.0'
+
+    def output_code(self, c: Sequence[str]) -> str | None:
+        return c[0] if self.kind == 'bias' else None
+
+    def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
+        if self.kind == 'moment':
+            b = 0.2 * scales.acc_amp
+        else:
+            b = 0.2 * scales.phi_amp_rad
+        return [_clip(-b, b, self.params[0])]
+
+
+@dataclass(frozen=True)
+class Coupling(Term):
+    """Moment proportional to a measured auxiliary channel: ``+(c_<ch>) aux[ch](t)``.
+
+    ``channel`` is a key of ``Trial.aux`` (e.g. 'pitch' rad, 'heave_acc' m/s^2,
+    'yaw_rate' rad/s); the coefficient key is ``'c_<channel>'`` and its unit is
+    rad/s^2 per unit of the channel. The channel is linearly interpolated between samples.
+    """
+
+    name: str = 'coupling'
+    symbol: str = '+c_ch*aux_ch(t)'
+    equation: str = 'linear coupling to a measured degree of freedom'
+    meaning: str = 'moment from another measured motion (pitch, heave, yaw)'
+    params: tuple[ParamDef, ...] = ()
+    channel: str = 'pitch'
+    role: str = 'external'
+
+    def __post_init__(self) -> None:
+        if not self.channel or not self.channel.isidentifier():
+            raise ValueError(f'Coupling.channel must be an identifier, got {self.channel!r}')
+        if not self.params:
+            object.__setattr__(self, 'params', (
+                ParamDef(f'c_{self.channel}', f'rad/s^2 per unit of {self.channel}',
+                         -1.0e6, 1.0e6, 0.0, description=f'coupling to {self.channel}'),))
+            object.__setattr__(self, 'symbol', f'+c_{self.channel}*{self.channel}(t)')
+
+    def aux_names(self) -> tuple[str, ...]:
+        return (self.channel,)
+
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str:
+        return f'{c[0]}*{a[self.channel]}'
+
+    def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
+        sd = float(scales.aux_std.get(self.channel, 0.0))
+        if not sd > 0.0:
+            return [(self.params[0].lower, self.params[0].upper)]
+        b = scales.acc_amp / sd
+        return [_clip(-b, b, self.params[0])]
+
+
+# ------------------------------------------------------------------------------------
+# Library
+# ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TermLibrary:
+    """An ordered set of terms; ``phi_ddot`` is the sum of their contributions.
+
+    Compose with ``+`` (a term or a library); names and coefficient keys must be unique.
+    """
+
+    terms: tuple[Term, ...] = ()
+
+    def __post_init__(self) -> None:
+        names = [t.name for t in self.terms]
+        keys = [k for t in self.terms for k in t.keys]
+        for label, items in (('term', names), ('coefficient', keys)):
+            dup = sorted({x for x in items if items.count(x) > 1})
+            if dup:
+                raise ValueError(f'TermLibrary: duplicate {label} {", ".join(dup)}')
+        for t in self.terms:
+            if not isinstance(t, Term):
+                raise ValueError(f'TermLibrary: {t!r} is not a Term')
+
+    def __add__(self, other: Term | TermLibrary) -> TermLibrary:
+        if isinstance(other, Term):
+            return TermLibrary(self.terms + (other,))
+        if isinstance(other, TermLibrary):
+            return TermLibrary(self.terms + other.terms)
+        return NotImplemented
+
+    def __radd__(self, other: Any) -> TermLibrary:
+        if other == 0:  # sum([...]) support
+            return self
+        return NotImplemented
+
+    def __len__(self) -> int:
+        return len(self.terms)
+
+    def __iter__(self) -> Any:
+        return iter(self.terms)
+
+    def __contains__(self, name: object) -> bool:
+        return any(t.name == name for t in self.terms)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Term names, in order."""
+        return tuple(t.name for t in self.terms)
+
+    @property
+    def param_defs(self) -> tuple[ParamDef, ...]:
+        """All coefficients, in order."""
+        return tuple(p for t in self.terms for p in t.params)
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """All coefficient keys, in order."""
+        return tuple(p.key for p in self.param_defs)
+
+    @property
+    def n_params(self) -> int:
+        """Number of coefficients (the initial state is not counted)."""
+        return len(self.param_defs)
+
+    @property
+    def n_states(self) -> int:
+        """Number of internal (memory) states."""
+        return sum(t.n_states for t in self.terms)
+
+    def aux_names(self) -> tuple[str, ...]:
+        """Auxiliary channels read by any term (unique, in order)."""
+        out: list[str] = []
+        for t in self.terms:
+            for a in t.aux_names():
+                if a not in out:
+                    out.append(a)
+        return tuple(out)
+
+    def term(self, name: str) -> Term:
+        """The term called ``name`` (KeyError otherwise)."""
+        for t in self.terms:
+            if t.name == name:
+                return t
+        raise KeyError(name)
+
+    def slices(self) -> list[slice]:
+        """Slice of each term's coefficients in the flat parameter vector."""
+        out, i = [], 0
+        for t in self.terms:
+            out.append(slice(i, i + len(t.params)))
+            i += len(t.params)
+        return out
+
+    def is_linear_model(self) -> bool:
+        """True for eq. (9): exactly linear damping + linear restoring."""
+        return set(self.names) == {'linear_damping', 'linear_restoring'}
+
+    def accel(self, phi: Any, phi_dot: Any, t: Any, coef: Sequence[Any],
+              aux: Mapping[str, Any] | None = None,
+              states: Sequence[Any] | None = None) -> Any:
+        """Sum of the contributions, rad/s^2 (vectorised over samples)."""
+        aux = aux or {}
+        total: Any = 0.0
+        si = 0
+        for t_, sl in zip(self.terms, self.slices()):
+            st = list(states[si:si + t_.n_states]) if states is not None else \
+                [0.0] * t_.n_states
+            si += t_.n_states
+            total = total + t_.accel(phi, phi_dot, t, list(coef[sl]), aux, st)
+        return total
+
+    def describe(self) -> list[dict[str, Any]]:
+        """JSON-ready description of the terms and their coefficients."""
+        return [{'name': t.name, 'symbol': t.symbol, 'equation': t.equation,
+                 'meaning': t.meaning,
+                 'params': [{'key': p.key, 'unit': p.unit, 'lower': p.lower,
+                             'upper': p.upper} for p in t.params]} for t in self.terms]
+
+    def spec(self) -> str:
+        """A spec string that :func:`terms_from_spec` turns back into this library."""
+        parts = []
+        for t in self.terms:
+            if isinstance(t, Coupling):
+                parts.append(f'coupling[{t.channel}]')
+            elif isinstance(t, RollOffset) and t.kind == 'moment':
+                parts.append('roll_offset[moment]')
+            else:
+                parts.append(t.name)
+        return ','.join(parts)
+
+
+#: Namespaces the generated code and :meth:`Term.accel` evaluate in.
+MATH_NS: dict[str, Any] = {'tanh': math.tanh, 'exp': math.exp, 'cos': math.cos,
+                           'sin': math.sin, 'copysign': math.copysign, 'sqrt': math.sqrt}
+NUMPY_NS: dict[str, Any] = {'tanh': np.tanh, 'exp': np.exp, 'cos': np.cos, 'sin': np.sin,
+                            'copysign': np.copysign, 'sqrt': np.sqrt}
+
+#: Registry of built-in terms by name.
+TERMS: dict[str, type[Term]] = {
+    cls().name: cls for cls in (
+        LinearDamping, LinearRestoring, QuadraticDamping, CubicDamping, QuadraticRestoring,
+        CubicRestoring, CoulombFriction, RestoringBreakpoint, WaveExcitation,
+        RadiationMemory, RollOffset, Coupling)
+}
+
+#: The paper's models.
+_SHORTHANDS: dict[str, tuple[str, ...]] = {
+    'linear': ('linear_damping', 'linear_restoring'),  # Eq. (9)
+    'paper': ('linear_damping', 'quadratic_damping', 'cubic_damping', 'linear_restoring',
+              'quadratic_restoring'),  # Eq. (10)
+}
+
+
+def _load_file_term(item: str) -> Term:
+    path_s, _, cls_name = item.rpartition(':')
+    path = Path(path_s)
+    if not path.is_file():
+        raise ValueError(f'term spec {item!r}: no file {path_s}')
+    spec = importlib.util.spec_from_file_location(f'amphib_user_term_{path.stem}', path)
+    if spec is None or spec.loader is None:
+        raise ValueError(f'term spec {item!r}: cannot import {path_s}')
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except (ImportError, SyntaxError, NameError) as err:
+        raise ValueError(f'term spec {item!r}: {type(err).__name__}: {err}') from err
+    obj = getattr(module, cls_name, None)
+    return _instantiate(obj, item)
+
+
+def _instantiate(obj: Any, item: str, arg: str | None = None) -> Term:
+    if isinstance(obj, Term):
+        return obj
+    if isinstance(obj, type) and issubclass(obj, Term):
+        if arg is None:
+            return obj()
+        if obj is Coupling:
+            return Coupling(channel=arg)
+        if obj is RollOffset:
+            return RollOffset(kind=arg)
+        raise ValueError(f'term spec {item!r}: term takes no [argument]')
+    raise ValueError(f'term spec {item!r}: not a Term subclass or instance')
+
+
+def _entry_point_term(name: str) -> Term | None:
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name == name:
+            try:
+                obj = ep.load()
+            except (ImportError, AttributeError) as err:
+                raise ValueError(f'term {name!r}: entry point {ep.value} failed: '
+                                 f'{err}') from err
+            return _instantiate(obj, name)
+    return None
+
+
+def available_terms() -> list[str]:
+    """Names usable in a spec: built-ins, shorthands and installed entry points."""
+    names = list(TERMS) + list(_SHORTHANDS)
+    names += [ep.name for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)]
+    return names
+
+
+def terms_from_spec(spec: str | TermLibrary | Iterable[Term]) -> TermLibrary:
+    """Build a library from a spec string.
+
+    Parameters
+    ----------
+    spec : str
+        ``'linear'`` (eq. 9), ``'paper'`` (eq. 10), or a comma list of items: a term name
+        of :data:`TERMS`, a shorthand, ``'coupling[pitch]'`` (channel argument),
+        ``'roll_offset[moment]'``, ``'path/file.py:ClassName'`` (a user term), or a name
+        declared in the entry-point group ``amphib_rollid.terms``. ``linear_damping`` and
+        ``linear_restoring`` are always in (added first when a list omits them).
+
+    Returns
+    -------
+    TermLibrary
+
+    Raises
+    ------
+    ValueError
+        Unknown name, bad file, or duplicate term (one-line message).
+    """
+    if isinstance(spec, TermLibrary):
+        return spec
+    if not isinstance(spec, str):
+        return TermLibrary(tuple(spec))
+    items = [s.strip() for s in spec.split(',') if s.strip()]
+    if not items:
+        raise ValueError('term spec is empty (use linear, paper or a comma list of terms)')
+    terms: list[Term] = []
+    seen: set[str] = set()
+
+    def add(t: Term) -> None:
+        if t.name in seen and not isinstance(t, Coupling):
+            return
+        seen.add(t.name if not isinstance(t, Coupling) else f'coupling[{t.channel}]')
+        terms.append(t)
+
+    for item in items:
+        if item in _SHORTHANDS:
+            for n in _SHORTHANDS[item]:
+                add(TERMS[n]())
+            continue
+        if '.py:' in item:
+            add(_load_file_term(item))
+            continue
+        name, arg = item, None
+        if item.endswith(']') and '[' in item:
+            name, arg = item[:-1].split('[', 1)
+        if name in TERMS:
+            add(_instantiate(TERMS[name], item, arg))
+            continue
+        ep = _entry_point_term(name)
+        if ep is None:
+            raise ValueError(f'unknown term {item!r} (known: {", ".join(available_terms())})')
+        add(ep)
+    names = [t.name for t in terms]
+    for req in ('linear_restoring', 'linear_damping'):
+        if req not in names:
+            terms.insert(0, TERMS[req]())
+    return TermLibrary(tuple(terms))
+
+
+def make_linear_library() -> TermLibrary:
+    """Eq. (9): ``phi_ddot = -2(N/Ix) phi_dot - (k/Ix) phi``."""
+    return LinearDamping() + LinearRestoring()
+
+
+AccelFn = Callable[..., Any]

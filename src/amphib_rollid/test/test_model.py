@@ -1,0 +1,229 @@
+"""Tests of amphib_rollid.model.RollDecayModel.
+
+Truth trajectories come from scipy's solve_ivp of the ODE written in this file (never from
+amphib_rollid's RK4 loop), with seeded Gaussian sensor noise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+import math
+from pathlib import Path
+
+from amphib_rollid.model import RollDecayModel, eq12_predict, one_step_predict
+from amphib_rollid.terms import TermLibrary, terms_from_spec
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from amphib_rollid import stats
+
+KVLCC2 = Path('/work/shared/data/kvlcc2-roll-decay/model_test_21337.csv')
+NOISE = math.radians(0.05)
+
+
+def truth(t: np.ndarray, phi0: float, *, N: float = 0.0, k: float = 9.0, d: float = 0.0,
+          e: float = 0.0, p: float = 0.0, phi_dot0: float = 0.0,
+          extra: Callable[[float, float, float], float] | None = None) -> np.ndarray:
+    """Eq. (10) integrated by solve_ivp (DOP853, tight tolerances)."""
+    def rhs(tt: float, s: np.ndarray) -> list[float]:
+        x, v = s
+        acc = -2 * N * v - d * abs(v) * v - e * v ** 3 - k * x - p * x * abs(x)
+        if extra is not None:
+            acc += extra(tt, x, v)
+        return [v, acc]
+    sol = solve_ivp(rhs, (t[0], t[-1]), [phi0, phi_dot0], t_eval=t, method='DOP853',
+                    rtol=1e-11, atol=1e-13)
+    return np.asarray(sol.y[0])
+
+
+def noisy(y: np.ndarray, seed: int, sd: float = NOISE) -> np.ndarray:
+    return y + np.random.default_rng(seed).normal(0.0, sd, y.size)
+
+
+T30 = np.arange(0.0, 30.0, 0.01)
+
+
+def test_eq10_reduces_to_eq12_when_d_e_p_are_zero() -> None:
+    rng = np.random.default_rng(0)
+    t = np.cumsum(rng.uniform(0.009, 0.011, 200))
+    phi = rng.uniform(-0.1, 0.1, 200)
+    phi_dot = rng.uniform(-0.3, 0.3, 200)
+    lib = terms_from_spec('paper')
+    n_ix, k_ix = 0.07, 8.5
+    coef = {'N/Ix': n_ix, 'd/Ix': 0.0, 'e/Ix': 0.0, 'k/Ix': k_ix, 'p/Ix': 0.0}
+    eq10 = one_step_predict(lib, [coef[k] for k in lib.keys], t, phi, phi_dot)
+    eq12 = eq12_predict(phi, phi_dot, np.diff(t), 2.0 * n_ix, k_ix)
+    np.testing.assert_allclose(eq10, eq12, rtol=1e-13, atol=1e-15)
+    # and eq. (10) is not eq. (12) once d is switched on (the test can fail)
+    coef['d/Ix'] = 0.5
+    eq10d = one_step_predict(lib, [coef[k] for k in lib.keys], t, phi, phi_dot)
+    assert np.max(np.abs(eq10d - eq12)) > 1e-4
+    # eq. (10) term by term, written out as in the paper
+    dt = np.diff(t)
+    x, v = phi[:-1], phi_dot[:-1]
+    paper = ((1 - 2 * n_ix * dt) * v - dt * 0.5 * np.abs(v) * v - dt * k_ix * x)
+    np.testing.assert_allclose(eq10d, paper, rtol=1e-12, atol=1e-15)
+
+
+def test_linear_model_recovers_n_and_k_within_2_percent() -> None:
+    y = noisy(truth(T30, 0.12, N=0.04, k=9.0), seed=1)
+    m = RollDecayModel('linear', optimizer='fast').fit(T30, y)
+    assert m.params_['N/Ix'] == pytest.approx(0.04, rel=0.02)
+    assert m.params_['k/Ix'] == pytest.approx(9.0, rel=0.02)
+    assert math.radians(m.metrics_.rmse_deg) <= 1.2 * NOISE
+    assert m.natural_period_s() == pytest.approx(2 * math.pi / math.sqrt(m.params_['k/Ix']))
+    zeta = m.params_['N/Ix'] / math.sqrt(m.params_['k/Ix'])
+    assert m.damping_ratio(0.05) == pytest.approx(zeta, rel=1e-6)
+
+
+def test_nonlinear_model_recovers_d_and_p_within_10_percent() -> None:
+    # quadratic damping and quadratic restoring carrying a clear share of the moment
+    y = noisy(truth(T30, 0.15, N=0.02, d=1.0, k=9.0, p=6.0), seed=2)
+    lib = terms_from_spec('linear_damping,quadratic_damping,linear_restoring,'
+                          'quadratic_restoring')
+    m = RollDecayModel(lib, optimizer='fast').fit(T30, y)
+    assert m.params_['N/Ix'] == pytest.approx(0.02, rel=0.02) or \
+        abs(m.params_['N/Ix'] - 0.02) < 0.02 * 0.02 + 2 * (m.ci_['N/Ix'][1] - m.params_['N/Ix'])
+    assert m.params_['k/Ix'] == pytest.approx(9.0, rel=0.02)
+    assert m.params_['d/Ix'] == pytest.approx(1.0, rel=0.10)
+    assert m.params_['p/Ix'] == pytest.approx(6.0, rel=0.10)
+    assert math.radians(m.metrics_.rmse_deg) <= 1.2 * NOISE
+    # the paper's model on the same data: d/e are correlated, but the fit is as good
+    mp = RollDecayModel('paper', optimizer='fast').fit(T30, y)
+    assert math.radians(mp.metrics_.rmse_deg) <= 1.2 * NOISE
+    assert mp.metrics_.rer_model < mp.metrics_.rer_linear
+
+
+def test_metrics_follow_their_definitions() -> None:
+    y = noisy(truth(T30, 0.1, N=0.05, k=6.0, d=0.6), seed=3)
+    m = RollDecayModel('paper', optimizer='fast').fit(T30, y)
+    free = m.predict(T30)
+    r = y - free
+    assert m.metrics_.nrmse == pytest.approx(np.sqrt(np.mean(r ** 2)) / (y.max() - y.min()),
+                                             rel=1e-9)
+    assert m.metrics_.rmse_deg == pytest.approx(math.degrees(np.sqrt(np.mean(r ** 2))),
+                                                rel=1e-9)
+    n, k = y.size, 7
+    assert m.metrics_.k == k and m.metrics_.n == n
+    assert m.metrics_.aic == pytest.approx(n * math.log(np.sum(r ** 2) / n) + 2 * k, rel=1e-9)
+    assert m.metrics_.bic == pytest.approx(n * math.log(np.sum(r ** 2) / n)
+                                           + k * math.log(n), rel=1e-9)
+    assert m.metrics_.rer_model == pytest.approx(np.sum(np.abs(r)) / np.sum(np.abs(y)),
+                                                 rel=1e-9)
+    lin = RollDecayModel('linear', optimizer='fast').fit(T30, y)
+    assert m.metrics_.rer_linear == pytest.approx(lin.metrics_.rer_model, rel=1e-6)
+    assert m.cost_ == pytest.approx(0.5 * np.sum(r ** 2), rel=1e-9)
+
+
+def test_simulate_predict_equation_and_to_dict() -> None:
+    y = noisy(truth(T30, 0.1, N=0.03, k=9.0), seed=4)
+    m = RollDecayModel('linear', optimizer='fast').fit(T30, y)
+    phi, phi_dot = m.simulate(T30, *m.x0_)
+    np.testing.assert_allclose(phi, m.predict(T30))
+    assert phi_dot.shape == phi.shape
+    late = m.predict(T30[500:])
+    np.testing.assert_allclose(late, phi[500:], atol=1e-12)
+    eq = m.equation()
+    assert eq.startswith('phi_ddot = ') and f"{m.params_['k/Ix']:.5g}" in eq
+    d = m.to_dict()
+    for key in ('terms', 'params', 'ci', 'metrics', 'x0', 'optimizer'):
+        assert key in d
+    assert set(d['params']) == {'N/Ix', 'k/Ix'}
+    assert {'nrmse', 'rmse_deg', 'aic', 'bic'} <= set(d['metrics'])
+    lo, hi = d['ci']['k/Ix']
+    assert lo < d['params']['k/Ix'] < hi
+
+
+def test_quadratic_damping_ratio_grows_with_amplitude_as_equivalent_linearisation() -> None:
+    y = noisy(truth(T30, 0.15, N=0.02, d=1.0, k=9.0), seed=5)
+    m = RollDecayModel('linear_damping,quadratic_damping,linear_restoring',
+                       optimizer='fast').fit(T30, y)
+    n_ix, d_ix, k_ix = m.params_['N/Ix'], m.params_['d/Ix'], m.params_['k/Ix']
+    w = math.sqrt(k_ix)
+    for a in (0.02, 0.1):
+        expect = (2 * n_ix + 8.0 / (3.0 * math.pi) * d_ix * w * a) / (2 * w)
+        assert m.damping_ratio(a) == pytest.approx(expect, rel=1e-3)
+
+
+def test_warm_start_never_makes_the_fit_worse() -> None:
+    t = T30[:2000]
+    pitch = 0.02 * np.sin(0.7 * t)
+    y = noisy(truth(t, 0.12, N=0.03, k=9.0, d=0.8, p=3.0,
+                    extra=lambda tt, x, v: 1.0 * 0.02 * math.sin(0.7 * tt)), seed=6)
+    base = RollDecayModel('linear', optimizer='fast').fit(t, y, aux={'pitch': pitch})
+    for extra in ('quadratic_damping', 'cubic_restoring', 'roll_offset', 'coupling[pitch]',
+                  'coulomb_friction'):
+        m = RollDecayModel(f'linear,{extra}', optimizer='fast')
+        m.fit(t, y, aux={'pitch': pitch}, warm_start=base)
+        assert m.cost_ <= base.cost_ * (1 + 1e-12), extra
+        base2 = m
+        m2 = RollDecayModel(f'paper,{extra}', optimizer='fast')
+        m2.fit(t, y, aux={'pitch': pitch}, warm_start=base2)
+        assert m2.cost_ <= base2.cost_ * (1 + 1e-12), extra
+
+
+def test_duplicated_effect_is_reported_as_not_identifiable() -> None:
+    from dataclasses import dataclass
+
+    from amphib_rollid.terms import ParamDef, Term
+
+    @dataclass(frozen=True)
+    class Twin(Term):
+        name: str = 'twin_damping'
+        symbol: str = '-(t/Ix)*phi_dot'
+        meaning: str = 'a copy of linear damping'
+        params: tuple = (ParamDef('t/Ix', '1/s', 0.0, 10.0, 0.0),)
+
+        def accel(self, phi, phi_dot, t, coef, aux, state):  # type: ignore[no-untyped-def]
+            return -coef[0] * phi_dot
+
+    y = noisy(truth(T30[:1500], 0.1, N=0.03, k=9.0), seed=7)
+    lib = terms_from_spec('linear') + Twin()
+    assert isinstance(lib, TermLibrary)
+    m = RollDecayModel(lib, optimizer='fast').fit(T30[:1500], y)
+    assert any('not separately identifiable' in w and 'N/Ix' in w and 't/Ix' in w
+               for w in m.warnings_)
+    clean = RollDecayModel('linear', optimizer='fast').fit(T30[:1500], y)
+    assert not any('identifiable' in w for w in clean.warnings_)
+
+
+def test_bad_input_raises_value_error() -> None:
+    with pytest.raises(ValueError, match='optimizer'):
+        RollDecayModel('linear', optimizer='newton')
+    m = RollDecayModel('linear')
+    with pytest.raises(ValueError, match='finite'):
+        m.fit(T30[:100], np.full(100, np.nan))
+    with pytest.raises(ValueError, match='increasing'):
+        m.fit(T30[:100][::-1], np.sin(T30[:100]))
+    with pytest.raises(ValueError, match='auxiliary'):
+        RollDecayModel('linear,coupling[pitch]').fit(T30[:100], np.sin(T30[:100]))
+    with pytest.raises(ValueError, match='not fitted'):
+        RollDecayModel('linear').equation()
+
+
+def _kvlcc2_window() -> tuple[np.ndarray, np.ndarray]:
+    """Minimal read of the real record: the 30 s after release (largest |phi| near 24.9 s),
+    offset = mean of the last 20 s (model at rest)."""
+    data = np.loadtxt(KVLCC2, delimiter=',', skiprows=1, usecols=(0, 4))
+    t, phi = data[:, 0], data[:, 1]
+    near = (t > 24.0) & (t < 26.0)
+    i_rel = np.flatnonzero(near)[np.argmax(np.abs(phi[near]))]
+    offset = float(np.mean(phi[t > t[-1] - 20.0]))
+    sel = (t >= t[i_rel]) & (t <= t[i_rel] + 30.0)
+    return t[sel] - t[i_rel], phi[sel] - offset
+
+
+@pytest.mark.skipif(not KVLCC2.exists(), reason='KVLCC2 record not available')
+def test_kvlcc2_real_record_nrmse_eq9_and_eq10() -> None:
+    t, phi = _kvlcc2_window()
+    assert 2900 < t.size < 3100
+    lin = RollDecayModel('linear', optimizer='fast').fit(t, phi)
+    assert lin.metrics_.nrmse <= 0.0095
+    pap = RollDecayModel('paper', optimizer='fast').fit(t, phi, warm_start=lin)
+    assert pap.metrics_.nrmse <= 0.0081
+    for key in ('N/Ix', 'd/Ix', 'e/Ix'):
+        assert pap.params_[key] >= 0.0
+    assert lin.params_['N/Ix'] >= 0.0
+    assert pap.metrics_.rer_model < pap.metrics_.rer_linear
+    assert pap.metrics_.nrmse == pytest.approx(stats.nrmse(phi, pap.predict(t)), rel=1e-9)
