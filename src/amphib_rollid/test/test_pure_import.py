@@ -6,7 +6,7 @@ import sys
 
 MODULES = ['amphib_rollid.terms', 'amphib_rollid.simulate', 'amphib_rollid.model',
            'amphib_rollid.fast', 'amphib_rollid.ga', 'amphib_rollid.stats',
-           ]
+           'amphib_rollid.segments']
 
 
 def test_core_modules_do_not_import_rclpy() -> None:
