@@ -1,8 +1,8 @@
 """The fast estimator: equation-error least squares, then output-error refinement.
 
 1. **Equation error** (:func:`equation_error`): the roll rate and acceleration are taken
-   from the measured roll by Savitzky-Golay differentiation (cubic, window about a quarter
-   of the roll period), and every coefficient the model is linear in is found by bounded
+   from the measured roll by Savitzky-Golay differentiation (quartic, window 0.4 roll
+   period), and every coefficient the model is linear in is found by bounded
    linear least squares on ``phi_ddot = sum_i c_i g_i(phi, phi_dot, t)`` (the other
    coefficients stay at their data-scaled start). This is eq. (10) read as a regression.
 2. **Output error** (:func:`output_error`): the free-run (simulated) trajectory from a
@@ -46,9 +46,9 @@ class FastConfig:
     Parameters
     ----------
     sg_window_periods : float
-        Savitzky-Golay window as a fraction of the roll period (default 0.25), (0, 2].
+        Savitzky-Golay window as a fraction of the roll period (default 0.4), (0, 2].
     sg_polyorder : int
-        Savitzky-Golay polynomial order (default 3), 2..6.
+        Savitzky-Golay polynomial order (default 4), 2..6.
     max_nfev : int
         Residual evaluations allowed to the output-error refinement (default 200), >= 10.
     tol : float
@@ -64,8 +64,8 @@ class FastConfig:
         scipy's BLAS threads compete for a loaded machine).
     """
 
-    sg_window_periods: float = 0.25
-    sg_polyorder: int = 3
+    sg_window_periods: float = 0.4
+    sg_polyorder: int = 4
     max_nfev: int = 200
     tol: float = 1e-10
     jacobian: str = 'tangent'

@@ -292,7 +292,7 @@ class Problem:
         sb: list[tuple[float, float]] = []
         for t in self.lib.terms:
             sb += t.search_bounds(self.scales)
-        sb += [(y0 - 0.15 * a, y0 + 0.15 * a), (-0.3 * w, 0.3 * w)]
+        sb += [(y0 - 0.05 * a, y0 + 0.05 * a), (-0.1 * w, 0.1 * w)]
         self.search_lower = np.clip(np.array([b[0] for b in sb]), self.lower, self.upper)
         self.search_upper = np.clip(np.array([b[1] for b in sb]), self.lower, self.upper)
 

@@ -290,7 +290,7 @@ class LinearDamping(Term):
         return f'-2.0*{c[0]}*{{v}}'  # Eq. (9)
 
     def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
-        return [_clip(0.0, 0.5 * scales.omega_rps, self.params[0])]
+        return [_clip(0.0, 0.25 * scales.omega_rps, self.params[0])]
 
     def start(self, scales: DataScales) -> list[float]:
         return [_inside(0.05 * scales.omega_rps, self.params[0])]
@@ -314,7 +314,7 @@ class LinearRestoring(Term):
 
     def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
         w2 = scales.omega_rps ** 2
-        return [_clip(0.5 * w2, 2.0 * w2, self.params[0])]
+        return [_clip(0.7 * w2, 1.4 * w2, self.params[0])]
 
     def start(self, scales: DataScales) -> list[float]:
         return [_inside(scales.omega_rps ** 2, self.params[0])]
@@ -335,7 +335,7 @@ class QuadraticDamping(Term):
         return f'-{c[0]}*abs({{v}})*{{v}}'  # Eq. (10)
 
     def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
-        return [_clip(0.0, scales.omega_rps / scales.rate_amp, self.params[0])]
+        return [_clip(0.0, 0.5 * scales.omega_rps / scales.rate_amp, self.params[0])]
 
 
 @dataclass(frozen=True)
@@ -353,7 +353,7 @@ class CubicDamping(Term):
         return f'-{c[0]}*{{v}}*{{v}}*{{v}}'  # Eq. (10)
 
     def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
-        return [_clip(0.0, scales.omega_rps / scales.rate_amp ** 2, self.params[0])]
+        return [_clip(0.0, 0.5 * scales.omega_rps / scales.rate_amp ** 2, self.params[0])]
 
 
 @dataclass(frozen=True)
@@ -372,7 +372,7 @@ class QuadraticRestoring(Term):
         return f'-{c[0]}*{{x}}*abs({{x}})'  # Eq. (10)
 
     def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
-        b = scales.omega_rps ** 2 / scales.phi_amp_rad
+        b = 0.5 * scales.omega_rps ** 2 / scales.phi_amp_rad
         return [_clip(-b, b, self.params[0])]
 
 
@@ -395,7 +395,7 @@ class CubicRestoring(Term):
         return f'-{c[0]}*{{x}}*{{x}}*{{x}}'
 
     def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
-        b = scales.omega_rps ** 2 / scales.phi_amp_rad ** 2
+        b = 0.5 * scales.omega_rps ** 2 / scales.phi_amp_rad ** 2
         return [_clip(-b, b, self.params[0])]
 
 
