@@ -1,0 +1,74 @@
+"""Tests of amphib_rollid.stats against closed forms and seeded simulations."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from amphib_rollid import stats
+
+
+def ar1(n: int, rho: float, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    e = rng.normal(size=n)
+    x = np.empty(n)
+    x[0] = e[0]
+    for i in range(1, n):
+        x[i] = rho * x[i - 1] + math.sqrt(1 - rho ** 2) * e[i]
+    return x
+
+
+def test_acf_of_ar1_and_band() -> None:
+    x = ar1(20000, 0.6, 0)
+    r = stats.acf(x, 3)
+    assert r[0] == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(r[1:], [0.6, 0.36, 0.216], atol=0.03)
+    assert stats.acf_band(400) == pytest.approx(1.959964 / 20.0, rel=1e-5)
+
+
+def test_ljung_box_accepts_white_noise_and_rejects_ar1() -> None:
+    rejections = sum(stats.ljung_box(np.random.default_rng(s).normal(size=1000), 20)[1]
+                     < 0.05 for s in range(100))
+    assert rejections <= 12  # nominal 5 %
+    assert stats.ljung_box(ar1(1000, 0.3, 1), 20)[1] < 1e-6
+
+
+def test_effective_sample_size_of_ar1() -> None:
+    n, rho = 20000, 0.8
+    expect = n * (1 - rho) / (1 + rho)
+    assert stats.effective_sample_size(ar1(n, rho, 2)) == pytest.approx(expect, rel=0.15)
+    white = stats.effective_sample_size(np.random.default_rng(3).normal(size=5000))
+    assert white > 0.85 * 5000
+
+
+def test_information_criteria_and_nested_test() -> None:
+    assert stats.aic(2.0, 100, 3) == pytest.approx(100 * math.log(0.02) + 6)
+    assert stats.bic(2.0, 100, 3) == pytest.approx(100 * math.log(0.02) + 3 * math.log(100))
+    # a real improvement is significant, a chance one is not
+    big = stats.nested_test(sse0=2.0, k0=3, sse1=1.0, k1=4, n=500)
+    small = stats.nested_test(sse0=1.0010, k0=3, sse1=1.0, k1=4, n=500)
+    assert big.significant() and big.delta_bic < 0
+    assert not small.significant() and small.delta_bic > 0
+    # F-test size: nested linear regressions where the extra regressor is pure noise
+    rng = np.random.default_rng(4)
+    rej = 0
+    for _ in range(200):
+        x = rng.normal(size=(80, 3))
+        y = x[:, 0] + rng.normal(size=80)
+        s0 = np.sum((y - x[:, :1] @ np.linalg.lstsq(x[:, :1], y, rcond=None)[0]) ** 2)
+        s1 = np.sum((y - x[:, :2] @ np.linalg.lstsq(x[:, :2], y, rcond=None)[0]) ** 2)
+        rej += stats.nested_test(s0, 1, s1, 2, 80).f_p < 0.05
+    assert 2 <= rej <= 22
+    with pytest.raises(ValueError, match='k1'):
+        stats.nested_test(1.0, 3, 1.0, 3, 100)
+
+
+def test_nrmse_and_relative_error_rate() -> None:
+    y = np.array([1.0, -1.0, 0.5, -0.5])
+    m = np.array([0.9, -1.1, 0.5, -0.4])
+    assert stats.nrmse(y, m) == pytest.approx(math.sqrt(0.03 / 4) / 2.0)
+    assert stats.relative_error_rate(y, m) == pytest.approx(0.3 / 3.0)
+    with pytest.raises(ValueError):
+        stats.nrmse(np.ones(3), np.ones(3))
