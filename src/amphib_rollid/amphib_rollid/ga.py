@@ -58,6 +58,9 @@ class GAConfig:
         Tournament size of the selection (default 3), >= 2.
     blx_alpha : float
         Blend-crossover extension (default 0.3), [0, 1].
+    seed_equation_error : bool
+        Put the equation-error regression estimate into the first generation (default
+        True; used by RollDecayModel(optimizer='ga')). False: a purely random start.
     """
 
     population: int = 40
@@ -68,6 +71,7 @@ class GAConfig:
     elitism: int = 2
     tournament: int = 3
     blx_alpha: float = 0.3
+    seed_equation_error: bool = True
 
     def __post_init__(self) -> None:
         checks = [

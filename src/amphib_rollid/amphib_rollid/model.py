@@ -15,7 +15,9 @@ Estimators (``optimizer``)
 --------------------------
 - ``'fast'``: equation-error least squares (Savitzky-Golay derivatives) for a start, then
   output-error least squares (:mod:`amphib_rollid.fast`).
-- ``'ga'``: the paper's genetic algorithm alone (:mod:`amphib_rollid.ga`), as published.
+- ``'ga'``: the paper's genetic algorithm (:mod:`amphib_rollid.ga`); its first generation
+  holds the equation-error estimate (``GAConfig.seed_equation_error``, default True, which
+  removes the GA's dependence on a lucky initial population; False = as published).
 - ``'auto'``: ``'fast'``; when the library has coefficients the model is not linear in
   (breakpoint angle, forcing frequency, memory time constants: a multi-modal cost), also
   a small GA seeded with the fast optimum whose best is refined by output error; the
@@ -79,7 +81,7 @@ OPTIMIZERS = ('auto', 'fast', 'ga')
 #: |correlation| above which two coefficients are reported as not separately identifiable.
 CORR_WARN = 0.95
 #: Small GA used by optimizer='auto' for multi-modal libraries.
-AUTO_GA = GAConfig(population=24, generations=20)
+AUTO_GA = GAConfig(population=16, generations=12)
 
 
 class TrialLike(Protocol):
@@ -283,7 +285,8 @@ class RollDecayModel:
 
     def fit(self, trial: Any, phi: Array | None = None, *,
             aux: Mapping[str, Array] | None = None,
-            warm_start: RollDecayModel | None = None) -> RollDecayModel:
+            warm_start: RollDecayModel | None = None,
+            start: Mapping[str, float] | None = None) -> RollDecayModel:
         """Identify the coefficients and the initial state from a decay record.
 
         Parameters
@@ -297,6 +300,10 @@ class RollDecayModel:
             Auxiliary channels (when ``trial`` is a time vector).
         warm_start : RollDecayModel, optional
             A fitted simpler (nested) model on the same record.
+        start : mapping of str to float, optional
+            Starting values for some coefficients (e.g. a forcing frequency read from the
+            residual spectrum), by key; also 'phi0', 'phi_dot0'. Used by every estimator's
+            start (equation error, warm start, GA seed).
 
         Returns
         -------
@@ -324,13 +331,26 @@ class RollDecayModel:
         aux_arr = {k: np.asarray(v, dtype=float) for k, v in aux_in.items()}
         prob = self._problem(t, y, aux_arr)
         self.problem_ = prob
+        unknown = sorted(set(start or {}) - set(prob.keys))
+        if unknown:
+            raise ValueError(f'start: unknown key(s) {", ".join(unknown)} (model has '
+                             f'{", ".join(prob.keys)})')
+
+        def override(th: Array) -> Array:
+            for key, val in (start or {}).items():
+                th[prob.keys.index(key)] = float(val)
+            return np.clip(th, prob.lower, prob.upper)
+
+        th_start = override(prob.start())
         cands: list[_Candidate] = []
-        if self.optimizer in ('fast', 'auto'):
-            th_ee = equation_error(prob, self.fast)
+        th_ee: Array | None = None
+        if self.optimizer in ('fast', 'auto') or self.ga.seed_equation_error:
+            th_ee = override(equation_error(prob, self.fast, start=th_start))
+        if self.optimizer in ('fast', 'auto') and th_ee is not None:
             r = output_error(prob, th_ee, self.fast)
             cands.append(_Candidate('fast', r.theta, r.cost))
         if warm_start is not None:
-            th_w = self._warm_theta(prob, warm_start)
+            th_w = override(self._warm_theta(prob, warm_start))
             cands.append(_Candidate('warm', th_w, prob.cost(th_w)))
             if self.optimizer != 'ga':
                 r = output_error(prob, th_w, self.fast)
@@ -338,8 +358,10 @@ class RollDecayModel:
         multimodal = any(not p.linear for p in self.terms.param_defs) or self.terms.n_states
         if self.optimizer == 'ga' or (self.optimizer == 'auto' and multimodal):
             cfg = self.ga if self.optimizer == 'ga' else AUTO_GA
-            seeds = [min(cands, key=lambda c: c.cost).theta] if cands else None
-            g = run_ga(prob, cfg, np.random.default_rng(self.seed), seeds=seeds)
+            seeds = [min(cands, key=lambda c: c.cost).theta] if cands else []
+            if self.optimizer == 'ga' and cfg.seed_equation_error and th_ee is not None:
+                seeds.append(th_ee)
+            g = run_ga(prob, cfg, np.random.default_rng(self.seed), seeds=seeds or None)
             cands.append(_Candidate('ga', g.theta, g.cost, g.history))
             if self.optimizer == 'auto':
                 r = output_error(prob, g.theta, self.fast)
