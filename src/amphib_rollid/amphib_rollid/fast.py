@@ -188,10 +188,6 @@ def output_error(prob: Problem, theta0: Array, cfg: FastConfig = FastConfig()
     guarantee relies on this; it is also checked explicitly).
     """
     th0 = np.clip(np.asarray(theta0, dtype=float), prob.lower, prob.upper)
-    # keep strictly inside for trf
-    span = prob.upper - prob.lower
-    eps = 1e-12 * np.maximum(span, 1.0)
-    th0 = np.minimum(np.maximum(th0, prob.lower + eps), prob.upper - eps)
     c0 = prob.cost(th0)
     typ = np.maximum(np.abs(th0), 1e-3 * np.maximum(prob.search_upper - prob.search_lower,
                                                       1e-12))
@@ -199,7 +195,10 @@ def output_error(prob: Problem, theta0: Array, cfg: FastConfig = FastConfig()
     if cfg.jacobian == 'tangent' and prob.tangent_available():
         jac = prob.jacobian_tangent
     if cfg.solver == 'trf':
-        res = least_squares(prob.residual, th0, jac=jac, bounds=(prob.lower, prob.upper),
+        # trf needs a strictly interior start
+        eps = 1e-12 * np.maximum(prob.upper - prob.lower, 1.0)
+        th_in = np.minimum(np.maximum(th0, prob.lower + eps), prob.upper - eps)
+        res = least_squares(prob.residual, th_in, jac=jac, bounds=(prob.lower, prob.upper),
                             method='trf', x_scale=typ, ftol=cfg.tol, xtol=cfg.tol,
                             gtol=cfg.tol, max_nfev=cfg.max_nfev)
         th, nfev, ok, msg = np.asarray(res.x, dtype=float), int(res.nfev), bool(res.success), \

@@ -510,6 +510,32 @@ class RollDecayModel:
         out[sel] = y[pre.size:]
         return out
 
+    def contributions(self, trial: Any | None = None) -> dict[str, Array]:
+        """Each stateless term's contribution to phi_ddot (rad/s^2) along the free run.
+
+        On the fitted window when ``trial`` is None. Terms with memory states are evaluated
+        with zero states (their entry is then only indicative); output offsets give 0.
+        """
+        self._check_fitted()
+        if trial is None:
+            t = self.problem_.t_s
+            aux = {k: np.asarray(v, dtype=float) for k, v in self.problem_.aux.items()}
+        else:
+            t = np.asarray(trial.t_s, dtype=np.float64)
+            aux = {k: np.asarray(v, dtype=float) for k, v in
+                   dict(getattr(trial, 'aux', {}) or {}).items()}
+        phi, phi_dot = self.simulate(t, self.x0_[0], self.x0_[1], aux)
+        offset = sum(self.params_[term.params[0].key] for term in self.terms.terms
+                     if term.output_code(['c']) is not None)
+        x = phi - offset
+        out: dict[str, Array] = {}
+        for term in self.terms.terms:
+            coef = [self.params_[p.key] for p in term.params]
+            states = [np.zeros_like(t)] * term.n_states
+            val = term.accel(x, phi_dot, t, coef, aux, states)
+            out[term.name] = np.asarray(val, dtype=float) * np.ones_like(t)
+        return out
+
     def equation(self) -> str:
         """The fitted model as text, in the terms' names and symbols."""
         self._check_fitted()

@@ -227,3 +227,23 @@ def test_kvlcc2_real_record_nrmse_eq9_and_eq10() -> None:
     assert lin.params_['N/Ix'] >= 0.0
     assert pap.metrics_.rer_model < pap.metrics_.rer_linear
     assert pap.metrics_.nrmse == pytest.approx(stats.nrmse(phi, pap.predict(t)), rel=1e-9)
+
+
+def test_start_values_and_contributions() -> None:
+    t = T30[:2000]
+    wave = (0.05, 2.2, 0.4)
+
+    def forcing(tt: float, x: float, v: float) -> float:
+        return wave[0] * math.cos(wave[1] * tt + wave[2])
+    y = noisy(truth(t, 0.1, N=0.02, k=9.0, extra=forcing), seed=8)
+    m = RollDecayModel('linear,wave_excitation', optimizer='fast')
+    m.fit(t, y, start={'omega_w': 2.1, 'A_w': 0.02})
+    assert m.params_['omega_w'] == pytest.approx(2.2, rel=0.01)
+    assert m.params_['A_w'] == pytest.approx(0.05, rel=0.1)
+    assert math.radians(m.metrics_.rmse_deg) <= 1.2 * NOISE
+    parts = m.contributions()
+    phi, phi_dot = m.simulate(t, *m.x0_)
+    np.testing.assert_allclose(parts['linear_damping'], -2 * m.params_['N/Ix'] * phi_dot)
+    np.testing.assert_allclose(parts['linear_restoring'], -m.params_['k/Ix'] * phi)
+    with pytest.raises(ValueError, match='unknown key'):
+        RollDecayModel('linear').fit(t, y, start={'q/Ix': 1.0})
