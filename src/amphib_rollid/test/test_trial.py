@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
-
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.trial import Trial
+import numpy as np
+import pytest
 
 
 def _trial(n: int = 101) -> Trial:
