@@ -175,8 +175,8 @@ def find_release(t_s: NDArray[np.float64], phi: NDArray[np.float64],
 
     The model is held at a heel (a plateau) or pushed, then let go. The largest excursion
     from rest is where the decay starts; on a plateau (held) the decay starts at the last
-    sample that is still on it (within ``max(3 sigma_smooth, 1e-3 |A|)`` of the largest
-    value) before the roll crosses the rest level. Because successive extrema of a lightly
+    sample that is still on it (within ``max(4 sigma_smooth, 1e-3 |A|)`` of the plateau's
+    level) before the roll crosses the rest level. Because successive extrema of a lightly
     damped decay differ by a few per cent only, the rest level is first estimated from the
     symmetry of the extrema after the largest one (:func:`rest_level`), not from a median.
 
@@ -218,7 +218,11 @@ def find_release(t_s: NDArray[np.float64], phi: NDArray[np.float64],
     sign = 1.0 if x[p] >= 0.0 else -1.0
     after = np.flatnonzero(sign * x[p:] < 0.0)
     z = p + int(after[0]) if after.size else x.size
-    peak = sign * x[p]
-    tol = max(3.0 * sigma / np.sqrt(w), 1e-3 * peak)
-    cand = np.flatnonzero(sign * x[p:z] >= peak - tol)
+    # The plateau level (or the peak): median of the samples near the largest one; the
+    # decay starts at the last sample still within 4 smoothed sigmas of it.
+    sig_s = sigma / np.sqrt(w)
+    seg = sign * x[p:z]
+    peak = float(seg[0])
+    level = float(np.median(seg[seg >= peak - max(6.0 * sig_s, 1e-3 * peak)]))
+    cand = np.flatnonzero(seg >= level - max(4.0 * sig_s, 1e-3 * peak))
     return p + int(cand[-1]), rest

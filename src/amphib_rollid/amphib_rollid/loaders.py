@@ -37,8 +37,9 @@ Offset (heel at rest), removed and stored in ``Trial.offset_rad`` with
 ``meta['offset_method']``, the first that applies of:
 
 1. ``pre``: the model's rest before it was held/pushed — the longest quiet stretch
-   (>= 1 s, range within ``max(6 sigma, 0.02 |A0|)``) before the release whose level is far
-   from the released heel (the KVLCC2 record: 24 s at rest before the push);
+   (>= 1 s, range within ``max(6 sigma, 0.02 |A0|)``) before the release whose level is
+   within ``|A0| / 4`` of the rest level the extrema suggest, so never a held heel (the
+   KVLCC2 record: 24 s at rest before the push);
 2. ``tail``: the median of the last 20 % (>= 1 s) of the record after the release, when the
    decay has settled there (range < 10 % of the initial amplitude);
 3. ``extrema``: the rest level that makes the last cycles of the record symmetric, from
@@ -644,8 +645,8 @@ def load_raw(path: str | os.PathLike[str], *, topic: str | None = None,
 def _offset(t: NDArray[np.float64], phi: NDArray[np.float64], r: int, rest0: float,
             sigma: float) -> tuple[float, str]:
     """Heel at rest and the method used (see the module docstring)."""
-    a0 = abs(phi[r] - rest0)
-    # 1. A quiet stretch before the release, far from the released heel.
+    a0 = float(np.max(np.abs(phi[r:] - rest0)))
+    # 1. A quiet stretch before the release, near the rough rest level (not a held heel).
     if r > 1:
         pre, tp = phi[:r], t[:r]
         tol = max(6.0 * sigma, 0.02 * a0)
@@ -659,7 +660,8 @@ def _offset(t: NDArray[np.float64], phi: NDArray[np.float64], r: int, rest0: flo
                 lo, hi = min(lo, pre[j]), max(hi, pre[j])
             dur = tp[j] - tp[i]
             level = float(np.median(pre[i:j + 1]))
-            if dur >= 1.0 and abs(level - phi[r]) > 0.5 * a0 and (best is None or dur > best[0]):
+            if dur >= 1.0 and abs(level - rest0) < 0.25 * a0 and (best is None
+                                                                 or dur > best[0]):
                 best = (dur, level)
             i = j + 1
         if best is not None:
@@ -748,15 +750,16 @@ def load_trial(path: str | os.PathLike[str], *, topic: str | None = None,
                           'not above the noise (was the model released?)')
     c = cycles(tw, x, band=max(3.0 * sigma, 0.02 * a0))
     if c.idx.size < 3:
-        if abs(x[-1]) > 0.3 * a0 and c.idx.size < 2:
+        if c.idx.size and (c.idx[-1] >= x.size - 2 or abs(x[-1]) > 0.3 * a0):
             raise RollIdError(f'{src}: too short: the record ends {tw[-1] - tw[0]:.2f} s after '
                               'the release, before one roll period')
         raise RollIdError(f'{src}: no decay: fewer than 3 roll extrema after the release at '
                           f't = {t[r]:.3f} s (not an oscillating free decay)')
-    later = np.abs(c.amp[1:])
-    if np.max(later) >= 1.05 * a0 or np.abs(c.amp[-1]) >= 0.98 * np.abs(c.amp[0]):
+    # A given --start may fall mid-swing: compare with the larger of the first two extrema.
+    first, later = float(np.max(np.abs(c.amp[:2]))), np.abs(c.amp[2:])
+    if np.max(later) >= 1.05 * first or np.abs(c.amp[-1]) >= 0.98 * first:
         raise RollIdError(f'{src}: no decay: the roll amplitude does not decrease after the '
-                          f'release ({np.degrees(a0):.2f} deg then up to '
+                          f'release ({np.degrees(first):.2f} deg then up to '
                           f'{np.degrees(np.max(later)):.2f} deg)')
     meta = dict(raw.meta)
     meta.update({'release': how, 'offset_method': method, 'noise_sigma_rad': f'{sigma:.3g}',

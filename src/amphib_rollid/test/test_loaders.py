@@ -1,0 +1,367 @@
+"""Tests of amphib_rollid.loaders: every format, the release/offset logic and bad input.
+
+Synthetic records come from a truth model written here (a linear + quadratic damped roll
+oscillator integrated by scipy, held at a heel then released), which the loaders never see.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from amphib_dynamics.mcap_bag import BagWriter
+from amphib_rollid.errors import RollIdError
+from amphib_rollid.loaders import detect_format, load_raw, load_trial
+import numpy as np
+from numpy.typing import NDArray
+import pytest
+from scipy.integrate import solve_ivp
+
+KVLCC2 = Path('/work/shared/data/kvlcc2-roll-decay/model_test_21337.csv')
+if not KVLCC2.exists():   # the data set is also found relative to the repository
+    KVLCC2 = Path(__file__).resolve().parents[4] / 'shared/data/kvlcc2-roll-decay' / KVLCC2.name
+
+
+def truth_decay(*, phi0_deg: float = 5.0, hold_s: float = 2.0, dur_s: float = 14.0,
+                rate_hz: float = 100.0, n_s: float = 0.08, d: float = 0.3,
+                k: float = 16.0, offset_deg: float = 0.0, noise_deg: float = 0.0,
+                seed: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Held at ``phi0`` for ``hold_s``, then a free decay; returns (t_s, roll rad)."""
+    t = np.arange(0.0, hold_s + dur_s, 1.0 / rate_hz)
+
+    def rhs(_t: float, y: NDArray[np.float64]) -> list[float]:
+        return [y[1], -2.0 * n_s * y[1] - d * abs(y[1]) * y[1] - k * y[0]]
+
+    free = t >= hold_s
+    sol = solve_ivp(rhs, (t[free][0], t[-1]), [math.radians(phi0_deg), 0.0],
+                    t_eval=t[free], rtol=1e-10, atol=1e-12)
+    phi = np.full(t.size, math.radians(phi0_deg))
+    phi[free] = sol.y[0]
+    rng = np.random.default_rng(seed)
+    phi = phi + math.radians(offset_deg) + rng.normal(0.0, math.radians(noise_deg), t.size)
+    return t, phi
+
+
+def write_csv(path: Path, t: NDArray[np.float64], cols: dict[str, NDArray[np.float64]],
+              time_name: str = 'time') -> Path:
+    names = [time_name, *cols]
+    with open(path, 'w') as f:
+        f.write(','.join(names) + '\n')
+        for i in range(t.size):
+            f.write(','.join([repr(float(t[i]))] + [repr(float(v[i])) for v in cols.values()])
+                    + '\n')
+    return path
+
+
+def quat_from_rpy(roll: NDArray[np.float64], pitch: NDArray[np.float64],
+                  yaw: float = 0.3) -> NDArray[np.float64]:
+    """ZYX (yaw, pitch, roll) -> quaternion x, y, z, w."""
+    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
+    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return np.stack([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy], axis=1)
+
+
+def write_imu_bag(path: Path, t: NDArray[np.float64], roll: NDArray[np.float64], *,
+                  pitch: NDArray[np.float64] | None = None, frame: str | None = None,
+                  t0_s: float = 1_700_000_000.0, euler: bool = True) -> Path:
+    pitch = np.zeros_like(roll) + 0.02 if pitch is None else pitch
+    q = quat_from_rpy(roll, pitch)
+    rate = np.gradient(roll, t)
+    meta = {'amphib_tank_test': {'scheme': 'c', 'heel_deg': '5'}}
+    if frame:
+        meta['amphib_tank_test']['frame'] = frame
+    with BagWriter(path, metadata=meta) as bag:
+        bag.add_topic('/imu/data', 'sensor_msgs/msg/Imu')
+        if euler:
+            bag.add_topic('/filter/euler', 'geometry_msgs/msg/Vector3Stamped')
+        for i in range(t.size):
+            ts = t0_s + t[i]
+            sec = int(ts)
+            stamp = {'sec': sec, 'nanosec': int(round((ts - sec) * 1e9))}
+            ns = int(round(ts * 1e9))
+            bag.write_msg('/imu/data', {
+                'header': {'stamp': stamp, 'frame_id': 'imu_link'},
+                'orientation': dict(zip('xyzw', map(float, q[i]))),
+                'angular_velocity': {'x': float(rate[i]), 'y': 0.01, 'z': -0.02},
+                'linear_acceleration': {'x': 0.0, 'y': 0.0, 'z': 9.80665 + 0.1}}, ns)
+            if euler:
+                bag.write_msg('/filter/euler', {
+                    'header': {'stamp': stamp, 'frame_id': 'imu_link'},
+                    'vector': {'x': math.degrees(roll[i]), 'y': math.degrees(pitch[i]),
+                               'z': 17.0}}, ns)
+    return path
+
+
+# -- CSV ----------------------------------------------------------------------------------
+
+
+def test_csv_units_option_release_and_offset(tmp_path: Path) -> None:
+    t, phi = truth_decay(offset_deg=0.4, noise_deg=0.01, n_s=0.4)
+    f = write_csv(tmp_path / 'run.csv', t, {'roll': np.degrees(phi)})
+    tr = load_trial(f, units='deg')
+    assert tr.t_release_s == pytest.approx(2.0, abs=0.011)
+    assert tr.t_s[0] == 0.0
+    assert math.degrees(tr.offset_rad) == pytest.approx(0.4, abs=0.01)
+    assert tr.meta['offset_method'] == 'tail'
+    assert math.degrees(tr.phi[0]) == pytest.approx(5.0, abs=0.05)
+    # Same samples as the truth after the release.
+    i0 = int(round(tr.t_release_s * 100))
+    np.testing.assert_allclose(tr.phi, phi[i0:] - tr.offset_rad, atol=1e-12)
+
+
+def test_csv_without_units_refuses_to_guess(tmp_path: Path) -> None:
+    t, phi = truth_decay()
+    f = write_csv(tmp_path / 'run.csv', t, {'roll': phi})
+    with pytest.raises(RollIdError, match='unit of roll column'):
+        load_trial(f)
+    # The unit in the column name is enough; a units file next to it too.
+    g = write_csv(tmp_path / 'b.csv', t, {'roll_deg': np.degrees(phi)})
+    assert load_trial(g).phi[0] == pytest.approx(math.radians(5.0), abs=1e-3)
+    (tmp_path / 'run_units.csv').write_text('time,s\nroll,rad\n')
+    assert load_trial(f).phi[0] == pytest.approx(math.radians(5.0), abs=1e-3)
+
+
+def test_window_start_end_override(tmp_path: Path) -> None:
+    t, phi = truth_decay()
+    f = write_csv(tmp_path / 'run.csv', t, {'phi_deg': np.degrees(phi)})
+    tr = load_trial(f, start_s=3.0, end_s=10.0)
+    assert tr.t_release_s == pytest.approx(3.0, abs=1e-9)
+    assert tr.t_s[-1] == pytest.approx(7.0, abs=1e-9)
+    tr = load_trial(f, duration_s=5.0)
+    assert tr.t_s[-1] == pytest.approx(5.0, abs=0.011)
+    with pytest.raises(RollIdError, match='must be after'):
+        load_trial(f, start_s=5.0, end_s=4.0)
+    with pytest.raises(RollIdError, match='outside the record'):
+        load_trial(f, start_s=99.0)
+
+
+def test_pushed_release_found_at_first_extremum(tmp_path: Path) -> None:
+    """Rest, a push that overshoots, let go: the decay starts at the push's extremum."""
+    t = np.arange(0.0, 20.0, 0.01)
+    phi = np.zeros(t.size)
+    push = (t >= 3.0) & (t < 4.0)
+    phi[push] = -math.radians(6.0) * np.sin(0.5 * np.pi * (t[push] - 3.0)) ** 2
+    tt, free = truth_decay(phi0_deg=-6.0, hold_s=0.0, dur_s=16.0)
+    phi[t >= 4.0] = free[: int(np.count_nonzero(t >= 4.0))]
+    phi += math.radians(0.2)
+    f = write_csv(tmp_path / 'push.csv', t, {'phi_rad': phi})
+    tr = load_trial(f)
+    assert tr.t_release_s == pytest.approx(4.0, abs=0.011)
+    assert tr.meta['offset_method'] == 'pre'
+    assert math.degrees(tr.offset_rad) == pytest.approx(0.2, abs=1e-6)
+
+
+def test_real_kvlcc2_loads_as_it_is() -> None:
+    if not KVLCC2.exists():
+        pytest.skip('KVLCC2 data set not found')
+    tr = load_trial(KVLCC2)
+    assert tr.meta['units_file'].endswith('model_test_units.csv')
+    # README: released near t = 24.9 s, |phi| ~ 9.6 deg; held at rest at 0.01 deg before.
+    assert 24.85 <= tr.t_release_s <= 24.95
+    assert abs(math.degrees(tr.phi[0])) == pytest.approx(9.57, abs=0.05)
+    assert tr.meta['offset_method'] == 'pre'
+    assert math.degrees(tr.offset_rad) == pytest.approx(0.01, abs=1e-6)
+    assert tr.dt_s == pytest.approx(0.01, abs=1e-4)
+    assert 'pitch' in tr.aux
+    w = tr.window(0.0, 30.0)
+    assert 2990 <= w.n <= 3010
+
+
+# -- MT Manager ---------------------------------------------------------------------------
+
+
+def _mt_text(t: NDArray[np.float64], roll: NDArray[np.float64], *, frame: str = 'ENU',
+             comments: int = 5, wrap: bool = True) -> str:
+    ticks0 = 2 ** 32 - 3000 if wrap else 1000      # wraps after 0.3 s
+    lines = ['// General information:', '//  MT Manager version: 2022.0.0',
+             '//  XDA version: 2022.0.0 build 100', f'// Coordinate system: {frame}']
+    lines += [f'// extra line {i}' for i in range(comments)]
+    lines.append('PacketCounter\tSampleTimeFine\tAcc_X\tAcc_Y\tAcc_Z\tGyr_X\tGyr_Y\tGyr_Z\t'
+                 'Roll\tPitch\tYaw')
+    rate = np.gradient(roll, t)
+    for i in range(t.size):
+        stf = (ticks0 + int(round(t[i] * 1e4))) % 2 ** 32
+        r = f'{math.degrees(roll[i]):.6f}'
+        gz = '' if i == 40 else '-0.020000'          # one empty aux value
+        if i < 3:
+            r = 'NaN'                                # the filter not yet settled
+        lines.append(f'{i % 65536}\t{stf}\t0.0\t0.0\t9.90665\t{rate[i]:.6f}\t0.01\t{gz}\t'
+                     f'{r}\t1.500000\t20.0')
+    return '\n'.join(lines) + '\n'
+
+
+def test_mt_export_hand_written(tmp_path: Path) -> None:
+    t, phi = truth_decay(rate_hz=100.0, noise_deg=0.005)
+    f = tmp_path / 'MT_012345_000.txt'
+    f.write_text(_mt_text(t, phi, frame='NED', comments=7))
+    assert detect_format(f) == 'mt'
+    tr = load_trial(f)
+    assert tr.meta['format'] == 'mt_export' and tr.meta['frame'] == 'NED'
+    assert tr.meta['time'] == 'SampleTimeFine'
+    t0 = (2 ** 32 - 3000) * 1e-4                                 # first SampleTimeFine
+    assert tr.t_release_s - t0 == pytest.approx(2.0, abs=0.011)
+    assert math.degrees(tr.phi[0]) == pytest.approx(5.0, abs=0.05)
+    assert tr.dt_s == pytest.approx(0.01, abs=1e-9)            # wrap unwrapped
+    assert tr.aux['pitch'][0] == pytest.approx(-math.radians(1.5))  # NED pitch -> REP-103
+    assert tr.aux['heave_acc'][0] == pytest.approx(-(9.90665 - 9.80665) - 2 * 9.80665)
+    assert 'yaw_rate' not in tr.aux                             # had an empty value
+    assert 'phi_dot' in tr.aux
+    # Header found by name whatever the number of comment lines; ENU keeps pitch.
+    g = tmp_path / 'b.txt'
+    g.write_text(_mt_text(t, phi, frame='ENU', comments=0, wrap=False))
+    tg = load_trial(g)
+    np.testing.assert_allclose(tg.phi, tr.phi, atol=1e-9)
+    assert tg.aux['pitch'][0] == pytest.approx(math.radians(1.5))
+
+
+def test_mt_export_roll_gap_is_refused(tmp_path: Path) -> None:
+    t, phi = truth_decay()
+    text = _mt_text(t, phi).splitlines()
+    hdr = next(i for i, ln in enumerate(text) if ln.startswith('PacketCounter'))
+    for j in range(hdr + 500, hdr + 505):
+        cells = text[j].split('\t')
+        cells[8] = ''
+        text[j] = '\t'.join(cells)
+    f = tmp_path / 'gap.txt'
+    f.write_text('\n'.join(text))
+    with pytest.raises(RollIdError, match='NaN gap'):
+        load_trial(f)
+
+
+# -- MCAP ---------------------------------------------------------------------------------
+
+
+def test_mcap_imu_roll_from_quaternion(tmp_path: Path) -> None:
+    t, phi = truth_decay(offset_deg=-0.3)
+    pitch = 0.05 + 0.01 * np.sin(t)
+    f = write_imu_bag(tmp_path / 'tank.mcap', t, phi, pitch=pitch)
+    assert detect_format(f) == 'mcap'
+    tr = load_trial(f)
+    assert tr.meta['topic'] == '/imu/data' and tr.meta['time'] == 'header.stamp'
+    assert tr.meta['scheme'] == 'c' and tr.meta['frame'] == 'ENU'
+    assert tr.meta['offset_method'] == 'extrema'     # not settled after 14 s
+    assert tr.t_release_s - 1_700_000_000.0 == pytest.approx(2.0, abs=0.011)
+    assert math.degrees(tr.offset_rad) == pytest.approx(-0.3, abs=0.01)
+    i0 = int(round((tr.t_release_s - 1_700_000_000.0) * 100))
+    np.testing.assert_allclose(tr.phi + tr.offset_rad, phi[i0:], atol=1e-9)
+    np.testing.assert_allclose(tr.aux['pitch'], pitch[i0:], atol=1e-9)
+    assert tr.aux['heave_acc'][0] == pytest.approx(0.1)
+    assert tr.aux['yaw_rate'][0] == pytest.approx(-0.02)
+    # The euler topic, in degrees, gives the same roll.
+    te = load_trial(f, topic='/filter/euler')
+    np.testing.assert_allclose(te.phi, tr.phi, atol=1e-9)
+
+
+def test_mcap_ned_frame_from_metadata_and_option(tmp_path: Path) -> None:
+    t, phi = truth_decay()
+    f = write_imu_bag(tmp_path / 'ned.mcap', t, phi, frame='NED', euler=False)
+    tr = load_trial(f)
+    assert tr.meta['frame'] == 'NED'
+    assert tr.aux['pitch'][0] == pytest.approx(-0.02)          # FRD pitch up -> bow down
+    assert tr.aux['yaw_rate'][0] == pytest.approx(0.02)
+    assert math.degrees(tr.phi[0]) == pytest.approx(5.0, abs=0.01)   # roll keeps its sign
+    assert load_trial(f, frame='ENU').aux['pitch'][0] == pytest.approx(0.02)
+    with pytest.raises(RollIdError, match='frame'):
+        load_trial(f, frame='XYZ')
+
+
+def test_bag_folder(tmp_path: Path) -> None:
+    t, phi = truth_decay()
+    d = tmp_path / 'bag'
+    d.mkdir()
+    write_imu_bag(d / 'bag_0.mcap', t, phi, euler=False)
+    (d / 'metadata.yaml').write_text('rosbag2_bagfile_information:\n  version: 9\n'
+                                     '  storage_identifier: mcap\n')
+    tr = load_trial(d)
+    assert tr.name == 'bag' and tr.meta['format'] == 'mcap'
+
+
+# -- Bad input ----------------------------------------------------------------------------
+
+
+def _one_line(err: pytest.ExceptionInfo[RollIdError]) -> str:
+    msg = str(err.value)
+    assert '\n' not in msg and msg
+    return msg
+
+
+def test_bad_no_roll_channel(tmp_path: Path) -> None:
+    t, phi = truth_decay()
+    f = write_csv(tmp_path / 'x.csv', t, {'pitch_deg': phi})
+    with pytest.raises(RollIdError, match='no roll column') as e:
+        load_trial(f)
+    _one_line(e)
+    g = tmp_path / 'noroll.mcap'
+    with BagWriter(g) as bag:
+        bag.add_topic('/chatter', 'std_msgs/msg/String')
+        bag.write_msg('/chatter', {'data': 'hi'}, 1)
+    with pytest.raises(RollIdError, match='no roll channel'):
+        load_trial(g)
+
+
+def test_bad_wrong_topic_type_and_missing_topic(tmp_path: Path) -> None:
+    g = tmp_path / 'str.mcap'
+    with BagWriter(g) as bag:
+        bag.add_topic('/imu/data', 'std_msgs/msg/String')
+        bag.write_msg('/imu/data', {'data': 'hi'}, 1)
+    with pytest.raises(RollIdError, match='not a roll source'):
+        load_trial(g, topic='/imu/data')
+    with pytest.raises(RollIdError, match='not in the bag'):
+        load_trial(g, topic='/filter/euler')
+
+
+def test_bad_too_short(tmp_path: Path) -> None:
+    t, phi = truth_decay()
+    f = write_csv(tmp_path / 's.csv', t[:10], {'phi_deg': phi[:10]})
+    with pytest.raises(RollIdError, match='too short'):
+        load_trial(f)
+    g = write_csv(tmp_path / 's2.csv', t[:260], {'phi_deg': np.degrees(phi[:260])})
+    with pytest.raises(RollIdError, match='too short'):
+        load_trial(g)
+
+
+def test_bad_no_decay(tmp_path: Path) -> None:
+    t = np.arange(0.0, 10.0, 0.01)
+    f = write_csv(tmp_path / 'flat.csv', t, {'phi_deg': 0.01 * np.sin(t)})
+    with pytest.raises(RollIdError, match='no decay'):
+        load_trial(f)
+    g = write_csv(tmp_path / 'grow.csv', t, {'phi_deg': 2.0 * np.exp(0.1 * t) * np.cos(4 * t)})
+    with pytest.raises(RollIdError, match='no decay'):
+        load_trial(g, start_s=0.0)
+    h = write_csv(tmp_path / 'over.csv', t, {'phi_deg': 5.0 * np.exp(-2.0 * t)})
+    with pytest.raises(RollIdError, match='no decay'):
+        load_trial(h)
+
+
+def test_bad_nan_gap_and_time(tmp_path: Path) -> None:
+    t, phi = truth_decay()
+    p = np.degrees(phi)
+    p[700:710] = np.nan
+    with pytest.raises(RollIdError, match='NaN gap'):
+        load_trial(write_csv(tmp_path / 'n.csv', t, {'phi_deg': p}))
+    t2 = t.copy()
+    t2[500] = t2[498]
+    with pytest.raises(RollIdError, match='not strictly increasing'):
+        load_trial(write_csv(tmp_path / 'm.csv', t2, {'phi_deg': np.degrees(phi)}))
+
+
+def test_bad_truncated_mcap_and_unknown_format(tmp_path: Path) -> None:
+    t, phi = truth_decay()
+    f = write_imu_bag(tmp_path / 'full.mcap', t, phi)
+    data = f.read_bytes()
+    g = tmp_path / 'cut.mcap'
+    g.write_bytes(data[: len(data) // 2])
+    with pytest.raises(RollIdError) as e:
+        load_trial(g)
+    _one_line(e)
+    b = tmp_path / 'noise.bin'
+    b.write_bytes(bytes(range(256)) * 10)
+    with pytest.raises(RollIdError, match='unknown format'):
+        load_trial(b)
+    with pytest.raises(RollIdError, match='no such file'):
+        load_trial(tmp_path / 'missing.csv')
+    (tmp_path / 'prose.txt').write_text('hello world\nthis is not data\n')
+    with pytest.raises(RollIdError, match='unknown format'):
+        load_raw(tmp_path / 'prose.txt')
