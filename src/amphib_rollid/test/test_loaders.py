@@ -9,13 +9,14 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from amphib_dynamics.mcap_bag import BagWriter
-from amphib_rollid.errors import RollIdError
-from amphib_rollid.loaders import detect_format, load_raw, load_trial
 import numpy as np
 from numpy.typing import NDArray
 import pytest
 from scipy.integrate import solve_ivp
+
+from amphib_dynamics.mcap_bag import BagWriter
+from amphib_rollid.errors import RollIdError
+from amphib_rollid.loaders import detect_format, load_raw, load_trial
 
 KVLCC2 = Path('/work/shared/data/kvlcc2-roll-decay/model_test_21337.csv')
 if not KVLCC2.exists():   # the data set is also found relative to the repository

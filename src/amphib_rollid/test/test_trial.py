@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from amphib_rollid.errors import RollIdError
-from amphib_rollid.trial import Trial
 import numpy as np
 import pytest
+
+from amphib_rollid.errors import RollIdError
+from amphib_rollid.trial import Trial
 
 
 def _trial(n: int = 101) -> Trial:
