@@ -1,0 +1,99 @@
+"""Options and helpers shared by the ``rollid`` verbs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+import sys
+from typing import Any
+
+from amphib_rollid.errors import RollIdError
+from amphib_rollid.loaders import load_trial
+from amphib_rollid.summary import finite_or_none
+from amphib_rollid.trial import Trial
+
+__all__ = ['add_fit_arguments', 'add_output_arguments', 'add_trial_arguments', 'load_args',
+           'segments_k', 'write_json']
+
+
+def add_trial_arguments(parser: argparse.ArgumentParser, *, many: bool = False) -> None:
+    """TRIAL (or TRIAL...) and the loader's options."""
+    if many:
+        parser.add_argument('trials', nargs='+', metavar='TRIAL',
+                            help='MCAP bags/bag folders, MT Manager exports or CSV files')
+    else:
+        parser.add_argument('trial', metavar='TRIAL',
+                            help='MCAP bag or bag folder, MT Manager export, or CSV file')
+    parser.add_argument('--topic', metavar='T', default=None,
+                        help='bag topic (default /imu/data, then /filter/euler) or the roll '
+                        'column of an MT export/CSV')
+    parser.add_argument('--start', metavar='S', type=float, default=None,
+                        help='release instant, s in the file\'s time base (default: found '
+                        'automatically, the first extremum after the model is let go)')
+    parser.add_argument('--end', metavar='S', type=float, default=None,
+                        help='end of the fitted window, s in the file\'s time base')
+    parser.add_argument('--duration', metavar='S', type=float, default=None,
+                        help='fit at most this long after the release, s')
+    parser.add_argument('--units', metavar='U', default=None,
+                        help='CSV units: deg | rad (roll column), NAME=UNIT[,...] or a units '
+                        'file (default: <stem>_units.csv next to the CSV)')
+    parser.add_argument('--frame', choices=('ENU', 'NWU', 'NED'), type=str.upper, default=None,
+                        help='earth frame of the IMU orientation (default: from the file, '
+                        'else ENU)')
+
+
+def add_fit_arguments(parser: argparse.ArgumentParser, *, model_default: str = 'paper') -> None:
+    """--model, --optimizer, --seed."""
+    parser.add_argument('--model', metavar='TERMS', default=model_default,
+                        help='linear (eq. 9), paper (eq. 10) or a comma list of terms, e.g. '
+                        'quadratic_damping,quadratic_restoring (linear_damping and '
+                        f'linear_restoring are always in; default {model_default})')
+    parser.add_argument('--optimizer', choices=('auto', 'ga', 'fast'), default='auto',
+                        help='genetic algorithm, fast least squares + output error, or the '
+                        'better of both (default auto)')
+    parser.add_argument('--seed', metavar='N', type=int, default=0,
+                        help='random seed (same seed, same result; default 0)')
+
+
+def add_output_arguments(parser: argparse.ArgumentParser, *, json_required: bool = False
+                         ) -> None:
+    """--json OUT and --report DIR."""
+    parser.add_argument('--json', metavar='OUT', default=None, required=json_required,
+                        help='write the result as JSON to OUT (- for stdout)')
+    parser.add_argument('--report', metavar='DIR', default=None,
+                        help='write an HTML report with PNG plots into DIR')
+
+
+def load_args(args: argparse.Namespace, path: str) -> Trial:
+    """Load one trial with the loader options of ``args``."""
+    return load_trial(path, topic=args.topic, start_s=args.start, end_s=args.end,
+                      units=args.units, frame=args.frame, duration_s=args.duration)
+
+
+def segments_k(value: str) -> str | int | None:
+    """--segments: 'auto', 'none' -> None, or an int K >= 1."""
+    v = value.strip().lower()
+    if v == 'none':
+        return None
+    if v == 'auto':
+        return 'auto'
+    try:
+        k = int(v)
+    except ValueError:
+        raise RollIdError(f'--segments {value}: use auto, none or a number of stages') from None
+    if not 1 <= k <= 10:
+        raise RollIdError(f'--segments {value}: the number of stages must be 1..10')
+    return k
+
+
+def write_json(obj: Any, out: str) -> None:
+    """Write JSON (NaN -> null) to a file, or to stdout for ``-``."""
+    text = json.dumps(finite_or_none(obj), indent=2, allow_nan=False)
+    if out == '-':
+        sys.stdout.write(text + '\n')
+        return
+    path = Path(out)
+    if path.parent and not path.parent.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text + '\n')

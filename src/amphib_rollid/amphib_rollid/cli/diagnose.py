@@ -1,0 +1,89 @@
+"""``rollid diagnose``: where the model fails and which physical effect is missing."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from amphib_rollid.cli.common import (
+    add_output_arguments,
+    add_trial_arguments,
+    load_args,
+    write_json,
+)
+from amphib_rollid.errors import RollIdError
+from amphib_rollid.summary import parse_terms
+
+
+def _num(v: Any, spec: str) -> str:
+    return '—' if v is None or not isinstance(v, int | float) else format(v, spec)
+
+
+def diagnosis_lines(d: dict[str, Any]) -> list[str]:
+    """Human summary of ``Diagnosis.to_dict()`` (contract F)."""
+    base = d.get('baseline', {}) or {}
+    metrics = base.get('metrics', {}) or {}
+    nr = metrics.get('nrmse')
+    nr_pct = None if nr is None else 100 * nr
+    out = [f"baseline  {','.join(base.get('terms', []) or [])}  NRMSE {_num(nr_pct, '.3f')} %"
+           f"  BIC {_num(metrics.get('bic'), '.1f')}"]
+    cands = d.get('candidates', []) or []
+    if cands:
+        out.append(f"{'rank':<5}{'effect':<24}{'dBIC':>10}{'NRMSE %':>10}{'error fall':>12}"
+                   f"{'significant':>13}")
+        for i, c in enumerate(cands, start=1):
+            nrc = c.get('nrmse')
+            fall = c.get('error_fall')
+            out.append(f"{i:<5}{str(c.get('effect', '')):<24}{_num(c.get('delta_bic'), '.1f'):>10}"
+                       f"{_num(None if nrc is None else 100 * nrc, '.3f'):>10}"
+                       f"{_num(None if fall is None else 100 * fall, '.1f') + ' %':>12}"
+                       f"{'yes' if c.get('significant') else 'no':>13}")
+    verdict = d.get('verdict', {}) or {}
+    out.append(f"verdict   {verdict.get('summary', '')}")
+    note = ('  (structure remains that no library effect explains)'
+            if verdict.get('unexplained') else '')
+    out.append(f"missing   {verdict.get('missing_effect') or 'none'}{note}")
+    return out
+
+
+class DiagnoseVerb:
+    """Compare the model with the trial, localise the misfit, rank the missing effects.
+
+    Fits the baseline (--model, default linear = eq. 9), localises the misfit (cycles,
+    amplitude, phase plane, period, auxiliary channels, whiteness), tries every effect of
+    the term library on top (warm-started refit, delta BIC, error fall, significance) and
+    gives a verdict in words; --json writes baseline, failures, candidates and verdict.
+    """
+
+    NAME = 'diagnose'
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        add_trial_arguments(parser)
+        parser.add_argument('--model', metavar='TERMS', default='linear',
+                            help='baseline terms (default linear, eq. 9)')
+        parser.add_argument('--seed', metavar='N', type=int, default=0,
+                            help='random seed (default 0)')
+        add_output_arguments(parser)
+
+    def main(self, *, args: argparse.Namespace) -> int | str:
+        parse_terms(args.model)
+        try:
+            from amphib_rollid.diagnose import diagnose
+        except ImportError as err:
+            raise RollIdError(f'diagnosis not available in this build ({err})') from err
+        trial = load_args(args, args.trial)
+        result = diagnose(trial, args.model, seed=args.seed)
+        d = result.to_dict()
+        out = sys.stderr if args.json == '-' else sys.stdout
+        print(f'trial     {trial.name}  (release t = {trial.t_release_s:.3f} s, '
+              f'{trial.duration_s:.2f} s fitted)', file=out)
+        print('\n'.join(diagnosis_lines(d)), file=out)
+        if args.json:
+            write_json(d, args.json)
+        if args.report:
+            from amphib_rollid.report import write_diagnosis_report
+
+            page = write_diagnosis_report(args.report, trial, d, diagnosis=result)
+            print(f'report    {page}', file=out)
+        return 0

@@ -1,0 +1,64 @@
+"""``rollid schemes``: the scheme study of Fig. 9 over several trials."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import sys
+
+from amphib_rollid.cli.common import (
+    add_fit_arguments,
+    add_output_arguments,
+    add_trial_arguments,
+    load_args,
+    write_json,
+)
+from amphib_rollid.errors import RollIdError
+from amphib_rollid.schemes_study import COLUMNS, study, table_lines
+from amphib_rollid.summary import parse_terms
+
+
+class SchemesVerb:
+    """Identify a set of trials and tabulate k/Ix, d/Ix, e/Ix, p/Ix, N/Ix, eta per scheme.
+
+    The scheme study of the paper's Fig. 9: each trial is fitted with the nonlinear model
+    (--model, default eq. 10) and the linear equation (eq. 9); the table gives k/Ix, d/Ix,
+    e/Ix, p/Ix, N/Ix, (N/Ix)_lin, eta = (N/Ix)/(N/Ix)_lin, natural period and damping
+    ratio per scheme (name from the bag's 'amphib_tank_test' metadata, else the file
+    name), printed, as JSON, as a PNG plot next to the JSON and, with --report, as an
+    HTML page.
+    """
+
+    NAME = 'schemes'
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        add_trial_arguments(parser, many=True)
+        add_fit_arguments(parser)
+        add_output_arguments(parser, json_required=True)
+
+    def main(self, *, args: argparse.Namespace) -> int | str:
+        parse_terms(args.model)
+        trials = [load_args(args, path) for path in args.trials]
+        names = [t.meta.get('scheme') or t.name for t in trials]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup and all(t.meta.get('scheme') for t in trials):
+            raise RollIdError(f'scheme {", ".join(dup)} given more than once')
+        rows = study(trials, model=args.model, optimizer=args.optimizer, seed=args.seed)
+        out = sys.stderr if args.json == '-' else sys.stdout
+        print('\n'.join(table_lines(rows)), file=out)
+        doc = {'model': args.model, 'optimizer': args.optimizer, 'seed': args.seed,
+               'columns': [{'key': k, 'header': h, 'unit': u} for k, h, u in COLUMNS],
+               'schemes': rows}
+        from amphib_rollid.report import plot_schemes, write_schemes_report
+
+        if args.json != '-':
+            png = plot_schemes(rows, Path(args.json).with_suffix('.png'))
+            doc['plot'] = str(png)
+            print(f'plot      {png}', file=out)
+        if args.report:
+
+            page = write_schemes_report(args.report, rows)
+            doc['report'] = str(page)
+            print(f'report    {page}', file=out)
+        write_json(doc, args.json)
+        return 0

@@ -1,0 +1,419 @@
+"""HTML reports with PNG plots for ``rollid fit``, ``schemes``, ``diagnose`` and ``ladder``.
+
+Plots are drawn with matplotlib's object API on the Agg canvas (no pyplot state, no
+display). A fit report holds:
+
+- measured vs model roll (free run from the fitted initial state) and the linear eq. (9);
+- the residual (measured - model) of both;
+- the segments of a segmented identification (stages shaded, boundary ± 1 std, eta);
+- the extinction curve: amplitude decrement per half cycle vs mean amplitude, measured and
+  model (the classic Froude plot: a linear damping gives a line through 0, quadratic
+  damping its slope);
+- period vs amplitude, measured (zero crossings) and model;
+- a table of the coefficients with 95 % intervals and of the metrics.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+import html
+import math
+from pathlib import Path
+from typing import Any
+
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+import numpy as np
+from numpy.typing import NDArray
+
+from amphib_rollid.decay import cycles, extinction, noise_sigma, periods
+from amphib_rollid.summary import result_dict
+from amphib_rollid.trial import Trial
+
+__all__ = ['write_diagnosis_report', 'write_fit_report', 'write_ladder_report',
+           'write_schemes_report']
+
+_CSS = """body{font-family:sans-serif;max-width:1100px;margin:1em auto;color:#222}
+table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #bbb;padding:3px 8px;
+text-align:right}th{background:#eee}td.l,th.l{text-align:left}img{max-width:100%;
+border:1px solid #ddd;margin:0.3em 0}code{background:#f4f4f4;padding:1px 4px}
+.warn{color:#a40}"""
+
+_MEAS: dict[str, Any] = dict(color='0.15', lw=1.0, label='measured')
+_MODEL: dict[str, Any] = dict(color='tab:red', lw=1.2)
+_LIN: dict[str, Any] = dict(color='tab:blue', lw=1.0, ls='--')
+
+
+def _fig(w: float = 11.0, h: float = 4.0) -> Figure:
+    return Figure(figsize=(w, h), dpi=100, layout='constrained')
+
+
+def _save(fig: Figure, out: Path, name: str) -> str:
+    fig.savefig(out / name)
+    return name
+
+
+def _band(x: NDArray[np.float64]) -> float:
+    a0 = float(np.max(np.abs(x))) if x.size else 0.0
+    return max(3.0 * noise_sigma(x), 0.02 * a0)
+
+
+def _fmt(v: Any, spec: str = '.5g') -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return '—'
+    if isinstance(v, int | float):
+        return format(v, spec)
+    return html.escape(str(v))
+
+
+def _table(rows: Sequence[Sequence[Any]], head: Sequence[str], left: int = 1) -> str:
+    th = ''.join(f'<th class="{"l" if i < left else ""}">{html.escape(h)}</th>'
+                 for i, h in enumerate(head))
+    body = []
+    for r in rows:
+        body.append('<tr>' + ''.join(f'<td class="{"l" if i < left else ""}">{c}</td>'
+                                     for i, c in enumerate(r)) + '</tr>')
+    return f'<table><tr>{th}</tr>{"".join(body)}</table>'
+
+
+def _page(out: Path, title: str, parts: Sequence[str]) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    page = out / 'index.html'
+    page.write_text(f'<!DOCTYPE html><html><head><meta charset="utf-8"><title>'
+                    f'{html.escape(title)}</title><style>{_CSS}</style></head><body>'
+                    f'<h1>{html.escape(title)}</h1>{"".join(parts)}</body></html>\n')
+    return page
+
+
+def _img(name: str, caption: str) -> str:
+    return f'<h2>{html.escape(caption)}</h2><img src="{name}" alt="{html.escape(caption)}">'
+
+
+# -- single plots -------------------------------------------------------------------------
+
+
+def plot_fit(ax: Axes, trial: Trial, pred: NDArray[np.float64],
+             lin: NDArray[np.float64] | None, label: str) -> None:
+    """Measured vs model roll, degrees."""
+    ax.plot(trial.t_s, np.degrees(trial.phi), **_MEAS)
+    if lin is not None:
+        ax.plot(trial.t_s, np.degrees(lin), label='linear eq. (9)', **_LIN)
+    ax.plot(trial.t_s, np.degrees(pred), label=label, **_MODEL)
+    ax.set_xlabel('time since release (s)')
+    ax.set_ylabel('roll (deg)')
+    ax.grid(alpha=0.3)
+    ax.legend(loc='upper right', fontsize=9)
+
+
+def plot_residual(ax: Axes, trial: Trial, pred: NDArray[np.float64],
+                  lin: NDArray[np.float64] | None, label: str) -> None:
+    """Measured minus free-run model, degrees."""
+    if lin is not None:
+        ax.plot(trial.t_s, np.degrees(trial.phi - lin), label='linear eq. (9)', **_LIN)
+    ax.plot(trial.t_s, np.degrees(trial.phi - pred), label=label, **_MODEL)
+    ax.axhline(0.0, color='0.5', lw=0.6)
+    ax.set_xlabel('time since release (s)')
+    ax.set_ylabel('measured - model (deg)')
+    ax.grid(alpha=0.3)
+    ax.legend(loc='upper right', fontsize=9)
+
+
+def plot_extinction(ax: Axes, trial: Trial, series: Mapping[str, NDArray[np.float64]]) -> None:
+    """Amplitude decrement per half cycle vs mean amplitude (deg)."""
+    band = _band(np.asarray(trial.phi))
+    styles: list[dict[str, Any]] = [dict(color='0.15', marker='o', ls='none', ms=4),
+              dict(color='tab:red', marker='.', ls='-', lw=1.0),
+              dict(color='tab:blue', marker='.', ls='--', lw=1.0)]
+    for (name, x), st in zip(series.items(), styles):
+        am, dec = extinction(cycles(trial.t_s, x, band))
+        ax.plot(np.degrees(am), np.degrees(dec), label=name, **st)
+    ax.set_xlabel('mean amplitude of two successive extrema (deg)')
+    ax.set_ylabel('decrement per half cycle (deg)')
+    ax.set_xlim(left=0.0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=9)
+
+
+def plot_periods(ax: Axes, trial: Trial, series: Mapping[str, NDArray[np.float64]]) -> None:
+    """Period (zero crossing to zero crossing) vs amplitude."""
+    band = _band(np.asarray(trial.phi))
+    styles: list[dict[str, Any]] = [dict(color='0.15', marker='o', ls='none', ms=4),
+              dict(color='tab:red', marker='.', ls='-', lw=1.0),
+              dict(color='tab:blue', marker='.', ls='--', lw=1.0)]
+    for (name, x), st in zip(series.items(), styles):
+        am, per = periods(cycles(trial.t_s, x, band))
+        ax.plot(np.degrees(am), per, label=name, **st)
+    ax.set_xlabel('amplitude (deg)')
+    ax.set_ylabel('period (s)')
+    ax.set_xlim(left=0.0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=9)
+
+
+def plot_segments(fig: Figure, trial: Trial, segments: Sequence[Any]) -> None:
+    """Measured roll with the stages shaded and eta per stage."""
+    ax, ax2 = fig.subplots(2, 1, height_ratios=[3, 1.3], sharex=True)
+    ax.plot(trial.t_s, np.degrees(trial.phi), **_MEAS)
+    colours = ['tab:orange', 'tab:green', 'tab:purple', 'tab:cyan', 'tab:olive', 'tab:pink']
+    for i, s in enumerate(segments):
+        c = colours[i % len(colours)]
+        ax.axvspan(s.t_start_s, s.t_end_s, color=c, alpha=0.15)
+        model = getattr(s, 'model', None)
+        if model is not None:
+            try:
+                w = trial.window(s.t_start_s, s.t_end_s)
+                ax.plot(w.t_s, np.degrees(model.predict(w)), color=c, lw=1.3,
+                        label=f'stage {i + 1} model')
+            except (ValueError, RuntimeError, ArithmeticError) as err:
+                ax.text(s.t_start_s, 0, f'stage {i + 1}: {err}', fontsize=7)
+        if i > 0 and getattr(s, 't_start_std_s', None):
+            ax.axvline(s.t_start_s, color=c, lw=1)
+            ax.axvspan(s.t_start_s - s.t_start_std_s, s.t_start_s + s.t_start_std_s,
+                       color=c, alpha=0.3)
+        ax2.bar(0.5 * (s.t_start_s + s.t_end_s), s.eta, width=0.9 * (s.t_end_s - s.t_start_s),
+                color=c, alpha=0.7)
+        ax2.text(0.5 * (s.t_start_s + s.t_end_s), s.eta, f'{s.eta:.3g}', ha='center',
+                 va='bottom', fontsize=9)
+    ax.set_ylabel('roll (deg)')
+    ax.grid(alpha=0.3)
+    ax.legend(loc='upper right', fontsize=8)
+    ax2.axhline(1.0, color='0.5', lw=0.7)
+    ax2.set_ylabel('eta = N/Ix / (N/Ix)_lin')
+    ax2.set_xlabel('time since release (s)')
+    ax2.grid(alpha=0.3)
+
+
+# -- pages --------------------------------------------------------------------------------
+
+
+def _param_table(res: Mapping[str, Any]) -> str:
+    rows = []
+    for k, v in res['params'].items():
+        lo, hi = res['ci'].get(k) or [None, None]
+        rows.append([html.escape(k), _fmt(v, '.6g'), _fmt(lo), _fmt(hi),
+                     html.escape(res['units'].get(k, ''))])
+    return _table(rows, ['coefficient', 'value', '95 % low', '95 % high', 'unit'])
+
+
+def _metric_table(res: Mapping[str, Any], lin: Mapping[str, Any] | None) -> str:
+    keys = [('nrmse', 'NRMSE (%)', 100.0), ('rmse_deg', 'RMS error (deg)', 1.0),
+            ('aic', 'AIC', 1.0), ('bic', 'BIC', 1.0),
+            ('rer_linear', 'rel. error rate, eq. 9', 1.0),
+            ('rer_model', 'rel. error rate, model', 1.0), ('n', 'samples', 1.0),
+            ('k', 'parameters', 1.0)]
+    rows = []
+    for k, name, f in keys:
+        v = res['metrics'].get(k)
+        lv = None if lin is None else lin['metrics'].get(k)
+        rows.append([html.escape(name), _fmt(None if v is None else v * f),
+                     _fmt(None if lv is None else lv * f)])
+    rows.append(['natural period (s)', _fmt(res['natural_period_s']),
+                 _fmt(None if lin is None else lin['natural_period_s'])])
+    rows.append([f"damping ratio at {res['damping_ratio_amplitude_deg']:.2f} deg",
+                 _fmt(res['damping_ratio']), _fmt(None if lin is None else lin['damping_ratio'])])
+    return _table(rows, ['metric', html.escape(res['model']), 'linear eq. (9)'])
+
+
+def write_fit_report(out_dir: str | Path, trial: Trial, model: Any, *,
+                     result: Mapping[str, Any] | None = None, linear: Any = None,
+                     segments: Sequence[Any] | None = None, title: str | None = None) -> Path:
+    """Write ``index.html`` and the PNG plots of one fit into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Created if missing; files are overwritten.
+    trial : Trial
+        The fitted trial.
+    model : RollDecayModel
+        Fitted model (``predict``, ``params_``, ``ci_``, ``metrics_``, ``equation``).
+    result : mapping, optional
+        :func:`amphib_rollid.summary.result_dict` of ``model`` (computed when omitted).
+    linear : RollDecayModel, optional
+        The fitted linear eq. (9) on the same trial, drawn for comparison.
+    segments : sequence of Segment, optional
+        Segmented identification to plot.
+    title : str, optional
+
+    Returns
+    -------
+    Path
+        The page.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    res = dict(result) if result is not None else result_dict(model, trial)
+    lin_res = None if linear is None else result_dict(linear, trial, spec='linear')
+    pred = np.asarray(model.predict(trial), dtype=np.float64)
+    lin = None if linear is None else np.asarray(linear.predict(trial), dtype=np.float64)
+    label = f"model ({res['model']})"
+    parts = [f"<p><b>{html.escape(trial.name)}</b> — {html.escape(res['trial']['source'])} "
+             f"({html.escape(res['trial']['format'])}, {html.escape(res['trial']['topic'])}); "
+             f"release at {res['trial']['t_release_s']:.3f} s "
+             f"({html.escape(res['trial']['release'])}), offset "
+             f"{res['trial']['offset_deg']:+.4f} deg removed "
+             f"({html.escape(res['trial']['offset_method'])}); fitted "
+             f"{res['trial']['window_s'][0]:.2f}..{res['trial']['window_s'][1]:.2f} s, "
+             f"{res['trial']['n']} samples.</p>",
+             f"<p>Equation: <code>{html.escape(res['equation'])}</code></p>",
+             _param_table(res), _metric_table(res, lin_res)]
+    for w in res.get('warnings', []):
+        parts.append(f'<p class="warn">warning: {html.escape(w)}</p>')
+
+    fig = _fig()
+    plot_fit(fig.add_subplot(), trial, pred, lin, label)
+    parts.append(_img(_save(fig, out, 'fit.png'), 'Measured vs model (free run)'))
+    fig = _fig(11.0, 3.2)
+    plot_residual(fig.add_subplot(), trial, pred, lin, label)
+    parts.append(_img(_save(fig, out, 'residual.png'), 'Residual'))
+    if segments:
+        fig = _fig(11.0, 5.5)
+        plot_segments(fig, trial, segments)
+        parts.append(_img(_save(fig, out, 'segments.png'), 'Segments (sec. 4.3)'))
+        rows = [[str(i + 1), _fmt(s.t_start_s, '.3f'), _fmt(s.t_end_s, '.3f'),
+                 _fmt(s.t_start_std_s, '.3f'), _fmt(s.n_over_ix), _fmt(s.eta, '.4g'),
+                 _fmt(100 * s.nrmse if s.nrmse is not None else None, '.3f')]
+                for i, s in enumerate(segments)]
+        parts.append(_table(rows, ['stage', 'start (s)', 'end (s)', 'start std (s)', 'N/Ix',
+                                   'eta', 'NRMSE (%)']))
+    series: dict[str, NDArray[np.float64]] = {'measured': np.asarray(trial.phi), label: pred}
+    if lin is not None:
+        series['linear eq. (9)'] = lin
+    fig = _fig(5.4, 4.0)
+    plot_extinction(fig.add_subplot(), trial, series)
+    ext = _save(fig, out, 'extinction.png')
+    fig = _fig(5.4, 4.0)
+    plot_periods(fig.add_subplot(), trial, series)
+    per = _save(fig, out, 'period.png')
+    parts.append('<h2>Extinction curve and period vs amplitude</h2>'
+                 f'<img src="{ext}" alt="extinction" style="width:49%">'
+                 f'<img src="{per}" alt="period vs amplitude" style="width:49%">')
+    return _page(out, title or f'rollid fit: {trial.name}', parts)
+
+
+def plot_schemes(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
+    """Fig. 9 style: one bar chart per quantity, schemes on the x axis."""
+    from amphib_rollid.schemes_study import COLUMNS
+
+    p = Path(path)
+    fig = _fig(12.0, 8.0)
+    axes = fig.subplots(3, 3)
+    names = [str(r['scheme']) for r in rows]
+    x = np.arange(len(rows))
+    for ax, (key, head, unit) in zip(axes.ravel(), COLUMNS):
+        vals = np.array([np.nan if r.get(key) is None else float(r[key]) for r in rows])
+        ax.bar(x, np.nan_to_num(vals), color='tab:blue', alpha=0.75)
+        for xi, v in zip(x, vals):
+            if np.isfinite(v):
+                ax.text(xi, v, f'{v:.3g}', ha='center', va='bottom' if v >= 0 else 'top',
+                        fontsize=8)
+        ax.set_xticks(x, names)
+        ax.set_title(f'{head} ({unit})', fontsize=10)
+        ax.axhline(0.0, color='0.4', lw=0.6)
+        ax.grid(alpha=0.3, axis='y')
+    fig.suptitle('Identification results per scheme (cf. Fig. 9)')
+    fig.savefig(p)
+    return p
+
+
+def write_schemes_report(out_dir: str | Path, rows: Sequence[Mapping[str, Any]]) -> Path:
+    """``index.html`` with the scheme table and :func:`plot_schemes`."""
+    from amphib_rollid.schemes_study import COLUMNS
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    plot_schemes(rows, out / 'schemes.png')
+    trs = [[html.escape(str(r['scheme']))] + [_fmt(r.get(k), '.4g') for k, _, _ in COLUMNS]
+           + [_fmt(None if r.get('nrmse') is None else 100 * r['nrmse'], '.3f'),
+              html.escape(str(r.get('trial', '')))] for r in rows]
+    head = ['scheme'] + [f'{h} ({u})' for _, h, u in COLUMNS] + ['NRMSE (%)', 'trial']
+    parts = [_table(trs, head), _img('schemes.png', 'Per scheme')]
+    return _page(out, 'rollid schemes: scheme study', parts)
+
+
+def _dict_table(d: Mapping[str, Any]) -> str:
+    rows = [[html.escape(str(k)), _fmt(v) if not isinstance(v, Mapping | list) else
+             html.escape(str(v))[:300]] for k, v in d.items()]
+    return _table(rows, ['key', 'value'])
+
+
+def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, Any], *,
+                           diagnosis: Any = None) -> Path:
+    """``index.html`` for ``rollid diagnose``: verdict, candidates, misfit, baseline plots."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    verdict = d.get('verdict', {}) or {}
+    parts = [f"<p><b>Verdict:</b> {html.escape(str(verdict.get('summary', '')))}</p>",
+             f"<p>missing effect: <code>{html.escape(str(verdict.get('missing_effect')))}"
+             f"</code>; unexplained structure: {bool(verdict.get('unexplained'))}</p>"]
+    cands = d.get('candidates', []) or []
+    rows = [[html.escape(str(c.get('effect'))), _fmt(c.get('delta_bic'), '.1f'),
+             _fmt(None if c.get('nrmse') is None else 100 * c['nrmse'], '.3f'),
+             _fmt(None if c.get('error_fall') is None else 100 * c['error_fall'], '.1f'),
+             'yes' if c.get('significant') else 'no'] for c in cands]
+    parts.append('<h2>Candidate effects (best first)</h2>')
+    parts.append(_table(rows, ['effect', 'delta BIC', 'NRMSE (%)', 'error fall (%)',
+                               'significant']))
+    if cands:
+        fig = _fig(8.0, 0.5 + 0.35 * len(cands))
+        ax = fig.add_subplot()
+        y = np.arange(len(cands))[::-1]
+        ax.barh(y, [float(c.get('delta_bic') or 0.0) for c in cands],
+                color=['tab:green' if c.get('significant') else '0.6' for c in cands])
+        ax.set_yticks(y, [str(c.get('effect')) for c in cands])
+        ax.set_xlabel('delta BIC when added (negative = better)')
+        ax.grid(alpha=0.3, axis='x')
+        parts.append(_img(_save(fig, out, 'candidates.png'), 'Delta BIC per candidate'))
+    base_model = getattr(diagnosis, 'baseline_model', None) or getattr(diagnosis, 'model', None)
+    if base_model is not None and hasattr(base_model, 'predict'):
+        pred = np.asarray(base_model.predict(trial), dtype=np.float64)
+        fig = _fig()
+        plot_fit(fig.add_subplot(), trial, pred, None, 'baseline')
+        parts.append(_img(_save(fig, out, 'fit.png'), 'Measured vs baseline'))
+        fig = _fig(11.0, 3.2)
+        plot_residual(fig.add_subplot(), trial, pred, None, 'baseline')
+        parts.append(_img(_save(fig, out, 'residual.png'), 'Residual of the baseline'))
+    failures = d.get('failures', {}) or {}
+    if isinstance(failures, Mapping) and failures:
+        parts.append('<h2>Where the baseline fails</h2>')
+        parts.append(_dict_table(failures))
+    return _page(out, f'rollid diagnose: {trial.name}', parts)
+
+
+def write_ladder_report(out_dir: str | Path, trial: Trial, d: Mapping[str, Any], *,
+                        ladder: Any = None) -> Path:
+    """``index.html`` for ``rollid ladder``: the steps as a table and an error-fall plot."""
+    from amphib_rollid.cli.ladder import ladder_steps
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    steps = ladder_steps(dict(d))
+    nr, bic, labels = [], [], []
+    rows = []
+    for i, s in enumerate(steps):
+        m = s.get('metrics', {}) or {}
+        n = s.get('nrmse', m.get('nrmse'))
+        b = s.get('bic', m.get('bic'))
+        nr.append(np.nan if n is None else 100.0 * n)
+        bic.append(np.nan if b is None else b)
+        labels.append(str(s.get('added') or 'start'))
+        rows.append([str(i), html.escape(labels[-1]), _fmt(nr[-1], '.3f'), _fmt(b, '.1f'),
+                     html.escape(','.join(s.get('terms', [])) if isinstance(
+                         s.get('terms'), list) else str(s.get('terms', '')))])
+    parts = [_table(rows, ['step', 'added', 'NRMSE (%)', 'BIC', 'terms'], left=2)]
+    if steps:
+        fig = _fig(9.0, 4.0)
+        ax = fig.add_subplot()
+        x = np.arange(len(steps))
+        ax.plot(x, nr, 'o-', color='tab:red')
+        ax.set_xticks(x, labels, rotation=20, ha='right')
+        ax.set_ylabel('NRMSE (%)', color='tab:red')
+        ax.set_ylim(bottom=0.0)
+        ax.grid(alpha=0.3)
+        ax2 = ax.twinx()
+        ax2.plot(x, bic, 's--', color='tab:blue')
+        ax2.set_ylabel('BIC', color='tab:blue')
+        parts.append(_img(_save(fig, out, 'ladder.png'), 'Error ladder'))
+    if d.get('summary'):
+        parts.insert(0, f"<p>{html.escape(str(d['summary']))}</p>")
+    return _page(out, f'rollid ladder: {trial.name}', parts)

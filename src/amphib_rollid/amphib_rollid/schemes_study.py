@@ -1,0 +1,97 @@
+"""Scheme study (paper sec. 4.3, Fig. 9): identify a set of trials, tabulate per scheme.
+
+For each trial (e.g. the side-body layouts a-f of Table 1 from the virtual tank test) the
+nonlinear model (eq. 10 by default) gives k/Ix, d/Ix, e/Ix, p/Ix and N/Ix, the linear
+equation (eq. 9) gives (N/Ix)_lin, and eta = (N/Ix) / (N/Ix)_lin (Fig. 8's ratio); with the
+natural period and the equivalent linear damping ratio at the trial's initial amplitude.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+import math
+from pathlib import Path
+import re
+from typing import Any
+
+from amphib_rollid.summary import fit_trial, initial_amplitude_rad, parse_terms, result_dict
+from amphib_rollid.trial import Trial
+
+__all__ = ['COLUMNS', 'scheme_name', 'study', 'study_trial', 'table_lines']
+
+#: Table columns: (key, header, unit).
+COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ('k/Ix', 'k/Ix', '1/s^2'), ('d/Ix', 'd/Ix', '1/rad'), ('e/Ix', 'e/Ix', 's/rad^2'),
+    ('p/Ix', 'p/Ix', '1/(s^2 rad)'), ('N/Ix', 'N/Ix', '1/s'),
+    ('(N/Ix)_lin', '(N/Ix)_lin', '1/s'), ('eta', 'eta', '1'),
+    ('period_s', 'period', 's'), ('damping_ratio', 'zeta', '1'),
+)
+
+
+def scheme_name(trial: Trial) -> str:
+    """The trial's scheme: bag metadata 'amphib_tank_test' scheme, else from the file name."""
+    s = trial.meta.get('scheme', '').strip()
+    if s:
+        return s
+    m = re.search(r'scheme[_\-\s]?([A-Za-z0-9]+)', trial.name, re.IGNORECASE)
+    return m.group(1) if m else trial.name
+
+
+def study_trial(trial: Trial, *, model: str = 'paper', optimizer: str = 'auto',
+                seed: int = 0) -> dict[str, Any]:
+    """One row of the study (JSON-safe) with both fits' full results."""
+    terms = parse_terms(model)
+    lin = fit_trial(trial, 'linear', optimizer=optimizer, seed=seed)
+    nl = lin if terms.is_linear_model() else fit_trial(trial, terms, optimizer=optimizer,
+                                                       seed=seed, warm_start=lin)
+    res = result_dict(nl, trial, spec=model)
+    res_lin = result_dict(lin, trial, spec='linear')
+    p = res['params']
+    n_lin = res_lin['params'].get('N/Ix')
+    n = p.get('N/Ix')
+    eta = (n / n_lin) if (n is not None and n_lin) else None
+    row: dict[str, Any] = {'scheme': scheme_name(trial), 'trial': trial.name,
+                           'source': trial.meta.get('source', '')}
+    for key in ('k/Ix', 'd/Ix', 'e/Ix', 'p/Ix', 'N/Ix'):
+        row[key] = p.get(key)
+    row.update({'(N/Ix)_lin': n_lin, 'eta': eta, 'period_s': res['natural_period_s'],
+                'damping_ratio': res['damping_ratio'],
+                'amplitude_deg': math.degrees(initial_amplitude_rad(trial)),
+                'nrmse': res['metrics'].get('nrmse'),
+                'nrmse_lin': res_lin['metrics'].get('nrmse'), 'fit': res, 'fit_linear': res_lin})
+    return row
+
+
+def study(trials: Sequence[Trial], *, model: str = 'paper', optimizer: str = 'auto',
+          seed: int = 0) -> list[dict[str, Any]]:
+    """Rows of :func:`study_trial`, sorted by scheme name."""
+    rows = [study_trial(t, model=model, optimizer=optimizer, seed=seed) for t in trials]
+    return sorted(rows, key=lambda r: str(r['scheme']))
+
+
+def _cell(v: Any) -> str:
+    return '—' if v is None else f'{v:.4g}'
+
+
+def table_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """The study as a fixed-width text table (one line per scheme)."""
+    head = f"{'scheme':<8}" + ''.join(f'{h:>12}' for _, h, _ in COLUMNS) + f"{'NRMSE %':>10}"
+    units = f"{'':<8}" + ''.join(f'{"[" + u + "]":>12}' for _, _, u in COLUMNS) + f"{'':>10}"
+    out = [head, units]
+    for r in rows:
+        nr = r.get('nrmse')
+        out.append(f"{str(r['scheme']):<8}" + ''.join(f'{_cell(r.get(k)):>12}'
+                                                    for k, _, _ in COLUMNS)
+                   + f"{_cell(None if nr is None else 100 * nr):>10}")
+    return out
+
+
+def write_csv(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
+    """The table as CSV (scheme + COLUMNS + nrmse)."""
+    p = Path(path)
+    keys = ['scheme', *(k for k, _, _ in COLUMNS), 'nrmse', 'nrmse_lin', 'trial']
+    lines = [','.join(keys)]
+    for r in rows:
+        lines.append(','.join('' if r.get(k) is None else str(r.get(k)) for k in keys))
+    p.write_text('\n'.join(lines) + '\n')
+    return p

@@ -1,0 +1,246 @@
+"""Fit a trial and turn the fitted model into the result layout of ``rollid fit --json``.
+
+Shared by the CLI verbs, the report and the ``identify`` node, so that what is printed, what
+is written as JSON and what is published are the same numbers. The layout (issue 5)::
+
+    {'trial': {name, source, format, topic, t_release_s, offset_rad, offset_deg,
+               offset_method, release, duration_s, n, amplitude_deg, ...},
+     'model': 'paper', 'terms': [...], 'equation': str, 'optimizer': str,
+     'params': {'N/Ix': ..., 'k/Ix': ..., 'd/Ix': ..., ...},      # per term's keys
+     'units': {'N/Ix': '1/s', ...},
+     'ci': {'N/Ix': [low, high], ...},                             # 95 % intervals
+     'metrics': {'nrmse', 'rmse_deg', 'aic', 'bic', 'rer_linear', 'rer_model', 'n', 'k', ...},
+     'natural_period_s': float, 'damping_ratio': float, 'damping_ratio_amplitude_deg': float,
+     'x0': [phi0_rad, phi_dot0_rps], 'warnings': [...],
+     'segments': [...]}                                            # only when asked
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from amphib_rollid.errors import RollIdError
+from amphib_rollid.trial import Trial
+
+__all__ = ['finite_or_none', 'fit_trial', 'initial_amplitude_rad', 'parse_terms',
+           'result_dict', 'segment_dicts', 'summary_lines']
+
+#: Metrics every result carries (NaN -> null in JSON when an estimator lacks one).
+METRIC_KEYS = ('nrmse', 'rmse_deg', 'aic', 'bic', 'rer_linear', 'rer_model', 'n', 'k', 'sigma')
+
+
+def finite_or_none(x: Any) -> Any:
+    """JSON-safe copy: NaN/inf -> None, NumPy scalars/arrays -> Python, tuples -> lists."""
+    if isinstance(x, Mapping):
+        return {str(k): finite_or_none(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [finite_or_none(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return finite_or_none(x.tolist())
+    if isinstance(x, bool | np.bool_):
+        return bool(x)
+    if isinstance(x, int | np.integer):
+        return int(x)
+    if isinstance(x, float | np.floating):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return finite_or_none(dataclasses.asdict(x))
+    return x
+
+
+def parse_terms(spec: str) -> Any:
+    """A TermLibrary from a ``--model`` spec; RollIdError (one line) when it is invalid."""
+    from amphib_rollid.terms import terms_from_spec
+
+    try:
+        return terms_from_spec(spec)
+    except (ValueError, KeyError) as err:
+        raise RollIdError(f'--model {spec}: {err}') from err
+
+
+def fit_trial(trial: Trial, terms: Any, *, optimizer: str = 'auto', seed: int = 0,
+              warm_start: Any = None) -> Any:
+    """Fit a :class:`~amphib_rollid.model.RollDecayModel` to a trial.
+
+    Parameters
+    ----------
+    trial : Trial
+    terms : TermLibrary or str
+        Model terms (``'linear'``, ``'paper'``, comma list).
+    optimizer : {'auto', 'ga', 'fast'}
+    seed : int
+        Seed of the GA (same seed, same result).
+    warm_start : RollDecayModel, optional
+        Fitted simpler model to start from (nested models).
+
+    Returns
+    -------
+    RollDecayModel
+        Fitted.
+    """
+    from amphib_rollid.model import RollDecayModel
+
+    lib = parse_terms(terms) if isinstance(terms, str) else terms
+    if optimizer not in ('auto', 'ga', 'fast'):
+        raise RollIdError(f'--optimizer {optimizer}: use auto, ga or fast')
+    model = RollDecayModel(lib, optimizer=optimizer, seed=seed)
+    if warm_start is not None:
+        return model.fit(trial, warm_start=warm_start)
+    return model.fit(trial)
+
+
+def initial_amplitude_rad(trial: Trial) -> float:
+    """Amplitude at the start of the decay: the largest |phi| of the first half cycle, rad."""
+    phi = np.asarray(trial.phi)
+    sign = np.sign(phi[0]) or 1.0
+    cross = np.flatnonzero(sign * phi < 0.0)
+    end = int(cross[0]) if cross.size else phi.size
+    return float(np.max(np.abs(phi[:max(end, 1)])))
+
+
+def _units(model: Any) -> dict[str, str]:
+    lib = getattr(model, 'terms', None) or getattr(model, 'terms_', None)
+    out: dict[str, str] = {}
+    for p in getattr(lib, 'param_defs', ()):
+        out[p.key] = p.unit
+    return out
+
+
+def _metrics(model: Any, base: Mapping[str, Any]) -> dict[str, Any]:
+    m = getattr(model, 'metrics_', None)
+    src: dict[str, Any] = {}
+    if m is not None:
+        if dataclasses.is_dataclass(m) and not isinstance(m, type):
+            src = dataclasses.asdict(m)
+        elif isinstance(m, Mapping):
+            src = dict(m)
+        else:
+            src = {k: getattr(m, k) for k in METRIC_KEYS if hasattr(m, k)}
+    out = dict(base)
+    out.update(src)
+    for k in METRIC_KEYS:
+        out.setdefault(k, float('nan'))
+    return out
+
+
+def segment_dicts(segments: Sequence[Any]) -> list[dict[str, Any]]:
+    """JSON rows of :func:`amphib_rollid.segments.identify_segments`' segments."""
+    rows = []
+    for i, s in enumerate(segments):
+        model = getattr(s, 'model', None)
+        row: dict[str, Any] = {
+            'index': i, 't_start_s': s.t_start_s, 't_end_s': s.t_end_s,
+            't_start_std_s': s.t_start_std_s, 'n_over_ix': s.n_over_ix, 'eta': s.eta,
+            'nrmse': s.nrmse}
+        for extra in ('n_over_ix_lin', 'label'):
+            if hasattr(s, extra):
+                row[extra] = getattr(s, extra)
+        if model is not None:
+            row['params'] = dict(getattr(model, 'params_', {}))
+            row['ci'] = {k: list(v) for k, v in getattr(model, 'ci_', {}).items()}
+        rows.append(row)
+    return rows
+
+
+def result_dict(model: Any, trial: Trial, *, spec: str = '',
+                segments: Sequence[Any] | None = None) -> dict[str, Any]:
+    """The result layout (module docstring) of a fitted model on a trial (JSON-safe)."""
+    base: dict[str, Any] = {}
+    to_dict = getattr(model, 'to_dict', None)
+    if callable(to_dict):
+        base = dict(to_dict())
+    params = {k: float(v) for k, v in dict(getattr(model, 'params_', {})).items()}
+    ci = {k: [float(v[0]), float(v[1])] for k, v in dict(getattr(model, 'ci_', {})).items()}
+    amp = initial_amplitude_rad(trial)
+    try:
+        period = float(model.natural_period_s())
+    except (ValueError, ArithmeticError):
+        period = float('nan')
+    try:
+        zeta = float(model.damping_ratio(amp))
+    except (ValueError, ArithmeticError):
+        zeta = float('nan')
+    lib = getattr(model, 'terms', None) or getattr(model, 'terms_', None)
+    names = list(getattr(lib, 'names', base.get('terms', [])))
+    out: dict[str, Any] = dict(base)
+    out.update({
+        'trial': {
+            'name': trial.name, 'source': trial.meta.get('source', ''),
+            'format': trial.meta.get('format', ''), 'topic': trial.meta.get('topic', ''),
+            'frame': trial.meta.get('frame', ''), 'scheme': trial.meta.get('scheme', ''),
+            't_release_s': trial.t_release_s, 'release': trial.meta.get('release', ''),
+            'offset_rad': trial.offset_rad, 'offset_deg': math.degrees(trial.offset_rad),
+            'offset_method': trial.meta.get('offset_method', ''),
+            'window_s': [float(trial.t_s[0]), float(trial.t_s[-1])],
+            'duration_s': trial.duration_s, 'n': trial.n,
+            'amplitude_deg': math.degrees(amp)},
+        'model': spec or ','.join(names),
+        'terms': names,
+        'equation': str(model.equation()) if hasattr(model, 'equation') else '',
+        'optimizer': str(base.get('optimizer', getattr(model, 'optimizer', ''))),
+        'params': params,
+        'units': _units(model) or dict(base.get('units', {})),
+        'ci': ci,
+        'metrics': _metrics(model, base.get('metrics', {})),
+        'natural_period_s': period,
+        'damping_ratio': zeta,
+        'damping_ratio_amplitude_deg': math.degrees(amp),
+        'x0': [float(v) for v in getattr(model, 'x0_', base.get('x0', (0.0, 0.0)))],
+        'warnings': [str(w) for w in getattr(model, 'warnings_', base.get('warnings', []))],
+    })
+    if segments is not None:
+        out['segments'] = segment_dicts(segments)
+    out.pop('corr', None)
+    corr = getattr(model, 'corr_', None)
+    if corr is not None:
+        out['corr'] = np.asarray(corr, dtype=float).tolist()
+    return finite_or_none(out)
+
+
+def _fmt(v: Any, spec: str = '.5g') -> str:
+    return 'n/a' if v is None else format(v, spec)
+
+
+def summary_lines(res: Mapping[str, Any]) -> list[str]:
+    """Human summary of a :func:`result_dict` (what ``rollid fit`` prints)."""
+    tr = res['trial']
+    m = res['metrics']
+    lines = [
+        f"trial     {tr['name']}  ({tr['format']}, {tr['topic']})",
+        f"release   t = {tr['t_release_s']:.3f} s ({tr['release']}), offset "
+        f"{tr['offset_deg']:+.4f} deg removed ({tr['offset_method']})",
+        f"window    {tr['window_s'][0]:.2f} .. {tr['window_s'][1]:.2f} s after release, "
+        f"{tr['n']} samples, initial amplitude {tr['amplitude_deg']:.3f} deg",
+        f"model     {res['model']}  (optimizer {res['optimizer']})",
+        f"equation  {res['equation']}",
+    ]
+    for key, val in res['params'].items():
+        lo, hi = (res['ci'].get(key) or [None, None])
+        unit = res['units'].get(key, '')
+        half = (None if lo is None or hi is None else 0.5 * (hi - lo))
+        lines.append(f'  {key:>10} = {_fmt(val, ".6g"):>12} ± {_fmt(half, ".2g"):<8} '
+                     f'{unit:<10} 95 % CI [{_fmt(lo)}, {_fmt(hi)}]')
+    zeta = res['damping_ratio']
+    lines.append(f"period    {_fmt(res['natural_period_s'], '.4f')} s natural, damping ratio "
+                 f"{_fmt(zeta, '.4f')} at {res['damping_ratio_amplitude_deg']:.2f} deg")
+    nr = m.get('nrmse')
+    lines.append(f"fit       NRMSE {_fmt(None if nr is None else 100 * nr, '.3f')} %, RMS error "
+                 f"{_fmt(m.get('rmse_deg'), '.4f')} deg, AIC {_fmt(m.get('aic'), '.1f')}, "
+                 f"BIC {_fmt(m.get('bic'), '.1f')}")
+    if m.get('rer_linear') is not None or m.get('rer_model') is not None:
+        lines.append(f"          relative error rate (Fig. 6): linear eq. "
+                     f"{_fmt(m.get('rer_linear'))}, model {_fmt(m.get('rer_model'))}")
+    for seg in res.get('segments', []) or []:
+        lines.append(f"segment   {seg['index'] + 1}: {seg['t_start_s']:.2f} .. "
+                     f"{seg['t_end_s']:.2f} s (± {_fmt(seg['t_start_std_s'], '.2f')} s)  N/Ix "
+                     f"{_fmt(seg['n_over_ix'])}  eta {_fmt(seg['eta'], '.3f')}  NRMSE "
+                     f"{_fmt(None if seg['nrmse'] is None else 100 * seg['nrmse'], '.2f')} %")
+    for w in res.get('warnings', []):
+        lines.append(f'warning   {w}')
+    return lines
