@@ -71,7 +71,8 @@ from amphib_rollid.decay import cycles, find_release, noise_sigma, rest_level
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.trial import Trial
 
-__all__ = ['RawRecord', 'detect_format', 'load_raw', 'load_trial', 'G_MPS2']
+__all__ = ['G_MPS2', 'RawRecord', 'detect_format', 'load_raw', 'load_trial', 'rpy_from_quat',
+           'trial_from_raw']
 
 _log = logging.getLogger(__name__)
 
@@ -168,7 +169,7 @@ def detect_format(path: str | os.PathLike[str]) -> str:
 # Quaternions and frames
 
 
-def _rpy_from_quat(x: NDArray[np.float64], y: NDArray[np.float64], z: NDArray[np.float64],
+def rpy_from_quat(x: NDArray[np.float64], y: NDArray[np.float64], z: NDArray[np.float64],
                    w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """ZYX roll and pitch (rad) of a unit quaternion (normalised here)."""
     n = np.sqrt(x * x + y * y + z * z + w * w)
@@ -288,7 +289,7 @@ def _load_mcap(p: Path, topic: str | None, frame: str | None) -> RawRecord:
             raise RollIdError(f'{src}: {want} orientation is all zero: no roll channel')
         bad = norm < 1e-9
         q[bad] = np.nan
-        phi, pitch = _rpy_from_quat(q[:, 0], q[:, 1], q[:, 2], q[:, 3])
+        phi, pitch = rpy_from_quat(q[:, 0], q[:, 1], q[:, 2], q[:, 3])
         aux['pitch'] = sgn * pitch
         if mtype == _IMU:
             gyro = np.array([[m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z]
@@ -403,7 +404,7 @@ def _load_mt(p: Path, topic: str | None, frame: str | None) -> RawRecord:
     elif all(f'Quat_q{k}' in col for k in range(4)):
         rsrc = 'Quat_q0..q3'
         w, x, y, z = (data[:, col[f'Quat_q{k}']] for k in range(4))   # q0 is the scalar
-        phi, pitch = _rpy_from_quat(x, y, z, w)
+        phi, pitch = rpy_from_quat(x, y, z, w)
         aux['pitch'] = sgn * pitch
     else:
         raise RollIdError(f'{src}: no roll channel (no Roll, Euler_X or Quat_q0..q3 column; '
@@ -716,8 +717,21 @@ def load_trial(path: str | os.PathLike[str], *, topic: str | None = None,
         NaN gaps, non-monotonic timestamps, truncated MCAP, bad window.
     """
     raw = load_raw(path, topic=topic, units=units, frame=frame)
-    src = raw.meta.get('source', str(path))
+    return trial_from_raw(raw, start_s=start_s, end_s=end_s, duration_s=duration_s)
+
+
+def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
+                   end_s: float | None = None, duration_s: float | None = None) -> Trial:
+    """Cut a checked record at the release, remove the offset, check it is a decay.
+
+    The second half of :func:`load_trial` (same parameters and errors), also used by the
+    ``identify`` node on its stream buffer.
+    """
+    raw = _clean(raw)
+    src = raw.meta.get('source', raw.name)
     t, phi = raw.t_s, raw.phi
+    if t.size < MIN_SAMPLES:
+        raise RollIdError(f'{src}: too short: {t.size} samples, at least {MIN_SAMPLES} needed')
     if start_s is not None and end_s is not None and not end_s > start_s:
         raise RollIdError(f'{src}: --end {end_s:g} s must be after --start {start_s:g} s')
     if duration_s is not None and not duration_s > 0.0:

@@ -1,0 +1,251 @@
+"""Detect roll free decays in a live stream (the ``identify`` node's pure core).
+
+A :class:`DecayDetector` is fed roll samples in time order (sensor time, so it works the
+same on a live MTi and on a bag being replayed at any speed). It waits at rest, arms when
+the roll leaves rest by more than ``trigger_deg`` (the model being heeled or pushed), takes
+the first crossing of the rest level as the proof that the model was let go, follows the
+decay half cycle by half cycle and closes it when
+
+- a half cycle's amplitude falls below ``max(end_amplitude_deg, end_fraction * A0)``
+  (the decay has faded), or
+- ``max_decay_s`` has passed since the crossing (timeout), or
+- a half cycle is larger than ``1.1 x`` the previous one (the model is being excited
+  again: the decay ends at the previous crossing), or
+- :meth:`DecayDetector.flush` is called (the stream stopped).
+
+The closed record (from ``pre_s`` before the excitation to the end) goes through the same
+release/offset/checks as a file (:func:`amphib_rollid.loaders.trial_from_raw`), so a live
+trial and the same data loaded from a bag give the same Trial.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass
+import math
+from types import MappingProxyType
+
+import numpy as np
+
+from amphib_rollid.errors import RollIdError
+from amphib_rollid.loaders import RawRecord, trial_from_raw
+from amphib_rollid.trial import Trial
+
+__all__ = ['DETECTOR_RANGES', 'DecayDetector', 'DetectorParams']
+
+
+#: Valid range and unit of each DetectorParams field (also the node's parameter ranges).
+DETECTOR_RANGES: Mapping[str, tuple[float, float, str]] = MappingProxyType({
+    'trigger_deg': (0.05, 45.0, 'deg'), 'end_amplitude_deg': (0.005, 10.0, 'deg'),
+    'end_fraction': (0.0, 0.9, '1'), 'max_decay_s': (1.0, 3600.0, 's'),
+    'min_decay_s': (0.1, 600.0, 's'), 'pre_s': (0.5, 600.0, 's'),
+    'fit_duration_s': (0.0, 3600.0, 's')})
+
+
+@dataclass(frozen=True)
+class DetectorParams:
+    """Settings of the live decay detector.
+
+    Attributes
+    ----------
+    trigger_deg : float, deg
+        Excursion from rest that arms the detector (default 1.0, 0.05 .. 45): above the MTi
+        noise (~0.05 deg), below the paper's initial heels of 2-7 deg.
+    end_amplitude_deg : float, deg
+        Decay over when a half cycle is below this (default 0.2, 0.005 .. 10).
+    end_fraction : float, 1
+        ... or below this fraction of the initial amplitude (default 0.05, 0 .. 0.9).
+    max_decay_s : float, s
+        Longest decay followed after the release (default 60, 1 .. 3600).
+    min_decay_s : float, s
+        Shorter decays are discarded as disturbances (default 2, 0.1 .. 600).
+    pre_s : float, s
+        History kept before the excitation for the rest level (default 10, 0.5 .. 600).
+    fit_duration_s : float, s
+        Identify at most this long after the release, 0 = the whole decay (default 0,
+        0 .. 3600).
+    """
+
+    trigger_deg: float = 1.0
+    end_amplitude_deg: float = 0.2
+    end_fraction: float = 0.05
+    max_decay_s: float = 60.0
+    min_decay_s: float = 2.0
+    pre_s: float = 10.0
+    fit_duration_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name, (lo, hi, unit) in DETECTOR_RANGES.items():
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= v <= hi:
+                raise ValueError(f'{name} = {v!r} {unit} is outside {lo:g} .. {hi:g} {unit}')
+        if self.min_decay_s >= self.max_decay_s:
+            raise ValueError(f'min_decay_s = {self.min_decay_s:g} s must be below '
+                             f'max_decay_s = {self.max_decay_s:g} s')
+
+
+
+
+class DecayDetector:
+    """Stream roll samples in, get :class:`Trial` objects out (see the module docstring).
+
+    Parameters
+    ----------
+    params : DetectorParams
+    name : str
+        Trial name prefix (e.g. the topic).
+    meta : mapping, optional
+        Provenance copied into each trial.
+    """
+
+    def __init__(self, params: DetectorParams | None = None, *, name: str = 'live',
+                 meta: Mapping[str, str] | None = None) -> None:
+        self.params = params or DetectorParams()
+        self.name = name
+        self.meta = dict(meta or {})
+        self.count = 0
+        self.rejected: list[str] = []
+        self._reset(rest=None)
+
+    def _reset(self, rest: float | None) -> None:
+        p = self.params
+        self._t: deque[float] = deque()
+        self._phi: deque[float] = deque()
+        self._aux: dict[str, deque[float]] = {}
+        self._rest = rest
+        self._armed = False
+        self._in_decay = False
+        self._trigger = math.radians(p.trigger_deg)
+        self._t_cross = 0.0
+        self._sign = 0
+        self._ext = 0.0              # extremum of the current half cycle (signed, from rest)
+        self._amps: list[float] = []
+        self._i_cross: list[int] = []
+
+    @property
+    def state(self) -> str:
+        """'rest', 'armed' (heeled or pushed) or 'decay'."""
+        return 'decay' if self._in_decay else ('armed' if self._armed else 'rest')
+
+    def _trim(self) -> None:
+        """Keep pre_s of history while at rest."""
+        if self._armed or self._in_decay:
+            return
+        t_keep = self._t[-1] - self.params.pre_s
+        while len(self._t) > 2 and self._t[0] < t_keep:
+            self._t.popleft()
+            self._phi.popleft()
+            for d in self._aux.values():
+                d.popleft()
+
+    def feed(self, t_s: float, phi: float, aux: Mapping[str, float] | None = None
+             ) -> Trial | None:
+        """Add one sample (sensor time, s; roll, rad); returns a Trial when a decay closed.
+
+        Samples not after the previous one are ignored (duplicates, reordered messages).
+        """
+        if not (math.isfinite(t_s) and math.isfinite(phi)):
+            return None
+        if self._t and t_s <= self._t[-1]:
+            return None
+        aux = aux or {}
+        if not self._t:
+            self._aux = {k: deque() for k in aux}
+        elif set(aux) != set(self._aux):
+            # A channel came or went: keep only those present throughout.
+            for k in list(self._aux):
+                if k not in aux:
+                    del self._aux[k]
+        self._t.append(t_s)
+        self._phi.append(phi)
+        for k, d in self._aux.items():
+            d.append(float(aux[k]))
+        if self._rest is None:
+            self._rest = phi
+        x = phi - self._rest
+        if not self._armed and not self._in_decay:
+            if abs(x) > self._trigger:
+                self._armed = True
+                self._sign = 1 if x > 0 else -1
+            else:
+                # Slow rest tracking (time constant ~ 2 s at 100 Hz) while quiet.
+                self._rest += 0.005 * x
+                self._trim()
+            return None
+        if self._armed and not self._in_decay:
+            if self._sign * x < 0.0:            # crossed the rest level: let go
+                self._in_decay = True
+                self._t_cross = t_s
+                self._amps = [self._max_excursion()]
+                self._i_cross = [len(self._t) - 1]
+                self._sign = -self._sign
+                self._ext = x
+            return None
+        # In a decay: follow the half cycles.
+        band = max(0.05 * abs(self._amps[0]), math.radians(0.02))
+        if self._sign * x > self._sign * self._ext:
+            self._ext = x
+        if self._sign * x < -band:              # next half cycle begins
+            amp = abs(self._ext)
+            prev = self._amps[-1]
+            self._amps.append(amp)
+            self._i_cross.append(len(self._t) - 1)
+            self._sign = -self._sign
+            self._ext = x
+            if amp > 1.1 * prev and len(self._amps) > 2:
+                return self._close(end_index=self._i_cross[-2], why='re-excited')
+            limit = max(math.radians(self.params.end_amplitude_deg),
+                        self.params.end_fraction * self._amps[0])
+            if amp < limit:
+                return self._close(end_index=len(self._t) - 1, why='faded')
+        if t_s - self._t_cross > self.params.max_decay_s:
+            return self._close(end_index=len(self._t) - 1, why='timeout')
+        return None
+
+    def _max_excursion(self) -> float:
+        rest = self._rest if self._rest is not None else 0.0
+        return float(np.max(np.abs(np.asarray(self._phi) - rest)))
+
+    def flush(self) -> Trial | None:
+        """The stream stopped: close a decay in progress (if long enough)."""
+        if self._in_decay:
+            return self._close(end_index=len(self._t) - 1, why='stream ended')
+        return None
+
+    def _close(self, *, end_index: int, why: str) -> Trial | None:
+        t = np.asarray(self._t, dtype=np.float64)[: end_index + 1]
+        phi = np.asarray(self._phi, dtype=np.float64)[: end_index + 1]
+        aux = {k: np.asarray(d, dtype=np.float64)[: end_index + 1] for k, d in self._aux.items()}
+        rest = self._rest
+        # Keep what follows the end as the start of the next wait.
+        tail_t = list(self._t)[end_index + 1:]
+        tail_phi = list(self._phi)[end_index + 1:]
+        tail_aux = {k: list(d)[end_index + 1:] for k, d in self._aux.items()}
+        self._reset(rest=rest)
+        for i in range(len(tail_t)):
+            self._t.append(tail_t[i])
+            self._phi.append(tail_phi[i])
+        self._aux = {k: deque(v) for k, v in tail_aux.items()}
+        if t.size < 3 or t[-1] - self._t_cross_of(t, phi, rest) < self.params.min_decay_s:
+            self.rejected.append(f'decay shorter than min_decay_s ({why})')
+            return None
+        self.count += 1
+        meta = dict(self.meta)
+        meta.update({'source': f'{self.name}#{self.count}', 'format': 'live',
+                     'end': why})
+        raw = RawRecord(name=f'{self.name}#{self.count}', t_s=t, phi=phi, aux=aux, meta=meta)
+        dur = self.params.fit_duration_s or None
+        try:
+            trial = trial_from_raw(raw, duration_s=dur)
+        except RollIdError as err:
+            self.rejected.append(str(err))
+            return None
+        self._rest = trial.offset_rad if trial.meta.get('offset_method') != 'none' else rest
+        return trial
+
+    @staticmethod
+    def _t_cross_of(t: np.ndarray, phi: np.ndarray, rest: float | None) -> float:
+        """Time of the largest excursion (~ the release), for the min-duration check."""
+        r = 0.0 if rest is None else rest
+        return float(t[int(np.argmax(np.abs(phi - r)))])

@@ -1,0 +1,326 @@
+"""``identify`` node: identify every roll free decay seen on an MTi topic.
+
+Subscribes to ``imu/data`` (``sensor_msgs/Imu``, roll from the orientation; parameter
+``msg_type`` = ``imu``) or to an Xsens Euler topic (``geometry_msgs/Vector3Stamped``,
+degrees, x = roll; ``msg_type`` = ``euler``, e.g. ``topic:=filter/euler``), live or from a
+bag being replayed. A :class:`~amphib_rollid.live.DecayDetector` (pure) finds each release
+and the end of its decay in sensor time; the decay is then identified in a worker thread
+(so the executor keeps taking messages) and published as ``amphib_msgs/RollIdResult`` on
+``rollid/result``, with a one-line log summary.
+
+Parameters (all validated together, an invalid set is rejected atomically with a reason):
+``topic``, ``msg_type``, ``qos_depth`` (read-only), ``frame`` (ENU/NWU/NED), ``model``,
+``optimizer``, ``seed``, ``idle_timeout_s`` and the detector's fields (see
+:class:`~amphib_rollid.live.DetectorParams`).
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import asdict, dataclass, fields, replace
+import math
+import threading
+import time
+from typing import Any
+
+from geometry_msgs.msg import Vector3Stamped
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
+
+from amphib_msgs.msg import RollIdResult, RollSegment, RollTerm
+from amphib_rollid.errors import RollIdError
+from amphib_rollid.live import DETECTOR_RANGES, DecayDetector, DetectorParams
+from amphib_rollid.loaders import G_MPS2
+from amphib_rollid.summary import fit_trial, parse_terms, result_dict
+from amphib_rollid.trial import Trial
+
+
+@dataclass(frozen=True)
+class IdentifyParams:
+    """Everything the node is configured with (one ROS parameter per field).
+
+    Attributes
+    ----------
+    topic : str
+        Roll source topic, relative (default ``imu/data``, the MTi driver's; read-only).
+    msg_type : str
+        ``imu`` (sensor_msgs/Imu) or ``euler`` (Vector3Stamped, degrees) (read-only).
+    qos_depth : int
+        Subscription depth (default 1000: a replayed bag at 10x does not drop; 1 .. 100000,
+        read-only).
+    frame : str
+        Earth frame of the orientation, ENU (default, REP-103), NWU or NED.
+    model : str
+        Terms to identify (default ``paper``, eq. 10).
+    optimizer : str
+        ``fast`` (default: < 1 s per 30 s trial), ``ga`` or ``auto``.
+    seed : int
+        GA seed (default 0, 0 .. 2^31-1).
+    idle_timeout_s : float, s
+        Wall time without messages after which a decay in progress is closed (default 2,
+        0.1 .. 600): the bag or the sensor stopped.
+    detector : DetectorParams
+        Release / end-of-decay detection.
+    """
+
+    topic: str = 'imu/data'
+    msg_type: str = 'imu'
+    qos_depth: int = 1000
+    frame: str = 'ENU'
+    model: str = 'paper'
+    optimizer: str = 'fast'
+    seed: int = 0
+    idle_timeout_s: float = 2.0
+    detector: DetectorParams = DetectorParams()
+
+    def __post_init__(self) -> None:
+        if not self.topic or ' ' in self.topic:
+            raise ValueError(f'topic {self.topic!r} is not a topic name')
+        if self.msg_type not in ('imu', 'euler'):
+            raise ValueError(f"msg_type {self.msg_type!r}: use 'imu' or 'euler'")
+        if not 1 <= self.qos_depth <= 100000:
+            raise ValueError(f'qos_depth = {self.qos_depth} is outside 1 .. 100000')
+        if self.frame not in ('ENU', 'NWU', 'NED'):
+            raise ValueError(f"frame {self.frame!r}: use 'ENU', 'NWU' or 'NED'")
+        if self.optimizer not in ('fast', 'ga', 'auto'):
+            raise ValueError(f"optimizer {self.optimizer!r}: use 'fast', 'ga' or 'auto'")
+        if not 0 <= self.seed <= 2 ** 31 - 1:
+            raise ValueError(f'seed = {self.seed} is outside 0 .. 2^31-1')
+        if not 0.1 <= self.idle_timeout_s <= 600.0:
+            raise ValueError(f'idle_timeout_s = {self.idle_timeout_s} s is outside 0.1 .. 600 s')
+        try:
+            parse_terms(self.model)
+        except RollIdError as err:
+            raise ValueError(str(err)) from err
+
+    def with_changes(self, changes: dict[str, Any]) -> IdentifyParams:
+        """A validated copy with flat ROS-parameter changes (detector fields by name)."""
+        det = {k: v for k, v in changes.items() if k in DETECTOR_RANGES}
+        top = {k: v for k, v in changes.items() if k not in DETECTOR_RANGES}
+        unknown = [k for k in top if k not in {f.name for f in fields(self)} or k == 'detector']
+        if unknown:
+            raise ValueError(f'unknown parameter {", ".join(unknown)}')
+        detector = replace(self.detector, **{k: float(v) for k, v in det.items()})
+        return replace(self, detector=detector, **top)
+
+
+_READ_ONLY = ('topic', 'msg_type', 'qos_depth')
+_DESCRIPTIONS = {
+    'topic': 'roll source topic (relative)', 'msg_type': "'imu' (sensor_msgs/Imu) or "
+    "'euler' (geometry_msgs/Vector3Stamped, deg)", 'qos_depth': 'subscription depth',
+    'frame': 'earth frame of the orientation: ENU, NWU or NED',
+    'model': 'terms: linear (eq. 9), paper (eq. 10) or a comma list',
+    'optimizer': 'fast, ga or auto', 'seed': 'GA seed',
+    'idle_timeout_s': 's, close a decay when no message came for this long (wall time)',
+    'trigger_deg': 'deg, excursion from rest that arms the detector',
+    'end_amplitude_deg': 'deg, decay over below this half-cycle amplitude',
+    'end_fraction': '1, ... or below this fraction of the initial amplitude',
+    'max_decay_s': 's, longest decay followed', 'min_decay_s': 's, shorter ones are ignored',
+    'pre_s': 's, history kept before the excitation',
+    'fit_duration_s': 's, identify at most this long after the release (0 = all)',
+}
+
+
+class IdentifyNode(Node):
+    """Detect and identify roll free decays; publish ``rollid/result``."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('identify', **kwargs)
+        defaults = IdentifyParams()
+        flat: dict[str, Any] = {f.name: getattr(defaults, f.name) for f in fields(defaults)
+                                if f.name != 'detector'}
+        flat.update(asdict(defaults.detector))
+        for name, value in flat.items():
+            desc = ParameterDescriptor(description=_DESCRIPTIONS.get(name, name),
+                                       read_only=name in _READ_ONLY)
+            if name in DETECTOR_RANGES:
+                lo, hi, _ = DETECTOR_RANGES[name]
+                desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
+            elif name == 'idle_timeout_s':
+                desc.floating_point_range = [FloatingPointRange(from_value=0.1, to_value=600.0)]
+            elif name == 'qos_depth':
+                desc.integer_range = [IntegerRange(from_value=1, to_value=100000)]
+            elif name == 'seed':
+                desc.integer_range = [IntegerRange(from_value=0, to_value=2 ** 31 - 1)]
+            self.declare_parameter(name, value, desc)
+        try:
+            self._params = defaults.with_changes(
+                {n: self.get_parameter(n).value for n in flat})
+        except (TypeError, ValueError) as err:
+            raise SystemExit(f'identify: invalid parameters: {err}') from err
+        self.add_on_set_parameters_callback(self._on_set)
+        self.add_post_set_parameters_callback(self._post_set)
+        p = self._params
+        self._lock = threading.Lock()
+        self._detector = DecayDetector(p.detector, name=p.topic,
+                                       meta={'topic': p.topic, 'frame': p.frame})
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='rollid-fit')
+        self._pending: list[Future[None]] = []
+        self._last_msg_wall = time.monotonic()
+        self._pub = self.create_publisher(RollIdResult, 'rollid/result', 10)
+        qos = QoSProfile(depth=p.qos_depth, reliability=ReliabilityPolicy.RELIABLE)
+        if p.msg_type == 'imu':
+            self._sub = self.create_subscription(Imu, p.topic, self._on_imu, qos)
+        else:
+            self._sub = self.create_subscription(Vector3Stamped, p.topic, self._on_euler, qos)
+        self._timer = self.create_timer(0.5, self._on_idle)
+        self.get_logger().info(
+            f'identify: waiting for roll decays on {self.resolve_topic_name(p.topic)} '
+            f'({p.msg_type}, {p.frame}), model {p.model}, optimizer {p.optimizer}')
+
+    # -- parameters ------------------------------------------------------------------------
+    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        try:
+            self._params.with_changes({q.name: q.value for q in params})
+        except (TypeError, ValueError) as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def _post_set(self, params: list[Parameter]) -> None:
+        new = self._params.with_changes({q.name: q.value for q in params})
+        with self._lock:
+            self._params = new
+            self._detector.params = new.detector
+            self._detector.meta['frame'] = new.frame
+
+    # -- input -----------------------------------------------------------------------------
+    def _stamp_s(self, msg: Any) -> float:
+        st = msg.header.stamp
+        if st.sec == 0 and st.nanosec == 0:
+            return self.get_clock().now().nanoseconds * 1e-9
+        return float(st.sec) + 1e-9 * float(st.nanosec)
+
+    def _on_imu(self, msg: Imu) -> None:
+        q = msg.orientation
+        n = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+        if not n > 1e-9:
+            self.get_logger().warning(f'{self._params.topic}: zero quaternion, sample ignored',
+                                      throttle_duration_sec=10.0)
+            return
+        x, y, z, w = q.x / n, q.y / n, q.z / n, q.w / n
+        roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+        pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+        sgn = -1.0 if self._params.frame == 'NED' else 1.0    # FRD/NED -> REP-103
+        aux = {'phi_dot': msg.angular_velocity.x, 'pitch': sgn * pitch,
+               'yaw_rate': sgn * msg.angular_velocity.z,
+               'heave_acc': sgn * msg.linear_acceleration.z - G_MPS2}
+        self._feed(self._stamp_s(msg), roll, aux)
+
+    def _on_euler(self, msg: Vector3Stamped) -> None:
+        sgn = -1.0 if self._params.frame == 'NED' else 1.0
+        self._feed(self._stamp_s(msg), math.radians(msg.vector.x),
+                   {'pitch': sgn * math.radians(msg.vector.y)})
+
+    def _feed(self, t_s: float, roll: float, aux: dict[str, float]) -> None:
+        self._last_msg_wall = time.monotonic()
+        with self._lock:
+            trial = self._detector.feed(t_s, roll, aux)
+        if trial is not None:
+            self._submit(trial)
+
+    def _on_idle(self) -> None:
+        if time.monotonic() - self._last_msg_wall < self._params.idle_timeout_s:
+            return
+        with self._lock:
+            if self._detector.state != 'decay':
+                return
+            trial = self._detector.flush()
+            rejected = list(self._detector.rejected)
+            self._detector.rejected.clear()
+        for r in rejected:
+            self.get_logger().info(f'identify: decay ignored: {r}')
+        if trial is not None:
+            self._submit(trial)
+
+    # -- identification (worker thread) ----------------------------------------------------
+    def _submit(self, trial: Trial) -> None:
+        p = self._params
+        self.get_logger().info(
+            f'identify: decay {trial.name} released at {trial.t_release_s:.3f} s, '
+            f'{trial.duration_s:.1f} s ({trial.meta.get("end", "")}): identifying')
+        self._pending = [f for f in self._pending if not f.done()]
+        self._pending.append(self._pool.submit(self._identify, trial, p))
+
+    def _identify(self, trial: Trial, p: IdentifyParams) -> None:
+        try:
+            t0 = time.monotonic()
+            model = fit_trial(trial, p.model, optimizer=p.optimizer, seed=p.seed)
+            res = result_dict(model, trial, spec=p.model)
+            msg = self._to_msg(res, model)
+            self._pub.publish(msg)
+            m = res['metrics']
+            params = ', '.join(f'{k} {v:.4g}' for k, v in res['params'].items())
+            self.get_logger().info(
+                f'identify: {trial.name}: {params}; period {res["natural_period_s"] or 0:.3f} '
+                f's, NRMSE {100 * (m["nrmse"] or 0):.2f} %, {m["rmse_deg"] or 0:.3f} deg RMS '
+                f'({time.monotonic() - t0:.2f} s)')
+        except (RollIdError, ValueError, ArithmeticError, RuntimeError) as err:
+            self.get_logger().error(f'identify: {trial.name}: identification failed: {err}')
+
+    def _to_msg(self, res: dict[str, Any], model: Any) -> RollIdResult:
+        def f(v: Any) -> float:
+            return float('nan') if v is None else float(v)
+
+        msg = RollIdResult()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = 'imu_link'
+        msg.source = str(res['trial']['name'])
+        msg.terms = list(res['terms'])
+        msg.equation = str(res['equation'])
+        msg.optimizer = str(res['optimizer'])
+        owner = {pd.key: t.name for t in getattr(model, 'terms', ()) for pd in t.params}
+        for key, val in res['params'].items():
+            lo, hi = res['ci'].get(key) or [None, None]
+            msg.params.append(RollTerm(term=owner.get(key, ''), name=key,
+                                       unit=res['units'].get(key, ''), value=f(val),
+                                       ci_low=f(lo), ci_high=f(hi)))
+        tr = res['trial']
+        m = res['metrics']
+        msg.t_release = f(tr['t_release_s'])
+        msg.duration = f(tr['duration_s'])
+        msg.offset = f(tr['offset_rad'])
+        msg.natural_period = f(res['natural_period_s'])
+        msg.damping_ratio = f(res['damping_ratio'])
+        msg.nrmse = f(m.get('nrmse'))
+        msg.rmse_deg = f(m.get('rmse_deg'))
+        msg.rer_linear = f(m.get('rer_linear'))
+        msg.rer_model = f(m.get('rer_model'))
+        msg.aic = f(m.get('aic'))
+        msg.bic = f(m.get('bic'))
+        for s in res.get('segments', []) or []:
+            msg.segments.append(RollSegment(
+                t_start=f(s['t_start_s']), t_end=f(s['t_end_s']),
+                t_start_std=f(s['t_start_std_s']), n_over_ix=f(s['n_over_ix']),
+                n_over_ix_lin=f(s.get('n_over_ix_lin')), eta=f(s['eta']), nrmse=f(s['nrmse'])))
+        msg.warnings = [str(w) for w in res['warnings']]
+        return msg
+
+    def destroy_node(self) -> None:
+        """Let a running identification finish, then destroy the node."""
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of ``ros2 run amphib_rollid identify``."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = IdentifyNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
