@@ -63,7 +63,8 @@ class Cycles:
     t_zero: NDArray[np.float64]
 
 
-def cycles(t_s: NDArray[np.float64], x: NDArray[np.float64], band: float) -> Cycles:
+def cycles(t_s: NDArray[np.float64], x: NDArray[np.float64], band: float, *,
+           drop_incomplete: bool = True) -> Cycles:
     """Split an oscillation about 0 into half cycles with a hysteresis band.
 
     Parameters
@@ -75,6 +76,9 @@ def cycles(t_s: NDArray[np.float64], x: NDArray[np.float64], band: float) -> Cyc
     band : float
         Half-width of the hysteresis band (same unit as ``x``), >= 0: a new half cycle
         starts only when ``x`` leaves ``[-band, band]`` on the other side.
+    drop_incomplete : bool
+        Drop the last half cycle when its extremum is the last sample (the record ends
+        before the roll turned back, so it is no extremum).
 
     Returns
     -------
@@ -110,6 +114,9 @@ def cycles(t_s: NDArray[np.float64], x: NDArray[np.float64], band: float) -> Cyc
             xa, xb = x[j - 1], x[j]
             frac = xa / (xa - xb) if xa != xb else 0.0
             t_zero.append(float(t_s[j - 1] + frac * (t_s[j] - t_s[j - 1])))
+    if drop_incomplete and len(idx) > 1 and idx[-1] >= x.size - 1:
+        idx.pop()
+        t_zero.pop()
     ii = np.asarray(idx, dtype=np.int64)
     return Cycles(ii, x[ii].astype(np.float64), np.asarray(t_zero, dtype=np.float64))
 

@@ -762,7 +762,7 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
     if a0 <= max(10.0 * sigma, np.radians(0.05)):
         raise RollIdError(f'{src}: no decay: roll at the release ({np.degrees(a0):.3f} deg) is '
                           'not above the noise (was the model released?)')
-    c = cycles(tw, x, band=max(3.0 * sigma, 0.02 * a0))
+    c = cycles(tw, x, band=max(3.0 * sigma, 0.02 * a0), drop_incomplete=False)
     if c.idx.size < 3:
         if c.idx.size and (c.idx[-1] >= x.size - 2 or abs(x[-1]) > 0.3 * a0):
             raise RollIdError(f'{src}: too short: the record ends {tw[-1] - tw[0]:.2f} s after '

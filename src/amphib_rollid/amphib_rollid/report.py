@@ -145,7 +145,6 @@ def plot_periods(ax: Axes, trial: Trial, series: Mapping[str, NDArray[np.float64
         ax.plot(np.degrees(am), per, label=name, **st)
     ax.set_xlabel('amplitude (deg)')
     ax.set_ylabel('period (s)')
-    ax.set_xlim(left=0.0)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=9)
 
