@@ -1,0 +1,275 @@
+"""Tests of the ``rollid`` CLI, run as the installed executable (what ``ros2 run`` execs).
+
+Bad input of every class must give one line on stderr and exit status 1, never a
+traceback; fits are checked against a truth model written here (linear + quadratic damped
+roll oscillator integrated by scipy) that the identifier never sees.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import numpy as np
+from numpy.typing import NDArray
+import pytest
+from scipy.integrate import solve_ivp
+
+ROOT = Path(__file__).resolve().parents[3]
+ROLLID = ROOT / 'install' / 'amphib_rollid' / 'lib' / 'amphib_rollid' / 'rollid'
+KVLCC2 = Path('/work/shared/data/kvlcc2-roll-decay/model_test_21337.csv')
+
+
+def rollid(*args: str | Path, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
+    if not ROLLID.exists():
+        pytest.fail(f'{ROLLID} not found: run scripts/setup.sh (colcon build)')
+    env = dict(os.environ, MPLBACKEND='Agg', PYTHONUNBUFFERED='1')
+    return subprocess.run([str(ROLLID), *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+def assert_one_line_error(proc: subprocess.CompletedProcess[str], *, verb: str = 'fit',
+                          match: str = '') -> str:
+    assert proc.returncode == 1, (proc.returncode, proc.stderr)
+    assert 'Traceback' not in proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith(f'rollid {verb}: '), lines[0]
+    assert match in lines[0], lines[0]
+    return lines[0]
+
+
+def truth_decay(*, n_s: float = 0.05, d: float = 0.4, k: float = 20.0, phi0_deg: float = 6.0,
+                hold_s: float = 2.0, dur_s: float = 20.0, noise_deg: float = 0.02,
+                seed: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Held at phi0 for hold_s, released: phi'' = -2n phi' - d|phi'|phi' - k phi (+ noise)."""
+    t = np.arange(0.0, hold_s + dur_s, 0.01)
+    free = t >= hold_s
+    sol = solve_ivp(lambda _t, y: [y[1], -2 * n_s * y[1] - d * abs(y[1]) * y[1] - k * y[0]],
+                    (t[free][0], t[-1]), [math.radians(phi0_deg), 0.0], t_eval=t[free],
+                    rtol=1e-10, atol=1e-12)
+    phi = np.full(t.size, math.radians(phi0_deg))
+    phi[free] = sol.y[0]
+    rng = np.random.default_rng(seed)
+    return t, phi + rng.normal(0.0, math.radians(noise_deg), t.size)
+
+
+def write_csv(path: Path, t: NDArray[np.float64], phi_deg: NDArray[np.float64]) -> Path:
+    path.write_text('time,roll_deg\n' + ''.join(f'{float(a)!r},{float(b)!r}\n'
+                                             for a, b in zip(t, phi_deg)))
+    return path
+
+
+@pytest.fixture(scope='module')
+def decay_csv(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    t, phi = truth_decay()
+    return write_csv(tmp_path_factory.mktemp('cli') / 'decay.csv', t, np.degrees(phi))
+
+
+def test_no_verb_prints_help_and_bad_option_is_argparse_2() -> None:
+    proc = rollid()
+    assert proc.returncode == 0 and 'fit' in proc.stdout and 'schemes' in proc.stdout
+    proc = rollid('fit', '--no-such-option', 'x.csv')
+    assert proc.returncode == 2 and 'Traceback' not in proc.stderr
+
+
+def test_fit_recovers_truth_and_writes_json(decay_csv: Path, tmp_path: Path) -> None:
+    out = tmp_path / 'fit.json'
+    proc = rollid('fit', decay_csv, '--model', 'linear_damping,quadratic_damping',
+                  '--optimizer', 'fast', '--json', out)
+    assert proc.returncode == 0, proc.stderr
+    for word in ('equation', 'N/Ix', 'k/Ix', 'd/Ix', 'NRMSE', 'period', 'damping ratio', 'BIC'):
+        assert word in proc.stdout
+    res = json.loads(out.read_text())
+    assert sorted(res['terms']) == ['linear_damping', 'linear_restoring', 'quadratic_damping']
+    p = res['params']
+    assert p['N/Ix'] == pytest.approx(0.05, rel=0.02)
+    assert p['k/Ix'] == pytest.approx(20.0, rel=0.02)
+    assert p['d/Ix'] == pytest.approx(0.4, rel=0.10)
+    for key in ('N/Ix', 'k/Ix', 'd/Ix'):
+        lo, hi = res['ci'][key]
+        assert lo <= p[key] <= hi
+    for key in ('nrmse', 'rmse_deg', 'aic', 'bic'):
+        assert isinstance(res['metrics'][key], float)
+    # Free-run RMS error close to the 0.02 deg sensor noise.
+    assert res['metrics']['rmse_deg'] < 1.2 * 0.02
+    assert res['trial']['t_release_s'] == pytest.approx(2.0, abs=0.011)
+    assert res['natural_period_s'] == pytest.approx(2 * math.pi / math.sqrt(20.0), rel=0.01)
+
+
+def test_fit_json_to_stdout_and_paper_model(decay_csv: Path) -> None:
+    proc = rollid('fit', decay_csv, '--model', 'paper', '--optimizer', 'fast', '--json', '-')
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads(proc.stdout)               # the summary went to stderr
+    assert set(res['params']) >= {'N/Ix', 'd/Ix', 'e/Ix', 'k/Ix', 'p/Ix'}
+    assert 'equation' in proc.stderr
+
+
+def test_fit_same_seed_same_result(decay_csv: Path) -> None:
+    a = rollid('fit', decay_csv, '--model', 'linear', '--optimizer', 'ga', '--seed', '3',
+               '--json', '-')
+    b = rollid('fit', decay_csv, '--model', 'linear', '--optimizer', 'ga', '--seed', '3',
+               '--json', '-')
+    assert a.returncode == 0 and b.returncode == 0
+    assert json.loads(a.stdout)['params'] == json.loads(b.stdout)['params']
+
+
+def test_schemes_table_json_and_plot(tmp_path: Path) -> None:
+    files = []
+    for name, k in (('a', 30.0), ('b', 20.0), ('c', 12.0)):
+        t, phi = truth_decay(k=k, seed=ord(name))
+        files.append(write_csv(tmp_path / f'scheme_{name}.csv', t, np.degrees(phi)))
+    out = tmp_path / 'schemes.json'
+    proc = rollid('schemes', *files, '--optimizer', 'fast', '--json', out,
+                  '--report', tmp_path / 'rep')
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(out.read_text())
+    rows = {r['scheme']: r for r in doc['schemes']}
+    assert set(rows) == {'a', 'b', 'c'}
+    for name, k in (('a', 30.0), ('b', 20.0), ('c', 12.0)):
+        assert rows[name]['k/Ix'] == pytest.approx(k, rel=0.03)
+        assert rows[name]['eta'] == pytest.approx(rows[name]['N/Ix'] / rows[name]['(N/Ix)_lin'])
+        assert rows[name]['period_s'] == pytest.approx(2 * math.pi / math.sqrt(k), rel=0.02)
+    # Quadratic damping in the truth: the linear equation's N/Ix takes it in, so eta < 1.
+    assert all(r['eta'] < 1.0 for r in rows.values())
+    assert Path(doc['plot']).stat().st_size > 10_000
+    assert (tmp_path / 'rep' / 'index.html').exists()
+    for name in ('a', 'b', 'c'):
+        assert any(line.startswith(name) for line in proc.stdout.splitlines())
+
+
+def test_schemes_requires_json(decay_csv: Path) -> None:
+    proc = rollid('schemes', decay_csv)
+    assert proc.returncode == 2 and 'Traceback' not in proc.stderr
+
+
+# -- bad input: one line, status 1 ---------------------------------------------------------
+
+
+def _bag_with_string_topic(path: Path) -> Path:
+    sys.path.insert(0, str(ROOT / 'src' / 'amphib_dynamics'))
+    from amphib_dynamics.mcap_bag import BagWriter
+
+    with BagWriter(path) as bag:
+        bag.add_topic('/imu/data', 'std_msgs/msg/String')
+        bag.write_msg('/imu/data', {'data': 'x'}, 1)
+    return path
+
+
+def _imu_bag(path: Path, t: NDArray[np.float64], phi: NDArray[np.float64]) -> Path:
+    sys.path.insert(0, str(ROOT / 'src' / 'amphib_dynamics'))
+    from amphib_dynamics.mcap_bag import BagWriter
+
+    with BagWriter(path) as bag:
+        bag.add_topic('/imu/data', 'sensor_msgs/msg/Imu')
+        for ti, p in zip(t, phi):
+            ns = int(round((1000.0 + ti) * 1e9))
+            bag.write_msg('/imu/data', {
+                'header': {'stamp': {'sec': ns // 10**9, 'nanosec': ns % 10**9}},
+                'orientation': {'x': math.sin(p / 2), 'y': 0.0, 'z': 0.0,
+                                'w': math.cos(p / 2)}}, ns)
+    return path
+
+
+@pytest.mark.parametrize('case', ['no_roll', 'wrong_type', 'too_short', 'no_decay', 'nan_gap',
+                                  'non_monotonic', 'truncated', 'unknown', 'missing',
+                                  'no_units'])
+def test_bad_input_one_line(case: str, tmp_path: Path) -> None:
+    t, phi = truth_decay(dur_s=8.0)
+    deg = np.degrees(phi)
+    args: list[str | Path] = []
+    if case == 'no_roll':
+        f = tmp_path / 'x.csv'
+        f.write_text('time,yaw_deg\n' + ''.join(f'{a},{b}\n' for a, b in zip(t, deg)))
+        match = 'no roll column'
+    elif case == 'wrong_type':
+        f = _bag_with_string_topic(tmp_path / 's.mcap')
+        args = ['--topic', '/imu/data']
+        match = 'not a roll source'
+    elif case == 'too_short':
+        f = write_csv(tmp_path / 's.csv', t[:15], deg[:15])
+        match = 'too short'
+    elif case == 'no_decay':
+        f = write_csv(tmp_path / 'n.csv', t, 0.01 * np.sin(t))
+        match = 'no decay'
+    elif case == 'nan_gap':
+        deg[400:420] = np.nan
+        f = write_csv(tmp_path / 'g.csv', t, deg)
+        match = 'NaN gap'
+    elif case == 'non_monotonic':
+        t2 = t.copy()
+        t2[300] = t2[100]
+        f = write_csv(tmp_path / 'm.csv', t2, deg)
+        match = 'not strictly increasing'
+    elif case == 'truncated':
+        full = _imu_bag(tmp_path / 'full.mcap', t, phi)
+        f = tmp_path / 'cut.mcap'
+        f.write_bytes(full.read_bytes()[: full.stat().st_size // 2])
+        match = 'cut.mcap'
+    elif case == 'unknown':
+        f = tmp_path / 'b.bin'
+        f.write_bytes(bytes(range(256)) * 8)
+        match = 'unknown format'
+    elif case == 'missing':
+        f = tmp_path / 'nope.csv'
+        match = 'no such file'
+    else:
+        f = tmp_path / 'u.csv'
+        f.write_text('time,phi\n' + ''.join(f'{a},{b}\n' for a, b in zip(t, phi)))
+        match = '--units'
+    assert_one_line_error(rollid('fit', f, *args), match=match)
+
+
+def test_bad_options_one_line(decay_csv: Path) -> None:
+    assert_one_line_error(rollid('fit', decay_csv, '--model', 'no_such_term'),
+                          match='no_such_term')
+    assert_one_line_error(rollid('fit', decay_csv, '--segments', 'many'), match='--segments')
+    assert_one_line_error(rollid('fit', decay_csv, '--start', '5', '--end', '3'),
+                          match='must be after')
+    assert_one_line_error(rollid('fit', decay_csv, '--frame', 'ned', '--units', 'furlong'),
+                          match='--units')
+
+
+def test_ctrl_c_is_130_and_oserror_is_one_line(monkeypatch: pytest.MonkeyPatch,
+                                               decay_csv: Path, tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    from amphib_rollid import cli
+    from amphib_rollid.cli.fit import FitVerb
+
+    def interrupted(self: FitVerb, *, args: object) -> int:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(FitVerb, 'main', interrupted)
+    assert cli.main(['fit', str(decay_csv)]) == 130
+    assert 'Traceback' not in capsys.readouterr().err
+    monkeypatch.undo()
+    blocker = tmp_path / 'file'
+    blocker.write_text('')
+    rc = cli.main(['fit', str(decay_csv), '--model', 'linear', '--optimizer', 'fast',
+                   '--json', str(blocker / 'sub' / 'out.json')])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and len(err) == 1 and err[0].startswith('rollid fit: ')
+
+
+# -- the real KVLCC2 record ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize('model,limit', [('linear', 0.0095), ('paper', 0.0081)])
+def test_kvlcc2_30s_after_release(model: str, limit: float, tmp_path: Path) -> None:
+    """Issue 5: NRMSE <= 0.95 % (eq. 9) and <= 0.81 % (eq. 10), damping coefficients >= 0."""
+    if not KVLCC2.exists():
+        pytest.skip('KVLCC2 data set not found')
+    out = tmp_path / f'{model}.json'
+    proc = rollid('fit', KVLCC2, '--model', model, '--duration', '30', '--json', out)
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads(out.read_text())
+    assert res['trial']['window_s'][1] == pytest.approx(30.0, abs=0.011)
+    assert res['metrics']['nrmse'] <= limit
+    for key in ('N/Ix', 'd/Ix', 'e/Ix'):
+        if key in res['params']:
+            assert res['params'][key] >= 0.0
+    assert res['natural_period_s'] == pytest.approx(2.54, abs=0.05)   # measured: 2.53-2.55 s
