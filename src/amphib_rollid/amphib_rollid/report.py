@@ -156,7 +156,7 @@ def plot_segments(fig: Figure, trial: Trial, segments: Sequence[Any]) -> None:
     colours = ['tab:orange', 'tab:green', 'tab:purple', 'tab:cyan', 'tab:olive', 'tab:pink']
     for i, s in enumerate(segments):
         c = colours[i % len(colours)]
-        ax.axvspan(s.t_start_s, s.t_end_s, color=c, alpha=0.15)
+        ax.axvspan(s.t_start_s, s.t_end_s, color=c, alpha=0.08)
         model = getattr(s, 'model', None)
         if model is not None:
             try:
@@ -166,9 +166,9 @@ def plot_segments(fig: Figure, trial: Trial, segments: Sequence[Any]) -> None:
             except (ValueError, RuntimeError, ArithmeticError) as err:
                 ax.text(s.t_start_s, 0, f'stage {i + 1}: {err}', fontsize=7)
         if i > 0 and getattr(s, 't_start_std_s', None):
-            ax.axvline(s.t_start_s, color=c, lw=1)
+            ax.axvline(s.t_start_s, color='0.2', lw=1, ls='--')
             ax.axvspan(s.t_start_s - s.t_start_std_s, s.t_start_s + s.t_start_std_s,
-                       color=c, alpha=0.3)
+                       color='0.5', alpha=0.25, label='boundary ± 1 std' if i == 1 else None)
         ax2.bar(0.5 * (s.t_start_s + s.t_end_s), s.eta, width=0.9 * (s.t_end_s - s.t_start_s),
                 color=c, alpha=0.7)
         ax2.text(0.5 * (s.t_start_s + s.t_end_s), s.eta, f'{s.eta:.3g}', ha='center',
@@ -176,6 +176,9 @@ def plot_segments(fig: Figure, trial: Trial, segments: Sequence[Any]) -> None:
     ax.set_ylabel('roll (deg)')
     ax.grid(alpha=0.3)
     ax.legend(loc='upper right', fontsize=8)
+    etas = [float(s.eta) for s in segments if s.eta is not None and math.isfinite(s.eta)]
+    if etas:
+        ax2.set_ylim(min(0.0, min(etas) * 1.25), max(etas) * 1.25 if max(etas) > 0 else 1.0)
     ax2.axhline(1.0, color='0.5', lw=0.7)
     ax2.set_ylabel('eta = N/Ix / (N/Ix)_lin')
     ax2.set_xlabel('time since release (s)')

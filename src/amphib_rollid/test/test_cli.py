@@ -273,3 +273,49 @@ def test_kvlcc2_30s_after_release(model: str, limit: float, tmp_path: Path) -> N
         if key in res['params']:
             assert res['params'][key] >= 0.0
     assert res['natural_period_s'] == pytest.approx(2.54, abs=0.05)   # measured: 2.53-2.55 s
+
+
+# -- end to end: the virtual tank test's MCAP -> rollid fit ---------------------------------
+
+TANK_TEST = ROOT / 'install' / 'amphib_dynamics' / 'lib' / 'amphib_dynamics' / 'tank_test'
+
+
+@pytest.mark.parametrize('scheme,side,heel,fmt', [('c', 'right', 5.0, 'mcap'),
+                                                   ('a', 'left', 3.0, 'mt')])
+def test_tank_test_end_to_end(scheme: str, side: str, heel: float, fmt: str,
+                              tmp_path: Path) -> None:
+    """tank_test executable -> file -> rollid fit --json: N/Ix and k/Ix within 2 %.
+
+    The truth is the tank's physical model (linear truth: GM restoring, linear damping),
+    taken from its Python API, never from the file. The tank's damping moment is
+    ``-n_lin phi_dot`` while eq. (9) writes ``2 N phi_dot``, so the eq. (9) coefficient is
+    ``N/Ix = zeta sqrt(k/Ix)`` with the tank's damping ratio ``zeta = n_lin / (2 sqrt(k I))``.
+    """
+    if not TANK_TEST.exists():
+        pytest.skip(f'{TANK_TEST} not built (dyn-roll not merged)')
+    sys.path.insert(0, str(ROOT / 'src' / 'amphib_dynamics'))
+    from amphib_dynamics.tank import TankTestConfig, parse_effects, run_tank_test
+
+    bag = tmp_path / 'tank.mcap'
+    export = tmp_path / 'tank.txt'
+    gen = subprocess.run([str(TANK_TEST), '--scheme', scheme, '--side', side, '--heel-deg',
+                          str(heel), '--duration', '12', '--noise-deg', '0.02', '--seed', '11',
+                          '--effect', 'linear', '--out', str(bag), '--mt-export', str(export)],
+                         capture_output=True, text=True, timeout=120)
+    assert gen.returncode == 0, gen.stderr
+    truth = run_tank_test(TankTestConfig(scheme=scheme, side=side, heel0_deg=heel,
+                                         effects=parse_effects(['linear']))).truth
+    k_true = truth['k_ix']
+    n_true = truth['damping_ratio'] * math.sqrt(k_true)            # eq. (9)'s N/Ix
+    out = tmp_path / 'fit.json'
+    proc = rollid('fit', bag if fmt == 'mcap' else export, '--model', 'linear', '--json', out)
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads(out.read_text())
+    assert res['params']['k/Ix'] == pytest.approx(k_true, rel=0.02)
+    assert res['params']['N/Ix'] == pytest.approx(n_true, rel=0.02)
+    assert res['metrics']['rmse_deg'] < 1.2 * 0.02 * 1.5     # noise 0.02 deg (+ quantising)
+    if fmt == 'mcap':
+        assert res['trial']['scheme'] == scheme
+        assert res['trial']['t_release_s'] - 1_767_225_600.0 == pytest.approx(
+            truth['t_release_s'], abs=0.021)
+    assert res['trial']['amplitude_deg'] == pytest.approx(heel, abs=0.1)

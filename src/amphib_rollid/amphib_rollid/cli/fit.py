@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import inspect
 import sys
 from typing import Any
 
@@ -19,15 +18,15 @@ from amphib_rollid.summary import fit_trial, parse_terms, result_dict, summary_l
 from amphib_rollid.trial import Trial
 
 
-def run_segments(trial: Trial, terms: Any, k: str | int, seed: int) -> list[Any]:
-    """Segmented identification (sec. 4.3) through rollid-core's ``identify_segments``."""
+def run_segments(trial: Trial, k: str | int, optimizer: str, seed: int) -> list[Any]:
+    """Segmented identification (sec. 4.3): rollid-core's ``identify_segments``.
+
+    Each stage is fitted with the stage library of ``segments`` (eq. 9 as in the paper's
+    Fig. 8, so that eta = (N/Ix) / (N/Ix)_lin compares like with like).
+    """
     from amphib_rollid.segments import identify_segments
 
-    kwargs: dict[str, Any] = {'k': k}
-    params = inspect.signature(identify_segments).parameters
-    if 'seed' in params:
-        kwargs['seed'] = seed
-    return list(identify_segments(trial, terms, **kwargs))
+    return list(identify_segments(trial, None, k=k, optimizer=optimizer, seed=seed))
 
 
 class FitVerb:
@@ -52,7 +51,8 @@ class FitVerb:
         k = segments_k(args.segments)
         trial = load_args(args, args.trial)
         model = fit_trial(trial, terms, optimizer=args.optimizer, seed=args.seed)
-        segments = run_segments(trial, terms, k, args.seed) if k is not None else None
+        segments = (run_segments(trial, k, args.optimizer, args.seed) if k is not None
+                    else None)
         res = result_dict(model, trial, spec=args.model, segments=segments)
         out = sys.stderr if args.json == '-' else sys.stdout
         print('\n'.join(summary_lines(res)), file=out)
