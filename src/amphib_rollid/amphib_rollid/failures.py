@@ -269,11 +269,11 @@ def _xcorr(a: Array, b: Array, max_lag: int) -> tuple[Array, Array]:
     den = float(np.sqrt(np.dot(a, a) * np.dot(b, b)))
     lags = np.arange(-max_lag, max_lag + 1)
     if den <= 0.0:
-        return lags, np.zeros(lags.size)
+        return lags.astype(float), np.zeros(lags.size)
     nfft = 1 << int(math.ceil(math.log2(2 * n)))
     cc = np.fft.irfft(np.fft.rfft(a, nfft) * np.conj(np.fft.rfft(b, nfft)), nfft)
     vals = np.array([cc[lag] if lag >= 0 else cc[nfft + lag] for lag in lags])
-    return lags, vals / den
+    return lags.astype(float), vals / den
 
 
 # ------------------------------------------------------------------------------------
@@ -508,20 +508,21 @@ def localise(t_s: Array, phi: Array, phi_model: Array, *,
     # --- auxiliary channels ------------------------------------------------------------
     aux_d: dict[str, Any] = {}
     max_lag = int(max(1, min(round(period / dt), t.size // 4)))
-    for k, a in (aux or {}).items():
-        a = np.asarray(a, dtype=float)
-        if k == 'phi_dot' or a.size != e.size or not np.all(np.isfinite(a)) or \
-                float(np.std(a)) == 0.0:
+    for ch, raw in (aux or {}).items():
+        ch_a = np.asarray(raw, dtype=float)
+        if ch == 'phi_dot' or ch_a.size != e.size or not np.all(np.isfinite(ch_a)) or \
+                float(np.std(ch_a)) == 0.0:
             continue
         # Significance of the largest cross-correlation: regress the residual on the lagged
         # channel; the regression's own residual gives the effective sample size (Bartlett,
         # see effective_n), so two smooth but unrelated series do not pass, while a residual
         # driven by the channel leaves white noise and full n. Bonferroni over the 2L+1
         # lags searched. band = the |r| that would be significant.
-        lags, cc = _xcorr(e, a, max_lag)
+        lags, cc = _xcorr(e, ch_a, max_lag)
         i = int(np.argmax(np.abs(cc)))
         lag = int(lags[i])
-        ee, aa = (e[lag:], a[:a.size - lag]) if lag >= 0 else (e[:lag], a[-lag:])
+        ee, aa = (e[lag:], ch_a[:ch_a.size - lag]) if lag >= 0 else \
+            (e[:lag], ch_a[-lag:])
         aa = aa - float(np.mean(aa))
         ee = ee - float(np.mean(ee))
         beta = float(np.dot(aa, ee) / max(float(np.dot(aa, aa)), 1e-300))
@@ -530,7 +531,7 @@ def localise(t_s: Array, phi: Array, phi_model: Array, *,
         dof = max(n_eff - 2.0, 1.0)
         fc = float(stats.f.isf(alpha, 1, dof))
         bnd = math.sqrt(fc / (fc + dof))
-        aux_d[k] = {'max_abs_r': float(abs(cc[i])), 'r': float(cc[i]),
+        aux_d[ch] = {'max_abs_r': float(abs(cc[i])), 'r': float(cc[i]),
                     'lag_s': float(lag * dt), 'band': bnd, 'n_eff': n_eff,
                     'significant': bool(abs(cc[i]) > bnd)}
 
