@@ -1,0 +1,744 @@
+"""Learn which physical effect is missing from a roll model (issue 6, step 3).
+
+:func:`diagnose` fits the current (baseline) model to a trial, localises its misfit
+(:mod:`amphib_rollid.failures`), then tries every effect of the library in turn: adds it,
+refits the enlarged model by output error (warm-started at the baseline optimum, with a
+global multi-start over the coefficients the model is not linear in: forcing frequency and
+decay, breakpoint angle, memory time constants), and scores it:
+
+- ``delta_bic``: BIC of the enlarged model minus the baseline's, computed with the
+  effective sample size ``n_eff`` of the enlarged model's residual (Bartlett; free-run
+  residuals of a model that still misses something are coherent over many samples, so raw-n
+  criteria would over-reward any extra term);
+- ``error_fall``: relative drop of the NRMSE, ``1 - nrmse_1 / nrmse_0``;
+- ``p_value`` of the nested F test on ``n_eff`` (:func:`amphib_rollid.stats.nested_test`),
+  and ``significant`` when ``p < alpha / m`` (Bonferroni over the ``m`` candidates, so that
+  the family-wise false-alarm rate of a diagnosis stays <= ``alpha``) **and** ``delta_bic
+  < 0``. The BIC condition also guards the candidates whose search over a frequency grid
+  makes the F test's nominal level optimistic (Davies' problem);
+- ``misfit_gone``: whether the localised misfit went away: the residual of the enlarged
+  model is within ``explained_ratio`` of the noise floor, or white (Ljung-Box p >= 0.01).
+
+Candidates are ranked by ``delta_bic`` (best first). The **verdict** names the best
+significant candidate as the missing effect when it removes the misfit or most of it
+(error fall >= 50 %); ``unexplained`` is true when structure remains after it (or after
+the baseline when nothing is significant): an RMS error above ``explained_ratio`` times the
+noise floor together with a non-white residual. Then the summary says so plainly and a
+candidate that only nibbles at the misfit is not named.
+
+The noise floor is the sensor noise, estimated from the residual's high-frequency content
+(:func:`amphib_rollid.failures.noise_sigma`: a second difference removes any smooth misfit).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+import logging
+import math
+import multiprocessing
+import os
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import lsq_linear
+from scipy.signal import lfilter
+
+from amphib_rollid import failures as fl
+from amphib_rollid import stats
+from amphib_rollid.fast import FastConfig, derivatives, output_error
+from amphib_rollid.model import RollDecayModel
+from amphib_rollid.simulate import Problem
+from amphib_rollid.terms import (
+    Coupling,
+    RadiationMemory,
+    RestoringBreakpoint,
+    Term,
+    TermLibrary,
+    WaveExcitation,
+    terms_from_spec,
+)
+
+Array = NDArray[np.float64]
+_log = logging.getLogger(__name__)
+
+__all__ = ['LIBRARY', 'DiagnoseConfig', 'Candidate', 'Diagnosis', 'diagnose', 'EFFECT_WORDS',
+           'FittedModel', 'fit_added', 'candidate_specs']
+
+#: The effects tried by default (issue 6); 'coupling' expands to one candidate per measured
+#: auxiliary channel (pitch, yaw_rate, heave_acc).
+LIBRARY: tuple[str, ...] = (
+    'quadratic_damping', 'cubic_damping', 'quadratic_restoring', 'cubic_restoring',
+    'coulomb_friction', 'restoring_breakpoint', 'wave_excitation', 'radiation_memory',
+    'roll_offset', 'coupling')
+
+#: Aux channels a coupling candidate may use.
+COUPLING_CHANNELS: tuple[str, ...] = ('pitch', 'yaw_rate', 'heave_acc')
+
+#: Test-engineer words for each effect: (what the residual shows, what is missing).
+EFFECT_WORDS: Mapping[str, tuple[str, str]] = {
+    'quadratic_damping': ('grows with |phi_dot|phi_dot', 'eddy (quadratic) damping'),
+    'cubic_damping': ('grows with phi_dot^3', 'cubic damping'),
+    'quadratic_restoring': ('grows with phi|phi|', 'a restoring moment that changes with '
+                            'heel (phi|phi|)'),
+    'cubic_restoring': ('grows with phi^3', 'a nonlinear righting arm (GZ ~ phi^3)'),
+    'coulomb_friction': ('follows sign(phi_dot)', 'dry (Coulomb) friction, e.g. a tether '
+                         'or guide'),
+    'restoring_breakpoint': ('changes beyond a heel angle', 'a stiffness change at a heel '
+                             'angle (side body leaving the water)'),
+    'wave_excitation': ('oscillates at a frequency of its own', 'an external harmonic '
+                        'moment (tank waves)'),
+    'radiation_memory': ('depends on the past roll rate', 'memory damping (the radiated '
+                         'wave reflected between side body and hull)'),
+    'roll_offset': ('has a constant part', 'a roll offset (heel at rest or sensor bias)'),
+    'coupling': ('follows another measured motion', 'coupling to another degree of '
+                 'freedom'),
+}
+
+
+@dataclass(frozen=True)
+class DiagnoseConfig:
+    """Settings of :func:`diagnose`.
+
+    Parameters
+    ----------
+    alpha : float
+        Family-wise false-alarm level over the library (default 0.05), (0, 0.5].
+    explained_ratio : float
+        A residual RMS within this factor of the noise floor counts as explained (default
+        1.3; the issue's target is 1.2x after adding the right effect), >= 1.
+    whiteness_p : float
+        Ljung-Box p below which a residual counts as not white (default 0.01), (0, 0.5].
+    max_nfev : int
+        Output-error evaluations per multi-start refinement (default 30; a third of it
+        for single-start candidates), >= 10.
+    refine : int
+        Starts refined per candidate with a multi-start (default 2), >= 1.
+    workers : int
+        Processes over candidates (default 2; 1 = in process), 1..16.
+    library : tuple of str
+        Effects to try (default :data:`LIBRARY`; user terms by spec, e.g. 'file.py:Name').
+    """
+
+    alpha: float = 0.05
+    explained_ratio: float = 1.3
+    whiteness_p: float = 0.01
+    max_nfev: int = 30
+    refine: int = 2
+    workers: int = 2
+    library: tuple[str, ...] = LIBRARY
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.alpha <= 0.5:
+            raise ValueError(f'DiagnoseConfig.alpha must be in (0, 0.5], got {self.alpha}')
+        if not self.explained_ratio >= 1.0:
+            raise ValueError(f'DiagnoseConfig.explained_ratio must be >= 1, '
+                             f'got {self.explained_ratio}')
+        if not 0.0 < self.whiteness_p <= 0.5:
+            raise ValueError(f'DiagnoseConfig.whiteness_p must be in (0, 0.5], '
+                             f'got {self.whiteness_p}')
+        if self.max_nfev < 10:
+            raise ValueError(f'DiagnoseConfig.max_nfev must be >= 10, got {self.max_nfev}')
+        if self.refine < 1:
+            raise ValueError(f'DiagnoseConfig.refine must be >= 1, got {self.refine}')
+        if not 1 <= self.workers <= 16:
+            raise ValueError(f'DiagnoseConfig.workers must be in 1..16, got {self.workers}')
+
+
+# ------------------------------------------------------------------------------------
+# a fitted model (baseline or candidate), light-weight
+# ------------------------------------------------------------------------------------
+@dataclass
+class FittedModel:
+    """A term library at fitted coefficients on one record (what a candidate refit gives).
+
+    Quacks like a fitted :class:`~amphib_rollid.model.RollDecayModel` where the diagnosis
+    needs it (``terms``, ``params_``, ``x0_``, ``predict``), without its intervals.
+    """
+
+    terms: TermLibrary
+    theta_: Array
+    sse: float
+    n: int
+    n_eff: float
+    residual_: Array
+    nrmse: float
+    prob: Problem | None = field(default=None, repr=False)
+    rec: Any = field(default=None, repr=False)
+
+    @property
+    def params_(self) -> dict[str, float]:
+        return {k: float(v) for k, v in zip(self.terms.keys, self.theta_)}
+
+    @property
+    def x0_(self) -> tuple[float, float]:
+        nc = self.terms.n_params
+        return float(self.theta_[nc]), float(self.theta_[nc + 1])
+
+    @property
+    def k(self) -> int:
+        """Coefficients + 2 initial states."""
+        return self.terms.n_params + 2
+
+    @property
+    def bic_eff(self) -> float:
+        return stats.bic(self.sse * self.n_eff / self.n, self.n_eff, self.k)
+
+    def predict(self, trial: Any = None) -> Array:
+        """Free run on the fitted record's grid (rad)."""
+        if self.prob is None:
+            if self.rec is None:
+                raise ValueError('FittedModel has no record bound (after a process hop)')
+            r = self.rec
+            self.prob = Problem(self.terms, r.t, r.y, dict(r.aux), r.substeps, r.scales)
+        return self.prob.simulate(self.theta_)[0]
+
+    def equation(self) -> str:
+        parts = []
+        p = self.params_
+        for t in self.terms:
+            vals = ', '.join(f'{k}={p[k]:.4g}' for k in t.keys)
+            parts.append(f'{t.name}({vals})' if vals else t.name)
+        return 'phi_ddot = ' + ' + '.join(parts)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {'terms': self.terms.spec(), 'params': self.params_,
+                'x0': list(self.x0_), 'metrics': {'nrmse': self.nrmse,
+                                                  'rmse_deg': math.degrees(
+                                                      math.sqrt(self.sse / self.n)),
+                                                  'bic_eff': self.bic_eff,
+                                                  'n_eff': self.n_eff, 'n': self.n,
+                                                  'k': self.k}}
+
+
+def _finish(lib: TermLibrary, prob: Problem, theta: Array) -> FittedModel:
+    y, _ = prob.simulate(theta)
+    r = y - prob.phi
+    if not np.all(np.isfinite(r)):
+        r = np.where(np.isfinite(r), r, 1e3)
+    sse = float(r @ r)
+    return FittedModel(terms=lib, theta_=np.asarray(theta, dtype=float), sse=sse, n=prob.n,
+                       n_eff=stats.effective_sample_size(r), residual_=r,
+                       nrmse=stats.nrmse(prob.phi, y) if np.all(np.isfinite(y)) else math.inf,
+                       prob=prob)
+
+
+# ------------------------------------------------------------------------------------
+# equation-error starts (global over the non-linear coefficients)
+# ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Record:
+    t: Array
+    y: Array
+    aux: Mapping[str, Array]
+    xs: Array
+    vs: Array
+    acc: Array
+    substeps: int
+    scales: Any
+
+
+def _memory_state(t: Array, v: Array, tau: float, omega: float) -> Array:
+    """Re z of ``z' = (-1/tau + i omega) z + v``, z(0) = 0, along a sampled rate (exact ZOH)."""
+    dt = float(np.median(np.diff(t)))
+    lam = complex(-1.0 / tau, omega)
+    e = complex(np.exp(lam * dt))
+    g = (e - 1.0) / lam
+    z = lfilter([0.0, g], [1.0, -e], v.astype(complex))
+    return np.real(z)
+
+
+def _ee_theta(lib: TermLibrary, rec: _Record, theta: Array, prob: Problem) -> Array:
+    """Bounded equation-error LS of every linear coefficient, the others kept at ``theta``."""
+    return _ee_fit(lib, rec, theta, prob)[0]
+
+
+def _ee_fit(lib: TermLibrary, rec: _Record, theta: Array, prob: Problem
+            ) -> tuple[Array, float]:
+    """:func:`_ee_theta` and the equation-error sum of squares of the solution."""
+    th = np.array(theta, dtype=float)
+    cols: list[Array] = []
+    idx: list[int] = []
+    fixed = np.zeros_like(rec.xs)
+    x, v, t = rec.xs, rec.vs, rec.t
+    for term, sl in zip(lib.terms, lib.slices()):
+        coef = list(th[sl])
+        if term.role == 'output':
+            continue
+        if isinstance(term, RadiationMemory):
+            z1 = _memory_state(t, v, coef[1], coef[2])
+            cols.append(-z1)
+            idx.append(sl.start)
+            continue
+        if term.n_states:
+            st = [np.zeros_like(x)] * term.n_states
+            fixed = fixed + np.asarray(term.accel(x, v, t, coef, rec.aux, st)) * np.ones_like(x)
+            continue
+        lin = [i for i, p in enumerate(term.params) if p.linear]
+        base = [0.0 if i in lin else c for i, c in enumerate(coef)]
+        rest = np.asarray(term.accel(x, v, t, base, rec.aux, [])) * np.ones_like(x)
+        fixed = fixed + rest
+        for i in lin:
+            unit = list(base)
+            unit[i] = 1.0
+            g = np.asarray(term.accel(x, v, t, unit, rec.aux, [])) - rest
+            cols.append(g * np.ones_like(x))
+            idx.append(sl.start + i)
+    m = max(1, int(0.02 * x.size))
+    sel = slice(m, x.size - m)
+    rhs = (rec.acc - fixed)[sel]
+    sse = float(rhs @ rhs)
+    if cols:
+        a = np.column_stack(cols)
+        scale = np.maximum(np.sqrt(np.sum(a * a, axis=0)), 1e-300)
+        lo = prob.lower[idx] * scale
+        hi = prob.upper[idx] * scale
+        try:
+            res = lsq_linear(a[sel] / scale, rhs, bounds=(lo, hi), method='bvls')
+            th[idx] = res.x / scale
+            sse = 2.0 * float(res.cost)
+        except (ValueError, np.linalg.LinAlgError) as err:
+            _log.debug('equation error failed: %s', err)
+    return np.clip(th, prob.lower, prob.upper), sse
+
+
+def _wave_starts(term_sl: slice, rec: _Record, theta: Array, prob: Problem,
+                 base_resid_moment: Array) -> list[Array]:
+    """(A, omega, psi, sigma) starts from a frequency/decay scan of the residual moment."""
+    lo, hi = prob.search_lower[term_sl], prob.search_upper[term_sl]
+    omegas = np.linspace(max(lo[1], 0.05), hi[1], 90)
+    sigmas = np.array([0.0, 0.1, 0.3]) * max(hi[3], 1e-6) / 0.5 * 0.5
+    t = rec.t
+    best: list[tuple[float, float, float, float, float]] = []
+    m = base_resid_moment
+    mm = float(m @ m)
+    base_cols = np.column_stack([rec.xs, rec.vs])
+    for s in sigmas:
+        env = np.exp(-s * t)
+        for w in omegas:
+            c, sn = env * np.cos(w * t), env * np.sin(w * t)
+            a = np.column_stack([base_cols, c, sn])
+            sol, *_ = np.linalg.lstsq(a, m, rcond=None)
+            r = m - a @ sol
+            gain = mm - float(r @ r)
+            amp = math.hypot(sol[2], sol[3])
+            psi = math.atan2(-sol[3], sol[2])   # A cos(wt + psi) = A cos psi c - A sin psi s
+            best.append((gain, float(w), float(s), amp, psi))
+    best.sort(key=lambda b: -b[0])
+    out = []
+    for _, w, s, amp, psi in best[:6]:
+        th = np.array(theta, dtype=float)
+        th[term_sl.start:term_sl.stop] = [amp, w, psi, s]
+        out.append(np.clip(th, prob.lower, prob.upper))
+    return out
+
+
+def _grid_starts(term: Term, sl: slice, rec: _Record, theta: Array, prob: Problem
+                 ) -> list[Array]:
+    """Starts over a grid of the non-linear coefficients (breakpoint, memory)."""
+    lo, hi = prob.search_lower[sl], prob.search_upper[sl]
+    grids: list[list[float]] = []
+    for i, p in enumerate(term.params):
+        if p.linear:
+            grids.append([float(theta[sl.start + i])])
+        elif isinstance(term, RestoringBreakpoint):
+            grids.append(list(np.linspace(lo[i], hi[i], 12)))
+        else:
+            if lo[i] > 0 and hi[i] / lo[i] > 4:
+                grids.append(list(np.geomspace(lo[i], hi[i], 6)))
+            else:
+                grids.append(list(np.linspace(lo[i], hi[i], 6)))
+    pts = np.array(np.meshgrid(*grids, indexing='ij')).reshape(len(grids), -1).T
+    out = []
+    for p in pts:
+        th = np.array(theta, dtype=float)
+        th[sl] = p
+        out.append(th)
+    return out
+
+
+def fit_added(lib: TermLibrary, rec: _Record, warm: Mapping[str, float],
+              warm_x0: tuple[float, float], cfg: DiagnoseConfig,
+              base_moment: Array | None = None, nfev: int | None = None,
+              theta0: Array | None = None) -> FittedModel:
+    """Refit ``lib`` (a warm model plus added terms) by multi-start output error.
+
+    Starts: the warm optimum with the added terms at their null value; the equation-error
+    solution; for terms with non-linear coefficients, a grid (breakpoint angle, memory time
+    constants) or a frequency/decay scan (wave excitation), each completed by equation
+    error. All starts are ranked by one batched free-run cost; the best ``cfg.refine`` are
+    refined by output error; the lowest cost wins (never worse than the warm start).
+    """
+    prob = Problem(lib, rec.t, rec.y, dict(rec.aux), rec.substeps, rec.scales)
+    if theta0 is not None:      # polish a previous fit
+        r = output_error(prob, np.asarray(theta0, dtype=float),
+                         FastConfig(max_nfev=nfev or cfg.max_nfev, tol=1e-10))
+        return _finish(lib, prob, r.theta)
+    th_w = prob.start()
+    for i, (p, key) in enumerate(zip(lib.param_defs, lib.keys)):
+        if key in warm:
+            th_w[i] = warm[key]
+        elif p.null is not None:
+            th_w[i] = p.null
+    nc = lib.n_params
+    th_w[nc], th_w[nc + 1] = warm_x0
+    th_w = np.clip(th_w, prob.lower, prob.upper)
+    starts = [th_w]
+    ee = _ee_theta(lib, rec, th_w, prob)
+    ee[nc], ee[nc + 1] = warm_x0
+    starts.append(ee)
+    multimodal = False
+    for term, sl in zip(lib.terms, lib.slices()):
+        if all(k in warm for k in term.keys):
+            continue
+        if isinstance(term, WaveExcitation):
+            multimodal = True
+            m = base_moment if base_moment is not None else rec.acc
+            for th in _wave_starts(sl, rec, th_w, prob, m):
+                starts.append(_ee_theta(lib, rec, th, prob))
+        elif any(not p.linear for p in term.params):
+            multimodal = True
+            grid = []
+            for th in _grid_starts(term, sl, rec, th_w, prob):
+                e2, sse = _ee_fit(lib, rec, th, prob)
+                e2[nc], e2[nc + 1] = warm_x0
+                grid.append((sse, e2))
+            grid.sort(key=lambda g: g[0])
+            # memory states make batched free runs dear: keep the best equation-error starts
+            keep = 3 if lib.n_states else 8
+            starts += [g[1] for g in grid[:keep]]
+    pts = np.array(starts)
+    costs = prob.cost_batch(pts)
+    order = [int(i) for i in np.argsort(costs) if np.isfinite(costs[i])]
+    n_ref = cfg.refine if multimodal else 1
+    if nfev is None:
+        nfev = cfg.max_nfev if multimodal else max(10, cfg.max_nfev // 3)
+        if lib.n_states:
+            nfev = max(10, cfg.max_nfev // 3)     # no tangent model: finite differences
+    fcfg = FastConfig(max_nfev=nfev, tol=1e-8)
+    best_th, best_c = th_w, float(costs[0]) if np.isfinite(costs[0]) else prob.cost(th_w)
+    for i in order[:n_ref]:
+        try:
+            r = output_error(prob, pts[i], fcfg)
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError) as err:
+            _log.debug('refinement from start %d failed: %s', i, err)
+            continue
+        if r.cost < best_c:
+            best_th, best_c = r.theta, r.cost
+    return _finish(lib, prob, best_th)
+
+
+# ------------------------------------------------------------------------------------
+# candidates and diagnosis
+# ------------------------------------------------------------------------------------
+@dataclass
+class Candidate:
+    """One effect tried on top of the baseline."""
+
+    effect: str
+    spec: str
+    meaning: str
+    model: FittedModel
+    delta_bic: float
+    nrmse: float
+    error_fall: float
+    p_value: float
+    significant: bool
+    misfit_gone: bool
+    error_over_noise: float
+    ljung_box_p: float
+    added_params: dict[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        return fl._clean({
+            'effect': self.effect, 'spec': self.spec, 'meaning': self.meaning,
+            'delta_bic': self.delta_bic, 'nrmse': self.nrmse, 'error_fall': self.error_fall,
+            'p_value': self.p_value, 'significant': self.significant,
+            'misfit_gone': self.misfit_gone, 'error_over_noise': self.error_over_noise,
+            'ljung_box_p': self.ljung_box_p, 'params': self.model.params_,
+            'added_params': self.added_params, 'n_eff': self.model.n_eff})
+
+
+@dataclass
+class Diagnosis:
+    """Result of :func:`diagnose` (``to_dict()`` is the JSON of issue 6)."""
+
+    trial_name: str
+    baseline: FittedModel
+    failures: fl.Failures
+    candidates: list[Candidate]
+    missing_effect: str | None
+    unexplained: bool
+    summary: str
+    noise_sigma_rad: float
+    final_failures: fl.Failures | None = None
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def best(self) -> Candidate | None:
+        """The named missing effect's candidate (None when nothing is named)."""
+        for c in self.candidates:
+            if c.spec == self.missing_effect or c.effect == self.missing_effect:
+                return c
+        return None
+
+    def to_dict(self) -> dict[str, Any]:
+        b = self.baseline.to_dict()
+        b['metrics']['noise_sigma_deg'] = math.degrees(self.noise_sigma_rad)
+        out = {
+            'trial': self.trial_name,
+            'baseline': b,
+            'failures': self.failures.to_dict(),
+            'candidates': [c.to_dict() for c in self.candidates],
+            'verdict': {'missing_effect': self.missing_effect,
+                        'unexplained': self.unexplained, 'summary': self.summary},
+            'timings_s': self.timings_s,
+        }
+        if self.final_failures is not None:
+            out['after'] = self.final_failures.to_dict()
+        return fl._clean(out)
+
+
+def candidate_specs(library: Sequence[str], baseline: TermLibrary,
+                    aux: Mapping[str, Array]) -> list[str]:
+    """Expand the library into term specs not already in the baseline."""
+    out: list[str] = []
+    for name in library:
+        if name == 'coupling':
+            for ch in COUPLING_CHANNELS:
+                a = aux.get(ch)
+                if a is not None and float(np.std(a)) > 0.0 and not any(
+                        isinstance(t, Coupling) and t.channel == ch for t in baseline):
+                    out.append(f'coupling[{ch}]')
+            continue
+        if name.startswith('coupling['):
+            out.append(name)
+            continue
+        if name in baseline.names:
+            continue
+        out.append(name)
+    return out
+
+
+def _effect_of(term: Term) -> str:
+    return term.name
+
+
+def _record(trial: Any, base: RollDecayModel) -> _Record:
+    t = np.asarray(trial.t_s, dtype=float)
+    y = np.asarray(trial.phi, dtype=float)
+    prob = base.problem_
+    xs, vs, acc = derivatives(t, y, prob.scales.omega_rps)
+    return _Record(t=t, y=y, aux={k: np.asarray(v, dtype=float) for k, v in
+                                  dict(getattr(trial, 'aux', {}) or {}).items()},
+                   xs=xs, vs=vs, acc=acc, substeps=prob.substeps, scales=prob.scales)
+
+
+def _worker(args: tuple[Any, ...]) -> tuple[str, Any]:
+    spec, lib, rec, warm, x0, cfg, moment, theta0 = args
+    try:
+        fm = fit_added(lib, rec, warm, x0, cfg, moment, theta0=theta0,
+                       nfev=cfg.max_nfev if theta0 is not None else None)
+    except (ValueError, FloatingPointError, np.linalg.LinAlgError) as err:
+        return spec, f'{type(err).__name__}: {err}'
+    fm.prob = None          # compiled loops do not pickle
+    return spec, fm
+
+
+def _score(spec: str, term: Term, fm: FittedModel, base: FittedModel, sigma: float,
+           m: int, cfg: DiagnoseConfig) -> Candidate:
+    n_eff = fm.n_eff
+    k0, k1 = base.k, fm.k
+    if n_eff > k1 + 2 and k1 > k0:
+        nt = stats.nested_test(base.sse, k0, fm.sse, k1, n_eff)
+        p = nt.f_p
+        dbic = nt.delta_bic
+    else:
+        p, dbic = 1.0, 0.0
+    fall = 1.0 - fm.nrmse / base.nrmse if base.nrmse > 0 else 0.0
+    rms = math.sqrt(fm.sse / fm.n)
+    lb_p = stats.ljung_box(fm.residual_, int(min(20, fm.n - 1)))[1]
+    eon = rms / sigma if sigma > 0 else math.inf
+    gone = bool(eon <= cfg.explained_ratio or lb_p >= cfg.whiteness_p)
+    sig = bool(p < cfg.alpha / max(m, 1) and dbic < 0.0)
+    added = {k: fm.params_[k] for k in term.keys}
+    eff = _effect_of(term)
+    return Candidate(effect=eff, spec=spec, meaning=term.meaning, model=fm,
+                     delta_bic=float(dbic), nrmse=fm.nrmse, error_fall=float(fall),
+                     p_value=float(p), significant=sig, misfit_gone=gone,
+                     error_over_noise=float(eon), ljung_box_p=float(lb_p),
+                     added_params=added)
+
+
+def _pool_ok(n_tasks: int, cfg: DiagnoseConfig) -> bool:
+    return cfg.workers > 1 and n_tasks > 2 and (os.cpu_count() or 1) > 1 and \
+        'fork' in multiprocessing.get_all_start_methods()
+
+
+def run_candidates(specs: Sequence[str], base_lib: TermLibrary, rec: _Record,
+                   warm: Mapping[str, float], x0: tuple[float, float], cfg: DiagnoseConfig,
+                   moment: Array | None, polish: int = 3) -> dict[str, FittedModel | str]:
+    """Fit every candidate spec on top of ``base_lib`` (in 1 or ``cfg.workers`` processes).
+
+    Stage 1 fits every candidate with a short refinement; stage 2 polishes the ``polish``
+    best (lowest cost) further from where they stopped, so that the ranking at the top
+    rests on converged fits.
+    """
+    libs: dict[str, TermLibrary] = {}
+    for spec in specs:
+        add = terms_from_spec(spec)
+        chans = [b.channel for b in base_lib if isinstance(b, Coupling)]
+        extra = tuple(t for t in add.terms if (t.name not in base_lib.names) or
+                      (isinstance(t, Coupling) and t.channel not in chans))
+        libs[spec] = TermLibrary(base_lib.terms + extra)
+    heavy = ('wave_excitation', 'radiation_memory', 'restoring_breakpoint')
+    tasks = [(spec, libs[spec], rec, dict(warm), x0, cfg, moment, None) for spec in specs]
+    tasks.sort(key=lambda a: 0 if a[0] in heavy else 1)
+    out = _run(tasks, cfg)
+    ok = sorted((s for s in specs if isinstance(out[s], FittedModel)),
+                key=lambda s: out[s].sse)          # type: ignore[union-attr]
+    tasks2 = [(s, libs[s], rec, dict(warm), x0, cfg, moment,
+               out[s].theta_) for s in ok[:polish]]  # type: ignore[union-attr]
+    for s, res in _run(tasks2, cfg).items():
+        prev = out[s]
+        if isinstance(res, FittedModel) and isinstance(prev, FittedModel) and \
+                res.sse < prev.sse:
+            out[s] = res
+    for res in out.values():
+        if isinstance(res, FittedModel):
+            res.rec = rec
+    return out
+
+
+def _run(tasks: list[tuple[Any, ...]], cfg: DiagnoseConfig) -> dict[str, FittedModel | str]:
+    out: dict[str, FittedModel | str] = {}
+    if _pool_ok(len(tasks), cfg):
+        ctx = multiprocessing.get_context('fork')
+        with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=ctx) as ex:
+            for spec, res in ex.map(_worker, tasks):
+                out[spec] = res
+    else:
+        for task in tasks:
+            spec, res = _worker(task)
+            out[spec] = res
+    return out
+
+
+def diagnose(trial: Any, baseline: TermLibrary | str = 'linear', *, seed: int = 0,
+             config: DiagnoseConfig | None = None,
+             extra_terms: Sequence[str] = ()) -> Diagnosis:
+    """Which physical effect is the baseline model missing on this trial?
+
+    Parameters
+    ----------
+    trial : Trial
+        The record (``t_s`` s, ``phi`` rad, ``aux``).
+    baseline : TermLibrary or str
+        The current model (default 'linear', eq. 9).
+    seed : int
+        Seed of the baseline fit (the candidate search is deterministic).
+    config : DiagnoseConfig, optional
+    extra_terms : sequence of str
+        User effects to try too (specs: 'file.py:ClassName' or entry-point names).
+
+    Returns
+    -------
+    Diagnosis
+    """
+    import time
+    cfg = config or DiagnoseConfig()
+    t0 = time.perf_counter()
+    base_lib = terms_from_spec(baseline) if isinstance(baseline, str) else baseline
+    bm = RollDecayModel(base_lib, optimizer='fast', seed=seed, linear_reference=False)
+    bm.fit(trial)
+    rec = _record(trial, bm)
+    base = _finish(base_lib, bm.problem_, np.asarray(bm.theta_, dtype=float))
+    t1 = time.perf_counter()
+    fails = fl.failures(trial, bm, phi_model=base.predict())
+    sigma = math.radians(fails.overall['noise_sigma_deg'])
+    try:
+        moment = fl.residual_moment(bm, rec.t, rec.xs, rec.vs, rec.acc, rec.aux)
+    except (AttributeError, KeyError, TypeError, ValueError):
+        moment = None
+    t2 = time.perf_counter()
+    specs = candidate_specs(tuple(cfg.library) + tuple(extra_terms), base_lib, rec.aux)
+    fits = run_candidates(specs, base_lib, rec, base.params_, base.x0_, cfg, moment)
+    t3 = time.perf_counter()
+    cands: list[Candidate] = []
+    for spec in specs:
+        res = fits[spec]
+        if isinstance(res, str):
+            _log.info('candidate %s failed: %s', spec, res)
+            continue
+        term = res.terms.terms[-1]
+        cands.append(_score(spec, term, res, base, sigma, len(specs), cfg))
+    cands.sort(key=lambda c: (not c.significant, c.delta_bic))
+    missing, unexplained, summary, final = _verdict(trial, base, fails, cands, sigma, cfg)
+    t4 = time.perf_counter()
+    return Diagnosis(trial_name=str(getattr(trial, 'name', 'trial')), baseline=base,
+                     failures=fails, candidates=cands, missing_effect=missing,
+                     unexplained=unexplained, summary=summary, noise_sigma_rad=sigma,
+                     final_failures=final,
+                     timings_s={'baseline': t1 - t0, 'failures': t2 - t1,
+                                'candidates': t3 - t2, 'verdict': t4 - t3,
+                                'total': t4 - t0})
+
+
+def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig) -> tuple[bool, float,
+                                                                                 float]:
+    rms = math.sqrt(fm.sse / fm.n)
+    eon = rms / sigma if sigma > 0 else math.inf
+    lb_p = stats.ljung_box(fm.residual_, int(min(20, fm.n - 1)))[1]
+    return bool(eon > cfg.explained_ratio and lb_p < cfg.whiteness_p), eon, lb_p
+
+
+def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Candidate],
+             sigma: float, cfg: DiagnoseConfig
+             ) -> tuple[str | None, bool, str, fl.Failures | None]:
+    sig = [c for c in cands if c.significant]
+    base_left, base_eon, _ = _structure_left(base, sigma, cfg)
+    if not sig:
+        if base_left:
+            return None, True, (
+                f'The model leaves structure that no effect of the library explains: the '
+                f'error is {base_eon:.1f}x the noise floor and the residual is not white, but '
+                f'no added effect is significant. Something outside the library is missing '
+                f'(e.g. a second coupled mode).'), None
+        return None, False, (
+            f'Nothing is missing: the model fits to {base_eon:.2f}x the noise floor '
+            f'(NRMSE {100 * base.nrmse:.2f} %) and no added effect is significant.'), None
+    best = sig[0]
+    left, eon, _ = _structure_left(best.model, sigma, cfg)
+    try:
+        final = fl.failures(trial, best.model, phi_model=best.model.predict())
+    except (ValueError, KeyError) as err:
+        _log.debug('failures after the best candidate: %s', err)
+        final = None
+    shows, missing_words = EFFECT_WORDS.get(best.effect, ('has a shape of its own',
+                                                          best.meaning or best.effect))
+    if best.effect == 'coupling':
+        ch = best.spec[len('coupling['):-1] if best.spec.startswith('coupling[') else ''
+        shows = f'follows the measured {ch}'
+        missing_words = f'coupling to {ch}'
+    stats_s = (f'ΔBIC {best.delta_bic:+.0f}, error {-100 * best.error_fall:+.0f} % '
+               f'(NRMSE {100 * base.nrmse:.2f} % -> {100 * best.nrmse:.2f} %)')
+    if not left:
+        return best.spec, False, (
+            f'The residual {shows} and vanishes when {best.effect.replace("_", " ")} is '
+            f'added: {missing_words} is missing, {stats_s}; what is left is '
+            f'{eon:.2f}x the noise floor.'), final
+    if best.error_fall >= 0.5:
+        return best.spec, True, (
+            f'Adding {best.effect.replace("_", " ")} ({missing_words}) explains most of the '
+            f'misfit ({stats_s}), but structure remains that no effect of the library '
+            f'explains: the error is still {eon:.1f}x the noise floor and the residual is '
+            f'not white.'), final
+    return None, True, (
+        f'No effect of the library explains the misfit: the error is {base_eon:.1f}x the '
+        f'noise floor; the best candidate ({best.effect}) lowers it by only '
+        f'{100 * best.error_fall:.0f} % and leaves a non-white residual at {eon:.1f}x the '
+        f'noise floor. Something outside the library is missing (e.g. a second coupled '
+        f'mode).'), final
+
