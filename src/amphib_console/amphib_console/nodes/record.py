@@ -1,0 +1,262 @@
+"""``record``: the graph's MCAP recorder (rosbag2-compatible, raw CDR, no rosbag2 needed).
+
+Subscribes with ``raw=True`` to a list of topics (default: every topic of contract G),
+discovering each topic's type and publisher QoS from the graph; topics that have no
+publisher yet are subscribed as soon as one appears. Messages go unchanged (CDR bytes)
+into :class:`amphib_dynamics.mcap_bag.BagWriter`: profile ``ros2``, ``ros2msg`` schemas,
+``cdr``, ``offered_qos_profiles``; chunks are closed at most ``--chunk-time`` (0.25 s)
+after they open, also when messages stop arriving (a timer calls ``tick()``), so a crash
+loses less than that and ``recover`` rebuilds the rest. ``log_time`` is the wall-clock
+receive time; ``publish_time`` the message's header stamp (or leading ``Time``) when it has
+one, else the receive time. Run metadata (software version, scenario, parameters, seed)
+goes into MCAP metadata records.
+
+Prints ``record: ready ...`` on stdout once every topic that has a publisher is subscribed
+and matched (what the console waits for before START), and a summary line at exit.
+SIGINT/SIGTERM finish the file (complete and indexed); a write error (disk full,
+permission) prints one line and exits 1, keeping what was flushed.
+
+Usage::
+
+    record -o out/run.mcap [--topics vehicle/state imu/data ...] [--scenario S.yaml]
+           [--meta seed=3 ...] [--duration 60] [--executor events|single]
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Sequence
+from datetime import datetime
+from pathlib import Path
+import sys
+import time
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
+
+from amphib_console.errors import ConsoleError
+from amphib_console.nodes.rosutil import message_class, starts_with_stamp, subscription_qos
+from amphib_console.runmeta import run_metadata
+from amphib_console.topics import (
+    DEFAULT_TOPICS,
+    leading_stamp_ns,
+    parse_assignments,
+    resolve_topic,
+)
+from amphib_dynamics.mcap_bag import BagError, BagWriter
+
+#: Subscription history depth: deep enough that a 100 ms stall at 10 kmsg/s loses nothing.
+DEFAULT_DEPTH = 1000
+
+
+class Recorder(Node):
+    """Record topics into a :class:`BagWriter`.
+
+    Parameters
+    ----------
+    bag : BagWriter
+        Open output (closed by the caller).
+    topics : sequence of str or None
+        Topics to record (relative names resolve in this node's namespace); ``None``
+        records every topic that appears on the graph.
+    depth : int
+        Subscription QoS history depth (>= 1).
+    discovery_timeout_s : float, s
+        After this, ``ready`` is announced even if some topics have no publisher (they are
+        still subscribed when one appears).
+    wait_for : sequence of str
+        Topics that must have a matched publisher before ``ready`` (until the timeout).
+    announce : callable
+        Receives the one-line status messages (stdout by default).
+    **node_kwargs
+        Passed to :class:`rclpy.node.Node` (e.g. ``context``).
+    """
+
+    def __init__(self, bag: BagWriter, topics: Sequence[str] | None, *,
+                 depth: int = DEFAULT_DEPTH, discovery_timeout_s: float = 5.0,
+                 wait_for: Sequence[str] = (), announce: Callable[[str], None] = print,
+                 **node_kwargs: Any):
+        super().__init__('record', **node_kwargs)
+        if depth < 1:
+            raise ConsoleError(f'record: depth {depth} must be >= 1')
+        self._bag = bag
+        self._all = topics is None
+        ns = self.get_namespace()
+        self._wanted = [] if topics is None else list(
+            dict.fromkeys(resolve_topic(t, ns) for t in topics))
+        self._wait_for = {resolve_topic(t, ns) for t in wait_for}
+        self._wanted += [t for t in sorted(self._wait_for) if t not in self._wanted]
+        self._depth = depth
+        self._announce = announce
+        self._subs: dict[str, Any] = {}
+        self._t0 = time.monotonic()
+        self._discovery_timeout_s = discovery_timeout_s
+        self.ready = False
+        self.received: dict[str, int] = {}
+        self._discover()
+        self.create_timer(0.05, self._on_timer)
+
+    # -- graph discovery -------------------------------------------------------------------
+    def _discover(self) -> None:
+        types = dict(self.get_topic_names_and_types())
+        candidates = list(types) if self._all else self._wanted
+        for topic in candidates:
+            if topic in self._subs or topic not in types:
+                continue
+            if self.count_publishers(topic) == 0:
+                continue
+            type_name = types[topic][0]
+            try:
+                cls = message_class(type_name)
+            except ConsoleError as err:
+                self.get_logger().warning(f'{topic}: not recorded ({err})')
+                self._subs[topic] = None
+                continue
+            qos, qos_name = subscription_qos(self, topic, self._depth)
+            self._bag.add_topic(topic, type_name, qos_name)
+            self.received[topic] = 0
+            self._subs[topic] = self.create_subscription(
+                cls, topic, self._callback(topic, starts_with_stamp(cls)), qos, raw=True)
+
+    def _callback(self, topic: str, stamped: bool) -> Callable[[bytes], None]:
+        write = self._bag.write
+        received = self.received
+
+        def on_message(data: bytes) -> None:
+            now = time.time_ns()
+            write(topic, data, now, leading_stamp_ns(data) if stamped else None)
+            received[topic] += 1
+        return on_message
+
+    def _matched(self) -> bool:
+        """Every topic with a publisher is subscribed and matched; ``wait_for`` ones exist."""
+        for topic in self._wanted:
+            sub = self._subs.get(topic)
+            if sub is None:
+                if topic in self._wait_for:
+                    return False
+                if topic not in self._subs and self.count_publishers(topic) > 0:
+                    return False  # publisher seen, not yet subscribed
+                continue
+            if sub.get_publisher_count() < max(1, self.count_publishers(topic)):
+                return False
+        return True
+
+    def _on_timer(self) -> None:
+        self._bag.tick()
+        elapsed = time.monotonic() - self._t0
+        if self._all or len(self._subs) < len(self._wanted):
+            # Every tick for the first seconds, then every 0.5 s.
+            if elapsed < 5.0 or int(elapsed * 20) % 10 == 0:
+                self._discover()
+        if not self.ready and (self._matched() or elapsed > self._discovery_timeout_s):
+            self.ready = True
+            missing = [t for t in self._wanted if self._subs.get(t) is None]
+            n = sum(s is not None for s in self._subs.values())
+            note = f' (no publisher yet on {", ".join(missing)})' if missing else ''
+            self._announce(f'record: ready, {n} topics -> {self._bag.path}{note}')
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='record', description=__doc__.split('\n')[0])
+    p.add_argument('-o', '--out', help='output .mcap (default out/record/<time>.mcap)')
+    group = p.add_mutually_exclusive_group()
+    group.add_argument('--topics', nargs='+', metavar='TOPIC',
+                       help='topics to record (default: the contract-G set)')
+    group.add_argument('--all', action='store_true', help='record every topic that appears')
+    p.add_argument('--scenario', help='scenario YAML of the run (stored as metadata)')
+    p.add_argument('--meta', nargs='+', default=[], metavar='KEY=VALUE',
+                   help='extra run metadata (e.g. seed=3)')
+    p.add_argument('--chunk-time', type=float, default=0.25, metavar='S',
+                   help='close a chunk at most this long after it opens (s, default 0.25)')
+    p.add_argument('--depth', type=int, default=DEFAULT_DEPTH,
+                   help=f'subscription history depth (default {DEFAULT_DEPTH})')
+    p.add_argument('--discovery-timeout', type=float, default=5.0, metavar='S',
+                   help='announce ready after this even if topics lack publishers (s)')
+    p.add_argument('--wait-for', nargs='+', default=[], metavar='TOPIC',
+                   help='topics whose publishers must be matched before ready')
+    p.add_argument('--duration', type=float, default=None, metavar='S',
+                   help='stop after this many seconds of wall time')
+    p.add_argument('--executor', choices=('events', 'single'), default='events',
+                   help='rclpy executor (default: the experimental EventsExecutor)')
+    return p
+
+
+def _make_executor(kind: str) -> Any:
+    if kind == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
+        except ImportError:
+            pass
+    return SingleThreadedExecutor()
+
+
+def _open_bag(args: argparse.Namespace) -> BagWriter:
+    out = Path(args.out) if args.out else (
+        Path('out') / 'record' / f'{datetime.now():%Y%m%d-%H%M%S}.mcap')
+    scenario_text = None
+    if args.scenario:
+        try:
+            scenario_text = Path(args.scenario).read_text()
+        except OSError as err:
+            raise ConsoleError(f'record: {args.scenario}: {err.strerror}') from None
+    try:
+        extra = parse_assignments(args.meta)
+    except ValueError as err:
+        raise ConsoleError(f'record: --meta {err}') from None
+    meta = run_metadata(scenario_path=args.scenario, scenario_text=scenario_text, extra=extra)
+    return BagWriter(out, chunk_time_s=args.chunk_time, metadata=meta)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``record``; returns the exit status."""
+    argv = remove_ros_args(args if args is not None else sys.argv)[1:]
+    opts = _parser().parse_args(argv)
+    try:
+        bag = _open_bag(opts)
+    except (ConsoleError, BagError) as err:
+        print(f'record: {err}' if not str(err).startswith('record:') else err, file=sys.stderr)
+        return 1
+    rclpy.init(args=args)
+    status = 0
+    node = None
+    try:
+        topics = None if opts.all else (opts.topics or list(DEFAULT_TOPICS))
+        node = Recorder(bag, topics, depth=opts.depth,
+                        discovery_timeout_s=opts.discovery_timeout, wait_for=opts.wait_for)
+        executor = _make_executor(opts.executor)
+        executor.add_node(node)
+        t_end = None if opts.duration is None else time.monotonic() + opts.duration
+        # spin_once in a loop, not spin(): the EventsExecutor's spin() ignores SIGINT and
+        # SIGTERM (measured with rclpy 7.1.6); spin_once returns to Python between events.
+        while rclpy.ok() and (t_end is None or time.monotonic() < t_end):
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (BagError, ConsoleError) as err:
+        print(f'record: {err}', file=sys.stderr)
+        status = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        try:
+            bag.close()
+        except (BagError, OSError) as err:
+            if status == 0:
+                print(f'record: {bag.path}: could not finish the file ({err}); '
+                      'rebuild it with `recover`', file=sys.stderr)
+            status = 1
+        rclpy.try_shutdown()
+    total = sum(bag.message_counts.values())
+    counts = ', '.join(f'{t}={n}' for t, n in sorted(bag.message_counts.items()))
+    print(f'record: wrote {total} messages on {len(bag.message_counts)} topics to {bag.path}'
+          f'{" (" + counts + ")" if counts else ""}', flush=True)
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,167 @@
+"""The recorder node in process (publisher + Recorder in one executor) and its CLI errors."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import resource
+import signal
+import subprocess
+import sys
+
+from geometry_msgs.msg import PoseStamped
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import pytest
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+
+from amphib_console.nodes.record import Recorder
+from amphib_console.runmeta import run_metadata
+from amphib_console.topics import leading_stamp_ns
+from amphib_dynamics.mcap_bag import BagWriter
+
+ROOT = Path(__file__).resolve().parents[3]
+RECORD = ROOT / 'install' / 'amphib_console' / 'lib' / 'amphib_console' / 'record'
+
+
+def test_leading_stamp_reads_le_and_be_cdr() -> None:
+    from rclpy.serialization import serialize_message
+
+    m = Imu()
+    m.header.stamp.sec, m.header.stamp.nanosec = 12, 345_678_901
+    assert leading_stamp_ns(serialize_message(m)) == 12_345_678_901
+    be = b'\x00\x00\x00\x00' + (7).to_bytes(4, 'big') + (9).to_bytes(4, 'big')
+    assert leading_stamp_ns(be) == 7_000_000_009
+    assert leading_stamp_ns(b'\x00\x01\x00\x00') is None
+
+
+def test_recorder_records_types_qos_stamps_and_metadata(ros, tmp_path: Path) -> None:
+    pub_node = ros.node('test_pub')
+    imu_pub = pub_node.create_publisher(Imu, 'rec_test/imu', QoSProfile(depth=100))
+    be_pub = pub_node.create_publisher(
+        PoseStamped, 'rec_test/pose',
+        QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    tl_pub = pub_node.create_publisher(
+        Clock, 'rec_test/clock',
+        QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    path = tmp_path / 'rec.mcap'
+    meta = run_metadata(extra={'seed': '42', 'scenario': 'unit'})
+    bag = BagWriter(path, chunk_time_s=0.05, metadata=meta)
+    said: list[str] = []
+    rec = Recorder(bag, ['rec_test/imu', 'rec_test/pose', 'rec_test/clock'],
+                   discovery_timeout_s=10.0, announce=said.append, context=ros.context)
+    ros.add(rec)
+    ros.spin_until(lambda: rec.ready, 10.0, 'recorder ready')
+    assert said and said[0].startswith('record: ready, 3 topics')
+    n = 50
+    for i in range(n):
+        m = Imu()
+        m.header.stamp.sec, m.header.stamp.nanosec = 100 + i, 1000 * i
+        m.header.frame_id = str(i)
+        imu_pub.publish(m)
+        p = PoseStamped()
+        p.header.stamp.sec = i
+        be_pub.publish(p)
+    c = Clock()
+    c.clock.sec = 7
+    tl_pub.publish(c)
+    ros.spin_until(lambda: rec.received['/rec_test/imu'] == n
+                   and rec.received['/rec_test/clock'] == 1, 10.0, 'all messages')
+    bag.close()
+
+    with open(path, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert reader.get_header().profile == 'ros2'
+        chans = {c.topic: c for c in summary.channels.values()}
+        qos = {t: c.metadata['offered_qos_profiles'] for t, c in chans.items()}
+        assert 'reliability: reliable' in qos['/rec_test/imu']
+        assert 'reliability: best_effort' in qos['/rec_test/pose']
+        assert 'durability: transient_local' in qos['/rec_test/clock']
+        assert all(c.message_encoding == 'cdr' for c in chans.values())
+        assert {s.name for s in summary.schemas.values()} == {
+            'sensor_msgs/msg/Imu', 'geometry_msgs/msg/PoseStamped', 'rosgraph_msgs/msg/Clock'}
+        assert summary.statistics.chunk_count >= 1
+        seen = []
+        for _, _ch, msg, dec in reader.iter_decoded_messages(topics=['/rec_test/imu']):
+            seen.append(int(dec.header.frame_id))
+            assert msg.publish_time == (100 + seen[-1]) * 10**9 + 1000 * seen[-1]
+            assert abs(msg.log_time - msg.publish_time) > 10**12  # log = wall receive time
+        assert seen == list(range(n))
+        meta_rec = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert meta_rec['amphib_run']['seed'] == '42'
+    assert meta_rec['amphib_run']['software_version']
+
+
+def _record(*args: str, env: dict[str, str] | None = None,
+            preexec=None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(RECORD), *args], capture_output=True, text=True, timeout=60,
+                          env=env, preexec_fn=preexec, check=False)
+
+
+def test_record_refuses_existing_file_and_unwritable_dir_in_one_line(tmp_path: Path) -> None:
+    existing = tmp_path / 'x.mcap'
+    existing.write_bytes(b'keep')
+    r = _record('-o', str(existing), '--duration', '0.1')
+    assert r.returncode == 1 and 'exists' in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and 'Traceback' not in r.stderr
+    assert existing.read_bytes() == b'keep'
+    ro = tmp_path / 'ro'
+    ro.mkdir()
+    ro.chmod(0o500)
+    if os.access(ro, os.W_OK):
+        pytest.skip('running as a user who can write anywhere (root)')
+    r = _record('-o', str(ro / 'a' / 'x.mcap'), '--duration', '0.1')
+    assert r.returncode == 1 and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_record_disk_full_exits_1_keeping_what_was_recorded(ros, tmp_path: Path) -> None:
+    """A file-size limit (EFBIG, like ENOSPC for the writer) mid-run: one line, exit 1, and
+    the chunks written before the error are recoverable."""
+    pub_node = ros.node('full_pub')
+    pub = pub_node.create_publisher(Imu, 'full_test/imu', QoSProfile(depth=1000))
+    out = tmp_path / 'full.mcap'
+    limit = 60_000
+
+    def small_disk() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    env = dict(os.environ)
+    proc = subprocess.Popen(
+        [str(RECORD), '-o', str(out), '--topics', 'full_test/imu', '--wait-for',
+         'full_test/imu', '--chunk-time', '0.05', '--discovery-timeout', '20'],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        preexec_fn=small_disk)
+    try:
+        ros.spin_until(lambda: pub.get_subscription_count() > 0, 20.0, 'recorder match')
+        m = Imu()
+        i = 0
+        while proc.poll() is None and i < 200_000:
+            m.header.frame_id = f'{i:08d}' + 'x' * 200
+            pub.publish(m)
+            i += 1
+            if i % 200 == 0:
+                ros.spin_until(lambda: True, 1.0, '')
+                try:
+                    proc.wait(0.01)
+                except subprocess.TimeoutExpired:
+                    pass
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, err
+    lines = [ln for ln in err.strip().splitlines() if ln.startswith('record:')]
+    assert len(lines) == 1 and 'Traceback' not in err, err
+    assert 'write failed' in lines[0]
+    assert 0 < out.stat().st_size <= limit
+    from amphib_console.recover import recover
+    rep = recover(out, tmp_path / 'rebuilt.mcap')
+    assert rep.messages > 0
+
+
+if __name__ == '__main__':
+    sys.exit(pytest.main([__file__, '-q']))
