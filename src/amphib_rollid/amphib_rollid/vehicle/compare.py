@@ -1,0 +1,138 @@
+"""Measured vs simulated: noise floor, error metrics overall and per phase.
+
+The error of a channel is measured in units of its own noise: ``e_c = RMS(meas - sim) /
+sigma_c`` where ``sigma_c`` is the channel's white-noise level estimated from the record
+itself (second differences, robust median estimate; a smooth signal's second difference at
+the odometry rate is far below the noise). A model that explains everything but the noise
+has ``e_c`` close to 1 on every channel; ``error`` (overall) is the RMS of ``e_c`` over the
+channels, so the *noise floor* is 1.0 and "within 1.2x the noise floor" is ``error <= 1.2``.
+
+The IMU's accelerometer bias is a nuisance parameter: the mean of the ax residual is removed
+before any metric (for every model alike, so it never favours one).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from amphib_rollid.vehicle.run import CHANNELS
+
+__all__ = ['PHASE_NAMES', 'ChannelMetrics', 'estimate_noise', 'metrics', 'residuals',
+           'weighted_residual_vector']
+
+#: Phase names (== amphib_dynamics.vehicle.Phase, VehicleState constants).
+PHASE_NAMES: tuple[str, ...] = ('land', 'stage1', 'stage2', 'afloat')
+_BIAS_CHANNELS = ('ax_mps2',)
+_MIN_SIGMA = {'speed_mps': 1e-4, 'x_m': 1e-4, 'z_m': 1e-4, 'pitch_rad': 1e-5,
+              'ax_mps2': 1e-4}
+
+
+def estimate_noise(y: NDArray[np.float64]) -> float:
+    """White-noise standard deviation of a sampled signal, from its second differences.
+
+    For white noise ``e`` of deviation sigma, ``e[i+1] - 2 e[i] + e[i-1]`` has deviation
+    ``sqrt(6) sigma``; the median absolute value (x 1.4826, Gaussian) makes the estimate
+    robust to the few samples where the signal itself bends sharply (phase changes).
+    """
+    y = np.asarray(y, dtype=np.float64)
+    if y.size < 5:
+        return float('nan')
+    d2 = y[2:] - 2.0 * y[1:-1] + y[:-2]
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+
+
+def residuals(measured: Mapping[str, NDArray[np.float64]],
+              simulated: Mapping[str, NDArray[np.float64]],
+              channels: Sequence[str] = CHANNELS) -> dict[str, NDArray[np.float64]]:
+    """measured - simulated per channel (ax with its mean removed: accelerometer bias)."""
+    out: dict[str, NDArray[np.float64]] = {}
+    for c in channels:
+        r = np.asarray(measured[c], dtype=np.float64) - np.asarray(simulated[c])
+        if c in _BIAS_CHANNELS:
+            r = r - float(np.mean(r))
+        out[c] = r
+    return out
+
+
+def weighted_residual_vector(res: Mapping[str, NDArray[np.float64]],
+                             sigma: Mapping[str, float],
+                             channels: Sequence[str] = CHANNELS) -> NDArray[np.float64]:
+    """All channels' residuals in noise units, concatenated, scaled so that
+    ``sum(v**2) / len(channel)`` is the mean of ``e_c**2`` (each channel weighs alike)."""
+    parts = [np.asarray(res[c]) / max(sigma[c], _MIN_SIGMA.get(c, 1e-9)) for c in channels]
+    return np.concatenate(parts) / np.sqrt(len(channels))
+
+
+@dataclass(frozen=True)
+class ChannelMetrics:
+    """Error metrics of one comparison.
+
+    Attributes
+    ----------
+    error : float, noise units
+        RMS over channels of RMS(residual)/sigma (1.0 = the noise floor).
+    per_channel : dict
+        channel -> {'rms': in the channel's unit, 'e': noise units, 'sigma': noise}.
+    per_phase : dict
+        phase name -> {'error': noise units, 'n': samples, 'channels': {c: e_c}}.
+    chi2 : float
+        Sum of squared residuals in noise units over all channels and samples.
+    n : int
+        Number of residual values (samples x channels).
+    """
+
+    error: float
+    per_channel: dict[str, dict[str, float]]
+    per_phase: dict[str, dict[str, object]]
+    chi2: float
+    n: int
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready form."""
+        return {'error': self.error, 'per_channel': self.per_channel,
+                'per_phase': self.per_phase, 'chi2': self.chi2, 'n': self.n}
+
+
+def metrics(res: Mapping[str, NDArray[np.float64]], sigma: Mapping[str, float],
+            phase: NDArray[np.int64] | None = None,
+            channels: Sequence[str] = CHANNELS) -> ChannelMetrics:
+    """Overall, per-channel and per-phase error of residuals (see the module docstring).
+
+    Parameters
+    ----------
+    res : mapping
+        Residual per channel (measured - simulated).
+    sigma : mapping
+        Noise deviation per channel (:func:`estimate_noise`).
+    phase : ndarray of int, optional
+        Phase index (0 land .. 3 afloat) per sample.
+    """
+    per_channel: dict[str, dict[str, float]] = {}
+    chi2 = 0.0
+    n = 0
+    for c in channels:
+        r = np.asarray(res[c])
+        s = max(sigma[c], _MIN_SIGMA.get(c, 1e-9))
+        rms = float(np.sqrt(np.mean(r * r)))
+        per_channel[c] = {'rms': rms, 'e': rms / s, 'sigma': float(sigma[c])}
+        chi2 += float(np.sum((r / s) ** 2))
+        n += r.size
+    error = float(np.sqrt(np.mean([per_channel[c]['e'] ** 2 for c in channels])))
+    per_phase: dict[str, dict[str, object]] = {}
+    if phase is not None:
+        for k, name in enumerate(PHASE_NAMES):
+            sel = phase == k
+            if not np.any(sel):
+                continue
+            es = {}
+            for c in channels:
+                r = np.asarray(res[c])[sel]
+                es[c] = float(np.sqrt(np.mean(r * r)) / max(sigma[c], _MIN_SIGMA.get(c, 1e-9)))
+            per_phase[name] = {'error': float(np.sqrt(np.mean(list(np.square(list(
+                es.values())))))), 'n': int(np.sum(sel)), 'channels': es}
+    return ChannelMetrics(error=error, per_channel=per_channel, per_phase=per_phase,
+                          chi2=chi2, n=n)

@@ -1,0 +1,618 @@
+"""Compare a recorded run with the simulator, localise the misfit, rank missing effects.
+
+The loop of issue 6 for the vehicle dynamics:
+
+1. **Compare**: replay the recorded driver inputs through the simulator (the model under
+   test: a parameter set) and take measured - simulated on speed, x, z, pitch and the
+   longitudinal specific force (:mod:`~amphib_rollid.vehicle.compare`: errors in units of
+   each channel's own noise, overall and per phase).
+2. **See where it fails**: the phase (land, stage 1, stage 2, afloat; phases from the
+   baseline simulation) and channel with the largest error, and the first time the residual
+   leaves the noise band for good.
+3. **Learn which effect is missing**: for each effect of the library
+   (:mod:`~amphib_rollid.vehicle.effects`) add its coefficient to the model, refit it
+   (bounded least squares, ``scipy.optimize.least_squares``, on all channels in noise units;
+   the simulator is re-run for every evaluation) and score it: chi^2 fall, ΔBIC, error fall,
+   a likelihood-ratio test, and whether the misfit in the worst phase went away.
+4. **Add it / watch the error fall**: :func:`ladder` adds the best significant effect,
+   refits all added coefficients together, and repeats until none is significant.
+
+Statistics. The residual of a model that explains the run is the measurement noise, white
+with the deviation ``sigma_c`` estimated from the record (second differences). With known
+``sigma`` the Gaussian log-likelihood is ``-chi^2/2``, so ``BIC = chi^2 + k ln N`` (N =
+samples x channels) and the nested-model likelihood-ratio statistic ``chi^2_0 - chi^2_1``
+follows chi^2 with one degree of freedom per added coefficient when the effect is absent.
+An effect is *significant* when that test gives ``p < alpha`` (default 1e-3, so that seven
+tries keep the family-wise false alarm near 0.7 %) and ``ΔBIC < -10`` ("very strong" on
+Kass & Raftery's scale).
+
+Speed. Fitting uses a coarser step (``fit_dt_s``, default 5 ms instead of the 1 ms of the
+simulator) with a defect correction: the difference between a 1 ms and a ``fit_dt_s`` run
+of the baseline model is added to every coarse run, so the coarse fit sees the fine model
+to first order; the reported final numbers of the chosen effect come from a 1 ms run.
+
+References
+----------
+.. [KR95] R.E. Kass, A.E. Raftery (1995), Bayes factors, JASA 90(430), 773-795.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+import logging
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import stats
+
+from amphib_dynamics.params import ParamError, SimParams
+from amphib_dynamics.vehicle import InitialConditions
+from amphib_rollid.errors import RollIdError
+from amphib_rollid.vehicle.compare import (
+    _MIN_SIGMA,
+    PHASE_NAMES,
+    ChannelMetrics,
+    estimate_noise,
+    metrics,
+    residuals,
+    weighted_residual_vector,
+)
+from amphib_rollid.vehicle.effects import EFFECTS, apply_effects
+from amphib_rollid.vehicle.replay import SimTrace, driver_commands, simulate
+from amphib_rollid.vehicle.run import CHANNEL_UNITS, CHANNELS, RecordedRun
+
+__all__ = ['Candidate', 'Comparison', 'LadderStep', 'VehicleDiagnosis', 'VehicleLadder',
+           'diagnose', 'ladder']
+
+_LOG = logging.getLogger(__name__)
+STRUCTURE_LIMIT = 1.5   # error (noise units) above which structure is left in the residual
+ALPHA = 1e-3
+DELTA_BIC_LIMIT = -10.0
+
+Coefs = dict[str, tuple[float, ...]]
+
+
+class Comparison:
+    """One recorded run against one model: simulation with effect coefficients, residuals.
+
+    Parameters
+    ----------
+    run : RecordedRun
+    params : SimParams
+        The model under test.
+    initial : InitialConditions, optional
+        Start state of the replay (the trial's scenario); default from the first odometry
+        sample (position, yaw, speed).
+    fit_dt_s : float, s
+        Step used while fitting (defect-corrected, see the module docstring).
+    fit_every : int
+        While fitting, compare every ``fit_every``-th odometry sample only (20 Hz from
+        100 Hz by default: white noise stays white, the fit is as good and 5x cheaper in
+        samples; the final numbers use every sample).
+    dt_s : float, s
+        Step of the reference (final) simulations, the simulator's 1 kHz.
+    """
+
+    def __init__(self, run: RecordedRun, params: SimParams,
+                 initial: InitialConditions | None = None, *, fit_dt_s: float = 0.005,
+                 fit_every: int = 5, dt_s: float = 0.001) -> None:
+        self.run = run
+        self.params = params
+        self.initial = initial if initial is not None else InitialConditions(
+            x_m=float(run.channels['x_m'][0]), y_m=float(run.y_m[0]),
+            yaw_rad=float(run.yaw_rad[0]), speed_mps=float(run.channels['speed_mps'][0]))
+        self.dt_s = dt_s
+        self.fit_dt_s = fit_dt_s
+        self.fit_every = max(int(fit_every), 1)
+        self.commands = driver_commands(run.driver)
+        self.sigma = {c: estimate_noise(run.channels[c]) for c in CHANNELS}
+        self.t_fit = run.t_s[::self.fit_every]
+        self.measured_fit = {c: run.channels[c][::self.fit_every] for c in CHANNELS}
+        self.n_sims = 0
+        self._correction: dict[str, NDArray[np.float64]] | None = None
+        self.baseline_trace = self.trace({}, fine=True, keep_forces=True)
+        self.phase = self.baseline_trace.phase
+        self.phase_fit = self.phase[::self.fit_every]
+        if fit_dt_s != dt_s:
+            coarse = self._sim({}, fit_dt_s, self.t_fit)
+            self._correction = {
+                c: self.baseline_trace.channels[c][::self.fit_every] - coarse.channels[c]
+                for c in CHANNELS}
+
+    def _sim(self, coefs: Mapping[str, Sequence[float]], dt_s: float,
+             t_out: NDArray[np.float64], keep_forces: bool = False) -> SimTrace:
+        self.n_sims += 1
+        return simulate(apply_effects(self.params, coefs), self.run.driver, t_out,
+                        self.initial, dt_s=dt_s, commands=self.commands,
+                        keep_forces=keep_forces)
+
+    def trace(self, coefs: Mapping[str, Sequence[float]], *, fine: bool = True,
+              keep_forces: bool = False) -> SimTrace:
+        """Simulated run with ``coefs``: ``fine`` at ``dt_s`` on every odometry stamp, else
+        the defect-corrected coarse run on the fitting stamps."""
+        if fine:
+            return self._sim(coefs, self.dt_s, self.run.t_s, keep_forces)
+        tr = self._sim(coefs, self.fit_dt_s, self.t_fit, keep_forces)
+        if self._correction is not None:
+            for c in CHANNELS:
+                tr.channels[c] = tr.channels[c] + self._correction[c]
+        return tr
+
+    def residuals(self, trace: SimTrace) -> dict[str, NDArray[np.float64]]:
+        """measured - simulated per channel (on the trace's stamps)."""
+        meas = self.run.channels if len(trace.t_s) == len(self.run.t_s) else self.measured_fit
+        return residuals(meas, trace.channels)
+
+    def metrics(self, trace: SimTrace) -> ChannelMetrics:
+        """Error metrics of a trace (phases of the baseline simulation)."""
+        ph = self.phase if len(trace.t_s) == len(self.run.t_s) else self.phase_fit
+        return metrics(self.residuals(trace), self.sigma, ph)
+
+    def vector(self, coefs: Mapping[str, Sequence[float]]) -> NDArray[np.float64]:
+        """Weighted residual vector (noise units) of the corrected coarse run."""
+        try:
+            tr = self.trace(coefs, fine=False)
+        except ParamError:
+            return np.full(len(self.t_fit) * len(CHANNELS), 1e3)
+        v = weighted_residual_vector(self.residuals(tr), self.sigma)
+        return np.where(np.isfinite(v), v, 1e3)
+
+    @property
+    def n_values(self) -> int:
+        """Residual values compared while fitting (fitting samples x channels)."""
+        return len(self.t_fit) * len(CHANNELS)
+
+
+def _chi2(v: NDArray[np.float64]) -> float:
+    return float(np.sum(v * v)) * len(CHANNELS)
+
+
+def _wave_period_guess(cmp: Comparison, trace: SimTrace) -> float:
+    """Dominant period (s) of the ax residual where the hull is wetted, in [1.5, 15] s."""
+    r = cmp.residuals(trace)['ax_mps2']
+    sel = trace.wetted > 0.05
+    if np.sum(sel) < 64:
+        return 4.0
+    y = r[sel] - np.mean(r[sel])
+    dt = float(np.median(np.diff(cmp.run.t_s)))
+    n = int(2 ** math.ceil(math.log2(len(y)) + 2))
+    spec = np.abs(np.fft.rfft(y * np.hanning(len(y)), n))
+    f = np.fft.rfftfreq(n, dt)
+    band = (f >= 1 / 15.0) & (f <= 1 / 1.5)
+    if not np.any(band):
+        return 4.0
+    return float(1.0 / f[band][int(np.argmax(spec[band]))])
+
+
+def _fit(cmp: Comparison, fixed: Coefs, free: Sequence[str],
+         start: Mapping[str, Sequence[float]], *, max_nfev: int = 8,
+         ) -> tuple[Coefs, NDArray[np.float64]]:
+    """Least-squares fit of the coefficients of the ``free`` effects, others ``fixed``."""
+    layout: list[tuple[str, int]] = []
+    x0: list[float] = []
+    lo: list[float] = []
+    hi: list[float] = []
+    scale: list[float] = []
+    for name in free:
+        eff = EFFECTS[name]
+        for i, (c, (b0, b1)) in enumerate(zip(eff.coefficients, eff.bounds(cmp.params))):
+            layout.append((name, i))
+            v = float(start.get(name, [cc.initial for cc in eff.coefficients])[i])
+            x0.append(min(max(v, b0 + 1e-9 * (b1 - b0)), b1 - 1e-9 * (b1 - b0)))
+            lo.append(b0)
+            hi.append(b1)
+            scale.append(c.scale)
+
+    def unpack(x: NDArray[np.float64]) -> Coefs:
+        out: dict[str, list[float]] = {}
+        for (name, _i), v in zip(layout, x):
+            out.setdefault(name, []).append(float(v))
+        coefs = dict(fixed)
+        coefs.update({k: tuple(v) for k, v in out.items()})
+        return coefs
+
+    def fun(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return cmp.vector(unpack(x))
+
+    x, r = _levenberg_marquardt(fun, np.array(x0), np.array(lo), np.array(hi),
+                                np.array(scale), max_evals=max_nfev)
+    return unpack(x), r
+
+
+def _levenberg_marquardt(fun: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+                         x0: NDArray[np.float64], lo: NDArray[np.float64],
+                         hi: NDArray[np.float64], scale: NDArray[np.float64], *,
+                         max_evals: int = 8) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Bounded Levenberg-Marquardt with one forward-difference Jacobian and Broyden updates.
+
+    Each evaluation is one simulation of the whole run, so the budget is counted in
+    evaluations (``max_evals``, Jacobian columns included); steps are clipped to the
+    bounds. The misfit is close to linear in one coefficient, so 3-5 evaluations usually
+    converge.
+    """
+    x = np.clip(x0, lo, hi)
+    r = fun(x)
+    cost = float(r @ r)
+    evals = 1
+    k = len(x)
+    jac = np.empty((len(r), k))
+    for i in range(k):
+        h = 0.05 * scale[i]
+        if x[i] + h > hi[i]:
+            h = -h
+        xp = x.copy()
+        xp[i] += h
+        jac[:, i] = (fun(xp) - r) / h
+        evals += 1
+    lam = 1e-4
+    while evals < max_evals:
+        a = jac.T @ jac
+        g = jac.T @ r
+        d = np.diag(np.diag(a)) + 1e-12 * np.eye(k)
+        try:
+            step = np.linalg.solve(a + lam * d, -g)
+        except np.linalg.LinAlgError:
+            break
+        xn = np.clip(x + step, lo, hi)
+        dx = xn - x
+        if np.all(np.abs(dx) <= 1e-6 * scale):
+            break
+        rn = fun(xn)
+        evals += 1
+        cn = float(rn @ rn)
+        # Broyden rank-1 update of the Jacobian from the step taken (accepted or not)
+        jac = jac + np.outer(rn - r - jac @ dx, dx) / float(dx @ dx)
+        if cn < cost:
+            converged = cost - cn < 1e-4 * cost
+            x, r, cost = xn, rn, cn
+            lam = max(lam / 10.0, 1e-9)
+            if converged:
+                break
+        else:
+            lam *= 10.0
+    return x, r
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One library effect added to the model and refitted."""
+
+    effect: str
+    coefs: tuple[float, ...]
+    chi2: float
+    delta_chi2: float
+    delta_bic: float
+    p_value: float
+    error: float
+    error_fall: float
+    significant: bool
+    worst_phase_error: float
+    per_phase: dict[str, dict[str, object]]
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready form (issue 6 candidate keys plus vehicle extras)."""
+        eff = EFFECTS[self.effect]
+        params = {c.key: {'value': v, 'unit': c.unit}
+                  for c, v in zip(eff.coefficients, self.coefs)}
+        return {'effect': self.effect, 'meaning': eff.meaning, 'delta_bic': self.delta_bic,
+                'delta_chi2': self.delta_chi2, 'p_value': self.p_value,
+                'error': self.error, 'nrmse': self.error, 'error_fall': self.error_fall,
+                'significant': self.significant, 'params': params,
+                'worst_phase_error': self.worst_phase_error, 'per_phase': self.per_phase}
+
+
+def _score(cmp: Comparison, name: str, coefs: Coefs, chi2: float, base_chi2: float,
+           base_error: float, worst_phase: str, k_added: int, vec: NDArray[np.float64],
+           alpha: float) -> Candidate:
+    n = cmp.n_values
+    d_chi2 = base_chi2 - chi2
+    delta_bic = -d_chi2 + k_added * math.log(n)
+    p = float(stats.chi2.sf(max(d_chi2, 0.0), k_added))
+    per = len(cmp.t_fit)
+    res = {c: vec[i * per:(i + 1) * per] * math.sqrt(len(CHANNELS))
+           * max(cmp.sigma[c], _MIN_SIGMA[c]) for i, c in enumerate(CHANNELS)}
+    m = metrics(res, cmp.sigma, cmp.phase_fit)
+    error_fall = (base_error - m.error) / base_error if base_error > 0 else 0.0
+    wp = float(m.per_phase.get(worst_phase, {}).get('error', float('nan')))  # type: ignore[arg-type]
+    return Candidate(effect=name, coefs=coefs[name], chi2=chi2, delta_chi2=d_chi2,
+                     delta_bic=delta_bic, p_value=p, error=m.error, error_fall=error_fall,
+                     significant=bool(p < alpha and delta_bic < DELTA_BIC_LIMIT),
+                     worst_phase_error=wp, per_phase=m.per_phase)
+
+
+def _failures(cmp: Comparison, m: ChannelMetrics, res: Mapping[str, NDArray[np.float64]],
+              ) -> dict[str, object]:
+    """Where the model fails: worst phase and channel, departure time, per phase."""
+    worst_phase = max(m.per_phase, key=lambda k: m.per_phase[k]['error'],  # type: ignore
+                      default='land')
+    worst_channel = max(m.per_channel, key=lambda c: m.per_channel[c]['e'])
+    t = cmp.run.t_s
+    depart: float | None = None
+    depart_channel: str | None = None
+    win = max(int(round(cmp.run.rate_hz)), 5)   # 1 s moving RMS
+    kernel = np.ones(win) / win
+    for c in CHANNELS:
+        z = np.convolve((np.asarray(res[c]) / max(cmp.sigma[c], _MIN_SIGMA[c])) ** 2, kernel,
+                        'same')
+        above = np.sqrt(z) > 3.0
+        if np.any(above):
+            # first time after which the 1-s RMS stays above 3 sigma for >= 2 s
+            idx = np.flatnonzero(above)
+            for i in idx.tolist():
+                j = min(int(i) + 2 * win, len(t) - 1)
+                if np.mean(above[i:j + 1]) > 0.9:
+                    if depart is None or t[i] < depart:
+                        depart, depart_channel = float(t[i]), c
+                    break
+    return {'worst_phase': worst_phase, 'worst_channel': worst_channel,
+            'departure_time_s': depart, 'departure_channel': depart_channel,
+            'departure_phase': (PHASE_NAMES[int(cmp.phase[int(np.searchsorted(t, depart))
+                                                            if depart is not None else 0])]
+                                if depart is not None else None),
+            'per_phase': m.per_phase, 'per_channel': m.per_channel,
+            'structure_left': bool(m.error > STRUCTURE_LIMIT)}
+
+
+def _fmt_coef(eff: str, coefs: Sequence[float]) -> str:
+    cs = EFFECTS[eff].coefficients
+    return ', '.join(f'{c.key} = {v:+.3g}{"" if c.unit == "1" else " " + c.unit}'
+                     for c, v in zip(cs, coefs))
+
+
+_PLAIN = {'land': 'on land', 'stage1': 'on the ramp (stage 1)',
+          'stage2': 'pitching into the water (stage 2)', 'afloat': 'afloat'}
+_CHAN = {'speed_mps': 'speed', 'x_m': 'distance travelled', 'z_m': 'height',
+         'pitch_rad': 'pitch', 'ax_mps2': 'longitudinal acceleration'}
+
+
+@dataclass
+class VehicleDiagnosis:
+    """Result of :func:`diagnose` (``to_dict`` is the JSON of ``rollid vehicle-diagnose``)."""
+
+    run_name: str
+    baseline: dict[str, object]
+    failures: dict[str, object]
+    candidates: list[Candidate]
+    verdict: dict[str, object]
+    coefs: Coefs = field(default_factory=dict)
+    best_coefs: Coefs = field(default_factory=dict)
+    baseline_trace: SimTrace | None = None
+    best_trace: SimTrace | None = None
+    measured: Mapping[str, NDArray[np.float64]] | None = None
+    t_s: NDArray[np.float64] | None = None
+    sigma: dict[str, float] = field(default_factory=dict)
+    n_sims: int = 0
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready: baseline, failures, candidates (best first), verdict."""
+        return {'run': self.run_name, 'baseline': self.baseline, 'failures': self.failures,
+                'candidates': [c.to_dict() for c in self.candidates],
+                'verdict': self.verdict, 'simulations': self.n_sims}
+
+
+def _verdict(failures: Mapping[str, object], base_error: float,
+             candidates: Sequence[Candidate]) -> dict[str, object]:
+    best = candidates[0] if candidates else None
+    wp = str(failures['worst_phase'])
+    wc = str(failures['worst_channel'])
+    per_channel = failures['per_channel']
+    assert isinstance(per_channel, dict)
+    wc_rms = float(per_channel[wc]['rms'])
+    t_dep = failures.get('departure_time_s')
+    if t_dep is not None:
+        dp = str(failures['departure_phase'])
+        dc = str(failures['departure_channel'])
+        where = (f'the model departs from the run {_PLAIN.get(dp, dp)} at t = {t_dep:.1f} s '
+                 f'(first in {_CHAN[dc]}) and is worst {_PLAIN.get(wp, wp)} ({_CHAN[wc]} '
+                 f'off by {wc_rms:.3g} {CHANNEL_UNITS[wc]} RMS; error {base_error:.1f}x the '
+                 'noise)')
+    else:
+        where = (f'the model is worst {_PLAIN.get(wp, wp)} ({_CHAN[wc]} off by '
+                 f'{wc_rms:.3g} {CHANNEL_UNITS[wc]} RMS; error {base_error:.1f}x the noise)')
+    if best is not None and best.significant and (best.error <= STRUCTURE_LIMIT
+                                                 or best.error_fall >= 0.5):
+        unexplained = best.error > STRUCTURE_LIMIT
+        eff = EFFECTS[best.effect]
+        text = (f'{where[0].upper()}{where[1:]}; with {best.effect.replace("_", " ")} added '
+                f'({_fmt_coef(best.effect, best.coefs)}) it matches again: {eff.meaning} — '
+                f'ΔBIC {best.delta_bic:.0f}, error {-100 * best.error_fall:.0f} %, now '
+                f'{best.error:.2f}x the noise floor.')
+        if unexplained:
+            text += (' Structure is still left in the residual that no library effect '
+                     'explains.')
+        return {'missing_effect': best.effect, 'unexplained': unexplained, 'summary': text}
+    if base_error <= STRUCTURE_LIMIT:
+        return {'missing_effect': None, 'unexplained': False,
+                'summary': (f'The model matches the run within the noise (error '
+                            f'{base_error:.2f}x the noise floor); no effect of the library '
+                            'is significant.')}
+    extra = ''
+    if best is not None:
+        extra = (f' (the best, {best.effect.replace("_", " ")}, lowers the error by only '
+                 f'{100 * best.error_fall:.0f} %)')
+    return {'missing_effect': None, 'unexplained': True,
+            'summary': (f'{where[0].upper()}{where[1:]}, and no effect of the library '
+                        f'explains it{extra}: the missing effect is outside the library.')}
+
+
+def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | None = None,
+             *, coefs: Coefs | None = None, effects: Sequence[str] | None = None,
+             fit_dt_s: float = 0.005, alpha: float = ALPHA,
+             comparison: Comparison | None = None, max_nfev: int = 8) -> VehicleDiagnosis:
+    """Compare, localise, rank the library's effects for one recorded run.
+
+    Parameters
+    ----------
+    run : RecordedRun
+    params : SimParams
+        The model under test.
+    initial : InitialConditions, optional
+        Start state (from the trial's scenario); default from the first odometry sample.
+    coefs : dict, optional
+        Effects already in the model (name -> coefficients), held fixed; used by the ladder.
+    effects : sequence of str, optional
+        Effects to try (default: every library effect not in ``coefs``).
+    fit_dt_s : float, s
+        Fitting step (see the module docstring).
+    alpha : float
+        Significance level of the likelihood-ratio test.
+
+    Returns
+    -------
+    VehicleDiagnosis
+    """
+    base = dict(coefs or {})
+    try:
+        cmp = comparison or Comparison(run, params, initial, fit_dt_s=fit_dt_s)
+    except ParamError as err:
+        raise RollIdError(f'{run.name}: {err}') from err
+    if not all(np.isfinite(list(cmp.sigma.values()))):
+        raise RollIdError(f'{run.name}: too few samples to estimate the noise')
+    base_trace = cmp.trace(base, fine=True, keep_forces=True) if base else cmp.baseline_trace
+    base_res = cmp.residuals(base_trace)
+    base_m = cmp.metrics(base_trace)
+    base_vec = cmp.vector(base)
+    base_chi2 = _chi2(base_vec)
+    failures = _failures(cmp, base_m, base_res)
+    worst_phase = str(failures['worst_phase'])
+    names = [e for e in (effects or list(EFFECTS)) if e not in base]
+    unknown = [e for e in names if e not in EFFECTS]
+    if unknown:
+        raise RollIdError(f'unknown effect {unknown[0]!r} (library: {", ".join(EFFECTS)})')
+    cands: list[Candidate] = []
+    for name in names:
+        start: dict[str, Sequence[float]] = {}
+        if name == 'wave_force':
+            start[name] = (0.05, _wave_period_guess(cmp, base_trace))
+        fitted, vec = _fit(cmp, base, [name], start, max_nfev=max_nfev)
+        cands.append(_score(cmp, name, fitted, _chi2(vec), base_chi2, base_m.error,
+                            worst_phase, len(EFFECTS[name].coefficients), vec, alpha))
+        _LOG.debug('%s: %s chi2 %.1f', name, fitted[name], _chi2(vec))
+    cands.sort(key=lambda c: c.delta_bic)
+    verdict = _verdict(failures, base_m.error, cands)
+    best_coefs = dict(base)
+    best_trace = None
+    if verdict['missing_effect'] is not None:
+        best = cands[0]
+        best_coefs[best.effect] = best.coefs
+        best_trace = cmp.trace(best_coefs, fine=True)
+        fine_m = cmp.metrics(best_trace)
+        verdict['final_error'] = fine_m.error
+    baseline = {'effects': {k: list(v) for k, v in base.items()},
+                'metrics': base_m.to_dict(), 'chi2': base_chi2,
+                'bic': base_chi2 + sum(len(v) for v in base.values()) * math.log(cmp.n_values),
+                'noise': cmp.sigma, 'fit_dt_s': cmp.fit_dt_s, 'dt_s': cmp.dt_s}
+    return VehicleDiagnosis(run_name=run.name, baseline=baseline, failures=failures,
+                            candidates=cands, verdict=verdict, coefs=base,
+                            best_coefs=best_coefs, baseline_trace=base_trace,
+                            best_trace=best_trace, measured=run.channels, t_s=run.t_s,
+                            sigma=cmp.sigma, n_sims=cmp.n_sims)
+
+
+@dataclass(frozen=True)
+class LadderStep:
+    """One rung of the error ladder."""
+
+    step: int
+    added: str | None
+    coefs: Coefs
+    error: float
+    chi2: float
+    bic: float
+    delta_bic: float | None
+    per_phase: dict[str, dict[str, object]]
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready form."""
+        return {'step': self.step, 'added': self.added,
+                'effects': {k: {c.key: v for c, v in zip(EFFECTS[k].coefficients, vs)}
+                            for k, vs in self.coefs.items()},
+                'error': self.error, 'nrmse': self.error, 'chi2': self.chi2, 'bic': self.bic,
+                'delta_bic': self.delta_bic, 'per_phase': self.per_phase}
+
+
+@dataclass
+class VehicleLadder:
+    """Result of :func:`ladder` (``to_dict`` is the JSON of ``rollid vehicle-ladder``)."""
+
+    run_name: str
+    steps: list[LadderStep]
+    stop_reason: str
+    traces: list[SimTrace]
+    measured: Mapping[str, NDArray[np.float64]]
+    t_s: NDArray[np.float64]
+    sigma: dict[str, float]
+    n_sims: int = 0
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready: the steps and why the ladder stopped."""
+        return {'run': self.run_name, 'steps': [s.to_dict() for s in self.steps],
+                'stop_reason': self.stop_reason, 'simulations': self.n_sims}
+
+
+def ladder(run: RecordedRun, params: SimParams, initial: InitialConditions | None = None,
+           *, manual: Sequence[str] | None = None, fit_dt_s: float = 0.005,
+           alpha: float = ALPHA, max_steps: int = 4) -> VehicleLadder:
+    """The error ladder: add the best significant effect, refit all, until none is.
+
+    Parameters
+    ----------
+    manual : sequence of str, optional
+        Add these effects in this order instead (each refitted with the earlier ones).
+    max_steps : int
+        At most this many effects are added automatically.
+    """
+    try:
+        cmp = Comparison(run, params, initial, fit_dt_s=fit_dt_s)
+    except ParamError as err:
+        raise RollIdError(f'{run.name}: {err}') from err
+    for e in manual or []:
+        if e not in EFFECTS:
+            raise RollIdError(f'unknown effect {e!r} (library: {", ".join(EFFECTS)})')
+    n = cmp.n_values
+    coefs: Coefs = {}
+    m0 = cmp.metrics(cmp.baseline_trace)
+    chi0 = _chi2(cmp.vector({}))
+    steps = [LadderStep(0, None, {}, m0.error, chi0, chi0, None, m0.per_phase)]
+    traces = [cmp.baseline_trace]
+    stop = ''
+    while True:
+        k = len(steps)
+        if manual is not None:
+            if k > len(manual):
+                stop = 'manual list done'
+                break
+            name = manual[k - 1]
+        else:
+            if k > max_steps:
+                stop = f'{max_steps} effects added (limit)'
+                break
+            diag = diagnose(run, params, initial, coefs=coefs, comparison=cmp, alpha=alpha)
+            sig = [c for c in diag.candidates if c.significant]
+            if not sig:
+                stop = 'no further effect is significant'
+                break
+            name = sig[0].effect
+            coefs = dict(coefs)
+            coefs[name] = sig[0].coefs
+        start = dict(coefs)
+        if name == 'wave_force' and name not in start:
+            start[name] = (0.05, _wave_period_guess(cmp, traces[-1]))
+        fitted, vec = _fit(cmp, {}, list(coefs) + ([name] if name not in coefs else []),
+                           start, max_nfev=8 + 2 * len(coefs))
+        coefs = fitted
+        tr = cmp.trace(coefs, fine=True)
+        mm = cmp.metrics(tr)
+        chi = _chi2(vec)
+        bic = chi + sum(len(v) for v in coefs.values()) * math.log(n)
+        steps.append(LadderStep(k, name, dict(coefs), mm.error, chi, bic,
+                                bic - steps[-1].bic, mm.per_phase))
+        traces.append(tr)
+        if manual is None and len(coefs) == len(EFFECTS):
+            stop = 'library exhausted'
+            break
+    return VehicleLadder(run_name=run.name, steps=steps, stop_reason=stop, traces=traces,
+                         measured=run.channels, t_s=run.t_s, sigma=cmp.sigma,
+                         n_sims=cmp.n_sims)

@@ -1,0 +1,192 @@
+"""A recorded vehicle run (field trial or batch-sim MCAP) as arrays on one time grid.
+
+What a field trial records, and all that the vehicle diagnosis reads: ``vehicle/odom``
+(nav_msgs/Odometry, odom -> base_link, REP-105), ``imu/data`` (sensor_msgs/Imu, frame
+imu_link at the CG) and ``driver/input`` (amphib_msgs/DriverInput). A field trial has no
+force sensors, so a recorded ``vehicle/state`` force breakdown is never read.
+
+All channels are resampled onto the odometry stamps (time 0 = first odometry message):
+
+- ``x_m``, ``z_m``: CG position in odom (ENU, m);
+- ``speed_mps``: body-x velocity (Odometry twist is in the child frame, base_link);
+- ``pitch_rad``: REP-103 pitch (positive = bow down) from the odometry quaternion;
+- ``ax_mps2``: IMU specific force along body x (m/s^2; what an accelerometer measures).
+
+Driver inputs are kept as recorded (their own stamps) and replayed by zero-order hold.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from amphib_dynamics.mcap_bag import BagError, bag_metadata, bag_topics, read_messages
+from amphib_rollid.errors import RollIdError
+
+__all__ = ['CHANNELS', 'CHANNEL_UNITS', 'DriverTrack', 'RecordedRun', 'load_run',
+           'pitch_from_quat']
+
+#: Compared channels, in order, with their units.
+CHANNELS: tuple[str, ...] = ('speed_mps', 'x_m', 'z_m', 'pitch_rad', 'ax_mps2')
+CHANNEL_UNITS: dict[str, str] = {
+    'speed_mps': 'm/s', 'x_m': 'm', 'z_m': 'm', 'pitch_rad': 'rad', 'ax_mps2': 'm/s^2'}
+
+ODOM_TOPIC = 'vehicle/odom'
+IMU_TOPIC = 'imu/data'
+DRIVER_TOPIC = 'driver/input'
+_MODES = {0: 'auto', 1: 'land', 2: 'water'}
+
+
+def pitch_from_quat(qx: NDArray[np.float64], qy: NDArray[np.float64],
+                    qz: NDArray[np.float64], qw: NDArray[np.float64]) -> NDArray[np.float64]:
+    """REP-103 pitch (rad, about body y, positive = bow down) of body->odom quaternions."""
+    s = np.clip(2.0 * (qw * qy - qz * qx), -1.0, 1.0)
+    return np.asarray(np.arcsin(s), dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class DriverTrack:
+    """Recorded driver inputs, replayed by zero-order hold (the value of the last message).
+
+    Attributes
+    ----------
+    t_s : ndarray, s
+        Stamps on the run's time base (0 = first odometry message), increasing.
+    throttle, brake, steering : ndarray, 1
+        As recorded (0..1, 0..1, -1 right .. +1 left).
+    mode : tuple of str
+        'auto' | 'land' | 'water'.
+    gear : ndarray of int
+    """
+
+    t_s: NDArray[np.float64]
+    throttle: NDArray[np.float64]
+    brake: NDArray[np.float64]
+    steering: NDArray[np.float64]
+    mode: tuple[str, ...]
+    gear: NDArray[np.int64]
+
+    def index_at(self, t_s: float) -> int:
+        """Index of the message in force at ``t_s`` (the first one before the first stamp)."""
+        i = int(np.searchsorted(self.t_s, t_s + 1e-9, side='right')) - 1
+        return max(i, 0)
+
+
+@dataclass(frozen=True)
+class RecordedRun:
+    """One recorded run on the odometry time grid (see the module docstring)."""
+
+    name: str
+    t_s: NDArray[np.float64]
+    channels: Mapping[str, NDArray[np.float64]]
+    y_m: NDArray[np.float64]
+    yaw_rad: NDArray[np.float64]
+    driver: DriverTrack
+    t0_ns: int
+    meta: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
+
+    @property
+    def duration_s(self) -> float:
+        """Length of the odometry record (s)."""
+        return float(self.t_s[-1] - self.t_s[0])
+
+    @property
+    def rate_hz(self) -> float:
+        """Mean odometry rate (Hz)."""
+        return float((len(self.t_s) - 1) / max(self.duration_s, 1e-12))
+
+
+def _stamp_ns(header: object, log_time_ns: int) -> int:
+    stamp = getattr(header, 'stamp', None)
+    if stamp is None:
+        return log_time_ns
+    ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return ns if ns > 0 else log_time_ns
+
+
+def load_run(path: str | os.PathLike[str]) -> RecordedRun:
+    """Read a recorded run (odometry, IMU, driver input) from an MCAP file or bag folder.
+
+    Parameters
+    ----------
+    path : path
+        ``.mcap`` file or rosbag2 folder holding ``vehicle/odom``, ``imu/data`` and
+        ``driver/input`` (a leading ``/`` on topic names is accepted).
+
+    Returns
+    -------
+    RecordedRun
+
+    Raises
+    ------
+    RollIdError
+        Unreadable file, a missing topic, or fewer than 10 odometry messages.
+    """
+    p = Path(path)
+    try:
+        topics = bag_topics(p)
+        meta = bag_metadata(p)
+    except BagError as err:
+        raise RollIdError(str(err)) from err
+    names = {t.lstrip('/'): t for t in topics}
+    for need in (ODOM_TOPIC, IMU_TOPIC, DRIVER_TOPIC):
+        if need not in names:
+            raise RollIdError(f'{p}: no {need} topic (has: {", ".join(sorted(names)) or "none"})')
+    odom: list[tuple[int, tuple[float, ...]]] = []
+    imu: list[tuple[int, float]] = []
+    drv: list[tuple[int, float, float, float, str, int]] = []
+    wanted = [names[ODOM_TOPIC], names[IMU_TOPIC], names[DRIVER_TOPIC]]
+    try:
+        for m in read_messages(p, wanted):
+            topic = m.topic.lstrip('/')
+            msg = m.msg
+            ns = _stamp_ns(getattr(msg, 'header', None), m.log_time_ns)
+            if topic == ODOM_TOPIC:
+                pos = msg.pose.pose.position
+                q = msg.pose.pose.orientation
+                odom.append((ns, (pos.x, pos.y, pos.z, q.x, q.y, q.z, q.w,
+                                  msg.twist.twist.linear.x)))
+            elif topic == IMU_TOPIC:
+                imu.append((ns, float(msg.linear_acceleration.x)))
+            else:
+                drv.append((ns, float(msg.throttle), float(msg.brake), float(msg.steering),
+                            _MODES.get(int(msg.propulsion_mode), 'auto'), int(msg.gear)))
+    except BagError as err:
+        raise RollIdError(str(err)) from err
+    except AttributeError as err:
+        raise RollIdError(f'{p}: a message lacks a field the diagnosis needs ({err})') from err
+    if len(odom) < 10:
+        raise RollIdError(f'{p}: only {len(odom)} {ODOM_TOPIC} messages (need >= 10)')
+    if not imu or not drv:
+        raise RollIdError(f'{p}: {IMU_TOPIC} or {DRIVER_TOPIC} holds no message')
+    odom.sort(key=lambda r: r[0])
+    imu.sort(key=lambda r: r[0])
+    drv.sort(key=lambda r: r[0])
+    t0 = odom[0][0]
+    t = np.array([(r[0] - t0) * 1e-9 for r in odom])
+    keep = np.concatenate(([True], np.diff(t) > 0))
+    o = np.array([r[1] for r in odom])[keep]
+    t = t[keep]
+    ti = np.array([(r[0] - t0) * 1e-9 for r in imu])
+    ax = np.interp(t, ti, np.array([r[1] for r in imu]))
+    qx, qy, qz, qw = o[:, 3], o[:, 4], o[:, 5], o[:, 6]
+    yaw = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    channels = {
+        'speed_mps': o[:, 7].copy(), 'x_m': o[:, 0].copy(), 'z_m': o[:, 2].copy(),
+        'pitch_rad': pitch_from_quat(qx, qy, qz, qw), 'ax_mps2': ax,
+    }
+    driver = DriverTrack(
+        t_s=np.array([(r[0] - t0) * 1e-9 for r in drv]),
+        throttle=np.array([r[1] for r in drv]), brake=np.array([r[2] for r in drv]),
+        steering=np.array([r[3] for r in drv]), mode=tuple(r[4] for r in drv),
+        gear=np.array([r[5] for r in drv], dtype=np.int64))
+    if not all(math.isfinite(v) for v in (t[-1], float(np.sum(o)))):
+        raise RollIdError(f'{p}: odometry holds non-finite values')
+    return RecordedRun(name=p.stem, t_s=t, channels=channels, y_m=o[:, 1].copy(),
+                       yaw_rad=yaw, driver=driver, t0_ns=t0, meta=meta)
