@@ -238,8 +238,8 @@ def run_truth(scenario: Scenario, params: SimParams | None = None, *, dt_s: floa
             drv.append(cmd)
         veh.step(dt_s, cmd)
     return TruthRun(t_s=np.arange(n_out, dtype=np.float64) * (out_every * dt_s),
-                    position_m=pos, rpy_rad=rpy, velocity_body_mps=vel, rate_body_rps=rate, specific_force_mps2=sf,
-                    phase=phase, forces=forces, wetted=wet,
+                    position_m=pos, rpy_rad=rpy, velocity_body_mps=vel, rate_body_rps=rate,
+                    specific_force_mps2=sf, phase=phase, forces=forces, wetted=wet,
                     driver_t_s=np.array(drv_t), driver=tuple(drv))
 
 
