@@ -15,10 +15,9 @@ from __future__ import annotations
 import argparse
 import time
 
+from amphib_dynamics import hull
 from amphib_dynamics.scenario import default_scenario
 from amphib_dynamics.vehicle import AmphibVehicle, Phase
-
-from amphib_dynamics import hull
 
 
 def main() -> int:

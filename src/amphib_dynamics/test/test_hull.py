@@ -8,11 +8,11 @@ formulas instead; the two share nothing but the geometry.
 
 import math
 
-from amphib_dynamics.params import G_MPS2, SimParams, updated
 import numpy as np
 import pytest
 
 from amphib_dynamics import hull
+from amphib_dynamics.params import G_MPS2, SimParams, updated
 
 
 def _truth(boxes: tuple[hull.Box, ...], roll: float, pitch: float, d: float,

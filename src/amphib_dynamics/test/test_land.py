@@ -2,11 +2,11 @@
 
 import math
 
-from amphib_dynamics.params import G_MPS2, SOILS, SimParams, updated
-from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand, InitialConditions
 import pytest
 
 from amphib_dynamics import land
+from amphib_dynamics.params import G_MPS2, SOILS, SimParams, updated
+from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand, InitialConditions
 
 FLAT_TORQUE_NM = 1500.0
 

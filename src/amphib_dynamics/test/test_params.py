@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+import pytest
+
 from amphib_dynamics.params import (
     SOILS,
     ParamError,
@@ -13,7 +15,6 @@ from amphib_dynamics.params import (
     to_mapping,
     updated,
 )
-import pytest
 
 
 def _one_line(err: pytest.ExceptionInfo[ParamError]) -> str:

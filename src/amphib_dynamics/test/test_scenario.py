@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+import pytest
+
 from amphib_dynamics.scenario import (
     DriverProfile,
     ScenarioError,
@@ -11,7 +13,6 @@ from amphib_dynamics.scenario import (
     scenario_to_yaml,
 )
 from amphib_dynamics.vehicle import DriverCommand
-import pytest
 
 
 def test_default_scenario_is_shipped_and_loads() -> None:

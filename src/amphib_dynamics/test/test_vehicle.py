@@ -2,6 +2,9 @@
 
 import math
 
+import pytest
+
+from amphib_dynamics import afloat, hull
 from amphib_dynamics.params import G_MPS2, SimParams, updated
 from amphib_dynamics.scenario import DriverProfile, default_scenario
 from amphib_dynamics.vehicle import (
@@ -11,9 +14,6 @@ from amphib_dynamics.vehicle import (
     Phase,
     VehicleSnapshot,
 )
-import pytest
-
-from amphib_dynamics import afloat, hull
 
 
 def _run(veh: AmphibVehicle, profile: DriverProfile, t_end: float) -> list[VehicleSnapshot]:

@@ -3,12 +3,12 @@
 import dataclasses
 import math
 
-from amphib_dynamics.params import G_MPS2, SimParams, updated
-from amphib_dynamics.scenario import default_scenario
-from amphib_dynamics.vehicle import AmphibVehicle, Phase
 import pytest
 
 from amphib_dynamics import water_entry as we
+from amphib_dynamics.params import G_MPS2, SimParams, updated
+from amphib_dynamics.scenario import default_scenario
+from amphib_dynamics.vehicle import AmphibVehicle, Phase
 
 
 def _run_to_stage2(hull_every: int) -> tuple[list[float], list[float], int, SimParams]:

@@ -6,15 +6,16 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import least_squares
+
 from amphib_rollid.fast import bounded_lm, equation_error
 from amphib_rollid.ga import GAConfig
 from amphib_rollid.model import RollDecayModel
 from amphib_rollid.simulate import Problem, estimate_scales
 from amphib_rollid.terms import terms_from_spec
-import numpy as np
-import pytest
-from scipy.integrate import solve_ivp
-from scipy.optimize import least_squares
 
 NOISE = math.radians(0.05)
 

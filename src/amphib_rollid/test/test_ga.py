@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
 from amphib_rollid.ga import GAConfig, run_ga
 from amphib_rollid.model import RollDecayModel
 from amphib_rollid.simulate import Problem, estimate_scales
 from amphib_rollid.terms import terms_from_spec
-import numpy as np
-import pytest
-from scipy.integrate import solve_ivp
 
 T = np.arange(0.0, 10.0, 0.01)
 

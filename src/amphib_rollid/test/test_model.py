@@ -10,13 +10,13 @@ from collections.abc import Callable
 import math
 from pathlib import Path
 
-from amphib_rollid.model import RollDecayModel, eq12_predict, one_step_predict
-from amphib_rollid.terms import TermLibrary, terms_from_spec
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
 from amphib_rollid import stats
+from amphib_rollid.model import RollDecayModel, eq12_predict, one_step_predict
+from amphib_rollid.terms import TermLibrary, terms_from_spec
 
 KVLCC2 = Path('/work/shared/data/kvlcc2-roll-decay/model_test_21337.csv')
 NOISE = math.radians(0.05)

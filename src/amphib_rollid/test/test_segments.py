@@ -6,10 +6,11 @@ from __future__ import annotations
 
 import math
 
-from amphib_rollid.segments import cycle_extrema, identify_segments
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+
+from amphib_rollid.segments import cycle_extrema, identify_segments
 
 K = 9.0
 STAGES = ((0.0, 6.0, 0.15), (6.0, 12.0, -0.03), (12.0, 40.0, 0.05))

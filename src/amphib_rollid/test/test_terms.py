@@ -10,12 +10,12 @@ import math
 from pathlib import Path
 import textwrap
 
-from amphib_rollid.simulate import Problem, estimate_scales
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
 from amphib_rollid import terms as T
+from amphib_rollid.simulate import Problem, estimate_scales
 
 
 def test_compose_with_plus_and_keys_in_order() -> None:
