@@ -91,6 +91,16 @@ def box_immersion(box: Box, n: tuple[float, float, float], d: float
         vol, m0, m1, m2, area = _box3(n, a, t0, l0, l1, l2)
     elif e0 and e2 and n[1] == 0.0:
         vol, m0, m1, m2, area = _box2(n, a, t0, l0, l2)
+    elif n[0] == 0.0 and n[1] == 0.0:
+        # exactly level: a horizontal cut (n = (0, 0, n_z))
+        depth = t0 / n[2] + a[2]  # wet height above the box bottom
+        full = 2.0 * a[2]
+        hw = 0.0 if depth <= 0.0 else (full if depth >= full else depth)
+        base = 4.0 * a[0] * a[1]
+        vol = base * hw
+        m0 = m1 = 0.0
+        m2 = vol * (hw / 2.0 - a[2])
+        area = base / n[2] if 0.0 < depth < full else 0.0
     elif e2 and n[1] == 0.0:
         # level trim: interpolate linearly between +-eps (exact to O(eps^2), keeps the
         # first-order trim moment), instead of the slow generic path

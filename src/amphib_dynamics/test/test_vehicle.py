@@ -156,8 +156,7 @@ def test_afloat_small_roll_period_from_exact_hull_geometry() -> None:
                               'solver.hull_update_steps': 1})
     veh = AmphibVehicle(p)
     af = veh.afloat_model
-    if af.roll_source != 'params.roll':
-        pytest.skip('roll.py supplies the roll damping; undamped check needs the placeholder')
+    veh._roll_n = veh._roll_d = 0.0  # undamped (roll.py, when present, supplies damping)
     veh._to_afloat()
     veh._X, veh._pitch, veh._u, veh._wz, veh._q = 0.0, 0.0, 0.0, 0.0, 0.0
     veh._Z = veh._z_water - af.d_float_m
