@@ -6,6 +6,7 @@ YAML form::
     duration_s: 60
     seed: 0
     soil: sandy_loam            # optional: a SOILS name for the dry soil
+    scheme: a                   # optional: side-body scheme a-f (Table 1, schemes.py)
     initial: {x_m: 0, y_m: 0, yaw_rad: 0, speed_mps: 0}
     params: {vehicle: {mass_kg: 25000}, ramp: {slope_rad: 0.26}}
     driver:                     # breakpoints, held (zero-order) until the next one
@@ -112,7 +113,8 @@ class Scenario:
     seed: int
 
 
-_TOP = ('name', 'duration_s', 'seed', 'initial', 'params', 'soil', 'driver', 'record')
+_TOP = ('name', 'duration_s', 'seed', 'initial', 'params', 'soil', 'scheme', 'driver',
+        'record')
 
 
 def _num(v: object, name: str, lo: float, hi: float, unit: str) -> float:
@@ -166,6 +168,9 @@ def _from_mapping(d: Mapping[str, Any]) -> Scenario:
             raise ScenarioError(f'soil = {soil!r}: unknown soil; valid: {", ".join(SOILS)}')
         base = dict(pmap.get('soil') or {})
         pmap['soil'] = {'name': soil, **base}
+    if 'scheme' in d:
+        sb = dict(pmap.get('side_bodies') or {})
+        pmap['side_bodies'] = {**_scheme_gaps(d['scheme']), **sb}
     try:
         params = from_mapping(pmap)
     except ParamError as err:
@@ -204,6 +209,18 @@ def _from_mapping(d: Mapping[str, Any]) -> Scenario:
         name=name, params=params, initial=initial, driver=DriverProfile.from_list(d.get('driver')),
         duration_s=_num(d.get('duration_s', 60.0), 'duration_s', 1e-3, 1e6, 's'),
         record_topics=topics, seed=seed)
+
+
+def _scheme_gaps(name: object) -> dict[str, float]:
+    """Front/rear side-body gaps of a Table 1 scheme from dyn-roll's ``schemes.SCHEMES``."""
+    try:
+        from amphib_dynamics import schemes
+    except ImportError:
+        raise ScenarioError('scheme: amphib_dynamics.schemes is not installed') from None
+    if not isinstance(name, str) or name not in schemes.SCHEMES:
+        raise ScenarioError(f'scheme = {name!r}: unknown; valid: {", ".join(schemes.SCHEMES)}')
+    lay = schemes.SCHEMES[name]
+    return {'front_gap_m': float(lay.front_gap_m), 'rear_gap_m': float(lay.rear_gap_m)}
 
 
 def scenario_to_yaml(s: Scenario) -> str:

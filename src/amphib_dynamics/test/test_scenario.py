@@ -68,3 +68,13 @@ def test_scenario_file_path(tmp_path: Path) -> None:
     assert s.params.soil.name == 'clay' and s.duration_s == 5.0
     with pytest.raises(OSError):
         load_scenario(tmp_path / 'missing.yaml')
+
+
+def test_side_body_scheme_from_table_1() -> None:
+    pytest.importorskip('amphib_dynamics.schemes')
+    s = load_scenario('name: x\nscheme: e\n')
+    assert (s.params.side_bodies.front_gap_m, s.params.side_bodies.rear_gap_m) == (0.4, 0.9)
+    s = load_scenario('scheme: b\nparams: {side_bodies: {rear_gap_m: 1.0}}\n')
+    assert (s.params.side_bodies.front_gap_m, s.params.side_bodies.rear_gap_m) == (0.9, 1.0)
+    with pytest.raises(ScenarioError, match="scheme = 'z'"):
+        load_scenario('scheme: z\n')
