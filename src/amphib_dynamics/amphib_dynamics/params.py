@@ -184,6 +184,11 @@ class DrivelineParams(_Group):
     engine_peak_torque_nm: float = _p(1800.0, 'N m', 0.0, 2.0e4, 'peak full-throttle torque')
     engine_torque_max_speed_nm: float = _p(1300.0, 'N m', 0.0, 2.0e4,
                                            'full-throttle torque at the governed speed')
+    engine_friction_torque_nm: float = _p(150.0, 'N m', 0.0, 2.0e3,
+                                          'engine motoring (friction) torque at max speed, '
+                                          'rising linearly from 0 at idle (engine braking)',
+                                          source='assumed ~8 % of peak torque, typical of '
+                                                 'diesels')
     governor_droop: float = _p(0.05, '1', 0.005, 0.5,
                                'torque falls linearly to 0 between max speed and '
                                '(1 + droop) x max speed')
@@ -297,7 +302,7 @@ class SoilParams(_Group):
     friction_angle_rad: float = _p(math.radians(29.0), 'rad', 0.0, 1.2,
                                    'internal friction angle rho of eq. (4)', source=_WONG)
     cohesion_pa: float = _p(1720.0, 'Pa', 0.0, 2.0e5, 'cohesion c', source=_WONG)
-    adhesion_coeff: float = _p(0.58, '1', 0.02, 1.5, 'adhesion coefficient u_R (eq. 3)',
+    adhesion_coeff: float = _p(0.584, '1', 0.02, 1.5, 'adhesion coefficient u_R (eq. 3)',
                                source=_WONG)
     rigid: bool = _p(False, '', None, None,
                      'rigid surface: no sinkage, no bulldozing/compaction resistance')
@@ -402,7 +407,7 @@ class SolverParams(_Group):
 
     GROUP = 'solver'
     dt_s: float = _p(0.001, 's', 1.0e-4, 0.02, 'fixed internal step (1 kHz)')
-    hull_update_steps: int = _p(5, '1', 1, 100,
+    hull_update_steps: int = _p(10, '1', 1, 100,
                                 'exact hull buoyancy recomputed every this many steps '
                                 '(linear heave correction in between)')
     afloat_support_frac: float = _p(0.005, '1', 0.0, 0.5,
@@ -444,6 +449,12 @@ def float_draft_m(p: SimParams) -> float:
     return p.vehicle.mass_kg / (p.water.density_kg_m3 * p.hull.length_m * p.hull.beam_m)
 
 
+def water_depth_at_foot_m(p: SimParams) -> float:
+    """Water depth where the ramp meets the flat bottom, (length - waterline) sin(slope), m."""
+    r = p.ramp
+    return (r.length_m - r.waterline_distance_m) * math.sin(r.slope_rad)
+
+
 def _check_cross(p: SimParams) -> None:
     """Checks that involve more than one field (each names the parameter to change)."""
     v, h, r = p.vehicle, p.hull, p.ramp
@@ -465,7 +476,7 @@ def _check_cross(p: SimParams) -> None:
                          f'never reaches the water (ramp.length_m = {r.length_m:g} m); valid '
                          f'range 0 .. {r.length_m:g} m')
     need_depth = draft + h.keel_clearance_m + 0.3
-    depth_end = (r.length_m - r.waterline_distance_m) * math.sin(r.slope_rad)
+    depth_end = water_depth_at_foot_m(p)
     if depth_end < need_depth:
         need_len = r.waterline_distance_m + need_depth / math.sin(r.slope_rad)
         raise ParamError(f'ramp.length_m = {r.length_m:g} m: the water at the ramp foot is '
