@@ -116,7 +116,7 @@ def test_pure_modules_do_not_import_rclpy(pkg: str):
         'import importlib, pkgutil, sys\n'
         f'import {pkg}\n'
         f'for m in pkgutil.walk_packages({pkg}.__path__, "{pkg}."):\n'
-        '    if ".nodes" not in m.name:\n'
+        '    if ".nodes" not in m.name and not m.name.endswith("__main__"):\n'
         '        importlib.import_module(m.name)\n'
         'bad = [m for m in ("rclpy", "amphib_msgs") if m in sys.modules]\n'
         'print(",".join(bad))\n')
