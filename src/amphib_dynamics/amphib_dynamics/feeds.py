@@ -101,13 +101,19 @@ class FeedState:
 
     def observe(self, snap: Any) -> None:
         """Take one simulation step's snapshot (events are only present on their step)."""
-        for name in snap.events:
+        self.observe_events(snap.events)
+        if snap.forces.slip:
+            self._slip = True
+
+    def observe_events(self, events: tuple[str, ...]) -> None:
+        """Take one step's events only (cheap path); a ``'slip'`` onset latches the warning."""
+        for name in events:
             code = EVENT_CODES.get(name)
             if code is not None:
                 self._events.append(code)
                 self.events_seen += 1
-        if snap.forces.slip:
-            self._slip = True
+            elif name == 'slip':
+                self._slip = True
 
     def sound(self, snap: Any) -> SoundFeed:
         """The sound cue for the current snapshot, with the oldest pending event."""

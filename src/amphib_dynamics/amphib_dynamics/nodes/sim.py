@@ -149,30 +149,51 @@ class SimCore:
         """``n`` fixed steps; ``driver(t_s)`` (a scenario profile) or the held command."""
         dt = self.dt_s
         veh = self.vehicle
+        # Events exist only on the step they happen. A full snapshot per 1 kHz step costs ~3x
+        # the step itself, so read the step's event tuple directly when the vehicle has it
+        # (AmphibVehicle keeps it in ``_events``; contract C exposes events only through
+        # snapshot(), which stays the fallback).
+        fast = isinstance(getattr(veh, '_events', None), tuple)
         for _ in range(n):
             cmd = driver(veh.t_s) if driver is not None else self.command
             veh.step(dt, cmd)
             self.steps += 1
-            snap = veh.snapshot()
-            if snap.events or snap.forces.slip:
-                self.feeds.observe(snap)
-            name = snap.phase.name
+            if fast:
+                events = veh._events
+                if events:
+                    self.feeds.observe_events(events)
+            else:
+                snap = veh.snapshot()
+                if snap.events or snap.forces.slip:
+                    self.feeds.observe(snap)
+            name = veh.phase.name
             if name != self.phases_reached[-1]:
                 self.phases_reached.append(name)
 
-    def messages(self, run_state: int, with_feeds: bool) -> Iterator[tuple[str, Any]]:
-        """(topic, message) of this instant, stamped with simulation time."""
+    def messages(self, run_state: int, with_feeds: bool,
+                 only: set[str] | None = None) -> Iterator[tuple[str, Any]]:
+        """(topic, message) of this instant, stamped with simulation time.
+
+        ``only``: relative topic names to build (None = all); the others cost nothing.
+        """
         snap = self.vehicle.snapshot()
         t = convert.stamp(snap.t_s)
-        yield '/clock', convert.clock(snap.t_s)
-        yield 'vehicle/odom', convert.odometry(snap, t)
-        yield 'imu/data', convert.imu(snap, t)
-        yield 'vehicle/state', convert.vehicle_state(snap, t, run_state)
-        yield 'visual/pose', convert.pose_stamped(snap, t)
+        builders: list[tuple[str, Callable[[], Any]]] = [
+            ('/clock', lambda: convert.clock(snap.t_s)),
+            ('vehicle/odom', lambda: convert.odometry(snap, t)),
+            ('imu/data', lambda: convert.imu(snap, t)),
+            ('vehicle/state', lambda: convert.vehicle_state(snap, t, run_state)),
+            ('visual/pose', lambda: convert.pose_stamped(snap, t)),
+        ]
         if with_feeds:
-            yield 'sound/cue', convert.sound_cue(self.feeds.sound(snap), t)
-            yield 'cockpit/instruments', convert.cockpit(
-                self.feeds.cockpit(snap, self.command.mode), t)
+            builders += [
+                ('sound/cue', lambda: convert.sound_cue(self.feeds.sound(snap), t)),
+                ('cockpit/instruments', lambda: convert.cockpit(
+                    self.feeds.cockpit(snap, self.command.mode), t)),
+            ]
+        for topic, build in builders:
+            if only is None or topic in only:
+                yield topic, build()
 
 
 # ------------------------------------------------------------------------- batch mode
@@ -201,6 +222,7 @@ def batch_main(argv: list[str]) -> int:
         steps_out = max(int(round(1.0 / (args.rate * core.dt_s))), 1)
         feed_every = max(int(round(args.rate / args.feeds_rate)), 1)
         wanted = _wanted_topics(scen)
+        wanted_rel = {t for t, _ in FAST_TOPICS + FEED_TOPICS if _full(t) in wanted}
         n_out = int(math.floor(duration / (steps_out * core.dt_s) + 1e-9))
         with BagWriter(args.record, metadata={'amphib_run': _run_metadata(scen, duration)}) \
                 as bag:
@@ -211,9 +233,8 @@ def batch_main(argv: list[str]) -> int:
                 if k:
                     core.advance(steps_out, scen.driver.at)
                 ns = convert.stamp_ns(core.vehicle.t_s)
-                for topic, msg in core.messages(RUN_RUNNING, k % feed_every == 0):
-                    if _full(topic) in wanted:
-                        bag.write(_full(topic), serialize_message(msg), ns, ns)
+                for topic, msg in core.messages(RUN_RUNNING, k % feed_every == 0, wanted_rel):
+                    bag.write(_full(topic), serialize_message(msg), ns, ns)
             counts = dict(bag.message_counts)
     except (ScenarioError, ParamError, BagError, OSError) as err:
         print(f'sim --batch: {err}', file=sys.stderr)
