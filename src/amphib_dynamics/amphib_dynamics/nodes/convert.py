@@ -5,8 +5,9 @@ y left, z up); the IMU sits at the CG aligned with ``base_link`` and reports in 
 Stamps are simulation time (the time ``/clock`` publishes).
 
 Covariances: the simulated IMU values are noise-free truth at the CG; the covariances are
-the documented accuracy of the MTi-class sensor the paper used (what a consumer of a real
-sensor in the loop would assume), see :data:`IMU_ORIENTATION_VAR`. Odometry is the exact
+the documented accuracy of the MTi-300-class sensor of :mod:`amphib_dynamics.sensors`
+(what a consumer of a real sensor in the loop would assume), see
+:data:`IMU_ORIENTATION_VAR`. Odometry is the exact
 simulated state: its covariances are all zero (no estimate; nav_msgs has no "unknown"
 marker, and a negative variance would upset estimators such as robot_localization).
 """
@@ -23,18 +24,21 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
 from amphib_dynamics.feeds import CockpitFeed, SoundFeed
+from amphib_dynamics.sensors import G_STANDARD, MtiNoise
 from amphib_msgs.msg import CockpitInstruments, DriverInput, SoundCue, VehicleState
 
 ODOM_FRAME = 'odom'
 BASE_FRAME = 'base_link'
 IMU_FRAME = 'imu_link'
 
-# Xsens MTi-600 series datasheet (accuracy class of the paper's MTi): roll/pitch 0.2 deg
-# RMS (dynamic), yaw 1.0 deg; gyro noise density 0.007 deg/s/sqrt(Hz), accelerometer
-# 60 ug/sqrt(Hz), both over a 100 Hz bandwidth (variance = density^2 x bandwidth).
+# Xsens MTi-300 AHRS data sheet (the model of amphib_dynamics.sensors, the paper's sensor
+# class): roll/pitch 0.2 deg RMS dynamic accuracy, yaw 1.0 deg; gyro and accelerometer
+# noise densities from sensors.MtiNoise's defaults, over a 100 Hz bandwidth
+# (variance = density^2 x bandwidth).
+_MTI = MtiNoise()
 IMU_ORIENTATION_VAR = (math.radians(0.2) ** 2, math.radians(0.2) ** 2, math.radians(1.0) ** 2)
-IMU_GYRO_VAR = (math.radians(0.007) ** 2 * 100.0,) * 3
-IMU_ACCEL_VAR = ((60e-6 * 9.80665) ** 2 * 100.0,) * 3
+IMU_GYRO_VAR = (math.radians(_MTI.gyro_noise_density) ** 2 * 100.0,) * 3
+IMU_ACCEL_VAR = ((_MTI.accel_noise_density * 1e-6 * G_STANDARD) ** 2 * 100.0,) * 3
 
 MODE_NAMES = {DriverInput.MODE_AUTO: 'auto', DriverInput.MODE_LAND: 'land',
               DriverInput.MODE_WATER: 'water'}
