@@ -91,7 +91,9 @@ def test_command_state_machine_refuses_with_reasons_and_time_only_runs_when_runn
     assert not res.success and 'RUNNING' in res.reason and res.run_state == RUN_RUNNING
     wait_for(lambda: rig.sim._core.vehicle.t_s > 0.3, 5.0, 'sim time to advance')
     res = rig.command(Req.LOAD_SCENARIO, CONFIG.read_text())
-    assert not res.success and 'RUNNING' in res.reason
+    assert not res.success and 'RUNNING' in res.reason and 'is valid' in res.reason
+    res = rig.command(Req.LOAD_SCENARIO, 'name: x\nbogus_key: 3\n')
+    assert not res.success and 'bogus_key' in res.reason and res.run_state == RUN_RUNNING
     res = rig.command(Req.PAUSE)
     assert res.success and res.run_state == RUN_PAUSED
     t_paused = rig.sim._core.vehicle.t_s

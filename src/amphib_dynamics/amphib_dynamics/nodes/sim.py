@@ -663,15 +663,16 @@ class SimNode(Node):
             self.create_timer(0.05, self._exit_now)
             return True, 'exiting'
         if cmd == SimCommand.Request.LOAD_SCENARIO:
-            if self._run_state == RUN_RUNNING:
-                return False, 'load_scenario refused: sim is RUNNING, not IDLE or PAUSED ' \
-                              '(PAUSE or RESET first)'
+            # validate first, so a bad scenario is reported as such in any state
             if not text.strip():
                 return False, 'load_scenario refused: scenario_yaml is empty'
             try:
                 scen = load_scenario(text if '\n' in text else text + '\n')
-            except (ScenarioError, OSError, ValueError) as err:
+            except (ScenarioError, OSError) as err:
                 return False, f'load_scenario refused: {err}'
+            if self._run_state == RUN_RUNNING:
+                return False, (f'load_scenario refused: scenario {scen.name!r} is valid, but '
+                               'the sim is RUNNING, not IDLE or PAUSED (PAUSE or RESET first)')
             changed = self._sync_ros_params(scen.params)
             self._scenario = scen
             self._core.reset(scen.params, scen.initial)
