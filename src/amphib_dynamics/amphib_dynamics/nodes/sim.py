@@ -495,6 +495,7 @@ class SimNode(Node):
             tm.work_s.append(done - wake)
             tm.substeps.append(n)
             k += 1
+            self._outputs_total = k
             if done >= next_diag:
                 self._publish_diagnostics(done)
                 next_diag += diag_period
@@ -571,6 +572,7 @@ class SimNode(Node):
                 'work_p50_ms': f'{_percentile(tm.work_s, 50) * 1e3:.3f}',
                 'work_p99_ms': f'{_percentile(tm.work_s, 99) * 1e3:.3f}',
                 'outputs': str(len(subs)),
+                'outputs_total': str(getattr(self, '_outputs_total', 0)),
                 'substeps_mean': f'{sum(subs) / max(len(subs), 1):.2f}',
                 'substeps_max': str(max(subs) if subs else 0),
                 'steps_total': str(self._core.steps),
