@@ -4,10 +4,13 @@ Subscribes ``imu/data`` (sensor_msgs/Imu: ``linear_acceleration`` = specific for
 REP-103; ``angular_velocity``) and publishes ``motion/cue`` (amphib_msgs/MotionCue) at
 ``rate_hz``. The washout itself is :class:`amphib_dynamics.cueing.MotionCueing`.
 
-Timing: a fresh IMU sample is processed as it arrives (one washout step, published at once,
-at most one step per output period), so the command lags the vehicle only by transport and
-processing, not by a timer's phase; a timer at ``rate_hz`` steps whenever no sample came
-for a period, which is what drives the platform to neutral when the input goes stale.
+Timing: a fresh IMU sample is processed as it arrives (one washout step, published at once),
+so the command lags the vehicle only by transport and processing, not by a timer's phase.
+Steps follow the *sample* time: one per output period of IMU stamps (samples that arrive
+bunched are each stepped; a faster IMU is decimated), and while the stamps stand still
+(sim IDLE/PAUSED) one per output period of arrival time. A timer at ``rate_hz`` steps
+whenever no sample came for 1.5 periods (holding the last input, then, after
+``stale_timeout_s``, driving the platform to neutral).
 Staleness is judged by *receive* time on the steady clock. ``header.stamp`` of a command is
 the stamp of the IMU sample it renders (while stale: this node's clock), so latency can be
 measured end to end from stamps.
@@ -128,7 +131,7 @@ class MotionCueNode(Node):
         self._dt = 1.0 / self._rate_hz
         self._mc = MotionCueing(self._params, self._dt)
         self._last_step = -math.inf
-        self._last_stamp = None
+        self._last_stepped_stamp_ns: int | None = None
         self._was_stale = True
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._post_set)
@@ -169,13 +172,17 @@ class MotionCueNode(Node):
                 f'{NODE_NAME}: non-finite IMU sample ignored ({self._mc.rejected_inputs} so far)',
                 throttle_duration_sec=5.0)
             return
-        self._last_stamp = msg.header.stamp
-        if now - self._last_step >= 0.5 * self._dt:
+        st = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        last = self._last_stepped_stamp_ns
+        if (last is None or st < last                     # first sample, or the sim reset
+                or st - last >= 0.5 * self._dt * 1e9       # sample time advanced a period
+                or (st == last and now - self._last_step >= 0.5 * self._dt)):  # IDLE/PAUSED
+            self._last_stepped_stamp_ns = st
             self._step(now, msg.header.stamp)
 
     def _on_timer(self) -> None:
         now = time.monotonic()
-        if now - self._last_step >= 1.2 * self._dt:
+        if now - self._last_step >= 1.5 * self._dt:   # no sample for 1.5 periods: hold/stale
             self._step(now, None)
 
     def _step(self, now: float, stamp: Any) -> None:
