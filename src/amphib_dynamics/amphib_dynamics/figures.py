@@ -70,9 +70,10 @@ def trace(scenario: Scenario, rate_hz: float = 100.0) -> dict[str, NDArray[np.fl
 def plot_fig5(tr: dict[str, NDArray[np.float64]], out_path: str, title: str = '') -> None:
     """Write the Fig. 5 panels as PNG.
 
-    Rows: acceleration, velocity, position. Columns: X over the run, Z over the run, and
-    both over the water-entry window (from 3 s before water contact to 4 s after afloat).
-    Phases are shaded, boundaries dashed.
+    Rows: acceleration, velocity, position (Fig. 5 a-c), and the forces of eqs. (7), (8)
+    (buoyancy, ground support, traction) with the pitch. Columns: X over the run, Z over the
+    run, and both over the water-entry window (from 3 s before water contact to 4 s after
+    afloat). Phases are shaded, boundaries dashed.
     """
     import matplotlib
     matplotlib.use('Agg')
@@ -81,7 +82,7 @@ def plot_fig5(tr: dict[str, NDArray[np.float64]], out_path: str, title: str = ''
 
     t = tr['t']
     phase = tr['phase'].astype(int)
-    fig, axes = plt.subplots(3, 3, figsize=(15, 8.5), constrained_layout=True,
+    fig, axes = plt.subplots(4, 3, figsize=(15, 11), constrained_layout=True,
                              gridspec_kw={'width_ratios': [1.0, 1.0, 0.8]})
     rows = (('ax', 'az', 'acceleration (m/s$^2$)'), ('vx', 'vz', 'velocity (m/s)'),
             ('x', 'z', 'position (m)'))
@@ -121,8 +122,26 @@ def plot_fig5(tr: dict[str, NDArray[np.float64]], out_path: str, title: str = ''
         ax.legend(loc='best', fontsize=8)
         if r == 0:
             ax.set_title('water entry (zoom)', fontsize=10)
+    # row 4: the forces of eqs. (7), (8) and the pitch
+    for c, lo, hi, sel in ((0, t[0], t[-1], slice(None)), (2, t[win][0], t[win][-1], win)):
+        ax = axes[3, c]
+        shade(ax, lo, hi)
+        for key, lab, col in (('buoyancy', 'buoyancy Q', 'C0'),
+                              ('ground_support', 'ground support F_N', 'C2'),
+                              ('traction', 'traction F_T', 'C1')):
+            ax.plot(t[sel], tr[key][sel] / 1e3, color=col, lw=1.3, label=lab)
+        ax.set_xlim(lo, hi)
+        ax.set_ylabel('force (kN)')
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc='best', fontsize=8)
+    ax = axes[3, 1]
+    shade(ax, t[0], t[-1])
+    ax.plot(t, np.degrees(tr['pitch']), color='C4', lw=1.3)
+    ax.set_xlim(t[0], t[-1])
+    ax.set_ylabel('pitch (deg, bow down +)')
+    ax.grid(True, alpha=0.3)
     for c in range(3):
-        axes[2, c].set_xlabel('time (s)')
+        axes[3, c].set_xlabel('time (s)')
     handles = [Patch(color=_PHASE_COLORS[ph], alpha=0.6,
                      label=f'{_PHASE_NAMES[ph]}  {t0:.1f}-{t1:.1f} s') for t0, t1, ph in spans]
     fig.legend(handles=handles, loc='outside lower center', ncol=len(handles), fontsize=10,

@@ -482,9 +482,11 @@ def _check_cross(p: SimParams) -> None:
         raise ParamError(f'ramp.length_m = {r.length_m:g} m: the water at the ramp foot is '
                          f'{depth_end:.2f} m deep, too shallow to float the vehicle (needs '
                          f'{need_depth:.2f} m); valid range >= {need_len:.1f} m')
-    # The bow must touch the water only once the whole track is on the slope (the ramp
-    # model pivots about the rear contact edge on the slope, water_entry.py).
-    a_bow = v.contact_length_m / 2.0 + h.forward_m + h.length_m / 2.0  # rear edge -> bow
+    # The bow must touch the water only once the whole track is on the straight slope, past
+    # the rounded crest (the ramp model pivots about the rear contact edge on the slope,
+    # vehicle.py / water_entry.py): contact centre l/2 past the crest in X.
+    a_bow = v.contact_length_m / 2.0 / math.cos(r.slope_rad) + h.forward_m \
+        + h.length_m / 2.0  # crest -> bow along the slope, centre at the fillet end
     min_w = a_bow - h.keel_clearance_m / math.tan(r.slope_rad)
     if r.waterline_distance_m < min_w:
         raise ParamError(f'ramp.waterline_distance_m = {r.waterline_distance_m:g} m: the bow '

@@ -257,7 +257,9 @@ class AmphibVehicle:
         self._ic = ic
         self._t = 0.0
         self._phase = Phase.LAND
-        self._xr = ic.x_m - self._a  # rear contact edge, odom X (x_m is the CG X on flat land)
+        # contact centre, odom X (x_m is the CG X on flat land, cg_forward ahead of it)
+        self._xm = ic.x_m - (self._a - 0.5 * self._l)
+        self._xr = self._xm - 0.5 * self._l
         self._y = ic.y_m
         self._yaw = ic.yaw_rad
         self._cyaw, self._syaw = math.cos(self._yaw), math.sin(self._yaw)
@@ -313,25 +315,39 @@ class AmphibVehicle:
         return self._af
 
     def _pose_ground(self) -> None:
-        """CG position and bow-down pitch from the ground state (xr, theta)."""
-        xr = self._xr
-        if xr < self._xc:
-            zr = 0.0
-        elif xr < self._x_end:
-            zr = -(xr - self._xc) * self._tan_a
-        else:
-            zr = self._z_bottom
-        frac = (xr - self._xc + self._l) / self._l  # kinematic crest: slope share of contact
-        if xr >= self._x_end or frac <= 0.0:
+        """CG position and bow-down pitch from the ground state (xm, theta).
+
+        ``xm`` is the odom X of the track contact centre. The bank edge is rounded over one
+        contact length: for ``u = (xm - x_crest + l/2)/l`` in (0, 1) the centre rides on
+        ``z = -tan(alpha) l (u^3 - u^4/2)`` whose slope ``tan(gamma) = tan(alpha) S(u)``
+        (smoothstep ``S = 3u^2 - 2u^3``) joins the flat and the straight slope with
+        continuous slope and curvature, so velocity and pitch rate are continuous over the
+        crest. The rear contact edge (stage-2 pivot) is ``l/2`` behind the centre.
+        """
+        xm = self._xm
+        half = 0.5 * self._l
+        u = (xm - self._xc + half) / self._l
+        if u <= 0.0:
             gamma = 0.0
-        elif frac < 1.0:
-            gamma = self._alpha * frac
-        else:
+            zm = 0.0
+        elif u < 1.0:
+            tg = self._tan_a * u * u * (3.0 - 2.0 * u)
+            gamma = math.atan(tg)
+            zm = -self._tan_a * self._l * u * u * u * (1.0 - 0.5 * u)
+        elif xm < self._x_end:
             gamma = self._alpha
+            zm = -(xm - self._xc) * self._tan_a
+        else:
+            gamma = 0.0
+            zm = self._z_bottom
         if gamma != self._gamma_cached:
             self._gamma_cached = gamma
             self._cg, self._sg = math.cos(gamma), math.sin(gamma)
         self._gamma = gamma
+        self._u_crest = u
+        xr = xm - half * self._cg
+        zr = zm + half * self._sg
+        self._xr = xr
         th = self._th
         if th == 0.0:
             cp, sp = self._cg, self._sg
@@ -347,6 +363,7 @@ class AmphibVehicle:
         self._Z = zr - self._a * sp + self._hcg * cp
 
     _gamma_cached = float('nan')
+    _u_crest = 0.0
 
     # ------------------------------------------------------------------ step
     def step(self, dt_s: float, cmd: DriverCommand) -> None:
@@ -425,8 +442,8 @@ class AmphibVehicle:
         fn_pos = fn if fn > 0.0 else 0.0
         # --- soil (dry -> wet along the ramp), Bekker eq. (5), eq. (4), compaction
         soil = self._soil_dry
-        if self._xr > self._xc:
-            xi = (self._xr - self._xc) / self._cos_a + 0.5 * self._l
+        if self._xm > self._xc:
+            xi = (self._xm - self._xc) / self._cos_a  # contact centre, along the slope
             if self._wet_band > 0.0:
                 wet = 1.0 - (self._wl - xi) / self._wet_band
             else:
@@ -536,10 +553,8 @@ class AmphibVehicle:
                 self._th = 0.0
                 if self._thd < 0.0:
                     self._thd = 0.0
-        # the rear edge runs on the flat before the crest and on the slope after it
-        c_rear = self._cos_a if self._xc <= self._xr < self._x_end else 1.0
-        step = v_new * c_rear * dt
-        self._xr += step * cy
+        step = v_new * cg * dt  # the contact centre follows the (rounded) path
+        self._xm += step * cy
         if sy != 0.0:
             self._y += step * sy
         steer = cmd.steering
@@ -560,15 +575,18 @@ class AmphibVehicle:
     def _ground_cg_velocity(self) -> tuple[float, float, float]:
         """CG velocity (horizontal along heading, vertical) and pitch rate in ground phases.
 
-        Over the crest (rear edge still on the flat, front on the slope) the kinematic
-        pitch-over rate ``alpha v cos(yaw) / l`` about the rear edge is included.
+        On the rounded crest the pitch-over rate ``d gamma/dt`` (centre moving at ``v`` along
+        the path) is included; the CG rotates about the contact centre.
         """
-        if 0.0 < self._gamma < self._alpha and self._xr < self._xc:
-            q = self._alpha * self._v * self._cyaw / self._l  # bow-down rate
-            pb = self._pitch
-            cp, sp = math.cos(pb), math.sin(pb)
-            return (self._v + q * (-self._a * sp + self._hcg * cp),
-                    q * (-self._a * cp - self._hcg * sp), q)
+        u = self._u_crest
+        if 0.0 < u < 1.0:
+            cg, sg = self._cg, self._sg
+            dtg_du = self._tan_a * 6.0 * u * (1.0 - u)
+            q = dtg_du * cg * cg * self._v * cg * self._cyaw / self._l  # bow down
+            x = self._a - 0.5 * self._l
+            cp, sp = self._cpb, self._spb
+            return (self._v * cg + q * (-x * sp + self._hcg * cp),
+                    -self._v * sg + q * (-x * cp - self._hcg * sp), q)
         xd = self._v - self._ncg * self._thd   # ramp axes
         nd = self._xcg * self._thd
         cg, sg = self._cg, self._sg

@@ -198,6 +198,5 @@ def test_reported_velocity_and_pitch_rate_are_the_derivatives_of_the_pose(
         err_q.append(abs((b.rpy_rad[1] - a.rpy_rad[1]) / dt - b.angular_rate_body_rps[1]))
     err_v.sort()
     err_q.sort()
-    # all but the two kinematic crest corners (pitch-over starts/ends) are tight
-    assert err_v[-3] < 0.01 and err_v[-1] < 0.1  # m/s
-    assert err_q[-3] < 0.01 and err_q[-1] < 0.2  # rad/s
+    assert err_v[-1] < 0.01  # m/s
+    assert err_q[-1] < 0.01  # rad/s
