@@ -189,6 +189,18 @@ def compaction_resistance(soil: SoilParams, track_width_m: float, sinkage_m: flo
     return 2.0 * track_width_m * k * sinkage_m ** (soil.n + 1.0) / (soil.n + 1.0)
 
 
+def internal_resistance(normal_n: float, speed_mps: float, a_n_per_t: float,
+                        b_n_per_t_kmh: float) -> float:
+    """Internal resistance of tracks and running gear, N (Wong 2008, after Ogorkiewicz).
+
+    R_in = W (a + b V) with W the load on the running gear in tonnes (here the ground support
+    F_N / g / 1000, so it fades as the vehicle floats) and V in km/h; a = 222 N/t,
+    b = 3 N/(t km/h) for tracks with rubber-bushed pins. Not in the paper's eq. (1).
+    """
+    w_t = max(normal_n, 0.0) / G_MPS2 / 1000.0
+    return w_t * (a_n_per_t + b_n_per_t_kmh * 3.6 * abs(speed_mps))
+
+
 def air_drag(rho_air: float, drag_coeff: float, area_m2: float, rel_speed_mps: float) -> float:
     """Air resistance along the relative air velocity, F_L = rho_L/2 V_rel^2 C_w A, N. Eq. (6).
 

@@ -165,6 +165,15 @@ class VehicleParams(_Group):
                                       'track entry (approach) angle beta of eq. (4)')
     max_yaw_rate_rps: float = _p(0.6, 'rad/s', 0.0, 3.0,
                                  'skid-steer yaw rate at full steering on land (kinematic)')
+    internal_resistance_n_per_t: float = _p(
+        222.0, 'N/t', 0.0, 2000.0,
+        'track/running-gear internal resistance per tonne on the ground, R_in = '
+        '(F_N/g/1000 t) (a + b V[km/h])',
+        source='Wong, Theory of Ground Vehicles (2008), tracked-vehicle internal resistance '
+               'R_in = W (222 + 3 V) N, W in t, V in km/h (after Ogorkiewicz)')
+    internal_resistance_speed_n_per_t_kmh: float = _p(
+        3.0, 'N/(t km/h)', 0.0, 50.0, 'speed term b of the internal resistance',
+        source='Wong (2008), after Ogorkiewicz (see internal_resistance_n_per_t)')
     max_brake_force_n: float = _p(2.0e5, 'N', 0.0, 1.0e6,
                                   'service-brake force at brake = 1 (before the adhesion cap)')
 

@@ -115,6 +115,7 @@ class ForceBreakdown:
     wave_force: float = 0.0
     water_resistance: float = 0.0
     thrust: float = 0.0
+    internal_resistance: float = 0.0  # track/running gear (land.py); not in VehicleState yet
 
 
 @dataclass(frozen=True)
@@ -236,6 +237,9 @@ class AmphibVehicle:
         self._soil_dry = _we.SoilBlend.from_soil(p.soil, self._b)
         self._soil_wet = _we.SoilBlend.from_soil(p.wet_soil, self._b)
         self._tan_entry = math.tan(v.track_entry_angle_rad)
+        self._rin_k = 1.0 / (G_MPS2 * 1000.0)  # N of load -> t
+        self._rin_a = v.internal_resistance_n_per_t
+        self._rin_b = v.internal_resistance_speed_n_per_t_kmh * 3.6  # per m/s
         self._k_air = 0.5 * air.density_kg_m3 * v.drag_coeff * v.frontal_area_m2  # Eq. (6)
         self._wind = (air.wind_x_mps, air.wind_y_mps)
         self._jet_t0 = d.bollard_thrust_n
@@ -284,7 +288,7 @@ class AmphibVehicle:
         self._low_support_s = 0.0
         self._events: tuple[str, ...] = ()
         self._slipping = False
-        self._fr: tuple[float, ...] = (0.0,) * 13
+        self._fr: tuple[float, ...] = (0.0,) * 14
         self._sinkage = 0.0
         self._support_pt = self._l / 2.0
         self._eng = self._idle
@@ -463,6 +467,8 @@ class AmphibVehicle:
             f_bug = 2.0 * self._b * zs * pres * (soil.tan_phi + self._tan_entry)  # Eq. (4)
             n1 = soil.n + 1.0
             r_c = 2.0 * self._b * soil.k_eq * zs ** n1 / n1  # Bekker compaction resistance
+        # internal resistance of tracks/running gear (land.internal_resistance)
+        r_in = fn_pos * self._rin_k * (self._rin_a + self._rin_b * (v if v > 0.0 else -v))
         self._sinkage = zs
         # --- driveline (land.traction_demand inlined), adhesion cap eq. (3)
         itr = self._itr[gear + 1]
@@ -491,8 +497,7 @@ class AmphibVehicle:
         self._load = load
         lim = soil.u_r * fn_pos  # Eq. (3)
         brake = cmd.brake * self._brake_max
-        vs = v * 20.0
-        vs = -1.0 if vs < -1.0 else (1.0 if vs > 1.0 else vs)  # sign(v), regularised at 5 cm/s
+        vs = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)  # resistances oppose motion
         f_ground = demand - brake * vs
         slip = (f_ground if f_ground > 0.0 else -f_ground) > lim
         if slip:
@@ -520,8 +525,17 @@ class AmphibVehicle:
         # --- generalised force along the ramp, eqs. (1), (7), (8)
         grade = (w - q_b) * sg  # (F_G - Q) sin(alpha), + down-slope
         drive = ft + grade + (thrust - f_l) * cg + fw_s
-        resist = f_bug + r_c
-        q_s = drive - resist * vs
+        resist = f_bug + r_c + r_in
+        held = False
+        if v == 0.0:  # at rest: static friction of soil resistance and brakes (Coulomb)
+            lim_static = resist + brake
+            if (drive if drive > 0.0 else -drive) <= lim_static:
+                held = True
+                q_s = 0.0
+            else:
+                q_s = drive - (lim_static if drive > 0.0 else -lim_static)
+        else:
+            q_s = drive - resist * vs
         delta_m = self._delta_m[gear + 1]
         if phase == 1 and q_theta > 0.0:
             phase = self._phase = Phase.RAMP_STAGE2  # buoyancy moment > gravity moment
@@ -536,14 +550,15 @@ class AmphibVehicle:
         else:
             acc = q_s / delta_m  # Eq. (1) / (7): delta (F_G/g) dv/dt = sum F_x
             thdd = 0.0
-        if v == 0.0 and (drive if drive > 0.0 else -drive) <= resist + brake:
+        if held and phase != 2:
             acc = 0.0  # static: soil resistance and brakes hold the vehicle
         self._acc = acc
         self._thdd = thdd
         # --- semi-implicit Euler: velocities, then positions with the new velocities
         v_new = v + acc * dt
-        if v_new * v < 0.0 and (brake > 0.0 or demand == 0.0):
-            v_new = 0.0  # brakes/resistances stop the vehicle, they do not reverse it
+        if v_new * v < 0.0 and phase != 2 \
+                and (drive if drive > 0.0 else -drive) <= resist + brake:
+            v_new = 0.0  # brakes/resistances stop the vehicle (and hold it), never reverse it
         self._v = v_new
         self._track_speed = v_new + (slip_v if f_ground > 0.0 else -slip_v)
         if phase == 2:
@@ -564,7 +579,7 @@ class AmphibVehicle:
             self._yaw += self._yaw_rate * dt
             self._cyaw, self._syaw = math.cos(self._yaw), math.sin(self._yaw)
         self._fr = (traction, demand, lim, slip, f_bug, r_c, f_l, grade, q_b, fn_pos, fw_s,
-                    0.0, thrust)
+                    0.0, thrust, r_in)
         self._pose_ground()
         if phase == 2:
             low = fn < self._fn_afloat
@@ -666,7 +681,7 @@ class AmphibVehicle:
         self._load = thr
         self._track_speed = 0.0
         self._gear = cmd.gear
-        self._fr = (0.0, 0.0, 0.0, False, 0.0, 0.0, f_l, 0.0, q_b, 0.0, fwx, r_w, thrust)
+        self._fr = (0.0, 0.0, 0.0, False, 0.0, 0.0, f_l, 0.0, q_b, 0.0, fwx, r_w, thrust, 0.0)
 
     _rh = 0.0
     _ry = 0.0
@@ -700,7 +715,7 @@ class AmphibVehicle:
             traction=f[0], traction_demand=f[1], adhesion_limit=f[2], slip=bool(f[3]),
             bulldozing_resistance=f[4], compaction_resistance=f[5], air_drag=f[6],
             grade_force=f[7], buoyancy=f[8], ground_support=f[9], wave_force=f[10],
-            water_resistance=f[11], thrust=f[12])
+            water_resistance=f[11], thrust=f[12], internal_resistance=f[13])
 
     def edge_moments(self) -> tuple[float, float]:
         """Gravity and buoyancy moments about the rear contact edge now (exact hull), N m."""

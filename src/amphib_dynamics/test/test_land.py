@@ -12,13 +12,15 @@ FLAT_TORQUE_NM = 1500.0
 
 
 def _flat_hard(extra: dict[str, object] | None = None) -> SimParams:
-    """Hard flat ground, flat engine torque curve, no engine friction."""
+    """Hard flat ground, flat engine torque curve, no engine friction or internal resistance."""
     ch: dict[str, object] = {
         'soil.name': 'hard_ground',
         'driveline.engine_torque_idle_nm': FLAT_TORQUE_NM,
         'driveline.engine_peak_torque_nm': FLAT_TORQUE_NM,
         'driveline.engine_torque_max_speed_nm': FLAT_TORQUE_NM,
         'driveline.engine_friction_torque_nm': 0.0,
+        'vehicle.internal_resistance_n_per_t': 0.0,
+        'vehicle.internal_resistance_speed_n_per_t_kmh': 0.0,
         'ramp.crest_x_m': 5000.0,
     }
     ch.update(extra or {})
@@ -142,3 +144,15 @@ def test_grade_force_on_ramp_is_weight_component() -> None:
     w = p.vehicle.mass_kg * G_MPS2
     assert veh.snapshot().forces.grade_force == pytest.approx(
         w * math.sin(p.ramp.slope_rad), rel=1e-9)
+
+
+def test_internal_resistance_of_tracks() -> None:
+    w = 25000.0 * G_MPS2
+    assert land.internal_resistance(w, 10.0 / 3.6, 222.0, 3.0) == pytest.approx(
+        25.0 * (222.0 + 3.0 * 10.0))
+    p = updated(SimParams(), {'vehicle.drag_coeff': 0.0})
+    veh = AmphibVehicle(p, InitialConditions(speed_mps=2.0))
+    veh.step(1e-3, DriverCommand(throttle=0.0, gear=0))
+    f = veh.snapshot().forces
+    assert f.internal_resistance == pytest.approx(
+        land.internal_resistance(w, 2.0, 222.0, 3.0), rel=1e-3)
