@@ -141,7 +141,8 @@ class VehicleParams(_Group):
     track_mass_kg: float = _p(3000.0, 'kg', 0.0, 15000.0,
                               'mass of both tracks, G_L/g in eq. (2) (part of mass_kg)')
     track_width_m: float = _p(0.5, 'm', 0.15, 1.2, 'track width b_k (eqs. 4, 5)')
-    contact_length_m: float = _p(4.2, 'm', 1.0, 8.0, 'track ground-contact length per track')
+    contact_length_m: float = _p(4.2, 'm', 1.0, 8.0, 'track ground-contact length per track',
+                                 needs_reset=True)
     track_gauge_m: float = _p(2.8, 'm', 1.0, 4.5,
                               'distance between the track centre lines (skid steering)')
     sprocket_radius_m: float = _p(0.32, 'm', 0.1, 0.7, 'drive sprocket pitch radius r_z (eq. 2)')

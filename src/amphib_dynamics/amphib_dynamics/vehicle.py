@@ -298,6 +298,20 @@ class AmphibVehicle:
         self._pose_ground()
         self._fn = self._w * self._cg
 
+    def set_params(self, params: SimParams) -> None:
+        """Swap in new parameters keeping the motion state (time, pose, velocities, phase).
+
+        Meant for the changes whose ``ParamSpec.needs_reset`` is false (soil, driveline,
+        air, water, damping, ...); geometry changes marked ``needs_reset`` should go through
+        :meth:`reset` instead (they would move the pose under the state).
+        """
+        self.params = params
+        self._setup()
+        self._k_hull = 0  # recompute the exact hull on the next step
+        if self._phase != Phase.AFLOAT:
+            self._gamma_cached = float('nan')
+            self._pose_ground()
+
     @property
     def t_s(self) -> float:
         """Simulated time since reset, s."""

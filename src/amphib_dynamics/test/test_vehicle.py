@@ -200,3 +200,17 @@ def test_reported_velocity_and_pitch_rate_are_the_derivatives_of_the_pose(
     err_q.sort()
     assert err_v[-1] < 0.01  # m/s
     assert err_q[-1] < 0.01  # rad/s
+
+
+def test_set_params_keeps_the_motion_state() -> None:
+    sc = default_scenario()
+    veh = AmphibVehicle(sc.params, sc.initial)
+    _run(veh, sc.driver, 5.0)
+    before = veh.snapshot()
+    veh.set_params(updated(sc.params, {'soil.name': 'clay', 'air.wind_x_mps': -5.0}))
+    after = veh.snapshot()
+    assert after.t_s == before.t_s and after.phase == before.phase
+    assert after.position_m == pytest.approx(before.position_m)
+    assert after.velocity_world_mps == pytest.approx(before.velocity_world_mps)
+    veh.step(1e-3, sc.driver.at(veh.t_s))
+    assert veh.snapshot().sinkage_m != before.sinkage_m  # the new soil acts
