@@ -214,3 +214,23 @@ def test_set_params_keeps_the_motion_state() -> None:
     assert after.velocity_world_mps == pytest.approx(before.velocity_world_mps)
     veh.step(1e-3, sc.driver.at(veh.t_s))
     assert veh.snapshot().sinkage_m != before.sinkage_m  # the new soil acts
+
+
+def test_cached_buoyancy_tracks_exact_hull_within_half_a_percent(
+        default_run: tuple[AmphibVehicle, list[VehicleSnapshot]]) -> None:
+    # the vehicle re-evaluates the exact hull at 100 Hz with a linear heave correction in
+    # between; the buoyancy it used on each step must stay within 0.5 % of rho g V(pose)
+    veh, snaps = default_run
+    p = veh.params
+    z_water = -p.ramp.waterline_distance_m * math.sin(p.ramp.slope_rad)
+    rho_g = p.water.density_kg_m3 * G_MPS2
+    w = p.vehicle.mass_kg * G_MPS2
+    worst = 0.0
+    for a, b in zip(snaps[:-1], snaps[1:]):
+        q = b.forces.buoyancy  # computed on the step from pose a
+        if q < 0.1 * w:
+            continue
+        vol, _, _ = hull.immersion(veh.boxes, a.rpy_rad[0], a.rpy_rad[1],
+                                   z_water - a.position_m[2])
+        worst = max(worst, abs(q - rho_g * vol) / (rho_g * vol))
+    assert worst < 0.005
