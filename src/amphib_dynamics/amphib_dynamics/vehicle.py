@@ -115,6 +115,7 @@ class ForceBreakdown:
     wave_force: float = 0.0
     water_resistance: float = 0.0
     thrust: float = 0.0
+    internal_resistance: float = 0.0  # track/running gear (land.py); not in VehicleState yet
 
 
 @dataclass(frozen=True)
@@ -236,6 +237,9 @@ class AmphibVehicle:
         self._soil_dry = _we.SoilBlend.from_soil(p.soil, self._b)
         self._soil_wet = _we.SoilBlend.from_soil(p.wet_soil, self._b)
         self._tan_entry = math.tan(v.track_entry_angle_rad)
+        self._rin_k = 1.0 / (G_MPS2 * 1000.0)  # N of load -> t
+        self._rin_a = v.internal_resistance_n_per_t
+        self._rin_b = v.internal_resistance_speed_n_per_t_kmh * 3.6  # per m/s
         self._k_air = 0.5 * air.density_kg_m3 * v.drag_coeff * v.frontal_area_m2  # Eq. (6)
         self._wind = (air.wind_x_mps, air.wind_y_mps)
         self._jet_t0 = d.bollard_thrust_n
@@ -257,7 +261,9 @@ class AmphibVehicle:
         self._ic = ic
         self._t = 0.0
         self._phase = Phase.LAND
-        self._xr = ic.x_m - self._a  # rear contact edge, odom X (x_m is the CG X on flat land)
+        # contact centre, odom X (x_m is the CG X on flat land, cg_forward ahead of it)
+        self._xm = ic.x_m - (self._a - 0.5 * self._l)
+        self._xr = self._xm - 0.5 * self._l
         self._y = ic.y_m
         self._yaw = ic.yaw_rad
         self._cyaw, self._syaw = math.cos(self._yaw), math.sin(self._yaw)
@@ -282,7 +288,7 @@ class AmphibVehicle:
         self._low_support_s = 0.0
         self._events: tuple[str, ...] = ()
         self._slipping = False
-        self._fr: tuple[float, ...] = (0.0,) * 13
+        self._fr: tuple[float, ...] = (0.0,) * 14
         self._sinkage = 0.0
         self._support_pt = self._l / 2.0
         self._eng = self._idle
@@ -291,6 +297,20 @@ class AmphibVehicle:
         self._gear = 1
         self._pose_ground()
         self._fn = self._w * self._cg
+
+    def set_params(self, params: SimParams) -> None:
+        """Swap in new parameters keeping the motion state (time, pose, velocities, phase).
+
+        Meant for the changes whose ``ParamSpec.needs_reset`` is false (soil, driveline,
+        air, water, damping, ...); geometry changes marked ``needs_reset`` should go through
+        :meth:`reset` instead (they would move the pose under the state).
+        """
+        self.params = params
+        self._setup()
+        self._k_hull = 0  # recompute the exact hull on the next step
+        if self._phase != Phase.AFLOAT:
+            self._gamma_cached = float('nan')
+            self._pose_ground()
 
     @property
     def t_s(self) -> float:
@@ -313,25 +333,39 @@ class AmphibVehicle:
         return self._af
 
     def _pose_ground(self) -> None:
-        """CG position and bow-down pitch from the ground state (xr, theta)."""
-        xr = self._xr
-        if xr < self._xc:
-            zr = 0.0
-        elif xr < self._x_end:
-            zr = -(xr - self._xc) * self._tan_a
-        else:
-            zr = self._z_bottom
-        frac = (xr - self._xc + self._l) / self._l  # kinematic crest: slope share of contact
-        if xr >= self._x_end or frac <= 0.0:
+        """CG position and bow-down pitch from the ground state (xm, theta).
+
+        ``xm`` is the odom X of the track contact centre. The bank edge is rounded over one
+        contact length: for ``u = (xm - x_crest + l/2)/l`` in (0, 1) the centre rides on
+        ``z = -tan(alpha) l (u^3 - u^4/2)`` whose slope ``tan(gamma) = tan(alpha) S(u)``
+        (smoothstep ``S = 3u^2 - 2u^3``) joins the flat and the straight slope with
+        continuous slope and curvature, so velocity and pitch rate are continuous over the
+        crest. The rear contact edge (stage-2 pivot) is ``l/2`` behind the centre.
+        """
+        xm = self._xm
+        half = 0.5 * self._l
+        u = (xm - self._xc + half) / self._l
+        if u <= 0.0:
             gamma = 0.0
-        elif frac < 1.0:
-            gamma = self._alpha * frac
-        else:
+            zm = 0.0
+        elif u < 1.0:
+            tg = self._tan_a * u * u * (3.0 - 2.0 * u)
+            gamma = math.atan(tg)
+            zm = -self._tan_a * self._l * u * u * u * (1.0 - 0.5 * u)
+        elif xm < self._x_end:
             gamma = self._alpha
+            zm = -(xm - self._xc) * self._tan_a
+        else:
+            gamma = 0.0
+            zm = self._z_bottom
         if gamma != self._gamma_cached:
             self._gamma_cached = gamma
             self._cg, self._sg = math.cos(gamma), math.sin(gamma)
         self._gamma = gamma
+        self._u_crest = u
+        xr = xm - half * self._cg
+        zr = zm + half * self._sg
+        self._xr = xr
         th = self._th
         if th == 0.0:
             cp, sp = self._cg, self._sg
@@ -347,6 +381,7 @@ class AmphibVehicle:
         self._Z = zr - self._a * sp + self._hcg * cp
 
     _gamma_cached = float('nan')
+    _u_crest = 0.0
 
     # ------------------------------------------------------------------ step
     def step(self, dt_s: float, cmd: DriverCommand) -> None:
@@ -425,8 +460,8 @@ class AmphibVehicle:
         fn_pos = fn if fn > 0.0 else 0.0
         # --- soil (dry -> wet along the ramp), Bekker eq. (5), eq. (4), compaction
         soil = self._soil_dry
-        if self._xr > self._xc:
-            xi = (self._xr - self._xc) / self._cos_a + 0.5 * self._l
+        if self._xm > self._xc:
+            xi = (self._xm - self._xc) / self._cos_a  # contact centre, along the slope
             if self._wet_band > 0.0:
                 wet = 1.0 - (self._wl - xi) / self._wet_band
             else:
@@ -446,6 +481,8 @@ class AmphibVehicle:
             f_bug = 2.0 * self._b * zs * pres * (soil.tan_phi + self._tan_entry)  # Eq. (4)
             n1 = soil.n + 1.0
             r_c = 2.0 * self._b * soil.k_eq * zs ** n1 / n1  # Bekker compaction resistance
+        # internal resistance of tracks/running gear (land.internal_resistance)
+        r_in = fn_pos * self._rin_k * (self._rin_a + self._rin_b * (v if v > 0.0 else -v))
         self._sinkage = zs
         # --- driveline (land.traction_demand inlined), adhesion cap eq. (3)
         itr = self._itr[gear + 1]
@@ -474,8 +511,7 @@ class AmphibVehicle:
         self._load = load
         lim = soil.u_r * fn_pos  # Eq. (3)
         brake = cmd.brake * self._brake_max
-        vs = v * 20.0
-        vs = -1.0 if vs < -1.0 else (1.0 if vs > 1.0 else vs)  # sign(v), regularised at 5 cm/s
+        vs = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)  # resistances oppose motion
         f_ground = demand - brake * vs
         slip = (f_ground if f_ground > 0.0 else -f_ground) > lim
         if slip:
@@ -503,8 +539,17 @@ class AmphibVehicle:
         # --- generalised force along the ramp, eqs. (1), (7), (8)
         grade = (w - q_b) * sg  # (F_G - Q) sin(alpha), + down-slope
         drive = ft + grade + (thrust - f_l) * cg + fw_s
-        resist = f_bug + r_c
-        q_s = drive - resist * vs
+        resist = f_bug + r_c + r_in
+        held = False
+        if v == 0.0:  # at rest: static friction of soil resistance and brakes (Coulomb)
+            lim_static = resist + brake
+            if (drive if drive > 0.0 else -drive) <= lim_static:
+                held = True
+                q_s = 0.0
+            else:
+                q_s = drive - (lim_static if drive > 0.0 else -lim_static)
+        else:
+            q_s = drive - resist * vs
         delta_m = self._delta_m[gear + 1]
         if phase == 1 and q_theta > 0.0:
             phase = self._phase = Phase.RAMP_STAGE2  # buoyancy moment > gravity moment
@@ -519,14 +564,15 @@ class AmphibVehicle:
         else:
             acc = q_s / delta_m  # Eq. (1) / (7): delta (F_G/g) dv/dt = sum F_x
             thdd = 0.0
-        if v == 0.0 and (drive if drive > 0.0 else -drive) <= resist + brake:
+        if held and phase != 2:
             acc = 0.0  # static: soil resistance and brakes hold the vehicle
         self._acc = acc
         self._thdd = thdd
         # --- semi-implicit Euler: velocities, then positions with the new velocities
         v_new = v + acc * dt
-        if v_new * v < 0.0 and (brake > 0.0 or demand == 0.0):
-            v_new = 0.0  # brakes/resistances stop the vehicle, they do not reverse it
+        if v_new * v < 0.0 and phase != 2 \
+                and (drive if drive > 0.0 else -drive) <= resist + brake:
+            v_new = 0.0  # brakes/resistances stop the vehicle (and hold it), never reverse it
         self._v = v_new
         self._track_speed = v_new + (slip_v if f_ground > 0.0 else -slip_v)
         if phase == 2:
@@ -536,10 +582,8 @@ class AmphibVehicle:
                 self._th = 0.0
                 if self._thd < 0.0:
                     self._thd = 0.0
-        # the rear edge runs on the flat before the crest and on the slope after it
-        c_rear = self._cos_a if self._xc <= self._xr < self._x_end else 1.0
-        step = v_new * c_rear * dt
-        self._xr += step * cy
+        step = v_new * cg * dt  # the contact centre follows the (rounded) path
+        self._xm += step * cy
         if sy != 0.0:
             self._y += step * sy
         steer = cmd.steering
@@ -549,7 +593,7 @@ class AmphibVehicle:
             self._yaw += self._yaw_rate * dt
             self._cyaw, self._syaw = math.cos(self._yaw), math.sin(self._yaw)
         self._fr = (traction, demand, lim, slip, f_bug, r_c, f_l, grade, q_b, fn_pos, fw_s,
-                    0.0, thrust)
+                    0.0, thrust, r_in)
         self._pose_ground()
         if phase == 2:
             low = fn < self._fn_afloat
@@ -560,15 +604,18 @@ class AmphibVehicle:
     def _ground_cg_velocity(self) -> tuple[float, float, float]:
         """CG velocity (horizontal along heading, vertical) and pitch rate in ground phases.
 
-        Over the crest (rear edge still on the flat, front on the slope) the kinematic
-        pitch-over rate ``alpha v cos(yaw) / l`` about the rear edge is included.
+        On the rounded crest the pitch-over rate ``d gamma/dt`` (centre moving at ``v`` along
+        the path) is included; the CG rotates about the contact centre.
         """
-        if 0.0 < self._gamma < self._alpha and self._xr < self._xc:
-            q = self._alpha * self._v * self._cyaw / self._l  # bow-down rate
-            pb = self._pitch
-            cp, sp = math.cos(pb), math.sin(pb)
-            return (self._v + q * (-self._a * sp + self._hcg * cp),
-                    q * (-self._a * cp - self._hcg * sp), q)
+        u = self._u_crest
+        if 0.0 < u < 1.0:
+            cg, sg = self._cg, self._sg
+            dtg_du = self._tan_a * 6.0 * u * (1.0 - u)
+            q = dtg_du * cg * cg * self._v * cg * self._cyaw / self._l  # bow down
+            x = self._a - 0.5 * self._l
+            cp, sp = self._cpb, self._spb
+            return (self._v * cg + q * (-x * sp + self._hcg * cp),
+                    -self._v * sg + q * (-x * cp - self._hcg * sp), q)
         xd = self._v - self._ncg * self._thd   # ramp axes
         nd = self._xcg * self._thd
         cg, sg = self._cg, self._sg
@@ -648,7 +695,7 @@ class AmphibVehicle:
         self._load = thr
         self._track_speed = 0.0
         self._gear = cmd.gear
-        self._fr = (0.0, 0.0, 0.0, False, 0.0, 0.0, f_l, 0.0, q_b, 0.0, fwx, r_w, thrust)
+        self._fr = (0.0, 0.0, 0.0, False, 0.0, 0.0, f_l, 0.0, q_b, 0.0, fwx, r_w, thrust, 0.0)
 
     _rh = 0.0
     _ry = 0.0
@@ -682,7 +729,7 @@ class AmphibVehicle:
             traction=f[0], traction_demand=f[1], adhesion_limit=f[2], slip=bool(f[3]),
             bulldozing_resistance=f[4], compaction_resistance=f[5], air_drag=f[6],
             grade_force=f[7], buoyancy=f[8], ground_support=f[9], wave_force=f[10],
-            water_resistance=f[11], thrust=f[12])
+            water_resistance=f[11], thrust=f[12], internal_resistance=f[13])
 
     def edge_moments(self) -> tuple[float, float]:
         """Gravity and buoyancy moments about the rear contact edge now (exact hull), N m."""
