@@ -205,7 +205,20 @@ class MotionCueNode(Node):
                 self.get_logger().info(f'{NODE_NAME}: imu/data fresh: washout engaged')
 
 
+USAGE = """usage: motion_cue [--ros-args -p NAME:=VALUE ... --params-file P.yaml]
+
+Classical washout for a 6-DOF motion platform: subscribes imu/data (sensor_msgs/Imu,
+specific force and angular rates), publishes motion/cue (amphib_msgs/MotionCue) at rate_hz
+inside the platform workspace (parameters position_limit_m, angle_limit_rad, ...); stale
+input drives the platform to neutral. See docs/graph.md."""
+
+
 def main(args: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if args is None else list(args)
+    own = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
+    if '-h' in own or '--help' in own:
+        print(USAGE)
+        sys.exit(0)
     rclpy.init(args=args)
     try:
         node = MotionCueNode()

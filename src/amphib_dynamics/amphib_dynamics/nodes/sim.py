@@ -769,11 +769,25 @@ class SimNode(Node):
             self._thread.join(timeout=2.0)
 
 
+USAGE = """usage: sim [--ros-args -p NAME:=VALUE ... --params-file P.yaml]
+       sim --batch SCENARIO.yaml [--duration S] --record OUT.mcap [--rate HZ] [--feeds-rate HZ]
+
+Live: the amphibious vehicle paced to the wall clock; starts IDLE, commanded through the
+sim/command service (START, PAUSE, RESUME, RESET, EXIT, LOAD_SCENARIO); publishes /clock,
+vehicle/odom, imu/data, vehicle/state, visual/pose (100 Hz), sound/cue, cockpit/instruments
+(20 Hz), diagnostics (1 Hz); reads driver/input. Every vehicle/terrain/ramp/wave setting is
+a ROS parameter (group.field). Batch: the same dynamics as fast as possible into an MCAP.
+See docs/graph.md and docs/interfaces.md."""
+
+
 def main(args: list[str] | None = None) -> None:
     argv = sys.argv[1:] if args is None else list(args)
-    if '--batch' in argv:
-        cut = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
-        sys.exit(batch_main(argv[:cut]))
+    own = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
+    if '--batch' in own:
+        sys.exit(batch_main(own))
+    if '-h' in own or '--help' in own:
+        print(USAGE)
+        sys.exit(0)
     rclpy.init(args=args)
     try:
         node = SimNode()
