@@ -132,10 +132,8 @@ class SimCore:
     def apply_live(self, params: SimParams) -> None:
         """Swap in parameters that do not need a reset, keeping the vehicle's state.
 
-        AmphibVehicle (contract C) has no public way to change parameters in motion; its
-        constants are derived in ``_setup()`` from ``params`` and its state lives apart, so
-        re-deriving them is what a change without ``needs_reset`` means. Falls back to
-        keeping the change for the next reset if the vehicle ever lacks ``_setup``.
+        Uses ``AmphibVehicle.set_params`` (keeps time, pose, velocities, phase); with an
+        older vehicle without it, re-derives its constants through ``_setup()``.
         """
         self.params = params
         setup = getattr(self.vehicle, 'set_params', None)
