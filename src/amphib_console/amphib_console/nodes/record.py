@@ -28,6 +28,7 @@ import argparse
 from collections.abc import Callable, Sequence
 from datetime import datetime
 from pathlib import Path
+import signal
 import sys
 import time
 from typing import Any
@@ -35,6 +36,7 @@ from typing import Any
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from amphib_console.errors import ConsoleError
@@ -50,6 +52,8 @@ from amphib_dynamics.mcap_bag import BagError, BagWriter
 
 #: Subscription history depth: deep enough that a 100 ms stall at 10 kmsg/s loses nothing.
 DEFAULT_DEPTH = 1000
+#: After SIGINT/SIGTERM, keep taking messages already delivered for this long, s.
+DRAIN_S = 0.3
 
 
 class Recorder(Node):
@@ -68,7 +72,8 @@ class Recorder(Node):
         After this, ``ready`` is announced even if some topics have no publisher (they are
         still subscribed when one appears).
     wait_for : sequence of str
-        Topics that must have a matched publisher before ``ready`` (until the timeout).
+        Topics that must have a matched publisher and have delivered a message before
+        ``ready`` (until the timeout): pass the continuously published ones.
     announce : callable
         Receives the one-line status messages (stdout by default).
     **node_kwargs
@@ -143,6 +148,8 @@ class Recorder(Node):
                 continue
             if sub.get_publisher_count() < max(1, self.count_publishers(topic)):
                 return False
+            if topic in self._wait_for and self.received[topic] == 0:
+                return False  # matched, but the writer->reader path is proven by a message
         return True
 
     def _on_timer(self) -> None:
@@ -221,7 +228,12 @@ def main(args: list[str] | None = None) -> int:
     except (ConsoleError, BagError) as err:
         print(f'record: {err}' if not str(err).startswith('record:') else err, file=sys.stderr)
         return 1
-    rclpy.init(args=args)
+    # Our own SIGINT/SIGTERM handlers: stop taking new work, drain what DDS already holds
+    # for a moment, then finish the file (rclpy's handlers would shut the context at once).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop: list[int] = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, _frame: stop.append(signum))
     status = 0
     node = None
     try:
@@ -231,10 +243,13 @@ def main(args: list[str] | None = None) -> int:
         executor = _make_executor(opts.executor)
         executor.add_node(node)
         t_end = None if opts.duration is None else time.monotonic() + opts.duration
-        # spin_once in a loop, not spin(): the EventsExecutor's spin() ignores SIGINT and
-        # SIGTERM (measured with rclpy 7.1.6); spin_once returns to Python between events.
-        while rclpy.ok() and (t_end is None or time.monotonic() < t_end):
+        # spin_once in a loop, not spin(): the EventsExecutor's spin() ignores signals
+        # (measured with rclpy 7.1.6); spin_once returns to Python between events.
+        while not stop and rclpy.ok() and (t_end is None or time.monotonic() < t_end):
             executor.spin_once(timeout_sec=0.1)
+        t_drain = time.monotonic() + DRAIN_S
+        while rclpy.ok() and time.monotonic() < t_drain:
+            executor.spin_once(timeout_sec=0.02)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (BagError, ConsoleError) as err:

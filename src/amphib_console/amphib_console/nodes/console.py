@@ -1,0 +1,696 @@
+"""``console``: the instructor's station of the Amphib simulator.
+
+Verbs (ros2cli style: one class per verb, ``main`` returns 0 or a one-line message)::
+
+    console                       interactive: live status line + typed commands
+    console start|pause|resume|reset|exit
+    console status                one status line (run state, phase, speed, forces, timing)
+    console load SCENARIO.yaml    validate locally, then LOAD_SCENARIO on the sim
+    console set NAME=VALUE ...    sim ROS parameters, atomically (SetParametersAtomically)
+    console run SCENARIO.yaml [--record OUT.mcap | --no-record] [--duration S]
+
+``run`` scripts a training run: validate the scenario (``amphib_dynamics.scenario``), RESET
+and LOAD_SCENARIO, start the recorder as a child process (the ``record`` executable, told to
+wait until every continuously published topic has delivered a message), START, publish
+``driver/input`` from the scenario's driver profile at 50 Hz against the simulation time of
+``vehicle/state``, PAUSE at ``duration_s``, stop the recorder with SIGINT (it drains and
+finishes an indexed file) and print the summary: phases with times, peak forces, platform
+usage, recorded message counts and the MCAP path.
+
+The console talks to a sim that is already running; every command first waits (bounded)
+for the ``sim/command`` service, so a restarted sim is found again. A refusal from the sim
+(e.g. resume while not paused, a bad scenario key) is printed as one line, exit status 1;
+the sim keeps running.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Sequence
+from datetime import datetime
+import json
+import os
+from pathlib import Path
+import select
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParametersAtomically
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.utilities import remove_ros_args
+
+from amphib_console.errors import ConsoleError
+from amphib_console.summary import RunSummary
+from amphib_console.topics import DEFAULT_TOPICS, resolve_topic
+from amphib_dynamics.mcap_bag import BagError, bag_topics
+from amphib_dynamics.scenario import Scenario, ScenarioError, load_scenario
+from amphib_msgs.msg import DriverInput, MotionCue, VehicleState
+from amphib_msgs.srv import SimCommand
+
+COMMANDS = {
+    'start': SimCommand.Request.START, 'pause': SimCommand.Request.PAUSE,
+    'resume': SimCommand.Request.RESUME, 'reset': SimCommand.Request.RESET,
+    'exit': SimCommand.Request.EXIT, 'load': SimCommand.Request.LOAD_SCENARIO,
+}
+RUN_NAMES = {VehicleState.RUN_IDLE: 'IDLE', VehicleState.RUN_RUNNING: 'RUNNING',
+             VehicleState.RUN_PAUSED: 'PAUSED'}
+MODES = {'auto': DriverInput.MODE_AUTO, 'land': DriverInput.MODE_LAND,
+         'water': DriverInput.MODE_WATER}
+DRIVER_RATE_HZ = 50.0
+#: Topics the sim (and motion_cue) publish continuously, even while IDLE.
+CONTINUOUS = ('/clock', 'vehicle/odom', 'imu/data', 'vehicle/state', 'visual/pose',
+              'motion/cue')
+
+
+class ConsoleNode(Node):
+    """Client side of the sim: commands, parameters, live state, driver input.
+
+    Parameters
+    ----------
+    sim_node : str
+        Name of the sim node whose parameter services are used (default ``sim``).
+    **kwargs
+        Passed to :class:`rclpy.node.Node` (e.g. ``context``).
+    """
+
+    def __init__(self, sim_node: str = 'sim', **kwargs: Any):
+        super().__init__('console', **kwargs)
+        self._cmd = self.create_client(SimCommand, 'sim/command')
+        target = sim_node if sim_node.startswith('/') else resolve_topic(
+            sim_node, self.get_namespace())
+        self._set_params = self.create_client(
+            SetParametersAtomically, f'{target}/set_parameters_atomically')
+        self._get_params = self.create_client(GetParameters, f'{target}/get_parameters')
+        self.driver_pub = self.create_publisher(DriverInput, 'driver/input', 10)
+        self.lock = threading.Lock()
+        self.state: VehicleState | None = None
+        self.state_wall = 0.0
+        self.diag: dict[str, str] = {}
+        self.cue: MotionCue | None = None
+        self.counts: dict[str, int] = {'vehicle/state': 0, 'motion/cue': 0, 'diagnostics': 0}
+        self.summary: RunSummary | None = None
+        self.state_listeners: list[Callable[[VehicleState], None]] = []
+        depth = QoSProfile(depth=1000)
+        self.create_subscription(VehicleState, 'vehicle/state', self._on_state, depth)
+        self.create_subscription(MotionCue, 'motion/cue', self._on_cue, depth)
+        self.create_subscription(DiagnosticArray, 'diagnostics', self._on_diag, 10)
+
+    # -- subscriptions ---------------------------------------------------------------------
+    def _on_state(self, msg: VehicleState) -> None:
+        with self.lock:
+            self.state = msg
+            self.state_wall = time.monotonic()
+            self.counts['vehicle/state'] += 1
+            if self.summary is not None:
+                self.summary.add_state(msg)
+            listeners = list(self.state_listeners)
+        for fn in listeners:
+            fn(msg)
+
+    def _on_cue(self, msg: MotionCue) -> None:
+        with self.lock:
+            self.cue = msg
+            self.counts['motion/cue'] += 1
+            if self.summary is not None:
+                self.summary.add_cue(msg)
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        with self.lock:
+            self.counts['diagnostics'] += 1
+            for st in msg.status:
+                if 'timing' in st.name:
+                    self.diag = {kv.key: kv.value for kv in st.values}
+
+    # -- commands --------------------------------------------------------------------------
+    def _wait_service(self, client: Any, what: str, timeout_s: float) -> None:
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            raise ConsoleError(f'{what}: no sim answering within {timeout_s:g} s '
+                               '(is `sim` running in this ROS domain?)')
+
+    def command(self, name: str, scenario_yaml: str = '', timeout_s: float = 10.0
+                ) -> tuple[bool, str, int, float]:
+        """Send one SimCommand.
+
+        Returns
+        -------
+        (success, reason, run_state, round_trip_s)
+        """
+        self._wait_service(self._cmd, 'sim/command', timeout_s)
+        req = SimCommand.Request(command=COMMANDS[name], scenario_yaml=scenario_yaml)
+        t0 = time.monotonic()
+        res = self._cmd.call(req, timeout_sec=timeout_s)
+        dt = time.monotonic() - t0
+        if res is None:
+            raise ConsoleError(f'sim/command {name}: no answer within {timeout_s:g} s')
+        return bool(res.success), str(res.reason), int(res.run_state), dt
+
+    def get_sim_parameters(self, names: Sequence[str], timeout_s: float = 10.0
+                            ) -> dict[str, ParameterValue]:
+        """Current values (with their types) of the sim's parameters ``names``."""
+        self._wait_service(self._get_params, 'get_parameters', timeout_s)
+
+        def get(batch: list[str]) -> list[ParameterValue]:
+            res = self._get_params.call(GetParameters.Request(names=batch),
+                                        timeout_sec=timeout_s)
+            if res is None:
+                raise ConsoleError(f'get_parameters: no answer within {timeout_s:g} s')
+            return list(res.values)
+
+        values = get(list(names))
+        if len(values) != len(names):  # an unknown name: rclpy answers nothing at all
+            out: dict[str, ParameterValue] = {}
+            for name in names:
+                one = get([name])
+                if not one:
+                    raise ConsoleError(f'console set: {name}: the sim has no such parameter')
+                out[name] = one[0]
+            return out
+        return dict(zip(names, values))
+
+    def set_sim_parameters(self, assignments: dict[str, str], timeout_s: float = 10.0
+                       ) -> tuple[bool, str]:
+        """Set sim parameters atomically from text values, typed like the current ones."""
+        current = self.get_sim_parameters(list(assignments), timeout_s)
+        params = []
+        for name, text in assignments.items():
+            value = _typed_value(name, text, current[name])
+            params.append(ParameterMsg(name=name, value=value))
+        self._wait_service(self._set_params, 'set_parameters_atomically', timeout_s)
+        res = self._set_params.call(SetParametersAtomically.Request(parameters=params),
+                                    timeout_sec=timeout_s)
+        if res is None:
+            raise ConsoleError(f'set_parameters_atomically: no answer within {timeout_s:g} s')
+        return bool(res.result.successful), str(res.result.reason)
+
+    def publish_driver(self, cmd: Any) -> None:
+        """Publish a DriverCommand (amphib_dynamics.vehicle) as driver/input."""
+        msg = DriverInput()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.throttle = float(cmd.throttle)
+        msg.brake = float(cmd.brake)
+        msg.steering = float(cmd.steering)
+        msg.propulsion_mode = MODES.get(str(cmd.mode), DriverInput.MODE_AUTO)
+        msg.gear = int(cmd.gear)
+        self.driver_pub.publish(msg)
+        with self.lock:
+            self.counts['driver/input'] = self.counts.get('driver/input', 0) + 1
+
+    def status_line(self) -> str:
+        """One line: run state, time, phase, speed, main forces, timing."""
+        with self.lock:
+            s, diag, cue = self.state, dict(self.diag), self.cue
+            age = time.monotonic() - self.state_wall
+        if s is None:
+            return 'sim: no vehicle/state received yet'
+        stale = f' (no state for {age:.1f} s)' if age > 1.0 else ''
+        line = (f'{RUN_NAMES.get(s.run_state, s.run_state):7s} t={s.sim_time:7.2f} s '
+                f'{s.phase_name:11s} v={s.speed:5.2f} m/s traction={s.traction / 1e3:6.1f} kN '
+                f'buoyancy={s.buoyancy / 1e3:6.1f} kN drag={s.water_resistance / 1e3:5.1f} kN '
+                f'pitch={s.pitch:+.3f} rad')
+        if diag:
+            line += (f' | rtf={diag.get("real_time_factor", "?")} '
+                     f'p99={diag.get("lateness_p99_ms", "?")} ms')
+        if cue is not None:
+            flag = ' STALE' if cue.stale else ''
+            line += f' | platform {100 * cue.workspace_usage:4.1f} %{flag}'
+        return line + stale
+
+
+def _typed_value(name: str, text: str, current: ParameterValue) -> ParameterValue:
+    """``text`` as a ParameterValue of the type the parameter has now."""
+    v = ParameterValue(type=current.type)
+    try:
+        if current.type == ParameterType.PARAMETER_DOUBLE:
+            v.double_value = float(text)
+        elif current.type == ParameterType.PARAMETER_INTEGER:
+            v.integer_value = int(text)
+        elif current.type == ParameterType.PARAMETER_BOOL:
+            if text.lower() not in ('true', 'false', '1', '0'):
+                raise ValueError(text)
+            v.bool_value = text.lower() in ('true', '1')
+        elif current.type == ParameterType.PARAMETER_STRING:
+            v.string_value = text
+        elif current.type == ParameterType.PARAMETER_NOT_SET:
+            raise ConsoleError(f'console set: {name}: the sim has no such parameter')
+        else:
+            raise ConsoleError(f'{name}: array parameters cannot be set from the console')
+    except ValueError:
+        kind = {ParameterType.PARAMETER_DOUBLE: 'a number',
+                ParameterType.PARAMETER_INTEGER: 'an integer',
+                ParameterType.PARAMETER_BOOL: 'true or false'}.get(current.type, 'valid')
+        raise ConsoleError(f'{name}={text}: not {kind}') from None
+    return v
+
+
+class Session:
+    """rclpy context + ConsoleNode spun in a background thread for one CLI invocation."""
+
+    def __init__(self, sim_node: str, args: list[str] | None):
+        rclpy.init(args=args)
+        self.node = ConsoleNode(sim_node)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except (ExternalShutdownException, KeyboardInterrupt):
+            pass
+
+    def close(self) -> None:
+        # Shut the context first: it wakes the spinning thread, which must end before the
+        # interpreter does (else the C++ runtime aborts at exit).
+        rclpy.try_shutdown()
+        self._thread.join(5.0)
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+
+
+# -- verbs ---------------------------------------------------------------------------------
+class Verb:
+    """Base: ``add_arguments`` and ``main(*, args, session)`` returning 0 or a message."""
+
+    name = ''
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        pass
+
+    def main(self, *, args: argparse.Namespace, session: Session) -> int | str:
+        raise NotImplementedError
+
+
+class CommandVerb(Verb):
+    """Send START / PAUSE / RESUME / RESET / EXIT to the sim."""
+
+    def __init__(self, name: str, help_text: str):
+        self.name = name
+        self.__doc__ = help_text
+
+    def main(self, *, args: argparse.Namespace, session: Session) -> int | str:
+        ok, reason, state, dt = session.node.command(self.name, timeout_s=args.timeout)
+        if not ok:
+            return f'console {self.name}: refused by the sim: {reason}'
+        print(f'console {self.name}: {reason} [{RUN_NAMES.get(state, state)}, '
+              f'{dt * 1e3:.1f} ms]')
+        return 0
+
+
+class StatusVerb(Verb):
+    """Print one status line (run state, phase, speed, forces, timing)."""
+
+    name = 'status'
+
+    def main(self, *, args: argparse.Namespace, session: Session) -> int | str:
+        node = session.node
+        deadline = time.monotonic() + args.timeout
+        while node.state is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        if node.state is None:
+            return f'console status: no vehicle/state within {args.timeout:g} s'
+        print(node.status_line())
+        return 0
+
+
+def _read_scenario(path: str, verb: str) -> tuple[Scenario, str]:
+    try:
+        text = Path(path).read_text()
+    except OSError as err:
+        raise ConsoleError(f'console {verb}: {path}: {err.strerror}') from None
+    try:
+        return load_scenario(text), text
+    except ScenarioError as err:
+        raise ConsoleError(f'console {verb}: {path}: {err}') from None
+
+
+class LoadVerb(Verb):
+    """Validate a scenario file and load it into the sim (LOAD_SCENARIO)."""
+
+    name = 'load'
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        parser.add_argument('scenario', help='scenario YAML')
+
+    def main(self, *, args: argparse.Namespace, session: Session) -> int | str:
+        _, text = _read_scenario(args.scenario, 'load')
+        ok, reason, state, dt = session.node.command('load', text, timeout_s=args.timeout)
+        if not ok:
+            return f'console load: refused by the sim: {reason}'
+        print(f'console load: {reason} [{RUN_NAMES.get(state, state)}, {dt * 1e3:.1f} ms]')
+        return 0
+
+
+class SetVerb(Verb):
+    """Set sim ROS parameters atomically: NAME=VALUE ... (all or none)."""
+
+    name = 'set'
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        parser.add_argument('assignments', nargs='+', metavar='NAME=VALUE')
+
+    def main(self, *, args: argparse.Namespace, session: Session) -> int | str:
+        values = _assignments(args.assignments, 'set')
+        ok, reason = session.node.set_sim_parameters(values, timeout_s=args.timeout)
+        if not ok:
+            return f'console set: rejected by the sim: {reason or "no reason given"}'
+        print(f'console set: {", ".join(f"{k}={v}" for k, v in values.items())} accepted')
+        return 0
+
+
+def _assignments(items: Sequence[str], verb: str) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition('=')
+        if not sep or not key:
+            raise ConsoleError(f'console {verb}: {item!r} is not NAME=VALUE')
+        out[key] = value
+    return out
+
+
+class RunVerb(Verb):
+    """Script a whole training run from a scenario file (and record it)."""
+
+    name = 'run'
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        parser.add_argument('scenario', help='scenario YAML')
+        g = parser.add_mutually_exclusive_group()
+        g.add_argument('--record', metavar='OUT.mcap',
+                       help='recording path (default out/run/<scenario>-<time>.mcap)')
+        g.add_argument('--no-record', action='store_true', help='do not record')
+        parser.add_argument('--duration', type=float, metavar='S',
+                            help="override the scenario's duration_s")
+        parser.add_argument('--topics', nargs='+', metavar='TOPIC',
+                            help='topics to record (default: the scenario\'s record.topics, '
+                                 'else the whole contract-G set)')
+        parser.add_argument('--summary-json', metavar='PATH',
+                            help='also write the summary as JSON')
+
+    def main(self, *, args: argparse.Namespace, session: Session) -> int | str:
+        scen, text = _read_scenario(args.scenario, 'run')
+        duration = scen.duration_s if args.duration is None else args.duration
+        if not 0 < duration <= 1e5:
+            return f'console run: --duration {duration}: must be in (0, 1e5] s'
+        return run_scenario(session.node, scen, text, args, duration)
+
+
+def _record_command() -> list[str]:
+    """The ``record`` executable next to this package's (ros2 run layout), else -m."""
+    try:
+        from ament_index_python.packages import get_package_prefix
+        exe = Path(get_package_prefix('amphib_console')) / 'lib' / 'amphib_console' / 'record'
+        if exe.exists():
+            return [str(exe)]
+    except (ImportError, LookupError, ValueError):
+        pass
+    return [sys.executable, '-m', 'amphib_console.nodes.record']
+
+
+class RecorderChild:
+    """The ``record`` executable as a child process; :meth:`stop` sends SIGINT."""
+
+    def __init__(self, out: Path, topics: Sequence[str], wait_for: Sequence[str],
+                 scenario_path: str, meta: dict[str, str]):
+        self.out = out
+        cmd = [*_record_command(), '-o', str(out), '--topics', *topics,
+               '--scenario', scenario_path, '--discovery-timeout', '15',
+               '--meta', *(f'{k}={v}' for k, v in meta.items())]
+        if wait_for:
+            cmd += ['--wait-for', *wait_for]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, env=dict(os.environ))
+        self.lines: list[str] = []
+        self.ready = threading.Event()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip('\n'))
+            if line.startswith('record: ready'):
+                self.ready.set()
+
+    def wait_ready(self, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not self.ready.wait(0.05):
+            if self.proc.poll() is not None:
+                err = (self.proc.stderr.read() if self.proc.stderr else '').strip()
+                last = err.splitlines()[-1] if err else f'exit {self.proc.returncode}'
+                raise ConsoleError(f'console run: recorder failed: {last}')
+            if time.monotonic() > deadline:
+                self.kill()
+                raise ConsoleError(f'console run: recorder not ready within {timeout_s:g} s')
+
+    def stop(self, timeout_s: float = 30.0) -> tuple[int, str]:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        try:
+            self.proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            self.kill()
+        self._reader.join(2.0)
+        err = (self.proc.stderr.read() if self.proc.stderr else '').strip()
+        return self.proc.returncode, err
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(5)
+
+
+def run_scenario(node: ConsoleNode, scen: Scenario, text: str, args: argparse.Namespace,
+                 duration_s: float) -> int | str:
+    """The body of ``console run`` (see the module docstring)."""
+    timeout = args.timeout
+    ok, reason, _, _ = node.command('reset', timeout_s=timeout)
+    if not ok:
+        return f'console run: reset refused by the sim: {reason}'
+    ok, reason, _, _ = node.command('load', text, timeout_s=timeout)
+    if not ok:
+        return f'console run: refused by the sim: {reason}'
+    print(f'console run: {reason}')
+    recorder = None
+    out: Path | None = None
+    if not args.no_record:
+        out = Path(args.record) if args.record else (
+            Path('out') / 'run' / f'{scen.name}-{datetime.now():%Y%m%d-%H%M%S}.mcap')
+        if out.exists():
+            return f'console run: {out}: exists; refusing to overwrite a recording'
+        topics = list(args.topics or scen.record_topics or DEFAULT_TOPICS)
+        if 'driver/input' not in topics and '/driver/input' not in topics:
+            topics.append('driver/input')
+        wait_for = [t for t in topics if t in CONTINUOUS and node.count_publishers(
+            resolve_topic(t, node.get_namespace())) > 0]
+        recorder = RecorderChild(out, topics, wait_for, args.scenario,
+                                 {'scenario': scen.name, 'seed': str(scen.seed),
+                                  'duration_s': f'{duration_s:g}'})
+    try:
+        if recorder is not None:
+            recorder.wait_ready(30.0)
+            # the recorder also hears driver/input before START
+            deadline = time.monotonic() + 10.0
+            while node.driver_pub.get_subscription_count() < 2 and time.monotonic() < deadline:
+                time.sleep(0.01)
+            print(recorder.lines[-1] if recorder.lines else 'console run: recording')
+        with node.lock:
+            node.summary = RunSummary()
+        node.publish_driver(scen.driver.at(0.0))
+        ok, reason, _, dt = node.command('start', timeout_s=timeout)
+        if not ok:
+            return f'console run: start refused by the sim: {reason}'
+        print(f'console run: {reason} ({dt * 1e3:.1f} ms); driving {scen.name} for '
+              f'{duration_s:g} s of simulation time')
+        _drive(node, scen, duration_s)
+        ok, reason, _, dt = node.command('pause', timeout_s=timeout)
+        print(f'console run: {"stopped: " + reason if ok else "pause refused: " + reason} '
+              f'({dt * 1e3:.1f} ms)')
+        _wait_paused_state(node, 5.0)
+    finally:
+        rec_rc, rec_err = (0, '')
+        if recorder is not None:
+            rec_rc, rec_err = recorder.stop()
+    with node.lock:
+        summary = node.summary or RunSummary()
+        node.summary = None
+    for line in summary.lines():
+        print(line)
+    result: dict[str, Any] = {'scenario': scen.name, **summary.to_dict()}
+    if recorder is not None and out is not None:
+        if rec_rc != 0:
+            return f'console run: recorder exited {rec_rc}: ' + (
+                rec_err.splitlines()[-1] if rec_err else 'no message')
+        try:
+            counts = bag_topics(out)
+        except BagError as err:
+            return f'console run: {err}'
+        total = sum(n for _, n in counts.values())
+        print(f'recorded: {total} messages in {out}')
+        for topic, (typ, n) in sorted(counts.items()):
+            print(f'  {topic:24s} {n:7d}  {typ}')
+        result['mcap'] = str(out)
+        result['recorded'] = {t: n for t, (_, n) in counts.items()}
+    if args.summary_json:
+        Path(args.summary_json).write_text(json.dumps(result, indent=1))
+    return 0
+
+
+def _drive(node: ConsoleNode, scen: Scenario, duration_s: float) -> None:
+    """driver/input at 50 Hz from the profile, at the sim time of vehicle/state."""
+    period = 1.0 / DRIVER_RATE_HZ
+    wall_limit = time.monotonic() + 3.0 * duration_s + 30.0
+    next_t = time.monotonic()
+    while True:
+        with node.lock:
+            s = node.state
+        t_sim = float(s.sim_time) if s is not None and s.run_state == 1 else None
+        if t_sim is not None and t_sim >= duration_s:
+            return
+        node.publish_driver(scen.driver.at(t_sim or 0.0))
+        if time.monotonic() > wall_limit:
+            raise ConsoleError(f'console run: the sim did not reach t = {duration_s:g} s in '
+                               'time (paused from elsewhere, or far slower than real time)')
+        next_t += period
+        time.sleep(max(0.0, next_t - time.monotonic()))
+
+
+def _wait_paused_state(node: ConsoleNode, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with node.lock:
+            s = node.state
+        if s is not None and s.run_state != VehicleState.RUN_RUNNING:
+            return
+        time.sleep(0.01)
+
+
+# -- interactive ---------------------------------------------------------------------------
+HELP = ('commands: start, pause, resume, reset, load FILE, set NAME=VALUE ..., status, '
+        'exit (stops the sim), quit (leaves the console), help')
+
+
+def interactive(session: Session, timeout_s: float) -> int:
+    """Live status line + typed commands (stdin lines; works piped too)."""
+    node = session.node
+    tty = sys.stdout.isatty()
+    print(f'console: {HELP}', flush=True)
+    last_status = 0.0
+    while True:
+        ready, _, _ = select.select([sys.stdin], [], [], 0.2)
+        if tty and time.monotonic() - last_status > 0.2:
+            width = shutil.get_terminal_size().columns
+            sys.stdout.write('\r' + node.status_line()[:width - 1].ljust(width - 1))
+            sys.stdout.flush()
+            last_status = time.monotonic()
+        if not ready:
+            continue
+        line = sys.stdin.readline()
+        if not line:
+            return 0
+        words = line.split()
+        if not words:
+            continue
+        if tty:
+            sys.stdout.write('\n')
+        verb, rest = words[0].lower(), words[1:]
+        try:
+            if verb in ('quit', 'q'):
+                return 0
+            if verb == 'help':
+                print(HELP)
+            elif verb == 'status':
+                print(node.status_line())
+            elif verb == 'set':
+                ok, reason = node.set_sim_parameters(_assignments(rest, 'set'), timeout_s)
+                print('set: accepted' if ok else f'set: rejected: {reason}')
+            elif verb in COMMANDS:
+                text = ''
+                if verb == 'load':
+                    if len(rest) != 1:
+                        print('load: give one scenario file')
+                        continue
+                    _, text = _read_scenario(rest[0], 'load')
+                ok, reason, state, dt = node.command(verb, text, timeout_s)
+                print(f'{verb}: {reason} [{RUN_NAMES.get(state, state)}, {dt * 1e3:.1f} ms]'
+                      if ok else f'{verb}: refused: {reason}')
+                if ok and verb == 'exit':
+                    return 0
+            else:
+                print(f'{verb}: unknown command; {HELP}')
+        except ConsoleError as err:
+            print(err)
+        sys.stdout.flush()
+
+
+# -- entry point -----------------------------------------------------------------------------
+VERBS: tuple[Verb, ...] = (
+    CommandVerb('start', 'Start the sim (IDLE -> RUNNING).'),
+    CommandVerb('pause', 'Pause the sim (RUNNING -> PAUSED).'),
+    CommandVerb('resume', 'Resume the sim (PAUSED -> RUNNING).'),
+    CommandVerb('reset', 'Reset the sim to its initial conditions (-> IDLE).'),
+    CommandVerb('exit', 'Shut the sim down cleanly.'),
+    StatusVerb(), LoadVerb(), SetVerb(), RunVerb(),
+)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='console', description=__doc__.split('\n')[0])
+    p.add_argument('--timeout', type=float, default=10.0, metavar='S',
+                   help='how long to wait for the sim to answer (s, default 10)')
+    p.add_argument('--sim-node', default='sim', help='name of the sim node (default sim)')
+    sub = p.add_subparsers(dest='verb', metavar='VERB')
+    for verb in VERBS:
+        doc = (verb.__doc__ or type(verb).__doc__ or '').strip().split('\n')[0]
+        sp = sub.add_parser(verb.name, help=doc, description=doc)
+        verb.add_arguments(sp)
+    return p
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``console``; returns the exit status (message on stderr, 1)."""
+    argv = remove_ros_args(args if args is not None else sys.argv)[1:]
+    opts = _parser().parse_args(argv)
+    if opts.timeout <= 0:
+        print('console: --timeout must be > 0 s', file=sys.stderr)
+        return 1
+    verb = next((v for v in VERBS if v.name == opts.verb), None)
+    if verb is not None and verb.name in ('load', 'run'):
+        try:  # validate before touching ROS: a bad file never reaches the sim
+            _read_scenario(opts.scenario, verb.name)
+        except ConsoleError as err:
+            print(err, file=sys.stderr)
+            return 1
+    session = None
+    try:
+        session = Session(opts.sim_node, args)
+        rc: int | str = (interactive(session, opts.timeout) if verb is None
+                         else verb.main(args=opts, session=session))
+    except ConsoleError as err:
+        rc = str(err)
+    except OSError as err:
+        rc = f'console: {err.filename or ""}: {err.strerror or err}'
+    except (KeyboardInterrupt, ExternalShutdownException):
+        rc = 130
+    finally:
+        if session is not None:
+            session.close()
+    if isinstance(rc, str):
+        print(rc, file=sys.stderr)
+        return 1
+    return rc
+
+
+if __name__ == '__main__':
+    sys.exit(main())
