@@ -319,7 +319,8 @@ class StatusVerb(Verb):
         while node.state is None and time.monotonic() < deadline:
             time.sleep(0.02)
         if node.state is None:
-            return f'console status: no vehicle/state within {args.timeout:g} s'
+            return (f'console status: no vehicle/state from a sim within {args.timeout:g} s '
+                    '(is `sim` running in this ROS domain?)')
         print(node.status_line())
         return 0
 

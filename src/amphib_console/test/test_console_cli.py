@@ -1,0 +1,94 @@
+"""``console`` bad inputs: one line on stderr, exit 1, never a traceback; and the summary."""
+
+from __future__ import annotations
+
+from pathlib import Path
+import subprocess
+from types import SimpleNamespace
+
+import pytest
+
+from amphib_console.summary import RunSummary
+
+ROOT = Path(__file__).resolve().parents[3]
+CONSOLE = ROOT / 'install' / 'amphib_console' / 'lib' / 'amphib_console' / 'console'
+SCENARIO = ROOT / 'src' / 'amphib_dynamics' / 'config' / 'ramp_entry.yaml'
+
+
+def _console(env: dict[str, str], *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(CONSOLE), *args], capture_output=True, text=True, timeout=60,
+                          env=env, check=False)
+
+
+def _one_line_failure(r: subprocess.CompletedProcess[str]) -> str:
+    assert r.returncode == 1, (r.returncode, r.stderr)
+    assert 'Traceback' not in r.stderr, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    return lines[0]
+
+
+@pytest.fixture
+def bad_scenarios(tmp_path: Path) -> dict[str, Path]:
+    good = SCENARIO.read_text()
+    unknown = tmp_path / 'unknown_key.yaml'
+    unknown.write_text(good + 'turbo: true\n')
+    unitless = tmp_path / 'unitless.yaml'
+    unitless.write_text(good.replace('duration_s: 60.0', 'duration: 60.0'))
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('name: [unclosed\n')
+    return {'unknown key': unknown, 'unit-less key': unitless, 'YAML syntax': broken}
+
+
+@pytest.mark.parametrize('verb', ['load', 'run'])
+def test_bad_scenario_files_refused_before_reaching_the_sim(ros_env, bad_scenarios, verb,
+                                                           tmp_path) -> None:
+    for what, path in bad_scenarios.items():
+        line = _one_line_failure(_console(ros_env, verb, str(path)))
+        assert line.startswith(f'console {verb}: {path}'), (what, line)
+    line = _one_line_failure(_console(ros_env, verb, str(tmp_path / 'missing.yaml')))
+    assert 'No such file' in line
+
+
+def test_no_sim_running_is_one_line_naming_the_service(ros_env) -> None:
+    for verb in ('start', 'pause', 'status'):
+        line = _one_line_failure(_console(ros_env, '--timeout', '1', verb))
+        assert 'sim' in line
+    line = _one_line_failure(_console(ros_env, '--timeout', '1', 'set', 'vehicle.mass_kg=1'))
+    assert 'no sim answering' in line
+
+
+def test_malformed_arguments(ros_env) -> None:
+    _one_line_failure(_console(ros_env, '--timeout', '1', 'set', 'no_equals_sign'))
+    _one_line_failure(_console(ros_env, '--timeout', '0', 'start'))
+    _one_line_failure(_console(ros_env, '--timeout', '1', 'run', str(SCENARIO),
+                               '--duration', '-1'))
+
+
+def _state(t: float, phase: str, run: int = 1, **forces: float) -> SimpleNamespace:
+    base = dict.fromkeys(('traction', 'traction_demand', 'adhesion_limit',
+                          'bulldozing_resistance', 'compaction_resistance', 'air_drag',
+                          'grade_force', 'buoyancy', 'ground_support', 'wave_force',
+                          'water_resistance', 'thrust'), 0.0)
+    base.update(forces)
+    return SimpleNamespace(run_state=run, sim_time=t, phase_name=phase, speed=t / 10, **base)
+
+
+def test_summary_phases_peaks_and_platform_usage() -> None:
+    s = RunSummary()
+    s.add_state(_state(0.0, 'LAND', run=0, traction=9e9))      # idle: ignored
+    s.add_state(_state(0.5, 'LAND', traction=1000.0, grade_force=-300.0))
+    s.add_state(_state(1.0, 'RAMP_STAGE1', traction=800.0, grade_force=-500.0))
+    s.add_state(_state(2.0, 'AFLOAT', buoyancy=2e5))
+    s.add_state(_state(3.0, 'LAND'))
+    for usage, lim in ((0.1, False), (0.7, True), (0.3, False)):
+        s.add_cue(SimpleNamespace(workspace_usage=usage, limited=lim, stale=False))
+    assert s.phases == {'LAND': 0.5, 'RAMP_STAGE1': 1.0, 'AFLOAT': 2.0}
+    assert s.peak_forces_n['traction'] == 1000.0
+    assert s.peak_forces_n['grade_force'] == 500.0
+    assert s.peak_forces_n['buoyancy'] == 2e5
+    assert s.max_speed_mps == pytest.approx(0.3)
+    assert (s.cue_max_usage, s.cue_limited, s.cue_count) == (0.7, 1, 3)
+    text = '\n'.join(s.lines())
+    assert 'LAND at 0.50 s, RAMP_STAGE1 at 1.00 s, AFLOAT at 2.00 s' in text
+    assert 'max workspace usage 70.0 %' in text
