@@ -526,9 +526,11 @@ def run_scenario(node: ConsoleNode, scen: Scenario, text: str, args: argparse.Na
     with node.lock:
         summary = node.summary or RunSummary()
         node.summary = None
+        counts_seen = dict(node.counts)
     for line in summary.lines():
         print(line)
-    result: dict[str, Any] = {'scenario': scen.name, **summary.to_dict()}
+    result: dict[str, Any] = {'scenario': scen.name, **summary.to_dict(),
+                              'console_counts': counts_seen}
     if recorder is not None and out is not None:
         if rec_rc != 0:
             return f'console run: recorder exited {rec_rc}: ' + (

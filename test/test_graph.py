@@ -1,0 +1,233 @@
+"""The whole graph as real processes over loopback DDS: sim + motion_cue + console (+ record).
+
+- console commands (CLI processes) change the sim's state; refusals are one line, exit 1,
+  and the sim keeps running;
+- parameters set through the ROS parameter services take effect or are rejected with a
+  reason;
+- START / PAUSE take effect in < 100 ms (first vehicle/state showing the new run state);
+- the console survives the sim restarting (same client node re-discovers the service);
+- ``console run`` records the run; the MCAP decodes with the ``mcap`` reader and the
+  ``mcap_ros2`` decoder, and holds every message the sim published while recording:
+  per diagnostics window, the recorded count equals the sim's own ``outputs`` counter, the
+  five 100 Hz topics hold the same output instants, and ``driver/input`` holds exactly what
+  the console published.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+import json
+from pathlib import Path
+import statistics
+import threading
+import time
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+from amphib_console.nodes.console import ConsoleNode
+from amphib_msgs.msg import VehicleState
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / 'src' / 'amphib_dynamics' / 'config' / 'ramp_entry.yaml'
+FAST = ('/clock', '/vehicle/odom', '/imu/data', '/vehicle/state', '/visual/pose')
+ALL_TOPICS = ('/clock', 'vehicle/odom', 'imu/data', 'vehicle/state', 'visual/pose',
+              'sound/cue', 'cockpit/instruments', 'diagnostics', 'driver/input', 'motion/cue')
+
+
+class Probe:
+    """The console's own client node, in process, spun in a background thread."""
+
+    def __init__(self, domain_id: int):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = ConsoleNode(context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.events: list[tuple[float, int, float]] = []   # (wall, run_state, sim_time)
+        self.node.state_listeners.append(
+            lambda m: self.events.append((time.monotonic(), m.run_state, m.sim_time)))
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except ExternalShutdownException:   # the context shut down at teardown
+            pass
+
+    def close(self) -> None:
+        rclpy.try_shutdown(context=self.context)
+        self._thread.join(5)
+        self.node.destroy_node()
+
+    def wait(self, pred: Callable[[], bool], timeout_s: float, what: str) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not pred():
+            if time.monotonic() > deadline:
+                pytest.fail(f'timed out after {timeout_s} s waiting for {what}')
+            time.sleep(0.01)
+
+    def run_state(self) -> int | None:
+        s = self.node.state
+        return None if s is None else int(s.run_state)
+
+    def effect_latency(self, cmd: str, want: int) -> float:
+        """Wall time from sending ``cmd`` to the first vehicle/state in run state ``want``."""
+        n0 = len(self.events)
+        t0 = time.monotonic()
+        ok, reason, state, _ = self.node.command(cmd)
+        assert ok and state == want, reason
+        self.wait(lambda: any(e[1] == want for e in self.events[n0:]), 5.0, f'{cmd} seen')
+        return next(e[0] for e in self.events[n0:] if e[1] == want) - t0
+
+
+@pytest.fixture
+def probe(ros_env):
+    p = Probe(int(ros_env['ROS_DOMAIN_ID']))
+    yield p
+    p.close()
+
+
+def _wait_exit(proc, timeout_s: float) -> int:
+    proc.popen.wait(timeout_s)
+    return proc.popen.returncode
+
+
+def _one_line_refusal(proc) -> str:
+    assert _wait_exit(proc, 60) == 1, proc.stderr
+    err = proc.stderr.strip()
+    assert 'Traceback' not in err and len(err.splitlines()) == 1, err
+    return err
+
+
+def test_console_commands_parameters_latency_and_sim_restart(launch, probe) -> None:
+    sim = launch('amphib_dynamics', 'sim')
+    launch('amphib_dynamics', 'motion_cue')
+    probe.wait(lambda: probe.node.state is not None, 30, 'vehicle/state from the sim')
+    assert probe.run_state() == VehicleState.RUN_IDLE
+
+    # CLI commands change the sim's state
+    start = launch('amphib_console', 'console', 'start')
+    assert _wait_exit(start, 60) == 0, start.stderr
+    probe.wait(lambda: probe.run_state() == VehicleState.RUN_RUNNING, 5, 'RUNNING')
+    line = _one_line_refusal(launch('amphib_console', 'console', 'resume'))
+    assert 'refused' in line and 'not PAUSED' in line
+    assert sim.popen.poll() is None, 'a refusal must not stop the sim'
+    t_before = probe.node.state.sim_time
+    probe.wait(lambda: probe.node.state.sim_time > t_before + 0.05, 5, 'sim still running')
+
+    # parameters through the parameter services: rejected with a reason / taken
+    line = _one_line_refusal(launch('amphib_console', 'console', 'set', 'vehicle.mass_kg=-5'))
+    assert 'vehicle.mass_kg' in line and 'rejected' in line
+    reset = launch('amphib_console', 'console', 'reset')
+    assert _wait_exit(reset, 60) == 0, reset.stderr
+    probe.wait(lambda: probe.run_state() == VehicleState.RUN_IDLE, 5, 'IDLE after reset')
+    old = probe.node.get_sim_parameters(['vehicle.mass_kg'])['vehicle.mass_kg'].double_value
+    new = old * 1.1
+    ok, reason = probe.node.set_sim_parameters({'vehicle.mass_kg': str(new)})
+    assert ok, reason
+    got = probe.node.get_sim_parameters(['vehicle.mass_kg'])['vehicle.mass_kg'].double_value
+    assert got == pytest.approx(new)
+
+    # start / stop take effect in < 100 ms (a connected console: one warm-up round trip)
+    probe.node.command('reset')
+    starts, stops = [], []
+    for _ in range(3):
+        starts.append(probe.effect_latency('start', VehicleState.RUN_RUNNING))
+        stops.append(probe.effect_latency('pause', VehicleState.RUN_PAUSED))
+        probe.node.command('reset')
+    print(f'start latency ms: {[round(x * 1e3, 1) for x in starts]}, '
+          f'pause latency ms: {[round(x * 1e3, 1) for x in stops]}')
+    assert statistics.median(starts) < 0.100 and statistics.median(stops) < 0.100
+    assert max(starts + stops) < 0.250
+
+    # the sim restarts; the same console client finds it again
+    assert sim.stop() == 0
+    sim2 = launch('amphib_dynamics', 'sim')
+    n0 = len(probe.events)
+    probe.wait(lambda: len(probe.events) > n0 + 5, 30, 'state from the restarted sim')
+    ok, reason, state, _ = probe.node.command('start', timeout_s=30)
+    assert ok and state == VehicleState.RUN_RUNNING, reason
+    ex = launch('amphib_console', 'console', 'exit')
+    assert _wait_exit(ex, 60) == 0, ex.stderr
+    assert _wait_exit(sim2, 30) == 0
+
+
+def _short_scenario(tmp_path: Path) -> Path:
+    """ramp_entry starting 3 m before the crest at 2 m/s: on the ramp within a few s."""
+    text = SCENARIO.read_text().replace(
+        'initial: {x_m: 0.0, y_m: 0.0, yaw_rad: 0.0, speed_mps: 0.0}',
+        'initial: {x_m: 27.0, y_m: 0.0, yaw_rad: 0.0, speed_mps: 2.0}')
+    assert 'x_m: 27.0' in text
+    path = tmp_path / 'short.yaml'
+    path.write_text(text.replace('duration_s: 60.0', 'duration_s: 5.0'))
+    return path
+
+
+def test_console_run_records_every_published_message(launch, probe, tmp_path) -> None:
+    launch('amphib_dynamics', 'sim')
+    launch('amphib_dynamics', 'motion_cue')
+    probe.wait(lambda: probe.node.state is not None and probe.node.cue is not None, 30,
+               'vehicle/state and motion/cue')
+    bag = tmp_path / 'run.mcap'
+    summary_path = tmp_path / 'summary.json'
+    run = launch('amphib_console', 'console', '--timeout', '20', 'run',
+                 str(_short_scenario(tmp_path)), '--record', str(bag), '--topics', *ALL_TOPICS,
+                 '--summary-json', str(summary_path))
+    assert _wait_exit(run, 120) == 0, run.stderr
+    out = run.stdout
+    assert 'phases reached:' in out and str(bag) in out
+    summary = json.loads(summary_path.read_text())
+    assert summary['last_sim_time_s'] >= 5.0
+    assert 'RAMP_STAGE1' in summary['phases'], summary['phases']
+
+    with open(bag, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == 'ros2'
+        s = reader.get_summary()
+        assert {c.topic for c in s.channels.values()} >= {t if t.startswith('/') else '/' + t
+                                                          for t in ALL_TOPICS}
+        assert all(sc.encoding == 'ros2msg' for sc in s.schemas.values())
+        assert all(c.message_encoding == 'cdr' and 'offered_qos_profiles' in c.metadata
+                   for c in s.channels.values())
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        msgs: dict[str, list] = {}
+        for _, ch, m, dec in reader.iter_decoded_messages(log_time_order=True):
+            msgs.setdefault(ch.topic, []).append((m.log_time, m.publish_time, dec))
+    assert meta['amphib_run']['scenario'] == 'ramp_entry'
+    assert meta['amphib_run']['seed'] == '0' and meta['amphib_run']['software_version']
+    assert 'driver' in meta['amphib_scenario']['yaml']
+
+    # 1. driver/input: exactly what the console published
+    assert len(msgs['/driver/input']) == summary['console_counts']['driver/input'] > 0
+
+    # 2. per diagnostics window, recorded outputs == the sim's own counter (+-1 at the
+    #    window edges: the two topics reach the recorder through separate readers)
+    diags = [(t, {kv.key: kv.value for kv in d.status[0].values})
+             for t, _, d in msgs['/diagnostics']]
+    assert len(diags) >= 4
+    for topic in FAST:
+        times = [t for t, _, _ in msgs[topic]]
+        total_rec = total_sim = 0
+        for (t_a, _), (t_b, d_b) in zip(diags, diags[1:]):
+            rec = sum(1 for t in times if t_a < t <= t_b)
+            sim_n = int(d_b['outputs'])
+            assert abs(rec - sim_n) <= 1, (topic, rec, sim_n)
+            total_rec += rec
+            total_sim += sim_n
+        assert abs(total_rec - total_sim) <= 1, (topic, total_rec, total_sim)
+
+    # 3. the running outputs: the same instants on all five 100 Hz topics, no duplicates
+    running = [(round(st.sim_time, 6), pt) for _, pt, st in msgs['/vehicle/state']
+               if st.run_state == VehicleState.RUN_RUNNING]
+    assert len(running) >= 400 and len({t for t, _ in running}) == len(running)
+    first, last = running[0][1], running[-1][1]
+    for topic in FAST:
+        stamps = sorted({pt for _, pt, _ in msgs[topic] if first <= pt <= last})
+        assert stamps == sorted(pt for _, pt in running), topic
+    assert msgs['/motion/cue'] and msgs['/sound/cue'] and msgs['/cockpit/instruments']
