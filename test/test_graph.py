@@ -19,6 +19,7 @@ from collections.abc import Callable
 import json
 from pathlib import Path
 import statistics
+import subprocess
 import threading
 import time
 
@@ -105,7 +106,8 @@ def _one_line_refusal(proc) -> str:
     return err
 
 
-def test_console_commands_parameters_latency_and_sim_restart(launch, probe) -> None:
+def test_console_commands_parameters_latency_and_sim_restart(launch, probe, ros_env) -> None:
+    probe_env = ros_env
     sim = launch('amphib_dynamics', 'sim')
     launch('amphib_dynamics', 'motion_cue')
     probe.wait(lambda: probe.node.state is not None, 30, 'vehicle/state from the sim')
@@ -145,6 +147,18 @@ def test_console_commands_parameters_latency_and_sim_restart(launch, probe) -> N
           f'pause latency ms: {[round(x * 1e3, 1) for x in stops]}')
     assert statistics.median(starts) < 0.100 and statistics.median(stops) < 0.100
     assert max(starts + stops) < 0.250
+
+    # the interactive console: typed commands on stdin, answers on stdout
+    console_exe = ROOT / 'install' / 'amphib_console' / 'lib' / 'amphib_console' / 'console'
+    inter = subprocess.run([str(console_exe)], input='start\nresume\npause\nstatus\nquit\n',
+                           capture_output=True, text=True, timeout=60, env=probe_env,
+                           check=False)
+    assert inter.returncode == 0, inter.stderr
+    said = inter.stdout
+    assert 'start: started: RUNNING' in said and 'resume: refused' in said, said
+    assert 'pause: paused at' in said and 'PAUSED' in said.splitlines()[-1], said
+    assert probe.run_state() == VehicleState.RUN_PAUSED
+    probe.node.command('reset')
 
     # the sim restarts; the same console client finds it again
     assert sim.stop() == 0

@@ -155,6 +155,17 @@ class ConsoleNode(Node):
             raise ConsoleError(f'sim/command {name}: no answer within {timeout_s:g} s')
         return bool(res.success), str(res.reason), int(res.run_state), dt
 
+    def wait_run_state(self, run_state: int, timeout_s: float = 0.5) -> bool:
+        """Until a vehicle/state in ``run_state`` arrives (bounded), so that what is shown
+        next reflects the command just answered."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self.lock:
+                if self.state is not None and self.state.run_state == run_state:
+                    return True
+            time.sleep(0.005)
+        return False
+
     def get_sim_parameters(self, names: Sequence[str], timeout_s: float = 10.0
                             ) -> dict[str, ParameterValue]:
         """Current values (with their types) of the sim's parameters ``names``."""
@@ -626,6 +637,8 @@ def interactive(session: Session, timeout_s: float) -> int:
                         continue
                     _, text = _read_scenario(rest[0], 'load')
                 ok, reason, state, dt = node.command(verb, text, timeout_s)
+                if ok and verb != 'exit':
+                    node.wait_run_state(state)
                 print(f'{verb}: {reason} [{RUN_NAMES.get(state, state)}, {dt * 1e3:.1f} ms]'
                       if ok else f'{verb}: refused: {reason}')
                 if ok and verb == 'exit':
