@@ -165,3 +165,33 @@ def test_record_disk_full_exits_1_keeping_what_was_recorded(ros, tmp_path: Path)
 
 if __name__ == '__main__':
     sys.exit(pytest.main([__file__, '-q']))
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_signal_leaves_a_complete_indexed_file_with_every_delivered_message(
+        ros, tmp_path: Path, sig: int) -> None:
+    from rclpy.duration import Duration
+
+    from amphib_dynamics.mcap_bag import bag_topics
+
+    topic = f'sig_test_{int(sig)}/imu'
+    pub = ros.node(f'sig_pub_{int(sig)}').create_publisher(Imu, topic, QoSProfile(depth=1000))
+    out = tmp_path / 'sig.mcap'
+    proc = subprocess.Popen(
+        [str(RECORD), '-o', str(out), '--topics', topic, '--discovery-timeout', '20'],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    try:
+        ros.spin_until(lambda: pub.get_subscription_count() > 0, 20.0, 'recorder match')
+        for i in range(300):
+            m = Imu()
+            m.header.frame_id = str(i)
+            pub.publish(m)
+        assert pub.wait_for_all_acked(Duration(seconds=10))   # all in the recorder's reader
+        proc.send_signal(sig)
+        out_text, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert 'wrote 300 messages' in out_text
+    assert bag_topics(out)['/' + topic] == ('sensor_msgs/msg/Imu', 300)   # indexed summary

@@ -525,7 +525,13 @@ def run_scenario(node: ConsoleNode, scen: Scenario, text: str, args: argparse.Na
             return f'console run: start refused by the sim: {reason}'
         print(f'console run: {reason} ({dt * 1e3:.1f} ms); driving {scen.name} for '
               f'{duration_s:g} s of simulation time')
-        _drive(node, scen, duration_s)
+        try:
+            _drive(node, scen, duration_s)
+        except ConsoleError:
+            # leave the sim stopped, not running unattended
+            if rclpy.ok(context=node.context):
+                node.command('pause', timeout_s=timeout)
+            raise
         ok, reason, _, dt = node.command('pause', timeout_s=timeout)
         print(f'console run: {"stopped: " + reason if ok else "pause refused: " + reason} '
               f'({dt * 1e3:.1f} ms)')
