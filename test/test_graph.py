@@ -239,9 +239,11 @@ def test_console_run_records_every_published_message(launch, probe, tmp_path) ->
     # 3. the running outputs: the same instants on all five 100 Hz topics, no duplicates
     running = [(round(st.sim_time, 6), pt) for _, pt, st in msgs['/vehicle/state']
                if st.run_state == VehicleState.RUN_RUNNING]
-    assert len(running) >= 400 and len({t for t, _ in running}) == len(running)
+    # (the first output after START may repeat t = 0: no step was due yet)
+    moving = [t for t, _ in running if t > 0]
+    assert len(moving) >= 400 and len(set(moving)) == len(moving)
     first, last = running[0][1], running[-1][1]
     for topic in FAST:
         stamps = sorted({pt for _, pt, _ in msgs[topic] if first <= pt <= last})
-        assert stamps == sorted(pt for _, pt in running), topic
+        assert stamps == sorted({pt for _, pt in running}), topic
     assert msgs['/motion/cue'] and msgs['/sound/cue'] and msgs['/cockpit/instruments']
