@@ -141,7 +141,8 @@ class VehicleParams(_Group):
     track_mass_kg: float = _p(3000.0, 'kg', 0.0, 15000.0,
                               'mass of both tracks, G_L/g in eq. (2) (part of mass_kg)')
     track_width_m: float = _p(0.5, 'm', 0.15, 1.2, 'track width b_k (eqs. 4, 5)')
-    contact_length_m: float = _p(4.2, 'm', 1.0, 8.0, 'track ground-contact length per track')
+    contact_length_m: float = _p(4.2, 'm', 1.0, 8.0, 'track ground-contact length per track',
+                                 needs_reset=True)
     track_gauge_m: float = _p(2.8, 'm', 1.0, 4.5,
                               'distance between the track centre lines (skid steering)')
     sprocket_radius_m: float = _p(0.32, 'm', 0.1, 0.7, 'drive sprocket pitch radius r_z (eq. 2)')
@@ -165,6 +166,15 @@ class VehicleParams(_Group):
                                       'track entry (approach) angle beta of eq. (4)')
     max_yaw_rate_rps: float = _p(0.6, 'rad/s', 0.0, 3.0,
                                  'skid-steer yaw rate at full steering on land (kinematic)')
+    internal_resistance_n_per_t: float = _p(
+        222.0, 'N/t', 0.0, 2000.0,
+        'track/running-gear internal resistance per tonne on the ground, R_in = '
+        '(F_N/g/1000 t) (a + b V[km/h])',
+        source='Wong, Theory of Ground Vehicles (2008), tracked-vehicle internal resistance '
+               'R_in = W (222 + 3 V) N, W in t, V in km/h (after Ogorkiewicz)')
+    internal_resistance_speed_n_per_t_kmh: float = _p(
+        3.0, 'N/(t km/h)', 0.0, 50.0, 'speed term b of the internal resistance',
+        source='Wong (2008), after Ogorkiewicz (see internal_resistance_n_per_t)')
     max_brake_force_n: float = _p(2.0e5, 'N', 0.0, 1.0e6,
                                   'service-brake force at brake = 1 (before the adhesion cap)')
 
@@ -184,6 +194,11 @@ class DrivelineParams(_Group):
     engine_peak_torque_nm: float = _p(1800.0, 'N m', 0.0, 2.0e4, 'peak full-throttle torque')
     engine_torque_max_speed_nm: float = _p(1300.0, 'N m', 0.0, 2.0e4,
                                            'full-throttle torque at the governed speed')
+    engine_friction_torque_nm: float = _p(150.0, 'N m', 0.0, 2.0e3,
+                                          'engine motoring (friction) torque at max speed, '
+                                          'rising linearly from 0 at idle (engine braking)',
+                                          source='assumed ~8 % of peak torque, typical of '
+                                                 'diesels')
     governor_droop: float = _p(0.05, '1', 0.005, 0.5,
                                'torque falls linearly to 0 between max speed and '
                                '(1 + droop) x max speed')
@@ -297,7 +312,7 @@ class SoilParams(_Group):
     friction_angle_rad: float = _p(math.radians(29.0), 'rad', 0.0, 1.2,
                                    'internal friction angle rho of eq. (4)', source=_WONG)
     cohesion_pa: float = _p(1720.0, 'Pa', 0.0, 2.0e5, 'cohesion c', source=_WONG)
-    adhesion_coeff: float = _p(0.58, '1', 0.02, 1.5, 'adhesion coefficient u_R (eq. 3)',
+    adhesion_coeff: float = _p(0.584, '1', 0.02, 1.5, 'adhesion coefficient u_R (eq. 3)',
                                source=_WONG)
     rigid: bool = _p(False, '', None, None,
                      'rigid surface: no sinkage, no bulldozing/compaction resistance')
@@ -402,7 +417,7 @@ class SolverParams(_Group):
 
     GROUP = 'solver'
     dt_s: float = _p(0.001, 's', 1.0e-4, 0.02, 'fixed internal step (1 kHz)')
-    hull_update_steps: int = _p(5, '1', 1, 100,
+    hull_update_steps: int = _p(10, '1', 1, 100,
                                 'exact hull buoyancy recomputed every this many steps '
                                 '(linear heave correction in between)')
     afloat_support_frac: float = _p(0.005, '1', 0.0, 0.5,
@@ -444,6 +459,12 @@ def float_draft_m(p: SimParams) -> float:
     return p.vehicle.mass_kg / (p.water.density_kg_m3 * p.hull.length_m * p.hull.beam_m)
 
 
+def water_depth_at_foot_m(p: SimParams) -> float:
+    """Water depth where the ramp meets the flat bottom, (length - waterline) sin(slope), m."""
+    r = p.ramp
+    return (r.length_m - r.waterline_distance_m) * math.sin(r.slope_rad)
+
+
 def _check_cross(p: SimParams) -> None:
     """Checks that involve more than one field (each names the parameter to change)."""
     v, h, r = p.vehicle, p.hull, p.ramp
@@ -465,15 +486,17 @@ def _check_cross(p: SimParams) -> None:
                          f'never reaches the water (ramp.length_m = {r.length_m:g} m); valid '
                          f'range 0 .. {r.length_m:g} m')
     need_depth = draft + h.keel_clearance_m + 0.3
-    depth_end = (r.length_m - r.waterline_distance_m) * math.sin(r.slope_rad)
+    depth_end = water_depth_at_foot_m(p)
     if depth_end < need_depth:
         need_len = r.waterline_distance_m + need_depth / math.sin(r.slope_rad)
         raise ParamError(f'ramp.length_m = {r.length_m:g} m: the water at the ramp foot is '
                          f'{depth_end:.2f} m deep, too shallow to float the vehicle (needs '
                          f'{need_depth:.2f} m); valid range >= {need_len:.1f} m')
-    # The bow must touch the water only once the whole track is on the slope (the ramp
-    # model pivots about the rear contact edge on the slope, water_entry.py).
-    a_bow = v.contact_length_m / 2.0 + h.forward_m + h.length_m / 2.0  # rear edge -> bow
+    # The bow must touch the water only once the whole track is on the straight slope, past
+    # the rounded crest (the ramp model pivots about the rear contact edge on the slope,
+    # vehicle.py / water_entry.py): contact centre l/2 past the crest in X.
+    a_bow = v.contact_length_m / 2.0 / math.cos(r.slope_rad) + h.forward_m \
+        + h.length_m / 2.0  # crest -> bow along the slope, centre at the fillet end
     min_w = a_bow - h.keel_clearance_m / math.tan(r.slope_rad)
     if r.waterline_distance_m < min_w:
         raise ParamError(f'ramp.waterline_distance_m = {r.waterline_distance_m:g} m: the bow '
