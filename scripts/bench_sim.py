@@ -97,8 +97,8 @@ def main() -> int:
     def ns(stamp) -> int:
         return stamp.sec * 1_000_000_000 + stamp.nanosec
 
-    node.create_subscription(Imu, 'imu/data',
-                             lambda m: imu_rx.__setitem__(ns(m.header.stamp), time.monotonic()),
+    node.create_subscription(Imu, 'imu/data',  # first receipt of each stamp
+                             lambda m: imu_rx.setdefault(ns(m.header.stamp), time.monotonic()),
                              1000)
     node.create_subscription(MotionCue, 'motion/cue', lambda m: cue_rx.append(
         (ns(m.header.stamp), time.monotonic(), m.stale)), 1000)
@@ -113,9 +113,15 @@ def main() -> int:
         while (not cue_rx or not imu_rx) and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.05)
         cpu0 = [_cpu_s(p.pid) for p in procs]
+        warm = cli.call_async(SimCommand.Request(command=SimCommand.Request.RESUME))
+        while not warm.done():            # first call on a fresh client: DDS matching
+            ex.spin_once(timeout_sec=0.01)
+        imu_rx.clear()
+        t_start = time.monotonic()
         fut = cli.call_async(SimCommand.Request(command=SimCommand.Request.START))
-        while not fut.done():
-            ex.spin_once(timeout_sec=0.05)
+        while not fut.done() or not any(s > 0 for s in imu_rx):
+            ex.spin_once(timeout_sec=0.001)
+        start_effect = min(r for s, r in imu_rx.items() if s > 0) - t_start
         t0 = time.monotonic()
         imu_rx.clear()
         cue_rx.clear()
@@ -124,6 +130,25 @@ def main() -> int:
             ex.spin_once(timeout_sec=0.05)
         wall = time.monotonic() - t0
         cpu1 = [_cpu_s(p.pid) for p in procs]
+        # freeze the measurement before PAUSE (while paused, the same stamp repeats)
+        imu_meas = dict(imu_rx)
+        cue_meas = list(cue_rx)
+        diag_meas = list(diags)
+        # PAUSE and RESUME: receive time of the last / first advancing sample after the request
+        pause_rx: dict[int, float] = {}
+        node.create_subscription(Imu, 'imu/data', lambda m: pause_rx.setdefault(
+            ns(m.header.stamp), time.monotonic()), 1000)
+        t_pause = time.monotonic()
+        fut = cli.call_async(SimCommand.Request(command=SimCommand.Request.PAUSE))
+        while time.monotonic() - t_pause < 1.0:
+            ex.spin_once(timeout_sec=0.005)
+        s_last = max(pause_rx)
+        pause_effect = pause_rx[s_last] - t_pause
+        t_resume = time.monotonic()
+        fut = cli.call_async(SimCommand.Request(command=SimCommand.Request.RESUME))
+        while time.monotonic() - t_resume < 1.0 and max(pause_rx) == s_last:
+            ex.spin_once(timeout_sec=0.001)
+        resume_effect = pause_rx[max(pause_rx)] - t_resume
     finally:
         for p in procs:
             if p.poll() is None:
@@ -136,7 +161,7 @@ def main() -> int:
         node.destroy_node()
         rclpy.try_shutdown()
 
-    windows = [d for d in diags[n_diag0:] if d.get('run_state') == 'RUNNING']
+    windows = [d for d in diag_meas[n_diag0:] if d.get('run_state') == 'RUNNING']
     full = windows[1:-1] if len(windows) > 2 else windows   # first/last window partial
     # sim time -> scheduled wall instant: the offset the sim reported in the first
     # diagnostics received after the sample (it changes only when steps are dropped)
@@ -145,13 +170,24 @@ def main() -> int:
     def offset(rx: float) -> float:
         return next((o for t, o in offsets if t >= rx), offsets[-1][1] if offsets else math.nan)
 
-    stamps = sorted(imu_rx)
-    rx_late = [(imu_rx[s] - (s * 1e-9 + offset(imu_rx[s]))) * 1e3 for s in stamps]
-    rtf_e2e = ((stamps[-1] - stamps[0]) * 1e-9 / (imu_rx[stamps[-1]] - imu_rx[stamps[0]])
-               if len(stamps) > 1 else float('nan'))
-    fresh = [(s, r) for s, r, stale in cue_rx if not stale and s in imu_rx]
+    stamps = sorted(imu_meas)
+    rx_late = [(imu_meas[s] - (s * 1e-9 + offset(imu_meas[s]))) * 1e3 for s in stamps]
+    # end to end from the least-delayed samples of the first and last 5 s (lower envelope
+    # of receive - stamp), so a stall of this receiving process does not bias it
+    rtf_e2e = float('nan')
+    if len(stamps) > 1000:
+        head, tail = stamps[:500], stamps[-500:]
+        off0 = min(imu_meas[s] - s * 1e-9 for s in head)
+        off1 = min(imu_meas[s] - s * 1e-9 for s in tail)
+        span = (tail[-1] - head[0]) * 1e-9
+        rtf_e2e = span / (span + off1 - off0)
+    first_cue: dict[int, float] = {}
+    for s, r, stale in cue_meas:
+        if not stale:
+            first_cue.setdefault(s, r)
+    fresh = [(s, r) for s, r in first_cue.items() if s in imu_meas]
     lat_e2e = [(r - (s * 1e-9 + offset(r))) * 1e3 for s, r in fresh]
-    lat_hop = [(r - imu_rx[s]) * 1e3 for s, r in fresh]
+    lat_hop = [(r - imu_meas[s]) * 1e3 for s, r in fresh]
     res = {
         'duration_s': round(wall, 2),
         'rtf_windows_mean': round(statistics.fmean(float(d['real_time_factor']) for d in full),
@@ -176,16 +212,22 @@ def main() -> int:
         'dropped_steps': int(windows[-1]['dropped_steps_total']) if windows else None,
         'substeps_max': max(int(d['substeps_max']) for d in windows) if windows else None,
         'imu_messages': len(stamps),
-        'cue_messages': len(cue_rx),
-        'cue_stale_messages': sum(1 for _, _, st in cue_rx if st),
+        'cue_messages': len(cue_meas),
+        'cue_stale_messages': sum(1 for _, _, st in cue_meas if st),
         'sim_cpu_percent': round(100.0 * (cpu1[0] - cpu0[0]) / wall, 1),
         'sim_cpu_percent_diag_median': statistics.median(float(d['cpu_percent'])
                                                          for d in full) if full else None,
         'motion_cue_cpu_percent': round(100.0 * (cpu1[1] - cpu0[1]) / wall, 1),
         'latency_e2e_ms_p50': round(_pct(lat_e2e, 50), 3),
+        'latency_e2e_ms_p95': round(_pct(lat_e2e, 95), 3),
         'latency_e2e_ms_p99': round(_pct(lat_e2e, 99), 3),
+        'latency_e2e_share_over_5ms': round(sum(x > 5.0 for x in lat_e2e)
+                                            / max(len(lat_e2e), 1), 4),
         'latency_hop_ms_p50': round(_pct(lat_hop, 50), 3),
         'latency_hop_ms_p99': round(_pct(lat_hop, 99), 3),
+        'start_effect_ms': round(start_effect * 1e3, 1),
+        'pause_effect_ms': round(pause_effect * 1e3, 1),
+        'resume_effect_ms': round(resume_effect * 1e3, 1),
         'rt_priority': args.rt_priority,
         'load_average': os.getloadavg(),
     }

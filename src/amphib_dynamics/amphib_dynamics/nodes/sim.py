@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, fields, replace
+import importlib.metadata
 import math
 import re
 import sys
@@ -117,8 +118,8 @@ class SimCore:
 
     def reset(self, params: SimParams | None = None,
               initial: InitialConditions | None = None) -> None:
-        if params is not None and (params is not self.params
-                                   or params is not self.vehicle.params):
+        params = params if params is not None else self.params
+        if params is not self.vehicle.params:
             self.params = params
             self.vehicle = AmphibVehicle(params, initial or self.initial)
         if initial is not None:
@@ -148,30 +149,51 @@ class SimCore:
         """``n`` fixed steps; ``driver(t_s)`` (a scenario profile) or the held command."""
         dt = self.dt_s
         veh = self.vehicle
+        # Events exist only on the step they happen. A full snapshot per 1 kHz step costs ~3x
+        # the step itself, so read the step's event tuple directly when the vehicle has it
+        # (AmphibVehicle keeps it in ``_events``; contract C exposes events only through
+        # snapshot(), which stays the fallback).
+        fast = isinstance(getattr(veh, '_events', None), tuple)
         for _ in range(n):
             cmd = driver(veh.t_s) if driver is not None else self.command
             veh.step(dt, cmd)
             self.steps += 1
-            snap = veh.snapshot()
-            if snap.events or snap.forces.slip:
-                self.feeds.observe(snap)
-            name = snap.phase.name
+            if fast:
+                events = veh._events
+                if events:
+                    self.feeds.observe_events(events)
+            else:
+                snap = veh.snapshot()
+                if snap.events or snap.forces.slip:
+                    self.feeds.observe(snap)
+            name = veh.phase.name
             if name != self.phases_reached[-1]:
                 self.phases_reached.append(name)
 
-    def messages(self, run_state: int, with_feeds: bool) -> Iterator[tuple[str, Any]]:
-        """(topic, message) of this instant, stamped with simulation time."""
+    def messages(self, run_state: int, with_feeds: bool,
+                 only: set[str] | None = None) -> Iterator[tuple[str, Any]]:
+        """(topic, message) of this instant, stamped with simulation time.
+
+        ``only``: relative topic names to build (None = all); the others cost nothing.
+        """
         snap = self.vehicle.snapshot()
         t = convert.stamp(snap.t_s)
-        yield '/clock', convert.clock(snap.t_s)
-        yield 'vehicle/odom', convert.odometry(snap, t)
-        yield 'imu/data', convert.imu(snap, t)
-        yield 'vehicle/state', convert.vehicle_state(snap, t, run_state)
-        yield 'visual/pose', convert.pose_stamped(snap, t)
+        builders: list[tuple[str, Callable[[], Any]]] = [
+            ('/clock', lambda: convert.clock(snap.t_s)),
+            ('vehicle/odom', lambda: convert.odometry(snap, t)),
+            ('imu/data', lambda: convert.imu(snap, t)),
+            ('vehicle/state', lambda: convert.vehicle_state(snap, t, run_state)),
+            ('visual/pose', lambda: convert.pose_stamped(snap, t)),
+        ]
         if with_feeds:
-            yield 'sound/cue', convert.sound_cue(self.feeds.sound(snap), t)
-            yield 'cockpit/instruments', convert.cockpit(
-                self.feeds.cockpit(snap, self.command.mode), t)
+            builders += [
+                ('sound/cue', lambda: convert.sound_cue(self.feeds.sound(snap), t)),
+                ('cockpit/instruments', lambda: convert.cockpit(
+                    self.feeds.cockpit(snap, self.command.mode), t)),
+            ]
+        for topic, build in builders:
+            if only is None or topic in only:
+                yield topic, build()
 
 
 # ------------------------------------------------------------------------- batch mode
@@ -200,6 +222,7 @@ def batch_main(argv: list[str]) -> int:
         steps_out = max(int(round(1.0 / (args.rate * core.dt_s))), 1)
         feed_every = max(int(round(args.rate / args.feeds_rate)), 1)
         wanted = _wanted_topics(scen)
+        wanted_rel = {t for t, _ in FAST_TOPICS + FEED_TOPICS if _full(t) in wanted}
         n_out = int(math.floor(duration / (steps_out * core.dt_s) + 1e-9))
         with BagWriter(args.record, metadata={'amphib_run': _run_metadata(scen, duration)}) \
                 as bag:
@@ -210,11 +233,10 @@ def batch_main(argv: list[str]) -> int:
                 if k:
                     core.advance(steps_out, scen.driver.at)
                 ns = convert.stamp_ns(core.vehicle.t_s)
-                for topic, msg in core.messages(RUN_RUNNING, k % feed_every == 0):
-                    if _full(topic) in wanted:
-                        bag.write(_full(topic), serialize_message(msg), ns, ns)
+                for topic, msg in core.messages(RUN_RUNNING, k % feed_every == 0, wanted_rel):
+                    bag.write(_full(topic), serialize_message(msg), ns, ns)
             counts = dict(bag.message_counts)
-    except (ScenarioError, ParamError, BagError, OSError, ValueError) as err:
+    except (ScenarioError, ParamError, BagError, OSError) as err:
         print(f'sim --batch: {err}', file=sys.stderr)
         return 1
     wall = time.perf_counter() - t_wall
@@ -245,9 +267,8 @@ def _wanted_topics(scen: Scenario) -> set[str]:
 def _run_metadata(scen: Scenario, duration: float) -> dict[str, str]:
     from amphib_dynamics.scenario import scenario_to_yaml  # noqa: PLC0415
     try:
-        from importlib.metadata import version  # noqa: PLC0415
-        ver = version('amphib_dynamics')
-    except Exception:  # noqa: BLE001 (a missing dist-info must not stop a run)
+        ver = importlib.metadata.version('amphib_dynamics')
+    except importlib.metadata.PackageNotFoundError:
         ver = 'unknown'
     return {'scenario': scen.name, 'seed': str(scen.seed), 'duration_s': f'{duration:g}',
             'mode': 'batch', 'software': f'amphib_dynamics {ver}',
@@ -340,7 +361,7 @@ class SimNode(Node):
                             'wake-up [steps] (beyond: dropped and counted); range 1 .. '
                             '100000',
                 integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)])).value)
-        self._rt_priority = int(self.declare_parameter('rt_priority', 0, ParameterDescriptor(
+        self.rt_priority = int(self.declare_parameter('rt_priority', 0, ParameterDescriptor(
             description='0: normal scheduling; 1 .. 99: SCHED_FIFO priority of the pacing '
                         'thread (needs CAP_SYS_NICE; falls back with a warning)',
             read_only=True, integer_range=[IntegerRange(from_value=0, to_value=99,
@@ -431,8 +452,8 @@ class SimNode(Node):
         grid points and integrates up to the latest one with extra substeps (bounded by
         ``max_catchup_steps``; beyond: dropped and counted).
         """
-        if self._rt_priority > 0:
-            set_realtime_priority(self._rt_priority, self.get_logger())
+        if self.rt_priority > 0:
+            set_realtime_priority(self.rt_priority, self.get_logger())
         # The executor thread may hold the GIL when the pacer wakes; by default CPython hands
         # it over only after 5 ms (sys.getswitchinterval), a full half output period.
         sys.setswitchinterval(self._switch_interval_s)
@@ -474,6 +495,7 @@ class SimNode(Node):
             tm.work_s.append(done - wake)
             tm.substeps.append(n)
             k += 1
+            self._outputs_total = k
             if done >= next_diag:
                 self._publish_diagnostics(done)
                 next_diag += diag_period
@@ -550,6 +572,7 @@ class SimNode(Node):
                 'work_p50_ms': f'{_percentile(tm.work_s, 50) * 1e3:.3f}',
                 'work_p99_ms': f'{_percentile(tm.work_s, 99) * 1e3:.3f}',
                 'outputs': str(len(subs)),
+                'outputs_total': str(getattr(self, '_outputs_total', 0)),
                 'substeps_mean': f'{sum(subs) / max(len(subs), 1):.2f}',
                 'substeps_max': str(max(subs) if subs else 0),
                 'steps_total': str(self._core.steps),
@@ -642,15 +665,16 @@ class SimNode(Node):
             self.create_timer(0.05, self._exit_now)
             return True, 'exiting'
         if cmd == SimCommand.Request.LOAD_SCENARIO:
-            if self._run_state == RUN_RUNNING:
-                return False, 'load_scenario refused: sim is RUNNING, not IDLE or PAUSED ' \
-                              '(PAUSE or RESET first)'
+            # validate first, so a bad scenario is reported as such in any state
             if not text.strip():
                 return False, 'load_scenario refused: scenario_yaml is empty'
             try:
                 scen = load_scenario(text if '\n' in text else text + '\n')
-            except (ScenarioError, OSError, ValueError) as err:
+            except (ScenarioError, OSError) as err:
                 return False, f'load_scenario refused: {err}'
+            if self._run_state == RUN_RUNNING:
+                return False, (f'load_scenario refused: scenario {scen.name!r} is valid, but '
+                               'the sim is RUNNING, not IDLE or PAUSED (PAUSE or RESET first)')
             changed = self._sync_ros_params(scen.params)
             self._scenario = scen
             self._core.reset(scen.params, scen.initial)
@@ -721,10 +745,15 @@ class SimNode(Node):
                 self._core.feeds.params = replace(self._core.feeds.params, **feeds)
             if sim:
                 new = updated(self._core.params, sim)
+                dt_changed = new.solver.dt_s != self._core.dt_s
                 if self._run_state == RUN_IDLE:
                     self._core.reset(new)
                 else:
                     self._core.apply_live(new)
+                if dt_changed:   # the step count to wall-time mapping starts afresh
+                    self._steps_per_output = max(
+                        int(round(1.0 / (self._out_rate * self._core.dt_s))), 1)
+                    self._set_anchor()
             for p in other:
                 if p.name == 'realtime':
                     self._realtime = bool(p.value)
@@ -752,6 +781,10 @@ def main(args: list[str] | None = None) -> None:
         print(str(err), file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(1)
+    if node.rt_priority > 0:
+        # the executor thread too: a GIL held by a preempted normal thread would otherwise
+        # stall the real-time pacer (priority inversion through the GIL)
+        set_realtime_priority(node.rt_priority, node.get_logger())
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
