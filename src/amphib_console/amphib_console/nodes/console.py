@@ -516,6 +516,10 @@ def run_scenario(node: ConsoleNode, scen: Scenario, text: str, args: argparse.Na
             deadline = time.monotonic() + 10.0
             while node.driver_pub.get_subscription_count() < 2 and time.monotonic() < deadline:
                 time.sleep(0.01)
+            if node.driver_pub.get_subscription_count() < 2:
+                print('console run: warning: driver/input has fewer than 2 subscribers (sim, '
+                      'recorder) after 10 s; the recording may miss the first inputs',
+                      file=sys.stderr)
             print(recorder.lines[-1] if recorder.lines else 'console run: recording')
         with node.lock:
             node.summary = RunSummary()
