@@ -38,7 +38,7 @@ def test_equation_error_start_is_close() -> None:
     assert th[2] == pytest.approx(0.12, abs=0.005)
 
 
-def test_fast_reaches_the_ga_cost_or_better_and_auto_is_best() -> None:
+def test_fast_reaches_the_ga_cost_or_better() -> None:
     t = np.arange(0.0, 12.0, 0.01)
     y = truth(t, 0.15, 0.02, 9.0, d=1.0, p=5.0) + \
         np.random.default_rng(1).normal(0, NOISE, t.size)
@@ -50,6 +50,24 @@ def test_fast_reaches_the_ga_cost_or_better_and_auto_is_best() -> None:
     assert fast.optimizer_used_ == 'fast'
     # the free-run error of the fast fit is at the noise floor
     assert math.radians(fast.metrics_.rmse_deg) <= 1.2 * NOISE
+
+
+def test_auto_keeps_the_best_of_fast_and_ga_on_a_multimodal_library() -> None:
+    t = np.arange(0.0, 10.0, 0.01)
+
+    def rhs(_t: float, s: np.ndarray) -> list[float]:
+        x, v = s
+        kink = math.copysign(max(abs(x) - 0.06, 0.0), x)
+        return [v, -0.06 * v - 9.0 * x + 4.0 * kink]  # side body leaves the water
+    y = solve_ivp(rhs, (0, t[-1]), [0.15, 0.0], t_eval=t, rtol=1e-11, atol=1e-13,
+                  max_step=0.01).y[0] + np.random.default_rng(4).normal(0, NOISE, t.size)
+    lib = 'linear,restoring_breakpoint'
+    fast = RollDecayModel(lib, optimizer='fast', linear_reference=False).fit(t, y)
+    auto = RollDecayModel(lib, optimizer='auto', seed=1, linear_reference=False).fit(t, y)
+    assert auto.cost_ <= fast.cost_
+    assert auto.history_  # the GA ran
+    assert auto.params_['phi_b'] == pytest.approx(0.06, rel=0.1)
+    assert auto.params_['dk/Ix'] == pytest.approx(-4.0, rel=0.1)
 
 
 def test_tangent_jacobian_matches_central_differences() -> None:

@@ -83,8 +83,7 @@ def test_nonlinear_model_recovers_d_and_p_within_10_percent() -> None:
     lib = terms_from_spec('linear_damping,quadratic_damping,linear_restoring,'
                           'quadratic_restoring')
     m = RollDecayModel(lib, optimizer='fast').fit(T30, y)
-    assert m.params_['N/Ix'] == pytest.approx(0.02, rel=0.02) or \
-        abs(m.params_['N/Ix'] - 0.02) < 0.02 * 0.02 + 2 * (m.ci_['N/Ix'][1] - m.params_['N/Ix'])
+    assert m.params_['N/Ix'] == pytest.approx(0.02, rel=0.02)
     assert m.params_['k/Ix'] == pytest.approx(9.0, rel=0.02)
     assert m.params_['d/Ix'] == pytest.approx(1.0, rel=0.10)
     assert m.params_['p/Ix'] == pytest.approx(6.0, rel=0.10)
