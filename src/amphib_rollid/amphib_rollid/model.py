@@ -30,7 +30,8 @@ kept, so adding a term never makes the fit worse.
 
 Confidence intervals (95 %)
 ---------------------------
-From the Jacobian ``J`` of the residual at the optimum (central differences):
+From the Jacobian ``J`` of the residual at the optimum (tangent-linear model, or central
+differences for libraries with memory states):
 ``cov = s^2 (J^T J)^-1 * n / n_eff`` with ``s^2 = SSE/(n - k)`` and ``n_eff`` the
 effective sample size of the residual (:func:`amphib_rollid.stats.effective_sample_size`),
 so that coherent (autocorrelated) residuals widen the intervals; half-width
@@ -447,6 +448,15 @@ class RollDecayModel:
 
     @staticmethod
     def _jacobian(prob: Problem, th: Array) -> Array:
+        """Jacobian of the free-run residual (n, k) for the intervals: the tangent-linear
+        model where available (agrees with central differences to ~1e-4 relative, one
+        extra pass), else central differences of the RK4 loop."""
+        if prob.tangent_available():
+            return prob.jacobian_tangent(th)
+        return RollDecayModel._jacobian_fd(prob, th)
+
+    @staticmethod
+    def _jacobian_fd(prob: Problem, th: Array) -> Array:
         """Central-difference Jacobian of the free-run residual (n, k)."""
         typ = np.maximum(prob.search_upper - prob.search_lower, 1e-12)
         h = 1e-5 * np.maximum(np.abs(th), 1e-2 * typ)
