@@ -26,6 +26,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 import functools
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -78,7 +79,10 @@ def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
     L.append('    n = len(tg)')
     L.append('    for j in range(n - 1):')
     L.append('        t0 = tg[j]')
-    L.append(f'        h = (tg[j + 1] - t0) / {float(substeps)!r}')
+    if substeps == 1:
+        L.append('        h = tg[j + 1] - t0')
+    else:
+        L.append(f'        h = (tg[j + 1] - t0) / {float(substeps)!r}')
     L.append('        hh = 0.5 * h')
     L.append('        h6 = h / 6.0')
     for k in range(len(auxn)):
@@ -140,6 +144,20 @@ def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
     L.append('        out[j + 1] = x + ob')
     L.append('        vout[j + 1] = v')
     L.append('    return out, vout')
+    # drop stage times / aux values no expression uses (pure-Python loop: every op counts)
+    changed = True
+    while changed:
+        changed = False
+        for i, line in enumerate(L):
+            m = re.match(r'\s+(\w+) = ', line)
+            if m and m.group(1) in ('ta', 'tm', 'tb') or (
+                    m and re.fullmatch(r'a[amb]\d+', m.group(1))):
+                name = m.group(1)
+                rest = L[:i] + L[i + 1:]
+                if not any(re.search(rf'\b{name}\b', r) for r in rest):
+                    del L[i]
+                    changed = True
+                    break
     return '\n'.join(L) + '\n', env
 
 
