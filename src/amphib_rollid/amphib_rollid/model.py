@@ -520,6 +520,20 @@ class RollDecayModel:
         out[sel] = y[pre.size:]
         return out
 
+    def score(self, trial: Any) -> float:
+        """NRMSE of the free run against another record with ``t_s``, ``phi`` (e.g. a
+        validation window).
+
+        The free run starts at the fitted ``t0_`` (see :meth:`predict`); samples before
+        it are ignored.
+        """
+        pred = self.predict(trial)
+        y = np.asarray(trial.phi, dtype=float)
+        ok = np.isfinite(pred)
+        if int(np.count_nonzero(ok)) < 2:
+            raise ValueError('score: the record has no samples after the fitted start')
+        return stats.nrmse(y[ok], pred[ok])
+
     def contributions(self, trial: Any | None = None) -> dict[str, Array]:
         """Each stateless term's contribution to phi_ddot (rad/s^2) along the free run.
 

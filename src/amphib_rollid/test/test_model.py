@@ -246,3 +246,17 @@ def test_start_values_and_contributions() -> None:
     np.testing.assert_allclose(parts['linear_restoring'], -m.params_['k/Ix'] * phi)
     with pytest.raises(ValueError, match='unknown key'):
         RollDecayModel('linear').fit(t, y, start={'q/Ix': 1.0})
+
+
+def test_score_on_a_validation_window() -> None:
+    y = noisy(truth(T30, 0.12, N=0.03, k=9.0, d=0.8), seed=9)
+
+    class _W:
+        def __init__(self, a: int, b: int) -> None:
+            self.t_s, self.phi, self.aux = T30[a:b], y[a:b], {}
+    lin = RollDecayModel('linear', optimizer='fast').fit(_W(0, 1500))
+    quad = RollDecayModel('linear_damping,quadratic_damping,linear_restoring',
+                          optimizer='fast').fit(_W(0, 1500))
+    # trained on the first 15 s, scored on the last 15 s: the right model extrapolates
+    assert quad.score(_W(1500, 3000)) < 0.5 * lin.score(_W(1500, 3000))
+    assert quad.score(_W(0, 1500)) == pytest.approx(quad.metrics_.nrmse, rel=1e-9)
