@@ -186,6 +186,19 @@ def one_step_predict(lib: TermLibrary, coef: Sequence[float], t_s: Array, phi: A
     return np.asarray(v[:-1] + np.diff(t) * acc, dtype=float)  # Eq. (10)
 
 
+def _json_safe(obj: Any) -> Any:
+    """Non-finite floats become None (strict JSON), recursively."""
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
 def _fmt(v: float) -> str:
     return f'{v:.5g}'
 
@@ -394,13 +407,25 @@ class RollDecayModel:
         # --- covariance from the Jacobian, widened by n / n_eff
         jac = self._jacobian(prob, th)
         s2 = sse / max(n - k, 1)
-        jtj = jac.T @ jac
-        cov = np.linalg.pinv(jtj) * s2 * (n / n_eff)
+        # scaled normal matrix; directions the data do not inform (e.g. the frequency of a
+        # forcing whose amplitude is 0) get an infinite variance, not pinv's zero
+        cn = np.sqrt(np.sum(jac * jac, axis=0))
+        cn_safe = np.where(cn > 0, cn, 1.0)
+        js = jac / cn_safe
+        ev, vecs = np.linalg.eigh(js.T @ js)
+        null = ev <= 1e-12 * max(float(ev.max()), 1e-300)
+        inv = np.where(null, 0.0, 1.0 / np.where(null, 1.0, ev))
+        cov = (vecs * inv) @ vecs.T / np.outer(cn_safe, cn_safe) * s2 * (n / n_eff)
+        unident = (cn == 0) | np.any(np.abs(vecs[:, null]) > 0.1, axis=1)
         sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        sd = np.where(unident, np.inf, sd)
         with np.errstate(invalid='ignore', divide='ignore'):
             corr = cov / np.outer(sd, sd)
         corr = np.where(np.isfinite(corr), corr, 0.0)
         np.fill_diagonal(corr, 1.0)
+        for iu in np.flatnonzero(unident).tolist():
+            warnings.append(f'{keys[iu]} is not identifiable from this record (the fit does '
+                            'not depend on it there); its interval is the full bound range')
         tq = float(_st.t.ppf(0.975, max(n_eff - k, 1.0)))
         self.cov_ = cov
         self.corr_ = corr
@@ -443,8 +468,8 @@ class RollDecayModel:
             bic_eff=stats.bic(sse * n_eff / n, n_eff, k), ljung_box_p=lb_p,
             cost=self.cost_)
         self.warnings_ = warnings
-        for w in warnings:
-            _log.info('%s', w)
+        for msg in warnings:
+            _log.info('%s', msg)
 
     @staticmethod
     def _jacobian(prob: Problem, th: Array) -> Array:
@@ -637,7 +662,7 @@ class RollDecayModel:
         keys = self.problem_.keys
         units = {p.key: p.unit for p in self.terms.param_defs}
         amp = float(self.problem_.scales.phi_amp_rad)
-        return {
+        out = {
             'terms': list(self.terms.names),
             'spec': self.terms.spec(),
             'term_details': self.terms.describe(),
@@ -658,6 +683,7 @@ class RollDecayModel:
             'history': list(self.history_),
             'substeps': self.problem_.substeps,
         }
+        return _json_safe(out)
 
     def __repr__(self) -> str:
         state = self.equation() if hasattr(self, 'params_') else 'not fitted'

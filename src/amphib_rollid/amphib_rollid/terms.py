@@ -475,8 +475,9 @@ class WaveExcitation(Term):
         ParamDef('A_w', 'rad/s^2', 0.0, 1.0e4, 0.0, description='moment amplitude / Ix'),
         ParamDef('omega_w', 'rad/s', 0.01, 1.0e3, 1.0, linear=False, null=None,
                  description='forcing frequency'),
-        ParamDef('psi_w', 'rad', -math.pi, math.pi, 0.0, linear=False, null=None,
-                 description='forcing phase at release'),
+        ParamDef('psi_w', 'rad', -2.0 * math.pi, 2.0 * math.pi, 0.0, linear=False, null=None,
+                 description='forcing phase at release (bounds +-2 pi so that a fit can '
+                             'pass through +-pi)'),
         ParamDef('sigma_w', '1/s', 0.0, 100.0, 0.0, linear=False, null=None,
                  description='forcing decay rate'),
     )
@@ -489,7 +490,7 @@ class WaveExcitation(Term):
         w = scales.omega_rps
         p = self.params
         return [_clip(0.0, 0.5 * scales.acc_amp, p[0]), _clip(0.3 * w, 3.0 * w, p[1]),
-                (p[2].lower, p[2].upper), _clip(0.0, 0.5 * w, p[3])]
+                _clip(-math.pi, math.pi, p[2]), _clip(0.0, 0.5 * w, p[3])]
 
     def start(self, scales: DataScales) -> list[float]:
         return [0.0, _inside(scales.omega_rps, self.params[1]), 0.0, 0.0]

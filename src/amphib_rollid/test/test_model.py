@@ -260,3 +260,26 @@ def test_score_on_a_validation_window() -> None:
     # trained on the first 15 s, scored on the last 15 s: the right model extrapolates
     assert quad.score(_W(1500, 3000)) < 0.5 * lin.score(_W(1500, 3000))
     assert quad.score(_W(0, 1500)) == pytest.approx(quad.metrics_.nrmse, rel=1e-9)
+
+
+def test_a_coefficient_the_fit_does_not_depend_on_gets_no_false_precision() -> None:
+    from dataclasses import dataclass
+
+    from amphib_rollid.terms import ParamDef, Term
+
+    @dataclass(frozen=True)
+    class Dead(Term):
+        name: str = 'dead'
+        symbol: str = '0*z'
+        meaning: str = 'a term with no effect'
+        params: tuple = (ParamDef('z', '1', -1.0, 1.0, 0.0),)
+
+        def code(self, c, s, a):  # type: ignore[no-untyped-def]
+            return '0.0'
+
+    y = noisy(truth(T30[:1000], 0.1, N=0.03, k=9.0), seed=10)
+    m = RollDecayModel(terms_from_spec('linear') + Dead(), optimizer='fast').fit(T30[:1000], y)
+    assert m.ci_['z'] == (-1.0, 1.0)
+    assert any('z is not identifiable' in w for w in m.warnings_)
+    lo, hi = m.ci_['k/Ix']
+    assert hi - lo < 0.1  # the others keep their intervals
