@@ -55,8 +55,22 @@ def kvlcc2() -> tuple[np.ndarray, np.ndarray]:
     return t[sel] - t[i], phi[sel] - off
 
 
+def ivp_cost(t: np.ndarray, y: np.ndarray, th: np.ndarray) -> float:
+    """The DE's cost: 0.5 SSE of the solve_ivp (RK45, rtol 1e-8) free run of eq. (10)."""
+    n, d, e, k, p, x0, v0 = th
+
+    def rhs(_t: float, s: np.ndarray) -> list[float]:
+        x, v = s
+        return [v, -2 * n * v - d * abs(v) * v - e * v ** 3 - k * x - p * x * abs(x)]
+    sol = solve_ivp(rhs, (t[0], t[-1]), [x0, v0], t_eval=t, rtol=1e-8, atol=1e-10)
+    if not sol.success or sol.y.shape[1] != t.size:
+        return 1e6
+    r = sol.y[0] - y
+    return 0.5 * float(r @ r)
+
+
 def de_fit(t: np.ndarray, y: np.ndarray, bounds: list[tuple[float, float]],
-           maxiter: int) -> tuple[float, float, int]:
+           maxiter: int) -> tuple[float, float, int, np.ndarray]:
     n_evals = 0
 
     def cost(th: np.ndarray) -> float:
@@ -76,7 +90,7 @@ def de_fit(t: np.ndarray, y: np.ndarray, bounds: list[tuple[float, float]],
     t0 = time.perf_counter()
     res = differential_evolution(cost, bounds, seed=0, maxiter=maxiter, polish=True,
                                  tol=1e-8, updating='immediate', workers=1)
-    return time.perf_counter() - t0, float(res.fun), n_evals
+    return time.perf_counter() - t0, float(res.fun), n_evals, np.asarray(res.x)
 
 
 def main() -> int:
@@ -116,12 +130,18 @@ def main() -> int:
         if not args.skip_de:
             prob = fast.problem_
             bounds = list(zip(prob.search_lower.tolist(), prob.search_upper.tolist()))
-            td, cd, ne = de_fit(t, y, bounds, args.de_maxiter)
+            td, cd, ne, th_de = de_fit(t, y, bounds, args.de_maxiter)
             nr = math.sqrt(2 * cd / t.size) / rng_y
             print(f'de   : {td:8.3f} s  cost {cd:.6e}  NRMSE {100 * nr:.4f} %  ({ne} solve_ivp, '
                   f'maxiter {args.de_maxiter})')
-            print(f'speed-up fast vs DE: {td / tf:.0f}x; fast cost <= DE cost: '
-                  f'{fast.cost_ <= cd * (1 + 1e-9)}')
+            # the same cost evaluated both ways (integrator differences are ~1e-6 relative)
+            c_fast_ivp = ivp_cost(t, y, fast.theta_)
+            c_de_rk4 = prob.cost(th_de)
+            print(f'       cross-check: fast optimum under the DE cost {c_fast_ivp:.6e}; '
+                  f'DE optimum under the RK4 cost {c_de_rk4:.6e}')
+            print(f'speed-up fast vs DE: {td / tf:.0f}x; fast cost <= DE cost (DE\'s '
+                  f'integrator): {c_fast_ivp <= cd * (1 + 1e-9)}; (RK4): '
+                  f'{fast.cost_ <= c_de_rk4 * (1 + 1e-9)}')
     return 0
 
 

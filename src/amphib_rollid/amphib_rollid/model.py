@@ -423,7 +423,13 @@ class RollDecayModel:
             corr = cov / np.outer(sd, sd)
         corr = np.where(np.isfinite(corr), corr, 0.0)
         np.fill_diagonal(corr, 1.0)
-        for iu in np.flatnonzero(unident).tolist():
+        for col in np.flatnonzero(null).tolist():
+            inv_keys = [keys[i] for i in np.flatnonzero(np.abs(vecs[:, col]) > 0.1).tolist()]
+            if len(inv_keys) >= 2:
+                warnings.append(f'terms not separately identifiable: {" and ".join(inv_keys)} '
+                                '(collinear: only a combination is determined); their '
+                                'intervals are the full bound ranges')
+        for iu in np.flatnonzero(cn == 0).tolist():
             warnings.append(f'{keys[iu]} is not identifiable from this record (the fit does '
                             'not depend on it there); its interval is the full bound range')
         tq = float(_st.t.ppf(0.975, max(n_eff - k, 1.0)))
