@@ -15,7 +15,9 @@ Method
    growing), placed between extrema i and i+1.
 3. **Change points.** ``delta`` is modelled as piecewise constant with K stages; the
    least-squares split is found exactly by dynamic programming (each stage at least
-   ``min_half_cycles`` decrements); ``k='auto'`` picks K in 1..``k_max`` by BIC
+   ``min_half_cycles`` decrements, default 2: with 1 a single noisy decrement can form a
+   stage; a stage one half cycle long, as in a fast inverse increase, needs 1 and a look
+   at the result); ``k='auto'`` picks K in 1..``k_max`` by BIC
    ``m ln(SSE/m) + (2K - 1) ln m`` (m decrements; K levels and K - 1 change points).
    A change between decrements i-1 and i puts the boundary at extremum i.
 4. **Boundary uncertainty.** For each boundary, the others held, the split cost is profiled
@@ -199,7 +201,7 @@ def _split_sse(delta: Array, starts: list[int]) -> float:
 
 
 def split_decrements(t_ext: Array, amp: Array, *, k: int | str = 'auto', k_max: int = 4,
-                     min_half_cycles: int = 3) -> SegmentationResult:
+                     min_half_cycles: int = 2) -> SegmentationResult:
     """Steps 2-4: change points of the per-half-cycle log decrement."""
     if not (k == 'auto' or (isinstance(k, int) and k >= 1)):
         raise ValueError(f"k must be 'auto' or an integer >= 1, got {k!r}")
@@ -245,7 +247,7 @@ def split_decrements(t_ext: Array, amp: Array, *, k: int | str = 'auto', k_max: 
 
 
 def segment_decay(trial: Any, *, k: int | str = 'auto', k_max: int = 4,
-                  min_half_cycles: int = 3) -> SegmentationResult:
+                  min_half_cycles: int = 2) -> SegmentationResult:
     """Steps 1-4 on a trial (``t_s``, ``phi``)."""
     t_ext, amp = cycle_extrema(np.asarray(trial.t_s, float), np.asarray(trial.phi, float))
     if amp.size < 2 * min_half_cycles + 1 and k == 'auto':
@@ -270,7 +272,7 @@ def stage_library() -> TermLibrary:
 
 
 def identify_segments(trial: Any, terms: TermLibrary | str | None = None, *,
-                      k: int | str = 'auto', k_max: int = 4, min_half_cycles: int = 3,
+                      k: int | str = 'auto', k_max: int = 4, min_half_cycles: int = 2,
                       optimizer: str = 'fast', seed: int = 0,
                       linear_whole: RollDecayModel | None = None) -> list[Segment]:
     """Segmented identification (module docstring, steps 1-5).
