@@ -296,9 +296,19 @@ class Problem:
         self._aux_l = [np.asarray(self.aux[a], dtype=float).tolist()
                        for a in self.lib.aux_names()]
         self._aux_a = [np.asarray(self.aux[a], dtype=float) for a in self.lib.aux_names()]
-        self._f1 = compile_library(self.lib, self.substeps, False)
-        self._fb = compile_library(self.lib, self.substeps, True)
-        self._acc = compile_accel(self.lib)
+        try:
+            hash(self.lib)
+            cached = True
+        except TypeError:  # a user term that is not a frozen dataclass: compile uncached
+            cached = False
+        if cached:
+            self._f1 = compile_library(self.lib, self.substeps, False)
+            self._fb = compile_library(self.lib, self.substeps, True)
+            self._acc = compile_accel(self.lib)
+        else:
+            self._f1 = compile_library.__wrapped__(self.lib, self.substeps, False)
+            self._fb = compile_library.__wrapped__(self.lib, self.substeps, True)
+            self._acc = compile_accel.__wrapped__(self.lib)
         self.n = int(self.t_s.size)
         self.k = self.lib.n_params + 2
         y0 = float(np.median(self.phi[:3]))
