@@ -1,0 +1,772 @@
+"""AmphibVehicle: land -> ramp stage 1 -> ramp stage 2 -> afloat (contract C).
+
+One rigid body in the vertical plane of its heading (surge/heave/pitch), plus yaw and y
+(kinematic skid steering on land, differential thrust afloat) and roll afloat.
+
+Ground phases (LAND, RAMP_STAGE1, RAMP_STAGE2) use two generalised coordinates: ``s``, the
+path position of the tracks' *rear contact edge* along the terrain (state ``xr``, its odom X,
+and ``v = ds/dt``), and ``theta``, the bow-up rotation of the vehicle about that edge relative
+to the ground (eq. 8; locked to 0 on LAND and in stage 1). Lagrange's equations of the body
+with the edge constrained to the ramp give (``delta`` from eq. 2 on the track coordinate)::
+
+    delta m s'' - m n_c theta''           - m x_c theta'^2 = Q_s
+    -m n_c s''  + (I_y + m (a^2 + h^2)) theta''           = Q_theta
+
+with ``(x_c, n_c)`` the CG relative to the edge in ramp axes, ``Q_s`` the force along the
+ramp (eqs. 7, 8: F_T - F_BUG - R_c + (F_G - Q) sin(alpha) - F_WAV ...) and ``Q_theta`` the
+moment of gravity, buoyancy and wave force about the edge. In stage 1 the ground takes the
+moment (``theta`` locked) as long as ``Q_theta <= 0``; stage 2 starts on the step it turns
+positive, i.e. when the buoyancy moment exceeds the gravity moment about the rear contact
+edge (see water_entry.py for why the *rear* edge). F_N is the constraint force normal to the
+ramp (eq. 7 in stage 1; with the inertial term of the rotation in stage 2).
+
+Integration: semi-implicit (symplectic) Euler at a fixed step: velocities first with the
+accelerations of the current state, then positions with the new velocities. A constant
+acceleration is therefore integrated exactly in velocity. The hull's exact immersed volume
+(hull.py) is recomputed every ``solver.hull_update_steps`` steps; in between the buoyancy is
+corrected linearly with the water-plane area for the change of immersion (heave).
+
+Velocity is continuous across every phase change: each switch maps the generalised
+velocities of one phase to the next (CG velocity and pitch rate unchanged).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import IntEnum
+import math
+
+from amphib_dynamics import afloat as _afloat
+from amphib_dynamics import hull as _hull
+from amphib_dynamics import land as _land
+from amphib_dynamics import water_entry as _we
+from amphib_dynamics.params import G_MPS2, SimParams
+
+
+class Phase(IntEnum):
+    """Phase of the water-entry sequence (== amphib_msgs/VehicleState constants)."""
+
+    LAND = 0
+    RAMP_STAGE1 = 1
+    RAMP_STAGE2 = 2
+    AFLOAT = 3
+
+
+_MODES = ('auto', 'land', 'water')
+
+
+@dataclass(frozen=True)
+class DriverCommand:
+    """Driver controls: throttle/brake 0..1, steering -1 (right) .. +1 (left), gear -1..5."""
+
+    throttle: float = 0.0
+    brake: float = 0.0
+    steering: float = 0.0
+    mode: str = 'auto'
+    gear: int = 1
+
+    def __post_init__(self) -> None:
+        for name, lo in (('throttle', 0.0), ('brake', 0.0), ('steering', -1.0)):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, int | float) \
+                    or not math.isfinite(val) or not lo <= val <= 1.0:
+                raise ValueError(f'{name} = {val!r}: valid range {lo:g} .. 1')
+            object.__setattr__(self, name, float(val))
+        if self.mode not in _MODES:
+            raise ValueError(f'mode = {self.mode!r}: valid {", ".join(_MODES)}')
+        if isinstance(self.gear, bool) or not isinstance(self.gear, int) \
+                or not -1 <= self.gear <= 5:
+            raise ValueError(f'gear = {self.gear!r}: valid range -1 .. 5 (0 = neutral)')
+
+
+@dataclass(frozen=True)
+class InitialConditions:
+    """Start pose on land: CG odom x/y (m, x as on flat ground), yaw (rad), speed (m/s)."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+    speed_mps: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name, lim in (('x_m', 1e5), ('y_m', 1e5), ('yaw_rad', math.pi),
+                          ('speed_mps', 30.0)):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, int | float) \
+                    or not math.isfinite(val) or not -lim <= val <= lim:
+                raise ValueError(f'{name} = {val!r}: valid range {-lim:g} .. {lim:g}')
+            object.__setattr__(self, name, float(val))
+
+
+@dataclass(frozen=True)
+class ForceBreakdown:
+    """Forces along the direction of travel, N (names == amphib_msgs/VehicleState)."""
+
+    traction: float = 0.0
+    traction_demand: float = 0.0
+    adhesion_limit: float = 0.0
+    slip: bool = False
+    bulldozing_resistance: float = 0.0
+    compaction_resistance: float = 0.0
+    air_drag: float = 0.0
+    grade_force: float = 0.0
+    buoyancy: float = 0.0
+    ground_support: float = 0.0
+    wave_force: float = 0.0
+    water_resistance: float = 0.0
+    thrust: float = 0.0
+    internal_resistance: float = 0.0  # track/running gear (land.py); not in VehicleState yet
+
+
+@dataclass(frozen=True)
+class VehicleSnapshot:
+    """Full state at one instant (contract C).
+
+    ``events`` holds what happened on the step just taken: ``'water_contact'`` (the hull
+    first touches the water: LAND -> RAMP_STAGE1), ``'splash'`` (the immersed volume first
+    exceeds 25 % of the floating displacement), ``'stage2'`` (rotation about the rear
+    contact edge begins), ``'afloat'``, ``'slip'`` (the tracks start to slip) and
+    ``'grounded'`` (afloat, a track end touches the terrain). Extra fields beyond the
+    contract: CG velocity/acceleration in odom, the support point of F_N from the rear
+    contact edge (m) and the stage-2 rotation theta (rad, bow up).
+    """
+
+    t_s: float
+    phase: Phase
+    position_m: tuple[float, float, float]
+    rpy_rad: tuple[float, float, float]
+    quat_xyzw: tuple[float, float, float, float]
+    velocity_body_mps: tuple[float, float, float]
+    angular_rate_body_rps: tuple[float, float, float]
+    specific_force_body_mps2: tuple[float, float, float]
+    forces: ForceBreakdown
+    sinkage_m: float
+    draft_m: float
+    speed_mps: float
+    engine_speed_rps: float
+    engine_load: float
+    track_speed_mps: float
+    wetted_fraction: float
+    gear: int
+    events: tuple[str, ...] = field(default_factory=tuple)
+    velocity_world_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    accel_world_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    support_point_m: float = 0.0
+    theta_rad: float = 0.0
+
+
+def _quat_from_rpy(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
+
+
+def _world_to_body(roll: float, pitch: float, yaw: float, v: tuple[float, float, float]
+                   ) -> tuple[float, float, float]:
+    """R^T v with R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    x1, y1, z1 = cy * v[0] + sy * v[1], -sy * v[0] + cy * v[1], v[2]
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    x2, z2 = cp * x1 - sp * z1, sp * x1 + cp * z1
+    cr, sr = math.cos(roll), math.sin(roll)
+    return (x2, cr * y1 + sr * z2, -sr * y1 + cr * z2)
+
+
+class AmphibVehicle:
+    """The amphibious tracked vehicle (contract C); see the module docstring for the model.
+
+    The per-step code works on plain floats with constants precomputed in ``_setup`` (no
+    NumPy, no allocation except the force tuple): the core runs at several hundred times
+    real time at 1 kHz (scripts/bench_dynamics.py, docs/dynamics.md). The same physics as
+    pure, documented functions lives in land.py, water_entry.py, afloat.py and hull.py,
+    which the tests compare against.
+    """
+
+    def __init__(self, params: SimParams, initial: InitialConditions | None = None) -> None:
+        self.params = params
+        self._setup()
+        self.reset(initial)
+
+    # ------------------------------------------------------------------ constants
+    def _setup(self) -> None:
+        p = self.params
+        v, h, r, d, air = p.vehicle, p.hull, p.ramp, p.driveline, p.air
+        self._m = v.mass_kg
+        self._w = v.mass_kg * G_MPS2
+        self._delta = [_land.mass_factor(p, g) for g in range(-1, 6)]
+        self._delta_m = [x * v.mass_kg for x in self._delta]
+        self._itr = [_land.gear_ratio(d, g) * d.final_drive_ratio / v.sprocket_radius_m
+                     for g in range(-1, 6)]  # engine rad/s per m/s of track speed
+        self._idle = d.engine_idle_speed_rps
+        self._w1 = d.engine_peak_torque_speed_rps
+        self._w2 = d.engine_max_speed_rps
+        self._t0 = d.engine_torque_idle_nm
+        self._t1 = d.engine_peak_torque_nm
+        self._t2 = d.engine_torque_max_speed_nm
+        self._sl01 = (self._t1 - self._t0) / (self._w1 - self._idle)
+        self._sl12 = (self._t2 - self._t1) / (self._w2 - self._w1)
+        self._droop_w = d.governor_droop * self._w2
+        self._fric_k = d.engine_friction_torque_nm / (self._w2 - self._idle)
+        self._eff = d.efficiency
+        self._a = v.contact_length_m / 2.0 + v.cg_forward_m  # rear edge -> CG, along track
+        self._hcg = v.cg_height_m
+        self._l = v.contact_length_m
+        self._b = v.track_width_m
+        self._ip = v.inertia_pitch_kgm2 + self._m * (self._a ** 2 + self._hcg ** 2)
+        self._xc = r.crest_x_m
+        self._alpha = r.slope_rad
+        self._tan_a = math.tan(r.slope_rad)
+        self._cos_a = math.cos(r.slope_rad)
+        self._x_end = r.crest_x_m + r.length_m * math.cos(r.slope_rad)
+        self._z_bottom = -r.length_m * math.sin(r.slope_rad)
+        self._z_water = -r.waterline_distance_m * math.sin(r.slope_rad)
+        self._wl = r.waterline_distance_m
+        self._wet_band = r.wet_band_m
+        self._rho = p.water.density_kg_m3
+        self._rho_g = self._rho * G_MPS2
+        self._boxes = _hull.vehicle_boxes(p)
+        self._reach = max(
+            math.sqrt(b.cx ** 2 + b.cz ** 2) + math.sqrt(b.ax ** 2 + b.az ** 2) + b.ay
+            for b in self._boxes)
+        self._vol_float = self._m / self._rho
+        self._af = _afloat.AfloatModel.from_params(p, self._boxes)
+        self._roll_n = self._af.roll_linear_damping
+        self._roll_d = self._af.roll_quadratic_damping
+        self._soil_dry = _we.SoilBlend.from_soil(p.soil, self._b)
+        self._soil_wet = _we.SoilBlend.from_soil(p.wet_soil, self._b)
+        self._tan_entry = math.tan(v.track_entry_angle_rad)
+        self._rin_k = 1.0 / (G_MPS2 * 1000.0)  # N of load -> t
+        self._rin_a = v.internal_resistance_n_per_t
+        self._rin_b = v.internal_resistance_speed_n_per_t_kmh * 3.6  # per m/s
+        self._k_air = 0.5 * air.density_kg_m3 * v.drag_coeff * v.frontal_area_m2  # Eq. (6)
+        self._wind = (air.wind_x_mps, air.wind_y_mps)
+        self._jet_t0 = d.bollard_thrust_n
+        self._jet_u0 = d.thrust_zero_speed_mps
+        self._jet_arm = d.thrust_arm_m
+        self._k_res = h.resistance_coeff_n_s2_m2
+        self._n_yaw = h.yaw_damping_n_m_s
+        self._brake_max = v.max_brake_force_n
+        self._yaw_max = v.max_yaw_rate_rps
+        self._wave = _we.RegularWave.from_params(p)
+        self._hull_every = p.solver.hull_update_steps
+        self._fn_afloat = p.solver.afloat_support_frac * self._w
+        self._hold_s = p.solver.afloat_hold_s
+
+    # ------------------------------------------------------------------ state
+    def reset(self, initial: InitialConditions | None = None) -> None:
+        """Back to the initial conditions (on land, moving at ``speed_mps``)."""
+        ic = initial if initial is not None else InitialConditions()
+        self._ic = ic
+        self._t = 0.0
+        self._phase = Phase.LAND
+        # contact centre, odom X (x_m is the CG X on flat land, cg_forward ahead of it)
+        self._xm = ic.x_m - (self._a - 0.5 * self._l)
+        self._xr = self._xm - 0.5 * self._l
+        self._y = ic.y_m
+        self._yaw = ic.yaw_rad
+        self._cyaw, self._syaw = math.cos(self._yaw), math.sin(self._yaw)
+        self._v = ic.speed_mps
+        self._th = self._thd = self._thdd = 0.0
+        self._acc = 0.0
+        self._yaw_rate = 0.0
+        # afloat state (valid in AFLOAT): CG X, Z, pitch (bow down), their rates; roll
+        self._X = self._Z = self._pitch = 0.0
+        self._u = self._wz = self._q = 0.0
+        self._du = self._dw = self._dq = 0.0
+        self._roll = self._p = self._dp = 0.0
+        # hull cache
+        self._k_hull = 0
+        self._vol = 0.0
+        self._cob = (0.0, 0.0, 0.0)
+        self._awp = 0.0
+        self._d_hull = 0.0
+        self._wetted_once = False
+        self._splashed = False
+        self._grounded = False
+        self._low_support_s = 0.0
+        self._events: tuple[str, ...] = ()
+        self._slipping = False
+        self._fr: tuple[float, ...] = (0.0,) * 14
+        self._sinkage = 0.0
+        self._support_pt = self._l / 2.0
+        self._eng = self._idle
+        self._load = 0.0
+        self._track_speed = self._v
+        self._gear = 1
+        self._pose_ground()
+        self._fn = self._w * self._cg
+
+    def set_params(self, params: SimParams) -> None:
+        """Swap in new parameters keeping the motion state (time, pose, velocities, phase).
+
+        Meant for the changes whose ``ParamSpec.needs_reset`` is false (soil, driveline,
+        air, water, damping, ...); geometry changes marked ``needs_reset`` should go through
+        :meth:`reset` instead (they would move the pose under the state).
+        """
+        self.params = params
+        self._setup()
+        self._k_hull = 0  # recompute the exact hull on the next step
+        if self._phase != Phase.AFLOAT:
+            self._gamma_cached = float('nan')
+            self._pose_ground()
+
+    @property
+    def t_s(self) -> float:
+        """Simulated time since reset, s."""
+        return self._t
+
+    @property
+    def phase(self) -> Phase:
+        """Current phase."""
+        return self._phase
+
+    @property
+    def boxes(self) -> tuple[_hull.Box, ...]:
+        """Hull and side-body boxes (body axes about the CG)."""
+        return self._boxes
+
+    @property
+    def afloat_model(self) -> _afloat.AfloatModel:
+        """Afloat constants (inertias incl. added mass, damping, hydrostatic stiffness)."""
+        return self._af
+
+    def _pose_ground(self) -> None:
+        """CG position and bow-down pitch from the ground state (xm, theta).
+
+        ``xm`` is the odom X of the track contact centre. The bank edge is rounded over one
+        contact length: for ``u = (xm - x_crest + l/2)/l`` in (0, 1) the centre rides on
+        ``z = -tan(alpha) l (u^3 - u^4/2)`` whose slope ``tan(gamma) = tan(alpha) S(u)``
+        (smoothstep ``S = 3u^2 - 2u^3``) joins the flat and the straight slope with
+        continuous slope and curvature, so velocity and pitch rate are continuous over the
+        crest. The rear contact edge (stage-2 pivot) is ``l/2`` behind the centre.
+        """
+        xm = self._xm
+        half = 0.5 * self._l
+        u = (xm - self._xc + half) / self._l
+        if u <= 0.0:
+            gamma = 0.0
+            zm = 0.0
+        elif u < 1.0:
+            tg = self._tan_a * u * u * (3.0 - 2.0 * u)
+            gamma = math.atan(tg)
+            zm = -self._tan_a * self._l * u * u * u * (1.0 - 0.5 * u)
+        elif xm < self._x_end:
+            gamma = self._alpha
+            zm = -(xm - self._xc) * self._tan_a
+        else:
+            gamma = 0.0
+            zm = self._z_bottom
+        if gamma != self._gamma_cached:
+            self._gamma_cached = gamma
+            self._cg, self._sg = math.cos(gamma), math.sin(gamma)
+        self._gamma = gamma
+        self._u_crest = u
+        xr = xm - half * self._cg
+        zr = zm + half * self._sg
+        self._xr = xr
+        th = self._th
+        if th == 0.0:
+            cp, sp = self._cg, self._sg
+            self._xcg, self._ncg = self._a, self._hcg
+        else:
+            cp, sp = math.cos(gamma - th), math.sin(gamma - th)
+            ct, st = math.cos(th), math.sin(th)
+            self._xcg = self._a * ct - self._hcg * st
+            self._ncg = self._a * st + self._hcg * ct
+        self._pitch = gamma - th
+        self._cpb, self._spb = cp, sp
+        self._X = xr + self._a * cp + self._hcg * sp
+        self._Z = zr - self._a * sp + self._hcg * cp
+
+    _gamma_cached = float('nan')
+    _u_crest = 0.0
+
+    # ------------------------------------------------------------------ step
+    def step(self, dt_s: float, cmd: DriverCommand) -> None:
+        """Advance by one fixed step ``dt_s`` under ``cmd`` (1 kHz default)."""
+        self._events = ()
+        if self._phase == 3:
+            self._step_afloat(dt_s, cmd)
+        else:
+            self._step_ground(dt_s, cmd)
+        self._t += dt_s
+
+    def _update_hull(self, d: float, roll: float, pitch: float) -> float:
+        """Buoyant volume now: exact every N steps, linear heave correction in between."""
+        self._k_hull -= 1
+        if self._k_hull <= 0:
+            self._k_hull = self._hull_every
+            vol, cob, awp = _hull.immersion(self._boxes, roll, pitch, d)
+            self._vol, self._cob, self._awp, self._d_hull = vol, cob, awp, d
+            return vol
+        if self._awp <= 0.0:
+            return self._vol
+        vol = self._vol + self._awp * (d - self._d_hull)
+        return vol if vol > 0.0 else 0.0
+
+    def _step_ground(self, dt: float, cmd: DriverCommand) -> None:
+        w = self._w
+        gear = cmd.gear
+        self._gear = gear
+        v = self._v
+        cg, sg = self._cg, self._sg
+        xcg, ncg = self._xcg, self._ncg
+        phase = self._phase
+        # --- buoyancy Q (hull.py), once the hull can reach the water
+        d = self._z_water - self._Z
+        q_b = 0.0
+        q_theta = -w * (xcg * cg + ncg * sg)  # gravity moment about the rear edge (bow up +)
+        bs = bn = 0.0
+        if d > -self._reach:
+            vol = self._update_hull(d, 0.0, self._pitch)
+            if vol > 0.0:
+                q_b = self._rho_g * vol
+                cx, _, cz = self._cob
+                cp, sp = self._cpb, self._spb
+                rh = cp * cx + sp * cz      # CB ahead of the CG, horizontal
+                rz = -sp * cx + cp * cz     # CB above the CG
+                bs = xcg + rh * cg - rz * sg  # CB from the edge, ramp axes
+                bn = ncg + rh * sg + rz * cg
+                q_theta += q_b * (bs * cg + bn * sg)  # + buoyancy moment about the edge
+                if not self._wetted_once:
+                    self._wetted_once = True
+                    self._events = ('water_contact',)
+                    if phase == 0:
+                        phase = self._phase = Phase.RAMP_STAGE1
+                if not self._splashed and vol > 0.25 * self._vol_float:
+                    self._splashed = True
+                    self._events = (*self._events, 'splash')
+        # --- wave force (Froude-Krylov, water_entry.py), zero in calm water
+        fw_s = fw_n = 0.0
+        if q_b > 0.0 and self._wave.active:
+            fx, fz = self._wave.force(self._t, self._X, self._y, self._yaw,
+                                      self._vol / max(self._awp, 1e-9))
+            fw_s = fx * cg - fz * sg
+            fw_n = fx * sg + fz * cg
+            # FK force applied at the centre of buoyancy (pressure on the wetted hull)
+            q_theta += fz * (bs * cg + bn * sg) + fx * (bs * sg - bn * cg)
+        # --- ground support F_N, normal to the ground
+        if phase == 2:
+            fn = self._m * (xcg * self._thdd - ncg * self._thd * self._thd) \
+                + (w - q_b) * cg - fw_n
+            x_n = 0.0
+        else:
+            fn = (w - q_b) * cg - fw_n  # Eq. (7), F_z row with dv_z/dt = 0
+            x_n = -q_theta / fn if fn > 1e-9 else 0.0  # support point from the edge
+        self._fn = fn
+        self._support_pt = x_n
+        fn_pos = fn if fn > 0.0 else 0.0
+        # --- soil (dry -> wet along the ramp), Bekker eq. (5), eq. (4), compaction
+        soil = self._soil_dry
+        if self._xm > self._xc:
+            xi = (self._xm - self._xc) / self._cos_a  # contact centre, along the slope
+            if self._wet_band > 0.0:
+                wet = 1.0 - (self._wl - xi) / self._wet_band
+            else:
+                wet = 1.0 if xi >= self._wl else 0.0
+            if wet >= 1.0:
+                soil = self._soil_wet
+            elif wet > 0.0:
+                soil = soil.blend(self._soil_wet, wet)
+        if soil.rigid or fn_pos == 0.0:
+            zs = f_bug = r_c = 0.0
+        else:
+            le = self._l
+            if phase:
+                le = _we.effective_contact_length(le, x_n)
+            pres = fn_pos / (2.0 * self._b * le)
+            zs = (pres / soil.k_eq) ** soil.inv_n  # Eq. (5) solved for t_g
+            f_bug = 2.0 * self._b * zs * pres * (soil.tan_phi + self._tan_entry)  # Eq. (4)
+            n1 = soil.n + 1.0
+            r_c = 2.0 * self._b * soil.k_eq * zs ** n1 / n1  # Bekker compaction resistance
+        # internal resistance of tracks/running gear (land.internal_resistance)
+        r_in = fn_pos * self._rin_k * (self._rin_a + self._rin_b * (v if v > 0.0 else -v))
+        self._sinkage = zs
+        # --- driveline (land.traction_demand inlined), adhesion cap eq. (3)
+        itr = self._itr[gear + 1]
+        thr = cmd.throttle
+        demand = 0.0
+        omega = self._idle
+        load = 0.0
+        if itr != 0.0 and cmd.mode != 'water':
+            om = (v if v > 0.0 else -v) * itr
+            fric = 0.0
+            if om > omega:
+                omega = om
+                fric = self._fric_k * (om - self._idle)
+            if omega <= self._w1:
+                t_full = self._t0 + self._sl01 * (omega - self._idle)
+            elif omega <= self._w2:
+                t_full = self._t1 + self._sl12 * (omega - self._w1)
+            else:
+                g = 1.0 - (omega - self._w2) / self._droop_w
+                t_full = self._t2 * g if g > 0.0 else 0.0
+            demand = (t_full * thr * self._eff - fric) * itr
+            if gear < 0:
+                demand = -demand
+            load = thr
+        self._eng = omega
+        self._load = load
+        lim = soil.u_r * fn_pos  # Eq. (3)
+        brake = cmd.brake * self._brake_max
+        vs = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)  # resistances oppose motion
+        f_ground = demand - brake * vs
+        slip = (f_ground if f_ground > 0.0 else -f_ground) > lim
+        if slip:
+            ft = lim if f_ground > 0.0 else -lim
+            traction = lim if demand > 0.0 else -lim
+            if not self._slipping:
+                self._events = (*self._events, 'slip')
+            excess = (abs(f_ground) - lim) / lim if lim > 0.0 else 2.0
+            slip_v = 0.5 * (excess if excess < 2.0 else 2.0)  # indicative spin-up, m/s
+        else:
+            ft = f_ground
+            traction = demand
+            slip_v = 0.0
+        self._slipping = slip
+        # --- air drag eq. (6) relative to the wind along the heading; jets once wet
+        cy, sy = self._cyaw, self._syaw
+        v_h = v * cg
+        v_rel = v_h - (self._wind[0] * cy + self._wind[1] * sy)
+        f_l = self._k_air * v_rel * (v_rel if v_rel > 0.0 else -v_rel)  # Eq. (6)
+        thrust = 0.0
+        if q_b > 0.0 and cmd.mode != 'land':
+            frac = 1.0 - v_h / self._jet_u0
+            if frac > 0.0:
+                thrust = self._jet_t0 * thr * frac * (q_b / w if q_b < w else 1.0)
+        # --- generalised force along the ramp, eqs. (1), (7), (8)
+        grade = (w - q_b) * sg  # (F_G - Q) sin(alpha), + down-slope
+        drive = ft + grade + (thrust - f_l) * cg + fw_s
+        resist = f_bug + r_c + r_in
+        held = False
+        if v == 0.0:  # at rest: static friction of soil resistance and brakes (Coulomb)
+            lim_static = resist + brake
+            if (drive if drive > 0.0 else -drive) <= lim_static:
+                held = True
+                q_s = 0.0
+            else:
+                q_s = drive - (lim_static if drive > 0.0 else -lim_static)
+        else:
+            q_s = drive - resist * vs
+        delta_m = self._delta_m[gear + 1]
+        if phase == 1 and q_theta > 0.0:
+            phase = self._phase = Phase.RAMP_STAGE2  # buoyancy moment > gravity moment
+            self._events = (*self._events, 'stage2')
+        if phase == 2:
+            m = self._m
+            b_ = -m * ncg
+            r1 = q_s + m * xcg * self._thd * self._thd
+            det = delta_m * self._ip - b_ * b_
+            acc = (r1 * self._ip - b_ * q_theta) / det
+            thdd = (delta_m * q_theta - b_ * r1) / det
+        else:
+            acc = q_s / delta_m  # Eq. (1) / (7): delta (F_G/g) dv/dt = sum F_x
+            thdd = 0.0
+        if held and phase != 2:
+            acc = 0.0  # static: soil resistance and brakes hold the vehicle
+        self._acc = acc
+        self._thdd = thdd
+        # --- semi-implicit Euler: velocities, then positions with the new velocities
+        v_new = v + acc * dt
+        if v_new * v < 0.0 and phase != 2 \
+                and (drive if drive > 0.0 else -drive) <= resist + brake:
+            v_new = 0.0  # brakes/resistances stop the vehicle (and hold it), never reverse it
+        self._v = v_new
+        self._track_speed = v_new + (slip_v if f_ground > 0.0 else -slip_v)
+        if phase == 2:
+            self._thd += thdd * dt
+            self._th += self._thd * dt
+            if self._th < 0.0:
+                self._th = 0.0
+                if self._thd < 0.0:
+                    self._thd = 0.0
+        step = v_new * cg * dt  # the contact centre follows the (rounded) path
+        self._xm += step * cy
+        if sy != 0.0:
+            self._y += step * sy
+        steer = cmd.steering
+        if steer != 0.0 or self._yaw_rate != 0.0:
+            vmax = 1.0 if -1.0 < v_new < 1.0 else abs(v_new)
+            self._yaw_rate = steer * self._yaw_max * v_new / vmax  # skid steer, kinematic
+            self._yaw += self._yaw_rate * dt
+            self._cyaw, self._syaw = math.cos(self._yaw), math.sin(self._yaw)
+        self._fr = (traction, demand, lim, slip, f_bug, r_c, f_l, grade, q_b, fn_pos, fw_s,
+                    0.0, thrust, r_in)
+        self._pose_ground()
+        if phase == 2:
+            low = fn < self._fn_afloat
+            self._low_support_s = self._low_support_s + dt if low else 0.0
+            if fn < 0.0 or (low and self._low_support_s >= self._hold_s):
+                self._to_afloat()
+
+    def _ground_cg_velocity(self) -> tuple[float, float, float]:
+        """CG velocity (horizontal along heading, vertical) and pitch rate in ground phases.
+
+        On the rounded crest the pitch-over rate ``d gamma/dt`` (centre moving at ``v`` along
+        the path) is included; the CG rotates about the contact centre.
+        """
+        u = self._u_crest
+        if 0.0 < u < 1.0:
+            cg, sg = self._cg, self._sg
+            dtg_du = self._tan_a * 6.0 * u * (1.0 - u)
+            q = dtg_du * cg * cg * self._v * cg * self._cyaw / self._l  # bow down
+            x = self._a - 0.5 * self._l
+            cp, sp = self._cpb, self._spb
+            return (self._v * cg + q * (-x * sp + self._hcg * cp),
+                    -self._v * sg + q * (-x * cp - self._hcg * sp), q)
+        xd = self._v - self._ncg * self._thd   # ramp axes
+        nd = self._xcg * self._thd
+        cg, sg = self._cg, self._sg
+        return xd * cg + nd * sg, -xd * sg + nd * cg, -self._thd
+
+    def _ground_cg_accel(self) -> tuple[float, float]:
+        xcg, ncg = self._xcg, self._ncg
+        xdd = self._acc - ncg * self._thdd - xcg * self._thd ** 2
+        ndd = xcg * self._thdd - ncg * self._thd ** 2
+        cg, sg = self._cg, self._sg
+        return xdd * cg + ndd * sg, -xdd * sg + ndd * cg
+
+    def _to_afloat(self) -> None:
+        """Switch to free floating with the CG velocity and pitch rate of the ground state."""
+        vh, vz, q = self._ground_cg_velocity()
+        self._u, self._wz, self._q = vh, vz, q
+        self._roll = self._p = 0.0
+        self._phase = Phase.AFLOAT
+        self._events = (*self._events, 'afloat')
+        self._k_hull = 0
+        self._th = self._thd = self._thdd = 0.0
+
+    def _step_afloat(self, dt: float, cmd: DriverCommand) -> None:
+        """Afloat equations of afloat.py, inlined (semi-implicit Euler)."""
+        af = self._af
+        roll, pitch = self._roll, self._pitch
+        vol = self._update_hull(self._z_water - self._Z, roll, pitch)
+        q_b = self._rho_g * vol
+        if self._k_hull == self._hull_every:  # fresh exact hull: CB levers, level frame
+            self._rh, self._ry, _ = _hull.body_to_level(roll, pitch, self._cob)
+            if not self._grounded and self._track_below_ground():
+                self._grounded = True  # reported, not modelled (one-way afloat switch)
+                self._events = (*self._events, 'grounded')
+        u = self._u
+        thr = cmd.throttle
+        thrust = 0.0
+        if cmd.mode != 'land':
+            frac = 1.0 - u / self._jet_u0
+            if frac > 0.0:
+                thrust = self._jet_t0 * thr * frac  # afloat.jet_thrust
+        r_w = self._k_res * u * (u if u > 0.0 else -u)  # afloat.water_resistance
+        cy, sy = self._cyaw, self._syaw
+        v_rel = u - (self._wind[0] * cy + self._wind[1] * sy)
+        f_l = self._k_air * v_rel * (v_rel if v_rel > 0.0 else -v_rel)  # Eq. (6)
+        fwx = fwz = 0.0
+        if self._wave.active and vol > 0.0:
+            fwx, fwz = self._wave.force(self._t, self._X, self._y, self._yaw,
+                                        vol / max(self._awp, 1e-9))
+        du = (thrust - r_w - f_l + fwx) / af.m_surge
+        dw = (q_b - self._w - af.c_heave * self._wz + fwz) / af.m_heave
+        dq = (-self._rh * q_b - af.c_pitch * self._q) / af.i_pitch
+        pr = self._p
+        # roll: exact hydrostatic moment, I + A and damping from roll.py if present
+        # TODO(dyn-roll): radiation memory / side-body emergence damping (afloat.py).
+        dp = (self._ry * q_b - self._roll_n * pr - self._roll_d * abs(pr) * pr) / af.i_roll
+        steer = cmd.steering
+        yr = self._yaw_rate
+        if steer != 0.0 or yr != 0.0:
+            dr = (thrust * steer * self._jet_arm - self._n_yaw * yr) / af.i_yaw
+            yr = self._yaw_rate = yr + dr * dt
+            self._yaw += yr * dt
+            self._cyaw, self._syaw = cy, sy = math.cos(self._yaw), math.sin(self._yaw)
+        self._du, self._dw, self._dq, self._dp = du, dw, dq, dp
+        u = self._u = u + du * dt
+        self._wz += dw * dt
+        self._q += dq * dt
+        self._p = pr + dp * dt
+        self._X += u * cy * dt
+        if sy != 0.0:
+            self._y += u * sy * dt
+        self._Z += self._wz * dt
+        self._pitch = pitch + self._q * dt
+        self._roll = roll + self._p * dt
+        self._fn = 0.0
+        self._sinkage = 0.0
+        self._eng = self._idle + thr * (self._w2 - self._idle)
+        self._load = thr
+        self._track_speed = 0.0
+        self._gear = cmd.gear
+        self._fr = (0.0, 0.0, 0.0, False, 0.0, 0.0, f_l, 0.0, q_b, 0.0, fwx, r_w, thrust, 0.0)
+
+    _rh = 0.0
+    _ry = 0.0
+    _grounded = False
+
+    def terrain_z(self, x_m: float) -> float:
+        """Ground height of the bank/ramp/bottom profile at odom X, m."""
+        if x_m < self._xc:
+            return 0.0
+        if x_m < self._x_end:
+            return -(x_m - self._xc) * self._tan_a
+        return self._z_bottom
+
+    def _track_below_ground(self) -> bool:
+        """True when a track end (ground line at the rear/front contact edge) is below the
+        terrain by more than 2 cm (afloat: the vehicle touches the bottom)."""
+        cp, sp = math.cos(self._pitch), math.sin(self._pitch)
+        for x in (-self._a, self._l - self._a):
+            z = -self._hcg
+            wx = self._X + (cp * x + sp * z) * self._cyaw
+            wz = self._Z - sp * x + cp * z
+            if wz < self.terrain_z(wx) - 0.02:
+                return True
+        return False
+
+    # ------------------------------------------------------------------ output
+    def forces(self) -> ForceBreakdown:
+        """Force breakdown of the last step, N."""
+        f = self._fr
+        return ForceBreakdown(
+            traction=f[0], traction_demand=f[1], adhesion_limit=f[2], slip=bool(f[3]),
+            bulldozing_resistance=f[4], compaction_resistance=f[5], air_drag=f[6],
+            grade_force=f[7], buoyancy=f[8], ground_support=f[9], wave_force=f[10],
+            water_resistance=f[11], thrust=f[12], internal_resistance=f[13])
+
+    def edge_moments(self) -> tuple[float, float]:
+        """Gravity and buoyancy moments about the rear contact edge now (exact hull), N m."""
+        return _we.edge_moments(self.params, self._boxes, self._pitch,
+                                self._z_water - self._Z, self._gamma, self._th)
+
+    def snapshot(self) -> VehicleSnapshot:
+        """The state now (contract C)."""
+        if self._phase == Phase.AFLOAT:
+            vh, vz, q = self._u, self._wz, self._q
+            ah, az = self._du, self._dw
+            roll, p_rate = self._roll, self._p
+            speed = self._u
+        else:
+            vh, vz, q = self._ground_cg_velocity()
+            ah, az = self._ground_cg_accel()
+            roll, p_rate = 0.0, 0.0
+            speed = self._v
+        pitch, yaw = self._pitch, self._yaw
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        vel_w = (vh * cy, vh * sy, vz)
+        acc_w = (ah * cy, ah * sy, az)
+        vb = _world_to_body(roll, pitch, yaw, vel_w)
+        fb = _world_to_body(roll, pitch, yaw, (acc_w[0], acc_w[1], acc_w[2] + G_MPS2))
+        ang = (p_rate, q, self._yaw_rate)  # body rates, small-angle (roll, pitch small)
+        d = self._z_water - self._Z
+        n = _hull.up_in_body(roll, pitch)
+        keel = min(n[0] * b.cx - abs(n[0]) * b.ax + n[1] * b.cy - abs(n[1]) * b.ay
+                   + n[2] * b.cz - abs(n[2]) * b.az for b in self._boxes)
+        draft = max(d - keel, 0.0)
+        wetted = min(self._vol / self._vol_float, 1.0) if self._wetted_once else 0.0
+        return VehicleSnapshot(
+            t_s=self._t, phase=Phase(self._phase), position_m=(self._X, self._y, self._Z),
+            rpy_rad=(roll, pitch, yaw), quat_xyzw=_quat_from_rpy(roll, pitch, yaw),
+            velocity_body_mps=vb, angular_rate_body_rps=ang, specific_force_body_mps2=fb,
+            forces=self.forces(), sinkage_m=self._sinkage, draft_m=draft, speed_mps=speed,
+            engine_speed_rps=self._eng, engine_load=min(max(self._load, 0.0), 1.0),
+            track_speed_mps=self._track_speed, wetted_fraction=max(wetted, 0.0),
+            gear=self._gear, events=self._events, velocity_world_mps=vel_w,
+            accel_world_mps2=acc_w, support_point_m=self._support_pt, theta_rad=self._th)
