@@ -26,10 +26,11 @@ from pathlib import Path
 import sys
 import time
 
-from amphib_rollid.model import RollDecayModel
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import differential_evolution
+
+from amphib_rollid.model import RollDecayModel
 
 KVLCC2 = Path('/work/shared/data/kvlcc2-roll-decay/model_test_21337.csv')
 

@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import math
 
-from amphib_rollid.model import RollDecayModel
 import numpy as np
 import pytest
+
+from amphib_rollid.model import RollDecayModel
 
 tank = pytest.importorskip('amphib_dynamics.tank')
 roll = pytest.importorskip('amphib_dynamics.roll')
