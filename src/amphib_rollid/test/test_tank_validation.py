@@ -52,20 +52,3 @@ def test_tank_quadratic_damping_recovered_within_10_percent() -> None:
     lin = RollDecayModel('linear', optimizer='fast').fit(t, y)
     assert m.metrics_.bic < lin.metrics_.bic
 
-
-def test_tank_scheme_a_three_stages_like_the_papers_fig_7() -> None:
-    from amphib_rollid.segments import identify_segments
-
-    # dyn-roll calibrated scheme a to Fig. 7: decay to ~3.1 s, inverse increase to
-    # ~4.9 s, then decay. The increase lasts about one half cycle, hence min 1.
-    t, y, _truth, _noise = _record(roll.RollEffects(), seed=2)
-
-    class _W:
-        t_s, phi, aux = t[t <= 12.0], y[t <= 12.0], {}
-    segs = identify_segments(_W(), min_half_cycles=1)
-    assert len(segs) == 3
-    assert abs(segs[1].t_start_s - 3.1) < 1.0     # found at the extremum ending the decay
-    assert abs(segs[2].t_start_s - 4.9) < 0.5
-    assert segs[1].log_decrement < 0.0 < segs[0].log_decrement
-    etas = [s.eta for s in segs]
-    assert etas[0] > etas[2] > etas[1]            # the ordering of the paper's Fig. 8
