@@ -70,7 +70,7 @@ from amphib_rollid import stats
 from amphib_rollid.fast import FastConfig, derivatives, equation_error, output_error
 from amphib_rollid.ga import GAConfig, run_ga
 from amphib_rollid.simulate import Problem, auto_substeps, estimate_scales
-from amphib_rollid.terms import TermLibrary, terms_from_spec
+from amphib_rollid.terms import IdentificationError, TermLibrary, terms_from_spec
 
 Array = NDArray[np.float64]
 _log = logging.getLogger(__name__)
@@ -332,23 +332,23 @@ class RollDecayModel:
             y = np.asarray(phi, dtype=np.float64)
             aux_in = dict(aux or {})
         if t.ndim != 1 or t.shape != y.shape:
-            raise ValueError(f't_s and phi must be 1-D of equal length, got {t.shape} '
-                             f'and {y.shape}')
+            raise IdentificationError(f't_s and phi must be 1-D of equal length, got '
+                                      f'{t.shape} and {y.shape}')
         if t.size < 10:
-            raise ValueError(f'a decay needs at least 10 samples, got {t.size}')
+            raise IdentificationError(f'a decay needs at least 10 samples, got {t.size}')
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
-            raise ValueError('t_s and phi must be finite (NaN or inf found)')
+            raise IdentificationError('t_s and phi must be finite (NaN or inf found)')
         if np.any(np.diff(t) <= 0):
-            raise ValueError('t_s must be strictly increasing')
+            raise IdentificationError('t_s must be strictly increasing')
         if not float(np.max(y) - np.min(y)) > 0.0:
-            raise ValueError('phi is constant: no decay to identify')
+            raise IdentificationError('phi is constant: no decay to identify')
         aux_arr = {k: np.asarray(v, dtype=float) for k, v in aux_in.items()}
         prob = self._problem(t, y, aux_arr)
         self.problem_ = prob
         unknown = sorted(set(start or {}) - set(prob.keys))
         if unknown:
-            raise ValueError(f'start: unknown key(s) {", ".join(unknown)} (model has '
-                             f'{", ".join(prob.keys)})')
+            raise IdentificationError(f'start: unknown key(s) {", ".join(unknown)} (model '
+                                      f'has {", ".join(prob.keys)})')
 
         def override(th: Array) -> Array:
             for key, val in (start or {}).items():
@@ -544,7 +544,7 @@ class RollDecayModel:
                        for k, v in aux_s.items()}
             for k in self.terms.aux_names():
                 if k not in aux_s and k in self.problem_.aux:
-                    raise ValueError(f'predict: trial lacks auxiliary channel {k!r}')
+                    raise IdentificationError(f'predict: trial lacks auxiliary channel {k!r}')
             tt = np.concatenate([pre, tt])
             aux_s = {k: np.concatenate([pre_aux[k], v]) for k, v in aux_s.items()}
         y, _ = self.simulate(tt, self.x0_[0], self.x0_[1], aux_s)
@@ -562,7 +562,7 @@ class RollDecayModel:
         y = np.asarray(trial.phi, dtype=float)
         ok = np.isfinite(pred)
         if int(np.count_nonzero(ok)) < 2:
-            raise ValueError('score: the record has no samples after the fitted start')
+            raise IdentificationError('score: the record has no samples after the fitted start')
         return stats.nrmse(y[ok], pred[ok])
 
     def contributions(self, trial: Any | None = None) -> dict[str, Array]:

@@ -51,6 +51,7 @@ from scipy.signal import savgol_filter
 from amphib_rollid.model import RollDecayModel
 from amphib_rollid.simulate import estimate_scales
 from amphib_rollid.terms import (
+    IdentificationError,
     LinearDamping,
     LinearRestoring,
     ParamDef,
@@ -212,8 +213,8 @@ def split_decrements(t_ext: Array, amp: Array, *, k: int | str = 'auto', k_max: 
     kmax_fit = max(1, m // min_half_cycles)
     ks = [int(k)] if k != 'auto' else list(range(1, min(k_max, kmax_fit) + 1))
     if ks[0] > kmax_fit:
-        raise ValueError(f'cannot split {m} half-cycle decrements into {ks[0]} stages of '
-                         f'at least {min_half_cycles}')
+        raise IdentificationError(f'cannot split {m} half-cycle decrements into {ks[0]} '
+                                  f'stages of at least {min_half_cycles}')
     bics: dict[int, float] = {}
     fits: dict[int, tuple[float, list[int]]] = {}
     for kk in ks:
@@ -253,8 +254,8 @@ def segment_decay(trial: Any, *, k: int | str = 'auto', k_max: int = 4,
     if amp.size < 2 * min_half_cycles + 1 and k == 'auto':
         min_half_cycles = max(1, (amp.size - 1) // 2)
     if amp.size < 3:
-        raise ValueError(f'segments: only {amp.size} half-cycle extrema found above the '
-                         f'noise; no decay to segment')
+        raise IdentificationError(f'segments: only {amp.size} half-cycle extrema found above '
+                                  'the noise; no decay to segment')
     return split_decrements(t_ext, amp, k=k, k_max=k_max, min_half_cycles=min_half_cycles)
 
 

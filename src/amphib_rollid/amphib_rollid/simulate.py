@@ -32,7 +32,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from amphib_rollid.terms import MATH_NS, NUMPY_NS, DataScales, Term, TermLibrary
+from amphib_rollid.terms import (
+    MATH_NS,
+    NUMPY_NS,
+    DataScales,
+    IdentificationError,
+    Term,
+    TermLibrary,
+)
 
 Array = NDArray[np.float64]
 
@@ -290,8 +297,9 @@ class Problem:
         self.phi = np.ascontiguousarray(self.phi, dtype=float)
         missing = [a for a in self.lib.aux_names() if a not in self.aux]
         if missing:
-            raise ValueError(f'terms need auxiliary channel(s) {", ".join(missing)} that the '
-                             f'trial does not have (has: {", ".join(self.aux) or "none"})')
+            raise IdentificationError(
+                f'terms need auxiliary channel(s) {", ".join(missing)} that the trial does '
+                f'not have (has: {", ".join(self.aux) or "none"})')
         self._tl = self.t_s.tolist()
         self._aux_l = [np.asarray(self.aux[a], dtype=float).tolist()
                        for a in self.lib.aux_names()]

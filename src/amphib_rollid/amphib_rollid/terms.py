@@ -47,12 +47,20 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = [
+from amphib_rollid.errors import RollIdError
+
+__all__ = ['IdentificationError',
     'ParamDef', 'Term', 'TermLibrary', 'DataScales', 'TERMS', 'terms_from_spec',
     'LinearDamping', 'LinearRestoring', 'QuadraticDamping', 'CubicDamping',
     'QuadraticRestoring', 'CubicRestoring', 'CoulombFriction', 'RestoringBreakpoint',
     'WaveExcitation', 'RadiationMemory', 'RollOffset', 'Coupling', 'ENTRY_POINT_GROUP',
 ]
+
+class IdentificationError(RollIdError, ValueError):
+    """A user-caused error of the identification core (bad term spec, data that are not a
+    decay, a missing auxiliary channel): one line; a RollIdError for the CLI and a
+    ValueError for library callers."""
+
 
 #: Entry-point group through which installed distributions contribute user terms.
 ENTRY_POINT_GROUP = 'amphib_rollid.terms'
@@ -773,15 +781,15 @@ def _load_file_term(item: str) -> Term:
     path_s, _, cls_name = item.rpartition(':')
     path = Path(path_s)
     if not path.is_file():
-        raise ValueError(f'term spec {item!r}: no file {path_s}')
+        raise IdentificationError(f'term spec {item!r}: no file {path_s}')
     spec = importlib.util.spec_from_file_location(f'amphib_user_term_{path.stem}', path)
     if spec is None or spec.loader is None:
-        raise ValueError(f'term spec {item!r}: cannot import {path_s}')
+        raise IdentificationError(f'term spec {item!r}: cannot import {path_s}')
     module = importlib.util.module_from_spec(spec)
     try:
         spec.loader.exec_module(module)
     except (ImportError, SyntaxError, NameError) as err:
-        raise ValueError(f'term spec {item!r}: {type(err).__name__}: {err}') from err
+        raise IdentificationError(f'term spec {item!r}: {type(err).__name__}: {err}') from err
     obj = getattr(module, cls_name, None)
     return _instantiate(obj, item)
 
@@ -796,8 +804,8 @@ def _instantiate(obj: Any, item: str, arg: str | None = None) -> Term:
             return Coupling(channel=arg)
         if obj is RollOffset:
             return RollOffset(kind=arg)
-        raise ValueError(f'term spec {item!r}: term takes no [argument]')
-    raise ValueError(f'term spec {item!r}: not a Term subclass or instance')
+        raise IdentificationError(f'term spec {item!r}: term takes no [argument]')
+    raise IdentificationError(f'term spec {item!r}: not a Term subclass or instance')
 
 
 def _entry_point_term(name: str) -> Term | None:
@@ -806,7 +814,7 @@ def _entry_point_term(name: str) -> Term | None:
             try:
                 obj = ep.load()
             except (ImportError, AttributeError) as err:
-                raise ValueError(f'term {name!r}: entry point {ep.value} failed: '
+                raise IdentificationError(f'term {name!r}: entry point {ep.value} failed: '
                                  f'{err}') from err
             return _instantiate(obj, name)
     return None
@@ -846,7 +854,8 @@ def terms_from_spec(spec: str | TermLibrary | Iterable[Term]) -> TermLibrary:
         return TermLibrary(tuple(spec))
     items = [s.strip() for s in spec.split(',') if s.strip()]
     if not items:
-        raise ValueError('term spec is empty (use linear, paper or a comma list of terms)')
+        raise IdentificationError('term spec is empty (use linear, paper or a comma list of '
+                                  'terms)')
     terms: list[Term] = []
     seen: set[str] = set()
 
@@ -872,7 +881,8 @@ def terms_from_spec(spec: str | TermLibrary | Iterable[Term]) -> TermLibrary:
             continue
         ep = _entry_point_term(name)
         if ep is None:
-            raise ValueError(f'unknown term {item!r} (known: {", ".join(available_terms())})')
+            raise IdentificationError(f'unknown term {item!r} (known: '
+                                      f'{", ".join(available_terms())})')
         add(ep)
     names = [t.name for t in terms]
     for req in ('linear_restoring', 'linear_damping'):

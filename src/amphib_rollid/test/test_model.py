@@ -199,6 +199,12 @@ def test_bad_input_raises_value_error() -> None:
         RollDecayModel('linear,coupling[pitch]').fit(T30[:100], np.sin(T30[:100]))
     with pytest.raises(ValueError, match='not fitted'):
         RollDecayModel('linear').equation()
+    # data/spec errors are also RollIdError: the CLI prints them as one line
+    from amphib_rollid.errors import RollIdError
+    with pytest.raises(RollIdError, match='auxiliary'):
+        RollDecayModel('linear,coupling[pitch]').fit(T30[:100], np.sin(T30[:100]))
+    with pytest.raises(RollIdError, match='unknown term'):
+        terms_from_spec('paper,no_such_term')
 
 
 def _kvlcc2_window() -> tuple[np.ndarray, np.ndarray]:
