@@ -647,8 +647,9 @@ class RollDecayModel:
 
         Equivalent linearisation (describing function) of the damping and restoring
         terms over one harmonic cycle: ``zeta = c_eq / (2 sqrt(k_eq))``; for eq. (9)
-        ``zeta = (N/Ix) / sqrt(k/Ix)``; quadratic damping adds ``(8/3pi) d omega A``/2...
-        (computed numerically, any memoryless term). Memory/external terms are left out.
+        ``zeta = (N/Ix) / sqrt(k/Ix)``, and quadratic damping adds ``(8/(3 pi)) d/Ix omega A``
+        to ``c_eq`` (computed numerically for any memoryless term). Memory and external
+        terms are left out.
         """
         self._check_fitted()
         if not amplitude_rad > 0:
