@@ -183,7 +183,10 @@ class DecayDetector:
                 self._ext = x
             return None
         # In a decay: follow the half cycles.
-        band = max(0.05 * abs(self._amps[0]), math.radians(0.02))
+        limit = max(math.radians(self.params.end_amplitude_deg),
+                    self.params.end_fraction * self._amps[0])
+        # Hysteresis well inside the end limit, so that the last half cycles still count.
+        band = min(0.5 * limit, max(0.01 * self._amps[0], math.radians(0.02)))
         if self._sign * x > self._sign * self._ext:
             self._ext = x
         if self._sign * x < -band:              # next half cycle begins
@@ -195,8 +198,6 @@ class DecayDetector:
             self._ext = x
             if amp > 1.1 * prev and len(self._amps) > 2:
                 return self._close(end_index=self._i_cross[-2], why='re-excited')
-            limit = max(math.radians(self.params.end_amplitude_deg),
-                        self.params.end_fraction * self._amps[0])
             if amp < limit:
                 return self._close(end_index=len(self._t) - 1, why='faded')
         if t_s - self._t_cross > self.params.max_decay_s:

@@ -312,6 +312,7 @@ def plot_schemes(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
         ax.set_xticks(x, names)
         ax.set_title(f'{head} ({unit})', fontsize=10)
         ax.axhline(0.0, color='0.4', lw=0.6)
+        ax.margins(y=0.15)
         ax.grid(alpha=0.3, axis='y')
     fig.suptitle('Identification results per scheme (cf. Fig. 9)')
     fig.savefig(p)

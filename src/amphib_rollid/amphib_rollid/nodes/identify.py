@@ -167,6 +167,7 @@ class IdentifyNode(Node):
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='rollid-fit')
         self._pending: list[Future[None]] = []
         self._last_msg_wall = time.monotonic()
+        self.received = 0                  # roll samples taken (diagnostics, tests)
         self._pub = self.create_publisher(RollIdResult, 'rollid/result', 10)
         qos = QoSProfile(depth=p.qos_depth, reliability=ReliabilityPolicy.RELIABLE)
         if p.msg_type == 'imu':
@@ -223,6 +224,7 @@ class IdentifyNode(Node):
 
     def _feed(self, t_s: float, roll: float, aux: dict[str, float]) -> None:
         self._last_msg_wall = time.monotonic()
+        self.received += 1
         with self._lock:
             trial = self._detector.feed(t_s, roll, aux)
         if trial is not None:
