@@ -10,7 +10,6 @@ from collections.abc import Iterator
 import math
 import time
 
-from amphib_msgs.msg import RollIdResult
 import numpy as np
 import pytest
 import rclpy
@@ -19,6 +18,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
 
+from amphib_msgs.msg import RollIdResult
 from amphib_rollid.nodes.identify import IdentifyNode
 
 N_TRUE, K_TRUE = 0.25, 9.0          # eq. (9): phi'' = -2 N phi' - k phi
