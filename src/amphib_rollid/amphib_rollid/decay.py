@@ -232,7 +232,7 @@ def find_release(t_s: NDArray[np.float64], phi: NDArray[np.float64],
     peak = float(seg[0])
     level = float(np.median(seg[seg >= peak - max(6.0 * sig_s, 1e-3 * peak)]))
     cand = np.flatnonzero(seg >= level - max(4.0 * sig_s, 1e-3 * peak))
-    c = p + int(cand[-1])
+    c_end = p + int(cand[-1])
     # Refine on the raw samples: at the let-go the roll leaves the level as a parabola,
     # level - phi = A max(t - t_r, 0)^2. Least squares over t_r (grid, A linear) on the
     # samples from the largest one until the drop reaches 15 % of the heel; no selection
@@ -241,11 +241,11 @@ def find_release(t_s: NDArray[np.float64], phi: NDArray[np.float64],
     drop = level - raw
     big = np.flatnonzero(drop >= 0.15 * peak)
     hi_i = int(big[0]) if big.size else drop.size
-    if hi_i >= 4 and c - p + 1 < hi_i:
+    if hi_i >= 4 and c_end - p + 1 < hi_i:
         tt = t_s[p:p + hi_i]
         dd = drop[:hi_i]
-        grid = np.linspace(tt[0], tt[min(hi_i - 1, c - p + 2 * w)], 64)
-        best = (np.inf, float(t_s[c]))
+        grid = np.linspace(tt[0], tt[min(hi_i - 1, c_end - p + 2 * w)], 64)
+        best = (np.inf, float(t_s[c_end]))
         for t_r in grid:
             u = np.maximum(tt - t_r, 0.0) ** 2
             uu = float(u @ u)
@@ -257,4 +257,4 @@ def find_release(t_s: NDArray[np.float64], phi: NDArray[np.float64],
                 best = (sse, float(t_r))
         r = int(np.argmin(np.abs(t_s[p:p + hi_i] - best[1]))) + p
         return r, rest
-    return c, rest
+    return c_end, rest

@@ -350,7 +350,7 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
              f"<p>missing effect: <code>{html.escape(str(verdict.get('missing_effect')))}"
              f"</code>; unexplained structure: {bool(verdict.get('unexplained'))}</p>"]
     cands = d.get('candidates', []) or []
-    rows = [[html.escape(str(c.get('effect'))), _fmt(c.get('delta_bic'), '.1f'),
+    rows = [[html.escape(str(c.get('spec') or c.get('effect'))), _fmt(c.get('delta_bic'), '.1f'),
              _fmt(None if c.get('nrmse') is None else 100 * c['nrmse'], '.3f'),
              _fmt(None if c.get('error_fall') is None else 100 * c['error_fall'], '.1f'),
              'yes' if c.get('significant') else 'no'] for c in cands]
@@ -363,19 +363,40 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
         y = np.arange(len(cands))[::-1]
         ax.barh(y, [float(c.get('delta_bic') or 0.0) for c in cands],
                 color=['tab:green' if c.get('significant') else '0.6' for c in cands])
-        ax.set_yticks(y, [str(c.get('effect')) for c in cands])
-        ax.set_xlabel('delta BIC when added (negative = better)')
+        ax.set_yticks(y, [str(c.get('spec') or c.get('effect')) for c in cands])
+        ax.set_xlabel('delta BIC when added (negative = better; green = significant)')
         ax.grid(alpha=0.3, axis='x')
         parts.append(_img(_save(fig, out, 'candidates.png'), 'Delta BIC per candidate'))
-    base_model = getattr(diagnosis, 'baseline_model', None) or getattr(diagnosis, 'model', None)
+    base_model = getattr(diagnosis, 'baseline', None)
     if base_model is not None and hasattr(base_model, 'predict'):
         pred = np.asarray(base_model.predict(trial), dtype=np.float64)
+        best = getattr(diagnosis, 'best', None) or (diagnosis.candidates[0]
+                                                    if getattr(diagnosis, 'candidates', None)
+                                                    else None)
+        best_pred = None
+        label = 'baseline'
+        if best is not None and hasattr(best.model, 'predict'):
+            best_pred = np.asarray(best.model.predict(trial), dtype=np.float64)
+            label = f'baseline + {best.spec}'
         fig = _fig()
-        plot_fit(fig.add_subplot(), trial, pred, None, 'baseline')
-        parts.append(_img(_save(fig, out, 'fit.png'), 'Measured vs baseline'))
+        ax = fig.add_subplot()
+        plot_fit(ax, trial, best_pred if best_pred is not None else pred,
+                 None, label)
+        if best_pred is not None:
+            ax.plot(trial.t_s, np.degrees(pred), label='baseline', **_LIN)
+            ax.legend(loc='upper right', fontsize=9)
+        parts.append(_img(_save(fig, out, 'fit.png'), 'Measured vs baseline and best candidate'))
         fig = _fig(11.0, 3.2)
-        plot_residual(fig.add_subplot(), trial, pred, None, 'baseline')
-        parts.append(_img(_save(fig, out, 'residual.png'), 'Residual of the baseline'))
+        ax = fig.add_subplot()
+        ax.plot(trial.t_s, np.degrees(trial.phi - pred), label='baseline', **_LIN)
+        if best_pred is not None:
+            ax.plot(trial.t_s, np.degrees(trial.phi - best_pred), label=label, **_MODEL)
+        ax.axhline(0.0, color='0.5', lw=0.6)
+        ax.set_xlabel('time since release (s)')
+        ax.set_ylabel('measured - model (deg)')
+        ax.grid(alpha=0.3)
+        ax.legend(loc='upper right', fontsize=9)
+        parts.append(_img(_save(fig, out, 'residual.png'), 'Residuals'))
     failures = d.get('failures', {}) or {}
     if isinstance(failures, Mapping) and failures:
         parts.append('<h2>Where the baseline fails</h2>')

@@ -319,3 +319,19 @@ def test_tank_test_end_to_end(scheme: str, side: str, heel: float, fmt: str,
         assert res['trial']['t_release_s'] - 1_767_225_600.0 == pytest.approx(
             truth['t_release_s'], abs=0.021)
     assert res['trial']['amplitude_deg'] == pytest.approx(heel, abs=0.1)
+
+
+def test_diagnose_verb_dispatches_and_writes_json(decay_csv: Path, tmp_path: Path) -> None:
+    """The truth has quadratic damping the linear baseline lacks: it must rank first."""
+    pytest.importorskip('amphib_rollid.diagnose')
+    out = tmp_path / 'diag.json'
+    proc = rollid('diagnose', decay_csv, '--json', out, '--report', tmp_path / 'rep')
+    assert proc.returncode == 0, proc.stderr
+    d = json.loads(out.read_text())
+    assert set(d) >= {'baseline', 'failures', 'candidates', 'verdict'}
+    assert d['candidates'][0]['effect'] == 'quadratic_damping'
+    assert d['verdict']['missing_effect'] == 'quadratic_damping'
+    assert 'verdict' in proc.stdout and 'quadratic_damping' in proc.stdout
+    assert (tmp_path / 'rep' / 'candidates.png').exists()
+    assert_one_line_error(rollid('diagnose', decay_csv, '--model', 'bogus'), verb='diagnose',
+                          match='bogus')

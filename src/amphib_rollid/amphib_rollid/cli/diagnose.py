@@ -26,16 +26,19 @@ def diagnosis_lines(d: dict[str, Any]) -> list[str]:
     metrics = base.get('metrics', {}) or {}
     nr = metrics.get('nrmse')
     nr_pct = None if nr is None else 100 * nr
-    out = [f"baseline  {','.join(base.get('terms', []) or [])}  NRMSE {_num(nr_pct, '.3f')} %"
-           f"  BIC {_num(metrics.get('bic'), '.1f')}"]
+    terms = base.get('terms', '')
+    terms = ','.join(terms) if isinstance(terms, list) else str(terms)
+    bic = metrics.get('bic', metrics.get('bic_eff'))
+    out = [f"baseline  {terms}  NRMSE {_num(nr_pct, '.3f')} %  BIC {_num(bic, '.1f')}"]
     cands = d.get('candidates', []) or []
     if cands:
-        out.append(f"{'rank':<5}{'effect':<24}{'dBIC':>10}{'NRMSE %':>10}{'error fall':>12}"
+        out.append(f"{'rank':<5}{'effect':<28}{'dBIC':>10}{'NRMSE %':>10}{'error fall':>12}"
                    f"{'significant':>13}")
         for i, c in enumerate(cands, start=1):
             nrc = c.get('nrmse')
             fall = c.get('error_fall')
-            out.append(f"{i:<5}{str(c.get('effect', '')):<24}{_num(c.get('delta_bic'), '.1f'):>10}"
+            name = str(c.get('spec') or c.get('effect', ''))
+            out.append(f"{i:<5}{name:<28}{_num(c.get('delta_bic'), '.1f'):>10}"
                        f"{_num(None if nrc is None else 100 * nrc, '.3f'):>10}"
                        f"{_num(None if fall is None else 100 * fall, '.1f') + ' %':>12}"
                        f"{'yes' if c.get('significant') else 'no':>13}")
