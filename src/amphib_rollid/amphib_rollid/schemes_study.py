@@ -75,12 +75,12 @@ def _cell(v: Any) -> str:
 
 def table_lines(rows: Sequence[dict[str, Any]]) -> list[str]:
     """The study as a fixed-width text table (one line per scheme)."""
-    head = f"{'scheme':<8}" + ''.join(f'{h:>12}' for _, h, _ in COLUMNS) + f"{'NRMSE %':>10}"
-    units = f"{'':<8}" + ''.join(f'{"[" + u + "]":>12}' for _, _, u in COLUMNS) + f"{'':>10}"
+    head = f"{'scheme':<8}" + ''.join(f'{h:>14}' for _, h, _ in COLUMNS) + f"{'NRMSE %':>10}"
+    units = f"{'':<8}" + ''.join(f'{"[" + u + "]":>14}' for _, _, u in COLUMNS) + f"{'':>10}"
     out = [head, units]
     for r in rows:
         nr = r.get('nrmse')
-        out.append(f"{str(r['scheme']):<8}" + ''.join(f'{_cell(r.get(k)):>12}'
+        out.append(f"{str(r['scheme']):<8}" + ''.join(f'{_cell(r.get(k)):>14}'
                                                     for k, _, _ in COLUMNS)
                    + f"{_cell(None if nr is None else 100 * nr):>10}")
     return out
