@@ -438,6 +438,19 @@ def write_ladder_report(out_dir: str | Path, trial: Trial, d: Mapping[str, Any],
         ax2.plot(x, bic, 's--', color='tab:blue')
         ax2.set_ylabel('BIC', color='tab:blue')
         parts.append(_img(_save(fig, out, 'ladder.png'), 'Error ladder'))
+    rungs = list(getattr(ladder, 'steps', []) or [])
+    if len(rungs) >= 1 and all(hasattr(getattr(r, 'model', None), 'predict') for r in rungs):
+        first = np.asarray(rungs[0].model.predict(trial), dtype=np.float64)
+        last = np.asarray(rungs[-1].model.predict(trial), dtype=np.float64)
+        fig = _fig()
+        ax = fig.add_subplot()
+        plot_fit(ax, trial, last, first if len(rungs) > 1 else None,
+                 f'last step ({labels[-1] if labels else "start"})')
+        parts.append(_img(_save(fig, out, 'fit.png'), 'Measured vs first and last step'))
+        fig = _fig(11.0, 3.2)
+        plot_residual(fig.add_subplot(), trial, last, first if len(rungs) > 1 else None,
+                      'last step')
+        parts.append(_img(_save(fig, out, 'residual.png'), 'Residuals'))
     if d.get('summary'):
         parts.insert(0, f"<p>{html.escape(str(d['summary']))}</p>")
     return _page(out, f'rollid ladder: {trial.name}', parts)
