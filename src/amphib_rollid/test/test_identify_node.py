@@ -10,6 +10,7 @@ from collections.abc import Iterator
 import math
 import time
 
+from geometry_msgs.msg import Vector3Stamped
 import numpy as np
 import pytest
 import rclpy
@@ -19,6 +20,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
 
 from amphib_msgs.msg import RollIdResult
+from amphib_rollid.live import DecayDetector, DetectorParams
 from amphib_rollid.nodes.identify import IdentifyNode
 
 N_TRUE, K_TRUE = 0.25, 9.0          # eq. (9): phi'' = -2 N phi' - k phi
@@ -57,11 +59,11 @@ def _node(**overrides: object) -> IdentifyNode:
     return IdentifyNode(parameter_overrides=params)
 
 
-def test_identify_publishes_the_decay_parameters(ros: None) -> None:
-    node = _node()
+def _run(node: IdentifyNode, msg_type: str) -> list[RollIdResult]:
     feeder = rclpy.create_node('feeder')
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    pub = feeder.create_publisher(Imu, 'imu/data', qos)
+    topic = 'imu/data' if msg_type == 'imu' else 'filter/euler'
+    pub = feeder.create_publisher(Imu if msg_type == 'imu' else Vector3Stamped, topic, qos)
     results: list[RollIdResult] = []
     feeder.create_subscription(RollIdResult, 'rollid/result', results.append, 10)
     ex = SingleThreadedExecutor()
@@ -75,29 +77,44 @@ def test_identify_publishes_the_decay_parameters(ros: None) -> None:
             ex.spin_once(timeout_sec=0.05)
         t, phi = truth_record()
         for i, (ti, p) in enumerate(zip(t, phi)):
-            msg = Imu()
+            msg: Imu | Vector3Stamped
+            if msg_type == 'imu':
+                msg = Imu()
+                msg.orientation.x = math.sin(p / 2.0)
+                msg.orientation.w = math.cos(p / 2.0)
+                msg.linear_acceleration.z = 9.80665
+            else:
+                msg = Vector3Stamped()
+                msg.vector.x = math.degrees(p)
             msg.header.frame_id = 'imu_link'
             msg.header.stamp.sec = int(ti)
             msg.header.stamp.nanosec = int(round((ti - int(ti)) * 1e9))
-            msg.orientation.x = math.sin(p / 2.0)
-            msg.orientation.w = math.cos(p / 2.0)
-            msg.linear_acceleration.z = 9.80665
             pub.publish(msg)
             # Let the node take it (reliable, depth 1000: nothing may be dropped).
             while node.received <= i - 500:
                 ex.spin_once(timeout_sec=0.01)
             ex.spin_once(timeout_sec=0.0)
         deadline = time.monotonic() + 60.0
-        while not results:
+        while not results or node.received < t.size:
             assert time.monotonic() < deadline, 'no RollIdResult within 60 s'
             ex.spin_once(timeout_sec=0.1)
     finally:
         ex.shutdown()
-        node.destroy_node()
         feeder.destroy_node()
+    assert node.received == t.size
+    return results
+
+
+@pytest.mark.parametrize('msg_type', ['imu', 'euler'])
+def test_identify_publishes_the_decay_parameters(ros: None, msg_type: str) -> None:
+    topic = 'imu/data' if msg_type == 'imu' else 'filter/euler'
+    node = _node(msg_type=msg_type, topic=topic)
+    try:
+        results = _run(node, msg_type)
+    finally:
+        node.destroy_node()
     res = results[0]
     assert len(results) == 1
-    assert node.received == t.size
     params = {p.name: p for p in res.params}
     assert params['N/Ix'].value == pytest.approx(N_TRUE, rel=0.03)
     assert params['k/Ix'].value == pytest.approx(K_TRUE, rel=0.02)
@@ -106,8 +123,28 @@ def test_identify_publishes_the_decay_parameters(ros: None) -> None:
     assert res.t_release == pytest.approx(T_RELEASE, abs=0.03)
     assert res.natural_period == pytest.approx(2 * math.pi / math.sqrt(K_TRUE), rel=0.01)
     assert res.rmse_deg < 1.2 * 0.01 * 1.5
-    assert res.terms and res.equation and res.source.startswith('imu/data')
+    assert res.terms and res.equation and res.source.startswith(topic)
     assert abs(res.offset) < math.radians(0.01)
+
+
+def test_detector_two_decays_and_a_disturbance() -> None:
+    """Pure detector: a knock is ignored, two releases give two trials, re-excitation ends one."""
+    t, phi = truth_record()
+    dt = 0.01
+    knock_t = 1000.0 - 3.0 + np.arange(0.0, 3.0, dt)
+    knock = np.where(np.abs(knock_t - 998.5) < 0.05, math.radians(3.0), 0.0)
+    second = t + (t[-1] - t[0]) + dt - 4.0           # starts while the first still decays
+    tt = np.concatenate([knock_t, t, second[(second > t[-1])]])
+    pp = np.concatenate([knock, phi, phi[second > t[-1]]])
+    det = DecayDetector(DetectorParams(min_decay_s=2.0))
+    trials = [tr for tr in (det.feed(float(a), float(b)) for a, b in zip(tt, pp)) if tr]
+    last = det.flush()
+    if last is not None:
+        trials.append(last)
+    assert len(trials) == 2, (det.rejected, [tr.meta for tr in trials])
+    assert trials[0].t_release_s == pytest.approx(T_RELEASE, abs=0.03)
+    assert trials[1].t_release_s == pytest.approx(T_RELEASE + 18.0 - 0.0, abs=0.05)
+    assert any('min_decay_s' in r or 'no decay' in r for r in det.rejected)
 
 
 def test_parameters_validated_atomically(ros: None) -> None:
