@@ -92,6 +92,8 @@ _ANGLE_UNITS = {'rad': 1.0, 'radian': 1.0, 'radians': 1.0, 'deg': math.pi / 180.
                 'degree': math.pi / 180.0, 'degrees': math.pi / 180.0, '°': math.pi / 180.0}
 _TIME_UNITS = {'s': 1.0, 'sec': 1.0, 'second': 1.0, 'seconds': 1.0, 'ms': 1e-3, 'us': 1e-6,
                'ns': 1e-9, 'min': 60.0}
+_OTHER_UNITS = frozenset({'m', 'mm', 'm/s', 'm/s^2', 'm/s2', 'rad/s', 'deg/s', 'rad/s^2', '1',
+                          '-', 'n', 'nm', 'kg', 'hz'})
 _TIME_NAMES = ('time', 't', 't_s', 'time_s', 'timestamp', 'times', 'sec', 'seconds')
 _ROLL_NAMES = ('phi', 'roll', 'phi_rad', 'phi_deg', 'roll_rad', 'roll_deg', 'heel',
                'heel_deg', 'heel_rad', 'roll_angle')
@@ -450,7 +452,15 @@ def _read_units_file(path: Path) -> dict[str, str]:
         raise RollIdError(f'{path}: cannot read units file ({err.strerror})') from err
     rows = [r for r in csv.reader(io.StringIO(text)) if any(c.strip() for c in r)]
     out: dict[str, str] = {}
-    if rows and all(len(r) >= 2 for r in rows) and max(len(r) for r in rows) == 2:
+
+    def known(cell: str) -> bool:
+        c = cell.strip().lower()
+        return c in _ANGLE_UNITS or c in _TIME_UNITS or c in _OTHER_UNITS
+
+    header_row = (len(rows) == 2 and all(known(c) for c in rows[1] if c.strip())
+                  and not all(known(c) for c in rows[0] if c.strip()))
+    if (not header_row and rows and all(len(r) >= 2 for r in rows)
+            and max(len(r) for r in rows) == 2):
         for r in rows:
             k, v = r[0].strip(), r[1].strip()
             if k and v:

@@ -366,3 +366,49 @@ def test_bad_truncated_mcap_and_unknown_format(tmp_path: Path) -> None:
     (tmp_path / 'prose.txt').write_text('hello world\nthis is not data\n')
     with pytest.raises(RollIdError, match='unknown format'):
         load_raw(tmp_path / 'prose.txt')
+
+
+def test_mt_export_quaternion_packetcounter_and_update_rate(tmp_path: Path) -> None:
+    """Older exports: no SampleTimeFine, PacketCounter wraps at 65536, Update Rate line."""
+    t, phi = truth_decay(rate_hz=50.0)
+    q = quat_from_rpy(phi, np.full(phi.size, 0.01), yaw=1.0)
+    lines = ['// MT Manager ASCII export', '// Update Rate: 50.0Hz', '// Coordinate system: ENU',
+             'PacketCounter;Quat_q0;Quat_q1;Quat_q2;Quat_q3']
+    for i in range(t.size):
+        pc = (65536 - 100 + i) % 65536
+        x, y, z, w = q[i]
+        lines.append(f'{pc};{w:.9f};{x:.9f};{y:.9f};{z:.9f}')
+    f = tmp_path / 'old.txt'
+    f.write_text('\n'.join(lines) + '\n')
+    tr = load_trial(f)
+    assert tr.meta['time'] == 'PacketCounter/50Hz' and tr.meta['topic'] == 'Quat_q0..q3'
+    assert tr.dt_s == pytest.approx(0.02)
+    i0 = int(round(tr.t_release_s * 50.0)) - (65536 - 100)
+    np.testing.assert_allclose(tr.phi + tr.offset_rad, phi[i0:], atol=1e-7)
+    assert tr.aux['pitch'][0] == pytest.approx(0.01, abs=1e-7)
+    # Without a time base the loader refuses.
+    f.write_text('\n'.join([ln for ln in lines if 'Update Rate' not in ln]) + '\n')
+    with pytest.raises(RollIdError, match='sample times are unknown'):
+        load_trial(f)
+
+
+def test_csv_semicolon_and_header_row_units_file(tmp_path: Path) -> None:
+    t, phi = truth_decay()
+    f = tmp_path / 'run_7.csv'
+    f.write_text('t;heel\n' + ''.join(f'{a * 1000.0!r};{b!r}\n'
+                                      for a, b in zip(map(float, t), map(float, phi))))
+    (tmp_path / 'run_units.csv').write_text('t,heel\nms,rad\n')
+    tr = load_trial(f)
+    assert tr.t_release_s == pytest.approx(2.0, abs=0.011)          # ms -> s
+    assert tr.meta['units_file'].endswith('run_units.csv')
+    assert tr.phi[0] == pytest.approx(math.radians(5.0), abs=1e-3)
+
+
+def test_rosbag2_folder_without_mcap_is_refused(tmp_path: Path) -> None:
+    d = tmp_path / 'sqlite_bag'
+    d.mkdir()
+    (d / 'metadata.yaml').write_text('rosbag2_bagfile_information:\n'
+                                     '  storage_identifier: sqlite3\n')
+    (d / 'sqlite_bag_0.db3').write_bytes(b'SQLite format 3\x00')
+    with pytest.raises(RollIdError, match='storage sqlite3'):
+        load_trial(d)
