@@ -110,10 +110,10 @@ def test_fit_json_to_stdout_and_paper_model(decay_csv: Path) -> None:
 
 
 def test_fit_same_seed_same_result(decay_csv: Path) -> None:
-    a = rollid('fit', decay_csv, '--model', 'linear', '--optimizer', 'ga', '--seed', '3',
-               '--json', '-')
-    b = rollid('fit', decay_csv, '--model', 'linear', '--optimizer', 'ga', '--seed', '3',
-               '--json', '-')
+    args = ('fit', decay_csv, '--model', 'linear', '--optimizer', 'ga', '--seed', '3',
+            '--duration', '6', '--json', '-')
+    a = rollid(*args)
+    b = rollid(*args)
     assert a.returncode == 0 and b.returncode == 0
     assert json.loads(a.stdout)['params'] == json.loads(b.stdout)['params']
 
