@@ -432,6 +432,13 @@ def write_ladder_report(out_dir: str | Path, trial: Trial, d: Mapping[str, Any],
         ax.plot(x, nr, 'o-', color='tab:red')
         ax.set_xticks(x, labels, rotation=20, ha='right')
         ax.set_ylabel('NRMSE (%)', color='tab:red')
+        noise = d.get('noise_sigma_deg')
+        span = float(np.ptp(trial.phi))
+        if isinstance(noise, int | float) and span > 0.0:
+            floor = 100.0 * math.radians(noise) / span
+            ax.axhline(floor, color='tab:red', ls=':', lw=1.0)
+            ax.text(x[-1], floor, ' noise floor', color='tab:red', va='bottom', ha='right',
+                    fontsize=8)
         ax.set_ylim(bottom=0.0)
         ax.grid(alpha=0.3)
         ax2 = ax.twinx()

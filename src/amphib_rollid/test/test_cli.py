@@ -335,3 +335,19 @@ def test_diagnose_verb_dispatches_and_writes_json(decay_csv: Path, tmp_path: Pat
     assert (tmp_path / 'rep' / 'candidates.png').exists()
     assert_one_line_error(rollid('diagnose', decay_csv, '--model', 'bogus'), verb='diagnose',
                           match='bogus')
+
+
+def test_ladder_verb_dispatches_and_writes_json(decay_csv: Path, tmp_path: Path) -> None:
+    """Automatic ladder on the quadratic-damping truth: the first step adds it."""
+    pytest.importorskip('amphib_rollid.ladder')
+    out = tmp_path / 'ladder.json'
+    proc = rollid('ladder', decay_csv, '--json', out, '--report', tmp_path / 'rep')
+    assert proc.returncode == 0, proc.stderr
+    d = json.loads(out.read_text())
+    steps = d['steps']
+    assert steps[0]['added'] is None and steps[1]['added'] == 'quadratic_damping'
+    assert steps[-1]['nrmse'] < 0.5 * steps[0]['nrmse']
+    assert 'quadratic_damping' in proc.stdout
+    assert (tmp_path / 'rep' / 'ladder.png').exists()
+    assert_one_line_error(rollid('ladder', decay_csv, '--add', 'nonsense'), verb='ladder',
+                          match='nonsense')
