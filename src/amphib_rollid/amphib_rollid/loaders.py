@@ -787,7 +787,7 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
                           f'{np.degrees(np.max(later)):.2f} deg)')
     meta = dict(raw.meta)
     meta.update({'release': how, 'offset_method': method, 'noise_sigma_rad': f'{sigma:.3g}',
-                 'record': f'{t[0]:.3f}..{t[-1]:.3f} s'})
+                 'record': f'{t[0]:.3f}..{t[-1]:.3f} s', 'record_start_s': repr(float(t[0]))})
     _log.info('%s: release at %.3f s (%s), offset %.4f deg (%s)', src, t[r], how,
               np.degrees(offset), method)
     return Trial(name=raw.name, t_s=tw - tw[0], phi=x,

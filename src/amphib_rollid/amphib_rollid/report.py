@@ -251,7 +251,7 @@ def write_fit_report(out_dir: str | Path, trial: Trial, model: Any, *,
     label = f"model ({res['model']})"
     parts = [f"<p><b>{html.escape(trial.name)}</b> — {html.escape(res['trial']['source'])} "
              f"({html.escape(res['trial']['format'])}, {html.escape(res['trial']['topic'])}); "
-             f"release at {res['trial']['t_release_s']:.3f} s "
+             f"release {res['trial']['t_release_in_record_s']:.3f} s into the record "
              f"({html.escape(res['trial']['release'])}), offset "
              f"{res['trial']['offset_deg']:+.4f} deg removed "
              f"({html.escape(res['trial']['offset_method'])}); fitted "

@@ -174,7 +174,10 @@ def result_dict(model: Any, trial: Trial, *, spec: str = '',
             'name': trial.name, 'source': trial.meta.get('source', ''),
             'format': trial.meta.get('format', ''), 'topic': trial.meta.get('topic', ''),
             'frame': trial.meta.get('frame', ''), 'scheme': trial.meta.get('scheme', ''),
-            't_release_s': trial.t_release_s, 'release': trial.meta.get('release', ''),
+            't_release_s': trial.t_release_s,
+            't_release_in_record_s': trial.t_release_s - float(
+                trial.meta.get('record_start_s', 0.0) or 0.0),
+            'release': trial.meta.get('release', ''),
             'offset_rad': trial.offset_rad, 'offset_deg': math.degrees(trial.offset_rad),
             'offset_method': trial.meta.get('offset_method', ''),
             'window_s': [float(trial.t_s[0]), float(trial.t_s[-1])],
@@ -213,8 +216,11 @@ def summary_lines(res: Mapping[str, Any]) -> list[str]:
     m = res['metrics']
     lines = [
         f"trial     {tr['name']}  ({tr['format']}, {tr['topic']})",
-        f"release   t = {tr['t_release_s']:.3f} s ({tr['release']}), offset "
-        f"{tr['offset_deg']:+.4f} deg removed ({tr['offset_method']})",
+        f"release   {tr['t_release_in_record_s']:.3f} s into the record"
+        + (f" (source time {tr['t_release_s']:.3f} s)"
+           if abs(tr['t_release_s'] - tr['t_release_in_record_s']) > 1e-9 else '')
+        + f" ({tr['release']})",
+        f"offset    {tr['offset_deg']:+.4f} deg removed ({tr['offset_method']}), heel at rest",
         f"window    {tr['window_s'][0]:.2f} .. {tr['window_s'][1]:.2f} s after release, "
         f"{tr['n']} samples, initial amplitude {tr['amplitude_deg']:.3f} deg",
         f"model     {res['model']}  (optimizer {res['optimizer']})",

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+import os
 import sys
 
 from amphib_rollid.cli.diagnose import DiagnoseVerb
@@ -58,6 +59,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         rc = verb.main(args=args)
+    except BrokenPipeError:
+        # stdout closed early (``rollid fit x | head``): nothing left to say to anyone.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except RollIdError as err:
         rc = f'rollid {verb.NAME}: {err}'
     except OSError as err:
