@@ -313,7 +313,7 @@ def test_tank_test_end_to_end(scheme: str, side: str, heel: float, fmt: str,
     res = json.loads(out.read_text())
     assert res['params']['k/Ix'] == pytest.approx(k_true, rel=0.02)
     assert res['params']['N/Ix'] == pytest.approx(n_true, rel=0.02)
-    assert res['metrics']['rmse_deg'] < 1.2 * 0.02 * 1.5     # noise 0.02 deg (+ quantising)
+    assert res['metrics']['rmse_deg'] < 1.2 * 0.02           # issue 5: within 1.2x the noise
     if fmt == 'mcap':
         assert res['trial']['scheme'] == scheme
         assert res['trial']['t_release_s'] - 1_767_225_600.0 == pytest.approx(

@@ -122,7 +122,7 @@ def test_identify_publishes_the_decay_parameters(ros: None, msg_type: str) -> No
     assert params['k/Ix'].term == 'linear_restoring' and params['k/Ix'].unit == '1/s^2'
     assert res.t_release == pytest.approx(T_RELEASE, abs=0.03)
     assert res.natural_period == pytest.approx(2 * math.pi / math.sqrt(K_TRUE), rel=0.01)
-    assert res.rmse_deg < 1.2 * 0.01 * 1.5
+    assert res.rmse_deg < 1.2 * 0.01
     assert res.terms and res.equation and res.source.startswith(topic)
     assert abs(res.offset) < math.radians(0.01)
 
