@@ -27,8 +27,8 @@ import numpy as np
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.trial import Trial
 
-__all__ = ['finite_or_none', 'fit_trial', 'initial_amplitude_rad', 'parse_terms',
-           'result_dict', 'segment_dicts', 'summary_lines']
+__all__ = ['finite_or_none', 'fit_trial', 'initial_amplitude_rad', 'parse_segments',
+           'parse_terms', 'result_dict', 'run_segments', 'segment_dicts', 'summary_lines']
 
 #: Metrics every result carries (NaN -> null in JSON when an estimator lacks one).
 METRIC_KEYS = ('nrmse', 'rmse_deg', 'aic', 'bic', 'rer_linear', 'rer_model', 'n', 'k', 'sigma')
@@ -102,6 +102,33 @@ def initial_amplitude_rad(trial: Trial) -> float:
     cross = np.flatnonzero(sign * phi < 0.0)
     end = int(cross[0]) if cross.size else phi.size
     return float(np.max(np.abs(phi[:max(end, 1)])))
+
+
+def parse_segments(value: str) -> str | int | None:
+    """--segments: 'auto', 'none' -> None, or an int K >= 1."""
+    v = value.strip().lower()
+    if v == 'none':
+        return None
+    if v == 'auto':
+        return 'auto'
+    try:
+        k = int(v)
+    except ValueError:
+        raise RollIdError(f'--segments {value}: use auto, none or a number of stages') from None
+    if not 1 <= k <= 10:
+        raise RollIdError(f'--segments {value}: the number of stages must be 1..10')
+    return k
+
+
+def run_segments(trial: Trial, k: str | int, optimizer: str, seed: int) -> list[Any]:
+    """Segmented identification (sec. 4.3): rollid-core's ``identify_segments``.
+
+    Each stage is fitted with the stage library of ``segments`` (eq. 9 as in the paper's
+    Fig. 8, so that eta = (N/Ix) / (N/Ix)_lin compares like with like).
+    """
+    from amphib_rollid.segments import identify_segments
+
+    return list(identify_segments(trial, None, k=k, optimizer=optimizer, seed=seed))
 
 
 def _units(model: Any) -> dict[str, str]:

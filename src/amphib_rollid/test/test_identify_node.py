@@ -108,7 +108,8 @@ def _run(node: IdentifyNode, msg_type: str) -> list[RollIdResult]:
 @pytest.mark.parametrize('msg_type', ['imu', 'euler'])
 def test_identify_publishes_the_decay_parameters(ros: None, msg_type: str) -> None:
     topic = 'imu/data' if msg_type == 'imu' else 'filter/euler'
-    node = _node(msg_type=msg_type, topic=topic)
+    extra = {} if msg_type == 'imu' else {'segments': '2'}
+    node = _node(msg_type=msg_type, topic=topic, **extra)
     try:
         results = _run(node, msg_type)
     finally:
@@ -125,6 +126,14 @@ def test_identify_publishes_the_decay_parameters(ros: None, msg_type: str) -> No
     assert res.rmse_deg < 1.2 * 0.01
     assert res.terms and res.equation and res.source.startswith(topic)
     assert abs(res.offset) < math.radians(0.01)
+    if msg_type == 'euler':       # a constant damping: both stages find the same N/Ix
+        assert len(res.segments) == 2
+        assert res.segments[0].t_end == pytest.approx(res.segments[1].t_start)
+        for seg in res.segments:
+            assert seg.n_over_ix == pytest.approx(N_TRUE, rel=0.15)
+            assert seg.eta == pytest.approx(1.0, rel=0.15)
+    else:
+        assert len(res.segments) == 0
 
 
 def test_detector_two_decays_and_a_disturbance() -> None:

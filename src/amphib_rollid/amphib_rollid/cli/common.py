@@ -8,9 +8,9 @@ from pathlib import Path
 import sys
 from typing import Any
 
-from amphib_rollid.errors import RollIdError
 from amphib_rollid.loaders import load_trial
 from amphib_rollid.summary import finite_or_none
+from amphib_rollid.summary import parse_segments as segments_k
 from amphib_rollid.trial import Trial
 
 __all__ = ['add_fit_arguments', 'add_output_arguments', 'add_trial_arguments', 'load_args',
@@ -69,22 +69,6 @@ def load_args(args: argparse.Namespace, path: str) -> Trial:
     """Load one trial with the loader options of ``args``."""
     return load_trial(path, topic=args.topic, start_s=args.start, end_s=args.end,
                       units=args.units, frame=args.frame, duration_s=args.duration)
-
-
-def segments_k(value: str) -> str | int | None:
-    """--segments: 'auto', 'none' -> None, or an int K >= 1."""
-    v = value.strip().lower()
-    if v == 'none':
-        return None
-    if v == 'auto':
-        return 'auto'
-    try:
-        k = int(v)
-    except ValueError:
-        raise RollIdError(f'--segments {value}: use auto, none or a number of stages') from None
-    if not 1 <= k <= 10:
-        raise RollIdError(f'--segments {value}: the number of stages must be 1..10')
-    return k
 
 
 def write_json(obj: Any, out: str) -> None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any
 
 from amphib_rollid.cli.common import (
     add_fit_arguments,
@@ -14,19 +13,7 @@ from amphib_rollid.cli.common import (
     segments_k,
     write_json,
 )
-from amphib_rollid.summary import fit_trial, parse_terms, result_dict, summary_lines
-from amphib_rollid.trial import Trial
-
-
-def run_segments(trial: Trial, k: str | int, optimizer: str, seed: int) -> list[Any]:
-    """Segmented identification (sec. 4.3): rollid-core's ``identify_segments``.
-
-    Each stage is fitted with the stage library of ``segments`` (eq. 9 as in the paper's
-    Fig. 8, so that eta = (N/Ix) / (N/Ix)_lin compares like with like).
-    """
-    from amphib_rollid.segments import identify_segments
-
-    return list(identify_segments(trial, None, k=k, optimizer=optimizer, seed=seed))
+from amphib_rollid.summary import fit_trial, parse_terms, result_dict, run_segments, summary_lines
 
 
 class FitVerb:

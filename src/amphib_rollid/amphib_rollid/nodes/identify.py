@@ -41,7 +41,7 @@ from amphib_msgs.msg import RollIdResult, RollSegment, RollTerm
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.live import DETECTOR_RANGES, DecayDetector, DetectorParams
 from amphib_rollid.loaders import G_MPS2
-from amphib_rollid.summary import fit_trial, parse_terms, result_dict
+from amphib_rollid.summary import fit_trial, parse_segments, parse_terms, result_dict, run_segments
 from amphib_rollid.trial import Trial
 
 
@@ -66,6 +66,9 @@ class IdentifyParams:
         ``fast`` (default: < 1 s per 30 s trial), ``ga`` or ``auto``.
     seed : int
         GA seed (default 0, 0 .. 2^31-1).
+    segments : str
+        Segmented identification (sec. 4.3) of each decay: ``none`` (default), ``auto`` or
+        a number of stages 1 .. 10.
     idle_timeout_s : float, s
         Wall time without messages after which a decay in progress is closed (default 2,
         0.1 .. 600): the bag or the sensor stopped.
@@ -80,6 +83,7 @@ class IdentifyParams:
     model: str = 'paper'
     optimizer: str = 'fast'
     seed: int = 0
+    segments: str = 'none'
     idle_timeout_s: float = 2.0
     detector: DetectorParams = DetectorParams()
 
@@ -100,6 +104,7 @@ class IdentifyParams:
             raise ValueError(f'idle_timeout_s = {self.idle_timeout_s} s is outside 0.1 .. 600 s')
         try:
             parse_terms(self.model)
+            parse_segments(self.segments)
         except RollIdError as err:
             raise ValueError(str(err)) from err
 
@@ -121,6 +126,7 @@ _DESCRIPTIONS = {
     'frame': 'earth frame of the orientation: ENU, NWU or NED',
     'model': 'terms: linear (eq. 9), paper (eq. 10) or a comma list',
     'optimizer': 'fast, ga or auto', 'seed': 'GA seed',
+    'segments': 'segmented identification: none, auto or a number of stages',
     'idle_timeout_s': 's, close a decay when no message came for this long (wall time)',
     'trigger_deg': 'deg, excursion from rest that arms the detector',
     'end_amplitude_deg': 'deg, decay over below this half-cycle amplitude',
@@ -257,7 +263,9 @@ class IdentifyNode(Node):
         try:
             t0 = time.monotonic()
             model = fit_trial(trial, p.model, optimizer=p.optimizer, seed=p.seed)
-            res = result_dict(model, trial, spec=p.model)
+            k = parse_segments(p.segments)
+            segs = None if k is None else run_segments(trial, k, p.optimizer, p.seed)
+            res = result_dict(model, trial, spec=p.model, segments=segs)
             msg = self._to_msg(res, model)
             self._pub.publish(msg)
             m = res['metrics']
