@@ -1,7 +1,8 @@
-"""``python -m amphib_rollid.cli``."""
+"""``python -m amphib_rollid.cli`` (same as the installed ``rollid``)."""
 
 import sys
 
 from amphib_rollid.cli import main
 
-sys.exit(main())
+if __name__ == '__main__':
+    sys.exit(main())
