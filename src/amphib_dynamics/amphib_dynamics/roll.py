@@ -182,11 +182,11 @@ class RollParams:
     side_drag_coeff: float = field(default=1.2, metadata=_meta(
         '1', 0.0, 4.0, 'drag coefficient of a side body moving vertically',
         'boxes/plates normal to the flow 1.1-2, Hoerner (1965) ch. 3'))
-    memory_gain: float = field(default=0.9, metadata=_meta(
+    memory_gain: float = field(default=0.6, metadata=_meta(
         '1', 0.0, 0.99, 'share of the side bodies\' radiation damping the reflected wave '
         'returns (kernel peak Re K(omega) = gain N_side; < 1 keeps the system passive)',
         'calibrated so scheme a shows the inverse increase of Fig. 7 of [Luo]'))
-    memory_decay_periods: float = field(default=0.5, metadata=_meta(
+    memory_decay_periods: float = field(default=0.75, metadata=_meta(
         '1', 0.05, 50.0, 'kernel decay time tau_k in roll periods', 'estimate'))
     pitch_period_s: float = field(default=2.9, metadata=_meta(
         's', 0.2, 30.0, 'natural pitch period afloat', 'estimate for the 7 m hull'))
