@@ -58,7 +58,7 @@ def main() -> None:
             write_mcap(rec, Path(tmp) / f'{i[0]}.mcap')
 
         med, best = _time(write, args.repeat)
-        print(f'write_mcap (1551 x 2 messages): wall {med * 1e3:.0f} ms, cpu '
+        print(f'write_mcap ({len(rec.t_s)} x 2 messages): wall {med * 1e3:.0f} ms, cpu '
               f'{best * 1e3:.0f} ms')
     med, best = _time(lambda: generate('cubic_damping', seed=1), max(3, args.repeat // 2))
     print(f'hidden-effect trial (20 s, calibrated): wall {med * 1e3:.0f} ms, cpu '
