@@ -192,6 +192,7 @@ class RollParams:
         's', 0.2, 30.0, 'natural pitch period afloat', 'estimate for the 7 m hull'))
     pitch_damping_ratio: float = field(default=0.3, metadata=_meta(
         '1', 0.0, 2.0, 'pitch damping ratio', 'amphib_dynamics.params hull group'))
+    side_bodies_enabled: bool = True
     imu_y_m: float = field(default=0.0, metadata=_meta(
         'm', -5.0, 5.0, 'IMU position left of G'))
     imu_z_m: float = field(default=0.5, metadata=_meta(
@@ -227,11 +228,14 @@ class RollParams:
                      ('front_gap_m', 'front_gap_m'), ('rear_gap_m', 'rear_gap_m')):
             take('side_bodies', a, k)
         take('water', 'density_kg_m3', 'water_density_kg_m3')
+        sb = getattr(sim, 'side_bodies', None)
+        if sb is not None and hasattr(sb, 'enabled'):
+            kw['side_bodies_enabled'] = bool(sb.enabled)
         take('roll', 'added_inertia_frac', 'added_inertia_frac')
         v, h = getattr(sim, 'vehicle', None), getattr(sim, 'hull', None)
         if v is not None and h is not None and hasattr(v, 'cg_height_m') and hasattr(
                 h, 'keel_clearance_m'):
-            kw['kg_m'] = float(v.cg_height_m) - float(h.keel_clearance_m)
+            kw['kg_m'] = round(float(v.cg_height_m) - float(h.keel_clearance_m), 12)
         kw.update(changes)
         return cls(**kw)
 
@@ -245,6 +249,8 @@ class RollParams:
         """Roll-plane boxes ``(y0, y1, z0, z1, length)``: hull, then front L/R, rear L/R."""
         b2 = 0.5 * self.hull_beam_m
         rects = [(-b2, b2, 0.0, self.hull_depth_m, self.hull_length_m)]
+        if not self.side_bodies_enabled:
+            return rects
         z0, z1 = self.side_bottom_m, self.side_bottom_m + self.side_depth_m
         for gap in (self.front_gap_m, self.rear_gap_m):
             y0, y1 = b2 + gap, b2 + gap + self.side_beam_m
@@ -365,7 +371,8 @@ def upright_hydrostatics(p: RollParams) -> Hydrostatics:
     kb = float(mw[0] / vol[0])
     iwp = p.hull_length_m * p.hull_beam_m ** 3 / 12.0
     imm = min(max(h - p.side_bottom_m, 0.0), p.side_depth_m)
-    if 0.0 < h - p.side_bottom_m < p.side_depth_m:      # side bodies cut by the water line
+    if p.side_bodies_enabled and 0.0 < h - p.side_bottom_m < p.side_depth_m:
+        # side bodies cut by the water line
         b = p.side_beam_m
         for y in p.side_levers_m():
             iwp += 2.0 * p.side_length_m * (b ** 3 / 12.0 + b * y * y)
@@ -383,6 +390,8 @@ def _tables(p: RollParams) -> tuple[FloatArray, FloatArray, FloatArray, FloatArr
     u_b = mu / vol
     u_g = -p.kg_m * np.sin(phi)                 # G at (y, z) = (0, KG)
     gz = u_g - u_b                              # righting lever: M_r = -rho g V GZ
+    if not p.side_bodies_enabled:
+        return phi, gz, np.zeros_like(phi), np.zeros_like(phi)
     v0 = per_box[1:, :1]                        # upright immersed volume of each side body
     with np.errstate(divide='ignore', invalid='ignore'):
         frac = np.where(v0 > 0.0, np.clip(per_box[1:] / v0, 0.0, 1.0), 0.0)
@@ -522,7 +531,7 @@ class RollModel:
         if not self.k_lin > 0.0:
             raise ValueError(f'roll: GM = {hs.gm_m:.3f} m <= 0, the vehicle capsizes '
                              '(lower RollParams.kg_m)')
-        levers = p.side_levers_m()
+        levers = p.side_levers_m() if p.side_bodies_enabled else (0.0, 0.0)
         side_inertia = sum(2.0 * p.side_mass_kg * y * y for y in levers)
         a33 = rho * math.pi * p.side_beam_m ** 2 / 8.0 * p.side_length_m   # Newman ch. 4
         side_added = sum(2.0 * a33 * y * y for y in levers)

@@ -242,3 +242,28 @@ def test_section_hydrostatics_agree_with_dyn_vehicle_3d_boxes() -> None:
         assert cob[1] == pytest.approx(u * c + w * s, abs=1e-9)
         assert cob[2] == pytest.approx(-u * s + w * c - kg, abs=1e-9)
         assert wp == pytest.approx(wl[0], rel=1e-9)
+
+
+def test_from_sim_reads_the_shared_parameter_set_and_side_bodies_can_be_removed() -> None:
+    from types import SimpleNamespace as NS
+
+    sim = NS(vehicle=NS(mass_kg=22000.0, inertia_roll_kgm2=2.8e4, cg_height_m=1.2),
+             hull=NS(length_m=6.5, beam_m=3.0, depth_m=2.0, keel_clearance_m=0.4),
+             side_bodies=NS(enabled=False, length_m=1.5, beam_m=0.4, depth_m=0.5,
+                            bottom_above_keel_m=0.7, front_gap_m=0.9, rear_gap_m=0.4),
+             water=NS(density_kg_m3=1025.0), roll=NS(added_inertia_frac=0.25))
+    p = RollParams.from_sim(sim)
+    assert (p.mass_kg, p.hull_beam_m, p.kg_m, p.front_gap_m, p.water_density_kg_m3) == (
+        22000.0, 3.0, pytest.approx(0.8), 0.9, 1025.0)
+    assert not p.side_bodies_enabled and len(p.rectangles()) == 1
+    m = RollModel(p)
+    t = p.mass_kg / (p.water_density_kg_m3 * p.hull_length_m * p.hull_beam_m)
+    gm = t / 2 + p.hull_beam_m ** 2 / (12 * t) - p.kg_m        # bare box
+    assert m.hydrostatics.gm_m == pytest.approx(gm, rel=1e-9)
+    assert m.inertia == pytest.approx(p.inertia_roll_kgm2 * 1.25)
+
+
+def test_defaults_mirror_dyn_vehicle_params() -> None:
+    params = pytest.importorskip('amphib_dynamics.params')
+    p = RollParams.from_sim(params.SimParams())
+    assert p == RollParams(added_inertia_frac=p.added_inertia_frac)
