@@ -15,12 +15,15 @@ hidden -- plus at most one effect, named as in the rollid term library:
                             body leaving the water beyond ``phi_b`` (0.3-0.6 of the heel)
 ``wave_excitation``         ``(A/Ix) exp(-sigma t) cos(omega t + psi)``, omega 0.6-1.6 omega_0
 ``radiation_memory``        ``-int K(tau) phi'(t - tau) dtau``, ``K = a exp(-tau/tau_r)
-                            cos(omega_r tau)`` (no delay: the library's kernel form)
+                            cos(omega_r tau)`` (no delay: the library's kernel form;
+                            tau_r 0.35-1 roll periods, omega_r 0.8-1.25 omega_0)
 ``roll_offset``             a constant heeling moment ``m0/Ix`` that appears with the push
                             (a loose mass shifted): the decay settles at a heel other than the
                             rest before the push, which the loader removes
 ``coupling``                ``+(c/Ix) theta(t)``, theta = the pitch the MTi also records
-``second_mode``             a coupled, hardening sloshing mode (outside the library)
+``second_mode``             a coupled, strongly hardening sloshing mode (outside the library):
+                            omega_s 0.8-1.25 omega_0, beta psi_max^2 = 1-2.5 so that its
+                            frequency sweeps as it decays
 ==========================  ===================================================================
 
 The effect is calibrated so that it carries at least ``strength_frac`` of the RMS moment
@@ -192,9 +195,10 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
         'omega': float(erng.uniform(0.6, 1.6)) * w0,
         'phase': float(erng.uniform(-math.pi, math.pi)),
         'decay': float(erng.uniform(0.0, 0.15)),
-        'tau': float(erng.uniform(1.0, 3.0)) * 2.0 * math.pi / w0,
+        'tau': float(erng.uniform(0.35, 1.0)) * 2.0 * math.pi / w0,
         'zeta': float(erng.uniform(0.02, 0.06)),
-        'beta': float(erng.uniform(100.0, 400.0)),
+        'beta': 0.0,
+        'hardening': float(erng.uniform(1.0, 2.5)),
     }
     if effect == 'radiation_memory':
         prm['omega'] = float(erng.uniform(0.8, 1.25)) * w0
@@ -223,8 +227,16 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
         else:  # pragma: no cover
             raise RuntimeError(f'hidden effect {effect}: no stable strength found')
         share = effect_share(rec, effect)
+        if effect == 'second_mode':
+            # strongly hardening: beta psi_lin^2 = 1 .. 2.5 at the largest slosh angle of the
+            # linear mode (the probe), so that its frequency sweeps as it decays and no single
+            # decaying harmonic fits; then only mu is calibrated
+            psi = float(np.max(np.abs(rec.truth['states']['slosh_psi'])))
+            prm['beta'] = min(prm['hardening'] / max(psi * psi, 1e-12), 1.0e6)
+            rec = run(replace(base_eff, **_effect_changes(effect, c, prm)))
+            share = effect_share(rec, effect)
         target = strength_frac * 1.03
-        for _ in range(8):
+        for _ in range(12):
             if share <= 0.0:
                 raise RuntimeError(f'hidden effect {effect}: zero share at c = {c}')
             c *= target / share

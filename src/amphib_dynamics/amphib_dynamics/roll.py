@@ -58,7 +58,8 @@ the truth model from which virtual tank tests are made. Its terms:
     pendulum of relative angle ``q``, hardening): ``q'' + 2 zeta_s omega_s q' + omega_s^2
     (q + phi) (1 + beta (q + phi)^2) = -phi''`` with moment ``M_s = mu (I + A) omega_s^2
     (q + phi)(1 + beta (q + phi)^2)``; at release the liquid is level (``q = -phi_0``) and
-    then sloshes.
+    then sloshes. Hardening as for tanks shallower than the critical depth ratio 0.3374
+    [Faltinsen & Timokha 2009, ch. 8].
 
 Sensor bias (a mounting offset of the IMU) is applied by the sensor model
 (:mod:`amphib_dynamics.sensors`), not here.
@@ -83,6 +84,8 @@ References
 .. [Ikeda 1978] Y. Ikeda, Y. Himeno, N. Tanaka, "A prediction method for ship roll
    damping", Univ. of Osaka Prefecture report 00405.
 .. [Newman 1977] J.N. Newman, Marine Hydrodynamics, MIT Press, ch. 4 (added mass), ch. 6.
+.. [Faltinsen & Timokha 2009] O.M. Faltinsen, A.N. Timokha, Sloshing, Cambridge Univ.
+   Press, ch. 8 (soft/hard spring behaviour of the lowest sloshing mode).
 .. [Hoerner 1965] S.F. Hoerner, Fluid-Dynamic Drag, ch. 3 (flat plates and boxes normal to
    the flow, C_D ~ 1.1-2).
 """
@@ -462,7 +465,7 @@ class RollEffects:
     second_mode_zeta: float = field(default=0.03, metadata=_meta(
         '1', 0.0, 2.0, 'sloshing damping ratio'))
     second_mode_beta: float = field(default=40.0, metadata=_meta(
-        '1/rad^2', 0.0, 1.0e4, 'sloshing hardening beta'))
+        '1/rad^2', 0.0, 1.0e6, 'sloshing hardening beta'))
 
     def __post_init__(self) -> None:
         if self.restoring not in RESTORING_MODES:
@@ -504,6 +507,8 @@ class RollSolution:
     pitch_dot: FloatArray    # rad/s
     pitch_ddot: FloatArray   # rad/s^2
     moments: dict[str, FloatArray]  # N m, per effect (truth breakdown)
+    states: dict[str, FloatArray] = field(default_factory=dict)
+    # internal states: 'memory_zr', 'memory_zi' (rad), 'slosh_psi' (rad, liquid angle q + phi)
 
 
 class RollModel:
@@ -870,8 +875,10 @@ class RollModel:
         th, thd, thdd = self.pitch(t_out, e.pitch0_rad)
         phi, phid, phidd = out[:, 0], out[:, 1], out[:, 2]
         moments = self.moment_breakdown(t_out, phi, phid, out[:, 3], out[:, 5], th)
+        states = {'memory_zr': out[:, 3].copy(), 'memory_zi': out[:, 4].copy(),
+                  'slosh_psi': out[:, 5] + phi if slosh else np.zeros_like(phi)}
         return RollSolution(t_s=t_out, phi=phi, phi_dot=phid, phi_ddot=phidd, pitch=th,
-                            pitch_dot=thd, pitch_ddot=thdd, moments=moments)
+                            pitch_dot=thd, pitch_ddot=thdd, moments=moments, states=states)
 
     def moment_breakdown(self, t: FloatArray, phi: FloatArray, phi_dot: FloatArray,
                          zr: FloatArray, q: FloatArray, pitch: FloatArray

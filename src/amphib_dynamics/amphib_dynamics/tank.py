@@ -166,12 +166,14 @@ def run_tank_test(cfg: TankTestConfig, params: Any | None = None, *,
                   gravity_mps2=p.gravity_mps2, lever_m=(0.0, p.imu_y_m, p.imu_z_m),
                   roll_bias_rad=e.sensor_bias_rad)
     moments = {k: np.concatenate([np.zeros(n_pre), v]) for k, v in sol.moments.items()}
+    states = {k: np.concatenate([np.zeros(n_pre), v]) for k, v in sol.states.items()}
     truth: dict[str, Any] = {
         't_release_s': t_rel,
         'phi_rest_rad': phi_rest,
         'phi0_rad': phi_pre_rest + phi_rel,
         'phi_pre_rest_rad': phi_pre_rest,
         'moments_nm': moments,
+        'states': states,
         'inertia_kgm2': model.inertia,
         'k_ix': model.k_ix,
         'n_ix': model.n_ix,
