@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import stats as _st
 from scipy.optimize import lsq_linear
 from scipy.signal import lfilter
 
@@ -55,6 +56,7 @@ from amphib_rollid.terms import (
     Coupling,
     RadiationMemory,
     RestoringBreakpoint,
+    RollOffset,
     Term,
     TermLibrary,
     WaveExcitation,
@@ -120,6 +122,10 @@ class DiagnoseConfig:
         Processes over candidates (default 2; 1 = in process), 1..16.
     library : tuple of str
         Effects to try (default :data:`LIBRARY`; user terms by spec, e.g. 'file.py:Name').
+    nuisance_offset : bool
+        Fit a roll offset in every candidate model (default True): the rest level the
+        loader removed is an estimate, and without this an effect that can mimic an offset
+        (memory with a long time constant) would be credited with the loader's error.
     """
 
     alpha: float = 0.05
@@ -129,6 +135,7 @@ class DiagnoseConfig:
     refine: int = 2
     workers: int = 2
     library: tuple[str, ...] = LIBRARY
+    nuisance_offset: bool = True
 
     def __post_init__(self) -> None:
         if not 0.0 < self.alpha <= 0.5:
@@ -238,6 +245,112 @@ class _Record:
     acc: Array
     substeps: int
     scales: Any
+    lin: _Linearised | None = None
+
+
+@dataclass(frozen=True)
+class _Linearised:
+    """The baseline linearised at its optimum, for global scans of added terms.
+
+    An added term's contribution ``c * g(phi, phi_dot, t)`` changes the free run by about
+    ``c * G[g]`` (first order), with ``G`` the baseline's linear part ``1/(s^2 + 2N s + k)``
+    (exact ZOH discretisation) and ``g`` evaluated along the baseline's own free run. With
+    the baseline's Jacobian ``J0`` projected out (its coefficients and initial state may
+    re-adjust), a linear least-squares fit of the residual gives each grid point's cost
+    drop: one Gauss-Newton step from the warm start, for every grid point at once.
+    """
+
+    x: Array          # baseline free run, rad
+    v: Array          # its rate, rad/s
+    r0: Array         # measured - baseline, rad
+    q0: Array         # orthonormal basis of the baseline Jacobian's columns (n, k0)
+    num: Array
+    den: Array
+
+    def project(self, u: Array) -> Array:
+        return u - self.q0 @ (self.q0.T @ u)
+
+    def response(self, g: Array) -> Array:
+        """``G[g]``: output of the baseline's linear part driven by ``g`` from rest."""
+        return np.asarray(lfilter(self.num, self.den, g, axis=0), dtype=float)
+
+    def gain(self, cols: Array) -> tuple[float, Array]:
+        """SSE drop and coefficients of the projected linear fit of ``r0`` on ``G[cols]``."""
+        u = self.project(self.response(cols))
+        rp = self.project(self.r0)
+        c, *_ = np.linalg.lstsq(u, rp, rcond=None)
+        res = rp - u @ c
+        return float(rp @ rp - res @ res), np.asarray(c, dtype=float)
+
+
+def _linearise(lib: TermLibrary, prob: Problem, theta: Array) -> _Linearised | None:
+    """:class:`_Linearised` of a fitted baseline (None when it has no linear part)."""
+    from scipy.signal import cont2discrete
+    p = {k: float(v) for k, v in zip(lib.keys, theta)}
+    if 'k/Ix' not in p or 'N/Ix' not in p:
+        return None
+    y, v = prob.simulate(theta)
+    if not (np.all(np.isfinite(y)) and np.all(np.isfinite(v))):
+        return None
+    try:
+        jac = prob.jacobian_tangent(theta) if prob.tangent_available() else \
+            prob.jacobian_batch(theta)
+    except (ValueError, FloatingPointError, np.linalg.LinAlgError):
+        return None
+    q0, _ = np.linalg.qr(jac)
+    dt = float(np.median(np.diff(prob.t_s)))
+    a = np.array([[0.0, 1.0], [-p['k/Ix'], -2.0 * p['N/Ix']]])   # Eq. (9), linear part
+    b = np.array([[0.0], [1.0]])
+    c = np.array([[1.0, 0.0]])
+    ad, bd, cd, dd, _ = cont2discrete((a, b, c, np.zeros((1, 1))), dt, method='zoh')
+    from scipy.signal import ss2tf
+    num, den = ss2tf(ad, bd, cd, dd)
+    return _Linearised(x=np.asarray(y, dtype=float), v=np.asarray(v, dtype=float),
+                       r0=prob.phi - y, q0=q0, num=np.asarray(num[0], dtype=float),
+                       den=np.asarray(den, dtype=float))
+
+
+def _scan_starts(term: Term, sl: slice, rec: _Record, theta: Array, prob: Problem,
+                 keep: int = 4) -> list[Array]:
+    """Starts for a term with non-linear coefficients from a linearised global scan."""
+    lin = rec.lin
+    if lin is None:
+        return []
+    t, x, v = rec.t, lin.x, lin.v
+    lo, hi = prob.search_lower[sl], prob.search_upper[sl]
+    w = float(rec.scales.omega_rps)
+    found: list[tuple[float, list[float]]] = []
+    if isinstance(term, WaveExcitation):
+        for sg in (0.0, 0.05, 0.12, 0.25):
+            if sg > hi[3]:
+                continue
+            env = np.exp(-sg * t)
+            for om in np.linspace(max(lo[1], 0.05), hi[1], 110):
+                cols = np.column_stack([env * np.cos(om * t), env * np.sin(om * t)])
+                gain, c = lin.gain(cols)
+                amp = math.hypot(c[0], c[1])
+                psi = math.atan2(-c[1], c[0])  # A cos(wt+psi) = A cos psi cos - A sin psi sin
+                found.append((gain, [amp, float(om), psi, sg]))
+    elif isinstance(term, RadiationMemory):
+        for tau in np.geomspace(max(lo[1], 1e-3), hi[1], 8):
+            for om in np.linspace(0.0, 2.0 * w, 15):
+                z1 = _memory_state(t, v, float(tau), float(om))
+                gain, c = lin.gain(-z1[:, None])
+                found.append((gain, [float(c[0]), float(tau), float(om)]))
+    elif isinstance(term, RestoringBreakpoint):
+        for pb in np.linspace(lo[1], hi[1], 30):
+            g = -np.copysign(np.maximum(np.abs(x) - pb, 0.0), x)
+            gain, c = lin.gain(g[:, None])
+            found.append((gain, [float(c[0]), float(pb)]))
+    else:
+        return []
+    found.sort(key=lambda f: -f[0])
+    out = []
+    for _, vals in found[:keep]:
+        th = np.array(theta, dtype=float)
+        th[sl] = vals
+        out.append(np.clip(th, prob.lower, prob.upper))
+    return out
 
 
 def _memory_state(t: Array, v: Array, tau: float, omega: float) -> Array:
@@ -352,9 +465,9 @@ def _grid_starts(term: Term, sl: slice, rec: _Record, theta: Array, prob: Proble
                 grids.append(list(np.linspace(lo[i], hi[i], 6)))
     pts = np.array(np.meshgrid(*grids, indexing='ij')).reshape(len(grids), -1).T
     out = []
-    for p in pts:
+    for row in pts:
         th = np.array(theta, dtype=float)
-        th[sl] = p
+        th[sl] = row
         out.append(th)
     return out
 
@@ -391,22 +504,24 @@ def fit_added(lib: TermLibrary, rec: _Record, warm: Mapping[str, float],
     starts.append(ee)
     multimodal = False
     for term, sl in zip(lib.terms, lib.slices()):
-        if all(k in warm for k in term.keys):
+        if all(k in warm for k in term.keys) or all(p.linear for p in term.params):
+            continue
+        multimodal = True
+        scanned = _scan_starts(term, sl, rec, th_w, prob)
+        starts += scanned
+        if scanned:
             continue
         if isinstance(term, WaveExcitation):
-            multimodal = True
             m = base_moment if base_moment is not None else rec.acc
             for th in _wave_starts(sl, rec, th_w, prob, m):
                 starts.append(_ee_theta(lib, rec, th, prob))
-        elif any(not p.linear for p in term.params):
-            multimodal = True
+        else:
             grid = []
             for th in _grid_starts(term, sl, rec, th_w, prob):
                 e2, sse = _ee_fit(lib, rec, th, prob)
                 e2[nc], e2[nc + 1] = warm_x0
                 grid.append((sse, e2))
             grid.sort(key=lambda g: g[0])
-            # memory states make batched free runs dear: keep the best equation-error starts
             keep = 3 if lib.n_states else 8
             starts += [g[1] for g in grid[:keep]]
     pts = np.array(starts)
@@ -533,7 +648,8 @@ def _record(trial: Any, base: RollDecayModel) -> _Record:
     xs, vs, acc = derivatives(t, y, prob.scales.omega_rps)
     return _Record(t=t, y=y, aux={k: np.asarray(v, dtype=float) for k, v in
                                   dict(getattr(trial, 'aux', {}) or {}).items()},
-                   xs=xs, vs=vs, acc=acc, substeps=prob.substeps, scales=prob.scales)
+                   xs=xs, vs=vs, acc=acc, substeps=prob.substeps, scales=prob.scales,
+                   lin=_linearise(base.terms, prob, np.asarray(base.theta_, dtype=float)))
 
 
 def _worker(args: tuple[Any, ...]) -> tuple[str, Any]:
@@ -547,25 +663,45 @@ def _worker(args: tuple[Any, ...]) -> tuple[str, Any]:
     return spec, fm
 
 
-def _score(spec: str, term: Term, fm: FittedModel, base: FittedModel, sigma: float,
-           m: int, cfg: DiagnoseConfig) -> Candidate:
+def _score(spec: str, term: Term, fm: FittedModel, ref: FittedModel, sigma: float,
+           m: int, cfg: DiagnoseConfig, user_base: FittedModel | None = None) -> Candidate:
+    """Score ``fm`` (= ``ref`` + ``term``) against ``ref``; error fall vs ``user_base``."""
     n_eff = fm.n_eff
-    k0, k1 = base.k, fm.k
+    k0, k1 = ref.k, fm.k
+    p, dbic, f_stat = 1.0, 0.0, 0.0
     if n_eff > k1 + 2 and k1 > k0:
-        nt = stats.nested_test(base.sse, k0, fm.sse, k1, n_eff)
-        p = nt.f_p
-        dbic = nt.delta_bic
-    else:
-        p, dbic = 1.0, 0.0
-    fall = 1.0 - fm.nrmse / base.nrmse if base.nrmse > 0 else 0.0
+        nt = stats.nested_test(ref.sse, k0, fm.sse, k1, n_eff)
+        p, dbic, f_stat = nt.f_p, nt.delta_bic, nt.f_stat
+    n_nonlin = sum(1 for q in term.params if not q.linear)
+    if n_nonlin and p < 1.0:
+        # Global search over the non-linear coefficients (Davies' problem): Bonferroni over
+        # the independent cells of the searched box, about (band x record length / 2 pi)
+        # frequencies, or 10 breakpoint angles.
+        dur = float(fm.rec.t[-1] - fm.rec.t[0]) if fm.rec is not None else 20.0
+        w = float(fm.rec.scales.omega_rps) if fm.rec is not None else 1.0
+        cells = 10.0 if isinstance(term, RestoringBreakpoint) else \
+            max(2.7 * w * dur / (2.0 * math.pi), 1.0)
+        p = min(1.0, p * cells)
+    if isinstance(term, RollOffset) and term.kind == 'bias' and f_stat > 0.0:
+        # The loader removed a rest level estimated from >= 1 s of record (at rest before
+        # the push, a settled tail or symmetric extrema): that estimate is uncertain by
+        # about sigma / sqrt(samples in 1 s). An offset within that uncertainty is the
+        # loader's estimation error, not a physical heel: test b against both variances.
+        b = float(fm.params_[term.keys[0]])
+        var_b = b * b / f_stat
+        dt = float(np.median(np.diff(fm.rec.t))) if fm.rec is not None else 0.01
+        var_rest = sigma * sigma * dt / 1.0
+        f2 = b * b / (var_b + var_rest)
+        p = float(_st.f.sf(f2, 1, max(n_eff - k1, 1.0)))
+    ub = user_base or ref
+    fall = 1.0 - fm.nrmse / ub.nrmse if ub.nrmse > 0 else 0.0
     rms = math.sqrt(fm.sse / fm.n)
     lb_p = stats.ljung_box(fm.residual_, int(min(20, fm.n - 1)))[1]
     eon = rms / sigma if sigma > 0 else math.inf
     gone = bool(eon <= cfg.explained_ratio or lb_p >= cfg.whiteness_p)
     sig = bool(p < cfg.alpha / max(m, 1) and dbic < 0.0)
     added = {k: fm.params_[k] for k in term.keys}
-    eff = _effect_of(term)
-    return Candidate(effect=eff, spec=spec, meaning=term.meaning, model=fm,
+    return Candidate(effect=_effect_of(term), spec=spec, meaning=term.meaning, model=fm,
                      delta_bic=float(dbic), nrmse=fm.nrmse, error_fall=float(fall),
                      p_value=float(p), significant=sig, misfit_gone=gone,
                      error_over_noise=float(eon), ljung_box_p=float(lb_p),
@@ -579,7 +715,7 @@ def _pool_ok(n_tasks: int, cfg: DiagnoseConfig) -> bool:
 
 def run_candidates(specs: Sequence[str], base_lib: TermLibrary, rec: _Record,
                    warm: Mapping[str, float], x0: tuple[float, float], cfg: DiagnoseConfig,
-                   moment: Array | None, polish: int = 3) -> dict[str, FittedModel | str]:
+                   moment: Array | None, polish: int = 2) -> dict[str, FittedModel | str]:
     """Fit every candidate spec on top of ``base_lib`` (in 1 or ``cfg.workers`` processes).
 
     Stage 1 fits every candidate with a short refinement; stage 2 polishes the ``polish``
@@ -626,6 +762,58 @@ def _run(tasks: list[tuple[Any, ...]], cfg: DiagnoseConfig) -> dict[str, FittedM
     return out
 
 
+def rank_candidates(rec: _Record, base_lib: TermLibrary, base: FittedModel, sigma: float,
+                    cfg: DiagnoseConfig, library: Sequence[str],
+                    moment: Array | None = None) -> list[Candidate]:
+    """Fit and score every effect of ``library`` on top of the fitted ``base`` (best first).
+
+    With ``cfg.nuisance_offset`` every candidate model also carries a roll offset (the
+    loader's rest level is an estimate); the ``roll_offset`` candidate itself is that
+    offset, tested against the rest level's own uncertainty.
+    """
+    specs = candidate_specs(library, base_lib, rec.aux)
+    fit_lib, ref = base_lib, base
+    has_off = any(isinstance(t, RollOffset) for t in base_lib)
+    off_fit: FittedModel | None = None
+    if cfg.nuisance_offset and not has_off:
+        fit_lib = base_lib + RollOffset()
+        off_fit = fit_added(fit_lib, rec, base.params_, base.x0_, cfg)
+        off_fit.rec = rec
+        if off_fit.sse <= base.sse:
+            ref = off_fit
+        lin = _linearise(fit_lib, off_fit.prob, off_fit.theta_) if off_fit.prob else None
+        rec = _Record(t=rec.t, y=rec.y, aux=rec.aux, xs=rec.xs, vs=rec.vs, acc=rec.acc,
+                      substeps=rec.substeps, scales=rec.scales, lin=lin or rec.lin)
+    others = [s for s in specs if not (off_fit is not None and s == 'roll_offset')]
+    fits = run_candidates(others, fit_lib, rec, ref.params_, ref.x0_, cfg, moment)
+    m = len(specs)
+    cands: list[Candidate] = []
+    if off_fit is not None and 'roll_offset' in specs:
+        cands.append(_score('roll_offset', fit_lib.terms[-1], off_fit, base, sigma, m, cfg,
+                            base))
+    for spec in others:
+        res = fits[spec]
+        if isinstance(res, str):
+            _log.info('candidate %s failed: %s', spec, res)
+            continue
+        term = res.terms.terms[-1]
+        cands.append(_score(spec, term, res, ref, sigma, m, cfg, base))
+    cands.sort(key=lambda c: (not c.significant, c.delta_bic))
+    return cands
+
+
+def fit_baseline(trial: Any, baseline: TermLibrary | str, seed: int = 0
+                 ) -> tuple[RollDecayModel, _Record, FittedModel]:
+    """Fit the baseline with :class:`RollDecayModel` ('fast') and bind the record."""
+    base_lib = terms_from_spec(baseline) if isinstance(baseline, str) else baseline
+    bm = RollDecayModel(base_lib, optimizer='fast', seed=seed, linear_reference=False)
+    bm.fit(trial)
+    rec = _record(trial, bm)
+    base = _finish(base_lib, bm.problem_, np.asarray(bm.theta_, dtype=float))
+    base.rec = rec
+    return bm, rec, base
+
+
 def diagnose(trial: Any, baseline: TermLibrary | str = 'linear', *, seed: int = 0,
              config: DiagnoseConfig | None = None,
              extra_terms: Sequence[str] = ()) -> Diagnosis:
@@ -650,11 +838,7 @@ def diagnose(trial: Any, baseline: TermLibrary | str = 'linear', *, seed: int = 
     import time
     cfg = config or DiagnoseConfig()
     t0 = time.perf_counter()
-    base_lib = terms_from_spec(baseline) if isinstance(baseline, str) else baseline
-    bm = RollDecayModel(base_lib, optimizer='fast', seed=seed, linear_reference=False)
-    bm.fit(trial)
-    rec = _record(trial, bm)
-    base = _finish(base_lib, bm.problem_, np.asarray(bm.theta_, dtype=float))
+    bm, rec, base = fit_baseline(trial, baseline, seed)
     t1 = time.perf_counter()
     fails = fl.failures(trial, bm, phi_model=base.predict())
     sigma = math.radians(fails.overall['noise_sigma_deg'])
@@ -663,18 +847,9 @@ def diagnose(trial: Any, baseline: TermLibrary | str = 'linear', *, seed: int = 
     except (AttributeError, KeyError, TypeError, ValueError):
         moment = None
     t2 = time.perf_counter()
-    specs = candidate_specs(tuple(cfg.library) + tuple(extra_terms), base_lib, rec.aux)
-    fits = run_candidates(specs, base_lib, rec, base.params_, base.x0_, cfg, moment)
+    cands = rank_candidates(rec, base.terms, base, sigma, cfg,
+                            tuple(cfg.library) + tuple(extra_terms), moment)
     t3 = time.perf_counter()
-    cands: list[Candidate] = []
-    for spec in specs:
-        res = fits[spec]
-        if isinstance(res, str):
-            _log.info('candidate %s failed: %s', spec, res)
-            continue
-        term = res.terms.terms[-1]
-        cands.append(_score(spec, term, res, base, sigma, len(specs), cfg))
-    cands.sort(key=lambda c: (not c.significant, c.delta_bic))
     missing, unexplained, summary, final = _verdict(trial, base, fails, cands, sigma, cfg)
     t4 = time.perf_counter()
     return Diagnosis(trial_name=str(getattr(trial, 'name', 'trial')), baseline=base,

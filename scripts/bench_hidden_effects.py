@@ -1,0 +1,298 @@
+#!/usr/bin/env python3
+"""Benchmark of the roll diagnosis on trials with a hidden effect (issue 6).
+
+For every library effect, no effect, and the out-of-library 'second_mode', over N seeds
+and two noise levels, a trial is made by dyn-roll's truth-side generator
+(``amphib_dynamics.hidden_effects.make_trial``), written to MCAP and read back through
+``amphib_rollid.loaders.load_trial``; ``amphib_rollid.diagnose.diagnose`` sees only that
+Trial. The bench (truth side) then scores the diagnosis:
+
+- the hidden effect ranked first (and: inside the group of candidates indistinguishable
+  from the first, |delta BIC| <= 2 of it);
+- NRMSE fall after adding the hidden effect (its candidate) and the NRMSE over the noise
+  floor (noise floor = the generator's white noise sigma / measured range);
+- on trials without an effect: false alarms (an effect named);
+- on 'second_mode' trials: ``unexplained`` flagged.
+
+Results go to a JSON-lines file (one trial per line, so an interrupted run keeps what it
+did; ``--table-only`` rebuilds the table from it) and to ``docs/hidden-effects.md`` (table)
+and ``docs/hidden-effects.png``.
+
+Usage::
+
+    scripts/bench_hidden_effects.py [--seeds 30] [--noise 0.02,0.1] [--strength 0.03]
+        [--second-mode-strength 0.03,0.15] [--workers 2] [--out docs/hidden-effects.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+import json
+import math
+import os
+from pathlib import Path
+import sys
+import tempfile
+import time
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _one(job: tuple[str | None, float, float, int, str]) -> dict[str, Any]:
+    effect, strength, noise, seed, tmp = job
+    from amphib_dynamics.hidden_effects import make_trial
+    from amphib_rollid.diagnose import DiagnoseConfig, diagnose
+    from amphib_rollid.errors import RollIdError
+    from amphib_rollid.loaders import load_trial
+
+    name = f'{effect or "none"}_{strength:g}_{noise:g}_{seed}'
+    path = Path(tmp) / f'{name}.mcap'
+    if path.exists():
+        path.unlink()
+    row: dict[str, Any] = {'effect': effect, 'strength': strength, 'noise_deg': noise,
+                           'seed': seed}
+    t0 = time.perf_counter()
+    try:
+        make_trial(effect, strength_frac=strength, noise_deg=noise, seed=seed, out_path=path)
+        trial = load_trial(path)
+    except (RollIdError, OSError, ValueError, RuntimeError) as err:
+        row['error'] = f'{type(err).__name__}: {err}'
+        return row
+    finally:
+        t_gen = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    try:
+        d = diagnose(trial, 'linear', config=DiagnoseConfig(workers=1))
+    except (RollIdError, ValueError) as err:
+        row['error'] = f'diagnose: {type(err).__name__}: {err}'
+        return row
+    t_diag = time.perf_counter() - t1
+    path.unlink()
+    rng = float(trial.phi.max() - trial.phi.min())
+    row.update(
+        t_gen_s=t_gen, t_diag_s=t_diag, n=trial.n, range_deg=math.degrees(rng),
+        floor=math.radians(noise) / rng, base_nrmse=d.baseline.nrmse,
+        noise_sigma_est_deg=math.degrees(d.noise_sigma_rad),
+        missing=d.missing_effect, unexplained=d.unexplained, summary=d.summary,
+        candidates=[{'spec': c.spec, 'effect': c.effect, 'delta_bic': c.delta_bic,
+                     'nrmse': c.nrmse, 'significant': c.significant, 'p': c.p_value}
+                    for c in d.candidates])
+    return row
+
+
+def _effect_of(spec: str | None) -> str | None:
+    if spec is None:
+        return None
+    return spec.split('[', 1)[0]
+
+
+def score(rows: list[dict[str, Any]]) -> dict[tuple[Any, ...], dict[str, Any]]:
+    """Per (effect, strength, noise): the issue's criteria."""
+    groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r['effect'], r['strength'], r['noise_deg']), []).append(r)
+    out = {}
+    for key, rs in groups.items():
+        ok = [r for r in rs if 'error' not in r]
+        eff = key[0]
+        s: dict[str, Any] = {'n': len(ok), 'errors': len(rs) - len(ok)}
+        if ok:
+            s['t_diag_median_s'] = sorted(r['t_diag_s'] for r in ok)[len(ok) // 2]
+            s['base_over_floor'] = sum(r['base_nrmse'] / r['floor'] for r in ok) / len(ok)
+        if eff in (None, 'second_mode'):
+            s['named'] = sum(r['missing'] is not None for r in ok) / max(len(ok), 1)
+            s['unexplained'] = sum(bool(r['unexplained']) for r in ok) / max(len(ok), 1)
+            named = [_effect_of(r['missing']) for r in ok if r['missing']]
+            s['named_as'] = {e: named.count(e) for e in sorted(set(named), key=str)}
+        else:
+            first = tie = fall50 = within = xfall = 0
+            falls = []
+            for r in ok:
+                c = r['candidates']
+                if not c:
+                    continue
+                top = c[0]
+                first += _effect_of(top['spec']) == eff and top['significant']
+                grp = [x for x in c if x['significant'] and
+                       x['delta_bic'] <= top['delta_bic'] + 2.0]
+                tie += any(_effect_of(x['spec']) == eff for x in grp)
+                mine = [x for x in c if _effect_of(x['spec']) == eff]
+                if mine:
+                    best = min(mine, key=lambda x: x['nrmse'])
+                    fall = 1.0 - best['nrmse'] / r['base_nrmse']
+                    falls.append(fall)
+                    fall50 += fall >= 0.5
+                    within += best['nrmse'] <= 1.2 * r['floor']
+                    ex0 = max(r['base_nrmse'] ** 2 - r['floor'] ** 2, 0.0)
+                    ex1 = max(best['nrmse'] ** 2 - r['floor'] ** 2, 0.0)
+                    xfall += ex0 > 0 and math.sqrt(ex1) <= 0.5 * math.sqrt(ex0)
+            n = max(len(ok), 1)
+            s.update(first=first / n, tie=tie / n, fall50=fall50 / n, within=within / n,
+                     excess_fall50=xfall / n,
+                     median_fall=sorted(falls)[len(falls) // 2] if falls else None)
+            wrong = [_effect_of(r['candidates'][0]['spec']) for r in ok if r['candidates']
+                     and _effect_of(r['candidates'][0]['spec']) != eff]
+            s['instead'] = {e: wrong.count(e) for e in sorted(set(wrong), key=str)}
+        out[key] = s
+    return out
+
+
+def table(sc: dict[tuple[Any, ...], dict[str, Any]]) -> str:
+    lines = ['| hidden effect | strength | noise (deg) | trials | base NRMSE / floor | '
+             'ranked 1st | in top group (dBIC<=2) | fall >= 50 % | excess error halved | '
+             'ends <= 1.2x floor | false alarm / unexplained | median diagnose (s) | '
+             'ranked first instead |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+
+    def pc(v: Any) -> str:
+        return '—' if v is None else f'{100 * v:.0f} %'
+
+    def order(k: tuple[Any, ...]) -> tuple[Any, ...]:
+        e = k[0]
+        rank = 0 if e is None else (2 if e == 'second_mode' else 1)
+        return (rank, str(e), k[1], k[2])
+
+    for key in sorted(sc, key=order):
+        s = sc[key]
+        eff, strength, noise = key
+        bf = s.get('base_over_floor')
+        if eff in (None, 'second_mode'):
+            fa = (f"named {pc(s.get('named'))}, unexplained {pc(s.get('unexplained'))}")
+            if s.get('named_as'):
+                fa += ' (' + ', '.join(f'{k} {v}' for k, v in s['named_as'].items()) + ')'
+            lines.append(f"| {eff or 'none'} | {strength:g} | {noise:g} | {s['n']} | "
+                         f"{'—' if bf is None else f'{bf:.2f}'} | | | | | | {fa} | "
+                         f"{s.get('t_diag_median_s', 0):.1f} | |")
+        else:
+            inst = ', '.join(f'{k} {v}' for k, v in s.get('instead', {}).items())
+            lines.append(f"| {eff} | {strength:g} | {noise:g} | {s['n']} | "
+                         f"{'—' if bf is None else f'{bf:.2f}'} | {pc(s['first'])} | "
+                         f"{pc(s['tie'])} | {pc(s['fall50'])} | {pc(s['excess_fall50'])} | "
+                         f"{pc(s['within'])} | | {s.get('t_diag_median_s', 0):.1f} | {inst} |")
+    return '\n'.join(lines)
+
+
+def plot(sc: dict[tuple[Any, ...], dict[str, Any]], path: Path) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    keys = sorted((k for k in sc if k[0] not in (None, 'second_mode')),
+                  key=lambda k: (str(k[0]), k[2]))
+    if not keys:
+        return
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    labels = [f'{k[0]}\n{k[2]:g} deg' for k in keys]
+    x = list(range(len(keys)))
+    ax.bar([i - 0.2 for i in x], [100 * sc[k]['first'] for k in keys], 0.4,
+           label='ranked first')
+    ax.bar([i + 0.2 for i in x], [100 * sc[k]['within'] for k in keys], 0.4,
+           label='ends <= 1.2x noise floor')
+    ax.axhline(95, color='k', lw=0.8, ls='--')
+    ax.set_xticks(x, labels, rotation=75, fontsize=7)
+    ax.set_ylabel('% of seeds')
+    ax.set_ylim(0, 105)
+    ax.legend(loc='lower left', fontsize=8)
+    ax.set_title('Hidden-effect diagnosis (linear baseline)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_md(rows: list[dict[str, Any]], out: Path, args: argparse.Namespace,
+             wall_s: float | None) -> None:
+    sc = score(rows)
+    png = out.with_suffix('.png')
+    plot(sc, png)
+    n_err = sum('error' in r for r in rows)
+    txt = [
+        '# Hidden-effect benchmark (roll diagnosis, issue 6)',
+        '',
+        'Made by `scripts/bench_hidden_effects.py` '
+        f'(seeds {args.seeds}, noise {args.noise} deg, strength {args.strength}, '
+        f'second mode {args.second_mode_strength}). Each trial comes from '
+        '`amphib_dynamics.hidden_effects.make_trial` (linear truth + one effect carrying '
+        '>= the given share of the RMS moment), written to MCAP and read back by '
+        '`amphib_rollid.loaders.load_trial`; `amphib_rollid.diagnose.diagnose(trial, '
+        "'linear')` sees only that trial. Noise floor = the generator's white roll noise "
+        '/ measured range (the NRMSE of the true model).',
+        '',
+        f'Trials: {len(rows)} ({n_err} failed to generate/load/diagnose).'
+        + (f' Wall time {wall_s / 60:.1f} min.' if wall_s else ''),
+        '',
+        table(sc),
+        '',
+        f'![hidden-effect benchmark]({png.name})',
+        '',
+        'Columns: *ranked 1st* = the hidden effect is the best candidate and significant; '
+        '*in top group* = it is among the significant candidates within 2 of the best '
+        'delta BIC (indistinguishable on this record); *fall >= 50 %* = NRMSE after adding '
+        'it <= half the baseline\'s; *excess error halved* = the error above the noise floor '
+        '(sqrt(NRMSE^2 - floor^2)) at least halved; *ends <= 1.2x floor*; for "none" and '
+        '"second_mode": share of trials where an effect was named / unexplained flagged.',
+        '',
+    ]
+    out.write_text('\n'.join(txt) + '\n', encoding='utf-8')
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--seeds', type=int, default=30)
+    ap.add_argument('--seed0', type=int, default=0)
+    ap.add_argument('--noise', default='0.02,0.1', help='noise levels, deg (comma list)')
+    ap.add_argument('--strength', type=float, default=0.03)
+    ap.add_argument('--second-mode-strength', default='0.03,0.15')
+    ap.add_argument('--effects', default=None, help='comma list (default: all, none, '
+                    'second_mode)')
+    ap.add_argument('--workers', type=int, default=2)
+    ap.add_argument('--out', default=str(ROOT / 'docs' / 'hidden-effects.md'))
+    ap.add_argument('--jsonl', default=None, help='results file (default: OUT with .jsonl)')
+    ap.add_argument('--table-only', action='store_true', help='rebuild the table from JSONL')
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    jl = Path(args.jsonl) if args.jsonl else out.with_suffix('.jsonl')
+    if args.table_only:
+        rows = [json.loads(x) for x in jl.read_text().splitlines() if x.strip()]
+        write_md(rows, out, args, None)
+        print(f'bench: {out} from {len(rows)} trials', file=sys.stderr)
+        return 0
+    from amphib_dynamics.hidden_effects import EFFECTS
+    noises = [float(x) for x in args.noise.split(',')]
+    effects: list[str | None]
+    if args.effects:
+        effects = [None if e == 'none' else e for e in args.effects.split(',')]
+    else:
+        effects = [None, *EFFECTS, 'second_mode']
+    sm = [float(x) for x in args.second_mode_strength.split(',')]
+    tmp = tempfile.mkdtemp(prefix='amphib-bench-')
+    jobs = []
+    for seed in range(args.seed0, args.seed0 + args.seeds):
+        for noise in noises:
+            for eff in effects:
+                for st in (sm if eff == 'second_mode' else [args.strength]):
+                    jobs.append((eff, st, noise, seed, tmp))
+    rows: list[dict[str, Any]] = []
+    t0 = time.perf_counter()
+    with jl.open('w') as fh, ProcessPoolExecutor(max_workers=args.workers) as ex:
+        for i, row in enumerate(ex.map(_one, jobs), start=1):
+            rows.append(row)
+            fh.write(json.dumps(row) + '\n')
+            fh.flush()
+            el = time.perf_counter() - t0
+            tag = row.get('error') or (f"-> {row['missing']} unexpl={row['unexplained']} "
+                                       f"{row['t_diag_s']:.1f}s")
+            print(f"[{i}/{len(jobs)} {el / 60:.1f} min] {row['effect'] or 'none'} "
+                  f"{row['strength']:g} {row['noise_deg']:g} s{row['seed']}: {tag}",
+                  file=sys.stderr, flush=True)
+            if i % 24 == 0:
+                write_md(rows, out, args, None)
+    write_md(rows, out, args, time.perf_counter() - t0)
+    os.rmdir(tmp) if not os.listdir(tmp) else None
+    print(f'bench: {out}', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,147 @@
+"""Tests of diagnose.py on data with a hidden effect the diagnosing code never sees.
+
+Two truth sources:
+
+- a small scipy ODE written here (always available), sampled with white noise into a
+  Trial;
+- dyn-roll's hidden-effect generator (``amphib_dynamics.hidden_effects.make_trial``),
+  written to MCAP and read back through ``amphib_rollid.loaders.load_trial`` (skipped when
+  that generator is not in this build).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from amphib_rollid.diagnose import DiagnoseConfig, diagnose
+from amphib_rollid.trial import Trial
+
+W0 = 2.0 * math.pi / 1.6
+CFG = DiagnoseConfig(workers=1)
+
+
+def _ode_trial(effect: str | None, seed: int, noise_deg: float = 0.02, t_end: float = 20.0
+               ) -> Trial:
+    """Linear roll truth plus one effect (this file's own truth model)."""
+    t = np.arange(0.0, t_end, 0.01)
+    rng = np.random.default_rng(seed)
+    # pitch: two damped components (not a single damped harmonic, which a wave term fits)
+    def pitch_at(tt):
+        return 0.01 * np.exp(-0.1 * tt) * np.cos(2.3 * tt + 0.4) + \
+            0.008 * np.exp(-0.05 * tt) * np.sin(1.1 * tt)
+
+    pitch_true = pitch_at(t)
+
+    def extra(x: float, v: float, tt: float) -> float:
+        if effect == 'quadratic_damping':
+            return -1.0 * abs(v) * v
+        if effect == 'coulomb_friction':
+            return -0.03 * math.tanh(v / 1e-3)
+        if effect == 'coupling':
+            return 30.0 * float(pitch_at(tt))
+        if effect == 'restoring_breakpoint':
+            return 4.0 * math.copysign(max(abs(x) - 0.05, 0.0), x)
+        return 0.0
+
+    def rhs(tt: float, s: list[float]) -> list[float]:
+        return [s[1], -2 * 0.03 * s[1] - W0 ** 2 * s[0] + extra(s[0], s[1], tt)]
+
+    sol = solve_ivp(rhs, (0.0, t[-1]), [math.radians(6.0), 0.0], t_eval=t, rtol=1e-10,
+                    atol=1e-12, max_step=0.005)
+    y = sol.y[0] + rng.normal(0.0, math.radians(noise_deg), t.size)
+    aux = {'pitch': pitch_true + rng.normal(0.0, 1e-4, t.size),
+           'heave_acc': rng.normal(0.0, 0.01, t.size)}
+    return Trial(name=f'ode-{effect}', t_s=t, phi=y, aux=aux)
+
+
+@pytest.mark.parametrize('effect', ['quadratic_damping', 'coulomb_friction', 'coupling',
+                                    'restoring_breakpoint'])
+def test_hidden_effect_of_an_ode_truth_is_found_and_the_error_falls(effect):
+    d = diagnose(_ode_trial(effect, seed=11), 'linear', config=CFG)
+    best = d.candidates[0]
+    assert best.effect == effect
+    assert best.significant
+    assert d.missing_effect is not None and d.missing_effect.startswith(effect)
+    assert not d.unexplained
+    assert best.error_fall > 0.5
+    assert best.error_over_noise < 1.2
+    assert 'missing' in d.summary
+
+
+def test_no_hidden_effect_no_alarm_and_json_contract():
+    d = diagnose(_ode_trial(None, seed=12), 'linear', config=CFG)
+    assert d.missing_effect is None
+    assert not d.unexplained
+    assert not any(c.significant for c in d.candidates)
+    out = json.loads(json.dumps(d.to_dict()))
+    assert set(out) >= {'baseline', 'failures', 'candidates', 'verdict'}
+    assert set(out['verdict']) == {'missing_effect', 'unexplained', 'summary'}
+    c0 = out['candidates'][0]
+    assert set(c0) >= {'effect', 'delta_bic', 'nrmse', 'error_fall', 'significant', 'params'}
+    assert out['baseline']['metrics']['nrmse'] > 0
+
+
+def test_a_mode_outside_the_library_is_called_unexplained():
+    """Truth: roll coupled to a hardening second oscillator the library has no term for."""
+    t = np.arange(0.0, 20.0, 0.01)
+    w2 = 1.6 * W0
+
+    def rhs(tt: float, s: list[float]) -> list[float]:
+        x, v, q, qd = s
+        mom = 3.0 * (q - x) * (1.0 + 300.0 * (q - x) ** 2)
+        return [v, -0.06 * v - W0 ** 2 * x + mom, qd,
+                -0.1 * qd - w2 ** 2 * q * (1 + 2000 * q * q) - mom]
+
+    sol = solve_ivp(rhs, (0.0, t[-1]), [math.radians(6.0), 0.0, 0.0, 0.0], t_eval=t,
+                    rtol=1e-10, atol=1e-12, max_step=0.005)
+    y = sol.y[0] + np.random.default_rng(13).normal(0.0, math.radians(0.02), t.size)
+    d = diagnose(Trial(name='two-mode', t_s=t, phi=y), 'linear', config=CFG)
+    assert d.unexplained
+    assert 'no effect of the library' in d.summary.lower() or \
+        'structure remains' in d.summary.lower() or 'outside the library' in d.summary
+
+
+def test_config_ranges_are_enforced():
+    with pytest.raises(ValueError, match='alpha'):
+        DiagnoseConfig(alpha=0.0)
+    with pytest.raises(ValueError, match='explained_ratio'):
+        DiagnoseConfig(explained_ratio=0.5)
+    with pytest.raises(ValueError, match='workers'):
+        DiagnoseConfig(workers=0)
+
+
+# ------------------------------------------------------------------------------------
+# dyn-roll's generator, through MCAP and the loader (the issue's hidden-effect test)
+# ------------------------------------------------------------------------------------
+def _generated(effect: str | None, seed: int, noise: float, tmp_path: Path) -> Trial:
+    he = pytest.importorskip('amphib_dynamics.hidden_effects')
+    from amphib_rollid.loaders import load_trial
+    path = tmp_path / f'{effect}_{seed}.mcap'
+    he.make_trial(effect, strength_frac=0.03, noise_deg=noise, seed=seed, out_path=path)
+    return load_trial(path)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('effect,seed', [('quadratic_damping', 3), ('coulomb_friction', 4),
+                                         ('wave_excitation', 5), ('coupling', 6),
+                                         ('roll_offset', 7)])
+def test_generated_hidden_effect_is_ranked_first(effect, seed, tmp_path):
+    d = diagnose(_generated(effect, seed, 0.02, tmp_path), 'linear', config=CFG)
+    assert d.candidates[0].effect == effect
+    assert d.missing_effect is not None and d.missing_effect.startswith(effect)
+    assert d.candidates[0].error_over_noise < 1.2
+
+
+@pytest.mark.slow
+def test_generated_trials_without_effect_raise_no_alarm(tmp_path):
+    named = []
+    for seed in (20, 21, 22):
+        d = diagnose(_generated(None, seed, 0.02, tmp_path), 'linear', config=CFG)
+        named.append(d.missing_effect)
+    assert named == [None, None, None]
