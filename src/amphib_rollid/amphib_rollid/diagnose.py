@@ -213,6 +213,8 @@ class FittedModel:
     def to_dict(self) -> dict[str, Any]:
         return {'terms': self.terms.spec(), 'params': self.params_,
                 'x0': list(self.x0_), 'metrics': {'nrmse': self.nrmse,
+                                                  'bic': stats.bic(self.sse, self.n, self.k),
+                                                  'aic': stats.aic(self.sse, self.n, self.k),
                                                   'rmse_deg': math.degrees(
                                                       math.sqrt(self.sse / self.n)),
                                                   'bic_eff': self.bic_eff,
@@ -351,6 +353,51 @@ def _scan_starts(term: Term, sl: slice, rec: _Record, theta: Array, prob: Proble
         th[sl] = vals
         out.append(np.clip(th, prob.lower, prob.upper))
     return out
+
+
+def _gn_start(term: Term, sl: slice, rec: _Record, theta: Array, prob: Problem
+              ) -> Array | None:
+    """Start for an added term whose coefficients are linear: one Gauss-Newton step.
+
+    The term's regressor along the baseline's free run, passed through the baseline's
+    linear part (or added to the output for an output offset), fitted to the residual with
+    the baseline's own directions projected out.
+    """
+    lin = rec.lin
+    if lin is None or term.n_states:
+        return None
+    idx = [i for i, p in enumerate(term.params) if p.linear]
+    if not idx:
+        return None
+    coef = list(theta[sl])
+    cols = []
+    if term.role == 'output':
+        if len(term.params) != 1:
+            return None
+        u = np.ones((rec.t.size, 1))
+        up = lin.project(u)
+        rp = lin.project(lin.r0)
+        c, *_ = np.linalg.lstsq(up, rp, rcond=None)
+        th = np.array(theta, dtype=float)
+        th[sl.start] = float(c[0])
+        return np.clip(th, prob.lower, prob.upper)
+    base = [0.0 if i in idx else v for i, v in enumerate(coef)]
+    try:
+        rest = np.asarray(term.accel(lin.x, lin.v, rec.t, base, rec.aux, [])) * \
+            np.ones_like(lin.x)
+        for i in idx:
+            unit = list(base)
+            unit[i] = 1.0
+            cols.append(np.asarray(term.accel(lin.x, lin.v, rec.t, unit, rec.aux, []))
+                        * np.ones_like(lin.x) - rest)
+    except (KeyError, TypeError, ValueError, NotImplementedError) as err:
+        _log.debug('GN start of %s failed: %s', term.name, err)
+        return None
+    _, c = lin.gain(np.column_stack(cols))
+    th = np.array(theta, dtype=float)
+    for j, i in enumerate(idx):
+        th[sl.start + i] = float(c[j])
+    return np.clip(th, prob.lower, prob.upper)
 
 
 def _memory_state(t: Array, v: Array, tau: float, omega: float) -> Array:
@@ -504,7 +551,12 @@ def fit_added(lib: TermLibrary, rec: _Record, warm: Mapping[str, float],
     starts.append(ee)
     multimodal = False
     for term, sl in zip(lib.terms, lib.slices()):
-        if all(k in warm for k in term.keys) or all(p.linear for p in term.params):
+        if all(k in warm for k in term.keys):
+            continue
+        if all(p.linear for p in term.params):
+            gn = _gn_start(term, sl, rec, th_w, prob)
+            if gn is not None:
+                starts.append(gn)
             continue
         multimodal = True
         scanned = _scan_starts(term, sl, rec, th_w, prob)

@@ -1,0 +1,224 @@
+"""Watch the error fall: the error ladder of a roll model (issue 6, step 5).
+
+Automatic (:func:`ladder` without ``manual``): start from a model (default eq. 9), run the
+diagnosis of :mod:`amphib_rollid.diagnose` on top of it, add the best **significant**
+effect, refit, and repeat until no effect is significant (or ``max_steps``). Manual
+(``manual=[...]``): add the user's effects in the user's order, each refit warm-started
+from the previous step and scored the same way (whether or not it is significant).
+
+Each step keeps its model, parameters, NRMSE, BIC (raw and with the effective sample size),
+what was added, its delta BIC / F-test p value against the previous step and the error fall.
+``to_dict()`` is the ladder JSON (``{'steps': [...], 'summary': ...}``), :meth:`Ladder.table`
+a text table; plots and an HTML page are in :mod:`amphib_rollid.ladder_report`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+import logging
+import math
+import time
+from typing import Any
+
+from amphib_rollid import failures as fl
+from amphib_rollid import stats
+from amphib_rollid.diagnose import (
+    LIBRARY,
+    Candidate,
+    DiagnoseConfig,
+    FittedModel,
+    _linearise,
+    _Record,
+    _score,
+    fit_added,
+    fit_baseline,
+    rank_candidates,
+)
+from amphib_rollid.terms import RollOffset, TermLibrary, terms_from_spec
+
+__all__ = ['LadderStep', 'Ladder', 'ladder']
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass
+class LadderStep:
+    """One rung: the model after adding ``added`` (None for the start)."""
+
+    index: int
+    added: str | None
+    model: FittedModel
+    delta_bic: float | None = None
+    p_value: float | None = None
+    significant: bool | None = None
+    error_fall: float | None = None
+    note: str = ''
+
+    @property
+    def nrmse(self) -> float:
+        return self.model.nrmse
+
+    @property
+    def bic(self) -> float:
+        """Gaussian BIC with the raw sample count (as ``FitMetrics.bic``)."""
+        m = self.model
+        return stats.bic(m.sse, m.n, m.k)
+
+    def to_dict(self) -> dict[str, Any]:
+        m = self.model
+        return fl._clean({
+            'index': self.index, 'added': self.added,
+            'terms': list(m.terms.names), 'spec': m.terms.spec(),
+            'params': m.params_, 'x0': list(m.x0_), 'nrmse': m.nrmse,
+            'rmse_deg': math.degrees(math.sqrt(m.sse / m.n)), 'bic': self.bic,
+            'bic_eff': m.bic_eff, 'n_eff': m.n_eff, 'k': m.k,
+            'delta_bic': self.delta_bic, 'p_value': self.p_value,
+            'significant': self.significant, 'error_fall': self.error_fall,
+            'note': self.note, 'equation': m.equation(),
+            'metrics': {'nrmse': m.nrmse, 'bic': self.bic, 'bic_eff': m.bic_eff}})
+
+
+@dataclass
+class Ladder:
+    """The error ladder of one trial."""
+
+    trial_name: str
+    mode: str
+    steps: list[LadderStep]
+    summary: str
+    noise_sigma_rad: float
+    candidates: list[list[Candidate]] = field(default_factory=list)
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def final(self) -> LadderStep:
+        return self.steps[-1]
+
+    def to_dict(self) -> dict[str, Any]:
+        return fl._clean({'trial': self.trial_name, 'mode': self.mode,
+                          'steps': [s.to_dict() for s in self.steps],
+                          'summary': self.summary,
+                          'noise_sigma_deg': math.degrees(self.noise_sigma_rad),
+                          'timings_s': self.timings_s})
+
+    def table(self) -> str:
+        """The ladder as a text table (one line per step)."""
+        lines = [f"{'step':<5}{'added':<24}{'NRMSE %':>9}{'fall':>8}{'BIC':>11}"
+                 f"{'dBIC':>9}{'p':>10}  model"]
+        for s in self.steps:
+            fall = '' if s.error_fall is None else f'{-100 * s.error_fall:+.0f}%'
+            db = '' if s.delta_bic is None else f'{s.delta_bic:+.0f}'
+            p = '' if s.p_value is None else f'{s.p_value:.1e}'
+            lines.append(f"{s.index:<5}{s.added or '(start)':<24}{100 * s.nrmse:>9.3f}"
+                         f"{fall:>8}{s.bic:>11.0f}{db:>9}{p:>10}  {s.model.terms.spec()}")
+        lines.append(self.summary)
+        return '\n'.join(lines)
+
+
+def _rebind(rec: _Record, fm: FittedModel) -> _Record:
+    """The record with the linearisation of a new current model."""
+    fm.rec = rec
+    if fm.prob is None:
+        fm.predict()
+    lin = _linearise(fm.terms, fm.prob, fm.theta_) if fm.prob is not None else None
+    return _Record(t=rec.t, y=rec.y, aux=rec.aux, xs=rec.xs, vs=rec.vs, acc=rec.acc,
+                   substeps=rec.substeps, scales=rec.scales, lin=lin)
+
+
+def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
+           manual: Sequence[str] | None = None, seed: int = 0,
+           config: DiagnoseConfig | None = None, library: Sequence[str] = LIBRARY,
+           max_steps: int = 6) -> Ladder:
+    """Error ladder of ``trial``: automatic, or manual with the user's effects.
+
+    Parameters
+    ----------
+    trial : Trial
+    start : TermLibrary or str
+        First step's model (default 'linear', eq. 9).
+    manual : sequence of str, optional
+        Effects (term specs) to add in this order; None = automatic.
+    seed : int
+        Seed of the first fit.
+    config : DiagnoseConfig, optional
+        Significance level, refinement settings (as :func:`diagnose`).
+    library : sequence of str
+        Effects the automatic ladder may add (user terms by spec too).
+    max_steps : int
+        Most effects added automatically (1..20).
+
+    Returns
+    -------
+    Ladder
+    """
+    if not 1 <= max_steps <= 20:
+        raise ValueError(f'ladder: max_steps must be in 1..20, got {max_steps}')
+    cfg = config or DiagnoseConfig()
+    t0 = time.perf_counter()
+    bm, rec, base = fit_baseline(trial, start, seed)
+    sigma = fl.noise_sigma(base.residual_)
+    steps = [LadderStep(index=0, added=None, model=base, note='start')]
+    cands_per_step: list[list[Candidate]] = []
+    cur = base
+    if manual is None:
+        mode = 'auto'
+        stop = ''
+        for _ in range(max_steps):
+            rec = _rebind(rec, cur)
+            remaining = [e for e in library if e not in cur.terms.names or e == 'coupling']
+            cands = rank_candidates(rec, cur.terms, cur, sigma, cfg, remaining)
+            cands_per_step.append(cands)
+            sig = [c for c in cands if c.significant]
+            if not sig:
+                stop = 'no further effect is significant'
+                break
+            best = sig[0]
+            note = ''
+            extra = [t.name for t in best.model.terms if t.name not in cur.terms.names
+                     and isinstance(t, RollOffset) and best.effect != 'roll_offset']
+            if extra:
+                note = 'with a nuisance roll offset (the removed rest level is an estimate)'
+            steps.append(LadderStep(index=len(steps), added=best.spec, model=best.model,
+                                    delta_bic=best.delta_bic, p_value=best.p_value,
+                                    significant=True,
+                                    error_fall=1.0 - best.nrmse / cur.nrmse, note=note))
+            cur = best.model
+        else:
+            stop = f'stopped after max_steps = {max_steps}'
+    else:
+        mode = 'manual'
+        stop = 'the user\'s effects added'
+        m = max(len(manual), 1)
+        for spec in manual:
+            rec = _rebind(rec, cur)
+            add = terms_from_spec(spec)
+            have = set(cur.terms.spec().split(','))
+            new = tuple(t for t in add.terms
+                        if TermLibrary((t,)).spec() not in have)
+            if not new:
+                _log.info('ladder: %s already in the model', spec)
+                continue
+            lib = TermLibrary(cur.terms.terms + new)
+            fm = fit_added(lib, rec, cur.params_, cur.x0_, cfg)
+            fm.rec = rec
+            sc = _score(spec, new[-1], fm, cur, sigma, m, cfg, cur)
+            steps.append(LadderStep(index=len(steps), added=spec, model=fm,
+                                    delta_bic=sc.delta_bic, p_value=sc.p_value,
+                                    significant=sc.significant, error_fall=sc.error_fall))
+            cur = fm
+    first, last = steps[0], steps[-1]
+    added = [s.added for s in steps[1:] if s.added]
+    eon = math.sqrt(last.model.sse / last.model.n) / sigma if sigma > 0 else math.inf
+    if added:
+        summary = (f"NRMSE {100 * first.nrmse:.2f} % -> {100 * last.nrmse:.2f} % "
+                   f"({-100 * (1 - last.nrmse / first.nrmse):+.0f} %) by adding "
+                   f"{', '.join(added)}; {stop}; the final error is {eon:.2f}x the noise "
+                   f"floor.")
+    else:
+        summary = (f'Nothing added ({stop}): NRMSE {100 * first.nrmse:.2f} %, '
+                   f'{eon:.2f}x the noise floor.')
+    return Ladder(trial_name=str(getattr(trial, 'name', 'trial')), mode=mode, steps=steps,
+                  summary=summary, noise_sigma_rad=sigma, candidates=cands_per_step,
+                  timings_s={'total': time.perf_counter() - t0})
+

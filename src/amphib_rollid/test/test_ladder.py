@@ -1,0 +1,67 @@
+"""Tests of ladder.py: the error ladder on a truth with two hidden effects (scipy ODE here)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from amphib_rollid.diagnose import DiagnoseConfig
+from amphib_rollid.ladder import ladder
+from amphib_rollid.trial import Trial
+
+W0 = 2.0 * math.pi / 1.6
+CFG = DiagnoseConfig(workers=1)
+
+
+@pytest.fixture(scope='module')
+def two_effects() -> Trial:
+    """Linear truth + quadratic damping + Coulomb friction, 0.02 deg noise."""
+    t = np.arange(0.0, 20.0, 0.01)
+
+    def rhs(tt: float, s: list[float]) -> list[float]:
+        x, v = s
+        return [v, -0.06 * v - W0 ** 2 * x - 1.0 * abs(v) * v - 0.02 * math.tanh(v / 1e-3)]
+
+    sol = solve_ivp(rhs, (0.0, t[-1]), [math.radians(6.0), 0.0], t_eval=t, rtol=1e-10,
+                    atol=1e-12, max_step=0.005)
+    y = sol.y[0] + np.random.default_rng(21).normal(0.0, math.radians(0.02), t.size)
+    return Trial(name='two-effects', t_s=t, phi=y)
+
+
+def test_auto_ladder_adds_both_effects_and_the_error_falls_to_the_noise(two_effects):
+    lad = ladder(two_effects, config=CFG,
+                 library=('quadratic_damping', 'cubic_damping', 'coulomb_friction',
+                          'cubic_restoring', 'roll_offset'))
+    added = [s.added for s in lad.steps[1:]]
+    assert set(added) >= {'quadratic_damping', 'coulomb_friction'}
+    nr = [s.nrmse for s in lad.steps]
+    assert all(b <= a * (1 + 1e-9) for a, b in zip(nr, nr[1:]))    # never worse
+    assert nr[-1] < 0.5 * nr[0]
+    final_ratio = math.sqrt(lad.final.model.sse / lad.final.model.n) / lad.noise_sigma_rad
+    assert final_ratio < 1.2
+    d = json.loads(json.dumps(lad.to_dict()))
+    assert [s['added'] for s in d['steps']][0] is None
+    assert {'terms', 'params', 'nrmse', 'bic', 'added'} <= set(d['steps'][1])
+    txt = lad.table()
+    assert 'quadratic_damping' in txt and '(start)' in txt
+
+
+def test_manual_ladder_follows_the_users_order(two_effects):
+    order = ['cubic_restoring', 'coulomb_friction', 'quadratic_damping']
+    lad = ladder(two_effects, manual=order, config=CFG)
+    assert [s.added for s in lad.steps] == [None, *order]
+    assert lad.mode == 'manual'
+    # cubic restoring is not in the truth: no significant gain; the two true effects are
+    assert not lad.steps[1].significant
+    assert lad.steps[2].significant and lad.steps[3].significant
+    assert lad.final.nrmse < 0.3 * lad.steps[0].nrmse
+
+
+def test_max_steps_range():
+    t = np.arange(0.0, 5.0, 0.01)
+    with pytest.raises(ValueError, match='max_steps'):
+        ladder(Trial(name='x', t_s=t, phi=np.sin(4 * t)), max_steps=0)
