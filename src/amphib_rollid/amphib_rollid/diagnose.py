@@ -800,9 +800,20 @@ def run_candidates(specs: Sequence[str], base_lib: TermLibrary, rec: _Record,
     return out
 
 
+def _picklable(tasks: list[tuple[Any, ...]]) -> bool:
+    """User terms loaded from a file path are not importable by name in a worker."""
+    import pickle
+    try:
+        for task in tasks:
+            pickle.dumps(task[1])
+    except (pickle.PicklingError, AttributeError, TypeError):
+        return False
+    return True
+
+
 def _run(tasks: list[tuple[Any, ...]], cfg: DiagnoseConfig) -> dict[str, FittedModel | str]:
     out: dict[str, FittedModel | str] = {}
-    if _pool_ok(len(tasks), cfg):
+    if _pool_ok(len(tasks), cfg) and _picklable(tasks):
         ctx = multiprocessing.get_context('fork')
         with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=ctx) as ex:
             for spec, res in ex.map(_worker, tasks):
