@@ -65,3 +65,14 @@ def test_max_steps_range():
     t = np.arange(0.0, 5.0, 0.01)
     with pytest.raises(ValueError, match='max_steps'):
         ladder(Trial(name='x', t_s=t, phi=np.sin(4 * t)), max_steps=0)
+
+
+def test_ladder_page_and_plots(two_effects, tmp_path):
+    from amphib_rollid.ladder_report import write_ladder_page
+    lad = ladder(two_effects, manual=['coulomb_friction'], config=CFG)
+    page = write_ladder_page(tmp_path / 'rep', two_effects, lad)
+    text = page.read_text()
+    assert 'coulomb_friction' in text and 'ladder.png' in text
+    for png in ('ladder.png', 'ladder_steps.png'):
+        data = (tmp_path / 'rep' / png).read_bytes()
+        assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 5000

@@ -1,0 +1,107 @@
+"""Plots and an HTML page for the error ladder (:mod:`amphib_rollid.ladder`).
+
+:func:`plot_ladder` draws NRMSE (with the noise floor) and BIC per step;
+:func:`plot_steps` overlays the measured roll and each step's free run with the residuals;
+:func:`write_ladder_page` writes ``index.html`` with both and the step table. The
+``rollid ladder --report`` page of :mod:`amphib_rollid.report` (rollid-io) may use these.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ['plot_ladder', 'plot_steps', 'write_ladder_page']
+
+
+def plot_ladder(d: dict[str, Any], path: str | Path) -> Path:
+    """NRMSE (%) and BIC per step of ``Ladder.to_dict()``; returns the PNG path."""
+    steps = d.get('steps', [])
+    out = Path(path)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11.0, 3.8))
+    x = np.arange(len(steps))
+    labels = ['start' if s.get('added') is None else str(s['added']) for s in steps]
+    a1.plot(x, [100 * (s.get('nrmse') or np.nan) for s in steps], 'o-', label='NRMSE')
+    nf = d.get('noise_floor_nrmse')
+    if nf:
+        a1.axhline(100 * nf, color='k', ls='--', lw=0.8, label='noise floor')
+    a1.set_ylabel('NRMSE (%)')
+    a1.set_yscale('log')
+    a1.legend(fontsize=8)
+    a2.plot(x, [s.get('bic') or np.nan for s in steps], 's-', color='tab:red')
+    a2.set_ylabel('BIC')
+    for ax in (a1, a2):
+        ax.set_xticks(x, labels, rotation=20, fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"Error ladder: {d.get('trial', '')}")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_steps(trial: Any, lad: Any, path: str | Path) -> Path:
+    """Measured roll and each step's free run (top), residuals (bottom)."""
+    out = Path(path)
+    t = np.asarray(trial.t_s, dtype=float)
+    y = np.asarray(trial.phi, dtype=float)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(11.0, 6.0), sharex=True)
+    a1.plot(t, np.degrees(y), color='k', lw=1.0, label='measured')
+    for s in lad.steps:
+        pred = np.asarray(s.model.predict(), dtype=float)
+        lab = 'start' if s.added is None else f'+ {s.added}'
+        a1.plot(t, np.degrees(pred), lw=0.8, label=lab)
+        a2.plot(t, np.degrees(y - pred), lw=0.7, label=lab)
+    a1.set_ylabel('roll (deg)')
+    a2.set_ylabel('measured - model (deg)')
+    a2.set_xlabel('time since release (s)')
+    for ax in (a1, a2):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc='upper right')
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def write_ladder_page(out_dir: str | Path, trial: Any, lad: Any) -> Path:
+    """``index.html`` of the ladder: table, NRMSE/BIC plot, overlays; returns its path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    d = lad.to_dict()
+    rng = float(np.ptp(np.asarray(trial.phi, dtype=float))) or 1.0
+    d['noise_floor_nrmse'] = lad.noise_sigma_rad / rng
+    plot_ladder(d, out / 'ladder.png')
+    plot_steps(trial, lad, out / 'ladder_steps.png')
+    rows = []
+    for s in d['steps']:
+        fall = s.get('error_fall')
+        rows.append('<tr>' + ''.join(f'<td>{html.escape(str(v))}</td>' for v in (
+            s['index'], s.get('added') or '(start)', f"{100 * s['nrmse']:.3f}",
+            '' if fall is None else f'{-100 * fall:+.0f} %', f"{s['bic']:.0f}",
+            '' if s.get('delta_bic') is None else f"{s['delta_bic']:+.0f}",
+            '' if s.get('p_value') is None else f"{s['p_value']:.1e}",
+            ', '.join(f'{k} = {v:.4g}' for k, v in s['params'].items()))) + '</tr>')
+    page = out / 'index.html'
+    page.write_text(
+        '<!doctype html><html><head><meta charset="utf-8">'
+        f'<title>rollid ladder: {html.escape(str(d.get("trial")))}</title></head><body>'
+        f'<h1>Error ladder: {html.escape(str(d.get("trial")))} ({d.get("mode")})</h1>'
+        f'<p>{html.escape(str(d.get("summary")))}</p>'
+        f'<p>noise floor: {math.degrees(lad.noise_sigma_rad):.4f} deg '
+        f'(NRMSE {100 * d["noise_floor_nrmse"]:.3f} %)</p>'
+        '<table border="1" cellpadding="3"><tr><th>step</th><th>added</th><th>NRMSE %</th>'
+        '<th>error fall</th><th>BIC</th><th>delta BIC</th><th>p</th><th>parameters</th></tr>'
+        + ''.join(rows) + '</table>'
+        '<p><img src="ladder.png" alt="NRMSE and BIC per step"></p>'
+        '<p><img src="ladder_steps.png" alt="measured and model per step"></p>'
+        '</body></html>\n', encoding='utf-8')
+    return page
