@@ -76,6 +76,10 @@ LIBRARY: tuple[str, ...] = (
     'coulomb_friction', 'restoring_breakpoint', 'wave_excitation', 'radiation_memory',
     'roll_offset', 'coupling')
 
+#: Candidates within this delta BIC of the best are reported as not separable by the data
+#: (Kass & Raftery 1995: a BIC difference below 2 is "not worth more than a bare mention").
+TIE_DBIC = 2.0
+
 #: Aux channels a coupling candidate may use.
 COUPLING_CHANNELS: tuple[str, ...] = ('pitch', 'yaw_rate', 'heave_acc')
 
@@ -962,6 +966,10 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
         missing_words = f'coupling to {ch}'
     stats_s = (f'ΔBIC {best.delta_bic:+.0f}, error {-100 * best.error_fall:+.0f} % '
                f'(NRMSE {100 * base.nrmse:.2f} % -> {100 * best.nrmse:.2f} %)')
+    rivals = [c.spec for c in sig[1:] if c.delta_bic <= best.delta_bic + TIE_DBIC]
+    if rivals:
+        stats_s += (f'; {", ".join(rivals)} fit{"s" if len(rivals) == 1 else ""} almost as '
+                    f'well (ΔBIC within {TIE_DBIC:g}): this record does not separate them')
     if not left:
         return best.spec, False, (
             f'The residual {shows} and vanishes when {best.effect.replace("_", " ")} is '
