@@ -1,4 +1,6 @@
-"""HTML reports with PNG plots for ``rollid fit``, ``schemes``, ``diagnose`` and ``ladder``.
+"""HTML reports with PNG plots for ``rollid fit``, ``schemes`` and ``diagnose``.
+
+(``rollid ladder --report`` uses rollid-diagnose's :mod:`amphib_rollid.ladder_report`.)
 
 Plots are drawn with matplotlib's object API on the Agg canvas (no pyplot state, no
 display). A fit report holds:
@@ -30,7 +32,7 @@ from amphib_rollid.decay import cycles, extinction, noise_sigma, periods
 from amphib_rollid.summary import result_dict
 from amphib_rollid.trial import Trial
 
-__all__ = ['write_diagnosis_report', 'write_fit_report', 'write_ladder_report',
+__all__ = ['plot_schemes', 'write_diagnosis_report', 'write_fit_report',
            'write_schemes_report']
 
 _CSS = """body{font-family:sans-serif;max-width:1100px;margin:1em auto;color:#222}
@@ -402,62 +404,3 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
         parts.append('<h2>Where the baseline fails</h2>')
         parts.append(_dict_table(failures))
     return _page(out, f'rollid diagnose: {trial.name}', parts)
-
-
-def write_ladder_report(out_dir: str | Path, trial: Trial, d: Mapping[str, Any], *,
-                        ladder: Any = None) -> Path:
-    """``index.html`` for ``rollid ladder``: the steps as a table and an error-fall plot."""
-    from amphib_rollid.cli.ladder import ladder_steps
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    steps = ladder_steps(dict(d))
-    nr, bic, labels = [], [], []
-    rows = []
-    for i, s in enumerate(steps):
-        m = s.get('metrics', {}) or {}
-        n = s.get('nrmse', m.get('nrmse'))
-        b = s.get('bic', m.get('bic'))
-        nr.append(np.nan if n is None else 100.0 * n)
-        bic.append(np.nan if b is None else b)
-        labels.append(str(s.get('added') or 'start'))
-        rows.append([str(i), html.escape(labels[-1]), _fmt(nr[-1], '.3f'), _fmt(b, '.1f'),
-                     html.escape(','.join(s.get('terms', [])) if isinstance(
-                         s.get('terms'), list) else str(s.get('terms', '')))])
-    parts = [_table(rows, ['step', 'added', 'NRMSE (%)', 'BIC', 'terms'], left=2)]
-    if steps:
-        fig = _fig(9.0, 4.0)
-        ax = fig.add_subplot()
-        x = np.arange(len(steps))
-        ax.plot(x, nr, 'o-', color='tab:red')
-        ax.set_xticks(x, labels, rotation=20, ha='right')
-        ax.set_ylabel('NRMSE (%)', color='tab:red')
-        noise = d.get('noise_sigma_deg')
-        span = float(np.ptp(trial.phi))
-        if isinstance(noise, int | float) and span > 0.0:
-            floor = 100.0 * math.radians(noise) / span
-            ax.axhline(floor, color='tab:red', ls=':', lw=1.0)
-            ax.text(x[-1], floor, ' noise floor', color='tab:red', va='bottom', ha='right',
-                    fontsize=8)
-        ax.set_ylim(bottom=0.0)
-        ax.grid(alpha=0.3)
-        ax2 = ax.twinx()
-        ax2.plot(x, bic, 's--', color='tab:blue')
-        ax2.set_ylabel('BIC', color='tab:blue')
-        parts.append(_img(_save(fig, out, 'ladder.png'), 'Error ladder'))
-    rungs = list(getattr(ladder, 'steps', []) or [])
-    if len(rungs) >= 1 and all(hasattr(getattr(r, 'model', None), 'predict') for r in rungs):
-        first = np.asarray(rungs[0].model.predict(trial), dtype=np.float64)
-        last = np.asarray(rungs[-1].model.predict(trial), dtype=np.float64)
-        fig = _fig()
-        ax = fig.add_subplot()
-        plot_fit(ax, trial, last, first if len(rungs) > 1 else None,
-                 f'last step ({labels[-1] if labels else "start"})')
-        parts.append(_img(_save(fig, out, 'fit.png'), 'Measured vs first and last step'))
-        fig = _fig(11.0, 3.2)
-        plot_residual(fig.add_subplot(), trial, last, first if len(rungs) > 1 else None,
-                      'last step')
-        parts.append(_img(_save(fig, out, 'residual.png'), 'Residuals'))
-    if d.get('summary'):
-        parts.insert(0, f"<p>{html.escape(str(d['summary']))}</p>")
-    return _page(out, f'rollid ladder: {trial.name}', parts)

@@ -82,8 +82,8 @@ class LadderVerb:
         if args.json:
             write_json(d, args.json)
         if args.report:
-            from amphib_rollid.report import write_ladder_report
+            from amphib_rollid.ladder_report import write_ladder_page
 
-            page = write_ladder_report(args.report, trial, d, ladder=result)
+            page = write_ladder_page(args.report, trial, result)
             print(f'report    {page}', file=out)
         return 0
