@@ -115,6 +115,7 @@ class DecayDetector:
         self._aux: dict[str, deque[float]] = {}
         self._rest = rest
         self._armed = False
+        self._t_armed = 0.0
         self._in_decay = False
         self._trigger = math.radians(p.trigger_deg)
         self._t_cross = 0.0
@@ -167,6 +168,7 @@ class DecayDetector:
         if not self._armed and not self._in_decay:
             if abs(x) > self._trigger:
                 self._armed = True
+                self._t_armed = t_s
                 self._sign = 1 if x > 0 else -1
             else:
                 # Slow rest tracking (time constant ~ 2 s at 100 Hz) while quiet.
@@ -181,6 +183,14 @@ class DecayDetector:
                 self._i_cross = [len(self._t) - 1]
                 self._sign = -self._sign
                 self._ext = x
+            elif t_s - self._t_armed > self.params.max_decay_s + self.params.pre_s:
+                # Heeled for longer than any decay and never let go: the model rests at a
+                # new heel. Take it as the rest level and wait again (bounded memory).
+                self._rest = float(np.median(np.asarray(self._phi)[-50:]))
+                self._armed = False
+                self.rejected.append(f'armed at {self._t_armed:.3f} s but never released: '
+                                     f'new rest level {math.degrees(self._rest):.3f} deg')
+                self._trim()
             return None
         # In a decay: follow the half cycles.
         limit = max(math.radians(self.params.end_amplitude_deg),

@@ -176,3 +176,15 @@ def test_parameters_validated_atomically(ros: None) -> None:
         assert not read_only.successful
     finally:
         node.destroy_node()
+
+
+def test_detector_rebases_when_heeled_and_never_released() -> None:
+    """A model left at a heel is a new rest level, not an endless armed state."""
+    det = DecayDetector(DetectorParams(max_decay_s=5.0, pre_s=1.0))
+    t = np.arange(0.0, 20.0, 0.01)
+    phi = np.where(t < 2.0, 0.0, math.radians(3.0))
+    for a, b in zip(t, phi):
+        assert det.feed(float(a), float(b)) is None
+    assert det.state == 'rest'
+    assert any('never released' in r for r in det.rejected)
+    assert len(det._t) < 200                      # history trimmed to pre_s
