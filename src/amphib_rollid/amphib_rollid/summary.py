@@ -11,6 +11,7 @@ is written as JSON and what is published are the same numbers. The layout (issue
      'ci': {'N/Ix': [low, high], ...},                             # 95 % intervals
      'metrics': {'nrmse', 'rmse_deg', 'aic', 'bic', 'rer_linear', 'rer_model', 'n', 'k', ...},
      'natural_period_s': float, 'damping_ratio': float, 'damping_ratio_amplitude_deg': float,
+     'vs_amplitude': {'columns': [amplitude_deg, damping_ratio, period_s], 'rows': [...]},
      'x0': [phi0_rad, phi_dot0_rps], 'warnings': [...],
      'segments': [...]}                                            # only when asked
 """
@@ -193,6 +194,17 @@ def result_dict(model: Any, trial: Trial, *, spec: str = '',
         zeta = float(model.damping_ratio(amp))
     except (ValueError, ArithmeticError):
         zeta = float('nan')
+    vs_amp = []
+    for frac in (1.0, 0.75, 0.5, 0.25, 0.1):
+        a = frac * amp
+        row: list[float] = [math.degrees(a), float('nan'), float('nan')]
+        try:
+            row[1] = float(model.damping_ratio(a))
+            if hasattr(model, 'period_s'):
+                row[2] = float(model.period_s(a))
+        except (ValueError, ArithmeticError):
+            pass
+        vs_amp.append(row)
     lib = getattr(model, 'terms', None) or getattr(model, 'terms_', None)
     names = list(getattr(lib, 'names', base.get('terms', [])))
     out: dict[str, Any] = dict(base)
@@ -221,6 +233,8 @@ def result_dict(model: Any, trial: Trial, *, spec: str = '',
         'natural_period_s': period,
         'damping_ratio': zeta,
         'damping_ratio_amplitude_deg': math.degrees(amp),
+        'vs_amplitude': {'columns': ['amplitude_deg', 'damping_ratio', 'period_s'],
+                         'rows': vs_amp},
         'x0': [float(v) for v in getattr(model, 'x0_', base.get('x0', (0.0, 0.0)))],
         'warnings': [str(w) for w in getattr(model, 'warnings_', base.get('warnings', []))],
     })
@@ -262,6 +276,10 @@ def summary_lines(res: Mapping[str, Any]) -> list[str]:
     zeta = res['damping_ratio']
     lines.append(f"period    {_fmt(res['natural_period_s'], '.4f')} s natural, damping ratio "
                  f"{_fmt(zeta, '.4f')} at {res['damping_ratio_amplitude_deg']:.2f} deg")
+    rows = (res.get('vs_amplitude') or {}).get('rows') or []
+    if rows:
+        lines.append('vs amp.   ' + ', '.join(
+            f'{a:.2f} deg: zeta {_fmt(z, ".4f")} T {_fmt(t, ".4f")} s' for a, z, t in rows))
     nr = m.get('nrmse')
     lines.append(f"fit       NRMSE {_fmt(None if nr is None else 100 * nr, '.3f')} %, RMS error "
                  f"{_fmt(m.get('rmse_deg'), '.4f')} deg, AIC {_fmt(m.get('aic'), '.1f')}, "
