@@ -99,6 +99,15 @@ def test_fit_recovers_truth_and_writes_json(decay_csv: Path, tmp_path: Path) -> 
     assert res['metrics']['rmse_deg'] < 1.2 * 0.02
     assert res['trial']['t_release_s'] == pytest.approx(2.0, abs=0.011)
     assert res['natural_period_s'] == pytest.approx(2 * math.pi / math.sqrt(20.0), rel=0.01)
+    # Equivalent linear damping of the truth (harmonic balance of d|phi'|phi'):
+    # zeta(a) = (N + 4 d a omega / (3 pi)) / omega, larger at larger amplitude.
+    omega = math.sqrt(20.0)
+    rows = res['vs_amplitude']['rows']
+    for amp_deg, zeta, _period in rows:
+        a = math.radians(amp_deg)
+        assert zeta == pytest.approx((0.05 + 4 * 0.4 * a * omega / (3 * math.pi)) / omega,
+                                     rel=0.05)
+    assert rows[0][1] > rows[-1][1]
 
 
 def test_fit_json_to_stdout_and_paper_model(decay_csv: Path) -> None:
