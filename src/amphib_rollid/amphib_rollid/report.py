@@ -151,6 +151,31 @@ def plot_periods(ax: Axes, trial: Trial, series: Mapping[str, NDArray[np.float64
     ax.legend(fontsize=9)
 
 
+def plot_damping(ax: Axes, trial: Trial, series: Mapping[str, NDArray[np.float64]]) -> None:
+    """Equivalent damping ratio per half cycle vs amplitude, from the log decrement.
+
+    ``zeta = delta / sqrt(pi^2 + delta^2)`` with the half-cycle log decrement
+    ``delta = ln(|A_k| / |A_k+2|) / 2`` from same-side extrema (exact for a linear decay,
+    and insensitive to a residual offset), plotted at the amplitude ``|A_k+1|``.
+    """
+    band = _band(np.asarray(trial.phi))
+    styles: list[dict[str, Any]] = [dict(color='0.15', marker='o', ls='none', ms=4),
+                                    dict(color='tab:red', marker='.', ls='-', lw=1.0),
+                                    dict(color='tab:blue', marker='.', ls='--', lw=1.0)]
+    for (name, x), st in zip(series.items(), styles):
+        a = np.abs(cycles(trial.t_s, x, band).amp)
+        if a.size < 3:
+            continue
+        # Same-side extrema k and k+2 (a full cycle): insensitive to a residual offset.
+        delta = 0.5 * np.log(a[:-2] / a[2:])
+        ax.plot(np.degrees(a[1:-1]), delta / np.sqrt(np.pi ** 2 + delta ** 2),
+                label=name, **st)
+    ax.set_xlabel('mean amplitude (deg)')
+    ax.set_ylabel('damping ratio per half cycle')
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=9)
+
+
 def plot_segments(fig: Figure, trial: Trial, segments: Sequence[Any]) -> None:
     """Measured roll with the stages shaded and eta per stage."""
     ax, ax2 = fig.subplots(2, 1, height_ratios=[3, 1.3], sharex=True)
@@ -289,9 +314,13 @@ def write_fit_report(out_dir: str | Path, trial: Trial, model: Any, *,
     fig = _fig(5.4, 4.0)
     plot_periods(fig.add_subplot(), trial, series)
     per = _save(fig, out, 'period.png')
-    parts.append('<h2>Extinction curve and period vs amplitude</h2>'
+    fig = _fig(5.4, 4.0)
+    plot_damping(fig.add_subplot(), trial, series)
+    zeta = _save(fig, out, 'damping.png')
+    parts.append('<h2>Extinction curve, period and damping ratio vs amplitude</h2>'
                  f'<img src="{ext}" alt="extinction" style="width:49%">'
-                 f'<img src="{per}" alt="period vs amplitude" style="width:49%">')
+                 f'<img src="{per}" alt="period vs amplitude" style="width:49%">'
+                 f'<img src="{zeta}" alt="damping ratio vs amplitude" style="width:49%">')
     return _page(out, title or f'rollid fit: {trial.name}', parts)
 
 

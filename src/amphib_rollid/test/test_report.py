@@ -91,7 +91,7 @@ def test_fit_report_page_and_plots(fitted: tuple[Trial, object, object], tmp_pat
     html = page.read_text()
     imgs = re.findall(r'<img src="([^"]+)"', html)
     assert set(imgs) == {'fit.png', 'residual.png', 'segments.png', 'extinction.png',
-                         'period.png'}
+                         'period.png', 'damping.png'}
     for name in imgs:
         w, h = png_size(tmp_path / 'rep' / name)
         assert w >= 500 and h >= 300
