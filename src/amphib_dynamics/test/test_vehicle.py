@@ -156,8 +156,7 @@ def test_afloat_small_roll_period_from_exact_hull_geometry() -> None:
                               'solver.hull_update_steps': 1})
     veh = AmphibVehicle(p)
     af = veh.afloat_model
-    if af.roll_source != 'params.roll':
-        pytest.skip('roll.py supplies the roll damping; undamped check needs the placeholder')
+    veh._roll_n = veh._roll_d = 0.0  # undamped (roll.py, when present, supplies damping)
     veh._to_afloat()
     veh._X, veh._pitch, veh._u, veh._wz, veh._q = 0.0, 0.0, 0.0, 0.0, 0.0
     veh._Z = veh._z_water - af.d_float_m
@@ -182,3 +181,56 @@ def test_roll_stiffness_agrees_with_dyn_roll_section_hydrostatics() -> None:
     mine = afloat.roll_stiffness(veh.boxes, p.water.density_kg_m3, veh.afloat_model.d_float_m)
     theirs = roll.RollModel(roll.RollParams.from_sim(p)).k_lin
     assert mine == pytest.approx(theirs, rel=0.01)
+
+
+def test_reported_velocity_and_pitch_rate_are_the_derivatives_of_the_pose(
+        default_run: tuple[AmphibVehicle, list[VehicleSnapshot]]) -> None:
+    snaps = default_run[1]
+    err_v: list[float] = []
+    err_q: list[float] = []
+    for a, b in zip(snaps[:-1], snaps[1:]):
+        if a.phase != b.phase:
+            continue
+        dt = b.t_s - a.t_s
+        fd = [(b.position_m[i] - a.position_m[i]) / dt for i in (0, 2)]
+        err_v.append(max(abs(fd[0] - b.velocity_world_mps[0]),
+                         abs(fd[1] - b.velocity_world_mps[2])))
+        err_q.append(abs((b.rpy_rad[1] - a.rpy_rad[1]) / dt - b.angular_rate_body_rps[1]))
+    err_v.sort()
+    err_q.sort()
+    assert err_v[-1] < 0.01  # m/s
+    assert err_q[-1] < 0.01  # rad/s
+
+
+def test_set_params_keeps_the_motion_state() -> None:
+    sc = default_scenario()
+    veh = AmphibVehicle(sc.params, sc.initial)
+    _run(veh, sc.driver, 5.0)
+    before = veh.snapshot()
+    veh.set_params(updated(sc.params, {'soil.name': 'clay', 'air.wind_x_mps': -5.0}))
+    after = veh.snapshot()
+    assert after.t_s == before.t_s and after.phase == before.phase
+    assert after.position_m == pytest.approx(before.position_m)
+    assert after.velocity_world_mps == pytest.approx(before.velocity_world_mps)
+    veh.step(1e-3, sc.driver.at(veh.t_s))
+    assert veh.snapshot().sinkage_m != before.sinkage_m  # the new soil acts
+
+
+def test_cached_buoyancy_tracks_exact_hull_within_half_a_percent(
+        default_run: tuple[AmphibVehicle, list[VehicleSnapshot]]) -> None:
+    # the vehicle re-evaluates the exact hull at 100 Hz with a linear heave correction in
+    # between; the buoyancy it used on each step must stay within 0.5 % of rho g V(pose)
+    veh, snaps = default_run
+    p = veh.params
+    z_water = -p.ramp.waterline_distance_m * math.sin(p.ramp.slope_rad)
+    rho_g = p.water.density_kg_m3 * G_MPS2
+    w = p.vehicle.mass_kg * G_MPS2
+    worst = 0.0
+    for a, b in zip(snaps[:-1], snaps[1:]):
+        q = b.forces.buoyancy  # computed on the step from pose a
+        if q < 0.1 * w:
+            continue
+        vol, _, _ = hull.immersion(veh.boxes, a.rpy_rad[0], a.rpy_rad[1],
+                                   z_water - a.position_m[2])
+        worst = max(worst, abs(q - rho_g * vol) / (rho_g * vol))
+    assert worst < 0.005
