@@ -29,7 +29,11 @@ hidden -- plus at most one effect, named as in the rollid term library:
 The effect is calibrated so that it carries at least ``strength_frac`` of the RMS moment
 after release: ``RMS(M_effect) / RMS(M_total) >= strength_frac`` with ``M_total = (I + A)
 phi''`` the sum of all moments of the truth breakdown (for ``roll_offset`` the constant
-moment itself). The coefficient is found by scaling a trial value (the share is nearly
+moment itself). For the out-of-library ``second_mode`` the criterion is stricter: the part
+of its moment that linear restoring and damping cannot absorb (its residual after a
+least-squares projection on ``phi`` and ``phi'``) carries ``strength_frac`` -- otherwise
+most of a near-resonant mode's moment would just shift the fitted k and N and leave little
+visible misfit. The coefficient is found by scaling a trial value (the share is nearly
 proportional to it) and checked on the final simulation.
 
 Per seed the generator varies, within plausible ranges: the scheme (a-f, i.e. k and I),
@@ -91,14 +95,23 @@ class TrialSpec:
     seed: int
 
 
-def effect_share(record: TankRecord, effect: str) -> float:
-    """RMS moment share of ``effect`` after release, from the truth breakdown."""
+def effect_share(record: TankRecord, effect: str, *, orthogonal: bool = False) -> float:
+    """RMS moment share of ``effect`` after release, from the truth breakdown.
+
+    With ``orthogonal``, only the part of the effect's moment that linear restoring and
+    damping cannot absorb counts: its residual after a least-squares fit of ``a phi + b
+    phi'`` (a stricter measure; the plain share is always at least as large).
+    """
     m = record.truth['moments_nm']
     post = record.t_s >= record.truth['t_release_s']
     total = sum(v[post] for v in m.values())
     rms_total = float(np.sqrt(np.mean(total ** 2)))
-    key = effect
-    rms_eff = float(np.sqrt(np.mean(m[key][post] ** 2)))
+    eff = m[effect][post]
+    if orthogonal:
+        basis = np.stack([record.phi_rad[post], record.phi_dot_rps[post]], axis=1)
+        coef, *_ = np.linalg.lstsq(basis, eff, rcond=None)
+        eff = eff - basis @ coef
+    rms_eff = float(np.sqrt(np.mean(eff ** 2)))
     return rms_eff / rms_total if rms_total > 0 else 0.0
 
 
@@ -213,6 +226,7 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
         return run_tank_test(cfg, roll_params=params, linear_damping_ix=n_ix)
 
     coeffs: dict[str, float] = {}
+    ortho = effect in OUTSIDE
     if effect is None:
         rec = run(base_eff)
         share = 0.0
@@ -226,7 +240,7 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
                 c *= 0.3
         else:  # pragma: no cover
             raise RuntimeError(f'hidden effect {effect}: no stable strength found')
-        share = effect_share(rec, effect)
+        share = effect_share(rec, effect, orthogonal=ortho)
         if effect == 'second_mode':
             # strongly hardening: beta psi_lin^2 = 1 .. 2.5 at the largest slosh angle of the
             # linear mode (the probe), so that its frequency sweeps as it decays and no single
@@ -234,7 +248,7 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
             psi = float(np.max(np.abs(rec.truth['states']['slosh_psi'])))
             prm['beta'] = min(prm['hardening'] / max(psi * psi, 1e-12), 1.0e6)
             rec = run(replace(base_eff, **_effect_changes(effect, c, prm)))
-            share = effect_share(rec, effect)
+            share = effect_share(rec, effect, orthogonal=ortho)
         target = strength_frac * 1.03
         for _ in range(12):
             if share <= 0.0:
@@ -245,7 +259,7 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
             except ValueError:
                 c *= 0.5
                 continue
-            share = effect_share(rec, effect)
+            share = effect_share(rec, effect, orthogonal=ortho)
             if strength_frac <= share <= 1.3 * strength_frac:
                 break
         if share < strength_frac:  # pragma: no cover - the share grows monotonically with c

@@ -757,8 +757,39 @@ class RollModel:
         return accel
 
     # -- integration -----------------------------------------------------------------------
+    def slosh_while_held(self, t_end_s: float, phi_fn: Callable[[float], float],
+                         phi_ddot_fn: Callable[[float], float], dt_s: float = 1e-3
+                         ) -> tuple[float, float]:
+        """Sloshing state ``(q, q_dot)`` at ``t_end_s`` while the body follows a prescribed
+        roll ``phi_fn(t)`` (rest, push, hold), starting level at rest at ``t = 0``.
+
+        The push excites the liquid and a lightly damped mode is still sloshing when the
+        model is let go; this is the state :meth:`simulate` should start from.
+        """
+        e = self.effects
+        ws, zs, beta = e.second_mode_omega_rps, e.second_mode_zeta, e.second_mode_beta
+        q, qd = -phi_fn(0.0), 0.0
+
+        def f(t: float, q: float, qd: float) -> tuple[float, float]:
+            psi = q + phi_fn(t)
+            return qd, -phi_ddot_fn(t) - 2.0 * zs * ws * qd - ws * ws * psi * (
+                1.0 + beta * psi * psi)
+
+        n = max(1, int(math.ceil(t_end_s / dt_s)))
+        h = t_end_s / n
+        for i in range(n):
+            t = i * h
+            a1, b1 = f(t, q, qd)
+            a2, b2 = f(t + h / 2, q + h / 2 * a1, qd + h / 2 * b1)
+            a3, b3 = f(t + h / 2, q + h / 2 * a2, qd + h / 2 * b2)
+            a4, b4 = f(t + h, q + h * a3, qd + h * b3)
+            q += h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+            qd += h / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4)
+        return q, qd
+
     def simulate(self, duration_s: float, rate_hz: float, phi0: float, phi_dot0: float = 0.0,
-                 *, min_internal_hz: float = 1000.0) -> RollSolution:
+                 *, min_internal_hz: float = 1000.0,
+                 slosh0: tuple[float, float] | None = None) -> RollSolution:
         """Integrate eq. (1) from release (t = 0) and sample at ``rate_hz``.
 
         Parameters
@@ -770,7 +801,8 @@ class RollModel:
             smallest integer ``n`` giving >= ``min_internal_hz``.
         phi0, phi_dot0 : float, rad, rad/s
             State at release. The memory states start at 0 (the model was held still);
-            the sloshing mode starts with the liquid level (``q = -phi0``).
+            the sloshing mode starts from ``slosh0`` = (q, q_dot) (default: the liquid
+            level, ``q = -phi0``, at rest).
         """
         if not 0.1 <= duration_s <= 3600.0:
             raise ValueError(f'duration_s = {duration_s} s: valid range 0.1 .. 3600 s')
@@ -796,6 +828,8 @@ class RollModel:
         x, v = float(phi0), float(phi_dot0)
         zr = zi = 0.0
         q, qd = (-float(phi0), 0.0) if slosh else (0.0, 0.0)
+        if slosh and slosh0 is not None:
+            q, qd = float(slosh0[0]), float(slosh0[1])
         # ring buffer of phi_dot at the past steps t - delay .. t; hist[ih] is the oldest
         n_hist = delay_steps + 1
         hist = [0.0] * n_hist

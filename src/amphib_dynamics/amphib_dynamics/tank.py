@@ -1,7 +1,7 @@
 """Virtual roll-decay tank test (section 3.4 of [Luo]), recorded as an Xsens MTi would.
 
 The floating model rests at its equilibrium heel, is pushed to the initial heel (2-7 deg,
-to the left or the right) by a smooth (half-cosine) push, held still, and released; the
+to the left or the right) by a smooth (cycloidal) push, held still, and released; the
 free roll decay follows from :class:`amphib_dynamics.roll.RollModel`. The whole record --
 rest, push, hold, decay -- is sampled at ``rate_hz`` (100 Hz like the MTi default; 1-400
 allowed) through :func:`amphib_dynamics.sensors.measure` and written to a rosbag2-compatible
@@ -114,6 +114,20 @@ def _roll_params(cfg: TankTestConfig, params: Any | None) -> RollParams:
     return apply_scheme(base, cfg.scheme)
 
 
+def _push(t: float, cfg: TankTestConfig) -> tuple[float, float, float]:
+    """Push profile (fraction of the heel, its rate 1/s and acceleration 1/s^2): cycloidal
+    ``s = u - sin(2 pi u) / (2 pi)``, ``u = (t - rest) / push``, so that the roll, its rate and
+    its acceleration are continuous (a hand push has no acceleration jump)."""
+    u = (t - cfg.rest_s) / cfg.push_s
+    if u <= 0.0:
+        return 0.0, 0.0, 0.0
+    if u >= 1.0:
+        return 1.0, 0.0, 0.0
+    w = 2.0 * math.pi
+    return (u - math.sin(w * u) / w, (1.0 - math.cos(w * u)) / cfg.push_s,
+            w * math.sin(w * u) / cfg.push_s ** 2)
+
+
 def run_tank_test(cfg: TankTestConfig, params: Any | None = None, *,
                   roll_params: RollParams | None = None,
                   linear_damping_ix: float | None = None) -> TankRecord:
@@ -140,17 +154,24 @@ def run_tank_test(cfg: TankTestConfig, params: Any | None = None, *,
     # rest before the push: the equilibrium, unless a mass shifted during the push
     phi_pre_rest = phi_rest if e.rest_heel_rad is None else e.rest_heel_rad
     phi_rel = sign * math.radians(cfg.heel0_deg)
-    sol = model.simulate(cfg.duration_s, rate, phi_pre_rest + phi_rel)
+    slosh0 = None
+    if e.second_mode_mu > 0.0:
+        def phi_fn(t: float) -> float:
+            return phi_pre_rest + phi_rel * _push(t, cfg)[0]
+
+        def phidd_fn(t: float) -> float:
+            return phi_rel * _push(t, cfg)[2]
+
+        slosh0 = model.slosh_while_held(cfg.pre_release_s, phi_fn, phidd_fn)
+    sol = model.simulate(cfg.duration_s, rate, phi_pre_rest + phi_rel, slosh0=slosh0)
 
     n_pre = int(round(cfg.pre_release_s * rate))
     t_pre = np.arange(n_pre) / rate
-    # rest -> half-cosine push -> hold, then the simulated decay
-    s = np.clip((t_pre - cfg.rest_s) / cfg.push_s, 0.0, 1.0)
-    ramp = 0.5 - 0.5 * np.cos(math.pi * s)
-    ramp_d = np.where((s > 0.0) & (s < 1.0),
-                      0.5 * math.pi / cfg.push_s * np.sin(math.pi * s), 0.0)
-    ramp_dd = np.where((s > 0.0) & (s < 1.0),
-                       0.5 * (math.pi / cfg.push_s) ** 2 * np.cos(math.pi * s), 0.0)
+    # rest -> cycloidal push -> hold, then the simulated decay
+    push = [_push(float(t), cfg) for t in t_pre]
+    ramp = np.array([v[0] for v in push])
+    ramp_d = np.array([v[1] for v in push])
+    ramp_dd = np.array([v[2] for v in push])
     phi_pre = phi_pre_rest + phi_rel * ramp
     th0 = e.pitch0_rad
     pitch_pre = th0 * ramp

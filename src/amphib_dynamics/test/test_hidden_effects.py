@@ -29,8 +29,19 @@ def test_effect_carries_the_requested_share_and_nothing_else(effect: str) -> Non
         rec, spec = generate(effect, strength_frac=0.03, noise_deg=0.02, seed=seed)
         share = _share(rec, effect)
         assert share >= 0.03
-        assert share < 0.05                         # calibrated, not just "large"
-        assert spec.share == pytest.approx(share, rel=1e-9)
+        if effect in OUTSIDE:
+            # stricter: the part linear restoring + damping cannot absorb carries >= 3 %
+            post = rec.t_s >= rec.truth['t_release_s']
+            m = rec.truth['moments_nm'][effect][post]
+            basis = np.stack([rec.phi_rad[post], rec.phi_dot_rps[post]], axis=1)
+            resid = m - basis @ np.linalg.lstsq(basis, m, rcond=None)[0]
+            total = np.sum([v[post] for v in rec.truth['moments_nm'].values()], axis=0)
+            ortho = float(np.sqrt(np.mean(resid ** 2)) / np.sqrt(np.mean(total ** 2)))
+            assert 0.03 <= ortho < 0.04 and share >= ortho
+            assert spec.share == pytest.approx(ortho, rel=1e-9)
+        else:
+            assert share < 0.05                     # calibrated, not just "large"
+            assert spec.share == pytest.approx(share, rel=1e-9)
         for key, v in rec.truth['moments_nm'].items():
             if key not in LINEAR_KEYS + (effect,):
                 assert np.max(np.abs(v)) == 0.0, (effect, key)

@@ -267,3 +267,34 @@ def test_defaults_mirror_dyn_vehicle_params() -> None:
     params = pytest.importorskip('amphib_dynamics.params')
     p = RollParams.from_sim(params.SimParams())
     assert p == RollParams(added_inertia_frac=p.added_inertia_frac)
+
+
+def test_slosh_excited_by_the_push_matches_an_independent_integration() -> None:
+    from scipy.integrate import solve_ivp
+
+    eff = RollEffects(second_mode_mu=0.05, second_mode_omega_rps=3.0, second_mode_zeta=0.03,
+                      second_mode_beta=2000.0)
+    model = RollModel(RollParams(), eff)
+    a, t0, tp = math.radians(5.0), 2.0, 1.0
+
+    w = 2.0 * math.pi                       # cycloidal push: continuous acceleration
+
+    def phi(t: float) -> float:
+        u = min(max((t - t0) / tp, 0.0), 1.0)
+        return a * (u - math.sin(w * u) / w)
+
+    def phidd(t: float) -> float:
+        u = (t - t0) / tp
+        return a * w * math.sin(w * u) / tp ** 2 if 0 < u < 1 else 0.0
+
+    q, qd = model.slosh_while_held(4.5, phi, phidd)
+
+    def rhs(t: float, y: np.ndarray) -> list[float]:
+        psi = y[0] + phi(t)
+        return [y[1], -phidd(t) - 2 * 0.03 * 3.0 * y[1] - 9.0 * psi * (1 + 2000.0 * psi ** 2)]
+
+    ref = solve_ivp(rhs, (0.0, 4.5), [0.0, 0.0], rtol=1e-10, atol=1e-13, max_step=1e-3)
+    assert q == pytest.approx(ref.y[0, -1], abs=1e-8)
+    assert qd == pytest.approx(ref.y[1, -1], abs=1e-7)
+    amp = math.hypot(q + a, qd / 3.0)      # slosh amplitude about level (psi = q + phi)
+    assert amp > 0.02 * a                  # still sloshing at release
