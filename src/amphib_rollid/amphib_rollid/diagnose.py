@@ -584,10 +584,13 @@ def fit_added(lib: TermLibrary, rec: _Record, warm: Mapping[str, float],
     costs = prob.cost_batch(pts)
     order = [int(i) for i in np.argsort(costs) if np.isfinite(costs[i])]
     n_ref = cfg.refine if multimodal else 1
+    if lib.n_states:
+        n_ref = 1       # finite-difference Jacobians: refine the best scanned start only
     if nfev is None:
         nfev = cfg.max_nfev if multimodal else max(10, cfg.max_nfev // 3)
-        if lib.n_states:
-            nfev = max(10, cfg.max_nfev // 3)     # no tangent model: finite differences
+        # memory terms: a 7-parameter refinement from a first-order scan start needs the
+        # full budget (with fewer evaluations it stops short of the optimum, and the
+        # observationally equivalent wave excitation then wins on the better fit)
     fcfg = FastConfig(max_nfev=nfev, tol=1e-8)
     best_th, best_c = th_w, float(costs[0]) if np.isfinite(costs[0]) else prob.cost(th_w)
     for i in order[:n_ref]:
