@@ -16,9 +16,11 @@ Parameters (all validated together, an invalid set is rejected atomically with a
 
 from __future__ import annotations
 
+import argparse
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, fields, replace
 import math
+import sys
 import threading
 import time
 from typing import Any
@@ -35,6 +37,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import Imu
 
 from amphib_msgs.msg import RollIdResult, RollSegment, RollTerm
@@ -321,9 +324,30 @@ class IdentifyNode(Node):
         super().destroy_node()
 
 
+def _parser() -> argparse.ArgumentParser:
+    defaults = IdentifyParams()
+    flat: dict[str, Any] = {f.name: getattr(defaults, f.name) for f in fields(defaults)
+                            if f.name != 'detector'}
+    flat.update(asdict(defaults.detector))
+    lines = []
+    for name, value in flat.items():
+        rng = DETECTOR_RANGES.get(name)
+        extra = f' [{rng[0]:g} .. {rng[1]:g}]' if rng else ''
+        ro = ' (read-only)' if name in _READ_ONLY else ''
+        lines.append(f'  {name} = {value!r}{extra}{ro}: {_DESCRIPTIONS.get(name, name)}')
+    return argparse.ArgumentParser(
+        prog='identify', formatter_class=argparse.RawDescriptionHelpFormatter,
+        description='Detect each roll free decay on an MTi topic (sensor_msgs/Imu or '
+        'Vector3Stamped euler), identify it when it ends and publish '
+        'amphib_msgs/RollIdResult on rollid/result.',
+        epilog='ROS parameters (--ros-args -p name:=value):\n' + '\n'.join(lines))
+
+
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run amphib_rollid identify``."""
-    rclpy.init(args=args)
+    argv = list(sys.argv if args is None else args)
+    _parser().parse_args(remove_ros_args(argv)[1:])     # --help, or refuse stray arguments
+    rclpy.init(args=argv)
     node = None
     try:
         node = IdentifyNode()
