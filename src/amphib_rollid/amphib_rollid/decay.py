@@ -183,9 +183,13 @@ def find_release(t_s: NDArray[np.float64], phi: NDArray[np.float64],
     The model is held at a heel (a plateau) or pushed, then let go. The largest excursion
     from rest is where the decay starts; on a plateau (held) the decay starts at the last
     sample that is still on it (within ``max(4 sigma_smooth, 1e-3 |A|)`` of the plateau's
-    level) before the roll crosses the rest level. Because successive extrema of a lightly
-    damped decay differ by a few per cent only, the rest level is first estimated from the
-    symmetry of the extrema after the largest one (:func:`rest_level`), not from a median.
+    level) before the roll crosses the rest level. That sample is then refined by a
+    least-squares fit of the let-go, ``level - phi = A max(t - t_r, 0)^2`` (a body released
+    at rest starts as a parabola), over the samples until the roll has dropped by 15 % of
+    the heel; the release is the sample nearest ``t_r``. Because successive extrema of a
+    lightly damped decay differ by a few per cent only, the rest level is first estimated
+    from the symmetry of the extrema after the largest one (:func:`rest_level`), not from a
+    median.
 
     Parameters
     ----------
