@@ -58,7 +58,8 @@ the truth model from which virtual tank tests are made. Its terms:
     pendulum of relative angle ``q``, hardening): ``q'' + 2 zeta_s omega_s q' + omega_s^2
     (q + phi) (1 + beta (q + phi)^2) = -phi''`` with moment ``M_s = mu (I + A) omega_s^2
     (q + phi)(1 + beta (q + phi)^2)``; at release the liquid is level (``q = -phi_0``) and
-    then sloshes.
+    then sloshes. Hardening as for tanks shallower than the critical depth ratio 0.3374
+    [Faltinsen & Timokha 2009, ch. 8].
 
 Sensor bias (a mounting offset of the IMU) is applied by the sensor model
 (:mod:`amphib_dynamics.sensors`), not here.
@@ -83,6 +84,8 @@ References
 .. [Ikeda 1978] Y. Ikeda, Y. Himeno, N. Tanaka, "A prediction method for ship roll
    damping", Univ. of Osaka Prefecture report 00405.
 .. [Newman 1977] J.N. Newman, Marine Hydrodynamics, MIT Press, ch. 4 (added mass), ch. 6.
+.. [Faltinsen & Timokha 2009] O.M. Faltinsen, A.N. Timokha, Sloshing, Cambridge Univ.
+   Press, ch. 8 (soft/hard spring behaviour of the lowest sloshing mode).
 .. [Hoerner 1965] S.F. Hoerner, Fluid-Dynamic Drag, ch. 3 (flat plates and boxes normal to
    the flow, C_D ~ 1.1-2).
 """
@@ -182,16 +185,17 @@ class RollParams:
     side_drag_coeff: float = field(default=1.2, metadata=_meta(
         '1', 0.0, 4.0, 'drag coefficient of a side body moving vertically',
         'boxes/plates normal to the flow 1.1-2, Hoerner (1965) ch. 3'))
-    memory_gain: float = field(default=0.9, metadata=_meta(
+    memory_gain: float = field(default=0.6, metadata=_meta(
         '1', 0.0, 0.99, 'share of the side bodies\' radiation damping the reflected wave '
         'returns (kernel peak Re K(omega) = gain N_side; < 1 keeps the system passive)',
         'calibrated so scheme a shows the inverse increase of Fig. 7 of [Luo]'))
-    memory_decay_periods: float = field(default=0.5, metadata=_meta(
+    memory_decay_periods: float = field(default=0.75, metadata=_meta(
         '1', 0.05, 50.0, 'kernel decay time tau_k in roll periods', 'estimate'))
     pitch_period_s: float = field(default=2.9, metadata=_meta(
         's', 0.2, 30.0, 'natural pitch period afloat', 'estimate for the 7 m hull'))
     pitch_damping_ratio: float = field(default=0.3, metadata=_meta(
         '1', 0.0, 2.0, 'pitch damping ratio', 'amphib_dynamics.params hull group'))
+    side_bodies_enabled: bool = True
     imu_y_m: float = field(default=0.0, metadata=_meta(
         'm', -5.0, 5.0, 'IMU position left of G'))
     imu_z_m: float = field(default=0.5, metadata=_meta(
@@ -227,11 +231,14 @@ class RollParams:
                      ('front_gap_m', 'front_gap_m'), ('rear_gap_m', 'rear_gap_m')):
             take('side_bodies', a, k)
         take('water', 'density_kg_m3', 'water_density_kg_m3')
+        sb = getattr(sim, 'side_bodies', None)
+        if sb is not None and hasattr(sb, 'enabled'):
+            kw['side_bodies_enabled'] = bool(sb.enabled)
         take('roll', 'added_inertia_frac', 'added_inertia_frac')
         v, h = getattr(sim, 'vehicle', None), getattr(sim, 'hull', None)
         if v is not None and h is not None and hasattr(v, 'cg_height_m') and hasattr(
                 h, 'keel_clearance_m'):
-            kw['kg_m'] = float(v.cg_height_m) - float(h.keel_clearance_m)
+            kw['kg_m'] = round(float(v.cg_height_m) - float(h.keel_clearance_m), 12)
         kw.update(changes)
         return cls(**kw)
 
@@ -245,6 +252,8 @@ class RollParams:
         """Roll-plane boxes ``(y0, y1, z0, z1, length)``: hull, then front L/R, rear L/R."""
         b2 = 0.5 * self.hull_beam_m
         rects = [(-b2, b2, 0.0, self.hull_depth_m, self.hull_length_m)]
+        if not self.side_bodies_enabled:
+            return rects
         z0, z1 = self.side_bottom_m, self.side_bottom_m + self.side_depth_m
         for gap in (self.front_gap_m, self.rear_gap_m):
             y0, y1 = b2 + gap, b2 + gap + self.side_beam_m
@@ -365,7 +374,8 @@ def upright_hydrostatics(p: RollParams) -> Hydrostatics:
     kb = float(mw[0] / vol[0])
     iwp = p.hull_length_m * p.hull_beam_m ** 3 / 12.0
     imm = min(max(h - p.side_bottom_m, 0.0), p.side_depth_m)
-    if 0.0 < h - p.side_bottom_m < p.side_depth_m:      # side bodies cut by the water line
+    if p.side_bodies_enabled and 0.0 < h - p.side_bottom_m < p.side_depth_m:
+        # side bodies cut by the water line
         b = p.side_beam_m
         for y in p.side_levers_m():
             iwp += 2.0 * p.side_length_m * (b ** 3 / 12.0 + b * y * y)
@@ -383,6 +393,8 @@ def _tables(p: RollParams) -> tuple[FloatArray, FloatArray, FloatArray, FloatArr
     u_b = mu / vol
     u_g = -p.kg_m * np.sin(phi)                 # G at (y, z) = (0, KG)
     gz = u_g - u_b                              # righting lever: M_r = -rho g V GZ
+    if not p.side_bodies_enabled:
+        return phi, gz, np.zeros_like(phi), np.zeros_like(phi)
     v0 = per_box[1:, :1]                        # upright immersed volume of each side body
     with np.errstate(divide='ignore', invalid='ignore'):
         frac = np.where(v0 > 0.0, np.clip(per_box[1:] / v0, 0.0, 1.0), 0.0)
@@ -453,7 +465,7 @@ class RollEffects:
     second_mode_zeta: float = field(default=0.03, metadata=_meta(
         '1', 0.0, 2.0, 'sloshing damping ratio'))
     second_mode_beta: float = field(default=40.0, metadata=_meta(
-        '1/rad^2', 0.0, 1.0e4, 'sloshing hardening beta'))
+        '1/rad^2', 0.0, 1.0e6, 'sloshing hardening beta'))
 
     def __post_init__(self) -> None:
         if self.restoring not in RESTORING_MODES:
@@ -495,6 +507,8 @@ class RollSolution:
     pitch_dot: FloatArray    # rad/s
     pitch_ddot: FloatArray   # rad/s^2
     moments: dict[str, FloatArray]  # N m, per effect (truth breakdown)
+    states: dict[str, FloatArray] = field(default_factory=dict)
+    # internal states: 'memory_zr', 'memory_zi' (rad), 'slosh_psi' (rad, liquid angle q + phi)
 
 
 class RollModel:
@@ -522,7 +536,7 @@ class RollModel:
         if not self.k_lin > 0.0:
             raise ValueError(f'roll: GM = {hs.gm_m:.3f} m <= 0, the vehicle capsizes '
                              '(lower RollParams.kg_m)')
-        levers = p.side_levers_m()
+        levers = p.side_levers_m() if p.side_bodies_enabled else (0.0, 0.0)
         side_inertia = sum(2.0 * p.side_mass_kg * y * y for y in levers)
         a33 = rho * math.pi * p.side_beam_m ** 2 / 8.0 * p.side_length_m   # Newman ch. 4
         side_added = sum(2.0 * a33 * y * y for y in levers)
@@ -743,8 +757,39 @@ class RollModel:
         return accel
 
     # -- integration -----------------------------------------------------------------------
+    def slosh_while_held(self, t_end_s: float, phi_fn: Callable[[float], float],
+                         phi_ddot_fn: Callable[[float], float], dt_s: float = 1e-3
+                         ) -> tuple[float, float]:
+        """Sloshing state ``(q, q_dot)`` at ``t_end_s`` while the body follows a prescribed
+        roll ``phi_fn(t)`` (rest, push, hold), starting level at rest at ``t = 0``.
+
+        The push excites the liquid and a lightly damped mode is still sloshing when the
+        model is let go; this is the state :meth:`simulate` should start from.
+        """
+        e = self.effects
+        ws, zs, beta = e.second_mode_omega_rps, e.second_mode_zeta, e.second_mode_beta
+        q, qd = -phi_fn(0.0), 0.0
+
+        def f(t: float, q: float, qd: float) -> tuple[float, float]:
+            psi = q + phi_fn(t)
+            return qd, -phi_ddot_fn(t) - 2.0 * zs * ws * qd - ws * ws * psi * (
+                1.0 + beta * psi * psi)
+
+        n = max(1, int(math.ceil(t_end_s / dt_s)))
+        h = t_end_s / n
+        for i in range(n):
+            t = i * h
+            a1, b1 = f(t, q, qd)
+            a2, b2 = f(t + h / 2, q + h / 2 * a1, qd + h / 2 * b1)
+            a3, b3 = f(t + h / 2, q + h / 2 * a2, qd + h / 2 * b2)
+            a4, b4 = f(t + h, q + h * a3, qd + h * b3)
+            q += h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+            qd += h / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4)
+        return q, qd
+
     def simulate(self, duration_s: float, rate_hz: float, phi0: float, phi_dot0: float = 0.0,
-                 *, min_internal_hz: float = 1000.0) -> RollSolution:
+                 *, min_internal_hz: float = 1000.0,
+                 slosh0: tuple[float, float] | None = None) -> RollSolution:
         """Integrate eq. (1) from release (t = 0) and sample at ``rate_hz``.
 
         Parameters
@@ -756,7 +801,8 @@ class RollModel:
             smallest integer ``n`` giving >= ``min_internal_hz``.
         phi0, phi_dot0 : float, rad, rad/s
             State at release. The memory states start at 0 (the model was held still);
-            the sloshing mode starts with the liquid level (``q = -phi0``).
+            the sloshing mode starts from ``slosh0`` = (q, q_dot) (default: the liquid
+            level, ``q = -phi0``, at rest).
         """
         if not 0.1 <= duration_s <= 3600.0:
             raise ValueError(f'duration_s = {duration_s} s: valid range 0.1 .. 3600 s')
@@ -782,6 +828,8 @@ class RollModel:
         x, v = float(phi0), float(phi_dot0)
         zr = zi = 0.0
         q, qd = (-float(phi0), 0.0) if slosh else (0.0, 0.0)
+        if slosh and slosh0 is not None:
+            q, qd = float(slosh0[0]), float(slosh0[1])
         # ring buffer of phi_dot at the past steps t - delay .. t; hist[ih] is the oldest
         n_hist = delay_steps + 1
         hist = [0.0] * n_hist
@@ -861,8 +909,10 @@ class RollModel:
         th, thd, thdd = self.pitch(t_out, e.pitch0_rad)
         phi, phid, phidd = out[:, 0], out[:, 1], out[:, 2]
         moments = self.moment_breakdown(t_out, phi, phid, out[:, 3], out[:, 5], th)
+        states = {'memory_zr': out[:, 3].copy(), 'memory_zi': out[:, 4].copy(),
+                  'slosh_psi': out[:, 5] + phi if slosh else np.zeros_like(phi)}
         return RollSolution(t_s=t_out, phi=phi, phi_dot=phid, phi_ddot=phidd, pitch=th,
-                            pitch_dot=thd, pitch_ddot=thdd, moments=moments)
+                            pitch_dot=thd, pitch_ddot=thdd, moments=moments, states=states)
 
     def moment_breakdown(self, t: FloatArray, phi: FloatArray, phi_dot: FloatArray,
                          zr: FloatArray, q: FloatArray, pitch: FloatArray

@@ -99,6 +99,15 @@ def test_fit_recovers_truth_and_writes_json(decay_csv: Path, tmp_path: Path) -> 
     assert res['metrics']['rmse_deg'] < 1.2 * 0.02
     assert res['trial']['t_release_s'] == pytest.approx(2.0, abs=0.011)
     assert res['natural_period_s'] == pytest.approx(2 * math.pi / math.sqrt(20.0), rel=0.01)
+    # Equivalent linear damping of the truth (harmonic balance of d|phi'|phi'):
+    # zeta(a) = (N + 4 d a omega / (3 pi)) / omega, larger at larger amplitude.
+    omega = math.sqrt(20.0)
+    rows = res['vs_amplitude']['rows']
+    for amp_deg, zeta, _period in rows:
+        a = math.radians(amp_deg)
+        assert zeta == pytest.approx((0.05 + 4 * 0.4 * a * omega / (3 * math.pi)) / omega,
+                                     rel=0.05)
+    assert rows[0][1] > rows[-1][1]
 
 
 def test_fit_json_to_stdout_and_paper_model(decay_csv: Path) -> None:
@@ -110,10 +119,10 @@ def test_fit_json_to_stdout_and_paper_model(decay_csv: Path) -> None:
 
 
 def test_fit_same_seed_same_result(decay_csv: Path) -> None:
-    a = rollid('fit', decay_csv, '--model', 'linear', '--optimizer', 'ga', '--seed', '3',
-               '--json', '-')
-    b = rollid('fit', decay_csv, '--model', 'linear', '--optimizer', 'ga', '--seed', '3',
-               '--json', '-')
+    args = ('fit', decay_csv, '--model', 'linear', '--optimizer', 'ga', '--seed', '3',
+            '--duration', '6', '--json', '-')
+    a = rollid(*args)
+    b = rollid(*args)
     assert a.returncode == 0 and b.returncode == 0
     assert json.loads(a.stdout)['params'] == json.loads(b.stdout)['params']
 
@@ -313,9 +322,41 @@ def test_tank_test_end_to_end(scheme: str, side: str, heel: float, fmt: str,
     res = json.loads(out.read_text())
     assert res['params']['k/Ix'] == pytest.approx(k_true, rel=0.02)
     assert res['params']['N/Ix'] == pytest.approx(n_true, rel=0.02)
-    assert res['metrics']['rmse_deg'] < 1.2 * 0.02 * 1.5     # noise 0.02 deg (+ quantising)
+    assert res['metrics']['rmse_deg'] < 1.2 * 0.02           # issue 5: within 1.2x the noise
     if fmt == 'mcap':
         assert res['trial']['scheme'] == scheme
         assert res['trial']['t_release_s'] - 1_767_225_600.0 == pytest.approx(
             truth['t_release_s'], abs=0.021)
     assert res['trial']['amplitude_deg'] == pytest.approx(heel, abs=0.1)
+
+
+def test_diagnose_verb_dispatches_and_writes_json(decay_csv: Path, tmp_path: Path) -> None:
+    """The truth has quadratic damping the linear baseline lacks: it must rank first."""
+    pytest.importorskip('amphib_rollid.diagnose')
+    out = tmp_path / 'diag.json'
+    proc = rollid('diagnose', decay_csv, '--json', out, '--report', tmp_path / 'rep')
+    assert proc.returncode == 0, proc.stderr
+    d = json.loads(out.read_text())
+    assert set(d) >= {'baseline', 'failures', 'candidates', 'verdict'}
+    assert d['candidates'][0]['effect'] == 'quadratic_damping'
+    assert d['verdict']['missing_effect'] == 'quadratic_damping'
+    assert 'verdict' in proc.stdout and 'quadratic_damping' in proc.stdout
+    assert (tmp_path / 'rep' / 'candidates.png').exists()
+    assert_one_line_error(rollid('diagnose', decay_csv, '--model', 'bogus'), verb='diagnose',
+                          match='bogus')
+
+
+def test_ladder_verb_dispatches_and_writes_json(decay_csv: Path, tmp_path: Path) -> None:
+    """Automatic ladder on the quadratic-damping truth: the first step adds it."""
+    pytest.importorskip('amphib_rollid.ladder')
+    out = tmp_path / 'ladder.json'
+    proc = rollid('ladder', decay_csv, '--json', out, '--report', tmp_path / 'rep')
+    assert proc.returncode == 0, proc.stderr
+    d = json.loads(out.read_text())
+    steps = d['steps']
+    assert steps[0]['added'] is None and steps[1]['added'] == 'quadratic_damping'
+    assert steps[-1]['nrmse'] < 0.5 * steps[0]['nrmse']
+    assert 'quadratic_damping' in proc.stdout
+    assert (tmp_path / 'rep' / 'ladder.png').exists()
+    assert_one_line_error(rollid('ladder', decay_csv, '--add', 'nonsense'), verb='ladder',
+                          match='nonsense')
