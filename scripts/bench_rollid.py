@@ -32,7 +32,9 @@ from scipy.optimize import differential_evolution
 
 from amphib_rollid.model import RollDecayModel
 
-KVLCC2 = Path('/work/shared/data/kvlcc2-roll-decay/model_test_21337.csv')
+# The shared data sit beside the repository (CI copies shared/ next to its clone).
+KVLCC2 = (Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'kvlcc2-roll-decay'
+          / 'model_test_21337.csv')
 
 
 def synthetic() -> tuple[np.ndarray, np.ndarray]:

@@ -20,7 +20,9 @@ from amphib_rollid.errors import RollIdError
 from amphib_rollid.loaders import load_trial
 from amphib_rollid.summary import fit_trial
 
-DEFAULT = Path('/work/shared/data/kvlcc2-roll-decay/model_test_21337.csv')
+# The shared data sit beside the repository (CI copies shared/ next to its clone).
+DEFAULT = (Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'kvlcc2-roll-decay'
+           / 'model_test_21337.csv')
 
 
 def main() -> int:

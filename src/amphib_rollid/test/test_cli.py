@@ -21,7 +21,9 @@ from scipy.integrate import solve_ivp
 
 ROOT = Path(__file__).resolve().parents[3]
 ROLLID = ROOT / 'install' / 'amphib_rollid' / 'lib' / 'amphib_rollid' / 'rollid'
-KVLCC2 = Path('/work/shared/data/kvlcc2-roll-decay/model_test_21337.csv')
+# The shared data sit beside the repository (CI copies shared/ next to its clone).
+KVLCC2 = (Path(__file__).resolve().parents[4] / 'shared' / 'data' / 'kvlcc2-roll-decay'
+          / 'model_test_21337.csv')
 
 
 def rollid(*args: str | Path, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
@@ -270,8 +272,6 @@ def test_ctrl_c_is_130_and_oserror_is_one_line(monkeypatch: pytest.MonkeyPatch,
 @pytest.mark.parametrize('model,limit', [('linear', 0.0095), ('paper', 0.0081)])
 def test_kvlcc2_30s_after_release(model: str, limit: float, tmp_path: Path) -> None:
     """Issue 5: NRMSE <= 0.95 % (eq. 9) and <= 0.81 % (eq. 10), damping coefficients >= 0."""
-    if not KVLCC2.exists():
-        pytest.skip('KVLCC2 data set not found')
     out = tmp_path / f'{model}.json'
     proc = rollid('fit', KVLCC2, '--model', model, '--duration', '30', '--json', out)
     assert proc.returncode == 0, proc.stderr

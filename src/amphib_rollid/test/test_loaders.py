@@ -18,9 +18,9 @@ from amphib_dynamics.mcap_bag import BagWriter
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.loaders import detect_format, load_raw, load_trial
 
-KVLCC2 = Path('/work/shared/data/kvlcc2-roll-decay/model_test_21337.csv')
-if not KVLCC2.exists():   # the data set is also found relative to the repository
-    KVLCC2 = Path(__file__).resolve().parents[4] / 'shared/data/kvlcc2-roll-decay' / KVLCC2.name
+# The shared data sit beside the repository (CI copies shared/ next to its clone).
+KVLCC2 = (Path(__file__).resolve().parents[4] / 'shared' / 'data' / 'kvlcc2-roll-decay'
+          / 'model_test_21337.csv')
 
 
 def truth_decay(*, phi0_deg: float = 5.0, hold_s: float = 2.0, dur_s: float = 14.0,
@@ -155,8 +155,6 @@ def test_pushed_release_found_at_first_extremum(tmp_path: Path) -> None:
 
 
 def test_real_kvlcc2_loads_as_it_is() -> None:
-    if not KVLCC2.exists():
-        pytest.skip('KVLCC2 data set not found')
     tr = load_trial(KVLCC2)
     assert tr.meta['units_file'].endswith('model_test_units.csv')
     # README: released near t = 24.9 s, |phi| ~ 9.6 deg; held at rest at 0.01 deg before.

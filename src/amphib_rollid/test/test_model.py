@@ -18,7 +18,9 @@ from amphib_rollid import stats
 from amphib_rollid.model import RollDecayModel, eq12_predict, one_step_predict
 from amphib_rollid.terms import TermLibrary, terms_from_spec
 
-KVLCC2 = Path('/work/shared/data/kvlcc2-roll-decay/model_test_21337.csv')
+# The shared data sit beside the repository (CI copies shared/ next to its clone).
+KVLCC2 = (Path(__file__).resolve().parents[4] / 'shared' / 'data' / 'kvlcc2-roll-decay'
+          / 'model_test_21337.csv')
 NOISE = math.radians(0.05)
 
 
@@ -219,7 +221,6 @@ def _kvlcc2_window() -> tuple[np.ndarray, np.ndarray]:
     return t[sel] - t[i_rel], phi[sel] - offset
 
 
-@pytest.mark.skipif(not KVLCC2.exists(), reason='KVLCC2 record not available')
 def test_kvlcc2_real_record_nrmse_eq9_and_eq10() -> None:
     t, phi = _kvlcc2_window()
     assert 2900 < t.size < 3100
