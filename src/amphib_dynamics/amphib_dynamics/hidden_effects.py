@@ -22,7 +22,7 @@ hidden -- plus at most one effect, named as in the rollid term library:
                             rest before the push, which the loader removes
 ``coupling``                ``+(c/Ix) theta(t)``, theta = the pitch the MTi also records
 ``second_mode``             a coupled, strongly hardening sloshing mode (outside the library):
-                            omega_s 0.8-1.25 omega_0, beta psi_max^2 = 1-2.5 so that its
+                            omega_s 0.8-1.25 omega_0, beta psi_max^2 = 1.5-3 so that its
                             frequency sweeps as it decays
 ==========================  ===================================================================
 
@@ -76,6 +76,9 @@ OUTSIDE: tuple[str, ...] = ('second_mode',)
 #: The two noise levels of the benchmark (white orientation noise, deg RMS).
 NOISE_LEVELS_DEG: tuple[float, float] = (0.02, 0.1)
 DEFAULT_DURATION_S = 20.0
+#: Upper bound of the sloshing hardening (1/rad^2): a stiffer mode would follow the roll
+#: quasi-statically (tiny slosh angle, huge mass ratio) and act like a linear memory.
+_BETA_MAX = 2.0e4
 
 
 @dataclass(frozen=True)
@@ -211,7 +214,7 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
         'tau': float(erng.uniform(0.35, 1.0)) * 2.0 * math.pi / w0,
         'zeta': float(erng.uniform(0.02, 0.06)),
         'beta': 0.0,
-        'hardening': float(erng.uniform(1.0, 2.5)),
+        'hardening': float(erng.uniform(1.5, 3.0)),
     }
     if effect == 'radiation_memory':
         prm['omega'] = float(erng.uniform(0.8, 1.25)) * w0
@@ -241,27 +244,42 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
         else:  # pragma: no cover
             raise RuntimeError(f'hidden effect {effect}: no stable strength found')
         share = effect_share(rec, effect, orthogonal=ortho)
-        if effect == 'second_mode':
-            # strongly hardening: beta psi_lin^2 = 1 .. 2.5 at the largest slosh angle of the
-            # linear mode (the probe), so that its frequency sweeps as it decays and no single
-            # decaying harmonic fits; then only mu is calibrated
-            psi = float(np.max(np.abs(rec.truth['states']['slosh_psi'])))
-            prm['beta'] = min(prm['hardening'] / max(psi * psi, 1e-12), 1.0e6)
-            rec = run(replace(base_eff, **_effect_changes(effect, c, prm)))
-            share = effect_share(rec, effect, orthogonal=ortho)
         target = strength_frac * 1.03
-        for _ in range(12):
-            if share <= 0.0:
-                raise RuntimeError(f'hidden effect {effect}: zero share at c = {c}')
-            c *= target / share
-            try:
+
+        def calibrate(c: float, rec: TankRecord, share: float
+                      ) -> tuple[float, TankRecord, float]:
+            for _ in range(12):
+                if share <= 0.0:
+                    raise RuntimeError(f'hidden effect {effect}: zero share at c = {c}')
+                c *= target / share
+                try:
+                    rec = run(replace(base_eff, **_effect_changes(effect, c, prm)))
+                except ValueError:
+                    c *= 0.5
+                    continue
+                share = effect_share(rec, effect, orthogonal=ortho)
+                if strength_frac <= share <= 1.3 * strength_frac:
+                    break
+            return c, rec, share
+
+        if effect == 'second_mode':
+            # strongly hardening: beta psi_max^2 = 1.5 .. 3 at the largest slosh angle of the
+            # final trial, so that its frequency sweeps as it decays and no single decaying
+            # harmonic fits; beta and mu are set in turn (a few passes)
+            for _ in range(4):
+                psi = float(np.max(np.abs(rec.truth['states']['slosh_psi'])))
+                hard = prm['beta'] * psi * psi
+                if (0.8 * prm['hardening'] <= hard <= 1.25 * prm['hardening']
+                        or (prm['beta'] >= _BETA_MAX and hard < prm['hardening'])):
+                    break
+                prm['beta'] = (min(prm['hardening'] / max(psi * psi, 1e-12), _BETA_MAX)
+                               if hard == 0.0 else
+                               min(prm['beta'] * prm['hardening'] / hard, _BETA_MAX))
                 rec = run(replace(base_eff, **_effect_changes(effect, c, prm)))
-            except ValueError:
-                c *= 0.5
-                continue
-            share = effect_share(rec, effect, orthogonal=ortho)
-            if strength_frac <= share <= 1.3 * strength_frac:
-                break
+                share = effect_share(rec, effect, orthogonal=ortho)
+                c, rec, share = calibrate(c, rec, share)
+        else:
+            c, rec, share = calibrate(c, rec, share)
         if share < strength_frac:  # pragma: no cover - the share grows monotonically with c
             raise RuntimeError(f'hidden effect {effect}: share {share:.4f} < {strength_frac}')
         ch = _effect_changes(effect, c, prm)
