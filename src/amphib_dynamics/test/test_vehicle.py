@@ -1,0 +1,236 @@
+"""AmphibVehicle (contract C): continuity across phases, afloat equilibrium, steering."""
+
+import math
+
+import pytest
+
+from amphib_dynamics import afloat, hull
+from amphib_dynamics.params import G_MPS2, SimParams, updated
+from amphib_dynamics.scenario import DriverProfile, default_scenario
+from amphib_dynamics.vehicle import (
+    AmphibVehicle,
+    DriverCommand,
+    InitialConditions,
+    Phase,
+    VehicleSnapshot,
+)
+
+
+def _run(veh: AmphibVehicle, profile: DriverProfile, t_end: float) -> list[VehicleSnapshot]:
+    out = [veh.snapshot()]
+    while veh.t_s < t_end - 1e-9:
+        veh.step(1e-3, profile.at(veh.t_s))
+        out.append(veh.snapshot())
+    return out
+
+
+@pytest.fixture(scope='module')
+def default_run() -> tuple[AmphibVehicle, list[VehicleSnapshot]]:
+    """The shipped scenario, one snapshot per 1 ms step (shared by the tests below)."""
+    sc = default_scenario()
+    veh = AmphibVehicle(sc.params, sc.initial)
+    return veh, _run(veh, sc.driver, sc.duration_s)
+
+
+def test_velocity_continuous_across_every_phase_change(
+        default_run: tuple[AmphibVehicle, list[VehicleSnapshot]]) -> None:
+    snaps = default_run[1]
+    changes = [i for i in range(1, len(snaps)) if snaps[i].phase != snaps[i - 1].phase]
+    assert [snaps[i].phase for i in changes] == [Phase.RAMP_STAGE1, Phase.RAMP_STAGE2,
+                                                 Phase.AFLOAT]
+    for i in changes:
+        a, b = snaps[i - 1], snaps[i]
+        amax = max(math.hypot(*a.accel_world_mps2), math.hypot(*b.accel_world_mps2))
+        dv = math.dist(a.velocity_world_mps, b.velocity_world_mps)
+        assert dv <= 1.5 * amax * 1e-3 + 1e-9, (b.phase, dv, amax)
+        dq = abs(a.angular_rate_body_rps[1] - b.angular_rate_body_rps[1])
+        assert dq < 0.01, (b.phase, dq)
+        assert math.dist(a.position_m, b.position_m) < 0.02
+
+
+def test_events_on_the_step_they_happen(
+        default_run: tuple[AmphibVehicle, list[VehicleSnapshot]]) -> None:
+    snaps = default_run[1]
+    for ev, ph in (('water_contact', Phase.RAMP_STAGE1), ('stage2', Phase.RAMP_STAGE2),
+                   ('afloat', Phase.AFLOAT)):
+        hits = [i for i, s in enumerate(snaps) if ev in s.events]
+        assert len(hits) == 1, ev
+        assert snaps[hits[0]].phase == ph and snaps[hits[0] - 1].phase != ph
+    assert any('splash' in s.events for s in snaps)
+
+
+def test_afloat_settles_at_hydrostatic_equilibrium_and_closed_form_speed(
+        default_run: tuple[AmphibVehicle, list[VehicleSnapshot]]) -> None:
+    sc = default_scenario()
+    veh, snaps = default_run
+    last = snaps[-1]
+    assert last.phase == Phase.AFLOAT
+    p = sc.params
+    d0 = hull.float_equilibrium(veh.boxes, p.vehicle.mass_kg, p.water.density_kg_m3)
+    z_water = -p.ramp.waterline_distance_m * math.sin(p.ramp.slope_rad)
+    assert z_water - last.position_m[2] == pytest.approx(d0, abs=2e-3)
+    assert abs(last.rpy_rad[1]) < 1e-3
+    assert last.forces.buoyancy == pytest.approx(p.vehicle.mass_kg * G_MPS2, rel=1e-3)
+    d = p.driveline
+    u_t = afloat.terminal_speed(d.bollard_thrust_n, d.thrust_zero_speed_mps, 1.0,
+                                p.hull.resistance_coeff_n_s2_m2)
+    # air drag (calm air) makes it a little slower than the water-only closed form
+    assert last.speed_mps == pytest.approx(u_t, rel=0.01)
+    assert last.speed_mps < u_t
+
+
+def test_afloat_heave_period_matches_stiffness_and_added_mass() -> None:
+    # heave of the floating hull, undamped: period 2 pi sqrt((m + A33)/(rho g Awp))
+    p = updated(default_scenario().params, {'hull.heave_damping_ratio': 0.0,
+                                            'hull.pitch_damping_ratio': 0.0,
+                                            'side_bodies.enabled': False,
+                                            'solver.hull_update_steps': 1})
+    veh = AmphibVehicle(p)
+    af = veh.afloat_model
+    # place it afloat 5 cm high, at rest
+    veh._to_afloat()
+    veh._X, veh._pitch, veh._u, veh._wz, veh._q = 0.0, 0.0, 0.0, 0.0, 0.0
+    veh._Z = veh._z_water - af.d_float_m + 0.05
+    zs, ts = [], []
+    cmd = DriverCommand(throttle=0.0)
+    for _ in range(12000):
+        veh.step(1e-3, cmd)
+        zs.append(veh._Z)
+        ts.append(veh.t_s)
+    mean = veh._z_water - af.d_float_m
+    ups = [ts[i] for i in range(1, len(zs)) if zs[i - 1] < mean <= zs[i]]
+    period = (ups[-1] - ups[0]) / (len(ups) - 1)
+    truth = 2 * math.pi * math.sqrt(af.m_heave / af.heave_stiffness)
+    assert period == pytest.approx(truth, rel=0.01)
+
+
+def test_rest_on_land_specific_force_and_no_motion() -> None:
+    veh = AmphibVehicle(SimParams())
+    for _ in range(100):
+        veh.step(1e-3, DriverCommand(throttle=0.0, brake=1.0))
+    s = veh.snapshot()
+    assert s.speed_mps == 0.0
+    assert s.specific_force_body_mps2 == pytest.approx((0.0, 0.0, G_MPS2))
+    assert s.quat_xyzw == pytest.approx((0.0, 0.0, 0.0, 1.0))
+
+
+def test_positive_steering_turns_left_on_land_and_afloat() -> None:
+    veh = AmphibVehicle(SimParams(), InitialConditions(speed_mps=2.0))
+    for _ in range(2000):
+        veh.step(1e-3, DriverCommand(throttle=0.3, steering=0.5))
+    s = veh.snapshot()
+    assert s.rpy_rad[2] > 0.1 and s.position_m[1] > 0.0
+    sc = default_scenario()
+    veh = AmphibVehicle(sc.params, sc.initial)
+    while veh.phase != Phase.AFLOAT:
+        veh.step(1e-3, sc.driver.at(veh.t_s))
+    for _ in range(5000):
+        veh.step(1e-3, DriverCommand(throttle=1.0, steering=1.0))
+    assert veh.snapshot().rpy_rad[2] > 0.05
+
+
+def test_driver_command_and_initial_conditions_validate() -> None:
+    with pytest.raises(ValueError, match='throttle'):
+        DriverCommand(throttle=1.5)
+    with pytest.raises(ValueError, match='mode'):
+        DriverCommand(mode='fly')
+    with pytest.raises(ValueError, match='gear'):
+        DriverCommand(gear=9)
+    with pytest.raises(ValueError, match='speed_mps'):
+        InitialConditions(speed_mps=float('nan'))
+
+
+def test_reset_restores_initial_state() -> None:
+    sc = default_scenario()
+    veh = AmphibVehicle(sc.params, sc.initial)
+    first = veh.snapshot()
+    _run(veh, sc.driver, 5.0)
+    veh.reset(sc.initial)
+    assert veh.snapshot() == first
+
+
+def test_afloat_small_roll_period_from_exact_hull_geometry() -> None:
+    # undamped small roll of the floating vehicle: 2 pi sqrt((I + A) / K), K = rho g V GM
+    p = updated(SimParams(), {'roll.linear_damping_n_m_s': 0.0,
+                              'roll.quadratic_damping_n_m_s2': 0.0,
+                              'solver.hull_update_steps': 1})
+    veh = AmphibVehicle(p)
+    af = veh.afloat_model
+    veh._roll_n = veh._roll_d = 0.0  # undamped (roll.py, when present, supplies damping)
+    veh._to_afloat()
+    veh._X, veh._pitch, veh._u, veh._wz, veh._q = 0.0, 0.0, 0.0, 0.0, 0.0
+    veh._Z = veh._z_water - af.d_float_m
+    veh._roll = 0.02
+    k_roll = afloat.roll_stiffness(veh.boxes, p.water.density_kg_m3, af.d_float_m)
+    truth = 2 * math.pi * math.sqrt(af.i_roll / k_roll)
+    rolls, ts = [], []
+    cmd = DriverCommand(throttle=0.0)
+    while veh.t_s < 6 * truth:
+        veh.step(1e-3, cmd)
+        rolls.append(veh._roll)
+        ts.append(veh.t_s)
+    ups = [ts[i] for i in range(1, len(rolls)) if rolls[i - 1] < 0.0 <= rolls[i]]
+    period = (ups[-1] - ups[0]) / (len(ups) - 1)
+    assert period == pytest.approx(truth, rel=0.01)
+
+
+def test_roll_stiffness_agrees_with_dyn_roll_section_hydrostatics() -> None:
+    roll = pytest.importorskip('amphib_dynamics.roll')
+    p = SimParams()
+    veh = AmphibVehicle(p)
+    mine = afloat.roll_stiffness(veh.boxes, p.water.density_kg_m3, veh.afloat_model.d_float_m)
+    theirs = roll.RollModel(roll.RollParams.from_sim(p)).k_lin
+    assert mine == pytest.approx(theirs, rel=0.01)
+
+
+def test_reported_velocity_and_pitch_rate_are_the_derivatives_of_the_pose(
+        default_run: tuple[AmphibVehicle, list[VehicleSnapshot]]) -> None:
+    snaps = default_run[1]
+    err_v: list[float] = []
+    err_q: list[float] = []
+    for a, b in zip(snaps[:-1], snaps[1:]):
+        if a.phase != b.phase:
+            continue
+        dt = b.t_s - a.t_s
+        fd = [(b.position_m[i] - a.position_m[i]) / dt for i in (0, 2)]
+        err_v.append(max(abs(fd[0] - b.velocity_world_mps[0]),
+                         abs(fd[1] - b.velocity_world_mps[2])))
+        err_q.append(abs((b.rpy_rad[1] - a.rpy_rad[1]) / dt - b.angular_rate_body_rps[1]))
+    err_v.sort()
+    err_q.sort()
+    assert err_v[-1] < 0.01  # m/s
+    assert err_q[-1] < 0.01  # rad/s
+
+
+def test_set_params_keeps_the_motion_state() -> None:
+    sc = default_scenario()
+    veh = AmphibVehicle(sc.params, sc.initial)
+    _run(veh, sc.driver, 5.0)
+    before = veh.snapshot()
+    veh.set_params(updated(sc.params, {'soil.name': 'clay', 'air.wind_x_mps': -5.0}))
+    after = veh.snapshot()
+    assert after.t_s == before.t_s and after.phase == before.phase
+    assert after.position_m == pytest.approx(before.position_m)
+    assert after.velocity_world_mps == pytest.approx(before.velocity_world_mps)
+    veh.step(1e-3, sc.driver.at(veh.t_s))
+    assert veh.snapshot().sinkage_m != before.sinkage_m  # the new soil acts
+
+
+def test_cached_buoyancy_tracks_exact_hull_within_half_a_percent(
+        default_run: tuple[AmphibVehicle, list[VehicleSnapshot]]) -> None:
+    # the vehicle re-evaluates the exact hull at 100 Hz with a linear heave correction in
+    # between; the buoyancy it used on each step must stay within 0.5 % of rho g V(pose)
+    veh, snaps = default_run
+    p = veh.params
+    z_water = -p.ramp.waterline_distance_m * math.sin(p.ramp.slope_rad)
+    rho_g = p.water.density_kg_m3 * G_MPS2
+    w = p.vehicle.mass_kg * G_MPS2
+    worst = 0.0
+    for a, b in zip(snaps[:-1], snaps[1:]):
+        q = b.forces.buoyancy  # computed on the step from pose a
+        if q < 0.1 * w:
+            continue
+        vol, _, _ = hull.immersion(veh.boxes, a.rpy_rad[0], a.rpy_rad[1],
+                                   z_water - a.position_m[2])
+        worst = max(worst, abs(q - rho_g * vol) / (rho_g * vol))
+    assert worst < 0.005
