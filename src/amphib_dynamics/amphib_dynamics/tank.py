@@ -60,7 +60,7 @@ class TankTestConfig:
     noise: MtiNoise = field(default_factory=MtiNoise)
     seed: int = 0
     effects: RollEffects = field(default_factory=RollEffects)
-    rest_s: float = field(default=2.0, metadata=_meta(
+    rest_s: float = field(default=5.0, metadata=_meta(
         's', 0.0, 60.0, 'at rest before the push'))
     push_s: float = field(default=1.0, metadata=_meta(
         's', 0.05, 10.0, 'duration of the push to the initial heel'))
