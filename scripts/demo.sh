@@ -79,4 +79,60 @@ echo "demo: graph up: $(cat "$outdir/status.txt")"
 "$console" --timeout 20 run "$scenario" --record "$bag" "${duration[@]}" \
   --summary-json "$outdir/summary.json"
 "$console" --timeout 10 exit >/dev/null
-echo "demo: done; recording: $bag (replay: install/amphib_console/lib/amphib_console/replay $bag)"
+echo "demo: training run done; recording: $bag"
+echo "demo:   (replay: install/amphib_console/lib/amphib_console/replay $bag)"
+
+# ---------------------------------------------------------------------------------------
+# Part 2, the lab: Fig. 5, virtual tank tests of the six side-body schemes recorded as an
+# MTi would, roll identification (eqs. 9-12), a trial with a hidden effect diagnosed and the
+# error ladder, and the real KVLCC2 model test. Every step writes a PNG/HTML report.
+lab="$outdir/lab"
+mkdir -p "$lab"
+tank="$lib/tank_test"
+rollid="install/amphib_rollid/lib/amphib_rollid/rollid"
+shared="$root/../shared/data/kvlcc2-roll-decay/model_test_21337.csv"
+
+echo "demo: [lab 1/6] Fig. 5 of the paper from the same scenario -> $lab/fig5_ramp_entry.png"
+"$lib/ramp_figure" --scenario "$scenario" --out "$lab/fig5_ramp_entry.png" >"$lab/fig5.log"
+
+echo "demo: [lab 2/6] virtual tank tests, schemes a-f, 5 deg heel, MTi noise (seed 1)"
+for s in a b c d e f; do
+  "$tank" --scheme "$s" --heel-deg 5 --seed 1 --out "$lab/tank_$s.mcap" >>"$lab/tank.log"
+done
+
+echo "demo: [lab 3/6] identification of scheme a (eq. 10, GA + fast, segments) -> $lab/fit_a/"
+"$rollid" fit "$lab/tank_a.mcap" --model paper --segments auto --json "$lab/fit_a.json" \
+  --report "$lab/fit_a" | sed 's/^/  /'
+
+echo "demo: [lab 4/6] scheme study (Fig. 9) -> $lab/schemes/"
+"$rollid" schemes "$lab"/tank_?.mcap --json "$lab/schemes.json" --report "$lab/schemes" \
+  | sed 's/^/  /'
+
+echo "demo: [lab 5/6] a trial with a hidden effect: compare, see where it fails, learn what is"
+echo "demo:           missing, add it, watch the error fall -> $lab/hidden/"
+python - "$lab/hidden.mcap" <<'PY'
+import sys
+from amphib_dynamics.hidden_effects import make_trial
+# The generator is the truth side: rollid below sees only the recorded MCAP.
+make_trial('quadratic_damping', strength_frac=0.05, noise_deg=0.02, seed=11, out_path=sys.argv[1])
+PY
+"$rollid" diagnose "$lab/hidden.mcap" --model linear --json "$lab/hidden_diagnose.json" \
+  --report "$lab/hidden/diagnose" | sed 's/^/  /'
+"$rollid" ladder "$lab/hidden.mcap" --json "$lab/hidden_ladder.json" \
+  --report "$lab/hidden/ladder" | sed 's/^/  /'
+
+if [ -f "$shared" ]; then
+  echo "demo: [lab 6/6] the real KVLCC2 roll decay (30 s after release; full-record diagnosis)"
+  "$rollid" fit "$shared" --model linear --duration 30 --json "$lab/kvlcc2_linear.json" \
+    --report "$lab/kvlcc2_linear" | sed 's/^/  /'
+  "$rollid" fit "$shared" --model paper --duration 30 --json "$lab/kvlcc2_paper.json" \
+    --report "$lab/kvlcc2_paper" | sed 's/^/  /'
+  "$rollid" diagnose "$shared" --model paper --json "$lab/kvlcc2_diagnose.json" \
+    --report "$lab/kvlcc2_diagnose" | sed 's/^/  /'
+else
+  echo "demo: [lab 6/6] skipped: $shared not found (the KVLCC2 data sit in shared/ beside the repo)"
+fi
+
+echo "demo: done. Open the reports:"
+find "$outdir" -name index.html | sort | sed 's/^/  /'
+echo "  $lab/fig5_ramp_entry.png"

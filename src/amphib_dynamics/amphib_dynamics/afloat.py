@@ -117,7 +117,7 @@ def _roll_coefficients(p: SimParams) -> tuple[float, float, float, str]:
     try:
         model = roll.RollModel(roll.RollParams.from_sim(p))
         inertia = float(model.inertia)
-        return inertia, float(model.n_ix) * inertia, float(model.d_ix) * inertia, 'roll.py'
+        return inertia, float(model.c_ix) * inertia, float(model.d_ix) * inertia, 'roll.py'
     except (AttributeError, TypeError, ValueError):  # roll.py of another shape: say so
         return fallback
 

@@ -90,7 +90,7 @@ class TrialSpec:
     share: float                 # achieved RMS moment share of the effect
     coefficients: dict[str, float]
     k_ix: float                  # 1/s^2
-    n_ix: float                  # 1/s (N/(I+A); eq. 9's 2 N_x / I_x is twice it)
+    c_ix: float                  # 1/s, c/(I+A) = eq. 9's 2 N_x / I_x (rollid's N/Ix is half)
     heel0_deg: float
     side: str
     scheme: str
@@ -201,7 +201,7 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
     base_eff = RollEffects.linear(pitch0_rad=pitch0)
     probe = RollModel(params, base_eff)
     w0 = probe.omega0
-    n_ix = 2.0 * zeta * w0                     # N/(I+A) for the damping ratio zeta
+    c_ix = 2.0 * zeta * w0                     # c/(I+A) = 2 zeta w0 = 2 N_x/I_x
     # the effect's own free parameters, from an effect-specific stream
     erng = np.random.default_rng([seed, 0xEFF, (EFFECTS + OUTSIDE).index(effect) + 1
                                   if effect else 0])
@@ -226,7 +226,7 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
     def run(eff: RollEffects) -> TankRecord:
         cfg = TankTestConfig(scheme=scheme, heel0_deg=heel, side=side, duration_s=duration_s,
                              rate_hz=rate_hz, noise=noise, seed=seed, effects=eff)
-        return run_tank_test(cfg, roll_params=params, linear_damping_ix=n_ix)
+        return run_tank_test(cfg, roll_params=params, linear_damping_ix=c_ix)
 
     coeffs: dict[str, float] = {}
     ortho = effect in OUTSIDE
@@ -294,7 +294,7 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
         elif effect == 'radiation_memory':
             coeffs.update(tau_r=prm['tau'], omega_r=prm['omega'])
     spec = TrialSpec(effect=effect, strength_frac=strength_frac, share=share,
-                     coefficients=coeffs, k_ix=probe.k_ix, n_ix=n_ix, heel0_deg=heel,
+                     coefficients=coeffs, k_ix=probe.k_ix, c_ix=c_ix, heel0_deg=heel,
                      side=side, scheme=scheme, noise_deg=noise_deg, seed=seed)
     rec.truth['spec'] = spec
     return rec, spec

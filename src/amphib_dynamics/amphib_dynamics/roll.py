@@ -603,8 +603,12 @@ class RollModel:
         return self.k_lin / self.inertia
 
     @property
-    def n_ix(self) -> float:
-        """N/(I+A), 1/s, as the paper's ``2 N_x / I_x`` is twice it (eq. 9: 2 N phi')."""
+    def c_ix(self) -> float:
+        """c/(I+A), 1/s: the whole linear damping coefficient (moment ``-c phi'``).
+
+        Eq. (9) writes the damping as ``2 N_x phi'``, so this is ``2 N_x / I_x``: the
+        identified ``N/Ix`` of amphib_rollid is half of it.
+        """
         return self.n_lin / self.inertia
 
     @property

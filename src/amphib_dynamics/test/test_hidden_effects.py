@@ -58,7 +58,7 @@ def test_baseline_is_exactly_the_linear_decay() -> None:
     post = rec.t_s >= t0 - 1e-9
     t = rec.t_s[post] - t0
     w0 = math.sqrt(spec.k_ix)
-    zeta = spec.n_ix / (2.0 * w0)
+    zeta = spec.c_ix / (2.0 * w0)
     wd = w0 * math.sqrt(1.0 - zeta ** 2)
     phi0 = rec.phi_rad[post][0]
     assert abs(math.degrees(phi0)) == pytest.approx(spec.heel0_deg, abs=1e-9)
@@ -84,7 +84,7 @@ def test_seeds_vary_the_trial_and_repeat_bit_for_bit() -> None:
     specs = [generate(None, seed=s)[1] for s in range(6)]
     assert len({round(s.heel0_deg, 6) for s in specs}) == 6
     assert len({s.side for s in specs}) == 2
-    assert len({round(s.k_ix, 6) for s in specs}) > 1 and len({s.n_ix for s in specs}) == 6
+    assert len({round(s.k_ix, 6) for s in specs}) > 1 and len({s.c_ix for s in specs}) == 6
     assert all(3.0 <= s.heel0_deg <= 7.0 for s in specs)
     a, _ = generate('coupling', seed=11, noise_deg=0.1)
     b, _ = generate('coupling', seed=11, noise_deg=0.1)

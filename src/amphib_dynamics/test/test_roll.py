@@ -123,7 +123,7 @@ def test_linear_truth_equals_closed_form_damped_oscillator() -> None:
     model = RollModel(RollParams(), RollEffects.linear(), linear_damping_ix=0.4)
     phi0 = math.radians(5.0)
     sol = model.simulate(15.0, 100.0, phi0)
-    w0, n = model.omega0, model.n_ix
+    w0, n = model.omega0, model.c_ix
     zeta = n / (2.0 * w0)
     wd = w0 * math.sqrt(1.0 - zeta * zeta)
     t = sol.t_s
