@@ -218,7 +218,7 @@ def test_stepper_reproduces_simulate() -> None:
 
 def test_section_hydrostatics_agree_with_dyn_vehicle_3d_boxes() -> None:
     """Cross-check against amphib_dynamics.hull (exact 3-D box integration, dyn-vehicle)."""
-    hull = pytest.importorskip('amphib_dynamics.hull')
+    from amphib_dynamics import hull
     from amphib_dynamics.roll import _equilibrium_h
 
     p = RollParams()
@@ -264,7 +264,7 @@ def test_from_sim_reads_the_shared_parameter_set_and_side_bodies_can_be_removed(
 
 
 def test_defaults_mirror_dyn_vehicle_params() -> None:
-    params = pytest.importorskip('amphib_dynamics.params')
+    from amphib_dynamics import params
     p = RollParams.from_sim(params.SimParams())
     assert p == RollParams(added_inertia_frac=p.added_inertia_frac)
 

@@ -71,7 +71,6 @@ def test_scenario_file_path(tmp_path: Path) -> None:
 
 
 def test_side_body_scheme_from_table_1() -> None:
-    pytest.importorskip('amphib_dynamics.schemes')
     s = load_scenario('name: x\nscheme: e\n')
     assert (s.params.side_bodies.front_gap_m, s.params.side_bodies.rear_gap_m) == (0.4, 0.9)
     s = load_scenario('scheme: b\nparams: {side_bodies: {rear_gap_m: 1.0}}\n')

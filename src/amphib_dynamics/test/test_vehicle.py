@@ -175,7 +175,7 @@ def test_afloat_small_roll_period_from_exact_hull_geometry() -> None:
 
 
 def test_roll_stiffness_agrees_with_dyn_roll_section_hydrostatics() -> None:
-    roll = pytest.importorskip('amphib_dynamics.roll')
+    from amphib_dynamics import roll
     p = SimParams()
     veh = AmphibVehicle(p)
     mine = afloat.roll_stiffness(veh.boxes, p.water.density_kg_m3, veh.afloat_model.d_float_m)

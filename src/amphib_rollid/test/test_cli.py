@@ -300,8 +300,6 @@ def test_tank_test_end_to_end(scheme: str, side: str, heel: float, fmt: str,
     ``-n_lin phi_dot`` while eq. (9) writes ``2 N phi_dot``, so the eq. (9) coefficient is
     ``N/Ix = zeta sqrt(k/Ix)`` with the tank's damping ratio ``zeta = n_lin / (2 sqrt(k I))``.
     """
-    if not TANK_TEST.exists():
-        pytest.skip(f'{TANK_TEST} not built (dyn-roll not merged)')
     sys.path.insert(0, str(ROOT / 'src' / 'amphib_dynamics'))
     from amphib_dynamics.tank import TankTestConfig, parse_effects, run_tank_test
 
@@ -332,7 +330,6 @@ def test_tank_test_end_to_end(scheme: str, side: str, heel: float, fmt: str,
 
 def test_diagnose_verb_dispatches_and_writes_json(decay_csv: Path, tmp_path: Path) -> None:
     """The truth has quadratic damping the linear baseline lacks: it must rank first."""
-    pytest.importorskip('amphib_rollid.diagnose')
     out = tmp_path / 'diag.json'
     proc = rollid('diagnose', decay_csv, '--json', out, '--report', tmp_path / 'rep')
     assert proc.returncode == 0, proc.stderr
@@ -348,7 +345,6 @@ def test_diagnose_verb_dispatches_and_writes_json(decay_csv: Path, tmp_path: Pat
 
 def test_ladder_verb_dispatches_and_writes_json(decay_csv: Path, tmp_path: Path) -> None:
     """Automatic ladder on the quadratic-damping truth: the first step adds it."""
-    pytest.importorskip('amphib_rollid.ladder')
     out = tmp_path / 'ladder.json'
     proc = rollid('ladder', decay_csv, '--json', out, '--report', tmp_path / 'rep')
     assert proc.returncode == 0, proc.stderr

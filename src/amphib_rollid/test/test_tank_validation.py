@@ -13,10 +13,8 @@ import math
 import numpy as np
 import pytest
 
+from amphib_dynamics import roll, tank
 from amphib_rollid.model import RollDecayModel
-
-tank = pytest.importorskip('amphib_dynamics.tank')
-roll = pytest.importorskip('amphib_dynamics.roll')
 
 
 def _record(effects: object, seed: int) -> tuple[np.ndarray, np.ndarray, dict, float]:
