@@ -112,14 +112,29 @@ class Comparison:
         self.measured_fit = {c: run.channels[c][::self.fit_every] for c in CHANNELS}
         self.n_sims = 0
         self._correction: dict[str, NDArray[np.float64]] | None = None
-        self.baseline_trace = self.trace({}, fine=True, keep_forces=True)
+        self.center: Coefs = {}
+        self.baseline_trace = self.recenter({})
+        self.center_trace = self.baseline_trace
         self.phase = self.baseline_trace.phase
         self.phase_fit = self.phase[::self.fit_every]
-        if fit_dt_s != dt_s:
-            coarse = self._sim({}, fit_dt_s, self.t_fit)
-            self._correction = {
-                c: self.baseline_trace.channels[c][::self.fit_every] - coarse.channels[c]
-                for c in CHANNELS}
+
+    def recenter(self, coefs: Coefs) -> SimTrace:
+        """Make ``coefs`` the reference of the defect correction (the coarse run with
+        ``coefs`` then equals the fine one exactly); returns the fine trace."""
+        fine = self.trace(coefs, fine=True, keep_forces=True)
+        self._correction = None
+        if self.fit_dt_s != self.dt_s:
+            coarse = self._sim(coefs, self.fit_dt_s, self.t_fit)
+            self._correction = {c: fine.channels[c][::self.fit_every] - coarse.channels[c]
+                                for c in CHANNELS}
+        self.center = dict(coefs)
+        self.center_trace = fine
+        return fine
+
+    def fine_vector(self, trace: SimTrace) -> NDArray[np.float64]:
+        """Weighted residual vector of a fine trace on the fitting stamps."""
+        sub = {c: trace.channels[c][::self.fit_every] for c in CHANNELS}
+        return weighted_residual_vector(residuals(self.measured_fit, sub), self.sigma)
 
     def _sim(self, coefs: Mapping[str, Sequence[float]], dt_s: float,
              t_out: NDArray[np.float64], keep_forces: bool = False) -> SimTrace:
@@ -303,6 +318,14 @@ class Candidate:
                 'worst_phase_error': self.worst_phase_error, 'per_phase': self.per_phase}
 
 
+def _vec_metrics(cmp: Comparison, vec: NDArray[np.float64]) -> ChannelMetrics:
+    """Metrics of a weighted residual vector on the fitting stamps."""
+    per = len(cmp.t_fit)
+    res = {c: vec[i * per:(i + 1) * per] * math.sqrt(len(CHANNELS))
+           * max(cmp.sigma[c], _MIN_SIGMA[c]) for i, c in enumerate(CHANNELS)}
+    return metrics(res, cmp.sigma, cmp.phase_fit)
+
+
 def _score(cmp: Comparison, name: str, coefs: Coefs, chi2: float, base_chi2: float,
            base_error: float, worst_phase: str, k_added: int, vec: NDArray[np.float64],
            alpha: float) -> Candidate:
@@ -310,10 +333,7 @@ def _score(cmp: Comparison, name: str, coefs: Coefs, chi2: float, base_chi2: flo
     d_chi2 = base_chi2 - chi2
     delta_bic = -d_chi2 + k_added * math.log(n)
     p = float(stats.chi2.sf(max(d_chi2, 0.0), k_added))
-    per = len(cmp.t_fit)
-    res = {c: vec[i * per:(i + 1) * per] * math.sqrt(len(CHANNELS))
-           * max(cmp.sigma[c], _MIN_SIGMA[c]) for i, c in enumerate(CHANNELS)}
-    m = metrics(res, cmp.sigma, cmp.phase_fit)
+    m = _vec_metrics(cmp, vec)
     error_fall = (base_error - m.error) / base_error if base_error > 0 else 0.0
     wp = float(m.per_phase.get(worst_phase, {}).get('error', float('nan')))  # type: ignore[arg-type]
     return Candidate(effect=name, coefs=coefs[name], chi2=chi2, delta_chi2=d_chi2,
@@ -470,11 +490,12 @@ def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | N
         raise RollIdError(f'{run.name}: {err}') from err
     if not all(np.isfinite(list(cmp.sigma.values()))):
         raise RollIdError(f'{run.name}: too few samples to estimate the noise')
-    base_trace = cmp.trace(base, fine=True, keep_forces=True) if base else cmp.baseline_trace
+    base_trace = cmp.center_trace if base == cmp.center else cmp.recenter(base)
     base_res = cmp.residuals(base_trace)
     base_m = cmp.metrics(base_trace)
-    base_vec = cmp.vector(base)
+    base_vec = cmp.fine_vector(base_trace)
     base_chi2 = _chi2(base_vec)
+    base_fit_error = _vec_metrics(cmp, base_vec).error  # same stamps as the candidates
     failures = _failures(cmp, base_m, base_res)
     worst_phase = str(failures['worst_phase'])
     names = [e for e in (effects or list(EFFECTS)) if e not in base]
@@ -487,19 +508,30 @@ def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | N
         if name == 'wave_force':
             start[name] = (0.05, _wave_period_guess(cmp, base_trace))
         fitted, vec = _fit(cmp, base, [name], start, max_nfev=max_nfev)
-        cands.append(_score(cmp, name, fitted, _chi2(vec), base_chi2, base_m.error,
+        cands.append(_score(cmp, name, fitted, _chi2(vec), base_chi2, base_fit_error,
                             worst_phase, len(EFFECTS[name].coefficients), vec, alpha))
         _LOG.debug('%s: %s chi2 %.1f', name, fitted[name], _chi2(vec))
     cands.sort(key=lambda c: c.delta_bic)
-    verdict = _verdict(failures, base_m.error, cands)
     best_coefs = dict(base)
     best_trace = None
-    if verdict['missing_effect'] is not None:
-        best = cands[0]
-        best_coefs[best.effect] = best.coefs
-        best_trace = cmp.trace(best_coefs, fine=True)
-        fine_m = cmp.metrics(best_trace)
-        verdict['final_error'] = fine_m.error
+    if cands and cands[0].significant:
+        # confirm the winner with the 1 ms simulator (the fit used the corrected coarse one)
+        top = cands[0]
+        trial = dict(base)
+        trial[top.effect] = top.coefs
+        cmp.recenter(trial)   # refine about the winner: the coarse run is exact there
+        trial, _ = _fit(cmp, base, [top.effect], trial, max_nfev=4)
+        best_trace = cmp.recenter(trial)
+        fv = cmp.fine_vector(best_trace)
+        cands[0] = _score(cmp, top.effect, trial, _chi2(fv), base_chi2, base_fit_error,
+                          worst_phase, len(top.coefs), fv, alpha)
+        cands.sort(key=lambda c: c.delta_bic)
+    verdict = _verdict(failures, base_m.error, cands)
+    if verdict['missing_effect'] is not None and best_trace is not None:
+        best_coefs[cands[0].effect] = cands[0].coefs
+        verdict['final_error'] = cmp.metrics(best_trace).error
+    else:
+        best_trace = None
     baseline = {'effects': {k: list(v) for k, v in base.items()},
                 'metrics': base_m.to_dict(), 'chi2': base_chi2,
                 'bic': base_chi2 + sum(len(v) for v in base.values()) * math.log(cmp.n_values),
@@ -574,7 +606,7 @@ def ladder(run: RecordedRun, params: SimParams, initial: InitialConditions | Non
     n = cmp.n_values
     coefs: Coefs = {}
     m0 = cmp.metrics(cmp.baseline_trace)
-    chi0 = _chi2(cmp.vector({}))
+    chi0 = _chi2(cmp.fine_vector(cmp.baseline_trace))
     steps = [LadderStep(0, None, {}, m0.error, chi0, chi0, None, m0.per_phase)]
     traces = [cmp.baseline_trace]
     stop = ''
@@ -600,12 +632,13 @@ def ladder(run: RecordedRun, params: SimParams, initial: InitialConditions | Non
         start = dict(coefs)
         if name == 'wave_force' and name not in start:
             start[name] = (0.05, _wave_period_guess(cmp, traces[-1]))
-        fitted, vec = _fit(cmp, {}, list(coefs) + ([name] if name not in coefs else []),
-                           start, max_nfev=8 + 2 * len(coefs))
-        coefs = fitted
-        tr = cmp.trace(coefs, fine=True)
+        free = list(coefs) + ([name] if name not in coefs else [])
+        fitted, vec = _fit(cmp, {}, free, start, max_nfev=8 + 2 * len(coefs))
+        cmp.recenter(fitted)   # refine about the fit, where the coarse run is exact
+        coefs, _ = _fit(cmp, {}, free, fitted, max_nfev=3 + 2 * len(free))
+        tr = cmp.recenter(coefs)   # fine run; the next diagnosis is relative to it
         mm = cmp.metrics(tr)
-        chi = _chi2(vec)
+        chi = _chi2(cmp.fine_vector(tr))
         bic = chi + sum(len(v) for v in coefs.values()) * math.log(n)
         steps.append(LadderStep(k, name, dict(coefs), mm.error, chi, bic,
                                 bic - steps[-1].bic, mm.per_phase))

@@ -1,0 +1,73 @@
+"""``rollid vehicle-diagnose``: compare a recorded run with the simulator, name what is missing."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+import sys
+
+from amphib_rollid.cli._vehicle_common import (
+    add_vehicle_arguments,
+    effect_list,
+    run_verb,
+    write_json,
+)
+
+__all__ = ['VehicleDiagnoseVerb', 'main']
+
+
+class VehicleDiagnoseVerb:
+    """Compare a recorded vehicle run with the simulator and rank missing effects.
+
+    Replays the run's driver inputs through the simulator (the model under test), compares
+    speed, x, z, pitch and longitudinal acceleration overall and per phase (land, stage 1,
+    stage 2, afloat), then adds each effect of the library (air_drag,
+    bulldozing_resistance, compaction_resistance, track_slip, water_resistance, added_mass,
+    wave_force), refits its coefficient and ranks them by ΔBIC with a likelihood-ratio
+    test; prints the verdict. --json holds baseline, failures, candidates and verdict.
+    """
+
+    NAME = 'vehicle-diagnose'
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        add_vehicle_arguments(parser)
+        parser.add_argument('--effects', metavar='E[,E...]', default=None,
+                            help='try only these library effects (default: all)')
+
+    def main(self, *, args: argparse.Namespace) -> int | str:
+        from amphib_rollid.vehicle.diagnose import diagnose
+        from amphib_rollid.vehicle.model import model_for_run
+        from amphib_rollid.vehicle.run import load_run
+        if not 0.0005 <= args.fit_dt <= 0.02:
+            return f'rollid {self.NAME}: --fit-dt {args.fit_dt}: valid range 0.0005 .. 0.02 s'
+        effects = effect_list(args.effects)
+        run = load_run(args.run)
+        model = model_for_run(run, args.scenario)
+        diag = diagnose(run, model.params, model.initial, effects=effects,
+                        fit_dt_s=args.fit_dt)
+        d = diag.to_dict()
+        d['model_source'] = model.source
+        out = sys.stdout
+        print(f'model under test: {model.source}', file=out)
+        print(f'{"effect":<24}{"ΔBIC":>14}{"error":>9}{"fall %":>8}  significant', file=out)
+        for c in diag.candidates:
+            print(f'{c.effect:<24}{c.delta_bic:>14.1f}{c.error:>9.3f}'
+                  f'{100 * c.error_fall:>8.1f}  {"yes" if c.significant else "no"}', file=out)
+        print(f'verdict: {diag.verdict["summary"]}', file=out)
+        if args.json:
+            write_json(d, args.json)
+        if args.report:
+            from amphib_rollid.vehicle.report import write_diagnosis_report
+            page = write_diagnosis_report(diag, args.report)
+            print(f'report: {page}', file=sys.stderr)
+        return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Stand-alone ``python -m amphib_rollid.cli.vehicle_diagnose``."""
+    verb = VehicleDiagnoseVerb()
+    return run_verb(verb, argv, f'rollid {verb.NAME}', verb.main)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,74 @@
+"""``rollid vehicle-ladder``: add missing vehicle effects one by one, watch the error fall."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+import sys
+
+from amphib_rollid.cli._vehicle_common import (
+    add_vehicle_arguments,
+    effect_list,
+    run_verb,
+    write_json,
+)
+
+__all__ = ['VehicleLadderVerb', 'main']
+
+
+class VehicleLadderVerb:
+    """Error ladder of a recorded vehicle run: add the best significant effect until none is.
+
+    Automatic (default: each step adds the library effect with the best significant ΔBIC
+    and refits every added coefficient together) or manual (--add a,b: the user's order);
+    prints each step's error (in units of the noise), BIC and what was added; --json lists
+    the steps, --report plots them.
+    """
+
+    NAME = 'vehicle-ladder'
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        add_vehicle_arguments(parser)
+        parser.add_argument('--add', metavar='E[,E...]', default=None,
+                            help='manual ladder: add these effects in this order')
+        parser.add_argument('--max-steps', metavar='N', type=int, default=4,
+                            help='automatic ladder: at most N effects (default 4)')
+
+    def main(self, *, args: argparse.Namespace) -> int | str:
+        from amphib_rollid.vehicle.diagnose import ladder
+        from amphib_rollid.vehicle.model import model_for_run
+        from amphib_rollid.vehicle.run import load_run
+        if not 0.0005 <= args.fit_dt <= 0.02:
+            return f'rollid {self.NAME}: --fit-dt {args.fit_dt}: valid range 0.0005 .. 0.02 s'
+        if args.max_steps < 1:
+            return f'rollid {self.NAME}: --max-steps {args.max_steps}: must be >= 1'
+        manual = effect_list(args.add)
+        run = load_run(args.run)
+        model = model_for_run(run, args.scenario)
+        lad = ladder(run, model.params, model.initial, manual=manual, fit_dt_s=args.fit_dt,
+                     max_steps=args.max_steps)
+        d = lad.to_dict()
+        d['model_source'] = model.source
+        print(f'model under test: {model.source}')
+        print(f'{"step":<6}{"added":<24}{"error":>9}{"BIC":>16}{"ΔBIC":>14}')
+        for s in lad.steps:
+            db = '' if s.delta_bic is None else f'{s.delta_bic:.1f}'
+            print(f'{s.step:<6}{s.added or "(model)":<24}{s.error:>9.3f}{s.bic:>16.1f}{db:>14}')
+        print(f'stopped: {lad.stop_reason}')
+        if args.json:
+            write_json(d, args.json)
+        if args.report:
+            from amphib_rollid.vehicle.report import write_ladder_report
+            page = write_ladder_report(lad, args.report)
+            print(f'report: {page}', file=sys.stderr)
+        return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Stand-alone ``python -m amphib_rollid.cli.vehicle_ladder``."""
+    verb = VehicleLadderVerb()
+    return run_verb(verb, argv, f'rollid {verb.NAME}', verb.main)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

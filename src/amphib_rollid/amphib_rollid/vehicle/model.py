@@ -1,0 +1,55 @@
+"""Which model (parameter set, start state) a recorded run is compared with.
+
+In order: the ``--scenario`` file the user names; the test-plan scenario stored in the
+run's ``amphib_field_trial`` metadata (what the trial was planned with: nominal parameters,
+start state; never any truth); else the simulator's shipped default scenario, started from
+the first odometry sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import os
+
+from amphib_dynamics.params import ParamError, SimParams
+from amphib_dynamics.scenario import ScenarioError, default_scenario, load_scenario
+from amphib_dynamics.vehicle import InitialConditions
+from amphib_rollid.errors import RollIdError
+from amphib_rollid.vehicle.run import RecordedRun
+
+__all__ = ['ModelUnderTest', 'model_for_run']
+
+META_NAME = 'amphib_field_trial'
+
+
+@dataclass(frozen=True)
+class ModelUnderTest:
+    """A parameter set and start state, and where they came from."""
+
+    params: SimParams
+    initial: InitialConditions | None
+    source: str
+
+
+def model_for_run(run: RecordedRun,
+                  scenario: str | os.PathLike[str] | None = None) -> ModelUnderTest:
+    """The model under test for ``run`` (see the module docstring).
+
+    Raises
+    ------
+    RollIdError
+        The scenario file or the stored scenario is invalid.
+    """
+    try:
+        if scenario is not None:
+            s = load_scenario(os.fspath(scenario))
+            return ModelUnderTest(s.params, s.initial, f'scenario file {scenario}')
+        text = run.meta.get(META_NAME, {}).get('scenario_yaml')
+        if text:
+            s = load_scenario(text if '\n' in text else text + '\n')
+            return ModelUnderTest(s.params, s.initial, f'test plan stored in the run ({s.name})')
+        s = default_scenario()
+        return ModelUnderTest(s.params, None, f'default scenario {s.name} (start state from '
+                              'the first odometry sample)')
+    except (ScenarioError, ParamError) as err:
+        raise RollIdError(str(err)) from err
