@@ -191,14 +191,74 @@ def _wave_period_guess(cmp: Comparison, trace: SimTrace) -> float:
     if np.sum(sel) < 64:
         return 4.0
     y = r[sel] - np.mean(r[sel])
-    dt = float(np.median(np.diff(cmp.run.t_s)))
-    n = int(2 ** math.ceil(math.log2(len(y)) + 2))
+    dt = float(np.median(np.diff(trace.t_s)))
+    n = int(2 ** math.ceil(math.log2(len(y)) + 3))
     spec = np.abs(np.fft.rfft(y * np.hanning(len(y)), n))
     f = np.fft.rfftfreq(n, dt)
     band = (f >= 1 / 15.0) & (f <= 1 / 1.5)
     if not np.any(band):
         return 4.0
     return float(1.0 / f[band][int(np.argmax(spec[band]))])
+
+
+def _wave_periods_from_encounter(cmp: Comparison, trace: SimTrace, t_enc_s: float,
+                                 base: Coefs) -> list[float]:
+    """Wave periods whose encounter period at the measured speed is ``t_enc_s``.
+
+    Deep water (omega^2 = g k), waves travelling along ``water.wave_direction_rad`` of the
+    model relative to the heading: omega_e = omega - omega^2 U cos(mu) / g. For a following
+    sea two wave periods give the same encounter period (both are returned); U is the median
+    measured speed while wetted.
+    """
+    from amphib_dynamics.params import G_MPS2
+    sel = trace.wetted > 0.05
+    u = float(np.median(cmp.run.channels['speed_mps'][sel])) if np.any(sel) else 0.0
+    p = apply_effects(cmp.params, base)
+    uc = u * math.cos(p.water.wave_direction_rad)
+    we = 2.0 * math.pi / t_enc_s
+    if abs(uc) < 1e-3:
+        return [t_enc_s]
+    out = []
+    disc = 1.0 - 4.0 * uc * we / G_MPS2
+    if disc < 0.0:  # beyond the peak of omega_e(omega): the nearest is the double root
+        disc = 0.0
+    for sign in (-1.0, 1.0):
+        w = (1.0 + sign * math.sqrt(disc)) * G_MPS2 / (2.0 * uc)
+        if w > 0:
+            out.append(2.0 * math.pi / w)
+    good = [t for t in out if 1.5 <= t <= 15.0]
+    return good or [t_enc_s]
+
+
+def _wave_start(cmp: Comparison, base: Coefs, trace: SimTrace) -> tuple[float, float]:
+    """Start (amplitude, period) of the wave fit.
+
+    The encounter period comes from the spectral peak of the acceleration residual while
+    wetted and gives one or two wave periods (Doppler shift at the measured speed), each
+    refined by a scan of +-6 % around it; the wave force is linear in its amplitude, so at
+    each scanned period one run at a trial amplitude gives the best amplitude and its chi^2
+    by linear least squares.
+    """
+    r0 = cmp.vector(base)
+    t_enc = _wave_period_guess(cmp, trace)
+    guesses = _wave_periods_from_encounter(cmp, trace, t_enc, base)
+    best = (float(r0 @ r0), 0.02, guesses[0])
+    a0 = 0.03
+    scan = [g * f for g in guesses for f in np.linspace(0.94, 1.06, 5)]
+    for period in scan:
+        if not 1.5 <= period <= 15.0:
+            continue
+        coefs = dict(base)
+        coefs['wave_force'] = (a0, float(period))
+        j = (cmp.vector(coefs) - r0) / a0
+        jj = float(j @ j)
+        if jj <= 0:
+            continue
+        a = max(-float(j @ r0) / jj, 0.0)
+        cost = float(np.sum((r0 + a * j) ** 2))
+        if cost < best[0]:
+            best = (cost, a, float(period))
+    return max(best[1], 1e-3), best[2]
 
 
 def _fit(cmp: Comparison, fixed: Coefs, free: Sequence[str],
@@ -290,9 +350,10 @@ def _levenberg_marquardt(fun: Callable[[NDArray[np.float64]], NDArray[np.float64
     return x, r
 
 
-@dataclass(frozen=True)
+@dataclass
 class Candidate:
-    """One library effect added to the model and refitted."""
+    """One library effect added to the model and refitted (``confirmed``: re-scored with a
+    refined 1 ms run)."""
 
     effect: str
     coefs: tuple[float, ...]
@@ -305,6 +366,7 @@ class Candidate:
     significant: bool
     worst_phase_error: float
     per_phase: dict[str, dict[str, object]]
+    confirmed: bool = False
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready form (issue 6 candidate keys plus vehicle extras)."""
@@ -315,7 +377,8 @@ class Candidate:
                 'delta_chi2': self.delta_chi2, 'p_value': self.p_value,
                 'error': self.error, 'nrmse': self.error, 'error_fall': self.error_fall,
                 'significant': self.significant, 'params': params,
-                'worst_phase_error': self.worst_phase_error, 'per_phase': self.per_phase}
+                'worst_phase_error': self.worst_phase_error, 'per_phase': self.per_phase,
+                'confirmed_1ms': self.confirmed}
 
 
 def _vec_metrics(cmp: Comparison, vec: NDArray[np.float64]) -> ChannelMetrics:
@@ -460,7 +523,8 @@ def _verdict(failures: Mapping[str, object], base_error: float,
 def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | None = None,
              *, coefs: Coefs | None = None, effects: Sequence[str] | None = None,
              fit_dt_s: float = 0.005, alpha: float = ALPHA,
-             comparison: Comparison | None = None, max_nfev: int = 8) -> VehicleDiagnosis:
+             comparison: Comparison | None = None, max_nfev: int = 8,
+             confirm: int = 3) -> VehicleDiagnosis:
     """Compare, localise, rank the library's effects for one recorded run.
 
     Parameters
@@ -478,6 +542,9 @@ def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | N
         Fitting step (see the module docstring).
     alpha : float
         Significance level of the likelihood-ratio test.
+    confirm : int
+        Re-score up to this many leading candidates (those within half the best ΔBIC) with
+        refined 1 ms runs before the final ranking.
 
     Returns
     -------
@@ -506,7 +573,7 @@ def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | N
     for name in names:
         start: dict[str, Sequence[float]] = {}
         if name == 'wave_force':
-            start[name] = (0.05, _wave_period_guess(cmp, base_trace))
+            start[name] = _wave_start(cmp, base, base_trace)
         fitted, vec = _fit(cmp, base, [name], start, max_nfev=max_nfev)
         cands.append(_score(cmp, name, fitted, _chi2(vec), base_chi2, base_fit_error,
                             worst_phase, len(EFFECTS[name].coefficients), vec, alpha))
@@ -514,24 +581,35 @@ def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | N
     cands.sort(key=lambda c: c.delta_bic)
     best_coefs = dict(base)
     best_trace = None
-    if cands and cands[0].significant:
-        # confirm the winner with the 1 ms simulator (the fit used the corrected coarse one)
-        top = cands[0]
+    confirmed: dict[str, SimTrace] = {}
+    # confirm the leaders with the 1 ms simulator (the fit used the corrected coarse one,
+    # which is exact only at the reference model): recentre on each, refine, re-score
+    leaders = [c for c in cands[:confirm] if c.significant
+               and c.delta_bic <= 0.5 * cands[0].delta_bic]
+    for top in leaders:
         trial = dict(base)
         trial[top.effect] = top.coefs
-        cmp.recenter(trial)   # refine about the winner: the coarse run is exact there
+        cmp.recenter(trial)
         trial, _ = _fit(cmp, base, [top.effect], trial, max_nfev=4)
-        best_trace = cmp.recenter(trial)
-        fv = cmp.fine_vector(best_trace)
-        cands[0] = _score(cmp, top.effect, trial, _chi2(fv), base_chi2, base_fit_error,
+        tr = cmp.recenter(trial)
+        fv = cmp.fine_vector(tr)
+        i = cands.index(top)
+        cands[i] = _score(cmp, top.effect, trial, _chi2(fv), base_chi2, base_fit_error,
                           worst_phase, len(top.coefs), fv, alpha)
-        cands.sort(key=lambda c: c.delta_bic)
+        confirmed[top.effect] = tr
+    if leaders:
+        cmp.recenter(base)
+    cands.sort(key=lambda c: c.delta_bic)
+    if cands and cands[0].effect in confirmed:
+        best_trace = confirmed[cands[0].effect]
     verdict = _verdict(failures, base_m.error, cands)
     if verdict['missing_effect'] is not None and best_trace is not None:
         best_coefs[cands[0].effect] = cands[0].coefs
         verdict['final_error'] = cmp.metrics(best_trace).error
     else:
         best_trace = None
+    for c in cands:
+        c.confirmed = c.effect in confirmed
     baseline = {'effects': {k: list(v) for k, v in base.items()},
                 'metrics': base_m.to_dict(), 'chi2': base_chi2,
                 'bic': base_chi2 + sum(len(v) for v in base.values()) * math.log(cmp.n_values),
@@ -631,7 +709,7 @@ def ladder(run: RecordedRun, params: SimParams, initial: InitialConditions | Non
             coefs[name] = sig[0].coefs
         start = dict(coefs)
         if name == 'wave_force' and name not in start:
-            start[name] = (0.05, _wave_period_guess(cmp, traces[-1]))
+            start[name] = _wave_start(cmp, coefs, traces[-1])
         free = list(coefs) + ([name] if name not in coefs else [])
         fitted, vec = _fit(cmp, {}, free, start, max_nfev=8 + 2 * len(coefs))
         cmp.recenter(fitted)   # refine about the fit, where the coarse run is exact

@@ -1,0 +1,143 @@
+#!/usr/bin/env python3
+"""Benchmark: does ``rollid vehicle-diagnose`` find the hidden vehicle effect?
+
+For each library effect (and for no effect), at a strength that carries >= 3 % of the RMS
+longitudinal force, over SEEDS seeds and the noise levels given, a field-trial MCAP is made
+by amphib_dynamics.hidden_vehicle_effects (truth side) and diagnosed by
+amphib_rollid.vehicle.diagnose, which sees only the MCAP. Per condition it reports:
+
+- rank1: the hidden effect ranked first (and significant);
+- fall50: with it added (refitted, 1 ms run), the error fell by >= 50 %;
+- floor12: the final error is <= 1.2x the noise floor;
+- for no hidden effect: false alarm = any effect named (missing_effect not None).
+
+Usage::
+
+    python scripts/bench_vehicle_effects.py --seeds 10 --noise 1,2.5 --jobs 2 \
+        --json bench_vehicle_effects.json
+"""
+
+from __future__ import annotations
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+import json
+from pathlib import Path
+import sys
+import tempfile
+import time
+from typing import Any
+
+EFFECTS = ('air_drag', 'bulldozing_resistance', 'compaction_resistance', 'track_slip',
+           'water_resistance', 'added_mass', 'wave_force')
+
+
+def _one(job: tuple[str | None, float | None, float, int, float]) -> dict[str, Any]:
+    effect, strength, noise, seed, frac = job
+    from amphib_dynamics import hidden_vehicle_effects as hve
+    from amphib_rollid.vehicle.diagnose import diagnose
+    from amphib_rollid.vehicle.model import model_for_run
+    from amphib_rollid.vehicle.run import load_run
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f'trial_{effect}_{seed}.mcap'
+        hve.make_vehicle_trial(effect, strength=strength, strength_frac=frac,
+                               noise_level=noise, seed=seed, out_path=path)
+        t1 = time.perf_counter()
+        run = load_run(path)
+        model = model_for_run(run)
+        d = diagnose(run, model.params, model.initial)
+    t2 = time.perf_counter()
+    top = d.candidates[0]
+    v = d.verdict
+    final = v.get('final_error')
+    base_err = float(d.baseline['metrics']['error'])  # type: ignore[index]
+    named = v['missing_effect']
+    return {
+        'effect': effect, 'noise': noise, 'seed': seed, 'strength': strength,
+        'named': named, 'unexplained': v['unexplained'], 'top': top.effect,
+        'top_significant': top.significant, 'top_delta_bic': top.delta_bic,
+        'second': d.candidates[1].effect if len(d.candidates) > 1 else None,
+        'second_delta_bic': d.candidates[1].delta_bic if len(d.candidates) > 1 else None,
+        'baseline_error': base_err, 'final_error': final,
+        'fall': (None if final is None else (base_err - float(final)) / base_err),
+        'gen_s': t1 - t0, 'diag_s': t2 - t1, 'sims': d.n_sims,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--seeds', type=int, default=10)
+    ap.add_argument('--seed0', type=int, default=0)
+    ap.add_argument('--noise', default='1,2.5', help='comma list of noise levels')
+    ap.add_argument('--frac', type=float, default=0.03, help='strength fraction (>= 0.03)')
+    ap.add_argument('--effects', default=','.join(EFFECTS) + ',none')
+    ap.add_argument('--jobs', type=int, default=2)
+    ap.add_argument('--json', default=None, help='write all rows as JSON')
+    ap.add_argument('--summarize', metavar='JSON', default=None,
+                    help='only print the table of a previous --json file')
+    args = ap.parse_args(argv)
+    noises = [float(x) for x in args.noise.split(',')]
+    effects: list[str | None] = [None if e == 'none' else e for e in args.effects.split(',')]
+    if args.summarize:
+        _table(json.loads(Path(args.summarize).read_text()), effects, noises)
+        return 0
+    from amphib_dynamics import hidden_vehicle_effects as hve
+    strengths: dict[str | None, float | None] = {None: None}
+    for e in effects:
+        if e is not None and e != 'wave_force':  # the wave is calibrated per seed (period)
+            strengths[e] = hve.calibrate(e, args.frac)
+            print(f'calibrated {e}: strength {strengths[e]:.4g}', file=sys.stderr)
+    strengths['wave_force'] = None
+    jobs = [(e, strengths[e], n, args.seed0 + s, args.frac)
+            for s in range(args.seeds) for n in noises for e in effects]
+    rows: list[dict[str, Any]] = []
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        for row in pool.map(_one, jobs):
+            rows.append(row)
+            print(json.dumps(row), file=sys.stderr)
+            if args.json:
+                Path(args.json).write_text(json.dumps(rows, indent=1))
+    print(f'# {len(rows)} trials in {time.perf_counter() - t0:.0f} s wall', file=sys.stderr)
+    _table(rows, effects, noises)
+    return 0
+
+
+def _excess(e: float) -> float:
+    """Model part of an error in noise units: sqrt(e^2 - 1) (the noise floor removed)."""
+    return max(e * e - 1.0, 0.0) ** 0.5
+
+
+def _table(rows: list[dict[str, Any]], effects: list[str | None], noises: list[float]) -> None:
+    print(f'{"effect":<24}{"noise":>6}{"n":>4}{"rank1 %":>9}{"fall50 %":>10}'
+          f'{"floor1.2 %":>11}{"xfall50 %":>10}{"false alarm %":>14}{"median diag s":>14}'
+          f'{"median e0":>10}')
+    for e in effects:
+        for n in noises:
+            rs = [r for r in rows if r['effect'] == e and r['noise'] == n]
+            if not rs:
+                continue
+            ds = sorted(r['diag_s'] for r in rs)
+            med = ds[len(ds) // 2]
+            e0s = sorted(r['baseline_error'] for r in rs)
+            e0 = e0s[len(e0s) // 2]
+            if e is None:
+                fa = 100 * sum(r['named'] is not None for r in rs) / len(rs)
+                print(f'{"(none)":<24}{n:>6g}{len(rs):>4}{"":>9}{"":>10}{"":>11}{"":>10}'
+                      f'{fa:>14.1f}{med:>14.1f}{e0:>10.2f}')
+                continue
+            r1 = 100 * sum(r['named'] == e for r in rs) / len(rs)
+            f50 = 100 * sum(r['named'] == e and r['fall'] is not None and r['fall'] >= 0.5
+                            for r in rs) / len(rs)
+            fl = 100 * sum(r['named'] == e and r['final_error'] is not None
+                           and r['final_error'] <= 1.2 for r in rs) / len(rs)
+            xf = 100 * sum(r['named'] == e and r['final_error'] is not None
+                           and _excess(r['final_error'])
+                           <= 0.5 * _excess(r['baseline_error']) for r in rs) / len(rs)
+            print(f'{e:<24}{n:>6g}{len(rs):>4}{r1:>9.1f}{f50:>10.1f}{fl:>11.1f}{xf:>10.1f}'
+                  f'{"":>14}{med:>14.1f}{e0:>10.2f}')
+
+
+if __name__ == '__main__':
+    sys.exit(main())
