@@ -145,7 +145,7 @@ def truth_params(p: SimParams, effect: str | None, strength: float, *,
         Wave period for ``wave_force``.
     """
     s = float(strength)
-    if effect is None:
+    if effect is None or (s == 0.0 and effect in TRIAL_EFFECTS):
         return p
     if effect == 'air_drag':
         return updated(p, _drag_area_changes(p, 1.0 + s))

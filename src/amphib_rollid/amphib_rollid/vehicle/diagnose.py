@@ -72,6 +72,7 @@ ALPHA = 1e-3
 DELTA_BIC_LIMIT = -10.0
 
 Coefs = dict[str, tuple[float, ...]]
+_SLIP_SCAN = (-0.3, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
 
 
 class Comparison:
@@ -228,6 +229,23 @@ def _wave_periods_from_encounter(cmp: Comparison, trace: SimTrace, t_enc_s: floa
             out.append(2.0 * math.pi / w)
     good = [t for t in out if 1.5 <= t <= 15.0]
     return good or [t_enc_s]
+
+
+def _scan_start(cmp: Comparison, base: Coefs, name: str,
+                values: Sequence[float]) -> tuple[float, ...]:
+    """Best start of a one-coefficient effect whose force is zero near c = 0 (a threshold:
+    track slip begins only where the demand meets the lowered adhesion limit, so the
+    derivative at 0 is 0 and a local fit cannot leave 0): the best of a few values."""
+    r0 = cmp.vector(base)
+    best = (float(r0 @ r0), 0.0)
+    for v in values:
+        coefs = dict(base)
+        coefs[name] = (float(v),)
+        r = cmp.vector(coefs)
+        cost = float(r @ r)
+        if cost < best[0]:
+            best = (cost, float(v))
+    return (best[1],)
 
 
 def _wave_start(cmp: Comparison, base: Coefs, trace: SimTrace) -> tuple[float, float]:
@@ -574,6 +592,8 @@ def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | N
         start: dict[str, Sequence[float]] = {}
         if name == 'wave_force':
             start[name] = _wave_start(cmp, base, base_trace)
+        elif name == 'track_slip':
+            start[name] = _scan_start(cmp, base, name, _SLIP_SCAN)
         fitted, vec = _fit(cmp, base, [name], start, max_nfev=max_nfev)
         cands.append(_score(cmp, name, fitted, _chi2(vec), base_chi2, base_fit_error,
                             worst_phase, len(EFFECTS[name].coefficients), vec, alpha))
@@ -710,6 +730,8 @@ def ladder(run: RecordedRun, params: SimParams, initial: InitialConditions | Non
         start = dict(coefs)
         if name == 'wave_force' and name not in start:
             start[name] = _wave_start(cmp, coefs, traces[-1])
+        elif name == 'track_slip' and name not in start:
+            start[name] = _scan_start(cmp, coefs, name, _SLIP_SCAN)
         free = list(coefs) + ([name] if name not in coefs else [])
         fitted, vec = _fit(cmp, {}, free, start, max_nfev=8 + 2 * len(coefs))
         cmp.recenter(fitted)   # refine about the fit, where the coarse run is exact

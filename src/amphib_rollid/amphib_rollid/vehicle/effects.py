@@ -77,6 +77,8 @@ class VehicleEffect:
     def apply(self, p: SimParams, coef: Sequence[float]) -> SimParams:
         """The parameter set with this effect's coefficients ``coef`` added (0 = ``p``)."""
         c = float(coef[0])
+        if c == 0.0 and self.name != 'wave_force':
+            return p   # exactly the model (no round trip through tan/atan)
         if self.name == 'air_drag':
             # C_w A x (1 + c) (eq. 6): A first (params.py caps it at 25 m^2), then C_w
             cwa = p.vehicle.drag_coeff * p.vehicle.frontal_area_m2 * (1.0 + c)

@@ -1,0 +1,267 @@
+"""Vehicle diagnosis (issue 6, vehicle half): compare, localise, rank, ladder, CLI.
+
+Trials come from the truth-side generator amphib_dynamics.hidden_vehicle_effects; the code
+under test sees only the MCAP it writes (the generator's settings are never passed on).
+Fast tests use a 25 s land run (the field-trial scenario cut before the ramp); the
+``slow`` ones use the full 60 s ramp entry.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from amphib_dynamics import hidden_vehicle_effects as hve
+from amphib_dynamics.params import SimParams
+from amphib_rollid.cli.vehicle_diagnose import VehicleDiagnoseVerb
+from amphib_rollid.cli.vehicle_diagnose import main as diagnose_main
+from amphib_rollid.cli.vehicle_ladder import main as ladder_main
+from amphib_rollid.errors import RollIdError
+from amphib_rollid.vehicle.compare import estimate_noise
+from amphib_rollid.vehicle.diagnose import diagnose, ladder
+from amphib_rollid.vehicle.effects import EFFECTS
+from amphib_rollid.vehicle.model import model_for_run
+from amphib_rollid.vehicle.run import load_run
+
+LAND_S = 25.0
+
+
+@pytest.fixture(scope='module')
+def land_trials(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Land runs: no hidden effect, air drag at 3 % of the RMS force, bulldozing."""
+    d = tmp_path_factory.mktemp('vehicle_trials')
+    scn = hve.field_trial_scenario(duration_s=LAND_S)
+    out = {}
+    out['none'] = hve.make_vehicle_trial(None, seed=11, out_path=d / 'none.mcap', scenario=scn)
+    s_air = hve.calibrate('air_drag', 0.03, scn)
+    out['air_drag'] = hve.make_vehicle_trial('air_drag', strength=s_air, seed=12,
+                                             out_path=d / 'air.mcap', scenario=scn)
+    out['track_slip'] = hve.make_vehicle_trial('track_slip', strength=0.5, seed=13,
+                                               out_path=d / 'slip.mcap', scenario=scn)
+    return out
+
+
+def test_pure_modules_do_not_import_rclpy() -> None:
+    code = ('import sys, amphib_rollid.vehicle.diagnose, amphib_rollid.vehicle.report, '
+            'amphib_rollid.cli.vehicle_diagnose, amphib_rollid.cli.vehicle_ladder, '
+            'amphib_dynamics.hidden_vehicle_effects; '
+            'sys.exit(1 if "rclpy" in sys.modules else 0)')
+    assert subprocess.run([sys.executable, '-c', code], check=False).returncode == 0
+
+
+def test_effect_at_zero_is_the_model_and_each_changes_its_parameter() -> None:
+    p = SimParams()
+    for name, eff in EFFECTS.items():
+        zero = [0.0] * len(eff.coefficients)
+        if name == 'wave_force':
+            zero = [0.0, p.water.wave_period_s]
+        assert eff.apply(p, zero) == p, name
+        c = [0.2] + ([5.0] if name == 'wave_force' else [])
+        assert eff.apply(p, c) != p, name
+    # the candidate library and the truth generator change the same physics the same way
+    for name in ('air_drag', 'bulldozing_resistance', 'compaction_resistance',
+                 'water_resistance', 'added_mass', 'track_slip'):
+        assert EFFECTS[name].apply(p, [0.3]) == hve.truth_params(p, name, 0.3), name
+
+
+def test_air_drag_scales_cwa_beyond_the_area_limit() -> None:
+    p = SimParams()
+    q = EFFECTS['air_drag'].apply(p, [4.0])
+    assert math.isclose(q.vehicle.drag_coeff * q.vehicle.frontal_area_m2,
+                        5.0 * p.vehicle.drag_coeff * p.vehicle.frontal_area_m2, rel_tol=1e-12)
+
+
+def test_noise_estimate_from_second_differences() -> None:
+    rng = np.random.default_rng(1)
+    t = np.arange(6000) * 0.01
+    smooth = 0.5 * t ** 2 + 3 * np.sin(0.3 * t)
+    est = estimate_noise(smooth + rng.normal(0, 0.02, t.size))
+    assert abs(est - 0.02) < 0.001
+
+
+def test_trial_metadata_holds_the_test_plan_not_the_truth(land_trials: dict[str, Path]) -> None:
+    run = load_run(land_trials['air_drag'])
+    meta = run.meta['amphib_field_trial']
+    assert 'air_drag' not in json.dumps(meta)
+    model = model_for_run(run)
+    # the stored plan is the nominal vehicle, not the truth's enlarged drag area
+    assert model.params.vehicle.frontal_area_m2 == SimParams().vehicle.frontal_area_m2
+    assert 'test plan' in model.source
+    assert set(run.channels) == {'speed_mps', 'x_m', 'z_m', 'pitch_rad', 'ax_mps2'}
+    assert abs(run.rate_hz - 100.0) < 0.5
+
+
+def test_no_hidden_effect_no_false_alarm(land_trials: dict[str, Path]) -> None:
+    run = load_run(land_trials['none'])
+    m = model_for_run(run)
+    d = diagnose(run, m.params, m.initial)
+    assert d.verdict['missing_effect'] is None
+    assert d.verdict['unexplained'] is False
+    assert float(d.baseline['metrics']['error']) < 1.2  # type: ignore[index]
+    assert not any(c.significant for c in d.candidates)
+
+
+def test_hidden_air_drag_found_and_error_falls_to_noise(land_trials: dict[str, Path]) -> None:
+    run = load_run(land_trials['air_drag'])
+    m = model_for_run(run)
+    d = diagnose(run, m.params, m.initial)
+    assert d.candidates[0].effect == 'air_drag'
+    assert d.verdict['missing_effect'] == 'air_drag'
+    base = float(d.baseline['metrics']['error'])  # type: ignore[index]
+    final = float(d.verdict['final_error'])  # type: ignore[arg-type]
+    assert final <= 1.2
+    assert (base - final) / base >= 0.5
+    assert 'air drag' in str(d.verdict['summary'])
+    assert d.failures['departure_phase'] == 'land'
+
+
+def test_hidden_track_slip_is_ranked_first(land_trials: dict[str, Path]) -> None:
+    run = load_run(land_trials['track_slip'])
+    m = model_for_run(run)
+    d = diagnose(run, m.params, m.initial)
+    assert d.verdict['missing_effect'] == 'track_slip'
+    assert abs(d.candidates[0].coefs[0] - 0.5) < 0.05
+
+
+def test_wrong_model_is_unexplained(land_trials: dict[str, Path]) -> None:
+    # a model whose engine torque is 20 % low is outside the library (no effect has the
+    # driveline's shape): the misfit must be called unexplained, not pinned on a term
+    run = load_run(land_trials['none'])
+    m = model_for_run(run)
+    from amphib_dynamics.params import updated
+    wrong = updated(m.params, {'driveline.efficiency': m.params.driveline.efficiency * 0.8})
+    d = diagnose(run, wrong, m.initial)
+    assert d.verdict['unexplained'] is True
+    assert d.verdict['missing_effect'] is None
+
+
+def test_cli_json_and_report(land_trials: dict[str, Path], tmp_path: Path,
+                             capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / 'd.json'
+    rep = tmp_path / 'rep'
+    rc = diagnose_main([str(land_trials['air_drag']), '--json', str(out), '--report',
+                        str(rep), '--effects', 'air_drag,bulldozing_resistance'])
+    assert rc == 0
+    d = json.loads(out.read_text())
+    assert set(d) >= {'baseline', 'failures', 'candidates', 'verdict'}
+    assert d['verdict']['missing_effect'] == 'air_drag'
+    assert [c['effect'] for c in d['candidates']][0] == 'air_drag'
+    assert len(d['candidates']) == 2
+    for key in ('effect', 'delta_bic', 'nrmse', 'error_fall', 'significant', 'params'):
+        assert key in d['candidates'][0]
+    assert (rep / 'index.html').exists() and (rep / 'x_m.png').stat().st_size > 1000
+    assert 'verdict:' in capsys.readouterr().out
+
+
+def test_cli_ladder_adds_the_hidden_effect_then_stops(land_trials: dict[str, Path],
+                                                      tmp_path: Path) -> None:
+    out = tmp_path / 'l.json'
+    rc = ladder_main([str(land_trials['air_drag']), '--json', str(out), '--report',
+                      str(tmp_path / 'lrep')])
+    assert rc == 0
+    d = json.loads(out.read_text())
+    added = [s['added'] for s in d['steps']]
+    assert added[:2] == [None, 'air_drag']
+    assert d['steps'][1]['error'] < 0.5 * d['steps'][0]['error']
+    assert len(added) <= 3
+    assert (tmp_path / 'lrep' / 'ladder.png').exists()
+
+
+@pytest.mark.parametrize('argv, fragment', [
+    (['/no/such/run.mcap'], 'no such file'),
+    (['__NOT_MCAP__'], 'not an MCAP file'),
+    (['__EMPTY_BAG__'], 'no vehicle/odom topic'),
+    (['__RUN__', '--effects', 'warp_drive'], "unknown effect 'warp_drive'"),
+    (['__RUN__', '--fit-dt', '0.5'], '--fit-dt 0.5'),
+    (['__RUN__', '--scenario', '__BAD_SCN__'], 'mass_kg'),
+])
+def test_cli_bad_input_is_one_line(argv: list[str], fragment: str, tmp_path: Path,
+                                   land_trials: dict[str, Path],
+                                   capsys: pytest.CaptureFixture[str]) -> None:
+    not_mcap = tmp_path / 'x.mcap'
+    not_mcap.write_text('hello')
+    empty = tmp_path / 'empty.mcap'
+    from amphib_dynamics.mcap_bag import BagWriter
+    with BagWriter(empty) as w:
+        w.add_topic('imu/data', 'sensor_msgs/msg/Imu')
+    bad_scn = tmp_path / 'bad.yaml'
+    bad_scn.write_text('params: {vehicle: {mass_kg: -5}}\n')
+    subst = {'__NOT_MCAP__': str(not_mcap), '__EMPTY_BAG__': str(empty),
+             '__RUN__': str(land_trials['none']), '__BAD_SCN__': str(bad_scn)}
+    rc = diagnose_main([subst.get(a, a) for a in argv])
+    err = capsys.readouterr().err.strip()
+    assert rc == 1
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith('rollid vehicle-diagnose: ')
+    assert fragment in err
+
+
+def test_cli_standalone_process_bad_input_exit_status(tmp_path: Path) -> None:
+    r = subprocess.run([sys.executable, '-m', 'amphib_rollid.cli.vehicle_ladder',
+                        str(tmp_path / 'missing.mcap')], capture_output=True, text=True,
+                       check=False, timeout=60)
+    assert r.returncode == 1
+    assert r.stderr.strip().count('\n') == 0 and 'no such file' in r.stderr
+    assert 'Traceback' not in r.stderr
+
+
+def test_verb_class_follows_the_verb_interface() -> None:
+    import argparse
+    verb = VehicleDiagnoseVerb()
+    parser = argparse.ArgumentParser()
+    verb.add_arguments(parser)
+    args = parser.parse_args(['run.mcap', '--json', '-'])
+    assert args.run == 'run.mcap' and args.json == '-'
+    assert verb.NAME == 'vehicle-diagnose'
+    assert (VehicleDiagnoseVerb.__doc__ or '').strip().splitlines()[0]
+
+
+def test_load_run_rejects_too_short(tmp_path: Path) -> None:
+    from amphib_dynamics.mcap_bag import BagWriter
+    p = tmp_path / 'short.mcap'
+    with BagWriter(p) as w:
+        for t, ty in (('vehicle/odom', 'nav_msgs/msg/Odometry'),
+                      ('imu/data', 'sensor_msgs/msg/Imu'),
+                      ('driver/input', 'amphib_msgs/msg/DriverInput')):
+            w.add_topic(t, ty)
+            w.write_msg(t, {}, 1000)
+    with pytest.raises(RollIdError, match='only 1 vehicle/odom'):
+        load_run(p)
+
+
+# -- slow: the full ramp entry ----------------------------------------------------------
+@pytest.mark.slow
+@pytest.mark.parametrize('effect', ['water_resistance', 'wave_force'])
+def test_ramp_entry_water_effects_found(effect: str, tmp_path: Path) -> None:
+    path = hve.make_vehicle_trial(effect, strength_frac=0.03, seed=21, noise_level=1.0,
+                                  out_path=tmp_path / f'{effect}.mcap')
+    run = load_run(path)
+    m = model_for_run(run)
+    d = diagnose(run, m.params, m.initial)
+    assert d.verdict['missing_effect'] == effect
+    assert float(d.verdict['final_error']) <= 1.2  # type: ignore[arg-type]
+    assert d.failures['departure_phase'] in ('stage1', 'stage2', 'afloat')
+
+
+@pytest.mark.slow
+def test_ramp_entry_ladder_with_two_missing_effects(tmp_path: Path) -> None:
+    # truth: more air drag AND more water resistance than the plan; the ladder must add
+    # both (in any order) and end at the noise floor
+    scn = hve.field_trial_scenario()
+    truth = hve.truth_params(hve.truth_params(scn.params, 'air_drag', 4.0),
+                             'water_resistance', 0.1)
+    tr = hve.run_truth(scn, truth)
+    path = hve.write_trial(tr, tmp_path / 'two.mcap', noise=hve.NoiseModel(), seed=3,
+                           scenario=scn)
+    run = load_run(path)
+    m = model_for_run(run)
+    lad = ladder(run, m.params, m.initial, max_steps=3)
+    added = [s.added for s in lad.steps[1:]]
+    assert set(added[:2]) == {'air_drag', 'water_resistance'}
+    assert lad.steps[2].error <= 1.2
