@@ -250,12 +250,11 @@ def test_ramp_entry_water_effects_found(effect: str, tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_ramp_entry_ladder_with_two_missing_effects(tmp_path: Path) -> None:
-    # truth: more air drag AND more water resistance than the plan; the ladder must add
-    # both (in any order) and end at the noise floor
-    scn = hve.field_trial_scenario()
-    truth = hve.truth_params(hve.truth_params(scn.params, 'air_drag', 4.0),
-                             'water_resistance', 0.1)
+def test_ladder_with_two_missing_effects(tmp_path: Path) -> None:
+    # truth: more air drag AND slippery ground (lower adhesion) than the plan, on the land
+    # run; the ladder must add both (in either order) and end at the noise floor
+    scn = hve.field_trial_scenario(duration_s=LAND_S)
+    truth = hve.truth_params(hve.truth_params(scn.params, 'air_drag', 4.0), 'track_slip', 0.5)
     tr = hve.run_truth(scn, truth)
     path = hve.write_trial(tr, tmp_path / 'two.mcap', noise=hve.NoiseModel(), seed=3,
                            scenario=scn)
@@ -263,5 +262,6 @@ def test_ramp_entry_ladder_with_two_missing_effects(tmp_path: Path) -> None:
     m = model_for_run(run)
     lad = ladder(run, m.params, m.initial, max_steps=3)
     added = [s.added for s in lad.steps[1:]]
-    assert set(added[:2]) == {'air_drag', 'water_resistance'}
+    assert set(added[:2]) == {'air_drag', 'track_slip'}
     assert lad.steps[2].error <= 1.2
+    assert lad.steps[1].error > lad.steps[2].error
