@@ -44,6 +44,8 @@ def land_trials(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
                                              out_path=d / 'air.mcap', scenario=scn)
     out['track_slip'] = hve.make_vehicle_trial('track_slip', strength=0.5, seed=13,
                                                out_path=d / 'slip.mcap', scenario=scn)
+    out['bulldozing'] = hve.make_vehicle_trial('bulldozing_resistance', strength=1.5, seed=14,
+                                               out_path=d / 'bug.mcap', scenario=scn)
     return out
 
 
@@ -127,6 +129,19 @@ def test_hidden_track_slip_is_ranked_first(land_trials: dict[str, Path]) -> None
     d = diagnose(run, m.params, m.initial)
     assert d.verdict['missing_effect'] == 'track_slip'
     assert abs(d.candidates[0].coefs[0] - 0.5) < 0.05
+
+
+def test_soil_resistances_on_one_soil_are_reported_ambiguous(
+        land_trials: dict[str, Path]) -> None:
+    # on the land run (one soil) bulldozing and compaction have the same signature
+    # (R_c / F_BUG is constant per soil): the verdict must say it cannot tell them apart
+    run = load_run(land_trials['bulldozing'])
+    m = model_for_run(run)
+    d = diagnose(run, m.params, m.initial)
+    pair = {d.verdict['missing_effect'], d.verdict['ambiguous_with']}
+    assert pair == {'bulldozing_resistance', 'compaction_resistance'}
+    assert 'cannot tell' in str(d.verdict['summary'])
+    assert float(d.verdict['final_error']) <= 1.2  # type: ignore[arg-type]
 
 
 def test_wrong_model_is_unexplained(land_trials: dict[str, Path]) -> None:

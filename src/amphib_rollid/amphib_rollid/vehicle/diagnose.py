@@ -523,9 +523,19 @@ def _verdict(failures: Mapping[str, object], base_error: float,
         if unexplained:
             text += (' Structure is still left in the residual that no library effect '
                      'explains.')
-        return {'missing_effect': best.effect, 'unexplained': unexplained, 'summary': text}
+        out: dict[str, object] = {'missing_effect': best.effect, 'unexplained': unexplained,
+                                  'summary': text, 'ambiguous_with': None}
+        runner = candidates[1] if len(candidates) > 1 else None
+        if runner is not None and runner.significant \
+                and runner.delta_bic - best.delta_bic < -DELTA_BIC_LIMIT:
+            out['ambiguous_with'] = runner.effect
+            out['summary'] = text + (
+                f' But {runner.effect.replace("_", " ")} explains it almost as well (ΔBIC '
+                f'only {runner.delta_bic - best.delta_bic:.0f} worse): this run cannot tell '
+                'the two apart.')
+        return out
     if base_error <= STRUCTURE_LIMIT:
-        return {'missing_effect': None, 'unexplained': False,
+        return {'missing_effect': None, 'unexplained': False, 'ambiguous_with': None,
                 'summary': (f'The model matches the run within the noise (error '
                             f'{base_error:.2f}x the noise floor); no effect of the library '
                             'is significant.')}
@@ -533,7 +543,7 @@ def _verdict(failures: Mapping[str, object], base_error: float,
     if best is not None:
         extra = (f' (the best, {best.effect.replace("_", " ")}, lowers the error by only '
                  f'{100 * best.error_fall:.0f} %)')
-    return {'missing_effect': None, 'unexplained': True,
+    return {'missing_effect': None, 'unexplained': True, 'ambiguous_with': None,
             'summary': (f'{where[0].upper()}{where[1:]}, and no effect of the library '
                         f'explains it{extra}: the missing effect is outside the library.')}
 
