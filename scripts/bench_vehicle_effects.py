@@ -60,7 +60,7 @@ def _one(job: tuple[str | None, float | None, float, int, float]) -> dict[str, A
         'second': d.candidates[1].effect if len(d.candidates) > 1 else None,
         'second_delta_bic': d.candidates[1].delta_bic if len(d.candidates) > 1 else None,
         'baseline_error': base_err, 'final_error': final,
-        'fall': (None if final is None else (base_err - float(final)) / base_err),
+        'fall': (None if final is None else (base_err - float(final)) / base_err),  # type: ignore[arg-type]
         'gen_s': t1 - t0, 'diag_s': t2 - t1, 'sims': d.n_sims,
     }
 
