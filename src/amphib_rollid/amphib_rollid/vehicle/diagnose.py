@@ -72,6 +72,7 @@ ALPHA = 1e-3
 DELTA_BIC_LIMIT = -10.0
 
 Coefs = dict[str, tuple[float, ...]]
+_SLIP_SCAN = (-0.3, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
 
 
 class Comparison:
@@ -112,14 +113,29 @@ class Comparison:
         self.measured_fit = {c: run.channels[c][::self.fit_every] for c in CHANNELS}
         self.n_sims = 0
         self._correction: dict[str, NDArray[np.float64]] | None = None
-        self.baseline_trace = self.trace({}, fine=True, keep_forces=True)
+        self.center: Coefs = {}
+        self.baseline_trace = self.recenter({})
+        self.center_trace = self.baseline_trace
         self.phase = self.baseline_trace.phase
         self.phase_fit = self.phase[::self.fit_every]
-        if fit_dt_s != dt_s:
-            coarse = self._sim({}, fit_dt_s, self.t_fit)
-            self._correction = {
-                c: self.baseline_trace.channels[c][::self.fit_every] - coarse.channels[c]
-                for c in CHANNELS}
+
+    def recenter(self, coefs: Coefs) -> SimTrace:
+        """Make ``coefs`` the reference of the defect correction (the coarse run with
+        ``coefs`` then equals the fine one exactly); returns the fine trace."""
+        fine = self.trace(coefs, fine=True, keep_forces=True)
+        self._correction = None
+        if self.fit_dt_s != self.dt_s:
+            coarse = self._sim(coefs, self.fit_dt_s, self.t_fit)
+            self._correction = {c: fine.channels[c][::self.fit_every] - coarse.channels[c]
+                                for c in CHANNELS}
+        self.center = dict(coefs)
+        self.center_trace = fine
+        return fine
+
+    def fine_vector(self, trace: SimTrace) -> NDArray[np.float64]:
+        """Weighted residual vector of a fine trace on the fitting stamps."""
+        sub = {c: trace.channels[c][::self.fit_every] for c in CHANNELS}
+        return weighted_residual_vector(residuals(self.measured_fit, sub), self.sigma)
 
     def _sim(self, coefs: Mapping[str, Sequence[float]], dt_s: float,
              t_out: NDArray[np.float64], keep_forces: bool = False) -> SimTrace:
@@ -176,14 +192,91 @@ def _wave_period_guess(cmp: Comparison, trace: SimTrace) -> float:
     if np.sum(sel) < 64:
         return 4.0
     y = r[sel] - np.mean(r[sel])
-    dt = float(np.median(np.diff(cmp.run.t_s)))
-    n = int(2 ** math.ceil(math.log2(len(y)) + 2))
+    dt = float(np.median(np.diff(trace.t_s)))
+    n = int(2 ** math.ceil(math.log2(len(y)) + 3))
     spec = np.abs(np.fft.rfft(y * np.hanning(len(y)), n))
     f = np.fft.rfftfreq(n, dt)
     band = (f >= 1 / 15.0) & (f <= 1 / 1.5)
     if not np.any(band):
         return 4.0
     return float(1.0 / f[band][int(np.argmax(spec[band]))])
+
+
+def _wave_periods_from_encounter(cmp: Comparison, trace: SimTrace, t_enc_s: float,
+                                 base: Coefs) -> list[float]:
+    """Wave periods whose encounter period at the measured speed is ``t_enc_s``.
+
+    Deep water (omega^2 = g k), waves travelling along ``water.wave_direction_rad`` of the
+    model relative to the heading: omega_e = omega - omega^2 U cos(mu) / g. For a following
+    sea two wave periods give the same encounter period (both are returned); U is the median
+    measured speed while wetted.
+    """
+    from amphib_dynamics.params import G_MPS2
+    sel = trace.wetted > 0.05
+    u = float(np.median(cmp.run.channels['speed_mps'][sel])) if np.any(sel) else 0.0
+    p = apply_effects(cmp.params, base)
+    uc = u * math.cos(p.water.wave_direction_rad)
+    we = 2.0 * math.pi / t_enc_s
+    if abs(uc) < 1e-3:
+        return [t_enc_s]
+    out = []
+    disc = 1.0 - 4.0 * uc * we / G_MPS2
+    if disc < 0.0:  # beyond the peak of omega_e(omega): the nearest is the double root
+        disc = 0.0
+    for sign in (-1.0, 1.0):
+        w = (1.0 + sign * math.sqrt(disc)) * G_MPS2 / (2.0 * uc)
+        if w > 0:
+            out.append(2.0 * math.pi / w)
+    good = [t for t in out if 1.5 <= t <= 15.0]
+    return good or [t_enc_s]
+
+
+def _scan_start(cmp: Comparison, base: Coefs, name: str,
+                values: Sequence[float]) -> tuple[float, ...]:
+    """Best start of a one-coefficient effect whose force is zero near c = 0 (a threshold:
+    track slip begins only where the demand meets the lowered adhesion limit, so the
+    derivative at 0 is 0 and a local fit cannot leave 0): the best of a few values."""
+    r0 = cmp.vector(base)
+    best = (float(r0 @ r0), 0.0)
+    for v in values:
+        coefs = dict(base)
+        coefs[name] = (float(v),)
+        r = cmp.vector(coefs)
+        cost = float(r @ r)
+        if cost < best[0]:
+            best = (cost, float(v))
+    return (best[1],)
+
+
+def _wave_start(cmp: Comparison, base: Coefs, trace: SimTrace) -> tuple[float, float]:
+    """Start (amplitude, period) of the wave fit.
+
+    The encounter period comes from the spectral peak of the acceleration residual while
+    wetted and gives one or two wave periods (Doppler shift at the measured speed), each
+    refined by a scan of +-6 % around it; the wave force is linear in its amplitude, so at
+    each scanned period one run at a trial amplitude gives the best amplitude and its chi^2
+    by linear least squares.
+    """
+    r0 = cmp.vector(base)
+    t_enc = _wave_period_guess(cmp, trace)
+    guesses = _wave_periods_from_encounter(cmp, trace, t_enc, base)
+    best = (float(r0 @ r0), 0.02, guesses[0])
+    a0 = 0.03
+    scan = [g * f for g in guesses for f in np.linspace(0.94, 1.06, 5)]
+    for period in scan:
+        if not 1.5 <= period <= 15.0:
+            continue
+        coefs = dict(base)
+        coefs['wave_force'] = (a0, float(period))
+        j = (cmp.vector(coefs) - r0) / a0
+        jj = float(j @ j)
+        if jj <= 0:
+            continue
+        a = max(-float(j @ r0) / jj, 0.0)
+        cost = float(np.sum((r0 + a * j) ** 2))
+        if cost < best[0]:
+            best = (cost, a, float(period))
+    return max(best[1], 1e-3), best[2]
 
 
 def _fit(cmp: Comparison, fixed: Coefs, free: Sequence[str],
@@ -275,9 +368,10 @@ def _levenberg_marquardt(fun: Callable[[NDArray[np.float64]], NDArray[np.float64
     return x, r
 
 
-@dataclass(frozen=True)
+@dataclass
 class Candidate:
-    """One library effect added to the model and refitted."""
+    """One library effect added to the model and refitted (``confirmed``: re-scored with a
+    refined 1 ms run)."""
 
     effect: str
     coefs: tuple[float, ...]
@@ -290,6 +384,7 @@ class Candidate:
     significant: bool
     worst_phase_error: float
     per_phase: dict[str, dict[str, object]]
+    confirmed: bool = False
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready form (issue 6 candidate keys plus vehicle extras)."""
@@ -300,7 +395,16 @@ class Candidate:
                 'delta_chi2': self.delta_chi2, 'p_value': self.p_value,
                 'error': self.error, 'nrmse': self.error, 'error_fall': self.error_fall,
                 'significant': self.significant, 'params': params,
-                'worst_phase_error': self.worst_phase_error, 'per_phase': self.per_phase}
+                'worst_phase_error': self.worst_phase_error, 'per_phase': self.per_phase,
+                'confirmed_1ms': self.confirmed}
+
+
+def _vec_metrics(cmp: Comparison, vec: NDArray[np.float64]) -> ChannelMetrics:
+    """Metrics of a weighted residual vector on the fitting stamps."""
+    per = len(cmp.t_fit)
+    res = {c: vec[i * per:(i + 1) * per] * math.sqrt(len(CHANNELS))
+           * max(cmp.sigma[c], _MIN_SIGMA[c]) for i, c in enumerate(CHANNELS)}
+    return metrics(res, cmp.sigma, cmp.phase_fit)
 
 
 def _score(cmp: Comparison, name: str, coefs: Coefs, chi2: float, base_chi2: float,
@@ -310,10 +414,7 @@ def _score(cmp: Comparison, name: str, coefs: Coefs, chi2: float, base_chi2: flo
     d_chi2 = base_chi2 - chi2
     delta_bic = -d_chi2 + k_added * math.log(n)
     p = float(stats.chi2.sf(max(d_chi2, 0.0), k_added))
-    per = len(cmp.t_fit)
-    res = {c: vec[i * per:(i + 1) * per] * math.sqrt(len(CHANNELS))
-           * max(cmp.sigma[c], _MIN_SIGMA[c]) for i, c in enumerate(CHANNELS)}
-    m = metrics(res, cmp.sigma, cmp.phase_fit)
+    m = _vec_metrics(cmp, vec)
     error_fall = (base_error - m.error) / base_error if base_error > 0 else 0.0
     wp = float(m.per_phase.get(worst_phase, {}).get('error', float('nan')))  # type: ignore[arg-type]
     return Candidate(effect=name, coefs=coefs[name], chi2=chi2, delta_chi2=d_chi2,
@@ -422,9 +523,19 @@ def _verdict(failures: Mapping[str, object], base_error: float,
         if unexplained:
             text += (' Structure is still left in the residual that no library effect '
                      'explains.')
-        return {'missing_effect': best.effect, 'unexplained': unexplained, 'summary': text}
+        out: dict[str, object] = {'missing_effect': best.effect, 'unexplained': unexplained,
+                                  'summary': text, 'ambiguous_with': None}
+        runner = candidates[1] if len(candidates) > 1 else None
+        if runner is not None and runner.significant \
+                and runner.delta_bic - best.delta_bic < -DELTA_BIC_LIMIT:
+            out['ambiguous_with'] = runner.effect
+            out['summary'] = text + (
+                f' But {runner.effect.replace("_", " ")} explains it almost as well (ΔBIC '
+                f'only {runner.delta_bic - best.delta_bic:.0f} worse): this run cannot tell '
+                'the two apart.')
+        return out
     if base_error <= STRUCTURE_LIMIT:
-        return {'missing_effect': None, 'unexplained': False,
+        return {'missing_effect': None, 'unexplained': False, 'ambiguous_with': None,
                 'summary': (f'The model matches the run within the noise (error '
                             f'{base_error:.2f}x the noise floor); no effect of the library '
                             'is significant.')}
@@ -432,7 +543,7 @@ def _verdict(failures: Mapping[str, object], base_error: float,
     if best is not None:
         extra = (f' (the best, {best.effect.replace("_", " ")}, lowers the error by only '
                  f'{100 * best.error_fall:.0f} %)')
-    return {'missing_effect': None, 'unexplained': True,
+    return {'missing_effect': None, 'unexplained': True, 'ambiguous_with': None,
             'summary': (f'{where[0].upper()}{where[1:]}, and no effect of the library '
                         f'explains it{extra}: the missing effect is outside the library.')}
 
@@ -440,7 +551,8 @@ def _verdict(failures: Mapping[str, object], base_error: float,
 def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | None = None,
              *, coefs: Coefs | None = None, effects: Sequence[str] | None = None,
              fit_dt_s: float = 0.005, alpha: float = ALPHA,
-             comparison: Comparison | None = None, max_nfev: int = 8) -> VehicleDiagnosis:
+             comparison: Comparison | None = None, max_nfev: int = 8,
+             confirm: int = 3) -> VehicleDiagnosis:
     """Compare, localise, rank the library's effects for one recorded run.
 
     Parameters
@@ -458,6 +570,9 @@ def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | N
         Fitting step (see the module docstring).
     alpha : float
         Significance level of the likelihood-ratio test.
+    confirm : int
+        Re-score up to this many leading candidates (those within half the best ΔBIC) with
+        refined 1 ms runs before the final ranking.
 
     Returns
     -------
@@ -470,11 +585,12 @@ def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | N
         raise RollIdError(f'{run.name}: {err}') from err
     if not all(np.isfinite(list(cmp.sigma.values()))):
         raise RollIdError(f'{run.name}: too few samples to estimate the noise')
-    base_trace = cmp.trace(base, fine=True, keep_forces=True) if base else cmp.baseline_trace
+    base_trace = cmp.center_trace if base == cmp.center else cmp.recenter(base)
     base_res = cmp.residuals(base_trace)
     base_m = cmp.metrics(base_trace)
-    base_vec = cmp.vector(base)
+    base_vec = cmp.fine_vector(base_trace)
     base_chi2 = _chi2(base_vec)
+    base_fit_error = _vec_metrics(cmp, base_vec).error  # same stamps as the candidates
     failures = _failures(cmp, base_m, base_res)
     worst_phase = str(failures['worst_phase'])
     names = [e for e in (effects or list(EFFECTS)) if e not in base]
@@ -485,21 +601,45 @@ def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | N
     for name in names:
         start: dict[str, Sequence[float]] = {}
         if name == 'wave_force':
-            start[name] = (0.05, _wave_period_guess(cmp, base_trace))
+            start[name] = _wave_start(cmp, base, base_trace)
+        elif name == 'track_slip':
+            start[name] = _scan_start(cmp, base, name, _SLIP_SCAN)
         fitted, vec = _fit(cmp, base, [name], start, max_nfev=max_nfev)
-        cands.append(_score(cmp, name, fitted, _chi2(vec), base_chi2, base_m.error,
+        cands.append(_score(cmp, name, fitted, _chi2(vec), base_chi2, base_fit_error,
                             worst_phase, len(EFFECTS[name].coefficients), vec, alpha))
         _LOG.debug('%s: %s chi2 %.1f', name, fitted[name], _chi2(vec))
     cands.sort(key=lambda c: c.delta_bic)
-    verdict = _verdict(failures, base_m.error, cands)
     best_coefs = dict(base)
     best_trace = None
-    if verdict['missing_effect'] is not None:
-        best = cands[0]
-        best_coefs[best.effect] = best.coefs
-        best_trace = cmp.trace(best_coefs, fine=True)
-        fine_m = cmp.metrics(best_trace)
-        verdict['final_error'] = fine_m.error
+    confirmed: dict[str, SimTrace] = {}
+    # confirm the leaders with the 1 ms simulator (the fit used the corrected coarse one,
+    # which is exact only at the reference model): recentre on each, refine, re-score
+    leaders = [c for c in cands[:confirm] if c.significant
+               and c.delta_bic <= 0.5 * cands[0].delta_bic]
+    for top in leaders:
+        trial = dict(base)
+        trial[top.effect] = top.coefs
+        cmp.recenter(trial)
+        trial, _ = _fit(cmp, base, [top.effect], trial, max_nfev=4)
+        tr = cmp.recenter(trial)
+        fv = cmp.fine_vector(tr)
+        i = cands.index(top)
+        cands[i] = _score(cmp, top.effect, trial, _chi2(fv), base_chi2, base_fit_error,
+                          worst_phase, len(top.coefs), fv, alpha)
+        confirmed[top.effect] = tr
+    if leaders:
+        cmp.recenter(base)
+    cands.sort(key=lambda c: c.delta_bic)
+    if cands and cands[0].effect in confirmed:
+        best_trace = confirmed[cands[0].effect]
+    verdict = _verdict(failures, base_m.error, cands)
+    if verdict['missing_effect'] is not None and best_trace is not None:
+        best_coefs[cands[0].effect] = cands[0].coefs
+        verdict['final_error'] = cmp.metrics(best_trace).error
+    else:
+        best_trace = None
+    for c in cands:
+        c.confirmed = c.effect in confirmed
     baseline = {'effects': {k: list(v) for k, v in base.items()},
                 'metrics': base_m.to_dict(), 'chi2': base_chi2,
                 'bic': base_chi2 + sum(len(v) for v in base.values()) * math.log(cmp.n_values),
@@ -574,7 +714,7 @@ def ladder(run: RecordedRun, params: SimParams, initial: InitialConditions | Non
     n = cmp.n_values
     coefs: Coefs = {}
     m0 = cmp.metrics(cmp.baseline_trace)
-    chi0 = _chi2(cmp.vector({}))
+    chi0 = _chi2(cmp.fine_vector(cmp.baseline_trace))
     steps = [LadderStep(0, None, {}, m0.error, chi0, chi0, None, m0.per_phase)]
     traces = [cmp.baseline_trace]
     stop = ''
@@ -599,13 +739,16 @@ def ladder(run: RecordedRun, params: SimParams, initial: InitialConditions | Non
             coefs[name] = sig[0].coefs
         start = dict(coefs)
         if name == 'wave_force' and name not in start:
-            start[name] = (0.05, _wave_period_guess(cmp, traces[-1]))
-        fitted, vec = _fit(cmp, {}, list(coefs) + ([name] if name not in coefs else []),
-                           start, max_nfev=8 + 2 * len(coefs))
-        coefs = fitted
-        tr = cmp.trace(coefs, fine=True)
+            start[name] = _wave_start(cmp, coefs, traces[-1])
+        elif name == 'track_slip' and name not in start:
+            start[name] = _scan_start(cmp, coefs, name, _SLIP_SCAN)
+        free = list(coefs) + ([name] if name not in coefs else [])
+        fitted, vec = _fit(cmp, {}, free, start, max_nfev=8 + 2 * len(coefs))
+        cmp.recenter(fitted)   # refine about the fit, where the coarse run is exact
+        coefs, _ = _fit(cmp, {}, free, fitted, max_nfev=3 + 2 * len(free))
+        tr = cmp.recenter(coefs)   # fine run; the next diagnosis is relative to it
         mm = cmp.metrics(tr)
-        chi = _chi2(vec)
+        chi = _chi2(cmp.fine_vector(tr))
         bic = chi + sum(len(v) for v in coefs.values()) * math.log(n)
         steps.append(LadderStep(k, name, dict(coefs), mm.error, chi, bic,
                                 bic - steps[-1].bic, mm.per_phase))
