@@ -969,6 +969,13 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
         missing_words = f'coupling to {ch}'
     stats_s = (f'ΔBIC {best.delta_bic:+.0f}, error {-100 * best.error_fall:+.0f} % '
                f'(NRMSE {100 * base.nrmse:.2f} % -> {100 * best.nrmse:.2f} %)')
+    if best.effect == 'wave_excitation':
+        w_w = float(best.added_params.get('omega_w', 0.0))
+        k = float(best.model.params_.get('k/Ix', 0.0))
+        if k > 0 and abs(w_w / math.sqrt(k) - 1.0) < 0.05:
+            stats_s += (f'; the fitted forcing is at the roll frequency itself (omega_w / '
+                        f'omega_0 = {w_w / math.sqrt(k):.3f}), so it may stand for a damping '
+                        f'that changes along the record rather than a tank wave')
     rivals = [c.spec for c in sig[1:] if c.delta_bic <= best.delta_bic + TIE_DBIC]
     if rivals:
         stats_s += (f'; {", ".join(rivals)} fit{"s" if len(rivals) == 1 else ""} almost as '
