@@ -27,7 +27,9 @@ CSV = Path('/work/shared/data/kvlcc2-roll-decay/model_test_21337.csv')
 READING = (
     'Over both windows the linear single-DOF model (eq. 9) leaves a misfit 16x (30 s) and '
     '41x (full record) the noise floor, largest in the first cycles (large heel) and '
-    'non-white. The measured period grows as the amplitude falls (2.527 s at 9.1 deg to '
+    'non-white; the largest local error (-0.4 deg) is in the first half cycle right '
+    'after the release, where the model is still leaving the push (worst cycle 0). The '
+    'measured period grows as the amplitude falls (2.527 s at 9.1 deg to '
     '2.540 s at 7 deg), which eq. (9) cannot follow (constant 2.54 s): the residual moment '
     'correlates with phi^3 / phi|phi| (r ~ -0.4), and the nonlinear restoring terms halve '
     'the error. The largest drop, however, comes from `wave_excitation` fitted at '
