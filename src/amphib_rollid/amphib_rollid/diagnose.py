@@ -215,7 +215,8 @@ class FittedModel:
         return 'phi_ddot = ' + ' + '.join(parts)
 
     def to_dict(self) -> dict[str, Any]:
-        return {'terms': self.terms.spec(), 'params': self.params_,
+        return {'terms': list(self.terms.names), 'spec': self.terms.spec(),
+                'params': self.params_,
                 'x0': list(self.x0_), 'metrics': {'nrmse': self.nrmse,
                                                   'bic': stats.bic(self.sse, self.n, self.k),
                                                   'aic': stats.aic(self.sse, self.n, self.k),
