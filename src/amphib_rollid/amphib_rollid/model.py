@@ -30,7 +30,8 @@ kept, so adding a term never makes the fit worse.
 
 Confidence intervals (95 %)
 ---------------------------
-From the Jacobian ``J`` of the residual at the optimum (central differences):
+From the Jacobian ``J`` of the residual at the optimum (tangent-linear model, or central
+differences for libraries with memory states):
 ``cov = s^2 (J^T J)^-1 * n / n_eff`` with ``s^2 = SSE/(n - k)`` and ``n_eff`` the
 effective sample size of the residual (:func:`amphib_rollid.stats.effective_sample_size`),
 so that coherent (autocorrelated) residuals widen the intervals; half-width
@@ -69,7 +70,7 @@ from amphib_rollid import stats
 from amphib_rollid.fast import FastConfig, derivatives, equation_error, output_error
 from amphib_rollid.ga import GAConfig, run_ga
 from amphib_rollid.simulate import Problem, auto_substeps, estimate_scales
-from amphib_rollid.terms import TermLibrary, terms_from_spec
+from amphib_rollid.terms import IdentificationError, TermLibrary, terms_from_spec
 
 Array = NDArray[np.float64]
 _log = logging.getLogger(__name__)
@@ -183,6 +184,19 @@ def one_step_predict(lib: TermLibrary, coef: Sequence[float], t_s: Array, phi: A
     aux_j = {k: np.asarray(a, dtype=float)[:-1] for k, a in (aux or {}).items()}
     acc = lib.accel(x[:-1], v[:-1], t[:-1], list(coef), aux_j)
     return np.asarray(v[:-1] + np.diff(t) * acc, dtype=float)  # Eq. (10)
+
+
+def _json_safe(obj: Any) -> Any:
+    """Non-finite floats become None (strict JSON), recursively."""
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
 
 
 def _fmt(v: float) -> str:
@@ -318,23 +332,23 @@ class RollDecayModel:
             y = np.asarray(phi, dtype=np.float64)
             aux_in = dict(aux or {})
         if t.ndim != 1 or t.shape != y.shape:
-            raise ValueError(f't_s and phi must be 1-D of equal length, got {t.shape} '
-                             f'and {y.shape}')
+            raise IdentificationError(f't_s and phi must be 1-D of equal length, got '
+                                      f'{t.shape} and {y.shape}')
         if t.size < 10:
-            raise ValueError(f'a decay needs at least 10 samples, got {t.size}')
+            raise IdentificationError(f'a decay needs at least 10 samples, got {t.size}')
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
-            raise ValueError('t_s and phi must be finite (NaN or inf found)')
+            raise IdentificationError('t_s and phi must be finite (NaN or inf found)')
         if np.any(np.diff(t) <= 0):
-            raise ValueError('t_s must be strictly increasing')
+            raise IdentificationError('t_s must be strictly increasing')
         if not float(np.max(y) - np.min(y)) > 0.0:
-            raise ValueError('phi is constant: no decay to identify')
+            raise IdentificationError('phi is constant: no decay to identify')
         aux_arr = {k: np.asarray(v, dtype=float) for k, v in aux_in.items()}
         prob = self._problem(t, y, aux_arr)
         self.problem_ = prob
         unknown = sorted(set(start or {}) - set(prob.keys))
         if unknown:
-            raise ValueError(f'start: unknown key(s) {", ".join(unknown)} (model has '
-                             f'{", ".join(prob.keys)})')
+            raise IdentificationError(f'start: unknown key(s) {", ".join(unknown)} (model '
+                                      f'has {", ".join(prob.keys)})')
 
         def override(th: Array) -> Array:
             for key, val in (start or {}).items():
@@ -393,13 +407,31 @@ class RollDecayModel:
         # --- covariance from the Jacobian, widened by n / n_eff
         jac = self._jacobian(prob, th)
         s2 = sse / max(n - k, 1)
-        jtj = jac.T @ jac
-        cov = np.linalg.pinv(jtj) * s2 * (n / n_eff)
+        # scaled normal matrix; directions the data do not inform (e.g. the frequency of a
+        # forcing whose amplitude is 0) get an infinite variance, not pinv's zero
+        cn = np.sqrt(np.sum(jac * jac, axis=0))
+        cn_safe = np.where(cn > 0, cn, 1.0)
+        js = jac / cn_safe
+        ev, vecs = np.linalg.eigh(js.T @ js)
+        null = ev <= 1e-12 * max(float(ev.max()), 1e-300)
+        inv = np.where(null, 0.0, 1.0 / np.where(null, 1.0, ev))
+        cov = (vecs * inv) @ vecs.T / np.outer(cn_safe, cn_safe) * s2 * (n / n_eff)
+        unident = (cn == 0) | np.any(np.abs(vecs[:, null]) > 0.1, axis=1)
         sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        sd = np.where(unident, np.inf, sd)
         with np.errstate(invalid='ignore', divide='ignore'):
             corr = cov / np.outer(sd, sd)
         corr = np.where(np.isfinite(corr), corr, 0.0)
         np.fill_diagonal(corr, 1.0)
+        for col in np.flatnonzero(null).tolist():
+            inv_keys = [keys[i] for i in np.flatnonzero(np.abs(vecs[:, col]) > 0.1).tolist()]
+            if len(inv_keys) >= 2:
+                warnings.append(f'terms not separately identifiable: {" and ".join(inv_keys)} '
+                                '(collinear: only a combination is determined); their '
+                                'intervals are the full bound ranges')
+        for iu in np.flatnonzero(cn == 0).tolist():
+            warnings.append(f'{keys[iu]} is not identifiable from this record (the fit does '
+                            'not depend on it there); its interval is the full bound range')
         tq = float(_st.t.ppf(0.975, max(n_eff - k, 1.0)))
         self.cov_ = cov
         self.corr_ = corr
@@ -442,11 +474,20 @@ class RollDecayModel:
             bic_eff=stats.bic(sse * n_eff / n, n_eff, k), ljung_box_p=lb_p,
             cost=self.cost_)
         self.warnings_ = warnings
-        for w in warnings:
-            _log.info('%s', w)
+        for msg in warnings:
+            _log.info('%s', msg)
 
     @staticmethod
     def _jacobian(prob: Problem, th: Array) -> Array:
+        """Jacobian of the free-run residual (n, k) for the intervals: the tangent-linear
+        model where available (agrees with central differences to ~1e-4 relative, one
+        extra pass), else central differences of the RK4 loop."""
+        if prob.tangent_available():
+            return prob.jacobian_tangent(th)
+        return RollDecayModel._jacobian_fd(prob, th)
+
+    @staticmethod
+    def _jacobian_fd(prob: Problem, th: Array) -> Array:
         """Central-difference Jacobian of the free-run residual (n, k)."""
         typ = np.maximum(prob.search_upper - prob.search_lower, 1e-12)
         h = 1e-5 * np.maximum(np.abs(th), 1e-2 * typ)
@@ -503,12 +544,26 @@ class RollDecayModel:
                        for k, v in aux_s.items()}
             for k in self.terms.aux_names():
                 if k not in aux_s and k in self.problem_.aux:
-                    raise ValueError(f'predict: trial lacks auxiliary channel {k!r}')
+                    raise IdentificationError(f'predict: trial lacks auxiliary channel {k!r}')
             tt = np.concatenate([pre, tt])
             aux_s = {k: np.concatenate([pre_aux[k], v]) for k, v in aux_s.items()}
         y, _ = self.simulate(tt, self.x0_[0], self.x0_[1], aux_s)
         out[sel] = y[pre.size:]
         return out
+
+    def score(self, trial: Any) -> float:
+        """NRMSE of the free run against another record with ``t_s``, ``phi`` (e.g. a
+        validation window).
+
+        The free run starts at the fitted ``t0_`` (see :meth:`predict`); samples before
+        it are ignored.
+        """
+        pred = self.predict(trial)
+        y = np.asarray(trial.phi, dtype=float)
+        ok = np.isfinite(pred)
+        if int(np.count_nonzero(ok)) < 2:
+            raise IdentificationError('score: the record has no samples after the fitted start')
+        return stats.nrmse(y[ok], pred[ok])
 
     def contributions(self, trial: Any | None = None) -> dict[str, Array]:
         """Each stateless term's contribution to phi_ddot (rad/s^2) along the free run.
@@ -613,7 +668,7 @@ class RollDecayModel:
         keys = self.problem_.keys
         units = {p.key: p.unit for p in self.terms.param_defs}
         amp = float(self.problem_.scales.phi_amp_rad)
-        return {
+        out = {
             'terms': list(self.terms.names),
             'spec': self.terms.spec(),
             'term_details': self.terms.describe(),
@@ -634,6 +689,7 @@ class RollDecayModel:
             'history': list(self.history_),
             'substeps': self.problem_.substeps,
         }
+        return _json_safe(out)
 
     def __repr__(self) -> str:
         state = self.equation() if hasattr(self, 'params_') else 'not fitted'

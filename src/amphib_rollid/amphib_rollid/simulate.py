@@ -26,12 +26,20 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 import functools
 import math
+import re
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from amphib_rollid.terms import MATH_NS, NUMPY_NS, DataScales, Term, TermLibrary
+from amphib_rollid.terms import (
+    MATH_NS,
+    NUMPY_NS,
+    DataScales,
+    IdentificationError,
+    Term,
+    TermLibrary,
+)
 
 Array = NDArray[np.float64]
 
@@ -78,7 +86,10 @@ def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
     L.append('    n = len(tg)')
     L.append('    for j in range(n - 1):')
     L.append('        t0 = tg[j]')
-    L.append(f'        h = (tg[j + 1] - t0) / {float(substeps)!r}')
+    if substeps == 1:
+        L.append('        h = tg[j + 1] - t0')
+    else:
+        L.append(f'        h = (tg[j + 1] - t0) / {float(substeps)!r}')
     L.append('        hh = 0.5 * h')
     L.append('        h6 = h / 6.0')
     for k in range(len(auxn)):
@@ -140,6 +151,20 @@ def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
     L.append('        out[j + 1] = x + ob')
     L.append('        vout[j + 1] = v')
     L.append('    return out, vout')
+    # drop stage times / aux values no expression uses (pure-Python loop: every op counts)
+    changed = True
+    while changed:
+        changed = False
+        for i, line in enumerate(L):
+            m = re.match(r'\s+(\w+) = ', line)
+            if m and m.group(1) in ('ta', 'tm', 'tb') or (
+                    m and re.fullmatch(r'a[amb]\d+', m.group(1))):
+                name = m.group(1)
+                rest = L[:i] + L[i + 1:]
+                if not any(re.search(rf'\b{name}\b', r) for r in rest):
+                    del L[i]
+                    changed = True
+                    break
     return '\n'.join(L) + '\n', env
 
 
@@ -272,15 +297,26 @@ class Problem:
         self.phi = np.ascontiguousarray(self.phi, dtype=float)
         missing = [a for a in self.lib.aux_names() if a not in self.aux]
         if missing:
-            raise ValueError(f'terms need auxiliary channel(s) {", ".join(missing)} that the '
-                             f'trial does not have (has: {", ".join(self.aux) or "none"})')
+            raise IdentificationError(
+                f'terms need auxiliary channel(s) {", ".join(missing)} that the trial does '
+                f'not have (has: {", ".join(self.aux) or "none"})')
         self._tl = self.t_s.tolist()
         self._aux_l = [np.asarray(self.aux[a], dtype=float).tolist()
                        for a in self.lib.aux_names()]
         self._aux_a = [np.asarray(self.aux[a], dtype=float) for a in self.lib.aux_names()]
-        self._f1 = compile_library(self.lib, self.substeps, False)
-        self._fb = compile_library(self.lib, self.substeps, True)
-        self._acc = compile_accel(self.lib)
+        try:
+            hash(self.lib)
+            cached = True
+        except TypeError:  # a user term that is not a frozen dataclass: compile uncached
+            cached = False
+        if cached:
+            self._f1 = compile_library(self.lib, self.substeps, False)
+            self._fb = compile_library(self.lib, self.substeps, True)
+            self._acc = compile_accel(self.lib)
+        else:
+            self._f1 = compile_library.__wrapped__(self.lib, self.substeps, False)
+            self._fb = compile_library.__wrapped__(self.lib, self.substeps, True)
+            self._acc = compile_accel.__wrapped__(self.lib)
         self.n = int(self.t_s.size)
         self.k = self.lib.n_params + 2
         y0 = float(np.median(self.phi[:3]))

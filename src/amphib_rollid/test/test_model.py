@@ -83,8 +83,7 @@ def test_nonlinear_model_recovers_d_and_p_within_10_percent() -> None:
     lib = terms_from_spec('linear_damping,quadratic_damping,linear_restoring,'
                           'quadratic_restoring')
     m = RollDecayModel(lib, optimizer='fast').fit(T30, y)
-    assert m.params_['N/Ix'] == pytest.approx(0.02, rel=0.02) or \
-        abs(m.params_['N/Ix'] - 0.02) < 0.02 * 0.02 + 2 * (m.ci_['N/Ix'][1] - m.params_['N/Ix'])
+    assert m.params_['N/Ix'] == pytest.approx(0.02, rel=0.02)
     assert m.params_['k/Ix'] == pytest.approx(9.0, rel=0.02)
     assert m.params_['d/Ix'] == pytest.approx(1.0, rel=0.10)
     assert m.params_['p/Ix'] == pytest.approx(6.0, rel=0.10)
@@ -200,6 +199,12 @@ def test_bad_input_raises_value_error() -> None:
         RollDecayModel('linear,coupling[pitch]').fit(T30[:100], np.sin(T30[:100]))
     with pytest.raises(ValueError, match='not fitted'):
         RollDecayModel('linear').equation()
+    # data/spec errors are also RollIdError: the CLI prints them as one line
+    from amphib_rollid.errors import RollIdError
+    with pytest.raises(RollIdError, match='auxiliary'):
+        RollDecayModel('linear,coupling[pitch]').fit(T30[:100], np.sin(T30[:100]))
+    with pytest.raises(RollIdError, match='unknown term'):
+        terms_from_spec('paper,no_such_term')
 
 
 def _kvlcc2_window() -> tuple[np.ndarray, np.ndarray]:
@@ -247,3 +252,40 @@ def test_start_values_and_contributions() -> None:
     np.testing.assert_allclose(parts['linear_restoring'], -m.params_['k/Ix'] * phi)
     with pytest.raises(ValueError, match='unknown key'):
         RollDecayModel('linear').fit(t, y, start={'q/Ix': 1.0})
+
+
+def test_score_on_a_validation_window() -> None:
+    y = noisy(truth(T30, 0.12, N=0.03, k=9.0, d=0.8), seed=9)
+
+    class _W:
+        def __init__(self, a: int, b: int) -> None:
+            self.t_s, self.phi, self.aux = T30[a:b], y[a:b], {}
+    lin = RollDecayModel('linear', optimizer='fast').fit(_W(0, 1500))
+    quad = RollDecayModel('linear_damping,quadratic_damping,linear_restoring',
+                          optimizer='fast').fit(_W(0, 1500))
+    # trained on the first 15 s, scored on the last 15 s: the right model extrapolates
+    assert quad.score(_W(1500, 3000)) < 0.5 * lin.score(_W(1500, 3000))
+    assert quad.score(_W(0, 1500)) == pytest.approx(quad.metrics_.nrmse, rel=1e-9)
+
+
+def test_a_coefficient_the_fit_does_not_depend_on_gets_no_false_precision() -> None:
+    from dataclasses import dataclass
+
+    from amphib_rollid.terms import ParamDef, Term
+
+    @dataclass(frozen=True)
+    class Dead(Term):
+        name: str = 'dead'
+        symbol: str = '0*z'
+        meaning: str = 'a term with no effect'
+        params: tuple = (ParamDef('z', '1', -1.0, 1.0, 0.0),)
+
+        def code(self, c, s, a):  # type: ignore[no-untyped-def]
+            return '0.0'
+
+    y = noisy(truth(T30[:1000], 0.1, N=0.03, k=9.0), seed=10)
+    m = RollDecayModel(terms_from_spec('linear') + Dead(), optimizer='fast').fit(T30[:1000], y)
+    assert m.ci_['z'] == (-1.0, 1.0)
+    assert any('z is not identifiable' in w for w in m.warnings_)
+    lo, hi = m.ci_['k/Ix']
+    assert hi - lo < 0.1  # the others keep their intervals
