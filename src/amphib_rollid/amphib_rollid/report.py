@@ -1,4 +1,6 @@
-"""HTML reports with PNG plots for ``rollid fit``, ``schemes``, ``diagnose`` and ``ladder``.
+"""HTML reports with PNG plots for ``rollid fit``, ``schemes`` and ``diagnose``.
+
+(``rollid ladder --report`` uses rollid-diagnose's :mod:`amphib_rollid.ladder_report`.)
 
 Plots are drawn with matplotlib's object API on the Agg canvas (no pyplot state, no
 display). A fit report holds:
@@ -30,7 +32,7 @@ from amphib_rollid.decay import cycles, extinction, noise_sigma, periods
 from amphib_rollid.summary import result_dict
 from amphib_rollid.trial import Trial
 
-__all__ = ['write_diagnosis_report', 'write_fit_report', 'write_ladder_report',
+__all__ = ['plot_schemes', 'write_diagnosis_report', 'write_fit_report',
            'write_schemes_report']
 
 _CSS = """body{font-family:sans-serif;max-width:1100px;margin:1em auto;color:#222}
@@ -149,6 +151,31 @@ def plot_periods(ax: Axes, trial: Trial, series: Mapping[str, NDArray[np.float64
     ax.legend(fontsize=9)
 
 
+def plot_damping(ax: Axes, trial: Trial, series: Mapping[str, NDArray[np.float64]]) -> None:
+    """Equivalent damping ratio per half cycle vs amplitude, from the log decrement.
+
+    ``zeta = delta / sqrt(pi^2 + delta^2)`` with the half-cycle log decrement
+    ``delta = ln(|A_k| / |A_k+2|) / 2`` from same-side extrema (exact for a linear decay,
+    and insensitive to a residual offset), plotted at the amplitude ``|A_k+1|``.
+    """
+    band = _band(np.asarray(trial.phi))
+    styles: list[dict[str, Any]] = [dict(color='0.15', marker='o', ls='none', ms=4),
+                                    dict(color='tab:red', marker='.', ls='-', lw=1.0),
+                                    dict(color='tab:blue', marker='.', ls='--', lw=1.0)]
+    for (name, x), st in zip(series.items(), styles):
+        a = np.abs(cycles(trial.t_s, x, band).amp)
+        if a.size < 3:
+            continue
+        # Same-side extrema k and k+2 (a full cycle): insensitive to a residual offset.
+        delta = 0.5 * np.log(a[:-2] / a[2:])
+        ax.plot(np.degrees(a[1:-1]), delta / np.sqrt(np.pi ** 2 + delta ** 2),
+                label=name, **st)
+    ax.set_xlabel('mean amplitude (deg)')
+    ax.set_ylabel('damping ratio per half cycle')
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=9)
+
+
 def plot_segments(fig: Figure, trial: Trial, segments: Sequence[Any]) -> None:
     """Measured roll with the stages shaded and eta per stage."""
     ax, ax2 = fig.subplots(2, 1, height_ratios=[3, 1.3], sharex=True)
@@ -251,7 +278,7 @@ def write_fit_report(out_dir: str | Path, trial: Trial, model: Any, *,
     label = f"model ({res['model']})"
     parts = [f"<p><b>{html.escape(trial.name)}</b> — {html.escape(res['trial']['source'])} "
              f"({html.escape(res['trial']['format'])}, {html.escape(res['trial']['topic'])}); "
-             f"release at {res['trial']['t_release_s']:.3f} s "
+             f"release {res['trial']['t_release_in_record_s']:.3f} s into the record "
              f"({html.escape(res['trial']['release'])}), offset "
              f"{res['trial']['offset_deg']:+.4f} deg removed "
              f"({html.escape(res['trial']['offset_method'])}); fitted "
@@ -287,9 +314,13 @@ def write_fit_report(out_dir: str | Path, trial: Trial, model: Any, *,
     fig = _fig(5.4, 4.0)
     plot_periods(fig.add_subplot(), trial, series)
     per = _save(fig, out, 'period.png')
-    parts.append('<h2>Extinction curve and period vs amplitude</h2>'
+    fig = _fig(5.4, 4.0)
+    plot_damping(fig.add_subplot(), trial, series)
+    zeta = _save(fig, out, 'damping.png')
+    parts.append('<h2>Extinction curve, period and damping ratio vs amplitude</h2>'
                  f'<img src="{ext}" alt="extinction" style="width:49%">'
-                 f'<img src="{per}" alt="period vs amplitude" style="width:49%">')
+                 f'<img src="{per}" alt="period vs amplitude" style="width:49%">'
+                 f'<img src="{zeta}" alt="damping ratio vs amplitude" style="width:49%">')
     return _page(out, title or f'rollid fit: {trial.name}', parts)
 
 
@@ -312,6 +343,7 @@ def plot_schemes(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
         ax.set_xticks(x, names)
         ax.set_title(f'{head} ({unit})', fontsize=10)
         ax.axhline(0.0, color='0.4', lw=0.6)
+        ax.margins(y=0.15)
         ax.grid(alpha=0.3, axis='y')
     fig.suptitle('Identification results per scheme (cf. Fig. 9)')
     fig.savefig(p)
@@ -349,7 +381,7 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
              f"<p>missing effect: <code>{html.escape(str(verdict.get('missing_effect')))}"
              f"</code>; unexplained structure: {bool(verdict.get('unexplained'))}</p>"]
     cands = d.get('candidates', []) or []
-    rows = [[html.escape(str(c.get('effect'))), _fmt(c.get('delta_bic'), '.1f'),
+    rows = [[html.escape(str(c.get('spec') or c.get('effect'))), _fmt(c.get('delta_bic'), '.1f'),
              _fmt(None if c.get('nrmse') is None else 100 * c['nrmse'], '.3f'),
              _fmt(None if c.get('error_fall') is None else 100 * c['error_fall'], '.1f'),
              'yes' if c.get('significant') else 'no'] for c in cands]
@@ -362,60 +394,42 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
         y = np.arange(len(cands))[::-1]
         ax.barh(y, [float(c.get('delta_bic') or 0.0) for c in cands],
                 color=['tab:green' if c.get('significant') else '0.6' for c in cands])
-        ax.set_yticks(y, [str(c.get('effect')) for c in cands])
-        ax.set_xlabel('delta BIC when added (negative = better)')
+        ax.set_yticks(y, [str(c.get('spec') or c.get('effect')) for c in cands])
+        ax.set_xlabel('delta BIC when added (negative = better; green = significant)')
         ax.grid(alpha=0.3, axis='x')
         parts.append(_img(_save(fig, out, 'candidates.png'), 'Delta BIC per candidate'))
-    base_model = getattr(diagnosis, 'baseline_model', None) or getattr(diagnosis, 'model', None)
+    base_model = getattr(diagnosis, 'baseline', None)
     if base_model is not None and hasattr(base_model, 'predict'):
         pred = np.asarray(base_model.predict(trial), dtype=np.float64)
+        best = getattr(diagnosis, 'best', None) or (diagnosis.candidates[0]
+                                                    if getattr(diagnosis, 'candidates', None)
+                                                    else None)
+        best_pred = None
+        label = 'baseline'
+        if best is not None and hasattr(best.model, 'predict'):
+            best_pred = np.asarray(best.model.predict(trial), dtype=np.float64)
+            label = f'baseline + {best.spec}'
         fig = _fig()
-        plot_fit(fig.add_subplot(), trial, pred, None, 'baseline')
-        parts.append(_img(_save(fig, out, 'fit.png'), 'Measured vs baseline'))
+        ax = fig.add_subplot()
+        plot_fit(ax, trial, best_pred if best_pred is not None else pred,
+                 None, label)
+        if best_pred is not None:
+            ax.plot(trial.t_s, np.degrees(pred), label='baseline', **_LIN)
+            ax.legend(loc='upper right', fontsize=9)
+        parts.append(_img(_save(fig, out, 'fit.png'), 'Measured vs baseline and best candidate'))
         fig = _fig(11.0, 3.2)
-        plot_residual(fig.add_subplot(), trial, pred, None, 'baseline')
-        parts.append(_img(_save(fig, out, 'residual.png'), 'Residual of the baseline'))
+        ax = fig.add_subplot()
+        ax.plot(trial.t_s, np.degrees(trial.phi - pred), label='baseline', **_LIN)
+        if best_pred is not None:
+            ax.plot(trial.t_s, np.degrees(trial.phi - best_pred), label=label, **_MODEL)
+        ax.axhline(0.0, color='0.5', lw=0.6)
+        ax.set_xlabel('time since release (s)')
+        ax.set_ylabel('measured - model (deg)')
+        ax.grid(alpha=0.3)
+        ax.legend(loc='upper right', fontsize=9)
+        parts.append(_img(_save(fig, out, 'residual.png'), 'Residuals'))
     failures = d.get('failures', {}) or {}
     if isinstance(failures, Mapping) and failures:
         parts.append('<h2>Where the baseline fails</h2>')
         parts.append(_dict_table(failures))
     return _page(out, f'rollid diagnose: {trial.name}', parts)
-
-
-def write_ladder_report(out_dir: str | Path, trial: Trial, d: Mapping[str, Any], *,
-                        ladder: Any = None) -> Path:
-    """``index.html`` for ``rollid ladder``: the steps as a table and an error-fall plot."""
-    from amphib_rollid.cli.ladder import ladder_steps
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    steps = ladder_steps(dict(d))
-    nr, bic, labels = [], [], []
-    rows = []
-    for i, s in enumerate(steps):
-        m = s.get('metrics', {}) or {}
-        n = s.get('nrmse', m.get('nrmse'))
-        b = s.get('bic', m.get('bic'))
-        nr.append(np.nan if n is None else 100.0 * n)
-        bic.append(np.nan if b is None else b)
-        labels.append(str(s.get('added') or 'start'))
-        rows.append([str(i), html.escape(labels[-1]), _fmt(nr[-1], '.3f'), _fmt(b, '.1f'),
-                     html.escape(','.join(s.get('terms', [])) if isinstance(
-                         s.get('terms'), list) else str(s.get('terms', '')))])
-    parts = [_table(rows, ['step', 'added', 'NRMSE (%)', 'BIC', 'terms'], left=2)]
-    if steps:
-        fig = _fig(9.0, 4.0)
-        ax = fig.add_subplot()
-        x = np.arange(len(steps))
-        ax.plot(x, nr, 'o-', color='tab:red')
-        ax.set_xticks(x, labels, rotation=20, ha='right')
-        ax.set_ylabel('NRMSE (%)', color='tab:red')
-        ax.set_ylim(bottom=0.0)
-        ax.grid(alpha=0.3)
-        ax2 = ax.twinx()
-        ax2.plot(x, bic, 's--', color='tab:blue')
-        ax2.set_ylabel('BIC', color='tab:blue')
-        parts.append(_img(_save(fig, out, 'ladder.png'), 'Error ladder'))
-    if d.get('summary'):
-        parts.insert(0, f"<p>{html.escape(str(d['summary']))}</p>")
-    return _page(out, f'rollid ladder: {trial.name}', parts)

@@ -11,6 +11,7 @@ is written as JSON and what is published are the same numbers. The layout (issue
      'ci': {'N/Ix': [low, high], ...},                             # 95 % intervals
      'metrics': {'nrmse', 'rmse_deg', 'aic', 'bic', 'rer_linear', 'rer_model', 'n', 'k', ...},
      'natural_period_s': float, 'damping_ratio': float, 'damping_ratio_amplitude_deg': float,
+     'vs_amplitude': {'columns': [amplitude_deg, damping_ratio, period_s], 'rows': [...]},
      'x0': [phi0_rad, phi_dot0_rps], 'warnings': [...],
      'segments': [...]}                                            # only when asked
 """
@@ -27,8 +28,8 @@ import numpy as np
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.trial import Trial
 
-__all__ = ['finite_or_none', 'fit_trial', 'initial_amplitude_rad', 'parse_terms',
-           'result_dict', 'segment_dicts', 'summary_lines']
+__all__ = ['finite_or_none', 'fit_trial', 'initial_amplitude_rad', 'parse_segments',
+           'parse_terms', 'result_dict', 'run_segments', 'segment_dicts', 'summary_lines']
 
 #: Metrics every result carries (NaN -> null in JSON when an estimator lacks one).
 METRIC_KEYS = ('nrmse', 'rmse_deg', 'aic', 'bic', 'rer_linear', 'rer_model', 'n', 'k', 'sigma')
@@ -104,6 +105,33 @@ def initial_amplitude_rad(trial: Trial) -> float:
     return float(np.max(np.abs(phi[:max(end, 1)])))
 
 
+def parse_segments(value: str) -> str | int | None:
+    """--segments: 'auto', 'none' -> None, or an int K >= 1."""
+    v = value.strip().lower()
+    if v == 'none':
+        return None
+    if v == 'auto':
+        return 'auto'
+    try:
+        k = int(v)
+    except ValueError:
+        raise RollIdError(f'--segments {value}: use auto, none or a number of stages') from None
+    if not 1 <= k <= 10:
+        raise RollIdError(f'--segments {value}: the number of stages must be 1..10')
+    return k
+
+
+def run_segments(trial: Trial, k: str | int, optimizer: str, seed: int) -> list[Any]:
+    """Segmented identification (sec. 4.3): rollid-core's ``identify_segments``.
+
+    Each stage is fitted with the stage library of ``segments`` (eq. 9 as in the paper's
+    Fig. 8, so that eta = (N/Ix) / (N/Ix)_lin compares like with like).
+    """
+    from amphib_rollid.segments import identify_segments
+
+    return list(identify_segments(trial, None, k=k, optimizer=optimizer, seed=seed))
+
+
 def _units(model: Any) -> dict[str, str]:
     lib = getattr(model, 'terms', None) or getattr(model, 'terms_', None)
     out: dict[str, str] = {}
@@ -166,6 +194,17 @@ def result_dict(model: Any, trial: Trial, *, spec: str = '',
         zeta = float(model.damping_ratio(amp))
     except (ValueError, ArithmeticError):
         zeta = float('nan')
+    vs_amp = []
+    for frac in (1.0, 0.75, 0.5, 0.25, 0.1):
+        a = frac * amp
+        row: list[float] = [math.degrees(a), float('nan'), float('nan')]
+        try:
+            row[1] = float(model.damping_ratio(a))
+            if hasattr(model, 'period_s'):
+                row[2] = float(model.period_s(a))
+        except (ValueError, ArithmeticError):
+            pass
+        vs_amp.append(row)
     lib = getattr(model, 'terms', None) or getattr(model, 'terms_', None)
     names = list(getattr(lib, 'names', base.get('terms', [])))
     out: dict[str, Any] = dict(base)
@@ -174,7 +213,10 @@ def result_dict(model: Any, trial: Trial, *, spec: str = '',
             'name': trial.name, 'source': trial.meta.get('source', ''),
             'format': trial.meta.get('format', ''), 'topic': trial.meta.get('topic', ''),
             'frame': trial.meta.get('frame', ''), 'scheme': trial.meta.get('scheme', ''),
-            't_release_s': trial.t_release_s, 'release': trial.meta.get('release', ''),
+            't_release_s': trial.t_release_s,
+            't_release_in_record_s': trial.t_release_s - float(
+                trial.meta.get('record_start_s', 0.0) or 0.0),
+            'release': trial.meta.get('release', ''),
             'offset_rad': trial.offset_rad, 'offset_deg': math.degrees(trial.offset_rad),
             'offset_method': trial.meta.get('offset_method', ''),
             'window_s': [float(trial.t_s[0]), float(trial.t_s[-1])],
@@ -191,6 +233,8 @@ def result_dict(model: Any, trial: Trial, *, spec: str = '',
         'natural_period_s': period,
         'damping_ratio': zeta,
         'damping_ratio_amplitude_deg': math.degrees(amp),
+        'vs_amplitude': {'columns': ['amplitude_deg', 'damping_ratio', 'period_s'],
+                         'rows': vs_amp},
         'x0': [float(v) for v in getattr(model, 'x0_', base.get('x0', (0.0, 0.0)))],
         'warnings': [str(w) for w in getattr(model, 'warnings_', base.get('warnings', []))],
     })
@@ -213,8 +257,11 @@ def summary_lines(res: Mapping[str, Any]) -> list[str]:
     m = res['metrics']
     lines = [
         f"trial     {tr['name']}  ({tr['format']}, {tr['topic']})",
-        f"release   t = {tr['t_release_s']:.3f} s ({tr['release']}), offset "
-        f"{tr['offset_deg']:+.4f} deg removed ({tr['offset_method']})",
+        f"release   {tr['t_release_in_record_s']:.3f} s into the record"
+        + (f" (source time {tr['t_release_s']:.3f} s)"
+           if abs(tr['t_release_s'] - tr['t_release_in_record_s']) > 1e-9 else '')
+        + f" ({tr['release']})",
+        f"offset    {tr['offset_deg']:+.4f} deg removed ({tr['offset_method']}), heel at rest",
         f"window    {tr['window_s'][0]:.2f} .. {tr['window_s'][1]:.2f} s after release, "
         f"{tr['n']} samples, initial amplitude {tr['amplitude_deg']:.3f} deg",
         f"model     {res['model']}  (optimizer {res['optimizer']})",
@@ -229,6 +276,10 @@ def summary_lines(res: Mapping[str, Any]) -> list[str]:
     zeta = res['damping_ratio']
     lines.append(f"period    {_fmt(res['natural_period_s'], '.4f')} s natural, damping ratio "
                  f"{_fmt(zeta, '.4f')} at {res['damping_ratio_amplitude_deg']:.2f} deg")
+    rows = (res.get('vs_amplitude') or {}).get('rows') or []
+    if rows:
+        lines.append('vs amp.   ' + ', '.join(
+            f'{a:.2f} deg: zeta {_fmt(z, ".4f")} T {_fmt(t, ".4f")} s' for a, z, t in rows))
     nr = m.get('nrmse')
     lines.append(f"fit       NRMSE {_fmt(None if nr is None else 100 * nr, '.3f')} %, RMS error "
                  f"{_fmt(m.get('rmse_deg'), '.4f')} deg, AIC {_fmt(m.get('aic'), '.1f')}, "
