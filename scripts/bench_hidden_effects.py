@@ -158,6 +158,11 @@ def table(sc: dict[tuple[Any, ...], dict[str, Any]]) -> str:
         s = sc[key]
         eff, strength, noise = key
         bf = s.get('base_over_floor')
+        if s['n'] == 0:
+            lines.append(f"| {eff or 'none'} | {strength:g} | {noise:g} | 0 | | | | | | | "
+                         f"not generated ({s['errors']} attempts failed: the generator "
+                         f"cannot reach this share) | | |")
+            continue
         if eff in (None, 'second_mode'):
             fa = (f"named {pc(s.get('named'))}, unexplained {pc(s.get('unexplained'))}")
             if s.get('named_as'):
