@@ -356,3 +356,12 @@ def test_ladder_verb_dispatches_and_writes_json(decay_csv: Path, tmp_path: Path)
     assert (tmp_path / 'rep' / 'ladder.png').exists()
     assert_one_line_error(rollid('ladder', decay_csv, '--add', 'nonsense'), verb='ladder',
                           match='nonsense')
+
+
+@pytest.mark.parametrize('verb', ['vehicle-diagnose', 'vehicle-ladder'])
+def test_vehicle_verbs_are_dispatched_by_the_installed_rollid(verb: str, tmp_path: Path) -> None:
+    """The vehicle loop's verbs are reachable through `ros2 run amphib_rollid rollid`."""
+    assert_one_line_error(rollid(verb, tmp_path / 'missing.mcap'), verb=verb,
+                          match='no such file')
+    helptext = rollid(verb, '--help')
+    assert helptext.returncode == 0 and 'RUN' in helptext.stdout.upper()

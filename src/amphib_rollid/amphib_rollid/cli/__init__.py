@@ -12,6 +12,7 @@ Examples
 ``rollid fit run.mcap --model paper --json fit.json --report out/``
 ``rollid schemes a.mcap b.mcap c.mcap --json schemes.json``
 ``rollid diagnose run.mcap --json diag.json`` / ``rollid ladder run.mcap``
+``rollid vehicle-diagnose field_run.mcap --json vdiag.json`` (the same loop for the vehicle)
 """
 
 from __future__ import annotations
@@ -25,12 +26,14 @@ from amphib_rollid.cli.diagnose import DiagnoseVerb
 from amphib_rollid.cli.fit import FitVerb
 from amphib_rollid.cli.ladder import LadderVerb
 from amphib_rollid.cli.schemes import SchemesVerb
+from amphib_rollid.cli.vehicle_diagnose import VehicleDiagnoseVerb
+from amphib_rollid.cli.vehicle_ladder import VehicleLadderVerb
 from amphib_rollid.errors import RollIdError
 
 __all__ = ['VERBS', 'main']
 
 #: The verbs of ``rollid``, in help order.
-VERBS = (FitVerb, SchemesVerb, DiagnoseVerb, LadderVerb)
+VERBS = (FitVerb, SchemesVerb, DiagnoseVerb, LadderVerb, VehicleDiagnoseVerb, VehicleLadderVerb)
 
 
 def _parser() -> argparse.ArgumentParser:
