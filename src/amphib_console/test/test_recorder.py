@@ -108,13 +108,12 @@ def test_record_refuses_existing_file_and_unwritable_dir_in_one_line(tmp_path: P
     assert r.returncode == 1 and 'exists' in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and 'Traceback' not in r.stderr
     assert existing.read_bytes() == b'keep'
-    ro = tmp_path / 'ro'
-    ro.mkdir()
-    ro.chmod(0o500)
-    if os.access(ro, os.W_OK):
-        pytest.skip('running as a user who can write anywhere (root)')
-    r = _record('-o', str(ro / 'a' / 'x.mcap'), '--duration', '0.1')
+    # A folder that cannot be created, for any user (root included): a path under a file.
+    blocker = tmp_path / 'plain-file'
+    blocker.write_text('not a folder')
+    r = _record('-o', str(blocker / 'a' / 'x.mcap'), '--duration', '0.1')
     assert r.returncode == 1 and len(r.stderr.strip().splitlines()) == 1
+    assert 'Traceback' not in r.stderr and str(blocker) in r.stderr
 
 
 def test_record_disk_full_exits_1_keeping_what_was_recorded(ros, tmp_path: Path) -> None:

@@ -218,7 +218,7 @@ def test_cli_bad_input_is_one_line(argv: list[str], fragment: str, tmp_path: Pat
 
 
 def test_cli_standalone_process_bad_input_exit_status(tmp_path: Path) -> None:
-    r = subprocess.run([sys.executable, '-m', 'amphib_rollid.cli.vehicle_ladder',
+    r = subprocess.run([sys.executable, '-m', 'amphib_rollid.cli', 'vehicle-ladder',
                         str(tmp_path / 'missing.mcap')], capture_output=True, text=True,
                        check=False, timeout=60)
     assert r.returncode == 1
