@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Diagnose the real KVLCC2 roll decay: where the single-DOF model fails, what is missing.
 
-Loads ``/work/shared/data/kvlcc2-roll-decay/model_test_21337.csv`` with rollid-io's loader
+Loads ``../shared/data/kvlcc2-roll-decay/model_test_21337.csv`` with rollid-io's loader
 (release found automatically), then for the 30 s after release and for the full record
 after release: fits eq. (9), localises the misfit, runs the diagnosis over the library and
 the automatic error ladder. Writes ``docs/validation-kvlcc2-diagnosis.md`` (+ PNG plots and
@@ -20,7 +20,8 @@ import sys
 import time
 
 ROOT = Path(__file__).resolve().parent.parent
-CSV = Path('/work/shared/data/kvlcc2-roll-decay/model_test_21337.csv')
+CSV = (Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'kvlcc2-roll-decay'
+       / 'model_test_21337.csv')
 
 #: Written by hand from the numbers of the run committed with this script (re-check them
 #: when the estimators change).

@@ -42,6 +42,7 @@ import importlib.metadata
 import importlib.util
 import math
 from pathlib import Path
+import sys
 from typing import Any, ClassVar
 
 import numpy as np
@@ -786,9 +787,13 @@ def _load_file_term(item: str) -> Term:
     if spec is None or spec.loader is None:
         raise IdentificationError(f'term spec {item!r}: cannot import {path_s}')
     module = importlib.util.module_from_spec(spec)
+    # Registered before it runs, as an import would: dataclasses (and so Term subclasses)
+    # look their module up in sys.modules, e.g. under `from __future__ import annotations`.
+    sys.modules[spec.name] = module
     try:
         spec.loader.exec_module(module)
     except (ImportError, SyntaxError, NameError) as err:
+        sys.modules.pop(spec.name, None)
         raise IdentificationError(f'term spec {item!r}: {type(err).__name__}: {err}') from err
     obj = getattr(module, cls_name, None)
     return _instantiate(obj, item)

@@ -54,3 +54,15 @@ def test_user_effect_not_significant_without_it():
     mine = [c for c in d.candidates if c.effect == 'heel_damping']
     assert mine and not mine[0].significant
     assert d.missing_effect is None
+
+
+def test_a_user_file_with_postponed_annotations_loads(tmp_path):
+    """`from __future__ import annotations` in a user's term file (dataclasses then look the
+    module up in sys.modules) must load like the plain example."""
+    src = EXAMPLE.read_text()
+    user = tmp_path / 'heel_damping_future.py'
+    user.write_text('from __future__ import annotations\n' + src.replace(
+        'from __future__ import annotations\n', ''))
+    lib = terms_from_spec(f'linear,{user}:HeelDamping')
+    term = lib.term('heel_damping')
+    assert float(term.accel(0.1, 0.2, 0.0, [3.0], {}, [])) == -3.0 * 0.1 * 0.2
