@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Sequence
 import json
 from pathlib import Path
 import sys
@@ -11,7 +10,7 @@ from typing import Any
 
 from amphib_rollid.errors import RollIdError
 
-__all__ = ['add_vehicle_arguments', 'effect_list', 'run_verb', 'write_json']
+__all__ = ['add_vehicle_arguments', 'effect_list', 'write_json']
 
 
 def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
@@ -61,28 +60,3 @@ def write_json(data: Any, dest: str) -> None:
     else:
         Path(dest).write_text(text + '\n', encoding='utf-8')
 
-
-def run_verb(verb: Any, argv: Sequence[str] | None, prog: str,
-             main: Callable[..., int | str]) -> int:
-    """Stand-alone entry (``python -m amphib_rollid.cli.vehicle_diagnose``) with the same
-    error contract as the ``rollid`` dispatcher: one line and status 1 for RollIdError and
-    OSError, 130 on Ctrl-C."""
-    doc = (type(verb).__doc__ or '').strip()
-    parser = argparse.ArgumentParser(prog=prog, description=doc,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    verb.add_arguments(parser)
-    args = parser.parse_args(argv)
-    try:
-        rc = main(args=args)
-    except RollIdError as err:
-        rc = f'{prog}: {err}'
-    except OSError as err:
-        where = f'{err.filename}: ' if err.filename else ''
-        rc = f'{prog}: {where}{err.strerror or err}'
-    except KeyboardInterrupt:
-        print(f'{prog}: interrupted', file=sys.stderr)
-        return 130
-    if isinstance(rc, str):
-        print(rc, file=sys.stderr)
-        return 1
-    return int(rc)

@@ -9,7 +9,6 @@ import sys
 from amphib_rollid.cli._vehicle_common import (
     add_vehicle_arguments,
     effect_list,
-    run_verb,
     write_json,
 )
 
@@ -65,10 +64,7 @@ class VehicleLadderVerb:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Stand-alone ``python -m amphib_rollid.cli.vehicle_ladder``."""
-    verb = VehicleLadderVerb()
-    return run_verb(verb, argv, f'rollid {verb.NAME}', verb.main)
+    """``rollid vehicle-ladder ARGS``, through the ``rollid`` dispatcher (one error contract)."""
+    from amphib_rollid import cli
 
-
-if __name__ == '__main__':
-    sys.exit(main())
+    return cli.main([VehicleLadderVerb.NAME, *(argv or [])])
