@@ -24,6 +24,7 @@ post-set callback swaps the filter in, continuing from the current platform pose
 from __future__ import annotations
 
 from dataclasses import fields, replace
+import gc
 import math
 import sys
 import time
@@ -226,6 +227,7 @@ def main(args: list[str] | None = None) -> None:
         print(str(err), file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(1)
+    gc.freeze()   # as in sim: start-up objects out of the collector's full passes
     if node.rt_priority > 0:
         set_realtime_priority(node.rt_priority, node.get_logger())
     try:

@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, fields, replace
+import gc
 import importlib.metadata
 import math
 import re
@@ -793,6 +794,10 @@ def main(args: list[str] | None = None) -> None:
         print(str(err), file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(1)
+    # Everything built at start-up (rclpy, numpy, the vehicle) goes to the permanent GC
+    # generation, so that full collections stay short on the 10 ms output grid (measured: p99
+    # work per tick 23-27 ms -> 4-15 ms, docs/graph.md).
+    gc.freeze()
     if node.rt_priority > 0:
         # the executor thread too: a GIL held by a preempted normal thread would otherwise
         # stall the real-time pacer (priority inversion through the GIL)
