@@ -13,8 +13,8 @@ from amphib_rollid.summary import finite_or_none
 from amphib_rollid.summary import parse_segments as segments_k
 from amphib_rollid.trial import Trial
 
-__all__ = ['add_fit_arguments', 'add_output_arguments', 'add_trial_arguments', 'load_args',
-           'segments_k', 'write_json']
+__all__ = ['add_fit_arguments', 'add_output_arguments', 'add_trial_arguments', 'fmt_num',
+           'load_args', 'segments_k', 'write_json']
 
 
 def add_trial_arguments(parser: argparse.ArgumentParser, *, many: bool = False) -> None:
@@ -81,3 +81,8 @@ def write_json(obj: Any, out: str) -> None:
     if path.parent and not path.parent.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text + '\n')
+
+
+def fmt_num(v: Any, spec: str) -> str:
+    """``format(v, spec)`` for a number, an em dash for anything else (missing values)."""
+    return '—' if v is None or not isinstance(v, int | float) else format(v, spec)

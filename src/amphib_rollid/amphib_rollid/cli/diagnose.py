@@ -9,15 +9,12 @@ from typing import Any
 from amphib_rollid.cli.common import (
     add_output_arguments,
     add_trial_arguments,
+    fmt_num,
     load_args,
     write_json,
 )
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.summary import parse_terms
-
-
-def _num(v: Any, spec: str) -> str:
-    return '—' if v is None or not isinstance(v, int | float) else format(v, spec)
 
 
 def diagnosis_lines(d: dict[str, Any]) -> list[str]:
@@ -29,7 +26,7 @@ def diagnosis_lines(d: dict[str, Any]) -> list[str]:
     terms = base.get('terms', '')
     terms = ','.join(terms) if isinstance(terms, list) else str(terms)
     bic = metrics.get('bic', metrics.get('bic_eff'))
-    out = [f"baseline  {terms}  NRMSE {_num(nr_pct, '.3f')} %  BIC {_num(bic, '.1f')}"]
+    out = [f"baseline  {terms}  NRMSE {fmt_num(nr_pct, '.3f')} %  BIC {fmt_num(bic, '.1f')}"]
     cands = d.get('candidates', []) or []
     if cands:
         out.append(f"{'rank':<5}{'effect':<28}{'dBIC':>10}{'NRMSE %':>10}{'error fall':>12}"
@@ -38,9 +35,9 @@ def diagnosis_lines(d: dict[str, Any]) -> list[str]:
             nrc = c.get('nrmse')
             fall = c.get('error_fall')
             name = str(c.get('spec') or c.get('effect', ''))
-            out.append(f"{i:<5}{name:<28}{_num(c.get('delta_bic'), '.1f'):>10}"
-                       f"{_num(None if nrc is None else 100 * nrc, '.3f'):>10}"
-                       f"{_num(None if fall is None else 100 * fall, '.1f') + ' %':>12}"
+            out.append(f"{i:<5}{name:<28}{fmt_num(c.get('delta_bic'), '.1f'):>10}"
+                       f"{fmt_num(None if nrc is None else 100 * nrc, '.3f'):>10}"
+                       f"{fmt_num(None if fall is None else 100 * fall, '.1f') + ' %':>12}"
                        f"{'yes' if c.get('significant') else 'no':>13}")
     verdict = d.get('verdict', {}) or {}
     out.append(f"verdict   {verdict.get('summary', '')}")

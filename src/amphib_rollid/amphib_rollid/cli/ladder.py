@@ -9,15 +9,12 @@ from typing import Any
 from amphib_rollid.cli.common import (
     add_output_arguments,
     add_trial_arguments,
+    fmt_num,
     load_args,
     write_json,
 )
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.summary import parse_terms
-
-
-def _num(v: Any, spec: str) -> str:
-    return '—' if v is None or not isinstance(v, int | float) else format(v, spec)
 
 
 def ladder_steps(d: dict[str, Any]) -> list[dict[str, Any]]:
@@ -35,7 +32,8 @@ def ladder_lines(d: dict[str, Any]) -> list[str]:
         bic = s.get('bic', m.get('bic'))
         terms = s.get('terms', [])
         out.append(f"{i:<5}{str(s.get('added') or '(start)'):<26}"
-                   f"{_num(None if nr is None else 100 * nr, '.3f'):>10}{_num(bic, '.1f'):>12}  "
+                   f"{fmt_num(None if nr is None else 100 * nr, '.3f'):>10}"
+                   f"{fmt_num(bic, '.1f'):>12}  "
                    f"{','.join(terms) if isinstance(terms, list) else terms}")
     if isinstance(d, dict) and d.get('summary'):
         out.append(f"summary   {d['summary']}")
