@@ -9,12 +9,19 @@ amphib_rollid.vehicle.diagnose, which sees only the MCAP. Per condition it repor
 - rank1: the hidden effect ranked first (and significant);
 - fall50: with it added (refitted, 1 ms run), the error fell by >= 50 %;
 - floor12: the final error is <= 1.2x the noise floor;
-- for no hidden effect: false alarm = any effect named (missing_effect not None).
+- for no hidden effect: false alarm = any effect named (missing_effect not None);
+- for an effect OUTSIDE the library (``driveline_efficiency``, ``internal_resistance_speed``
+  of amphib_dynamics.hidden_vehicle_effects.OUTSIDE_EFFECTS): unexplained = the verdict
+  says unexplained and names no effect.
+
+Each rate comes with its 95 % Clopper-Pearson bound (one-sided: lower for a success rate,
+upper for the false-alarm rate).
 
 Usage::
 
-    python scripts/bench_vehicle_effects.py --seeds 10 --noise 1,2.5 --jobs 2 \
+    python scripts/bench_vehicle_effects.py --seeds 30 --noise 1,2.5 --jobs 1 \
         --json bench_vehicle_effects.json
+    python scripts/bench_vehicle_effects.py --summarize bench_vehicle_effects.json
 """
 
 from __future__ import annotations
@@ -30,6 +37,7 @@ from typing import Any
 
 EFFECTS = ('air_drag', 'bulldozing_resistance', 'compaction_resistance', 'track_slip',
            'water_resistance', 'added_mass', 'wave_force')
+OUTSIDE = ('driveline_efficiency', 'internal_resistance_speed')   # not in the library
 
 
 def _one(job: tuple[str | None, float | None, float, int, float]) -> dict[str, Any]:
@@ -55,7 +63,8 @@ def _one(job: tuple[str | None, float | None, float, int, float]) -> dict[str, A
     named = v['missing_effect']
     return {
         'effect': effect, 'noise': noise, 'seed': seed, 'strength': strength,
-        'named': named, 'unexplained': v['unexplained'], 'top': top.effect,
+        'named': named, 'unexplained': v['unexplained'],
+        'closest': v.get('closest_effect'), 'top': top.effect,
         'top_significant': top.significant, 'top_delta_bic': top.delta_bic,
         'second': d.candidates[1].effect if len(d.candidates) > 1 else None,
         'second_delta_bic': d.candidates[1].delta_bic if len(d.candidates) > 1 else None,
@@ -71,7 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--seed0', type=int, default=0)
     ap.add_argument('--noise', default='1,2.5', help='comma list of noise levels')
     ap.add_argument('--frac', type=float, default=0.03, help='strength fraction (>= 0.03)')
-    ap.add_argument('--effects', default=','.join(EFFECTS) + ',none')
+    ap.add_argument('--effects', default=','.join(EFFECTS) + ',driveline_efficiency,none',
+                    help=f'comma list of {", ".join(EFFECTS + OUTSIDE)}, none')
     ap.add_argument('--jobs', type=int, default=2)
     ap.add_argument('--json', default=None, help='write all rows as JSON')
     ap.add_argument('--summarize', metavar='JSON', default=None,
@@ -80,8 +90,16 @@ def main(argv: list[str] | None = None) -> int:
     noises = [float(x) for x in args.noise.split(',')]
     effects: list[str | None] = [None if e == 'none' else e for e in args.effects.split(',')]
     if args.summarize:
-        _table(json.loads(Path(args.summarize).read_text()), effects, noises)
+        rows_in = json.loads(Path(args.summarize).read_text())
+        if '--effects' not in (argv if argv is not None else sys.argv):
+            present = {r['effect'] for r in rows_in}
+            effects = [e for e in (*EFFECTS, *OUTSIDE, None) if e in present]
+        _table(rows_in, effects, noises)
         return 0
+    bad = [e for e in effects if e is not None and e not in EFFECTS + OUTSIDE]
+    if bad:
+        print(f'error: unknown effect {bad[0]!r}', file=sys.stderr)
+        return 2
     from amphib_dynamics import hidden_vehicle_effects as hve
     strengths: dict[str | None, float | None] = {None: None}
     for e in effects:
@@ -109,34 +127,63 @@ def _excess(e: float) -> float:
     return max(e * e - 1.0, 0.0) ** 0.5
 
 
+def clopper_pearson(k: int, n: int, *, upper: bool = False, conf: float = 0.95) -> float:
+    """One-sided Clopper-Pearson bound of a binomial rate k/n at confidence ``conf``:
+    the lower bound (``upper`` False) or the upper bound."""
+    from scipy import stats
+    if n == 0:
+        return float('nan')
+    if upper:
+        return 1.0 if k == n else float(stats.beta.ppf(conf, k + 1, n - k))
+    return 0.0 if k == 0 else float(stats.beta.ppf(1.0 - conf, k, n - k + 1))
+
+
+def _pct(k: int, n: int, *, upper: bool = False) -> str:
+    """'k/n (>= lower %)' or, for a false-alarm rate, '(<= upper %)'."""
+    b = 100 * clopper_pearson(k, n, upper=upper)
+    return f'{k}/{n} ({"<=" if upper else ">="}{b:.0f}%)'
+
+
 def _table(rows: list[dict[str, Any]], effects: list[str | None], noises: list[float]) -> None:
-    print(f'{"effect":<24}{"noise":>6}{"n":>4}{"rank1 %":>9}{"fall50 %":>10}'
-          f'{"floor1.2 %":>11}{"xfall50 %":>10}{"false alarm %":>14}{"median diag s":>14}'
-          f'{"median e0":>10}')
+    print(f'{"effect":<26}{"noise":>6}{"n":>4}{"ranked 1st+named (CP95)":>25}{"fall50":>8}'
+          f'{"floor1.2":>9}{"xfall50":>8}{"false alarm / unexplained (CP95)":>34}'
+          f'{"diag s":>8}{"e0":>7}  named instead')
     for e in effects:
         for n in noises:
             rs = [r for r in rows if r['effect'] == e and r['noise'] == n]
             if not rs:
                 continue
+            k = len(rs)
             ds = sorted(r['diag_s'] for r in rs)
             med = ds[len(ds) // 2]
             e0s = sorted(r['baseline_error'] for r in rs)
             e0 = e0s[len(e0s) // 2]
-            if e is None:
-                fa = 100 * sum(r['named'] is not None for r in rs) / len(rs)
-                print(f'{"(none)":<24}{n:>6g}{len(rs):>4}{"":>9}{"":>10}{"":>11}{"":>10}'
-                      f'{fa:>14.1f}{med:>14.1f}{e0:>10.2f}')
+            others: dict[str, int] = {}
+            for r in rs:
+                if r['named'] is not None and r['named'] != e:
+                    others[r['named']] = others.get(r['named'], 0) + 1
+            inst = ', '.join(f'{a} {b}' for a, b in sorted(others.items()))
+            if e is None or e in OUTSIDE:
+                if e is None:
+                    txt = 'false alarm ' + _pct(sum(r['named'] is not None for r in rs), k,
+                                                upper=True)
+                else:
+                    txt = 'unexplained ' + _pct(sum(r['named'] is None and r['unexplained']
+                                                    for r in rs), k)
+                print(f'{e or "(none)":<26}{n:>6g}{k:>4}{"":>25}{"":>8}{"":>9}{"":>8}'
+                      f'{txt:>34}{med:>8.1f}{e0:>7.2f}  {inst}')
                 continue
-            r1 = 100 * sum(r['named'] == e for r in rs) / len(rs)
-            f50 = 100 * sum(r['named'] == e and r['fall'] is not None and r['fall'] >= 0.5
-                            for r in rs) / len(rs)
-            fl = 100 * sum(r['named'] == e and r['final_error'] is not None
-                           and r['final_error'] <= 1.2 for r in rs) / len(rs)
-            xf = 100 * sum(r['named'] == e and r['final_error'] is not None
-                           and _excess(r['final_error'])
-                           <= 0.5 * _excess(r['baseline_error']) for r in rs) / len(rs)
-            print(f'{e:<24}{n:>6g}{len(rs):>4}{r1:>9.1f}{f50:>10.1f}{fl:>11.1f}{xf:>10.1f}'
-                  f'{"":>14}{med:>14.1f}{e0:>10.2f}')
+            r1 = sum(r['named'] == e for r in rs)
+            f50 = sum(r['named'] == e and r['fall'] is not None and r['fall'] >= 0.5
+                      for r in rs)
+            fl = sum(r['named'] == e and r['final_error'] is not None
+                     and r['final_error'] <= 1.2 for r in rs)
+            xf = sum(r['named'] == e and r['final_error'] is not None
+                     and _excess(r['final_error']) <= 0.5 * _excess(r['baseline_error'])
+                     for r in rs)
+            print(f'{e:<26}{n:>6g}{k:>4}{_pct(r1, k):>25}{100 * f50 / k:>7.0f}%'
+                  f'{100 * fl / k:>8.0f}%{100 * xf / k:>7.0f}%{"":>34}{med:>8.1f}{e0:>7.2f}'
+                  f'  {inst}')
 
 
 if __name__ == '__main__':

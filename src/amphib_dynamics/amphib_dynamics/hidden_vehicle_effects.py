@@ -30,6 +30,25 @@ Hidden effects (``strength`` ``s`` is the effect's own coefficient):
                            seed in 3..7 s (eqs. 7, 8, F_WAV)
 =========================  ==============================================================
 
+Effects OUTSIDE the diagnosis library (:data:`OUTSIDE_EFFECTS`: no library coefficient has
+their shape; a diagnosis should call them unexplained, not name a library effect):
+
+==============================  =========================================================
+``driveline_efficiency``        mechanical efficiency engine -> sprocket x (1 - s): more
+                                gearbox/final-drive loss than the plan (hot oil, worn
+                                gears). It takes a share of the engine torque, so it acts
+                                only under throttle on the ground (not while coasting or
+                                braking, not on the jets); every library resistance acts
+                                whenever the vehicle moves
+``internal_resistance_speed``   speed term b of the track/running-gear internal
+                                resistance R_in = W (a + b V) x (1 + s) (Wong 2008; worn
+                                or over-tensioned tracks, dry pins): a land resistance
+                                proportional to speed. On the field-trial run it is
+                                nearly a multiple of air drag (~V^2): air drag x 6 leaves
+                                only 1.1-1.6x the noise, so it is a weak test of the
+                                unexplained verdict (see docs/vehicle-effects.md)
+==============================  =========================================================
+
 :func:`calibrate` finds the strength at which the effect's extra force carries a given
 fraction of the RMS longitudinal force, defined here as the RMS over the run of the
 propulsive force (track traction + water-jet thrust, which the resistances balance).
@@ -52,17 +71,22 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from amphib_dynamics import land as _land
 from amphib_dynamics.mcap_bag import BagWriter
 from amphib_dynamics.params import SimParams, updated
 from amphib_dynamics.scenario import Scenario, load_scenario, scenario_to_yaml
 from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand
 
-__all__ = ['TRIAL_EFFECTS', 'FIELD_TRIAL_YAML', 'NoiseModel', 'TruthRun', 'calibrate',
-           'field_trial_scenario', 'make_vehicle_trial', 'run_truth', 'truth_params']
+__all__ = ['OUTSIDE_EFFECTS', 'TRIAL_EFFECTS', 'FIELD_TRIAL_YAML', 'NoiseModel', 'TruthRun',
+           'calibrate', 'field_trial_scenario', 'make_vehicle_trial', 'run_truth',
+           'strength_fraction', 'truth_params']
 
 TRIAL_EFFECTS: tuple[str, ...] = (
     'air_drag', 'bulldozing_resistance', 'compaction_resistance', 'track_slip',
     'water_resistance', 'added_mass', 'wave_force')
+#: Hidden effects that are NOT in the diagnosis library (amphib_rollid.vehicle.effects).
+OUTSIDE_EFFECTS: tuple[str, ...] = ('internal_resistance_speed', 'driveline_efficiency')
+_ALL_EFFECTS = TRIAL_EFFECTS + OUTSIDE_EFFECTS
 
 #: The field-trial scenario: flat sandy loam, accelerate through gears 1-3, coast, brake,
 #: crawl in first gear down the 15 deg ramp into the water, full throttle afloat.
@@ -138,14 +162,14 @@ def truth_params(p: SimParams, effect: str | None, strength: float, *,
     p : SimParams
         Nominal (test-plan) parameters.
     effect : str or None
-        One of :data:`TRIAL_EFFECTS`; None = no hidden effect.
+        One of :data:`TRIAL_EFFECTS` or :data:`OUTSIDE_EFFECTS`; None = no hidden effect.
     strength : float
         The effect's coefficient (see the module docstring).
     wave_period_s : float, s
         Wave period for ``wave_force``.
     """
     s = float(strength)
-    if effect is None or (s == 0.0 and effect in TRIAL_EFFECTS):
+    if effect is None or (s == 0.0 and effect in _ALL_EFFECTS):
         return p
     if effect == 'air_drag':
         return updated(p, _drag_area_changes(p, 1.0 + s))
@@ -173,7 +197,13 @@ def truth_params(p: SimParams, effect: str | None, strength: float, *,
         return updated(p, {'hull.added_mass_surge_frac': p.hull.added_mass_surge_frac + s})
     if effect == 'wave_force':
         return updated(p, {'water.wave_amplitude_m': s, 'water.wave_period_s': wave_period_s})
-    raise ValueError(f'effect = {effect!r}: valid {", ".join(TRIAL_EFFECTS)} or None')
+    if effect == 'internal_resistance_speed':
+        # R_in = W (a + b V): b x (1 + s) (land.internal_resistance, Wong 2008)
+        return updated(p, {'vehicle.internal_resistance_speed_n_per_t_kmh':
+                           p.vehicle.internal_resistance_speed_n_per_t_kmh * (1.0 + s)})
+    if effect == 'driveline_efficiency':
+        return updated(p, {'driveline.efficiency': p.driveline.efficiency * (1.0 - s)})
+    raise ValueError(f'effect = {effect!r}: valid {", ".join(_ALL_EFFECTS)} or None')
 
 
 @dataclass(frozen=True)
@@ -195,7 +225,7 @@ class TruthRun:
 
 _FORCE_KEYS = ('traction', 'traction_demand', 'adhesion_limit', 'bulldozing_resistance',
                'compaction_resistance', 'air_drag', 'water_resistance', 'wave_force',
-               'thrust', 'ground_support')
+               'thrust', 'ground_support', 'internal_resistance')
 
 
 def run_truth(scenario: Scenario, params: SimParams | None = None, *, dt_s: float = 0.001,
@@ -262,6 +292,29 @@ def _extra_force(effect: str, s: float, nominal: SimParams, tr: TruthRun) -> NDA
         return np.asarray(s * nominal.vehicle.mass_kg * du * (tr.phase == 3))
     if effect == 'wave_force':
         return np.asarray(f['wave_force'])
+    if effect == 'internal_resistance_speed':
+        # R_in = W (a + b' V) with b' = b (1 + s): the extra part is s b V / (a + b' V) R_in
+        v = nominal.vehicle
+        a = v.internal_resistance_n_per_t
+        b = v.internal_resistance_speed_n_per_t_kmh * (1.0 + s) * 3.6   # per m/s
+        bv = b * np.abs(tr.velocity_body_mps[:, 0])
+        share = np.divide(bv, a + bv, out=np.zeros_like(bv), where=(a + bv) > 0.0)
+        return np.asarray(f['internal_resistance'] * share * s / (1.0 + s))
+    if effect == 'driveline_efficiency':
+        # the engine torque's share of the traction demand lost: s eta T_e i / r_z, at the
+        # truth's speed, throttle and gear, where the tracks carry load
+        d = nominal.driveline
+        out = np.zeros(len(tr.t_s))
+        i_drv = np.searchsorted(tr.driver_t_s, tr.t_s, side='right') - 1
+        for j, (u, k) in enumerate(zip(tr.velocity_body_mps[:, 0], i_drv)):
+            c = tr.driver[max(int(k), 0)]
+            if c.mode == 'water' or tr.forces['ground_support'][j] <= 0.0:
+                continue
+            i_tot = _land.gear_ratio(d, c.gear) * d.final_drive_ratio
+            om = _land.engine_speed(nominal, float(u), c.gear)
+            out[j] = (s * d.efficiency * _land.engine_torque(d, om, c.throttle) * i_tot
+                      / nominal.vehicle.sprocket_radius_m)
+        return out
     raise ValueError(effect)
 
 
@@ -287,7 +340,8 @@ def calibrate(effect: str, strength_frac: float, scenario: Scenario | None = Non
     """
     scn = scenario if scenario is not None else field_trial_scenario()
     hi = upper if upper is not None else {'track_slip': 0.95, 'added_mass': 1.5,
-                                          'wave_force': 1.0, 'air_drag': 8.0}.get(effect, 3.0)
+                                          'wave_force': 1.0, 'air_drag': 8.0,
+                                          'driveline_efficiency': 0.5}.get(effect, 3.0)
 
     def frac(x: float) -> float:
         return strength_fraction(effect, x, scn, wave_period_s=wave_period_s)
@@ -396,7 +450,7 @@ def make_vehicle_trial(effect: str | None, *, strength: float | None = None,
     Parameters
     ----------
     effect : str or None
-        One of :data:`TRIAL_EFFECTS`.
+        One of :data:`TRIAL_EFFECTS` or :data:`OUTSIDE_EFFECTS`.
     strength : float, optional
         The effect's coefficient; default :func:`calibrate` to ``strength_frac``.
     strength_frac : float
@@ -411,8 +465,8 @@ def make_vehicle_trial(effect: str | None, *, strength: float | None = None,
     scenario : Scenario, optional
         Default :func:`field_trial_scenario`.
     """
-    if effect is not None and effect not in TRIAL_EFFECTS:
-        raise ValueError(f'effect = {effect!r}: valid {", ".join(TRIAL_EFFECTS)} or None')
+    if effect is not None and effect not in _ALL_EFFECTS:
+        raise ValueError(f'effect = {effect!r}: valid {", ".join(_ALL_EFFECTS)} or None')
     scn = scenario if scenario is not None else field_trial_scenario()
     rng = np.random.default_rng([seed, 7])
     wave_period = float(rng.uniform(3.0, 7.0))

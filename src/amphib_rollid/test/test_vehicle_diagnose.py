@@ -156,6 +156,45 @@ def test_wrong_model_is_unexplained(land_trials: dict[str, Path]) -> None:
     assert d.verdict['missing_effect'] is None
 
 
+def test_out_of_library_effects_change_their_parameter_and_calibrate() -> None:
+    # the truth-side effects outside the library: not candidates, each changes its own
+    # parameter, and calibrate() hits the requested share of the RMS longitudinal force
+    assert not set(hve.OUTSIDE_EFFECTS) & set(EFFECTS)
+    p = SimParams()
+    q = hve.truth_params(p, 'driveline_efficiency', 0.1)
+    assert math.isclose(q.driveline.efficiency, 0.9 * p.driveline.efficiency)
+    q = hve.truth_params(p, 'internal_resistance_speed', 0.5)
+    assert math.isclose(q.vehicle.internal_resistance_speed_n_per_t_kmh,
+                        1.5 * p.vehicle.internal_resistance_speed_n_per_t_kmh)
+    scn = hve.field_trial_scenario(duration_s=LAND_S)
+    s = hve.calibrate('driveline_efficiency', 0.03, scn)
+    assert 0.03 <= hve.strength_fraction('driveline_efficiency', s, scn) <= 0.0316
+    # the extra force is the engine torque's lost share: zero while coasting (throttle 0)
+    tr = hve.run_truth(scn, hve.truth_params(scn.params, 'driveline_efficiency', s))
+    extra = hve._extra_force('driveline_efficiency', s, scn.params, tr)
+    coast = (tr.t_s > 16.5) & (tr.t_s < 20.5)
+    assert np.all(extra[coast] == 0.0) and np.max(extra) > 0.0
+
+
+def test_out_of_library_driveline_loss_is_unexplained(tmp_path: Path) -> None:
+    # truth: the driveline loses 2.6 % more than the plan says (efficiency 0.85 -> 0.83, 3 %
+    # of the RMS longitudinal force). No library effect has that shape (it acts only under
+    # throttle). A soil resistance takes most of the error (> 50 %: the old rule named it)
+    # but leaves structure: the verdict must say unexplained and name nothing.
+    scn = hve.field_trial_scenario(duration_s=LAND_S)
+    path = hve.make_vehicle_trial('driveline_efficiency', strength_frac=0.03, seed=15,
+                                  out_path=tmp_path / 'eta.mcap', scenario=scn)
+    run = load_run(path)
+    m = model_for_run(run)
+    d = diagnose(run, m.params, m.initial)
+    best = d.candidates[0]
+    assert best.significant and best.error_fall >= 0.5 and best.error > 1.5
+    assert d.verdict['missing_effect'] is None
+    assert d.verdict['unexplained'] is True
+    assert d.verdict['closest_effect'] == best.effect
+    assert 'outside the library' in str(d.verdict['summary'])
+
+
 def test_cli_json_and_report(land_trials: dict[str, Path], tmp_path: Path,
                              capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / 'd.json'

@@ -512,19 +512,21 @@ def _verdict(failures: Mapping[str, object], base_error: float,
     else:
         where = (f'the model is worst {_PLAIN.get(wp, wp)} ({_CHAN[wc]} off by '
                  f'{wc_rms:.3g} {CHANNEL_UNITS[wc]} RMS; error {base_error:.1f}x the noise)')
-    if best is not None and best.significant and (best.error <= STRUCTURE_LIMIT
-                                                 or best.error_fall >= 0.5):
-        unexplained = best.error > STRUCTURE_LIMIT
+    # An effect is named only when, added and refitted, it brings the model back to the
+    # noise (error <= STRUCTURE_LIMIT). A large error fall alone is not enough: the land
+    # resistances mimic one another in part, so an effect outside the library loses much
+    # of its error to the closest library effect and still leaves structure (a driveline
+    # efficiency 3 % low: -62..-80 % with a soil resistance, 1.8-4x the noise left), and
+    # naming that least-bad term would be wrong (issue 6).
+    if best is not None and best.significant and best.error <= STRUCTURE_LIMIT:
         eff = EFFECTS[best.effect]
         text = (f'{where[0].upper()}{where[1:]}; with {best.effect.replace("_", " ")} added '
                 f'({_fmt_coef(best.effect, best.coefs)}) it matches again: {eff.meaning} — '
                 f'ΔBIC {best.delta_bic:.0f}, error {-100 * best.error_fall:.0f} %, now '
                 f'{best.error:.2f}x the noise floor.')
-        if unexplained:
-            text += (' Structure is still left in the residual that no library effect '
-                     'explains.')
-        out: dict[str, object] = {'missing_effect': best.effect, 'unexplained': unexplained,
-                                  'summary': text, 'ambiguous_with': None}
+        out: dict[str, object] = {'missing_effect': best.effect, 'unexplained': False,
+                                  'summary': text, 'ambiguous_with': None,
+                                  'closest_effect': best.effect}
         runner = candidates[1] if len(candidates) > 1 else None
         if runner is not None and runner.significant \
                 and runner.delta_bic - best.delta_bic < -DELTA_BIC_LIMIT:
@@ -536,16 +538,20 @@ def _verdict(failures: Mapping[str, object], base_error: float,
         return out
     if base_error <= STRUCTURE_LIMIT:
         return {'missing_effect': None, 'unexplained': False, 'ambiguous_with': None,
+                'closest_effect': None,
                 'summary': (f'The model matches the run within the noise (error '
                             f'{base_error:.2f}x the noise floor); no effect of the library '
                             'is significant.')}
     extra = ''
     if best is not None:
-        extra = (f' (the best, {best.effect.replace("_", " ")}, lowers the error by only '
-                 f'{100 * best.error_fall:.0f} %)')
+        extra = (f' (the closest, {best.effect.replace("_", " ")} '
+                 f'({_fmt_coef(best.effect, best.coefs)}), lowers the error by '
+                 f'{100 * best.error_fall:.0f} % but leaves {best.error:.2f}x the noise)')
     return {'missing_effect': None, 'unexplained': True, 'ambiguous_with': None,
+            'closest_effect': best.effect if best is not None and best.significant else None,
             'summary': (f'{where[0].upper()}{where[1:]}, and no effect of the library '
-                        f'explains it{extra}: the missing effect is outside the library.')}
+                        f'explains it{extra}: the missing effect is outside the library, '
+                        'or more than one is missing (vehicle-ladder adds them in turn).')}
 
 
 def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | None = None,
