@@ -66,6 +66,7 @@ def _one(job: tuple[str | None, float | None, float, int, float]) -> dict[str, A
         'named': named, 'unexplained': v['unexplained'],
         'closest': v.get('closest_effect'), 'top': top.effect,
         'top_significant': top.significant, 'top_delta_bic': top.delta_bic,
+        'top_error': top.error, 'top_fall': top.error_fall,
         'second': d.candidates[1].effect if len(d.candidates) > 1 else None,
         'second_delta_bic': d.candidates[1].delta_bic if len(d.candidates) > 1 else None,
         'baseline_error': base_err, 'final_error': final,
