@@ -87,11 +87,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--json', default=None, help='write all rows as JSON')
     ap.add_argument('--summarize', metavar='JSON', default=None,
                     help='only print the table of a previous --json file')
+    ap.add_argument('--code', default=None,
+                    help='with --summarize: only rows whose "code" tag is in this comma list')
+    ap.add_argument('--tag', default=None, help='store this "code" tag in every row')
     args = ap.parse_args(argv)
     noises = [float(x) for x in args.noise.split(',')]
     effects: list[str | None] = [None if e == 'none' else e for e in args.effects.split(',')]
     if args.summarize:
         rows_in = json.loads(Path(args.summarize).read_text())
+        if args.code:
+            tags = args.code.split(',')
+            rows_in = [r for r in rows_in if r.get('code') in tags]
         if '--effects' not in (argv if argv is not None else sys.argv):
             present = {r['effect'] for r in rows_in}
             effects = [e for e in (*EFFECTS, *OUTSIDE, None) if e in present]
@@ -114,6 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         for row in pool.map(_one, jobs):
+            if args.tag:
+                row['code'] = args.tag
             rows.append(row)
             print(json.dumps(row), file=sys.stderr)
             if args.json:
