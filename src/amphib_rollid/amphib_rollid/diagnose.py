@@ -49,6 +49,7 @@ from scipy.signal import lfilter
 
 from amphib_rollid import failures as fl
 from amphib_rollid import stats
+from amphib_rollid.auxfit import clean_channels
 from amphib_rollid.fast import FastConfig, derivatives, output_error
 from amphib_rollid.model import RollDecayModel
 from amphib_rollid.simulate import Problem
@@ -130,6 +131,12 @@ class DiagnoseConfig:
         Fit a roll offset in every candidate model (default True): the rest level the
         loader removed is an estimate, and without this an effect that can mimic an offset
         (memory with a long time constant) would be credited with the loader's error.
+    clean_aux : bool
+        Replace each coupling channel (pitch, yaw_rate, heave_acc) by its fitted free
+        ring-down (a constant plus damped sinusoids, :mod:`amphib_rollid.auxfit`) where
+        that fit explains it to its noise floor (default True): the measured channel's own
+        noise would otherwise drive the coupling candidate (errors in variables) and let
+        a harmonic wave term fit the true coupling moment better.
     """
 
     alpha: float = 0.05
@@ -140,6 +147,7 @@ class DiagnoseConfig:
     workers: int = 2
     library: tuple[str, ...] = LIBRARY
     nuisance_offset: bool = True
+    clean_aux: bool = True
 
     def __post_init__(self) -> None:
         if not 0.0 < self.alpha <= 0.5:
@@ -273,6 +281,7 @@ class _Linearised:
     q0: Array         # orthonormal basis of the baseline Jacobian's columns (n, k0)
     num: Array
     den: Array
+    r0_fac: Array | None = None   # R of the Jacobian's QR (k0, k0): J0 = q0 @ r0_fac
 
     def project(self, u: Array) -> Array:
         return u - self.q0 @ (self.q0.T @ u)
@@ -289,6 +298,21 @@ class _Linearised:
         res = rp - u @ c
         return float(rp @ rp - res @ res), np.asarray(c, dtype=float)
 
+    def base_step(self, cols: Array, c: Array) -> Array | None:
+        """Gauss-Newton step of the baseline's own coefficients and initial state that goes
+        with the added term's coefficients ``c`` (fitted by :meth:`gain`).
+
+        The joint linear problem ``min |r0 - J0 d - G[cols] c|`` has, for the projected
+        ``c``, ``d = R^-1 Q0^T (r0 - G[cols] c)``: where an added term moves the stiffness
+        and damping (a memory kernel does), a start that keeps the baseline's ones is far
+        from the optimum and would be ranked low by its free-run cost.
+        """
+        if self.r0_fac is None:
+            return None
+        rhs = self.q0.T @ (self.r0 - self.response(cols) @ c)
+        d, *_ = np.linalg.lstsq(self.r0_fac, rhs, rcond=None)
+        return np.asarray(d, dtype=float)
+
 
 def _linearise(lib: TermLibrary, prob: Problem, theta: Array) -> _Linearised | None:
     """:class:`_Linearised` of a fitted baseline (None when it has no linear part)."""
@@ -304,7 +328,7 @@ def _linearise(lib: TermLibrary, prob: Problem, theta: Array) -> _Linearised | N
             prob.jacobian_batch(theta)
     except (ValueError, FloatingPointError, np.linalg.LinAlgError):
         return None
-    q0, _ = np.linalg.qr(jac)
+    q0, r_fac = np.linalg.qr(jac)
     dt = float(np.median(np.diff(prob.t_s)))
     a = np.array([[0.0, 1.0], [-p['k/Ix'], -2.0 * p['N/Ix']]])   # Eq. (9), linear part
     b = np.array([[0.0], [1.0]])
@@ -313,7 +337,8 @@ def _linearise(lib: TermLibrary, prob: Problem, theta: Array) -> _Linearised | N
     from scipy.signal import ss2tf
     num, den = ss2tf(ad, bd, cd, dd)
     return _Linearised(x=np.asarray(y, dtype=float), v=np.asarray(v, dtype=float),
-                       r0=prob.phi - y, q0=q0, num=np.asarray(num[0], dtype=float),
+                       r0=prob.phi - y, q0=q0, r0_fac=np.asarray(r_fac, dtype=float),
+                       num=np.asarray(num[0], dtype=float),
                        den=np.asarray(den, dtype=float))
 
 
@@ -353,10 +378,22 @@ def _scan_starts(term: Term, sl: slice, rec: _Record, theta: Array, prob: Proble
         return []
     found.sort(key=lambda f: -f[0])
     out = []
+    nc = prob.lib.n_params
     for _, vals in found[:keep]:
         th = np.array(theta, dtype=float)
         th[sl] = vals
         out.append(np.clip(th, prob.lower, prob.upper))
+        if isinstance(term, RadiationMemory):
+            # the same start with the stiffness, damping and initial state moved with it
+            # (one joint Gauss-Newton step): a memory kernel shifts them by a lot
+            z1 = _memory_state(t, v, vals[1], vals[2])
+            d = lin.base_step(-z1[:, None], np.array([vals[0]]))
+            if d is not None and d.size >= 2 and np.all(np.isfinite(d)):
+                nb = d.size - 2
+                th2 = np.array(th)
+                th2[:nb] += d[:nb]
+                th2[nc:nc + 2] += d[nb:]
+                out.append(np.clip(th2, prob.lower, prob.upper))
     return out
 
 
@@ -684,7 +721,7 @@ def candidate_specs(library: Sequence[str], baseline: TermLibrary,
         if name == 'coupling':
             for ch in COUPLING_CHANNELS:
                 a = aux.get(ch)
-                if a is not None and float(np.std(a)) > 0.0 and not any(
+                if a is not None and float(np.ptp(a)) > 0.0 and not any(
                         isinstance(t, Coupling) and t.channel == ch for t in baseline):
                     out.append(f'coupling[{ch}]')
             continue
@@ -701,13 +738,18 @@ def _effect_of(term: Term) -> str:
     return term.name
 
 
-def _record(trial: Any, base: RollDecayModel) -> _Record:
+def _record(trial: Any, base: RollDecayModel, clean_aux: bool = True) -> _Record:
     t = np.asarray(trial.t_s, dtype=float)
     y = np.asarray(trial.phi, dtype=float)
     prob = base.problem_
     xs, vs, acc = derivatives(t, y, prob.scales.omega_rps)
-    return _Record(t=t, y=y, aux={k: np.asarray(v, dtype=float) for k, v in
-                                  dict(getattr(trial, 'aux', {}) or {}).items()},
+    aux = {k: np.asarray(v, dtype=float) for k, v in
+           dict(getattr(trial, 'aux', {}) or {}).items()}
+    if clean_aux:
+        # errors in variables: a coupling regressor is the channel's fitted free ring-down,
+        # not the noisy measurement (see amphib_rollid.auxfit)
+        aux = clean_channels(t, aux, COUPLING_CHANNELS)
+    return _Record(t=t, y=y, aux=aux,
                    xs=xs, vs=vs, acc=acc, substeps=prob.substeps, scales=prob.scales,
                    lin=_linearise(base.terms, prob, np.asarray(base.theta_, dtype=float)))
 
@@ -873,13 +915,18 @@ def rank_candidates(rec: _Record, base_lib: TermLibrary, base: FittedModel, sigm
     return cands
 
 
-def fit_baseline(trial: Any, baseline: TermLibrary | str, seed: int = 0
-                 ) -> tuple[RollDecayModel, _Record, FittedModel]:
-    """Fit the baseline with :class:`RollDecayModel` ('fast') and bind the record."""
+def fit_baseline(trial: Any, baseline: TermLibrary | str, seed: int = 0,
+                 clean_aux: bool = True) -> tuple[RollDecayModel, _Record, FittedModel]:
+    """Fit the baseline with :class:`RollDecayModel` ('fast') and bind the record.
+
+    With ``clean_aux`` the record's coupling channels (:data:`COUPLING_CHANNELS`) are
+    replaced by their damped-sinusoid fits where these explain them to the noise floor
+    (:func:`amphib_rollid.auxfit.clean_channels`); the candidates fit on that record.
+    """
     base_lib = terms_from_spec(baseline) if isinstance(baseline, str) else baseline
     bm = RollDecayModel(base_lib, optimizer='fast', seed=seed, linear_reference=False)
     bm.fit(trial)
-    rec = _record(trial, bm)
+    rec = _record(trial, bm, clean_aux)
     base = _finish(base_lib, bm.problem_, np.asarray(bm.theta_, dtype=float))
     base.rec = rec
     return bm, rec, base
@@ -909,7 +956,7 @@ def diagnose(trial: Any, baseline: TermLibrary | str = 'linear', *, seed: int = 
     import time
     cfg = config or DiagnoseConfig()
     t0 = time.perf_counter()
-    bm, rec, base = fit_baseline(trial, baseline, seed)
+    bm, rec, base = fit_baseline(trial, baseline, seed, cfg.clean_aux)
     t1 = time.perf_counter()
     fails = fl.failures(trial, bm, phi_model=base.predict())
     sigma = math.radians(fails.overall['noise_sigma_deg'])
