@@ -520,7 +520,9 @@ class RadiationMemory(Term):
     equation: str = 'Cummins (1962) convolution, 2-state realisation'
     meaning: str = 'frequency-dependent (memory) damping: radiated wave reflected back'
     params: tuple[ParamDef, ...] = (
-        ParamDef('a_r', '1/s^2', -1.0e5, 1.0e5, 0.0, description='kernel amplitude'),
+        ParamDef('a_r', '1/s^2', 0.0, 1.0e5, 0.0,
+                 description='kernel amplitude (>= 0: a passive kernel, i.e. radiation '
+                             'damping >= 0 at every frequency)'),
         ParamDef('tau_r', 's', 1.0e-3, 1.0e3, 0.5, linear=False, null=None,
                  description='kernel decay time'),
         ParamDef('omega_r', 'rad/s', 0.0, 1.0e3, 1.0, linear=False, null=None,
@@ -539,7 +541,7 @@ class RadiationMemory(Term):
     def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
         w = scales.omega_rps
         p = self.params
-        return [_clip(-w * w, w * w, p[0]), _clip(0.2 / w, 20.0 / w, p[1]),
+        return [_clip(0.0, w * w, p[0]), _clip(0.2 / w, 20.0 / w, p[1]),
                 _clip(0.0, 3.0 * w, p[2])]
 
     def start(self, scales: DataScales) -> list[float]:
