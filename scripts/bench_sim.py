@@ -13,7 +13,12 @@ seconds and reports:
 * dropped steps, substeps, CPU of the sim and motion_cue processes (from /proc);
 * sim -> motion_cue -> platform latency, stamp-based: a MotionCue carries the stamp of the
   IMU sample it renders; latency = its receive time minus that sample's scheduled instant
-  (end to end), and minus the IMU's receive time here (the motion_cue hop alone).
+  (end to end), and minus the IMU's receive time here (the motion_cue hop alone);
+* the machine's own floor at the same time: a bare Python process that only sleeps to the
+  same 10 ms grid and records how late it woke (normal scheduling, and with ``rt_priority``
+  a second one under SCHED_FIFO one level below the nodes).
+  No process on this machine can be woken more punctually than that, so it is the yardstick
+  for the sim's lateness and the latency.
 
 Usage: ``scripts/bench_sim.py [--duration 60] [--json out.json]`` (after scripts/setup.sh;
 source scripts/env.sh first). Numbers measured on a shared machine are provisional.
@@ -52,12 +57,30 @@ def _pct(values: list[float], q: float) -> float:
     return s[min(int(q / 100.0 * len(s)), len(s) - 1)]
 
 
+FLOOR_PROBE = """
+import json, sys, time
+period, n = 0.01, int(float(sys.argv[1]) / 0.01)
+late = []
+nxt = time.monotonic() + period
+for _ in range(n):
+    d = nxt - time.monotonic()
+    if d > 0:
+        time.sleep(d)
+    late.append((time.monotonic() - nxt) * 1e3)
+    nxt += period
+print(json.dumps(late))
+"""
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--duration', type=float, default=60.0, help='seconds of RUNNING (60)')
     ap.add_argument('--json', type=Path, default=None, help='also write the results here')
-    ap.add_argument('--rt-priority', type=int, default=0,
-                    help='SCHED_FIFO priority for the sim pacer and motion_cue (0 = off)')
+    ap.add_argument('--rt-priority', type=int, default=20,
+                    help='rt_priority of sim, motion_cue and this receiver (default 20 = the '
+                         "nodes' default; 0 = normal scheduling)")
+    ap.add_argument('--executor', choices=('events', 'single'), default='events',
+                    help='executor of sim, motion_cue and this receiver (default events)')
     args = ap.parse_args()
     if not (LIB / 'sim').exists():
         print(f'bench_sim: {LIB / "sim"} not found: run scripts/setup.sh', file=sys.stderr)
@@ -69,16 +92,16 @@ def main() -> int:
 
     from diagnostic_msgs.msg import DiagnosticArray  # noqa: PLC0415
     import rclpy  # noqa: PLC0415 (after the domain is chosen)
-    from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
     from rclpy.node import Node  # noqa: PLC0415
     from sensor_msgs.msg import Imu  # noqa: PLC0415
 
+    from amphib_dynamics.nodes.rt import make_executor, set_realtime_priority  # noqa: PLC0415
     from amphib_msgs.msg import MotionCue  # noqa: PLC0415
     from amphib_msgs.srv import SimCommand  # noqa: PLC0415
 
     procs = []
     log = Path(os.environ.get('TMPDIR', '/tmp'))
-    rt = ['-p', f'rt_priority:={args.rt_priority}']
+    rt = ['-p', f'rt_priority:={args.rt_priority}', '-p', f'executor:={args.executor}']
     for exe, extra in (('sim', ['-p', f'scenario:={SCENARIO}', '-p', 'use_scenario_driver:=true',
                                 *rt]),
                        ('motion_cue', rt)):
@@ -86,9 +109,14 @@ def main() -> int:
         procs.append(subprocess.Popen([str(LIB / exe), '--ros-args', *extra], env=env,
                                       stdout=subprocess.DEVNULL, stderr=err,
                                       start_new_session=True))
+    floor_cmds = {'': [sys.executable, '-c', FLOOR_PROBE, str(args.duration)]}  # normal
+    if args.rt_priority > 1:   # and one under SCHED_FIFO just below the nodes' priority
+        floor_cmds['_rt'] = ['chrt', '-f', str(args.rt_priority - 1), *floor_cmds['']]
     rclpy.init()
     node = Node('bench_sim')
-    ex = SingleThreadedExecutor()
+    ex = make_executor(args.executor)
+    if args.rt_priority > 0:     # this receiver stands for the platform's (real-time) driver
+        set_realtime_priority(args.rt_priority, node.get_logger(), all_threads=True)
     ex.add_node(node)
     imu_rx: dict[int, float] = {}
     cue_rx: list[tuple[int, float, bool]] = []
@@ -122,6 +150,8 @@ def main() -> int:
         while not fut.done() or not any(s > 0 for s in imu_rx):
             ex.spin_once(timeout_sec=0.001)
         start_effect = min(r for s, r in imu_rx.items() if s > 0) - t_start
+        floors = {k: subprocess.Popen(c, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+                  for k, c in floor_cmds.items()}
         t0 = time.monotonic()
         imu_rx.clear()
         cue_rx.clear()
@@ -130,6 +160,12 @@ def main() -> int:
             ex.spin_once(timeout_sec=0.05)
         wall = time.monotonic() - t0
         cpu1 = [_cpu_s(p.pid) for p in procs]
+        floor_late: dict[str, list[float]] = {}
+        for k, f in floors.items():
+            try:
+                floor_late[k] = json.loads(f.communicate(timeout=30)[0])
+            except ValueError:
+                floor_late[k] = []
         # freeze the measurement before PAUSE (while paused, the same stamp repeats)
         imu_meas = dict(imu_rx)
         cue_meas = list(cue_rx)
@@ -229,8 +265,16 @@ def main() -> int:
         'pause_effect_ms': round(pause_effect * 1e3, 1),
         'resume_effect_ms': round(resume_effect * 1e3, 1),
         'rt_priority': args.rt_priority,
+        'executor': args.executor,
         'load_average': os.getloadavg(),
     }
+    for k, late in floor_late.items():
+        res[f'floor{k}_wake_late_ms_p50'] = round(_pct(late, 50), 3)
+        res[f'floor{k}_wake_late_ms_p99'] = round(_pct(late, 99), 3)
+        # like the sim's numbers: p99 of each 1-s window (100 samples), median over windows
+        res[f'floor{k}_wake_late_p99_ms_median'] = round(statistics.median(
+            _pct(late[i:i + 100], 99) for i in range(0, len(late) - 99, 100)), 3) \
+            if len(late) >= 100 else None
     text = json.dumps(res, indent=1)
     print(text)
     if args.json:

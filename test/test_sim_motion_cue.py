@@ -202,3 +202,50 @@ def test_sim_topics_contents_rates_and_pause(launch, probe: Probe) -> None:
     frozen = {c for _, c in probe.clock[n + 2:]}
     assert len(frozen) == 1
     assert probe.state[-1].run_state == VehicleState.RUN_PAUSED
+
+
+def _fifo_allowed() -> bool:
+    """Whether this host lets a process take SCHED_FIFO (tried in a throw-away child)."""
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+    code = 'import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(20))'
+    return subprocess.run([sys.executable, '-c', code], capture_output=True).returncode == 0
+
+
+def _policies(pid: int) -> list[int]:
+    """Scheduling policy of every thread of a process (field 41 of /proc/.../stat)."""
+    out = []
+    for tid in Path(f'/proc/{pid}/task').iterdir():
+        try:
+            fields = (tid / 'stat').read_text().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        out.append(int(fields[38]))     # field 41 counted from 1, after pid and comm
+    return out
+
+
+@pytest.mark.parametrize('exe', ['sim', 'motion_cue'])
+def test_nodes_run_all_threads_real_time_by_default_or_say_why(launch, probe: Probe,
+                                                               exe: str) -> None:
+    """Default rt_priority 20: every thread (executor, pacer, DDS) SCHED_FIFO, else a warning."""
+    import os  # noqa: PLC0415
+    proc = launch('amphib_dynamics', exe)
+    topic_seen = probe.odom if exe == 'sim' else probe.cues
+    probe.spin_until(lambda: len(topic_seen) > 5, 20.0, f'{exe} publishing')
+    policies = _policies(proc.popen.pid)
+    if _fifo_allowed():
+        assert len(policies) > 3 and all(p == os.SCHED_FIFO for p in policies), policies
+    else:
+        assert all(p == os.SCHED_OTHER for p in policies), policies
+        deadline = time.monotonic() + 5.0
+        while 'SCHED_FIFO priority 20 refused' not in proc.stderr and time.monotonic() < deadline:
+            probe.executor.spin_once(timeout_sec=0.05)
+        assert 'SCHED_FIFO priority 20 refused' in proc.stderr
+
+
+@pytest.mark.parametrize('exe', ['sim', 'motion_cue'])
+def test_unknown_executor_is_refused_in_one_line(launch, exe: str) -> None:
+    proc = launch('amphib_dynamics', exe, '--ros-args', '-p', 'executor:=multi')
+    assert proc.popen.wait(30) == 1
+    lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1 and 'executor must be one of events, single' in lines[0], lines

@@ -34,7 +34,7 @@ import time
 from typing import Any
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
@@ -49,6 +49,7 @@ from amphib_console.topics import (
     resolve_topic,
 )
 from amphib_dynamics.mcap_bag import BagError, BagWriter
+from amphib_dynamics.nodes.rt import EXECUTORS, make_executor
 
 #: Subscription history depth: deep enough that a 100 ms stall at 10 kmsg/s loses nothing.
 DEFAULT_DEPTH = 1000
@@ -187,19 +188,9 @@ def _parser() -> argparse.ArgumentParser:
                    help='topics whose publishers must be matched before ready')
     p.add_argument('--duration', type=float, default=None, metavar='S',
                    help='stop after this many seconds of wall time')
-    p.add_argument('--executor', choices=('events', 'single'), default='events',
+    p.add_argument('--executor', choices=EXECUTORS, default='events',
                    help='rclpy executor (default: the experimental EventsExecutor)')
     return p
-
-
-def _make_executor(kind: str) -> Any:
-    if kind == 'events':
-        try:
-            from rclpy.experimental import EventsExecutor
-            return EventsExecutor()
-        except ImportError:
-            pass
-    return SingleThreadedExecutor()
 
 
 def _open_bag(args: argparse.Namespace) -> BagWriter:
@@ -240,7 +231,7 @@ def main(args: list[str] | None = None) -> int:
         topics = None if opts.all else (opts.topics or list(DEFAULT_TOPICS))
         node = Recorder(bag, topics, depth=opts.depth,
                         discovery_timeout_s=opts.discovery_timeout, wait_for=opts.wait_for)
-        executor = _make_executor(opts.executor)
+        executor = make_executor(opts.executor)
         executor.add_node(node)
         t_end = None if opts.duration is None else time.monotonic() + opts.duration
         # spin_once in a loop, not spin(): the EventsExecutor's spin() ignores signals

@@ -32,7 +32,6 @@ from typing import Any
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
-    IntegerRange,
     ParameterDescriptor,
     ParameterType,
     SetParametersResult,
@@ -45,7 +44,13 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu
 
 from amphib_dynamics.cueing import CueingParams, CueOutput, MotionCueing
-from amphib_dynamics.nodes.rt import set_realtime_priority
+from amphib_dynamics.nodes.rt import (
+    declare_executor,
+    declare_rt_priority,
+    make_executor,
+    set_realtime_priority,
+    spin_until_shutdown,
+)
 from amphib_msgs.msg import MotionCue
 
 NODE_NAME = 'motion_cue'
@@ -117,11 +122,11 @@ class MotionCueNode(Node):
             read_only=True,
             floating_point_range=[FloatingPointRange(from_value=10.0, to_value=1000.0)]))
         self._rate_hz = float(self.get_parameter('rate_hz').value)
-        self.rt_priority = int(self.declare_parameter('rt_priority', 0, ParameterDescriptor(
-            description='0: normal scheduling; 1 .. 99: SCHED_FIFO priority of the executor '
-                        'thread (needs CAP_SYS_NICE; falls back with a warning)',
-            read_only=True, integer_range=[IntegerRange(from_value=0, to_value=99,
-                                                        step=1)])).value)
+        self.rt_priority = declare_rt_priority(self)
+        try:
+            self.executor_kind = declare_executor(self)
+        except ValueError as err:
+            raise StartupError(f'{NODE_NAME}: {err}') from None
         values: dict[str, Any] = {}
         for name, (default, desc) in cueing_descriptors().items():
             values[name] = self.declare_parameter(name, default, desc).value
@@ -229,9 +234,9 @@ def main(args: list[str] | None = None) -> None:
         sys.exit(1)
     gc.freeze()   # as in sim: start-up objects out of the collector's full passes
     if node.rt_priority > 0:
-        set_realtime_priority(node.rt_priority, node.get_logger())
+        set_realtime_priority(node.rt_priority, node.get_logger(), all_threads=True)
     try:
-        rclpy.spin(node)
+        spin_until_shutdown(node, make_executor(node.executor_kind))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

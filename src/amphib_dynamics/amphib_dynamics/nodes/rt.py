@@ -1,21 +1,102 @@
-"""Real-time scheduling for the nodes' time-critical thread (opt-in, Linux)."""
+"""Real-time aids for the live nodes: SCHED_FIFO for the time-critical thread, and the executor.
+
+The executor is ``rclpy.experimental.EventsExecutor`` by default: its event queue and timers
+run in C++, so a callback costs far less Python (and GIL) time than with the
+``SingleThreadedExecutor``, which rebuilds its wait set in Python on every wake-up
+(measured in docs/graph.md: motion_cue CPU ~12 % -> ~8 %, the motion_cue hop p50 1.1 -> 0.5 ms).
+"""
 
 from __future__ import annotations
 
 import os
 from typing import Any
 
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+import rclpy
+from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.node import Node
 
-def set_realtime_priority(priority: int, logger: Any) -> bool:
-    """SCHED_FIFO at ``priority`` (1..99) for the calling thread; False + a warning if refused.
+EXECUTORS = ('events', 'single')
+"""Values of the nodes' ``executor`` parameter."""
 
-    Needs CAP_SYS_NICE (or an rtprio rlimit). The threads this is used for sleep most of the
-    time (a few percent of a core), so they cannot starve the machine.
+
+def set_realtime_priority(priority: int, logger: Any, all_threads: bool = False) -> bool:
+    """SCHED_FIFO at ``priority`` (1..99); False + a warning if refused.
+
+    ``all_threads=False``: the calling thread only; ``True``: every thread the process has
+    now (the executor's and Fast DDS's receive, event and flow threads): a sample travels
+    through a DDS receive thread before the executor sees it, so a real-time executor behind
+    a normally scheduled receive thread would still wait for the ordinary scheduler.
+    Needs CAP_SYS_NICE (or an rtprio rlimit). The threads sleep most of the time (a few
+    percent of a core), so they cannot starve the machine.
     """
+    tids = [0]
+    if all_threads:
+        try:
+            tids = [int(t) for t in os.listdir('/proc/self/task')]
+        except OSError:
+            tids = [0]
     try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        for tid in tids:
+            try:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            except ProcessLookupError:   # a thread that ended meanwhile
+                continue
     except (OSError, AttributeError) as err:
         logger.warning(f'SCHED_FIFO priority {priority} refused ({err}); normal scheduling')
         return False
-    logger.info(f'SCHED_FIFO priority {priority}')
+    logger.info(f'SCHED_FIFO priority {priority}'
+                + (f' for all {len(tids)} threads' if all_threads else ''))
     return True
+
+
+RT_PRIORITY_DEFAULT = 20
+"""SCHED_FIFO priority asked for by default: a simulator host runs its real-time loop under
+SCHED_FIFO (as ros2_control's controller_manager does by default); 20 sits above ordinary
+threads and below the kernel's own real-time threads (50+). Refused -> a warning, normal
+scheduling. Measured effect on this VM: docs/graph.md."""
+
+
+def declare_rt_priority(node: Node) -> int:
+    """Declare the read-only ``rt_priority`` parameter (0 = normal scheduling) and return it."""
+    return int(node.declare_parameter('rt_priority', RT_PRIORITY_DEFAULT, ParameterDescriptor(
+        description='0: normal scheduling; 1 .. 99: SCHED_FIFO priority of the node\'s threads '
+                    '(the pacing thread, the executor and the DDS threads; default '
+                    f'{RT_PRIORITY_DEFAULT}; needs CAP_SYS_NICE, falls back with a warning)',
+        read_only=True,
+        integer_range=[IntegerRange(from_value=0, to_value=99, step=1)])).value)
+
+
+def declare_executor(node: Node) -> str:
+    """Declare the read-only ``executor`` parameter; its value, or ValueError with the reason."""
+    kind = str(node.declare_parameter('executor', 'events', ParameterDescriptor(
+        description='rclpy executor of the node: "events" (default: the EventsExecutor, less '
+                    'CPU and latency, docs/graph.md) or "single" (SingleThreadedExecutor)',
+        read_only=True)).value)
+    if kind not in EXECUTORS:
+        raise ValueError(f'executor must be one of {", ".join(EXECUTORS)}, not {kind!r}')
+    return kind
+
+
+def make_executor(kind: str) -> Executor:
+    """``'events'``: the EventsExecutor (falls back to ``'single'`` where rclpy lacks it)."""
+    if kind not in EXECUTORS:
+        raise ValueError(f'executor must be one of {", ".join(EXECUTORS)}, not {kind!r}')
+    if kind == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor  # noqa: PLC0415 (optional API)
+            return EventsExecutor()
+        except ImportError:
+            pass
+    return SingleThreadedExecutor()
+
+
+def spin_until_shutdown(node: Node, executor: Executor) -> None:
+    """Serve ``node`` until its context shuts down (SIGINT/SIGTERM through rclpy's handlers).
+
+    ``spin_once`` in a loop rather than ``spin()``: the EventsExecutor's ``spin()`` does not
+    return when the context shuts down on a signal (measured with rclpy 7.1.6).
+    """
+    executor.add_node(node)
+    while rclpy.ok(context=node.context):
+        executor.spin_once(timeout_sec=0.1)

@@ -64,7 +64,13 @@ from sensor_msgs.msg import Imu
 from amphib_dynamics.feeds import FeedParams, FeedState
 from amphib_dynamics.mcap_bag import BagError, BagWriter
 from amphib_dynamics.nodes import convert
-from amphib_dynamics.nodes.rt import set_realtime_priority
+from amphib_dynamics.nodes.rt import (
+    declare_executor,
+    declare_rt_priority,
+    make_executor,
+    set_realtime_priority,
+    spin_until_shutdown,
+)
 from amphib_dynamics.params import ParamError, SimParams, flatten, param_specs, updated
 from amphib_dynamics.scenario import Scenario, ScenarioError, load_scenario
 from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand, InitialConditions, Phase
@@ -177,10 +183,11 @@ class SimCore:
         """
         snap = self.vehicle.snapshot()
         t = convert.stamp(snap.t_s)
+        # imu/data first: it drives the motion platform (latency budget, docs/graph.md)
         builders: list[tuple[str, Callable[[], Any]]] = [
+            ('imu/data', lambda: convert.imu(snap, t)),
             ('/clock', lambda: convert.clock(snap.t_s)),
             ('vehicle/odom', lambda: convert.odometry(snap, t)),
-            ('imu/data', lambda: convert.imu(snap, t)),
             ('vehicle/state', lambda: convert.vehicle_state(snap, t, run_state)),
             ('visual/pose', lambda: convert.pose_stamped(snap, t)),
         ]
@@ -354,17 +361,18 @@ class SimNode(Node):
             'diagnostics_rate_hz', 1.0, 0.1, 10.0, 'rate of diagnostics [Hz]', **ro)
         self._realtime = bool(self.declare_parameter('realtime', True, ParameterDescriptor(
             description='true: paced to the wall clock; false: as fast as possible')).value)
+        self.realtime = self._realtime
         self._max_catchup = int(self.declare_parameter(
             'max_catchup_steps', 500, ParameterDescriptor(
                 description='most substeps in one output period to catch up after a late '
                             'wake-up [steps] (beyond: dropped and counted); range 1 .. '
                             '100000',
                 integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)])).value)
-        self.rt_priority = int(self.declare_parameter('rt_priority', 0, ParameterDescriptor(
-            description='0: normal scheduling; 1 .. 99: SCHED_FIFO priority of the pacing '
-                        'thread (needs CAP_SYS_NICE; falls back with a warning)',
-            read_only=True, integer_range=[IntegerRange(from_value=0, to_value=99,
-                                                        step=1)])).value)
+        self.rt_priority = declare_rt_priority(self)
+        try:
+            self.executor_kind = declare_executor(self)
+        except ValueError as err:
+            raise StartupError(f'{NODE_NAME}: {err}') from None
         self._switch_interval_s = self._declare_float(
             'gil_switch_interval_s', 0.0005, 1e-5, 0.1,
             'CPython GIL switch interval of the sim process [s] (default of CPython 0.005: '
@@ -451,7 +459,7 @@ class SimNode(Node):
         grid points and integrates up to the latest one with extra substeps (bounded by
         ``max_catchup_steps``; beyond: dropped and counted).
         """
-        if self.rt_priority > 0:
+        if self.rt_priority > 0 and self._realtime:   # never a busy loop under SCHED_FIFO
             set_realtime_priority(self.rt_priority, self.get_logger())
         # The executor thread may hold the GIL when the pacer wakes; by default CPython hands
         # it over only after 5 ms (sys.getswitchinterval), a full half output period.
@@ -798,12 +806,12 @@ def main(args: list[str] | None = None) -> None:
     # generation, so that full collections stay short on the 10 ms output grid (measured: p99
     # work per tick 23-27 ms -> 4-15 ms, docs/graph.md).
     gc.freeze()
-    if node.rt_priority > 0:
-        # the executor thread too: a GIL held by a preempted normal thread would otherwise
-        # stall the real-time pacer (priority inversion through the GIL)
-        set_realtime_priority(node.rt_priority, node.get_logger())
+    if node.rt_priority > 0 and node.realtime:
+        # the executor and DDS threads too: a GIL held by a preempted normal thread would
+        # otherwise stall the real-time pacer (priority inversion through the GIL)
+        set_realtime_priority(node.rt_priority, node.get_logger(), all_threads=True)
     try:
-        rclpy.spin(node)
+        spin_until_shutdown(node, make_executor(node.executor_kind))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
