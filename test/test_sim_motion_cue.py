@@ -14,6 +14,7 @@ import signal
 import time
 
 from nav_msgs.msg import Odometry
+import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -173,11 +174,15 @@ def test_sim_topics_contents_rates_and_pause(launch, probe: Probe) -> None:
     launch('amphib_dynamics', 'sim', '--ros-args', '-p', f'scenario:={SCENARIO}',
            '-p', 'use_scenario_driver:=true')
     assert probe.cli.wait_for_service(timeout_sec=20.0)
-    probe.spin_until(lambda: len(probe.imu) > 20 and len(probe.state) > 20, 20.0, 'topics')
-    # IDLE at rest on flat land: specific force (0, 0, +g), level, time frozen at 0
-    a = probe.imu[-1].linear_acceleration
-    assert (a.x, a.y) == pytest.approx((0.0, 0.0), abs=1e-6) and a.z == pytest.approx(9.80665,
-                                                                                        rel=1e-3)
+    probe.spin_until(lambda: len(probe.imu) > 200 and len(probe.state) > 20, 20.0, 'topics')
+    # IDLE at rest on flat land: specific force (0, 0, +g), level, time frozen at 0 -- as an
+    # MTi reads it: white noise of 60 ug/sqrt(Hz) at 100 Hz = 5.9 mm/s^2 per axis (data sheet)
+    acc = np.array([[m.linear_acceleration.x, m.linear_acceleration.y,
+                     m.linear_acceleration.z] for m in probe.imu[-200:]])
+    sigma = 60e-6 * 9.80665 * 10.0
+    assert acc.mean(axis=0) == pytest.approx([0.0, 0.0, 9.80665], abs=5 * sigma / 200 ** 0.5)
+    assert acc.std(axis=0) == pytest.approx([sigma] * 3, rel=0.2)       # noisy, not the truth
+    assert np.corrcoef(acc[1:, 0], acc[:-1, 0])[0, 1] == pytest.approx(0.0, abs=0.25)  # white
     assert probe.imu[-1].header.frame_id == 'imu_link'
     assert probe.state[-1].run_state == VehicleState.RUN_IDLE
     assert probe.state[-1].phase_name == 'LAND' and probe.clock[-1][1] == 0

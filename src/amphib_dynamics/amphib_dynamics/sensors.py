@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 
 from amphib_dynamics.roll import _check_ranges, _meta
 
-__all__ = ['G_STANDARD', 'ImuSamples', 'MtiNoise', 'euler_to_quat', 'measure',
+__all__ = ['G_STANDARD', 'ImuNoiseStream', 'ImuSamples', 'MtiNoise', 'euler_to_quat', 'measure',
            'quat_to_euler']
 
 FloatArray = NDArray[np.float64]
@@ -183,3 +183,53 @@ def measure(roll: FloatArray, pitch: FloatArray, roll_dot: FloatArray, pitch_dot
     if noise.accel_bias_mps2:
         acc += rng.normal(0.0, noise.accel_bias_mps2, size=3)
     return ImuSamples(quat_xyzw=quat, gyro_rps=gyro, accel_mps2=acc, euler_deg=eul_deg)
+
+
+class ImuNoiseStream:
+    """The same MTi noise model, one sample at a time (the live sim's ``imu/data``).
+
+    The biases are drawn when the stream starts and again at every :meth:`restart` (one
+    "record" = one run from a reset); the white parts per sample, from ``seed``'s generator,
+    so a run is reproducible.
+
+    Parameters
+    ----------
+    noise : MtiNoise
+    rate_hz : float, Hz
+        Sample rate (sets the white-noise standard deviations from the densities).
+    seed : int
+    """
+
+    def __init__(self, noise: MtiNoise, rate_hz: float, seed: int = 0):
+        if not (rate_hz > 0.0 and math.isfinite(rate_hz)):
+            raise ValueError(f'rate_hz must be > 0, not {rate_hz}')
+        d2r = math.pi / 180.0
+        self.noise = noise
+        self.rng = np.random.default_rng(seed)
+        self._s_orient = noise.orient_noise_deg * d2r
+        self._s_gyro = noise.gyro_noise_density * d2r * math.sqrt(rate_hz)
+        self._s_acc = noise.accel_noise_density * 1e-6 * G_STANDARD * math.sqrt(rate_hz)
+        self.restart()
+
+    def restart(self) -> None:
+        """Draw the per-record biases afresh (roll/pitch, gyro, accelerometer)."""
+        n, d2r = self.noise, math.pi / 180.0
+        self.orient_bias_rad = np.append(self.rng.normal(0.0, n.orient_bias_deg * d2r, 2), 0.0)
+        self.gyro_bias_rps = self.rng.normal(0.0, n.gyro_bias_dps * d2r, 3)
+        self.accel_bias_mps2 = self.rng.normal(0.0, n.accel_bias_mps2, 3)
+
+    def sample(self, quat_xyzw: FloatArray, gyro_rps: FloatArray,
+               accel_mps2: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """True orientation (body -> ENU), body rates and specific force -> what the MTi reads."""
+        roll, pitch, yaw = quat_to_euler(np.asarray(quat_xyzw, dtype=float))
+        eul = np.array([roll, pitch, yaw]) + self.orient_bias_rad \
+            + self.rng.normal(0.0, self._s_orient, 3)
+        if self.noise.quantisation_deg:
+            step = math.radians(self.noise.quantisation_deg)
+            eul = np.round(eul / step) * step
+        quat = euler_to_quat(eul[0], eul[1], eul[2])
+        gyro = np.asarray(gyro_rps, dtype=float) + self.gyro_bias_rps \
+            + self.rng.normal(0.0, self._s_gyro, 3)
+        acc = np.asarray(accel_mps2, dtype=float) + self.accel_bias_mps2 \
+            + self.rng.normal(0.0, self._s_acc, 3)
+        return quat, gyro, acc

@@ -88,8 +88,9 @@ def test_batch_runs_the_same_dynamics_as_the_vehicle(tmp_path: Path) -> None:
     odom = msgs['/vehicle/odom'][-1][1]
     assert odom.pose.pose.position.x == pytest.approx(snap.position_m[0], abs=1e-9)
     assert odom.pose.pose.position.x > scen.initial.x_m + 0.5      # it did drive
-    imu = msgs['/imu/data'][-1][1]
-    assert imu.linear_acceleration.x == pytest.approx(snap.specific_force_body_mps2[0])
+    imu = msgs['/imu/data'][-1][1]      # the MTi's white noise: 5.9 mm/s^2 (1 sigma)
+    assert imu.linear_acceleration.x == pytest.approx(snap.specific_force_body_mps2[0],
+                                                      abs=5 * 60e-6 * 9.80665 * 10.0)
     state = msgs['/vehicle/state'][-1][1]
     assert state.traction == pytest.approx(snap.forces.traction)
 

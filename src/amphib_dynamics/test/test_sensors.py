@@ -9,6 +9,7 @@ import pytest
 
 from amphib_dynamics.sensors import (
     G_STANDARD,
+    ImuNoiseStream,
     MtiNoise,
     euler_to_quat,
     measure,
@@ -108,3 +109,42 @@ def test_quantisation_and_mounting_bias() -> None:
 def test_noise_ranges() -> None:
     with pytest.raises(ValueError, match='orient_noise_deg'):
         MtiNoise(orient_noise_deg=-0.1)
+
+
+def test_live_stream_has_the_documented_statistics_and_biases_per_record() -> None:
+    """Sample by sample (the live imu/data): white parts from the densities, biases per run."""
+    noise = MtiNoise(orient_noise_deg=0.05, orient_bias_deg=0.3, gyro_bias_dps=0.2,
+                     accel_bias_mps2=0.05)
+    rate = 100.0
+    q_true = euler_to_quat(np.array(0.1), np.array(-0.05), np.array(0.7))   # a fixed attitude
+    w_true, f_true = np.array([0.01, -0.02, 0.03]), np.array([0.2, -0.1, 9.7])
+
+    def record(stream: ImuNoiseStream, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        out = [stream.sample(q_true, w_true, f_true) for _ in range(n)]
+        eul = np.array([quat_to_euler(q) for q, _, _ in out])
+        return eul, np.array([w for _, w, _ in out]), np.array([a for _, _, a in out])
+
+    stream = ImuNoiseStream(noise, rate, seed=3)
+    eul, gyro, acc = record(stream, 4000)
+    truth = np.array(quat_to_euler(q_true))
+    d2r = math.pi / 180.0
+    np.testing.assert_allclose(eul.std(axis=0), 0.05 * d2r, rtol=0.08)
+    np.testing.assert_allclose(gyro.std(axis=0), 0.01 * d2r * 10.0, rtol=0.08)
+    np.testing.assert_allclose(acc.std(axis=0), 60e-6 * G_STANDARD * 10.0, rtol=0.08)
+    # the means carry this record's biases (yaw has none), not the truth
+    np.testing.assert_allclose(eul.mean(axis=0) - truth, stream.orient_bias_rad, atol=2e-4)
+    np.testing.assert_allclose(gyro.mean(axis=0) - w_true, stream.gyro_bias_rps, atol=1e-4)
+    np.testing.assert_allclose(acc.mean(axis=0) - f_true, stream.accel_bias_mps2, atol=5e-4)
+    assert stream.orient_bias_rad[2] == 0.0 and abs(stream.orient_bias_rad[0]) > 0.0
+    first = stream.accel_bias_mps2.copy()
+    stream.restart()                                 # a reset: a new record, new biases
+    assert not np.allclose(stream.accel_bias_mps2, first)
+    # reproducible from the seed; no noise configured = the truth
+    again = record(ImuNoiseStream(noise, rate, seed=3), 50)[2]
+    np.testing.assert_array_equal(again, acc[:50])
+    q, w, a = ImuNoiseStream(QUIET, rate).sample(q_true, w_true, f_true)
+    np.testing.assert_allclose(q, q_true, atol=1e-12)
+    np.testing.assert_array_equal(w, w_true)
+    np.testing.assert_array_equal(a, f_true)
+    with pytest.raises(ValueError, match='rate_hz'):
+        ImuNoiseStream(noise, 0.0)

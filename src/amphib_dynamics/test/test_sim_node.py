@@ -160,6 +160,19 @@ def test_parameter_needing_reset_refused_while_running_others_apply_live(rig: Ri
     assert rig.sim.set_parameters([Parameter('vehicle.mass_kg', value=26000.0)])[0].successful
 
 
+def test_soil_name_change_shows_the_whole_soil_entry_as_parameters(rig: Rig) -> None:
+    """soil.name loads the SOILS entry; its k_c, k_phi, n, ... become the ROS parameters too."""
+    from amphib_dynamics.params import SOILS  # noqa: PLC0415
+    before = rig.sim.get_parameter('soil.k_phi').value
+    other = next(n for n, s in SOILS.items() if s.k_phi != before)
+    assert rig.sim.set_parameters([Parameter('soil.name', value=other)])[0].successful
+    want = SOILS[other]
+    assert rig.sim._core.params.soil == want
+    for name in ('k_c', 'k_phi', 'n'):
+        assert rig.sim.get_parameter(f'soil.{name}').value == getattr(want, name), name
+    assert rig.sim.get_parameter('soil.name').value == other
+
+
 def test_driver_input_sanitised_and_counted_never_propagated(rig: Rig) -> None:
     wait_for(lambda: rig.client_node.count_subscribers('driver/input') > 0, 5.0, 'discovery')
     good = DriverInput(throttle=0.4, brake=0.0, steering=0.1, propulsion_mode=0, gear=1)

@@ -24,7 +24,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
 from amphib_dynamics.feeds import CockpitFeed, SoundFeed
-from amphib_dynamics.sensors import G_STANDARD, MtiNoise
+from amphib_dynamics.sensors import G_STANDARD, ImuNoiseStream, MtiNoise
 from amphib_msgs.msg import CockpitInstruments, DriverInput, SoundCue, VehicleState
 
 ODOM_FRAME = 'odom'
@@ -81,18 +81,22 @@ def odometry(snap: Any, t: Time) -> Odometry:
     return msg
 
 
-def imu(snap: Any, t: Time) -> Imu:
+def imu(snap: Any, t: Time, noise: ImuNoiseStream | None = None) -> Imu:
     """sensor_msgs/Imu as an MTi at the CG sees it: orientation (body -> ENU), rates,
-    linear_acceleration = specific force (at rest (0, 0, +g))."""
+    linear_acceleration = specific force (at rest (0, 0, +g)); with ``noise``, the MTi's
+    noise and biases (``amphib_dynamics.sensors``), else the truth."""
+    quat, gyro, acc = snap.quat_xyzw, snap.angular_rate_body_rps, snap.specific_force_body_mps2
+    if noise is not None:
+        quat, gyro, acc = noise.sample(quat, gyro, acc)
     msg = Imu()
     msg.header.stamp = t
     msg.header.frame_id = IMU_FRAME
     q = msg.orientation
-    q.x, q.y, q.z, q.w = (float(v) for v in snap.quat_xyzw)
+    q.x, q.y, q.z, q.w = (float(v) for v in quat)
     w = msg.angular_velocity
-    w.x, w.y, w.z = (float(v) for v in snap.angular_rate_body_rps)
+    w.x, w.y, w.z = (float(v) for v in gyro)
     a = msg.linear_acceleration
-    a.x, a.y, a.z = (float(v) for v in snap.specific_force_body_mps2)
+    a.x, a.y, a.z = (float(v) for v in acc)
     msg.orientation_covariance = _diag3(IMU_ORIENTATION_VAR)
     msg.angular_velocity_covariance = _diag3(IMU_GYRO_VAR)
     msg.linear_acceleration_covariance = _diag3(IMU_ACCEL_VAR)

@@ -73,6 +73,7 @@ from amphib_dynamics.nodes.rt import (
 )
 from amphib_dynamics.params import ParamError, SimParams, flatten, param_specs, updated
 from amphib_dynamics.scenario import Scenario, ScenarioError, load_scenario
+from amphib_dynamics.sensors import ImuNoiseStream, MtiNoise
 from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand, InitialConditions, Phase
 from amphib_msgs.msg import CockpitInstruments, DriverInput, SoundCue, VehicleState
 from amphib_msgs.srv import SimCommand
@@ -110,8 +111,9 @@ class SimCore:
     """Vehicle + driver + feeds + the message set of one output instant (live and batch)."""
 
     def __init__(self, params: SimParams, initial: InitialConditions | None = None,
-                 feed_params: FeedParams | None = None):
+                 feed_params: FeedParams | None = None, imu_noise: ImuNoiseStream | None = None):
         self.params = params
+        self.imu_noise = imu_noise     # None: imu/data carries the truth
         self.initial = initial or InitialConditions()
         self.vehicle = AmphibVehicle(params, self.initial)
         self.feeds = FeedState(feed_params)
@@ -133,6 +135,8 @@ class SimCore:
             self.initial = initial
         self.vehicle.reset(self.initial)
         self.feeds.reset()
+        if self.imu_noise is not None:
+            self.imu_noise.restart()      # a new record: new sensor biases
         self.steps = 0
         self.phases_reached = [Phase.LAND.name]
 
@@ -185,7 +189,7 @@ class SimCore:
         t = convert.stamp(snap.t_s)
         # imu/data first: it drives the motion platform (latency budget, docs/graph.md)
         builders: list[tuple[str, Callable[[], Any]]] = [
-            ('imu/data', lambda: convert.imu(snap, t)),
+            ('imu/data', lambda: convert.imu(snap, t, self.imu_noise)),
             ('/clock', lambda: convert.clock(snap.t_s)),
             ('vehicle/odom', lambda: convert.odometry(snap, t)),
             ('vehicle/state', lambda: convert.vehicle_state(snap, t, run_state)),
@@ -215,6 +219,10 @@ def batch_main(argv: list[str]) -> int:
                     help='output rate of odom/imu/state/pose/clock (default 100)')
     ap.add_argument('--feeds-rate', type=float, default=20.0, metavar='HZ',
                     help='rate of sound/cue and cockpit/instruments (default 20)')
+    ap.add_argument('--imu-seed', type=int, default=0, metavar='N',
+                    help='seed of the MTi noise on imu/data (default 0), as the live sim')
+    ap.add_argument('--no-imu-noise', action='store_true',
+                    help='imu/data carries the truth (no MTi noise and biases)')
     args = ap.parse_args(argv)
     t_wall = time.perf_counter()
     try:
@@ -224,7 +232,9 @@ def batch_main(argv: list[str]) -> int:
             raise ScenarioError(f'--duration {args.duration}: must be in (0, 1e6] s')
         if not (1.0 <= args.rate <= 1000.0 and 0.1 <= args.feeds_rate <= args.rate):
             raise ScenarioError('--rate must be 1..1000 Hz and --feeds-rate 0.1..rate')
-        core = SimCore(scen.params, scen.initial)
+        imu_noise = None if args.no_imu_noise else ImuNoiseStream(MtiNoise(), args.rate,
+                                                                  args.imu_seed)
+        core = SimCore(scen.params, scen.initial, imu_noise=imu_noise)
         steps_out = max(int(round(1.0 / (args.rate * core.dt_s))), 1)
         feed_every = max(int(round(args.rate / args.feeds_rate)), 1)
         wanted = _wanted_topics(scen)
@@ -391,6 +401,22 @@ class SimNode(Node):
             feed_values[f.name] = self._declare_float(
                 f'feeds.{f.name}', float(f.default), lo, hi,  # type: ignore[arg-type]
                 f'{f.metadata["description"]} [{f.metadata["unit"]}] ({f.metadata["source"]})')
+        imu_values = {}
+        for f in fields(MtiNoise):
+            lo, hi = f.metadata['range']
+            imu_values[f.name] = self._declare_float(
+                f'imu.{f.name}', float(f.default), lo, hi,  # type: ignore[arg-type]
+                f'MTi model: {f.metadata["description"]} [{f.metadata["unit"]}]'
+                + (f' ({f.metadata["source"]})' if f.metadata['source'] else ''),
+                read_only=True)
+        imu_on = bool(self.declare_parameter('imu.noise', True, ParameterDescriptor(
+            description='true: imu/data as an MTi reads it (noise and biases of the imu.* '
+                        'model, amphib_dynamics.sensors); false: the truth',
+            read_only=True)).value)
+        imu_seed = int(self.declare_parameter('imu.seed', 0, ParameterDescriptor(
+            description='seed of the MTi noise (reproducible runs); range 0 .. 2^31-1',
+            read_only=True, integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1,
+                                                        step=1)])).value)
         # --- vehicle parameters
         values: dict[str, Any] = {}
         for name, default, desc in _sim_descriptors():
@@ -409,7 +435,8 @@ class SimNode(Node):
                 raise StartupError(f'{NODE_NAME}: scenario {scenario_path}: {err}') from None
             params = self._scenario.params
             initial = self._scenario.initial
-        self._core = SimCore(params, initial, feed_params)
+        self._core = SimCore(params, initial, feed_params, ImuNoiseStream(
+            MtiNoise(**imu_values), self._out_rate, imu_seed) if imu_on else None)
         self._run_state = RUN_IDLE
         self._inputs = convert.InputCheck(max_gear())
         self._steps_per_output = max(int(round(1.0 / (self._out_rate * self._core.dt_s))), 1)
@@ -747,6 +774,7 @@ class SimNode(Node):
         if getattr(self, '_syncing', False):
             return
         sim, feeds, other = self._split(params)
+        derived = False
         with self._lock:
             if feeds:
                 self._core.feeds.params = replace(self._core.feeds.params, **feeds)
@@ -761,6 +789,10 @@ class SimNode(Node):
                     self._steps_per_output = max(
                         int(round(1.0 / (self._out_rate * self._core.dt_s))), 1)
                     self._set_anchor()
+                derived = any(k.endswith('soil.name') for k in sim)
+        if sim and derived:
+            # a soil name loads that soil's whole entry: show its k_c, k_phi, ... as well
+            self._sync_ros_params(self._core.params)
             for p in other:
                 if p.name == 'realtime':
                     self._realtime = bool(p.value)
