@@ -16,7 +16,7 @@ seconds and reports:
   (end to end), and minus the IMU's receive time here (the motion_cue hop alone);
 * the machine's own floor at the same time: a bare Python process that only sleeps to the
   same 10 ms grid and records how late it woke (normal scheduling, and with ``rt_priority``
-  a second one under SCHED_FIFO one level below the nodes).
+  a second one under SCHED_FIFO one level above the nodes: the best any thread gets here).
   No process on this machine can be woken more punctually than that, so it is the yardstick
   for the sim's lateness and the latency.
 
@@ -72,6 +72,15 @@ print(json.dumps(late))
 """
 
 
+def _window_p99(samples: list[tuple[int, float]]) -> float | None:
+    """Median over 1-s windows (by stamp) of the p99 in each: comparable to the sim's own."""
+    by: dict[int, list[float]] = {}
+    for stamp_ns, v in samples:
+        by.setdefault(stamp_ns // 1_000_000_000, []).append(v)
+    p99s = [_pct(v, 99) for v in by.values() if len(v) >= 50]
+    return round(statistics.median(p99s), 3) if p99s else None
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--duration', type=float, default=60.0, help='seconds of RUNNING (60)')
@@ -110,8 +119,9 @@ def main() -> int:
                                       stdout=subprocess.DEVNULL, stderr=err,
                                       start_new_session=True))
     floor_cmds = {'': [sys.executable, '-c', FLOOR_PROBE, str(args.duration)]}  # normal
-    if args.rt_priority > 1:   # and one under SCHED_FIFO just below the nodes' priority
-        floor_cmds['_rt'] = ['chrt', '-f', str(args.rt_priority - 1), *floor_cmds['']]
+    if 0 < args.rt_priority < 99:   # and one under SCHED_FIFO just above the nodes: the best
+        # any thread gets on this machine (~20 us of work per wake: no load on the graph)
+        floor_cmds['_rt'] = ['chrt', '-f', str(args.rt_priority + 1), *floor_cmds['']]
     rclpy.init()
     node = Node('bench_sim')
     ex = make_executor(args.executor)
@@ -236,6 +246,12 @@ def main() -> int:
         if full else None,
         'sim_lateness_p99_ms_median': statistics.median(float(d['lateness_p99_ms'])
                                                         for d in full) if full else None,
+        # every output of the measured run (the sim's run histogram, 0.1 ms bins), not windows
+        'sim_lateness_p99_ms_run': float(windows[-1]['lateness_p99_run_ms'])
+        if windows and 'lateness_p99_run_ms' in windows[-1] else None,
+        'sim_lateness_share_over_5ms_run': round(int(windows[-1]['lateness_over_5ms_run'])
+                                                 / max(int(windows[-1]['outputs_run']), 1), 4)
+        if windows and 'outputs_run' in windows[-1] else None,
         'sim_lateness_max_ms': max(float(d['lateness_max_ms']) for d in full) if full else None,
         'sim_wake_late_p99_ms_median': statistics.median(float(d['wake_late_p99_ms'])
                                                          for d in full) if full else None,
@@ -245,6 +261,7 @@ def main() -> int:
                                                     for d in full) if full else None,
         'rx_lateness_p50_ms': round(_pct(rx_late, 50), 3),
         'rx_lateness_p99_ms': round(_pct(rx_late, 99), 3),
+        'rx_lateness_p99_ms_median': _window_p99(list(zip(stamps, rx_late))),
         'dropped_steps': int(windows[-1]['dropped_steps_total']) if windows else None,
         'substeps_max': max(int(d['substeps_max']) for d in windows) if windows else None,
         'imu_messages': len(stamps),
@@ -257,6 +274,7 @@ def main() -> int:
         'latency_e2e_ms_p50': round(_pct(lat_e2e, 50), 3),
         'latency_e2e_ms_p95': round(_pct(lat_e2e, 95), 3),
         'latency_e2e_ms_p99': round(_pct(lat_e2e, 99), 3),
+        'latency_e2e_p99_ms_median': _window_p99(list(zip((s for s, _ in fresh), lat_e2e))),
         'latency_e2e_share_over_5ms': round(sum(x > 5.0 for x in lat_e2e)
                                             / max(len(lat_e2e), 1), 4),
         'latency_hop_ms_p50': round(_pct(lat_hop, 50), 3),

@@ -248,3 +248,21 @@ def test_motion_cue_parameters_validated_by_the_dataclass_and_swapped() -> None:
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def test_run_lateness_histogram_percentile_and_tail_count() -> None:
+    """The run-long p99 of diagnostics: within one 0.1 ms bin of the exact percentile."""
+    import numpy as np  # noqa: PLC0415
+
+    from amphib_dynamics.nodes.sim import _LatenessHistogram  # noqa: PLC0415
+    rng = np.random.default_rng(1)
+    late = np.concatenate([rng.gamma(2.0, 0.0004, 5000), rng.uniform(0.004, 0.3, 80)])
+    h = _LatenessHistogram()
+    for v in late:
+        h.add(float(v))
+    assert h.n == late.size
+    for q in (50, 90, 99):
+        exact = float(np.percentile(late, q, method='inverted_cdf'))
+        assert exact <= h.percentile(q) <= exact + 1e-4 + 1e-12, q
+    assert h.count_over(0.005) == int(np.sum(np.floor(late / 1e-4 + 1e-9) >= 50))
+    assert _LatenessHistogram().percentile(99) == 0.0

@@ -301,6 +301,34 @@ class StartupError(Exception):
     """Invalid start-up configuration (one line)."""
 
 
+class _LatenessHistogram:
+    """Lateness of every output of a run in 0.1 ms bins (the last bin: >= 200 ms)."""
+
+    BIN_S, BINS = 1e-4, 2001
+
+    def __init__(self) -> None:
+        self.counts = [0] * self.BINS
+        self.n = 0
+
+    def add(self, late_s: float) -> None:
+        self.counts[min(max(int(late_s / self.BIN_S), 0), self.BINS - 1)] += 1
+        self.n += 1
+
+    def percentile(self, q: float) -> float:
+        """Upper edge of the bin holding the q-th percentile (s); 0 when empty."""
+        if not self.n:
+            return 0.0
+        need, acc = q / 100.0 * self.n, 0
+        for i, c in enumerate(self.counts):
+            acc += c
+            if acc >= need:
+                return (i + 1) * self.BIN_S
+        return self.BINS * self.BIN_S
+
+    def count_over(self, late_s: float) -> int:
+        return sum(self.counts[int(round(late_s / self.BIN_S)):])
+
+
 @dataclass
 class _Timing:
     """Timing counters of one diagnostics window (wall clock)."""
@@ -448,6 +476,7 @@ class SimNode(Node):
         self._exit_requested = False
         self._last_running_wake: float | None = None
         self._stop = threading.Event()
+        self._run_hist = _LatenessHistogram()
         # --- interfaces
         self._pubs = {topic: self.create_publisher(_TYPES[topic], topic, 10)
                       for topic, _ in FAST_TOPICS + FEED_TOPICS}
@@ -526,6 +555,8 @@ class SimNode(Node):
             if self._realtime:
                 tm.lateness_s.append(done - due_at)
                 tm.wake_s.append(wake - due_at)
+                if state == RUN_RUNNING:
+                    self._run_hist.add(done - due_at)
             tm.work_s.append(done - wake)
             tm.substeps.append(n)
             k += 1
@@ -602,6 +633,10 @@ class SimNode(Node):
                 'lateness_p50_ms': f'{p50 * 1e3:.3f}',
                 'lateness_p99_ms': f'{p99 * 1e3:.3f}',
                 'lateness_max_ms': f'{lmax * 1e3:.3f}',
+                # over every output since the last START (not one window): the p99 of a run
+                'lateness_p99_run_ms': f'{self._run_hist.percentile(99) * 1e3:.1f}',
+                'lateness_over_5ms_run': str(self._run_hist.count_over(0.005)),
+                'outputs_run': str(self._run_hist.n),
                 'wake_late_p99_ms': f'{_percentile(tm.wake_s, 99) * 1e3:.3f}',
                 'work_p50_ms': f'{_percentile(tm.work_s, 50) * 1e3:.3f}',
                 'work_p99_ms': f'{_percentile(tm.work_s, 99) * 1e3:.3f}',
@@ -677,6 +712,7 @@ class SimNode(Node):
                 return False, f'start refused: sim is {state}, not IDLE (RESUME or RESET)'
             self._run_state = RUN_RUNNING
             self._set_anchor()
+            self._run_hist = _LatenessHistogram()    # the run's lateness starts afresh
             return True, 'started: RUNNING'
         if cmd == SimCommand.Request.PAUSE:
             if self._run_state != RUN_RUNNING:
