@@ -10,6 +10,12 @@ compiles it twice:
 - ``batch``: the same source on NumPy arrays of shape (P,) for P parameter sets at once
   (a GA population, or the columns of a finite-difference Jacobian).
 
+A library whose terms are all affine in (phi, phi_dot, states), autonomous and without
+auxiliary channels (eq. 9 plus memory and offset, :func:`compile_linear`) has its batched
+runs done as the matrix recurrence RK4 reduces to on a linear system, ``z_{j+1} =
+T4(h A) z_j`` (T4 = degree-4 Taylor polynomial of expm): the same numbers to rounding
+(~1e-13 relative), without the per-step NumPy overhead of the generated loop.
+
 Auxiliary channels are linearly interpolated between samples at the RK4 stage times;
 memory states start at 0 at the first sample. :class:`Problem` binds a library to one
 record (grid, measured roll, aux) and evaluates the output-error residual used by every
@@ -37,6 +43,10 @@ from amphib_rollid.terms import (
     NUMPY_NS,
     DataScales,
     IdentificationError,
+    LinearDamping,
+    LinearRestoring,
+    RadiationMemory,
+    RollOffset,
     Term,
     TermLibrary,
 )
@@ -141,6 +151,7 @@ def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
                 extra += lines[1:]
             else:
                 extra += lines
+        parts = [p for p in parts if p != '0.0']  # e.g. a bias offset: adding 0.0 is a no-op
         L.append(ind + f'k{si}v = ' + (' + '.join(f'({p})' for p in parts) or '0.0'))
         for line in extra:
             L.append(ind + line)
@@ -217,6 +228,68 @@ def compile_accel(lib: TermLibrary) -> Callable[..., Any] | None:
     return fn
 
 
+#: Term types whose templates are affine in (phi, phi_dot, states) and autonomous (exact
+#: types: a subclass may override the templates). :func:`compile_linear` checks it too.
+_AFFINE_TYPES: tuple[type[Term], ...] = (LinearDamping, LinearRestoring, RadiationMemory,
+                                         RollOffset)
+
+
+@functools.lru_cache(maxsize=256)
+def compile_linear(lib: TermLibrary) -> Callable[..., Any] | None:
+    """Vectorised right-hand side ``rhs(x, v, S, c) -> [phi_ddot, *state rates]`` of a
+    library that is affine in the state and autonomous; None for any other library.
+
+    Only libraries of :data:`_AFFINE_TYPES` terms without auxiliary channels qualify, and
+    the compiled right-hand side is checked to be affine at random points (so a template
+    that stops being linear falls back to the generated RK4 loop instead of being run
+    wrongly).
+    """
+    if lib.aux_names() or not all(type(t) in _AFFINE_TYPES for t in lib.terms):
+        return None
+    nst = lib.n_states
+    c_all = [f'c{i}' for i in range(lib.n_params)]
+    s_all = [f's{i}' for i in range(nst)]
+    acc: list[str] = []
+    rates: list[str] = []
+    soff = 0
+    for t, sl in zip(lib.terms, lib.slices()):
+        sn = s_all[soff:soff + t.n_states]
+        soff += t.n_states
+        tpl = t.code(c_all[sl], sn, {})
+        if tpl is None:
+            return None
+        acc.append('(' + tpl.format(x='x', v='v', t='0.0') + ')')
+        rates += [st.format(x='x', v='v', t='0.0') for st in t.state_code(c_all[sl], sn, {})]
+    src = ['def _rhs(x, v, S, c):']
+    if c_all:
+        src.append(f'    {", ".join(c_all)}, = c')
+    if s_all:
+        src.append(f'    {", ".join(s_all)}, = S')
+    src.append('    return [' + ', '.join([' + '.join(acc) or '0.0', *rates]) + ']')
+    ns = dict(NUMPY_NS)
+    exec(compile('\n'.join(src) + '\n', f'<rhs {lib.spec()}>', 'exec'), ns)  # noqa: S102
+    fn: Callable[..., Any] = ns['_rhs']
+    # affinity check: f(z1 + z2) - f(0) == (f(z1) - f(0)) + (f(z2) - f(0)), f(2 z1) likewise
+    rng = np.random.default_rng(12345)
+    p = 4
+    coef = [rng.uniform(0.5, 2.0, p) for _ in range(lib.n_params)]
+
+    def f(z: Array) -> Array:
+        with np.errstate(all='ignore'):
+            r = fn(z[0], z[1], list(z[2:]), coef)
+        return np.array([np.broadcast_to(np.asarray(x, dtype=float), (p,)) for x in r])
+
+    f0 = f(np.zeros((2 + nst, p)))
+    z1 = rng.normal(size=(2 + nst, p))
+    z2 = rng.normal(size=(2 + nst, p))
+    d1, d2 = f(z1) - f0, f(z2) - f0
+    scale = 1.0 + np.abs(d1).max() + np.abs(d2).max()
+    if not (np.abs(f(z1 + z2) - f0 - d1 - d2).max() <= 1e-9 * scale
+            and np.abs(f(2.0 * z1) - f0 - 2.0 * d1).max() <= 1e-9 * scale):
+        return None
+    return fn
+
+
 def source_of(lib: TermLibrary, substeps: int = 1) -> str:
     """The generated source (for inspection and debugging)."""
     return _source(lib, substeps)[0]
@@ -269,6 +342,12 @@ def auto_substeps(dt_s: float, omega_max_rps: float, target: float = 0.15) -> in
     return max(1, int(math.ceil(dt_s * omega_max_rps / target)))
 
 
+#: Batches of at most this many parameter sets run as scalar loops (measured crossover on
+#: a 3000-sample record: the NumPy loop costs ~65-130 ms whatever P <= 12, one scalar run
+#: 2-4 ms).
+_SCALAR_BATCH_MAX = 16
+
+
 @dataclass
 class Problem:
     """A library bound to one record: the output-error residual and its bounds.
@@ -313,10 +392,12 @@ class Problem:
             self._f1 = compile_library(self.lib, self.substeps, False)
             self._fb = compile_library(self.lib, self.substeps, True)
             self._acc = compile_accel(self.lib)
+            self._lin = compile_linear(self.lib)
         else:
             self._f1 = compile_library.__wrapped__(self.lib, self.substeps, False)
             self._fb = compile_library.__wrapped__(self.lib, self.substeps, True)
             self._acc = compile_accel.__wrapped__(self.lib)
+            self._lin = None
         self.n = int(self.t_s.size)
         self.k = self.lib.n_params + 2
         y0 = float(np.median(self.phi[:3]))
@@ -361,16 +442,88 @@ class Problem:
     def simulate_batch(self, thetas: Array) -> tuple[Array, Array]:
         """Free runs for P parameter sets ``thetas`` (P, k): arrays (n, P)."""
         th = np.asarray(thetas, dtype=float)
+        if self._lin is not None and th.shape[0] > 1 and self.n > 1:
+            return self._simulate_affine(th)
         p = th.shape[0]
         nc = self.lib.n_params
         out = np.empty((self.n, p))
         vout = np.empty((self.n, p))
+        if p <= _SCALAR_BATCH_MAX:
+            # a few columns (a Jacobian, a handful of starts): one scalar run per column is
+            # several times faster than the NumPy loop (~1 us per array op and stage) and
+            # does the same IEEE operations; a run that raises (math domain, division by
+            # zero) sends the whole batch to the NumPy loop, which gives inf/nan instead
+            rows = th.tolist()
+            zs = [0.0] * self.lib.n_states
+            try:
+                for i, row in enumerate(rows):
+                    o = [0.0] * self.n
+                    vo = [0.0] * self.n
+                    self._f1(self._tl, row[nc], row[nc + 1], row[:nc], self._aux_l, zs, o, vo)
+                    out[:, i] = o
+                    vout[:, i] = vo
+                return out, vout
+            except (OverflowError, ZeroDivisionError, ValueError):
+                pass
         coef = [th[:, i].copy() for i in range(nc)]
         states = [np.zeros(p) for _ in range(self.lib.n_states)]
         with np.errstate(all='ignore'):
             self._fb(self._tl, th[:, nc].copy(), th[:, nc + 1].copy(), coef, self._aux_a,
                      states, out, vout)
         return out, vout
+
+    def _simulate_affine(self, th: Array) -> tuple[Array, Array]:
+        """:meth:`simulate_batch` of an affine autonomous library (see :func:`compile_linear`).
+
+        With z = (phi, phi_dot, states, 1), z' = A z (A from the right-hand side at the unit
+        vectors); one RK4 step of length h on a linear system is exactly ``z <- T4(h A) z``,
+        T4(X) = I + X + X^2/2 + X^3/6 + X^4/24, so each sample interval is
+        ``T4(h A)^substeps``.
+        """
+        fn = self._lin
+        assert fn is not None
+        p = th.shape[0]
+        nc = self.lib.n_params
+        nst = self.lib.n_states
+        d = 3 + nst
+        coef = [th[:, i].copy() for i in range(nc)]
+        with np.errstate(all='ignore'):
+            def rhs(z: Array) -> Array:
+                r = fn(z[0], z[1], list(z[2:2 + nst]), coef)
+                return np.array([np.broadcast_to(np.asarray(x, dtype=float), (p,))
+                                 for x in r])
+            amat = np.zeros((p, d, d))
+            f0 = rhs(np.zeros((d, p)))
+            amat[:, 1:d - 1, d - 1] = f0.T  # the constant part acts on the 1 state
+            for i in range(d - 1):
+                e = np.zeros((d, p))
+                e[i] = 1.0
+                amat[:, 1:d - 1, i] = (rhs(e) - f0).T
+            amat[:, 0, 1] = 1.0  # phi' = phi_dot
+            steps = np.diff(self.t_s) / float(self.substeps)
+            hu, inv = np.unique(steps, return_inverse=True)
+            x1 = hu[:, None, None, None] * amat[None]  # (u, P, d, d)
+            eye = np.eye(d)
+            x2 = x1 @ x1
+            x3 = x2 @ x1
+            mu = eye + x1 + x2 / 2.0 + x3 / 6.0 + (x3 @ x1) / 24.0  # T4(h A)
+            for _ in range(self.substeps - 1):
+                mu = mu @ (eye + x1 + x2 / 2.0 + x3 / 6.0 + (x3 @ x1) / 24.0)
+            zs = np.empty((self.n, p, d))
+            z = np.zeros((p, d, 1))
+            z[:, 0, 0] = th[:, nc]
+            z[:, 1, 0] = th[:, nc + 1]
+            z[:, d - 1, 0] = 1.0
+            zs[0] = z[:, :, 0]
+            inv_l = inv.ravel().tolist()
+            for j in range(self.n - 1):
+                z = mu[inv_l[j]] @ z
+                zs[j + 1] = z[:, :, 0]
+            ob = np.zeros(p)
+            for term, sl in zip(self.lib.terms, self.lib.slices()):
+                if term.output_code(['c']) is not None:
+                    ob = ob + th[:, sl.start]
+            return zs[:, :, 0] + ob[None, :], zs[:, :, 1].copy()
 
     def residual(self, theta: ArrayLike) -> Array:
         """Output-error residual ``model - measured`` (rad), length n; huge if unstable."""
@@ -466,20 +619,32 @@ class Problem:
         bb = np.zeros((m, 2, k))
         bb[:, 1, :] = 0.5 * (fc[1:] + fc[:-1])
         bb = (h[:, None, None] * (eye + ah / 2.0 + ah2 / 6.0)) @ bb
+        # Hillis-Steele inclusive scan of the affine maps (M, b): M[d:] <- M[d:] M[:-d],
+        # b[d:] <- M[d:] b[:-d] + b[d:], written out on the 2x2 entries (one NumPy call
+        # per entry instead of a stacked matmul of 2x2 matrices)
+        m00, m01 = mm[:, 0, 0].copy(), mm[:, 0, 1].copy()
+        m10, m11 = mm[:, 1, 0].copy(), mm[:, 1, 1].copy()
+        b0, b1 = bb[:, 0, :].copy(), bb[:, 1, :].copy()
         d = 1
-        while d < m:  # Hillis-Steele inclusive scan of affine maps
-            mm_new = mm.copy()
-            bb_new = bb.copy()
-            mm_new[d:] = mm[d:] @ mm[:-d]
-            bb_new[d:] = mm[d:] @ bb[:-d] + bb[d:]
-            mm, bb = mm_new, bb_new
+        while d < m:
+            a00, a01, a10, a11 = m00[d:], m01[d:], m10[d:], m11[d:]
+            c00, c01, c10, c11 = m00[:-d], m01[:-d], m10[:-d], m11[:-d]
+            n00 = a00 * c00 + a01 * c10
+            n01 = a00 * c01 + a01 * c11
+            n10 = a10 * c00 + a11 * c10
+            n11 = a10 * c01 + a11 * c11
+            nb0 = a00[:, None] * b0[:-d] + a01[:, None] * b1[:-d] + b0[d:]
+            nb1 = a10[:, None] * b0[:-d] + a11[:, None] * b1[:-d] + b1[d:]
+            m00[d:], m01[d:], m10[d:], m11[d:] = n00, n01, n10, n11
+            b0[d:], b1[d:] = nb0, nb1
             d *= 2
-        s0 = np.zeros((2, k))
-        s0[0, nc] = 1.0
-        s0[1, nc + 1] = 1.0
         sx = np.empty((t.size, k))
-        sx[0] = s0[0]
-        sx[1:] = (mm @ s0)[:, 0, :] + bb[:, 0, :]
+        sx[0] = 0.0
+        sx[0, nc] = 1.0
+        # (M s0)[0] + b[0] with s0 = unit initial sensitivities of phi0 and phi_dot0
+        sx[1:] = b0
+        sx[1:, nc] += m00
+        sx[1:, nc + 1] += m01
         for i in out_cols:
             sx[:, i] = 1.0
         return sx

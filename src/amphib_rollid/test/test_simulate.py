@@ -1,0 +1,125 @@
+"""Tests of the fast paths of amphib_rollid.simulate.Problem.simulate_batch (issue 6, speed):
+the matrix recurrence of affine libraries and the per-column scalar loop of small batches,
+both against the generated NumPy loop they replace and the affine one also against
+scipy's solve_ivp of the ODE written here."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from amphib_rollid import simulate as S
+from amphib_rollid import terms as T
+from amphib_rollid.simulate import Problem, estimate_scales
+
+
+def _grid(n: int = 1500, dt: float = 0.01) -> np.ndarray:
+    # a slightly jittered grid (as loaded timestamps are): many distinct step lengths
+    jit = np.random.default_rng(3).uniform(-2e-5, 2e-5, n)
+    jit[0] = 0.0
+    return np.arange(n) * dt + jit
+
+
+def _numpy_loop(prob: Problem, th: np.ndarray, monkeypatch: pytest.MonkeyPatch
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The generated NumPy loop for all columns (both fast paths switched off)."""
+    with monkeypatch.context() as m:
+        m.setattr(S, '_SCALAR_BATCH_MAX', 0)
+        m.setattr(prob, '_lin', None)
+        return prob.simulate_batch(th)
+
+
+@pytest.mark.parametrize('substeps', [1, 3])
+def test_affine_library_batch_matches_rk4_loop_and_solve_ivp(
+        substeps: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    t = _grid()
+    lib = T.terms_from_spec('linear,radiation_memory,roll_offset')
+    y = 0.1 * np.cos(3.0 * t)
+    prob = Problem(lib, t, y, {}, substeps, estimate_scales(t, y))
+    assert prob._lin is not None  # noqa: SLF001 - the path under test
+    # N, k, a_r, tau_r, omega_r, bias, phi0, phi_dot0 (order of lib.keys)
+    assert lib.keys == ('N/Ix', 'k/Ix', 'a_r', 'tau_r', 'omega_r', 'b')
+    base = np.array([0.03, 9.0, 0.8, 0.7, 2.0, 0.004, 0.12, 0.05])
+    th = base[None] * np.random.default_rng(0).uniform(0.8, 1.2, (5, base.size))
+    yb, vb = prob.simulate_batch(th)
+    yl, vl = _numpy_loop(prob, th, monkeypatch)
+    np.testing.assert_allclose(yb, yl, rtol=0, atol=1e-12 * np.abs(yl).max())
+    np.testing.assert_allclose(vb, vl, rtol=0, atol=1e-12 * np.abs(vl).max())
+    # the ODE written here: phi'' = -2N phi' - k phi - a s0, s0' = -s0/tau - w s1 + phi',
+    # s1' = w s0 - s1/tau; the bias only shifts the measurement
+    n_, k_, a_, tau, w, b, x0, v0 = th[2]
+
+    def rhs(_t: float, z: np.ndarray) -> list[float]:
+        x, v, s0, s1 = z
+        return [v, -2 * n_ * v - k_ * x - a_ * s0, -s0 / tau - w * s1 + v, w * s0 - s1 / tau]
+    ref = solve_ivp(rhs, (t[0], t[-1]), [x0, v0, 0.0, 0.0], t_eval=t, rtol=1e-11,
+                    atol=1e-13).y
+    assert np.max(np.abs(yb[:, 2] - b - ref[0])) < 1e-6 * np.max(np.abs(ref[0]))
+    assert np.max(np.abs(vb[:, 2] - ref[1])) < 1e-6 * np.max(np.abs(ref[1]))
+
+
+def test_moment_offset_is_affine_too(monkeypatch: pytest.MonkeyPatch) -> None:
+    t = _grid(800)
+    lib = T.TermLibrary((T.LinearDamping(), T.LinearRestoring(), T.RollOffset(kind='moment')))
+    y = 0.1 * np.cos(3.0 * t)
+    prob = Problem(lib, t, y, {}, 2, estimate_scales(t, y))
+    assert prob._lin is not None  # noqa: SLF001
+    th = np.array([[1.0, 9.0, 0.05, 0.1, 0.0], [0.05, 8.0, -0.02, -0.05, 0.1]])
+    yb, _ = prob.simulate_batch(th)
+    yl, _ = _numpy_loop(prob, th, monkeypatch)
+    np.testing.assert_allclose(yb, yl, rtol=0, atol=1e-12)
+    # static heel of a constant moment: phi -> m0 / k
+    assert yb[-1, 0] == pytest.approx(0.05 / 9.0, abs=2e-3)
+
+
+def test_nonlinear_or_aux_libraries_are_not_taken_as_affine(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    for spec in ('linear,quadratic_damping', 'linear,coupling[pitch]',
+                 'linear,wave_excitation', 'linear,restoring_breakpoint'):
+        assert S.compile_linear(T.terms_from_spec(spec)) is None, spec
+    # a type wrongly declared affine is caught by the numerical check
+    monkeypatch.setattr(S, '_AFFINE_TYPES', S._AFFINE_TYPES + (T.QuadraticDamping,))
+    assert S.compile_linear.__wrapped__(T.terms_from_spec('linear,quadratic_damping')) is None
+    assert S.compile_linear.__wrapped__(T.terms_from_spec('linear')) is not None
+
+
+def test_small_batch_scalar_loop_equals_numpy_loop(monkeypatch: pytest.MonkeyPatch) -> None:
+    t = _grid(1000)
+    pitch = 0.01 * np.sin(1.3 * t)
+    lib = T.terms_from_spec('linear,quadratic_damping,radiation_memory,coupling[pitch],'
+                            'coulomb_friction,wave_excitation')
+    y = 0.1 * np.cos(3.0 * t)
+    prob = Problem(lib, t, y, {'pitch': pitch}, 2, estimate_scales(t, y))
+    assert prob._lin is None  # noqa: SLF001
+    th0 = prob.start()
+    th = th0[None] * np.random.default_rng(1).uniform(0.7, 1.3, (4, th0.size))
+    yb, vb = prob.simulate_batch(th)
+    yl, vl = _numpy_loop(prob, th, monkeypatch)
+    # the same IEEE operations (math vs NumPy transcendental functions may differ in ulp)
+    np.testing.assert_allclose(yb, yl, rtol=1e-13, atol=1e-16)
+    np.testing.assert_allclose(vb, vl, rtol=1e-13, atol=1e-16)
+    for i in range(th.shape[0]):
+        np.testing.assert_array_equal(yb[:, i], prob.simulate(th[i])[0])
+
+
+def test_raising_column_sends_the_batch_to_the_numpy_loop(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    t = _grid(500)
+    lib = T.terms_from_spec('linear,wave_excitation')
+    y = 0.1 * np.cos(3.0 * t)
+    prob = Problem(lib, t, y, {}, 1, estimate_scales(t, y))
+    th0 = prob.start()
+    bad = th0.copy()
+    # the wave term is c0*exp(-c3*t)*cos(c1*t+c2) after the two linear coefficients: a
+    # decay rate so negative that math.exp overflows (OverflowError in the scalar loop)
+    bad[2 + 3] = -1e3
+    with pytest.raises(OverflowError):
+        math.exp(1e3 * t[-1])
+    th = np.array([th0, bad])
+    yb, _ = prob.simulate_batch(th)
+    yl, _ = _numpy_loop(prob, th, monkeypatch)
+    np.testing.assert_array_equal(yb, yl)
+    assert np.all(np.isfinite(yb[:, 0])) and not np.all(np.isfinite(yb[:, 1]))
