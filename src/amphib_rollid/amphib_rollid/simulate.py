@@ -10,11 +10,13 @@ compiles it twice:
 - ``batch``: the same source on NumPy arrays of shape (P,) for P parameter sets at once
   (a GA population, or the columns of a finite-difference Jacobian).
 
-A library whose terms are all affine in (phi, phi_dot, states), autonomous and without
-auxiliary channels (eq. 9 plus memory and offset, :func:`compile_linear`) has its batched
-runs done as the matrix recurrence RK4 reduces to on a linear system, ``z_{j+1} =
-T4(h A) z_j`` (T4 = degree-4 Taylor polynomial of expm): the same numbers to rounding
-(~1e-13 relative), without the per-step NumPy overhead of the generated loop.
+Small batches (at most ``_SCALAR_BATCH_MAX`` sets: Jacobians, a few starts) skip the NumPy
+loop, whose cost is ~1 us per array operation whatever P: they run the scalar loop once
+per set (the same IEEE operations), or, for a library whose terms are all affine in
+(phi, phi_dot, states), autonomous and without auxiliary channels (eq. 9 plus memory and
+offset, :func:`compile_linear`), the matrix recurrence RK4 reduces to on a linear system,
+``z_{j+1} = T4(h A) z_j`` (T4 = degree-4 Taylor polynomial of expm): the same numbers to
+rounding (~1e-15 relative).
 
 Auxiliary channels are linearly interpolated between samples at the RK4 stage times;
 memory states start at 0 at the first sample. :class:`Problem` binds a library to one
@@ -28,6 +30,7 @@ References
 
 from __future__ import annotations
 
+import ast
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 import functools
@@ -176,7 +179,55 @@ def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
                     del L[i]
                     changed = True
                     break
-    return '\n'.join(L) + '\n', env
+    return _hoist_invariants('\n'.join(L) + '\n', set(c_all)), env
+
+
+def _hoist_invariants(src: str, coef_names: set[str]) -> str:
+    """Move arithmetic on coefficients only (``-2.0*c0``, ``-c1``) out of the time loop.
+
+    Every maximal subexpression of the loop body made of coefficient names, constants and
+    + - * (operations that cannot raise) is computed once before the loop, with the same
+    operations in the same order, so the loop's results are bit-for-bit those of the
+    unhoisted source.
+    """
+    tree = ast.parse(src)
+    fn = tree.body[0]
+    assert isinstance(fn, ast.FunctionDef)
+    loop_i = next((i for i, st in enumerate(fn.body) if isinstance(st, ast.For)), None)
+    if loop_i is None:
+        return src
+    hoisted: dict[str, str] = {}  # expression source -> name
+
+    def invariant(node: ast.AST) -> bool:
+        if isinstance(node, ast.Constant):
+            return isinstance(node.value, (int, float))
+        if isinstance(node, ast.Name):
+            return node.id in coef_names
+        if isinstance(node, ast.UnaryOp):
+            return isinstance(node.op, (ast.USub, ast.UAdd)) and invariant(node.operand)
+        if isinstance(node, ast.BinOp):
+            return (isinstance(node.op, (ast.Add, ast.Sub, ast.Mult))
+                    and invariant(node.left) and invariant(node.right))
+        return False
+
+    class _Hoist(ast.NodeTransformer):
+        def visit(self, node: ast.AST) -> ast.AST:
+            if isinstance(node, ast.expr) and not isinstance(node, (ast.Name, ast.Constant)):
+                if (invariant(node) and not (isinstance(node, ast.UnaryOp)
+                                             and isinstance(node.operand, ast.Constant))):
+                    key = ast.unparse(node)
+                    name = hoisted.setdefault(key, f'_q{len(hoisted)}')
+                    return ast.copy_location(ast.Name(id=name, ctx=ast.Load()), node)
+            return super().visit(node)
+
+    loop = fn.body[loop_i]
+    new_loop = _Hoist().visit(loop)
+    assert isinstance(new_loop, ast.stmt)
+    if not hoisted:
+        return src
+    pre = [ast.parse(f'{name} = {expr}').body[0] for expr, name in hoisted.items()]
+    fn.body[loop_i:loop_i + 1] = [*pre, new_loop]
+    return ast.unparse(ast.fix_missing_locations(tree)) + '\n'
 
 
 @functools.lru_cache(maxsize=256)
@@ -342,9 +393,10 @@ def auto_substeps(dt_s: float, omega_max_rps: float, target: float = 0.15) -> in
     return max(1, int(math.ceil(dt_s * omega_max_rps / target)))
 
 
-#: Batches of at most this many parameter sets run as scalar loops (measured crossover on
-#: a 3000-sample record: the NumPy loop costs ~65-130 ms whatever P <= 12, one scalar run
-#: 2-4 ms).
+#: Batches of at most this many parameter sets (Jacobians, a few starts) run as scalar
+#: loops or, for an affine library, as the matrix recurrence (measured on a 3000-sample
+#: record: the NumPy loop costs ~65-130 ms whatever P <= 12, one scalar run 2-4 ms, the
+#: recurrence ~10-20 ms); larger batches (GA populations) keep the NumPy loop.
 _SCALAR_BATCH_MAX = 16
 
 
@@ -442,7 +494,7 @@ class Problem:
     def simulate_batch(self, thetas: Array) -> tuple[Array, Array]:
         """Free runs for P parameter sets ``thetas`` (P, k): arrays (n, P)."""
         th = np.asarray(thetas, dtype=float)
-        if self._lin is not None and th.shape[0] > 1 and self.n > 1:
+        if self._lin is not None and 1 < th.shape[0] <= _SCALAR_BATCH_MAX and self.n > 1:
             return self._simulate_affine(th)
         p = th.shape[0]
         nc = self.lib.n_params

@@ -44,6 +44,7 @@ def test_affine_library_batch_matches_rk4_loop_and_solve_ivp(
     assert lib.keys == ('N/Ix', 'k/Ix', 'a_r', 'tau_r', 'omega_r', 'b')
     base = np.array([0.03, 9.0, 0.8, 0.7, 2.0, 0.004, 0.12, 0.05])
     th = base[None] * np.random.default_rng(0).uniform(0.8, 1.2, (5, base.size))
+    assert th.shape[0] <= S._SCALAR_BATCH_MAX
     yb, vb = prob.simulate_batch(th)
     yl, vl = _numpy_loop(prob, th, monkeypatch)
     np.testing.assert_allclose(yb, yl, rtol=0, atol=1e-12 * np.abs(yl).max())
@@ -123,3 +124,25 @@ def test_raising_column_sends_the_batch_to_the_numpy_loop(
     yl, _ = _numpy_loop(prob, th, monkeypatch)
     np.testing.assert_array_equal(yb, yl)
     assert np.all(np.isfinite(yb[:, 0])) and not np.all(np.isfinite(yb[:, 1]))
+
+
+def test_hoisted_loop_is_bit_identical_to_the_plain_one(monkeypatch: pytest.MonkeyPatch
+                                                        ) -> None:
+    t = _grid(700)
+    pitch = 0.01 * np.sin(1.3 * t)
+    lib = T.terms_from_spec('linear,cubic_restoring,radiation_memory,coupling[pitch],'
+                            'restoring_breakpoint,wave_excitation')
+    src = S.source_of(lib)
+    assert '_q0 = -2.0 * c0' in src.split('for j in')[0]  # hoisted out of the loop
+    y = 0.1 * np.cos(3.0 * t)
+    prob = Problem(lib, t, y, {'pitch': pitch}, 2, estimate_scales(t, y))
+    th = prob.start() * 1.1
+    y_new, v_new = prob.simulate(th)
+    with monkeypatch.context() as m:
+        m.setattr(S, '_hoist_invariants', lambda s, _names: s)
+        plain = S.source_of(lib)
+        assert '_q0' not in plain and '(-2.0*c0*v)' in plain
+        prob._f1 = S.compile_library.__wrapped__(lib, 2, False)  # noqa: SLF001
+    y_old, v_old = prob.simulate(th)
+    np.testing.assert_array_equal(y_new, y_old)
+    np.testing.assert_array_equal(v_new, v_old)
