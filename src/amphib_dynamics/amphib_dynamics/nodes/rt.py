@@ -52,8 +52,9 @@ def set_realtime_priority(priority: int, logger: Any, all_threads: bool = False)
 
 RT_PRIORITY_DEFAULT = 20
 """SCHED_FIFO priority asked for by default: a simulator host runs its real-time loop under
-SCHED_FIFO (as ros2_control's controller_manager does by default); 20 sits above ordinary
-threads and below the kernel's own real-time threads (50+). Refused -> a warning, normal
+SCHED_FIFO (ros2_control's controller_manager likewise puts its update loop under
+SCHED_FIFO on real-time kernels); 20 sits above ordinary threads and below the kernel's own
+threaded interrupts (50). Refused -> a warning, normal
 scheduling. Measured effect on this VM: docs/graph.md."""
 
 
