@@ -96,6 +96,10 @@ class TrialSpec:
     scheme: str
     noise_deg: float
     seed: int
+    #: the part of the share that linear restoring and damping cannot absorb (residual of
+    #: the effect's moment after a least-squares fit of ``a phi + b phi'``; 0 for none and
+    #: roll_offset)
+    share_orthogonal: float = 0.0
 
 
 def effect_share(record: TankRecord, effect: str, *, orthogonal: bool = False) -> float:
@@ -144,7 +148,8 @@ def _effect_changes(effect: str, c: float, prm: dict[str, float]) -> dict[str, A
         return {'coupling_pitch_ix': prm['sign'] * c}
     if effect == 'second_mode':
         return {'second_mode_mu': c, 'second_mode_omega_rps': prm['omega'],
-                'second_mode_zeta': prm['zeta'], 'second_mode_beta': prm['beta']}
+                'second_mode_zeta': prm['zeta'], 'second_mode_beta': prm['beta'],
+                'second_mode_kappa': prm['kappa']}
     raise ValueError(f'effect {effect!r}: use None, one of {", ".join(EFFECTS)} or '
                      f'{", ".join(OUTSIDE)}')
 
@@ -215,6 +220,7 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
         'zeta': float(erng.uniform(0.02, 0.06)),
         'beta': 0.0,
         'hardening': float(erng.uniform(1.5, 3.0)),
+        'kappa': float(erng.uniform(0.5, 1.5)),
     }
     if effect == 'radiation_memory':
         prm['omega'] = float(erng.uniform(0.8, 1.25)) * w0
@@ -229,7 +235,7 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
         return run_tank_test(cfg, roll_params=params, linear_damping_ix=c_ix)
 
     coeffs: dict[str, float] = {}
-    ortho = effect in OUTSIDE
+    ortho = False          # every effect's share is measured the same way
     if effect is None:
         rec = run(base_eff)
         share = 0.0
@@ -293,7 +299,10 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
             coeffs.update(omega_w=prm['omega'], psi_w=prm['phase'], sigma_w=prm['decay'])
         elif effect == 'radiation_memory':
             coeffs.update(tau_r=prm['tau'], omega_r=prm['omega'])
+    share_orth = (effect_share(rec, effect, orthogonal=True) if effect is not None
+                  and effect != 'roll_offset' else 0.0)
     spec = TrialSpec(effect=effect, strength_frac=strength_frac, share=share,
+                     share_orthogonal=share_orth,
                      coefficients=coeffs, k_ix=probe.k_ix, c_ix=c_ix, heel0_deg=heel,
                      side=side, scheme=scheme, noise_deg=noise_deg, seed=seed)
     rec.truth['spec'] = spec

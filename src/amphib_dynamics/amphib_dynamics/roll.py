@@ -55,10 +55,16 @@ the truth model from which virtual tank tests are made. Its terms:
     linear mode, solved in closed form), acting on roll with the coefficient ``C``.
 ``M_s(t)``
     An out-of-library coupled second mode (liquid sloshing in a tank, as an equivalent
-    pendulum of relative angle ``q``, hardening): ``q'' + 2 zeta_s omega_s q' + omega_s^2
-    (q + phi) (1 + beta (q + phi)^2) = -phi''`` with moment ``M_s = mu (I + A) omega_s^2
-    (q + phi)(1 + beta (q + phi)^2)``; at release the liquid is level (``q = -phi_0``) and
-    then sloshes. Hardening as for tanks shallower than the critical depth ratio 0.3374
+    pendulum of relative angle ``q`` and absolute angle ``psi = q + phi``, hardening
+    ``f(psi) = psi (1 + beta psi^2)``, pivot at the height ``h`` above the roll axis,
+    length ``l``, ``kappa = h / l``): ``q'' + 2 zeta_s omega_s q' + omega_s^2 f(psi) =
+    -(1 + kappa) phi''`` with moment on the body ``M_s = mu (I + A) [omega_s^2 f(psi) +
+    2 zeta_s omega_s (1 + kappa) / kappa q']`` (Lagrange's equations of a pendulum of mass
+    ``m`` on a pivot that moves with the roll: ``mu (I + A) = m h l``, ``omega_s^2 = g /
+    l``; the second term is the reaction of the liquid's damping on the tank walls). With
+    ``kappa = 0`` (the former model) the liquid is driven through its damping only and the
+    damping reaction is left out. At release the liquid is level (``q = -phi_0``) and then
+    sloshes. Hardening as for tanks shallower than the critical depth ratio 0.3374
     [Faltinsen & Timokha 2009, ch. 8].
 
 Sensor bias (a mounting offset of the IMU) is applied by the sensor model
@@ -466,6 +472,9 @@ class RollEffects:
         '1', 0.0, 2.0, 'sloshing damping ratio'))
     second_mode_beta: float = field(default=40.0, metadata=_meta(
         '1/rad^2', 0.0, 1.0e6, 'sloshing hardening beta'))
+    second_mode_kappa: float = field(default=0.0, metadata=_meta(
+        '1', 0.0, 10.0, 'sloshing pendulum pivot height over length h/l (inertial coupling; '
+        '0 = damping coupling only)'))
 
     def __post_init__(self) -> None:
         if self.restoring not in RESTORING_MODES:
@@ -508,7 +517,8 @@ class RollSolution:
     pitch_ddot: FloatArray   # rad/s^2
     moments: dict[str, FloatArray]  # N m, per effect (truth breakdown)
     states: dict[str, FloatArray] = field(default_factory=dict)
-    # internal states: 'memory_zr', 'memory_zi' (rad), 'slosh_psi' (rad, liquid angle q + phi)
+    # internal states: 'memory_zr', 'memory_zi' (rad), 'slosh_psi' (rad, liquid angle q + phi),
+    # 'slosh_psi_dot' (rad/s)
 
 
 class RollModel:
@@ -716,6 +726,10 @@ class RollModel:
         mu, ws, zs, beta = (e.second_mode_mu, e.second_mode_omega_rps, e.second_mode_zeta,
                             e.second_mode_beta)
         ws2 = ws * ws
+        kap1 = 1.0 + e.second_mode_kappa
+        # reaction of the liquid's damping on the body (per unit q'), 0 when kappa = 0
+        slosh_cd = (mu * 2.0 * zs * ws * kap1 / e.second_mode_kappa
+                    if e.second_mode_kappa > 0.0 else 0.0)
         tanh = math.tanh
 
         def accel(x: float, v: float, zr: float, q: float, qd: float, u: float
@@ -754,8 +768,8 @@ class RollModel:
             if slosh:
                 psi = q + x
                 fs = ws2 * psi * (1.0 + beta * psi * psi)
-                acc += mu * fs
-                qdd = -acc - 2.0 * zs * ws * qd - fs
+                acc += mu * fs + slosh_cd * qd
+                qdd = -kap1 * acc - 2.0 * zs * ws * qd - fs
             return acc, qdd
 
         return accel
@@ -772,11 +786,12 @@ class RollModel:
         """
         e = self.effects
         ws, zs, beta = e.second_mode_omega_rps, e.second_mode_zeta, e.second_mode_beta
+        kap1 = 1.0 + e.second_mode_kappa
         q, qd = -phi_fn(0.0), 0.0
 
         def f(t: float, q: float, qd: float) -> tuple[float, float]:
             psi = q + phi_fn(t)
-            return qd, -phi_ddot_fn(t) - 2.0 * zs * ws * qd - ws * ws * psi * (
+            return qd, -kap1 * phi_ddot_fn(t) - 2.0 * zs * ws * qd - ws * ws * psi * (
                 1.0 + beta * psi * psi)
 
         n = max(1, int(math.ceil(t_end_s / dt_s)))
@@ -839,13 +854,13 @@ class RollModel:
         hist = [0.0] * n_hist
         hist[-1] = v
         ih = 0
-        out = np.empty((n_out, 6))
+        out = np.empty((n_out, 7))
         h = dt
         hh = 0.5 * dt
         k = 0
         for j in range(n_out):
             acc, _ = accel(x, v, zr, q, qd, ext[2 * k])
-            out[j] = (x, v, acc, zr, zi, q)
+            out[j] = (x, v, acc, zr, zi, q, qd)
             if j == n_out - 1:
                 break
             for _ in range(n_sub):
@@ -912,15 +927,17 @@ class RollModel:
         t_out = np.arange(n_out) / rate_hz
         th, thd, thdd = self.pitch(t_out, e.pitch0_rad)
         phi, phid, phidd = out[:, 0], out[:, 1], out[:, 2]
-        moments = self.moment_breakdown(t_out, phi, phid, out[:, 3], out[:, 5], th)
+        moments = self.moment_breakdown(t_out, phi, phid, out[:, 3], out[:, 5], th,
+                                        q_dot=out[:, 6])
         states = {'memory_zr': out[:, 3].copy(), 'memory_zi': out[:, 4].copy(),
-                  'slosh_psi': out[:, 5] + phi if slosh else np.zeros_like(phi)}
+                  'slosh_psi': out[:, 5] + phi if slosh else np.zeros_like(phi),
+                  'slosh_psi_dot': out[:, 6] + phid if slosh else np.zeros_like(phi)}
         return RollSolution(t_s=t_out, phi=phi, phi_dot=phid, phi_ddot=phidd, pitch=th,
                             pitch_dot=thd, pitch_ddot=thdd, moments=moments, states=states)
 
     def moment_breakdown(self, t: FloatArray, phi: FloatArray, phi_dot: FloatArray,
-                         zr: FloatArray, q: FloatArray, pitch: FloatArray
-                         ) -> dict[str, FloatArray]:
+                         zr: FloatArray, q: FloatArray, pitch: FloatArray,
+                         q_dot: FloatArray | None = None) -> dict[str, FloatArray]:
         """Moment of every effect (N m) at the samples; their sum is ``(I + A) phi''``.
 
         Keys use the rollid term names: ``linear_restoring`` (``-k phi``, k from GM),
@@ -963,6 +980,11 @@ class RollModel:
             psi = q + phi
             m['second_mode'] = (e.second_mode_mu * i * e.second_mode_omega_rps ** 2 * psi
                                 * (1.0 + e.second_mode_beta * psi * psi))
+            if e.second_mode_kappa > 0.0 and q_dot is not None:
+                # reaction of the liquid's damping on the tank walls
+                m['second_mode'] = m['second_mode'] + (
+                    e.second_mode_mu * i * 2.0 * e.second_mode_zeta * e.second_mode_omega_rps
+                    * (1.0 + e.second_mode_kappa) / e.second_mode_kappa * q_dot)
         else:
             m['second_mode'] = np.zeros_like(t)
         return m

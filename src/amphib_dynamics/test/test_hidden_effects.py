@@ -29,22 +29,24 @@ def test_effect_carries_the_requested_share_and_nothing_else(effect: str) -> Non
         rec, spec = generate(effect, strength_frac=0.03, noise_deg=0.02, seed=seed)
         share = _share(rec, effect)
         assert share >= 0.03
-        if effect in OUTSIDE:
-            # stricter: the part linear restoring + damping cannot absorb carries >= 3 %
-            post = rec.t_s >= rec.truth['t_release_s']
-            m = rec.truth['moments_nm'][effect][post]
-            basis = np.stack([rec.phi_rad[post], rec.phi_dot_rps[post]], axis=1)
-            resid = m - basis @ np.linalg.lstsq(basis, m, rcond=None)[0]
-            total = np.sum([v[post] for v in rec.truth['moments_nm'].values()], axis=0)
-            ortho = float(np.sqrt(np.mean(resid ** 2)) / np.sqrt(np.mean(total ** 2)))
-            assert 0.03 <= ortho < 0.04 and share >= ortho
-            assert spec.share == pytest.approx(ortho, rel=1e-9)
-        else:
-            assert share < 0.05                     # calibrated, not just "large"
-            assert spec.share == pytest.approx(share, rel=1e-9)
+        # every effect's share is measured the same way (plain RMS share), the second mode's
+        # included; it is calibrated, not just "large"
+        assert share < 0.05
+        assert spec.share == pytest.approx(share, rel=1e-9)
         for key, v in rec.truth['moments_nm'].items():
             if key not in LINEAR_KEYS + (effect,):
                 assert np.max(np.abs(v)) == 0.0, (effect, key)
+
+
+@pytest.mark.parametrize('seed', [0, 1, 3])
+def test_second_mode_reaches_a_15_percent_share(seed: int) -> None:
+    # the inertially coupled mode (pivot above the roll axis) can carry a large share; the
+    # former damping-only coupling saturated near 8 % and failed to generate this
+    rec, spec = generate('second_mode', strength_frac=0.15, noise_deg=0.02, seed=seed)
+    share = _share(rec, 'second_mode')
+    assert 0.15 <= share < 0.2
+    assert spec.coefficients['second_mode_kappa'] > 0.0
+    assert 0.0 < spec.share_orthogonal <= share
 
 
 def test_stronger_request_gives_stronger_effect() -> None:

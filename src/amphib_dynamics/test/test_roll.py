@@ -185,7 +185,7 @@ def test_moment_breakdown_sums_to_inertia_times_acceleration() -> None:
                       cubic_restoring_ix=-30.0, breakpoint_dk_ix=-1.0, coulomb_ix=0.01,
                       wave_amp_ix=0.05, wave_omega_rps=2.5, wave_decay_1ps=0.1,
                       offset_moment_ix=0.01, coupling_pitch_ix=2.0, pitch0_rad=0.01,
-                      second_mode_mu=0.05)
+                      second_mode_mu=0.05, second_mode_kappa=0.8)
     model = RollModel(RollParams(), eff)
     sol = model.simulate(8.0, 100.0, math.radians(6.0))
     total = sum(sol.moments.values())
@@ -194,6 +194,28 @@ def test_moment_breakdown_sums_to_inertia_times_acceleration() -> None:
     for key in ('restoring_geometry', 'damping_emergence', 'radiation_memory', 'second_mode',
                 'coupling', 'wave_excitation', 'coulomb_friction'):
         assert np.max(np.abs(sol.moments[key])) > 0.0, key
+
+
+@pytest.mark.parametrize('kappa', [0.5, 1.5])
+def test_inertially_coupled_slosh_conserves_the_two_body_energy(kappa: float) -> None:
+    # undamped body + undamped pendulum on a pivot h = kappa l above the roll axis:
+    # Lagrange's equations conserve E/I = (1 + mu kappa) phi'^2/2 + mu phi' psi'
+    # + mu/kappa psi'^2/2 + k phi^2/2 + mu/kappa ws^2 (psi^2/2 + beta psi^4/4)
+    # (I: the body's own inertia, mu I = m h l, m l^2 = mu I / kappa); a one-way coupling
+    # (the liquid not driven by the body's acceleration) does not.
+    mu, ws, beta = 0.05, 3.0, 500.0
+    eff = RollEffects.linear(second_mode_mu=mu, second_mode_omega_rps=ws,
+                             second_mode_zeta=0.0, second_mode_beta=beta,
+                             second_mode_kappa=kappa, pitch0_rad=0.0)
+    model = RollModel(RollParams(), eff, linear_damping_ix=0.0)
+    sol = model.simulate(10.0, 100.0, math.radians(5.0))
+    ph, phd = sol.phi, sol.phi_dot
+    psi, psid = sol.states['slosh_psi'], sol.states['slosh_psi_dot']
+    energy = ((1.0 + mu * kappa) * phd ** 2 / 2 + mu * phd * psid + mu / kappa * psid ** 2 / 2
+              + model.k_ix * ph ** 2 / 2
+              + mu / kappa * ws ** 2 * (psi ** 2 / 2 + beta * psi ** 4 / 4))
+    assert np.max(np.abs(psi)) > 0.2 * math.radians(5.0)        # the liquid really moves
+    assert np.ptp(energy) < 1e-6 * energy[0]
 
 
 def test_stepper_reproduces_simulate() -> None:
