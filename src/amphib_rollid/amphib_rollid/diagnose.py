@@ -117,6 +117,13 @@ class DiagnoseConfig:
         1.3; the issue's target is 1.2x after adding the right effect), >= 1.
     whiteness_p : float
         Ljung-Box p below which a residual counts as not white (default 0.01), (0, 0.5].
+    floor_ratio : float
+        The verdict's test for remaining structure after the best candidate: a residual
+        RMS above this factor of the estimated noise that is also not white counts as
+        structure left (default 1.1: in the hidden-effect benchmark the right library
+        effect ends at <= 1.031x the floor in 599 of 600 trials, a 3 % out-of-library mode
+        at 0.02 deg noise leaves 1.15-1.25x with a far from white residual), 1 ..
+        ``explained_ratio``.
     max_nfev : int
         Output-error evaluations per multi-start refinement (default 30; a third of it
         for single-start candidates), >= 10.
@@ -135,6 +142,7 @@ class DiagnoseConfig:
     alpha: float = 0.05
     explained_ratio: float = 1.3
     whiteness_p: float = 0.01
+    floor_ratio: float = 1.1
     max_nfev: int = 30
     refine: int = 2
     workers: int = 2
@@ -150,6 +158,9 @@ class DiagnoseConfig:
         if not 0.0 < self.whiteness_p <= 0.5:
             raise ValueError(f'DiagnoseConfig.whiteness_p must be in (0, 0.5], '
                              f'got {self.whiteness_p}')
+        if not 1.0 <= self.floor_ratio <= self.explained_ratio:
+            raise ValueError(f'DiagnoseConfig.floor_ratio must be in 1 .. explained_ratio '
+                             f'({self.explained_ratio}), got {self.floor_ratio}')
         if self.max_nfev < 10:
             raise ValueError(f'DiagnoseConfig.max_nfev must be >= 10, got {self.max_nfev}')
         if self.refine < 1:
@@ -937,7 +948,23 @@ def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig) -> tuple
     rms = math.sqrt(fm.sse / fm.n)
     eon = rms / sigma if sigma > 0 else math.inf
     lb_p = stats.ljung_box(fm.residual_, int(min(20, fm.n - 1)))[1]
-    return bool(eon > cfg.explained_ratio and lb_p < cfg.whiteness_p), eon, lb_p
+    return bool(eon > cfg.floor_ratio and lb_p < cfg.whiteness_p), eon, lb_p
+
+
+def implausible(cand: Candidate) -> str | None:
+    """Why the candidate's fitted parameters are not physical for its effect (or None).
+
+    A radiation-memory kernel must be passive (the radiated wave takes energy away): the
+    cosine transform of ``a exp(-tau/tau_r) cos(omega_r tau)`` is ``a`` times a sum of two
+    positive Lorentzians, so ``a_r < 0`` is a negative radiation damping at every
+    frequency -- a fit that borrows the term's shape for something else.
+    """
+    if cand.effect == 'radiation_memory':
+        a = float(cand.added_params.get('a_r', 0.0))
+        if a < 0.0:
+            return (f'the fitted memory kernel is active (a_r = {a:.3g} 1/s^2 < 0: negative '
+                    f'radiation damping), not a physical radiation memory')
+    return None
 
 
 def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Candidate],
@@ -962,6 +989,13 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
     except (ValueError, KeyError) as err:
         _log.debug('failures after the best candidate: %s', err)
         final = None
+    why_not = implausible(best)
+    if why_not is not None:
+        return None, True, (
+            f'The best candidate ({best.effect}, ΔBIC {best.delta_bic:+.0f}) fits, but '
+            f'{why_not}: no effect of the library explains the misfit (error '
+            f'{base_eon:.1f}x the noise floor, {eon:.2f}x after it). Something outside the '
+            f'library is missing (e.g. a second coupled mode).'), final
     shows, missing_words = EFFECT_WORDS.get(best.effect, ('has a shape of its own',
                                                           best.meaning or best.effect))
     if best.effect == 'coupling':

@@ -1,0 +1,81 @@
+"""Verdict's test for remaining structure (issue 6: out-of-library effects flagged).
+
+Synthetic residuals come from a known noise sigma and a known leftover oscillation; the
+verdict code only sees the residual and the estimated sigma.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from amphib_rollid.diagnose import (
+    Candidate,
+    DiagnoseConfig,
+    FittedModel,
+    _structure_left,
+    implausible,
+)
+from amphib_rollid.terms import terms_from_spec
+
+
+def _fitted(resid: np.ndarray) -> FittedModel:
+    lib = terms_from_spec('linear')
+    return FittedModel(terms=lib, theta_=np.zeros(lib.n_params + 2),
+                       sse=float(resid @ resid), n=resid.size, n_eff=float(resid.size),
+                       residual_=resid, nrmse=0.0)
+
+
+def _residual(extra_over_sigma: float, seed: int = 0) -> tuple[np.ndarray, float]:
+    """White noise (sigma 1e-3 rad) plus a slow beat carrying ``extra`` x sigma RMS."""
+    sigma = 1.0e-3
+    t = np.arange(2000) / 100.0
+    rng = np.random.default_rng(seed)
+    beat = np.sin(2.9 * t) * np.sin(0.25 * t)
+    beat *= extra_over_sigma * sigma / float(np.sqrt(np.mean(beat ** 2)))
+    return sigma * rng.standard_normal(t.size) + beat, sigma
+
+
+def test_structure_left_between_floor_ratio_and_explained_ratio() -> None:
+    # total RMS ~ sqrt(1 + 0.66^2) = 1.2 x sigma, a far from white residual: the former test
+    # (1.3 x sigma) called this explained, and the verdict named the best candidate
+    resid, sigma = _residual(0.66)
+    cfg = DiagnoseConfig()
+    left, eon, lb_p = _structure_left(_fitted(resid), sigma, cfg)
+    assert 1.15 < eon < 1.25 and lb_p < 1e-6
+    assert left
+    assert not _structure_left(_fitted(resid), sigma, DiagnoseConfig(floor_ratio=1.3))[0]
+
+
+@pytest.mark.parametrize('seed', range(5))
+def test_white_noise_at_the_floor_is_not_structure(seed: int) -> None:
+    resid, sigma = _residual(0.0, seed)
+    left, eon, _ = _structure_left(_fitted(resid), sigma, DiagnoseConfig())
+    assert eon < 1.1 and not left
+    # a small leftover (1.05 x sigma in all) stays below the floor ratio
+    resid, sigma = _residual(0.32, seed)
+    assert not _structure_left(_fitted(resid), sigma, DiagnoseConfig())[0]
+
+
+def test_floor_ratio_range_is_enforced() -> None:
+    with pytest.raises(ValueError, match='floor_ratio'):
+        DiagnoseConfig(floor_ratio=0.9)
+    with pytest.raises(ValueError, match='floor_ratio'):
+        DiagnoseConfig(floor_ratio=1.5, explained_ratio=1.3)
+
+
+def _cand(effect: str, added: dict[str, float]) -> Candidate:
+    resid, _ = _residual(0.0)
+    return Candidate(effect=effect, spec=effect, meaning='', model=_fitted(resid),
+                     delta_bic=-30.0, nrmse=0.01, error_fall=0.2, p_value=1e-6,
+                     significant=True, misfit_gone=True, error_over_noise=1.0,
+                     ljung_box_p=0.5, added_params=added)
+
+
+def test_an_active_memory_kernel_is_not_a_physical_explanation() -> None:
+    why = implausible(_cand('radiation_memory', {'a_r': -0.015, 'tau_r': 3.2,
+                                                 'omega_r': 3.0}))
+    assert why is not None and 'active' in why
+    assert implausible(_cand('radiation_memory', {'a_r': 0.05, 'tau_r': 1.0,
+                                                  'omega_r': 3.0})) is None
+    assert implausible(_cand('quadratic_damping', {'d/Ix': -0.5})) is None
