@@ -12,7 +12,11 @@ Trial. The bench (truth side) then scores the diagnosis:
 - NRMSE fall after adding the hidden effect (its candidate) and the NRMSE over the noise
   floor (noise floor = the generator's white noise sigma / measured range);
 - on trials without an effect: false alarms (an effect named);
-- on 'second_mode' trials: ``unexplained`` flagged.
+- on 'second_mode' trials: ``unexplained`` flagged;
+- truth side only: the model error against the noise-free roll (the generator knows it;
+  the diagnosis never sees it): NRMSE of the free run of the baseline and of every
+  candidate (with its fitted parameters from the diagnosis) vs the clean truth, so that the
+  error fall is not bounded by the noise floor.
 
 Results go to a JSON-lines file (one trial per line, so an interrupted run keeps what it
 did; ``--table-only`` rebuilds the table from it) and to ``docs/hidden-effects.md`` (table)
@@ -40,9 +44,45 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 
 
+def clean_truth(trial_phi: Any, measured_rad: Any, truth_rad: Any) -> Any:
+    """The noise-free roll on the trial's samples (truth side only).
+
+    The loader cuts the record at the release and removes the rest level: the trial's
+    samples are the measured roll ``measured_rad[j0:j0 + n]`` minus a constant. ``j0`` is
+    found where that difference is constant (the same noise samples), and the same cut and
+    offset are applied to the noise-free ``truth_rad``. Raises ValueError when no shift
+    matches (the loader resampled).
+    """
+    import numpy as np
+    y = np.asarray(trial_phi, dtype=float)
+    meas = np.asarray(measured_rad, dtype=float)
+    n, m = y.size, min(y.size, 200)
+    best_j, best_sd = -1, math.inf
+    for j in range(0, meas.size - n + 1):
+        sd = float(np.std(meas[j:j + m] - y[:m]))
+        if sd < best_sd:
+            best_j, best_sd = j, sd
+    if best_j < 0 or best_sd > 1e-3 * max(float(np.std(y)), 1e-12):
+        raise ValueError('clean truth: no shift of the measured roll matches the trial')
+    off = float(np.mean(meas[best_j:best_j + n] - y))
+    return np.asarray(truth_rad, dtype=float)[best_j:best_j + n] - off
+
+
+def _clean_nrmse(clean: Any, model: Any) -> float | None:
+    from amphib_rollid import stats
+    try:
+        v = stats.nrmse(clean, model)
+    except ValueError:
+        return None
+    return v if math.isfinite(v) else None
+
+
 def _one(job: tuple[str | None, float, float, int, str]) -> dict[str, Any]:
     effect, strength, noise, seed, tmp = job
-    from amphib_dynamics.hidden_effects import make_trial
+    import numpy as np
+
+    from amphib_dynamics.hidden_effects import generate
+    from amphib_dynamics.tank import write_mcap
     from amphib_rollid.diagnose import DiagnoseConfig, diagnose
     from amphib_rollid.errors import RollIdError
     from amphib_rollid.loaders import load_trial
@@ -55,7 +95,8 @@ def _one(job: tuple[str | None, float, float, int, str]) -> dict[str, Any]:
                            'seed': seed}
     t0 = time.perf_counter()
     try:
-        make_trial(effect, strength_frac=strength, noise_deg=noise, seed=seed, out_path=path)
+        rec, _ = generate(effect, strength_frac=strength, noise_deg=noise, seed=seed)
+        write_mcap(rec, path)           # what make_trial does, keeping the clean truth
         trial = load_trial(path)
     except (RollIdError, OSError, ValueError, RuntimeError) as err:
         row['error'] = f'{type(err).__name__}: {err}'
@@ -71,14 +112,27 @@ def _one(job: tuple[str | None, float, float, int, str]) -> dict[str, Any]:
     t_diag = time.perf_counter() - t1
     path.unlink()
     rng = float(trial.phi.max() - trial.phi.min())
+    # truth side: model error against the noise-free roll (never shown to diagnose)
+    try:
+        clean = clean_truth(trial.phi, np.radians(rec.euler_deg[:, 0]), rec.phi_rad)
+        base_clean = _clean_nrmse(clean, d.baseline.predict())
+        cand_clean = [_clean_nrmse(clean, c.model.predict()) for c in d.candidates]
+    except ValueError as err:
+        row['clean_error'] = str(err)
+        base_clean, cand_clean = None, [None] * len(d.candidates)
     row.update(
         t_gen_s=t_gen, t_diag_s=t_diag, n=trial.n, range_deg=math.degrees(rng),
         floor=math.radians(noise) / rng, base_nrmse=d.baseline.nrmse,
+        base_nrmse_clean=base_clean,
+        base_eon=math.sqrt(d.baseline.sse / d.baseline.n) / d.noise_sigma_rad
+        if d.noise_sigma_rad > 0 else None,
         noise_sigma_est_deg=math.degrees(d.noise_sigma_rad),
         missing=d.missing_effect, unexplained=d.unexplained, summary=d.summary,
         candidates=[{'spec': c.spec, 'effect': c.effect, 'delta_bic': c.delta_bic,
-                     'nrmse': c.nrmse, 'significant': c.significant, 'p': c.p_value}
-                    for c in d.candidates])
+                     'nrmse': c.nrmse, 'significant': c.significant, 'p': c.p_value,
+                     'nrmse_clean': cc, 'added_params': c.added_params,
+                     'eon': c.error_over_noise, 'lb_p': c.ljung_box_p}
+                    for c, cc in zip(d.candidates, cand_clean)])
     return row
 
 
@@ -108,7 +162,8 @@ def score(rows: list[dict[str, Any]]) -> dict[tuple[Any, ...], dict[str, Any]]:
             s['named_as'] = {e: named.count(e) for e in sorted(set(named), key=str)}
         else:
             first = tie = fall50 = within = xfall = 0
-            falls = []
+            cfall50 = n_clean = 0
+            falls, cfalls = [], []
             for r in ok:
                 c = r['candidates']
                 if not c:
@@ -128,10 +183,20 @@ def score(rows: list[dict[str, Any]]) -> dict[tuple[Any, ...], dict[str, Any]]:
                     ex0 = max(r['base_nrmse'] ** 2 - r['floor'] ** 2, 0.0)
                     ex1 = max(best['nrmse'] ** 2 - r['floor'] ** 2, 0.0)
                     xfall += ex0 > 0 and math.sqrt(ex1) <= 0.5 * math.sqrt(ex0)
+                    # vs the noise-free truth (rows of older runs lack it)
+                    b0, b1 = r.get('base_nrmse_clean'), best.get('nrmse_clean')
+                    if b0 and b1 is not None:
+                        n_clean += 1
+                        cf = 1.0 - b1 / b0
+                        cfalls.append(cf)
+                        cfall50 += cf >= 0.5
             n = max(len(ok), 1)
             s.update(first=first / n, tie=tie / n, fall50=fall50 / n, within=within / n,
                      excess_fall50=xfall / n,
-                     median_fall=sorted(falls)[len(falls) // 2] if falls else None)
+                     median_fall=sorted(falls)[len(falls) // 2] if falls else None,
+                     clean_fall50=cfall50 / n_clean if n_clean else None,
+                     clean_median_fall=(sorted(cfalls)[len(cfalls) // 2] if cfalls
+                                        else None))
             wrong = [_effect_of(r['candidates'][0]['spec']) for r in ok if r['candidates']
                      and _effect_of(r['candidates'][0]['spec']) != eff]
             s['instead'] = {e: wrong.count(e) for e in sorted(set(wrong), key=str)}
@@ -142,9 +207,10 @@ def score(rows: list[dict[str, Any]]) -> dict[tuple[Any, ...], dict[str, Any]]:
 def table(sc: dict[tuple[Any, ...], dict[str, Any]]) -> str:
     lines = ['| hidden effect | strength | noise (deg) | trials | base NRMSE / floor | '
              'ranked 1st | in top group (dBIC<=2) | fall >= 50 % | excess error halved | '
-             'ends <= 1.2x floor | false alarm / unexplained | median diagnose (s) | '
+             'ends <= 1.2x floor | model error vs clean truth: falls >= 50 % | '
+             'median fall vs clean truth | false alarm / unexplained | median diagnose (s) | '
              'ranked first instead |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
 
     def pc(v: Any) -> str:
         return '—' if v is None else f'{100 * v:.0f} %'
@@ -159,7 +225,7 @@ def table(sc: dict[tuple[Any, ...], dict[str, Any]]) -> str:
         eff, strength, noise = key
         bf = s.get('base_over_floor')
         if s['n'] == 0:
-            lines.append(f"| {eff or 'none'} | {strength:g} | {noise:g} | 0 | | | | | | | "
+            lines.append(f"| {eff or 'none'} | {strength:g} | {noise:g} | 0 | | | | | | | | | "
                          f"not generated ({s['errors']} attempts failed: the generator "
                          f"cannot reach this share) | | |")
             continue
@@ -168,14 +234,16 @@ def table(sc: dict[tuple[Any, ...], dict[str, Any]]) -> str:
             if s.get('named_as'):
                 fa += ' (' + ', '.join(f'{k} {v}' for k, v in s['named_as'].items()) + ')'
             lines.append(f"| {eff or 'none'} | {strength:g} | {noise:g} | {s['n']} | "
-                         f"{'—' if bf is None else f'{bf:.2f}'} | | | | | | {fa} | "
+                         f"{'—' if bf is None else f'{bf:.2f}'} | | | | | | | | {fa} | "
                          f"{s.get('t_diag_median_s', 0):.1f} | |")
         else:
             inst = ', '.join(f'{k} {v}' for k, v in s.get('instead', {}).items())
             lines.append(f"| {eff} | {strength:g} | {noise:g} | {s['n']} | "
                          f"{'—' if bf is None else f'{bf:.2f}'} | {pc(s['first'])} | "
                          f"{pc(s['tie'])} | {pc(s['fall50'])} | {pc(s['excess_fall50'])} | "
-                         f"{pc(s['within'])} | | {s.get('t_diag_median_s', 0):.1f} | {inst} |")
+                         f"{pc(s['within'])} | {pc(s.get('clean_fall50'))} | "
+                         f"{pc(s.get('clean_median_fall'))} | | "
+                         f"{s.get('t_diag_median_s', 0):.1f} | {inst} |")
     return '\n'.join(lines)
 
 
@@ -235,7 +303,12 @@ def write_md(rows: list[dict[str, Any]], out: Path, args: argparse.Namespace,
         'delta BIC (indistinguishable on this record); *fall >= 50 %* = NRMSE after adding '
         'it <= half the baseline\'s; *excess error halved* = the error above the noise floor '
         '(sqrt(NRMSE^2 - floor^2)) at least halved; *ends <= 1.2x floor*; for "none" and '
-        '"second_mode": share of trials where an effect was named / unexplained flagged.',
+        '"second_mode": share of trials where an effect was named / unexplained flagged; '
+        '*model error vs clean truth* (truth side only: the generator knows the noise-free '
+        'roll, the diagnosis never sees it) = NRMSE of the free run of the model with the '
+        'hidden effect added (its fitted parameters from the diagnosis) vs the clean roll, '
+        'against the same for the baseline: share of trials where it falls >= 50 %, and '
+        'the median fall.',
         '',
     ]
     out.write_text('\n'.join(txt) + '\n', encoding='utf-8')

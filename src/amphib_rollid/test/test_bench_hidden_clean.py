@@ -1,0 +1,88 @@
+"""Hidden-effect bench, truth side: model error against the noise-free roll (issue 6)."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+import sys
+from types import ModuleType
+
+import numpy as np
+import pytest
+
+from amphib_dynamics.hidden_effects import generate
+from amphib_dynamics.tank import write_mcap
+from amphib_rollid.loaders import load_trial
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def _bench() -> ModuleType:
+    path = ROOT / 'scripts' / 'bench_hidden_effects.py'
+    spec = importlib.util.spec_from_file_location('bench_hidden_effects', path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules['bench_hidden_effects'] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_clean_truth_is_the_noise_free_roll_on_the_trial_samples(tmp_path: Path) -> None:
+    bench = _bench()
+    rec, _ = generate('cubic_damping', noise_deg=0.1, seed=4)
+    write_mcap(rec, tmp_path / 't.mcap')
+    trial = load_trial(tmp_path / 't.mcap')
+    clean = bench.clean_truth(trial.phi, np.radians(rec.euler_deg[:, 0]), rec.phi_rad)
+    assert clean.shape == trial.phi.shape
+    # what is left of the trial after the clean truth is the generator's white noise
+    diff = trial.phi - clean
+    assert abs(float(np.mean(diff))) < 3 * math.radians(0.1) / math.sqrt(diff.size)
+    assert float(np.std(diff)) == pytest.approx(math.radians(0.1), rel=0.1)
+    # the clean record starts at the release: the held heel, then the decay
+    assert abs(math.degrees(clean[0])) > 2.0
+    with pytest.raises(ValueError, match='no shift'):
+        bench.clean_truth(trial.phi + 0.01 * np.sin(np.arange(trial.phi.size)),
+                          np.radians(rec.euler_deg[:, 0]), rec.phi_rad)
+
+
+def _row(effect: str | None, base: float, cand: float, base_clean: float | None,
+         cand_clean: float | None) -> dict:
+    c = {'spec': effect or 'quadratic_damping', 'effect': effect, 'delta_bic': -50.0,
+         'nrmse': cand, 'significant': True, 'p': 1e-9}
+    if cand_clean is not None:
+        c['nrmse_clean'] = cand_clean
+    r = {'effect': effect, 'strength': 0.03, 'noise_deg': 0.1, 'seed': 0, 't_diag_s': 1.0,
+         'floor': 0.01, 'base_nrmse': base, 'missing': effect, 'unexplained': False,
+         'candidates': [c]}
+    if base_clean is not None:
+        r['base_nrmse_clean'] = base_clean
+    return r
+
+
+def test_score_reports_the_fall_against_the_clean_truth() -> None:
+    bench = _bench()
+    # vs the noisy record the error cannot halve (floor 0.01); vs the clean truth it does
+    rows = [_row('cubic_damping', 0.0105, 0.0100, 0.0030, 0.0005),
+            _row('cubic_damping', 0.0106, 0.0101, 0.0030, 0.0020)]
+    s = bench.score(rows)[('cubic_damping', 0.03, 0.1)]
+    assert s['fall50'] == 0.0
+    assert s['clean_fall50'] == pytest.approx(0.5)
+    assert s['clean_median_fall'] == pytest.approx(1 - 0.0005 / 0.003)
+    tab = bench.table(bench.score(rows))
+    assert 'model error vs clean truth: falls >= 50 %' in tab
+    assert '| 50 % | 83 % |' in tab
+
+
+def test_table_rebuilds_from_rows_without_the_clean_columns() -> None:
+    bench = _bench()
+    rows = [_row('cubic_damping', 0.0105, 0.0100, None, None), _row(None, 0.01, 0.01,
+                                                                     None, None)]
+    rows[1]['candidates'] = []
+    rows[1]['missing'] = None
+    rows.append({'effect': 'second_mode', 'strength': 0.15, 'noise_deg': 0.1, 'seed': 0,
+                 'error': 'RuntimeError: not reached'})
+    tab = bench.table(bench.score(rows))
+    header, sep, *body = tab.splitlines()
+    assert all(line.count('|') == header.count('|') for line in [sep, *body])
+    assert bench.score(rows)[('cubic_damping', 0.03, 0.1)]['clean_fall50'] is None
