@@ -22,19 +22,22 @@ hidden -- plus at most one effect, named as in the rollid term library:
                             rest before the push, which the loader removes
 ``coupling``                ``+(c/Ix) theta(t)``, theta = the pitch the MTi also records
 ``second_mode``             a coupled, strongly hardening sloshing mode (outside the library):
-                            omega_s 0.8-1.25 omega_0, beta psi_max^2 = 1.5-3 so that its
-                            frequency sweeps as it decays
+                            an equivalent pendulum on a pivot ``kappa = h/l`` = 0.5-1.5 of its
+                            length above the roll axis (inertial coupling both ways, see
+                            :mod:`amphib_dynamics.roll`), omega_s 0.8-1.25 omega_0, beta
+                            psi_max^2 = 1.5-3 so that its frequency sweeps as it decays
 ==========================  ===================================================================
 
 The effect is calibrated so that it carries at least ``strength_frac`` of the RMS moment
 after release: ``RMS(M_effect) / RMS(M_total) >= strength_frac`` with ``M_total = (I + A)
 phi''`` the sum of all moments of the truth breakdown (for ``roll_offset`` the constant
-moment itself). For the out-of-library ``second_mode`` the criterion is stricter: the part
-of its moment that linear restoring and damping cannot absorb (its residual after a
-least-squares projection on ``phi`` and ``phi'``) carries ``strength_frac`` -- otherwise
-most of a near-resonant mode's moment would just shift the fitted k and N and leave little
-visible misfit. The coefficient is found by scaling a trial value (the share is nearly
-proportional to it) and checked on the final simulation.
+moment itself), the same measure for every effect, the out-of-library ``second_mode``
+included (the part that linear restoring and damping cannot absorb, the residual after a
+least-squares projection on ``phi`` and ``phi'``, is reported as
+``TrialSpec.share_orthogonal``). The coefficient is found by scaling a trial value (the
+share is nearly proportional to it) and checked on the final simulation. (Until this
+change the second mode's liquid was driven by its damping only, and its share, then
+measured by the orthogonal part, saturated near 8 %: a 15 % mode could not be made.)
 
 Per seed the generator varies, within plausible ranges: the scheme (a-f, i.e. k and I),
 the hull's added inertia (0.1-0.3) and CG height (0.55-0.8 m), the linear damping ratio
