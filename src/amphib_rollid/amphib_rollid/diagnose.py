@@ -104,6 +104,13 @@ EFFECT_WORDS: Mapping[str, tuple[str, str]] = {
 }
 
 
+#: Ljung-Box p of an overwhelmingly non-white residual (see :func:`_structure_left`).
+STRONG_WHITENESS_P = 1.0e-6
+#: Error over noise below which no residual counts as structure left (in the hidden-effect
+#: benchmark the right library effect ends at <= 1.031x the true floor, 599 of 600 trials).
+STRONG_FLOOR_RATIO = 1.03
+
+
 @dataclass(frozen=True)
 class DiagnoseConfig:
     """Settings of :func:`diagnose`.
@@ -948,7 +955,13 @@ def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig) -> tuple
     rms = math.sqrt(fm.sse / fm.n)
     eon = rms / sigma if sigma > 0 else math.inf
     lb_p = stats.ljung_box(fm.residual_, int(min(20, fm.n - 1)))[1]
-    return bool(eon > cfg.floor_ratio and lb_p < cfg.whiteness_p), eon, lb_p
+    # Two tiers: above floor_ratio a non-white residual (p < whiteness_p) is structure;
+    # closer to the floor only an overwhelmingly non-white one (p < STRONG_WHITENESS_P,
+    # a chance of 1e-6 under white noise) is, and never within STRONG_FLOOR_RATIO of the
+    # floor (the noise estimate's own scatter and a slightly coloured sensor noise).
+    left = (eon > cfg.floor_ratio and lb_p < cfg.whiteness_p) or (
+        eon > STRONG_FLOOR_RATIO and lb_p < STRONG_WHITENESS_P)
+    return bool(left), eon, lb_p
 
 
 def implausible(cand: Candidate) -> str | None:
@@ -976,7 +989,7 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
         if base_left:
             return None, True, (
                 f'The model leaves structure that no effect of the library explains: the '
-                f'error is {base_eon:.1f}x the noise floor and the residual is not white, but '
+                f'error is {base_eon:.2f}x the noise floor and the residual is not white, but '
                 f'no added effect is significant. Something outside the library is missing '
                 f'(e.g. a second coupled mode).'), None
         return None, False, (
@@ -994,7 +1007,7 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
         return None, True, (
             f'The best candidate ({best.effect}, ΔBIC {best.delta_bic:+.0f}) fits, but '
             f'{why_not}: no effect of the library explains the misfit (error '
-            f'{base_eon:.1f}x the noise floor, {eon:.2f}x after it). Something outside the '
+            f'{base_eon:.2f}x the noise floor, {eon:.2f}x after it). Something outside the '
             f'library is missing (e.g. a second coupled mode).'), final
     shows, missing_words = EFFECT_WORDS.get(best.effect, ('has a shape of its own',
                                                           best.meaning or best.effect))
@@ -1024,12 +1037,12 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
         return best.spec, True, (
             f'Adding {best.effect.replace("_", " ")} ({missing_words}) explains most of the '
             f'misfit ({stats_s}), but structure remains that no effect of the library '
-            f'explains: the error is still {eon:.1f}x the noise floor and the residual is '
+            f'explains: the error is still {eon:.2f}x the noise floor and the residual is '
             f'not white.'), final
     return None, True, (
-        f'No effect of the library explains the misfit: the error is {base_eon:.1f}x the '
+        f'No effect of the library explains the misfit: the error is {base_eon:.2f}x the '
         f'noise floor; the best candidate ({best.effect}) lowers it by only '
-        f'{100 * best.error_fall:.0f} % and leaves a non-white residual at {eon:.1f}x the '
+        f'{100 * best.error_fall:.0f} % and leaves a non-white residual at {eon:.2f}x the '
         f'noise floor. Something outside the library is missing (e.g. a second coupled '
         f'mode).'), final
 

@@ -44,7 +44,10 @@ def test_structure_left_between_floor_ratio_and_explained_ratio() -> None:
     left, eon, lb_p = _structure_left(_fitted(resid), sigma, cfg)
     assert 1.15 < eon < 1.25 and lb_p < 1e-6
     assert left
-    assert not _structure_left(_fitted(resid), sigma, DiagnoseConfig(floor_ratio=1.3))[0]
+    # the same RMS of white noise (an underestimated sigma) is not structure
+    white, _ = _residual(0.0)
+    left, eon, _ = _structure_left(_fitted(1.2 * white), sigma, cfg)
+    assert eon > 1.15 and not left
 
 
 @pytest.mark.parametrize('seed', range(5))
@@ -52,9 +55,23 @@ def test_white_noise_at_the_floor_is_not_structure(seed: int) -> None:
     resid, sigma = _residual(0.0, seed)
     left, eon, _ = _structure_left(_fitted(resid), sigma, DiagnoseConfig())
     assert eon < 1.1 and not left
-    # a small leftover (1.05 x sigma in all) stays below the floor ratio
-    resid, sigma = _residual(0.32, seed)
+    # a small leftover (1.02 x sigma in all) stays below the strong tier's floor ratio
+    resid, sigma = _residual(0.2, seed)
     assert not _structure_left(_fitted(resid), sigma, DiagnoseConfig())[0]
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_an_overwhelmingly_non_white_residual_near_the_floor_is_structure(seed: int) -> None:
+    # 1.06 x sigma in all (below floor_ratio), but the beat is far beyond chance (a 3 %
+    # out-of-library mode at 0.1 deg noise left eon 1.057 with Ljung-Box p 7e-75)
+    resid, sigma = _residual(0.35, seed)
+    left, eon, lb_p = _structure_left(_fitted(resid), sigma, DiagnoseConfig())
+    assert 1.03 < eon < 1.1 and lb_p < 1e-6
+    assert left
+    # a leftover that is not overwhelmingly coloured stays below it
+    resid, sigma = _residual(0.1, seed)
+    left, eon, lb_p = _structure_left(_fitted(resid), sigma, DiagnoseConfig())
+    assert not left
 
 
 def test_floor_ratio_range_is_enforced() -> None:
