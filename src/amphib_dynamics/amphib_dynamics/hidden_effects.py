@@ -223,13 +223,14 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
         'zeta': float(erng.uniform(0.02, 0.06)),
         'beta': 0.0,
         'hardening': float(erng.uniform(1.5, 3.0)),
-        'kappa': float(erng.uniform(0.5, 1.5)),
     }
     if effect == 'radiation_memory':
         prm['omega'] = float(erng.uniform(0.8, 1.25)) * w0
         prm['sign'] = 1.0
     if effect == 'second_mode':
         prm['omega'] = float(erng.uniform(0.8, 1.25)) * w0
+    # drawn last, so that every other effect's parameters stay those of earlier commits
+    prm['kappa'] = float(erng.uniform(0.5, 1.5))
     noise = MtiNoise(orient_noise_deg=noise_deg)
 
     def run(eff: RollEffects) -> TankRecord:
