@@ -64,9 +64,16 @@ from sensor_msgs.msg import Imu
 from amphib_dynamics.feeds import FeedParams, FeedState
 from amphib_dynamics.mcap_bag import BagError, BagWriter
 from amphib_dynamics.nodes import convert
-from amphib_dynamics.nodes.rt import set_realtime_priority
+from amphib_dynamics.nodes.rt import (
+    declare_executor,
+    declare_rt_priority,
+    make_executor,
+    set_realtime_priority,
+    spin_until_shutdown,
+)
 from amphib_dynamics.params import ParamError, SimParams, flatten, param_specs, updated
 from amphib_dynamics.scenario import Scenario, ScenarioError, load_scenario
+from amphib_dynamics.sensors import ImuNoiseStream, MtiNoise
 from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand, InitialConditions, Phase
 from amphib_msgs.msg import CockpitInstruments, DriverInput, SoundCue, VehicleState
 from amphib_msgs.srv import SimCommand
@@ -104,8 +111,9 @@ class SimCore:
     """Vehicle + driver + feeds + the message set of one output instant (live and batch)."""
 
     def __init__(self, params: SimParams, initial: InitialConditions | None = None,
-                 feed_params: FeedParams | None = None):
+                 feed_params: FeedParams | None = None, imu_noise: ImuNoiseStream | None = None):
         self.params = params
+        self.imu_noise = imu_noise     # None: imu/data carries the truth
         self.initial = initial or InitialConditions()
         self.vehicle = AmphibVehicle(params, self.initial)
         self.feeds = FeedState(feed_params)
@@ -127,6 +135,8 @@ class SimCore:
             self.initial = initial
         self.vehicle.reset(self.initial)
         self.feeds.reset()
+        if self.imu_noise is not None:
+            self.imu_noise.restart()      # a new record: new sensor biases
         self.steps = 0
         self.phases_reached = [Phase.LAND.name]
 
@@ -177,10 +187,11 @@ class SimCore:
         """
         snap = self.vehicle.snapshot()
         t = convert.stamp(snap.t_s)
+        # imu/data first: it drives the motion platform (latency budget, docs/graph.md)
         builders: list[tuple[str, Callable[[], Any]]] = [
+            ('imu/data', lambda: convert.imu(snap, t, self.imu_noise)),
             ('/clock', lambda: convert.clock(snap.t_s)),
             ('vehicle/odom', lambda: convert.odometry(snap, t)),
-            ('imu/data', lambda: convert.imu(snap, t)),
             ('vehicle/state', lambda: convert.vehicle_state(snap, t, run_state)),
             ('visual/pose', lambda: convert.pose_stamped(snap, t)),
         ]
@@ -208,6 +219,10 @@ def batch_main(argv: list[str]) -> int:
                     help='output rate of odom/imu/state/pose/clock (default 100)')
     ap.add_argument('--feeds-rate', type=float, default=20.0, metavar='HZ',
                     help='rate of sound/cue and cockpit/instruments (default 20)')
+    ap.add_argument('--imu-seed', type=int, default=0, metavar='N',
+                    help='seed of the MTi noise on imu/data (default 0), as the live sim')
+    ap.add_argument('--no-imu-noise', action='store_true',
+                    help='imu/data carries the truth (no MTi noise and biases)')
     args = ap.parse_args(argv)
     t_wall = time.perf_counter()
     try:
@@ -217,7 +232,9 @@ def batch_main(argv: list[str]) -> int:
             raise ScenarioError(f'--duration {args.duration}: must be in (0, 1e6] s')
         if not (1.0 <= args.rate <= 1000.0 and 0.1 <= args.feeds_rate <= args.rate):
             raise ScenarioError('--rate must be 1..1000 Hz and --feeds-rate 0.1..rate')
-        core = SimCore(scen.params, scen.initial)
+        imu_noise = None if args.no_imu_noise else ImuNoiseStream(MtiNoise(), args.rate,
+                                                                  args.imu_seed)
+        core = SimCore(scen.params, scen.initial, imu_noise=imu_noise)
         steps_out = max(int(round(1.0 / (args.rate * core.dt_s))), 1)
         feed_every = max(int(round(args.rate / args.feeds_rate)), 1)
         wanted = _wanted_topics(scen)
@@ -282,6 +299,34 @@ _TYPES = {'/clock': Clock, 'vehicle/odom': Odometry, 'imu/data': Imu,
 
 class StartupError(Exception):
     """Invalid start-up configuration (one line)."""
+
+
+class _LatenessHistogram:
+    """Lateness of every output of a run in 0.1 ms bins (the last bin: >= 200 ms)."""
+
+    BIN_S, BINS = 1e-4, 2001
+
+    def __init__(self) -> None:
+        self.counts = [0] * self.BINS
+        self.n = 0
+
+    def add(self, late_s: float) -> None:
+        self.counts[min(max(int(late_s / self.BIN_S), 0), self.BINS - 1)] += 1
+        self.n += 1
+
+    def percentile(self, q: float) -> float:
+        """Upper edge of the bin holding the q-th percentile (s); 0 when empty."""
+        if not self.n:
+            return 0.0
+        need, acc = q / 100.0 * self.n, 0
+        for i, c in enumerate(self.counts):
+            acc += c
+            if acc >= need:
+                return (i + 1) * self.BIN_S
+        return self.BINS * self.BIN_S
+
+    def count_over(self, late_s: float) -> int:
+        return sum(self.counts[int(round(late_s / self.BIN_S)):])
 
 
 @dataclass
@@ -354,17 +399,18 @@ class SimNode(Node):
             'diagnostics_rate_hz', 1.0, 0.1, 10.0, 'rate of diagnostics [Hz]', **ro)
         self._realtime = bool(self.declare_parameter('realtime', True, ParameterDescriptor(
             description='true: paced to the wall clock; false: as fast as possible')).value)
+        self.realtime = self._realtime
         self._max_catchup = int(self.declare_parameter(
             'max_catchup_steps', 500, ParameterDescriptor(
                 description='most substeps in one output period to catch up after a late '
                             'wake-up [steps] (beyond: dropped and counted); range 1 .. '
                             '100000',
                 integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)])).value)
-        self.rt_priority = int(self.declare_parameter('rt_priority', 0, ParameterDescriptor(
-            description='0: normal scheduling; 1 .. 99: SCHED_FIFO priority of the pacing '
-                        'thread (needs CAP_SYS_NICE; falls back with a warning)',
-            read_only=True, integer_range=[IntegerRange(from_value=0, to_value=99,
-                                                        step=1)])).value)
+        self.rt_priority = declare_rt_priority(self)
+        try:
+            self.executor_kind = declare_executor(self)
+        except ValueError as err:
+            raise StartupError(f'{NODE_NAME}: {err}') from None
         self._switch_interval_s = self._declare_float(
             'gil_switch_interval_s', 0.0005, 1e-5, 0.1,
             'CPython GIL switch interval of the sim process [s] (default of CPython 0.005: '
@@ -383,6 +429,22 @@ class SimNode(Node):
             feed_values[f.name] = self._declare_float(
                 f'feeds.{f.name}', float(f.default), lo, hi,  # type: ignore[arg-type]
                 f'{f.metadata["description"]} [{f.metadata["unit"]}] ({f.metadata["source"]})')
+        imu_values = {}
+        for f in fields(MtiNoise):
+            lo, hi = f.metadata['range']
+            imu_values[f.name] = self._declare_float(
+                f'imu.{f.name}', float(f.default), lo, hi,  # type: ignore[arg-type]
+                f'MTi model: {f.metadata["description"]} [{f.metadata["unit"]}]'
+                + (f' ({f.metadata["source"]})' if f.metadata['source'] else ''),
+                read_only=True)
+        imu_on = bool(self.declare_parameter('imu.noise', True, ParameterDescriptor(
+            description='true: imu/data as an MTi reads it (noise and biases of the imu.* '
+                        'model, amphib_dynamics.sensors); false: the truth',
+            read_only=True)).value)
+        imu_seed = int(self.declare_parameter('imu.seed', 0, ParameterDescriptor(
+            description='seed of the MTi noise (reproducible runs); range 0 .. 2^31-1',
+            read_only=True, integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1,
+                                                        step=1)])).value)
         # --- vehicle parameters
         values: dict[str, Any] = {}
         for name, default, desc in _sim_descriptors():
@@ -401,7 +463,8 @@ class SimNode(Node):
                 raise StartupError(f'{NODE_NAME}: scenario {scenario_path}: {err}') from None
             params = self._scenario.params
             initial = self._scenario.initial
-        self._core = SimCore(params, initial, feed_params)
+        self._core = SimCore(params, initial, feed_params, ImuNoiseStream(
+            MtiNoise(**imu_values), self._out_rate, imu_seed) if imu_on else None)
         self._run_state = RUN_IDLE
         self._inputs = convert.InputCheck(max_gear())
         self._steps_per_output = max(int(round(1.0 / (self._out_rate * self._core.dt_s))), 1)
@@ -413,6 +476,7 @@ class SimNode(Node):
         self._exit_requested = False
         self._last_running_wake: float | None = None
         self._stop = threading.Event()
+        self._run_hist = _LatenessHistogram()
         # --- interfaces
         self._pubs = {topic: self.create_publisher(_TYPES[topic], topic, 10)
                       for topic, _ in FAST_TOPICS + FEED_TOPICS}
@@ -451,7 +515,7 @@ class SimNode(Node):
         grid points and integrates up to the latest one with extra substeps (bounded by
         ``max_catchup_steps``; beyond: dropped and counted).
         """
-        if self.rt_priority > 0:
+        if self.rt_priority > 0 and self._realtime:   # never a busy loop under SCHED_FIFO
             set_realtime_priority(self.rt_priority, self.get_logger())
         # The executor thread may hold the GIL when the pacer wakes; by default CPython hands
         # it over only after 5 ms (sys.getswitchinterval), a full half output period.
@@ -491,6 +555,8 @@ class SimNode(Node):
             if self._realtime:
                 tm.lateness_s.append(done - due_at)
                 tm.wake_s.append(wake - due_at)
+                if state == RUN_RUNNING:
+                    self._run_hist.add(done - due_at)
             tm.work_s.append(done - wake)
             tm.substeps.append(n)
             k += 1
@@ -567,6 +633,10 @@ class SimNode(Node):
                 'lateness_p50_ms': f'{p50 * 1e3:.3f}',
                 'lateness_p99_ms': f'{p99 * 1e3:.3f}',
                 'lateness_max_ms': f'{lmax * 1e3:.3f}',
+                # over every output since the last START (not one window): the p99 of a run
+                'lateness_p99_run_ms': f'{self._run_hist.percentile(99) * 1e3:.1f}',
+                'lateness_over_5ms_run': str(self._run_hist.count_over(0.005)),
+                'outputs_run': str(self._run_hist.n),
                 'wake_late_p99_ms': f'{_percentile(tm.wake_s, 99) * 1e3:.3f}',
                 'work_p50_ms': f'{_percentile(tm.work_s, 50) * 1e3:.3f}',
                 'work_p99_ms': f'{_percentile(tm.work_s, 99) * 1e3:.3f}',
@@ -642,6 +712,7 @@ class SimNode(Node):
                 return False, f'start refused: sim is {state}, not IDLE (RESUME or RESET)'
             self._run_state = RUN_RUNNING
             self._set_anchor()
+            self._run_hist = _LatenessHistogram()    # the run's lateness starts afresh
             return True, 'started: RUNNING'
         if cmd == SimCommand.Request.PAUSE:
             if self._run_state != RUN_RUNNING:
@@ -739,6 +810,7 @@ class SimNode(Node):
         if getattr(self, '_syncing', False):
             return
         sim, feeds, other = self._split(params)
+        derived = False
         with self._lock:
             if feeds:
                 self._core.feeds.params = replace(self._core.feeds.params, **feeds)
@@ -753,6 +825,10 @@ class SimNode(Node):
                     self._steps_per_output = max(
                         int(round(1.0 / (self._out_rate * self._core.dt_s))), 1)
                     self._set_anchor()
+                derived = any(k.endswith('soil.name') for k in sim)
+        if sim and derived:
+            # a soil name loads that soil's whole entry: show its k_c, k_phi, ... as well
+            self._sync_ros_params(self._core.params)
             for p in other:
                 if p.name == 'realtime':
                     self._realtime = bool(p.value)
@@ -798,12 +874,12 @@ def main(args: list[str] | None = None) -> None:
     # generation, so that full collections stay short on the 10 ms output grid (measured: p99
     # work per tick 23-27 ms -> 4-15 ms, docs/graph.md).
     gc.freeze()
-    if node.rt_priority > 0:
-        # the executor thread too: a GIL held by a preempted normal thread would otherwise
-        # stall the real-time pacer (priority inversion through the GIL)
-        set_realtime_priority(node.rt_priority, node.get_logger())
+    if node.rt_priority > 0 and node.realtime:
+        # the executor and DDS threads too: a GIL held by a preempted normal thread would
+        # otherwise stall the real-time pacer (priority inversion through the GIL)
+        set_realtime_priority(node.rt_priority, node.get_logger(), all_threads=True)
     try:
-        rclpy.spin(node)
+        spin_until_shutdown(node, make_executor(node.executor_kind))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
