@@ -22,19 +22,22 @@ hidden -- plus at most one effect, named as in the rollid term library:
                             rest before the push, which the loader removes
 ``coupling``                ``+(c/Ix) theta(t)``, theta = the pitch the MTi also records
 ``second_mode``             a coupled, strongly hardening sloshing mode (outside the library):
-                            omega_s 0.8-1.25 omega_0, beta psi_max^2 = 1.5-3 so that its
-                            frequency sweeps as it decays
+                            an equivalent pendulum on a pivot ``kappa = h/l`` = 0.5-1.5 of its
+                            length above the roll axis (inertial coupling both ways, see
+                            :mod:`amphib_dynamics.roll`), omega_s 0.8-1.25 omega_0, beta
+                            psi_max^2 = 1.5-3 so that its frequency sweeps as it decays
 ==========================  ===================================================================
 
 The effect is calibrated so that it carries at least ``strength_frac`` of the RMS moment
 after release: ``RMS(M_effect) / RMS(M_total) >= strength_frac`` with ``M_total = (I + A)
 phi''`` the sum of all moments of the truth breakdown (for ``roll_offset`` the constant
-moment itself). For the out-of-library ``second_mode`` the criterion is stricter: the part
-of its moment that linear restoring and damping cannot absorb (its residual after a
-least-squares projection on ``phi`` and ``phi'``) carries ``strength_frac`` -- otherwise
-most of a near-resonant mode's moment would just shift the fitted k and N and leave little
-visible misfit. The coefficient is found by scaling a trial value (the share is nearly
-proportional to it) and checked on the final simulation.
+moment itself), the same measure for every effect, the out-of-library ``second_mode``
+included (the part that linear restoring and damping cannot absorb, the residual after a
+least-squares projection on ``phi`` and ``phi'``, is reported as
+``TrialSpec.share_orthogonal``). The coefficient is found by scaling a trial value (the
+share is nearly proportional to it) and checked on the final simulation. (Until this
+change the second mode's liquid was driven by its damping only, and its share, then
+measured by the orthogonal part, saturated near 8 %: a 15 % mode could not be made.)
 
 Per seed the generator varies, within plausible ranges: the scheme (a-f, i.e. k and I),
 the hull's added inertia (0.1-0.3) and CG height (0.55-0.8 m), the linear damping ratio
@@ -96,6 +99,10 @@ class TrialSpec:
     scheme: str
     noise_deg: float
     seed: int
+    #: the part of the share that linear restoring and damping cannot absorb (residual of
+    #: the effect's moment after a least-squares fit of ``a phi + b phi'``; 0 for none and
+    #: roll_offset)
+    share_orthogonal: float = 0.0
 
 
 def effect_share(record: TankRecord, effect: str, *, orthogonal: bool = False) -> float:
@@ -144,7 +151,8 @@ def _effect_changes(effect: str, c: float, prm: dict[str, float]) -> dict[str, A
         return {'coupling_pitch_ix': prm['sign'] * c}
     if effect == 'second_mode':
         return {'second_mode_mu': c, 'second_mode_omega_rps': prm['omega'],
-                'second_mode_zeta': prm['zeta'], 'second_mode_beta': prm['beta']}
+                'second_mode_zeta': prm['zeta'], 'second_mode_beta': prm['beta'],
+                'second_mode_kappa': prm['kappa']}
     raise ValueError(f'effect {effect!r}: use None, one of {", ".join(EFFECTS)} or '
                      f'{", ".join(OUTSIDE)}')
 
@@ -221,6 +229,8 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
         prm['sign'] = 1.0
     if effect == 'second_mode':
         prm['omega'] = float(erng.uniform(0.8, 1.25)) * w0
+    # drawn last, so that every other effect's parameters stay those of earlier commits
+    prm['kappa'] = float(erng.uniform(0.5, 1.5))
     noise = MtiNoise(orient_noise_deg=noise_deg)
 
     def run(eff: RollEffects) -> TankRecord:
@@ -229,7 +239,7 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
         return run_tank_test(cfg, roll_params=params, linear_damping_ix=c_ix)
 
     coeffs: dict[str, float] = {}
-    ortho = effect in OUTSIDE
+    ortho = False          # every effect's share is measured the same way
     if effect is None:
         rec = run(base_eff)
         share = 0.0
@@ -293,7 +303,10 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
             coeffs.update(omega_w=prm['omega'], psi_w=prm['phase'], sigma_w=prm['decay'])
         elif effect == 'radiation_memory':
             coeffs.update(tau_r=prm['tau'], omega_r=prm['omega'])
+    share_orth = (effect_share(rec, effect, orthogonal=True) if effect is not None
+                  and effect != 'roll_offset' else 0.0)
     spec = TrialSpec(effect=effect, strength_frac=strength_frac, share=share,
+                     share_orthogonal=share_orth,
                      coefficients=coeffs, k_ix=probe.k_ix, c_ix=c_ix, heel0_deg=heel,
                      side=side, scheme=scheme, noise_deg=noise_deg, seed=seed)
     rec.truth['spec'] = spec

@@ -105,6 +105,13 @@ EFFECT_WORDS: Mapping[str, tuple[str, str]] = {
 }
 
 
+#: Ljung-Box p of an overwhelmingly non-white residual (see :func:`_structure_left`).
+STRONG_WHITENESS_P = 1.0e-6
+#: Error over noise below which no residual counts as structure left (in the hidden-effect
+#: benchmark the right library effect ends at <= 1.031x the true floor, 599 of 600 trials).
+STRONG_FLOOR_RATIO = 1.03
+
+
 @dataclass(frozen=True)
 class DiagnoseConfig:
     """Settings of :func:`diagnose`.
@@ -118,6 +125,13 @@ class DiagnoseConfig:
         1.3; the issue's target is 1.2x after adding the right effect), >= 1.
     whiteness_p : float
         Ljung-Box p below which a residual counts as not white (default 0.01), (0, 0.5].
+    floor_ratio : float
+        The verdict's test for remaining structure after the best candidate: a residual
+        RMS above this factor of the estimated noise that is also not white counts as
+        structure left (default 1.1: in the hidden-effect benchmark the right library
+        effect ends at <= 1.031x the floor in 599 of 600 trials, a 3 % out-of-library mode
+        at 0.02 deg noise leaves 1.15-1.25x with a far from white residual), 1 ..
+        ``explained_ratio``.
     max_nfev : int
         Output-error evaluations per multi-start refinement (default 30; a third of it
         for single-start candidates), >= 10.
@@ -142,6 +156,7 @@ class DiagnoseConfig:
     alpha: float = 0.05
     explained_ratio: float = 1.3
     whiteness_p: float = 0.01
+    floor_ratio: float = 1.1
     max_nfev: int = 30
     refine: int = 2
     workers: int = 2
@@ -158,6 +173,9 @@ class DiagnoseConfig:
         if not 0.0 < self.whiteness_p <= 0.5:
             raise ValueError(f'DiagnoseConfig.whiteness_p must be in (0, 0.5], '
                              f'got {self.whiteness_p}')
+        if not 1.0 <= self.floor_ratio <= self.explained_ratio:
+            raise ValueError(f'DiagnoseConfig.floor_ratio must be in 1 .. explained_ratio '
+                             f'({self.explained_ratio}), got {self.floor_ratio}')
         if self.max_nfev < 10:
             raise ValueError(f'DiagnoseConfig.max_nfev must be >= 10, got {self.max_nfev}')
         if self.refine < 1:
@@ -984,7 +1002,29 @@ def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig) -> tuple
     rms = math.sqrt(fm.sse / fm.n)
     eon = rms / sigma if sigma > 0 else math.inf
     lb_p = stats.ljung_box(fm.residual_, int(min(20, fm.n - 1)))[1]
-    return bool(eon > cfg.explained_ratio and lb_p < cfg.whiteness_p), eon, lb_p
+    # Two tiers: above floor_ratio a non-white residual (p < whiteness_p) is structure;
+    # closer to the floor only an overwhelmingly non-white one (p < STRONG_WHITENESS_P,
+    # a chance of 1e-6 under white noise) is, and never within STRONG_FLOOR_RATIO of the
+    # floor (the noise estimate's own scatter and a slightly coloured sensor noise).
+    left = (eon > cfg.floor_ratio and lb_p < cfg.whiteness_p) or (
+        eon > STRONG_FLOOR_RATIO and lb_p < STRONG_WHITENESS_P)
+    return bool(left), eon, lb_p
+
+
+def implausible(cand: Candidate) -> str | None:
+    """Why the candidate's fitted parameters are not physical for its effect (or None).
+
+    A radiation-memory kernel must be passive (the radiated wave takes energy away): the
+    cosine transform of ``a exp(-tau/tau_r) cos(omega_r tau)`` is ``a`` times a sum of two
+    positive Lorentzians, so ``a_r < 0`` is a negative radiation damping at every
+    frequency -- a fit that borrows the term's shape for something else.
+    """
+    if cand.effect == 'radiation_memory':
+        a = float(cand.added_params.get('a_r', 0.0))
+        if a < 0.0:
+            return (f'the fitted memory kernel is active (a_r = {a:.3g} 1/s^2 < 0: negative '
+                    f'radiation damping), not a physical radiation memory')
+    return None
 
 
 def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Candidate],
@@ -996,7 +1036,7 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
         if base_left:
             return None, True, (
                 f'The model leaves structure that no effect of the library explains: the '
-                f'error is {base_eon:.1f}x the noise floor and the residual is not white, but '
+                f'error is {base_eon:.2f}x the noise floor and the residual is not white, but '
                 f'no added effect is significant. Something outside the library is missing '
                 f'(e.g. a second coupled mode).'), None
         return None, False, (
@@ -1009,6 +1049,13 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
     except (ValueError, KeyError) as err:
         _log.debug('failures after the best candidate: %s', err)
         final = None
+    why_not = implausible(best)
+    if why_not is not None:
+        return None, True, (
+            f'The best candidate ({best.effect}, ΔBIC {best.delta_bic:+.0f}) fits, but '
+            f'{why_not}: no effect of the library explains the misfit (error '
+            f'{base_eon:.2f}x the noise floor, {eon:.2f}x after it). Something outside the '
+            f'library is missing (e.g. a second coupled mode).'), final
     shows, missing_words = EFFECT_WORDS.get(best.effect, ('has a shape of its own',
                                                           best.meaning or best.effect))
     if best.effect == 'coupling':
@@ -1037,12 +1084,12 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
         return best.spec, True, (
             f'Adding {best.effect.replace("_", " ")} ({missing_words}) explains most of the '
             f'misfit ({stats_s}), but structure remains that no effect of the library '
-            f'explains: the error is still {eon:.1f}x the noise floor and the residual is '
+            f'explains: the error is still {eon:.2f}x the noise floor and the residual is '
             f'not white.'), final
     return None, True, (
-        f'No effect of the library explains the misfit: the error is {base_eon:.1f}x the '
+        f'No effect of the library explains the misfit: the error is {base_eon:.2f}x the '
         f'noise floor; the best candidate ({best.effect}) lowers it by only '
-        f'{100 * best.error_fall:.0f} % and leaves a non-white residual at {eon:.1f}x the '
+        f'{100 * best.error_fall:.0f} % and leaves a non-white residual at {eon:.2f}x the '
         f'noise floor. Something outside the library is missing (e.g. a second coupled '
         f'mode).'), final
 
