@@ -266,3 +266,31 @@ def test_run_lateness_histogram_percentile_and_tail_count() -> None:
         assert exact <= h.percentile(q) <= exact + 1e-4 + 1e-12, q
     assert h.count_over(0.005) == int(np.sum(np.floor(late / 1e-4 + 1e-9) >= 50))
     assert _LatenessHistogram().percentile(99) == 0.0
+
+
+def _thread_policy(tid: int) -> int:
+    fields = Path(f'/proc/self/task/{tid}/stat').read_text().rsplit(')', 1)[1].split()
+    return int(fields[38])
+
+
+def test_pacer_is_real_time_only_while_paced() -> None:
+    """rt_priority 20 (default): SCHED_FIFO while paced; as fast as possible it never sleeps,
+    so it must not keep SCHED_FIFO (a busy loop would starve the core) -- set live too."""
+    import os  # noqa: PLC0415
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+    allowed = subprocess.run([sys.executable, '-c', 'import os; os.sched_setscheduler('
+                              '0, os.SCHED_FIFO, os.sched_param(20))']).returncode == 0
+    rig = Rig([Parameter('realtime', value=False)])
+    try:
+        tid = rig.sim._thread.native_id
+        assert tid is not None
+        wait_for(lambda: rig.sim._outputs_total > 10, 5.0, 'pacer running')
+        assert _thread_policy(tid) == os.SCHED_OTHER
+        assert rig.sim.set_parameters([Parameter('realtime', value=True)])[0].successful
+        want = os.SCHED_FIFO if allowed else os.SCHED_OTHER
+        wait_for(lambda: _thread_policy(tid) == want, 5.0, 'paced pacer under SCHED_FIFO')
+        assert rig.sim.set_parameters([Parameter('realtime', value=False)])[0].successful
+        wait_for(lambda: _thread_policy(tid) == os.SCHED_OTHER, 5.0, 'pacer back to normal')
+    finally:
+        rig.close()

@@ -50,6 +50,14 @@ def set_realtime_priority(priority: int, logger: Any, all_threads: bool = False)
     return True
 
 
+def set_normal_priority() -> None:
+    """Back to SCHED_OTHER for the calling thread (e.g. a pacer that stops sleeping)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (OSError, AttributeError):
+        pass
+
+
 RT_PRIORITY_DEFAULT = 20
 """SCHED_FIFO priority asked for by default: a simulator host runs its real-time loop under
 SCHED_FIFO (ros2_control's controller_manager likewise puts its update loop under

@@ -68,6 +68,7 @@ from amphib_dynamics.nodes.rt import (
     declare_executor,
     declare_rt_priority,
     make_executor,
+    set_normal_priority,
     set_realtime_priority,
     spin_until_shutdown,
 )
@@ -515,8 +516,7 @@ class SimNode(Node):
         grid points and integrates up to the latest one with extra substeps (bounded by
         ``max_catchup_steps``; beyond: dropped and counted).
         """
-        if self.rt_priority > 0 and self._realtime:   # never a busy loop under SCHED_FIFO
-            set_realtime_priority(self.rt_priority, self.get_logger())
+        fifo = False
         # The executor thread may hold the GIL when the pacer wakes; by default CPython hands
         # it over only after 5 ms (sys.getswitchinterval), a full half output period.
         sys.setswitchinterval(self._switch_interval_s)
@@ -528,6 +528,16 @@ class SimNode(Node):
         self._timing = _Timing(time.monotonic(), time.process_time(), 0.0, [], [])
         next_diag = self._next_t + diag_period
         while not self._stop.is_set():
+            if (self.rt_priority > 0 and self._realtime) != fifo:
+                # SCHED_FIFO only while paced: as fast as possible (realtime:=false, also set
+                # live) it never sleeps, and a FIFO busy loop would starve the core
+                if fifo:
+                    set_normal_priority()
+                    fifo = False
+                else:
+                    fifo = set_realtime_priority(self.rt_priority, self.get_logger())
+                    if not fifo:
+                        self.rt_priority = 0       # refused once: do not ask every tick
             if self._realtime:
                 delay = self._next_t - time.monotonic()
                 if delay > 0:
@@ -826,9 +836,6 @@ class SimNode(Node):
                         int(round(1.0 / (self._out_rate * self._core.dt_s))), 1)
                     self._set_anchor()
                 derived = any(k.endswith('soil.name') for k in sim)
-        if sim and derived:
-            # a soil name loads that soil's whole entry: show its k_c, k_phi, ... as well
-            self._sync_ros_params(self._core.params)
             for p in other:
                 if p.name == 'realtime':
                     self._realtime = bool(p.value)
@@ -837,6 +844,9 @@ class SimNode(Node):
                     self._max_catchup = int(p.value)
                 elif p.name == 'use_scenario_driver':
                     self._use_scenario_driver = bool(p.value)
+        if derived:
+            # a soil name loads that soil's whole entry: show its k_c, k_phi, ... as well
+            self._sync_ros_params(self._core.params)
 
     def stop(self) -> None:
         self._stop.set()
