@@ -14,6 +14,7 @@ import signal
 import time
 
 from nav_msgs.msg import Odometry
+import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -173,11 +174,15 @@ def test_sim_topics_contents_rates_and_pause(launch, probe: Probe) -> None:
     launch('amphib_dynamics', 'sim', '--ros-args', '-p', f'scenario:={SCENARIO}',
            '-p', 'use_scenario_driver:=true')
     assert probe.cli.wait_for_service(timeout_sec=20.0)
-    probe.spin_until(lambda: len(probe.imu) > 20 and len(probe.state) > 20, 20.0, 'topics')
-    # IDLE at rest on flat land: specific force (0, 0, +g), level, time frozen at 0
-    a = probe.imu[-1].linear_acceleration
-    assert (a.x, a.y) == pytest.approx((0.0, 0.0), abs=1e-6) and a.z == pytest.approx(9.80665,
-                                                                                        rel=1e-3)
+    probe.spin_until(lambda: len(probe.imu) > 200 and len(probe.state) > 20, 20.0, 'topics')
+    # IDLE at rest on flat land: specific force (0, 0, +g), level, time frozen at 0 -- as an
+    # MTi reads it: white noise of 60 ug/sqrt(Hz) at 100 Hz = 5.9 mm/s^2 per axis (data sheet)
+    acc = np.array([[m.linear_acceleration.x, m.linear_acceleration.y,
+                     m.linear_acceleration.z] for m in probe.imu[-200:]])
+    sigma = 60e-6 * 9.80665 * 10.0
+    assert acc.mean(axis=0) == pytest.approx([0.0, 0.0, 9.80665], abs=5 * sigma / 200 ** 0.5)
+    assert acc.std(axis=0) == pytest.approx([sigma] * 3, rel=0.2)       # noisy, not the truth
+    assert np.corrcoef(acc[1:, 0], acc[:-1, 0])[0, 1] == pytest.approx(0.0, abs=0.25)  # white
     assert probe.imu[-1].header.frame_id == 'imu_link'
     assert probe.state[-1].run_state == VehicleState.RUN_IDLE
     assert probe.state[-1].phase_name == 'LAND' and probe.clock[-1][1] == 0
@@ -202,3 +207,50 @@ def test_sim_topics_contents_rates_and_pause(launch, probe: Probe) -> None:
     frozen = {c for _, c in probe.clock[n + 2:]}
     assert len(frozen) == 1
     assert probe.state[-1].run_state == VehicleState.RUN_PAUSED
+
+
+def _fifo_allowed() -> bool:
+    """Whether this host lets a process take SCHED_FIFO (tried in a throw-away child)."""
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+    code = 'import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(20))'
+    return subprocess.run([sys.executable, '-c', code], capture_output=True).returncode == 0
+
+
+def _policies(pid: int) -> list[int]:
+    """Scheduling policy of every thread of a process (field 41 of /proc/.../stat)."""
+    out = []
+    for tid in Path(f'/proc/{pid}/task').iterdir():
+        try:
+            fields = (tid / 'stat').read_text().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        out.append(int(fields[38]))     # field 41 counted from 1, after pid and comm
+    return out
+
+
+@pytest.mark.parametrize('exe', ['sim', 'motion_cue'])
+def test_nodes_run_all_threads_real_time_by_default_or_say_why(launch, probe: Probe,
+                                                               exe: str) -> None:
+    """Default rt_priority 20: every thread (executor, pacer, DDS) SCHED_FIFO, else a warning."""
+    import os  # noqa: PLC0415
+    proc = launch('amphib_dynamics', exe)
+    topic_seen = probe.odom if exe == 'sim' else probe.cues
+    probe.spin_until(lambda: len(topic_seen) > 5, 20.0, f'{exe} publishing')
+    policies = _policies(proc.popen.pid)
+    if _fifo_allowed():
+        assert len(policies) > 3 and all(p == os.SCHED_FIFO for p in policies), policies
+    else:
+        assert all(p == os.SCHED_OTHER for p in policies), policies
+        deadline = time.monotonic() + 5.0
+        while 'SCHED_FIFO priority 20 refused' not in proc.stderr and time.monotonic() < deadline:
+            probe.executor.spin_once(timeout_sec=0.05)
+        assert 'SCHED_FIFO priority 20 refused' in proc.stderr
+
+
+@pytest.mark.parametrize('exe', ['sim', 'motion_cue'])
+def test_unknown_executor_is_refused_in_one_line(launch, exe: str) -> None:
+    proc = launch('amphib_dynamics', exe, '--ros-args', '-p', 'executor:=multi')
+    assert proc.popen.wait(30) == 1
+    lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1 and 'executor must be one of events, single' in lines[0], lines
