@@ -142,9 +142,11 @@ class Replayer(Node):
                     pub.wait_for_all_acked(Duration(seconds=10))
                     k = 0
                 since_ack[channel.id] = k
-        if fast:
-            for pub in self._pubs.values():
-                pub.wait_for_all_acked(Duration(seconds=10))
+        # Paced too: a reliable subscriber that matched this writer a moment after it first
+        # published gets the early samples only by retransmission (after a heartbeat), so
+        # leaving before they are acknowledged would lose them (seen once in CI).
+        for pub in self._pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=10))
         return total
 
     def destroy_node(self) -> None:
