@@ -95,16 +95,7 @@ def de_fit(t: np.ndarray, y: np.ndarray, bounds: list[tuple[float, float]],
     def cost(th: np.ndarray) -> float:
         nonlocal n_evals
         n_evals += 1
-        n, d, e, k, p, x0, v0 = th
-
-        def rhs(_t: float, s: np.ndarray) -> list[float]:
-            x, v = s
-            return [v, -2 * n * v - d * abs(v) * v - e * v ** 3 - k * x - p * x * abs(x)]
-        sol = solve_ivp(rhs, (t[0], t[-1]), [x0, v0], t_eval=t, rtol=1e-8, atol=1e-10)
-        if not sol.success or sol.y.shape[1] != t.size:
-            return 1e6
-        r = sol.y[0] - y
-        return 0.5 * float(r @ r)
+        return ivp_cost(t, y, th)
 
     t0 = time.perf_counter()
     res = differential_evolution(cost, bounds, seed=0, maxiter=maxiter, polish=True,

@@ -107,12 +107,14 @@ def plot_fit(ax: Axes, trial: Trial, pred: NDArray[np.float64],
     ax.legend(loc='upper right', fontsize=9)
 
 
-def plot_residual(ax: Axes, trial: Trial, pred: NDArray[np.float64],
-                  lin: NDArray[np.float64] | None, label: str) -> None:
-    """Measured minus free-run model, degrees."""
+def plot_residual(ax: Axes, trial: Trial, pred: NDArray[np.float64] | None,
+                  lin: NDArray[np.float64] | None, label: str,
+                  lin_label: str = 'linear eq. (9)') -> None:
+    """Measured minus free-run model (``pred``, and a reference model ``lin``), degrees."""
     if lin is not None:
-        ax.plot(trial.t_s, np.degrees(trial.phi - lin), label='linear eq. (9)', **_LIN)
-    ax.plot(trial.t_s, np.degrees(trial.phi - pred), label=label, **_MODEL)
+        ax.plot(trial.t_s, np.degrees(trial.phi - lin), label=lin_label, **_LIN)
+    if pred is not None:
+        ax.plot(trial.t_s, np.degrees(trial.phi - pred), label=label, **_MODEL)
     ax.axhline(0.0, color='0.5', lw=0.6)
     ax.set_xlabel('time since release (s)')
     ax.set_ylabel('measured - model (deg)')
@@ -418,15 +420,7 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
             ax.legend(loc='upper right', fontsize=9)
         parts.append(_img(_save(fig, out, 'fit.png'), 'Measured vs baseline and best candidate'))
         fig = _fig(11.0, 3.2)
-        ax = fig.add_subplot()
-        ax.plot(trial.t_s, np.degrees(trial.phi - pred), label='baseline', **_LIN)
-        if best_pred is not None:
-            ax.plot(trial.t_s, np.degrees(trial.phi - best_pred), label=label, **_MODEL)
-        ax.axhline(0.0, color='0.5', lw=0.6)
-        ax.set_xlabel('time since release (s)')
-        ax.set_ylabel('measured - model (deg)')
-        ax.grid(alpha=0.3)
-        ax.legend(loc='upper right', fontsize=9)
+        plot_residual(fig.add_subplot(), trial, best_pred, pred, label, lin_label='baseline')
         parts.append(_img(_save(fig, out, 'residual.png'), 'Residuals'))
     failures = d.get('failures', {}) or {}
     if isinstance(failures, Mapping) and failures:

@@ -400,7 +400,6 @@ class SimNode(Node):
             'diagnostics_rate_hz', 1.0, 0.1, 10.0, 'rate of diagnostics [Hz]', **ro)
         self._realtime = bool(self.declare_parameter('realtime', True, ParameterDescriptor(
             description='true: paced to the wall clock; false: as fast as possible')).value)
-        self.realtime = self._realtime
         self._max_catchup = int(self.declare_parameter(
             'max_catchup_steps', 500, ParameterDescriptor(
                 description='most substeps in one output period to catch up after a late '
@@ -496,6 +495,11 @@ class SimNode(Node):
             f'{NODE_NAME}: IDLE; step {self._core.dt_s * 1e3:g} ms, output '
             f'{self._out_rate:g} Hz, feeds {self._feeds_rate:g} Hz, '
             f'{"real time" if self._realtime else "as fast as possible"}')
+
+    @property
+    def realtime(self) -> bool:
+        """Paced to the wall clock (the ``realtime`` parameter, also when set live)."""
+        return self._realtime
 
     def _declare_float(self, name: str, default: float, lo: float, hi: float, text: str,
                        read_only: bool = False) -> float:
