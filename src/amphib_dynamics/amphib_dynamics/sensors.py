@@ -203,6 +203,8 @@ class ImuNoiseStream:
     def __init__(self, noise: MtiNoise, rate_hz: float, seed: int = 0):
         if not (rate_hz > 0.0 and math.isfinite(rate_hz)):
             raise ValueError(f'rate_hz must be > 0, not {rate_hz}')
+        if seed < 0:
+            raise ValueError(f'seed must be >= 0, not {seed}')
         d2r = math.pi / 180.0
         self.noise = noise
         self.rng = np.random.default_rng(seed)

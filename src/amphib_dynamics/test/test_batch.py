@@ -12,7 +12,7 @@ from mcap_ros2.decoder import DecoderFactory
 import pytest
 
 from amphib_dynamics.nodes.sim import batch_main
-from amphib_dynamics.scenario import load_scenario
+from amphib_dynamics.scenario import default_scenario_path, load_scenario
 from amphib_dynamics.vehicle import AmphibVehicle
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -107,3 +107,13 @@ def test_bad_scenario_gives_one_line_and_exit_1(tmp_path: Path) -> None:
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and 'bogus_key' in lines[0], res.stderr
     assert 'Traceback' not in res.stderr
+
+
+def test_bad_imu_seed_gives_one_line_and_exit_1(tmp_path: Path) -> None:
+    exe = ROOT / 'install' / 'amphib_dynamics' / 'lib' / 'amphib_dynamics' / 'sim'
+    res = subprocess.run([str(exe), '--batch', str(default_scenario_path()), '--duration', '1',
+                          '--record', str(tmp_path / 'o.mcap'), '--imu-seed', '-3'],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 1
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and '--imu-seed -3' in lines[0], res.stderr

@@ -148,3 +148,5 @@ def test_live_stream_has_the_documented_statistics_and_biases_per_record() -> No
     np.testing.assert_array_equal(a, f_true)
     with pytest.raises(ValueError, match='rate_hz'):
         ImuNoiseStream(noise, 0.0)
+    with pytest.raises(ValueError, match='seed'):
+        ImuNoiseStream(noise, rate, seed=-1)

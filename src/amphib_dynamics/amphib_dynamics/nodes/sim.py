@@ -233,6 +233,8 @@ def batch_main(argv: list[str]) -> int:
             raise ScenarioError(f'--duration {args.duration}: must be in (0, 1e6] s')
         if not (1.0 <= args.rate <= 1000.0 and 0.1 <= args.feeds_rate <= args.rate):
             raise ScenarioError('--rate must be 1..1000 Hz and --feeds-rate 0.1..rate')
+        if not 0 <= args.imu_seed < 2**31:
+            raise ScenarioError(f'--imu-seed {args.imu_seed}: must be 0 .. 2^31-1')
         imu_noise = None if args.no_imu_noise else ImuNoiseStream(MtiNoise(), args.rate,
                                                                   args.imu_seed)
         core = SimCore(scen.params, scen.initial, imu_noise=imu_noise)
