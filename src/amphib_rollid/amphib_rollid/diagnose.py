@@ -6,14 +6,19 @@ refits the enlarged model by output error (warm-started at the baseline optimum,
 global multi-start over the coefficients the model is not linear in: forcing frequency and
 decay, breakpoint angle, memory time constants), and scores it:
 
-- ``delta_bic``: BIC of the enlarged model minus the baseline's, computed with the
-  effective sample size ``n_eff`` of the enlarged model's residual (Bartlett; free-run
-  residuals of a model that still misses something are coherent over many samples, so raw-n
-  criteria would over-reward any extra term);
+- ``delta_bic``: BIC of the enlarged model minus the baseline's, computed with one effective
+  sample size for all candidates of a diagnosis: the largest ``n_eff`` (Bartlett) among their
+  residuals -- the whitest one, the best estimate of how many independent samples the record
+  holds. Free-run residuals of a model that still misses something are coherent over many
+  samples, so raw-n criteria would over-reward any extra term; but ranking each candidate
+  with its *own* residual's ``n_eff`` would reward a whiter residual on top of a lower error
+  and let a flexible term (four coefficients) outrank the true one-coefficient effect;
+- ``delta_bic_own``: the same with the candidate's own ``n_eff`` (the conservative figure
+  the significance test uses);
 - ``error_fall``: relative drop of the NRMSE, ``1 - nrmse_1 / nrmse_0``;
 - ``p_value`` of the nested F test on ``n_eff`` (:func:`amphib_rollid.stats.nested_test`),
   and ``significant`` when ``p < alpha / m`` (Bonferroni over the ``m`` candidates, so that
-  the family-wise false-alarm rate of a diagnosis stays <= ``alpha``) **and** ``delta_bic
+  the family-wise false-alarm rate of a diagnosis stays <= ``alpha``) **and** ``delta_bic_own
   < 0``. The BIC condition also guards the candidates whose search over a frequency grid
   makes the F test's nominal level optimistic (Davies' problem);
 - ``misfit_gone``: whether the localised misfit went away: the residual of the enlarged
@@ -401,11 +406,21 @@ def _scan_starts(term: Term, sl: slice, rec: _Record, theta: Array, prob: Proble
         th = np.array(theta, dtype=float)
         th[sl] = vals
         out.append(np.clip(th, prob.lower, prob.upper))
+        cols_c = None
         if isinstance(term, RadiationMemory):
             # the same start with the stiffness, damping and initial state moved with it
             # (one joint Gauss-Newton step): a memory kernel shifts them by a lot
             z1 = _memory_state(t, v, vals[1], vals[2])
-            d = lin.base_step(-z1[:, None], np.array([vals[0]]))
+            cols_c = (-z1[:, None], np.array([vals[0]]))
+        elif isinstance(term, WaveExcitation):
+            # likewise for a forcing near the roll frequency, which acts as a damping that
+            # changes along the record: the baseline's damping must move with it
+            amp, om, psi, sg = vals
+            env = np.exp(-sg * t)
+            cols_c = (np.column_stack([env * np.cos(om * t), env * np.sin(om * t)]),
+                      np.array([amp * math.cos(psi), -amp * math.sin(psi)]))
+        if cols_c is not None:
+            d = lin.base_step(*cols_c)
             if d is not None and d.size >= 2 and np.all(np.isfinite(d)):
                 nb = d.size - 2
                 th2 = np.array(th)
@@ -680,6 +695,8 @@ class Candidate:
     error_over_noise: float
     ljung_box_p: float
     added_params: dict[str, float]
+    delta_bic_own: float
+    n_eff_rank: float
 
     def to_dict(self) -> dict[str, Any]:
         return fl._clean({
@@ -688,7 +705,8 @@ class Candidate:
             'p_value': self.p_value, 'significant': self.significant,
             'misfit_gone': self.misfit_gone, 'error_over_noise': self.error_over_noise,
             'ljung_box_p': self.ljung_box_p, 'params': self.model.params_,
-            'added_params': self.added_params, 'n_eff': self.model.n_eff})
+            'added_params': self.added_params, 'n_eff': self.model.n_eff,
+            'delta_bic_own': self.delta_bic_own, 'n_eff_rank': self.n_eff_rank})
 
 
 @dataclass
@@ -784,8 +802,13 @@ def _worker(args: tuple[Any, ...]) -> tuple[str, Any]:
 
 
 def _score(spec: str, term: Term, fm: FittedModel, ref: FittedModel, sigma: float,
-           m: int, cfg: DiagnoseConfig, user_base: FittedModel | None = None) -> Candidate:
-    """Score ``fm`` (= ``ref`` + ``term``) against ``ref``; error fall vs ``user_base``."""
+           m: int, cfg: DiagnoseConfig, user_base: FittedModel | None = None,
+           n_rank: float | None = None) -> Candidate:
+    """Score ``fm`` (= ``ref`` + ``term``) against ``ref``; error fall vs ``user_base``.
+
+    ``n_rank``: the common effective sample size of the ``delta_bic`` that ranks the
+    candidates (default: ``fm``'s own ``n_eff``).
+    """
     n_eff = fm.n_eff
     k0, k1 = ref.k, fm.k
     p, dbic, f_stat = 1.0, 0.0, 0.0
@@ -820,12 +843,17 @@ def _score(spec: str, term: Term, fm: FittedModel, ref: FittedModel, sigma: floa
     eon = rms / sigma if sigma > 0 else math.inf
     gone = bool(eon <= cfg.explained_ratio or lb_p >= cfg.whiteness_p)
     sig = bool(p < cfg.alpha / max(m, 1) and dbic < 0.0)
+    n_r = float(n_rank) if n_rank is not None else n_eff
+    dbic_rank = dbic
+    if n_r > k1 + 1 and k1 > k0:
+        dbic_rank = (stats.bic(fm.sse * n_r / fm.n, n_r, k1) -
+                     stats.bic(ref.sse * n_r / ref.n, n_r, k0))
     added = {k: fm.params_[k] for k in term.keys}
     return Candidate(effect=_effect_of(term), spec=spec, meaning=term.meaning, model=fm,
-                     delta_bic=float(dbic), nrmse=fm.nrmse, error_fall=float(fall),
+                     delta_bic=float(dbic_rank), nrmse=fm.nrmse, error_fall=float(fall),
                      p_value=float(p), significant=sig, misfit_gone=gone,
                      error_over_noise=float(eon), ljung_box_p=float(lb_p),
-                     added_params=added)
+                     added_params=added, delta_bic_own=float(dbic), n_eff_rank=n_r)
 
 
 def _pool_ok(n_tasks: int, cfg: DiagnoseConfig) -> bool:
@@ -918,17 +946,22 @@ def rank_candidates(rec: _Record, base_lib: TermLibrary, base: FittedModel, sigm
     others = [s for s in specs if not (off_fit is not None and s == 'roll_offset')]
     fits = run_candidates(others, fit_lib, rec, ref.params_, ref.x0_, cfg, moment)
     m = len(specs)
+    fitted = [r for r in fits.values() if isinstance(r, FittedModel)]
+    if off_fit is not None:
+        fitted.append(off_fit)
+    # one scale for all: the whitest residual's effective sample size
+    n_rank = max((f.n_eff for f in fitted), default=None)
     cands: list[Candidate] = []
     if off_fit is not None and 'roll_offset' in specs:
         cands.append(_score('roll_offset', fit_lib.terms[-1], off_fit, base, sigma, m, cfg,
-                            base))
+                            base, n_rank))
     for spec in others:
         res = fits[spec]
         if isinstance(res, str):
             _log.info('candidate %s failed: %s', spec, res)
             continue
         term = res.terms.terms[-1]
-        cands.append(_score(spec, term, res, ref, sigma, m, cfg, base))
+        cands.append(_score(spec, term, res, ref, sigma, m, cfg, base, n_rank))
     cands.sort(key=lambda c: (not c.significant, c.delta_bic))
     return cands
 
@@ -1071,6 +1104,14 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
             stats_s += (f'; the fitted forcing is at the roll frequency itself (omega_w / '
                         f'omega_0 = {w_w / math.sqrt(k):.3f}), so it may stand for a damping '
                         f'that changes along the record rather than a tank wave')
+        else:
+            # A linear coupled mode released with the roll adds a damped sinusoid at its own
+            # frequency: in one free decay the same shape as a decaying external forcing.
+            stats_s += ('; a coupled second mode (sloshing, a side body\'s own roll) or the '
+                        'hull\'s radiated wave reflected by the tank walls leaves the same '
+                        'decaying harmonic moment: repeat at another initial heel - a '
+                        'wavemaker\'s or a left-over wave does not scale with the heel, '
+                        'these do')
     rivals = [c.spec for c in sig[1:] if c.delta_bic <= best.delta_bic + TIE_DBIC]
     if rivals:
         stats_s += (f'; {", ".join(rivals)} fit{"s" if len(rivals) == 1 else ""} almost as '

@@ -136,6 +136,9 @@ def test_generated_hidden_effect_is_ranked_first(effect, seed, tmp_path):
     assert d.candidates[0].effect == effect
     assert d.missing_effect is not None and d.missing_effect.startswith(effect)
     assert d.candidates[0].error_over_noise < 1.2
+    # a decaying forcing at a frequency of its own could be a coupled mode: the verdict
+    # says how to tell (only for the wave, whose shape a second mode shares)
+    assert ('another initial heel' in d.summary) == (effect == 'wave_excitation'), d.summary
 
 
 @pytest.mark.slow
@@ -145,3 +148,18 @@ def test_generated_trials_without_effect_raise_no_alarm(tmp_path):
         d = diagnose(_generated(None, seed, 0.02, tmp_path), 'linear', config=CFG)
         named.append(d.missing_effect)
     assert named == [None, None, None]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('seed', [12, 24])
+def test_a_flexible_term_does_not_outrank_the_true_coupling(seed, tmp_path):
+    """Hidden pitch coupling (0.02 deg): the pitch ring-down is a damped sinusoid, which the
+    four-coefficient wave forcing also fits (to a slightly whiter residual). Ranked on each
+    candidate's own n_eff the wave came first on these seeds; on one common n_eff the three
+    extra coefficients cost what they should and the one-coefficient coupling is first."""
+    d = diagnose(_generated('coupling', seed, 0.02, tmp_path), 'linear', config=CFG)
+    top = d.candidates[0]
+    assert top.spec == 'coupling[pitch]', [(c.spec, c.delta_bic) for c in d.candidates[:3]]
+    assert d.missing_effect == 'coupling[pitch]'
+    n_rank = {c.n_eff_rank for c in d.candidates}
+    assert len(n_rank) == 1 and max(c.model.n_eff for c in d.candidates) == n_rank.pop()

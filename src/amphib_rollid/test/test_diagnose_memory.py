@@ -50,3 +50,19 @@ def test_wave_is_not_taken_for_an_active_memory_kernel(tmp_path):
     d = diagnose(trial, 'linear', config=DiagnoseConfig(workers=1))
     assert d.candidates[0].effect == 'wave_excitation'
     assert d.missing_effect == 'wave_excitation'
+
+
+def test_wave_candidate_moves_the_damping_with_a_resonant_forcing():
+    """Real record (KVLCC2, 30 s): a forcing at the roll frequency that decays along the
+    record acts as a changing damping; its scan start must move the baseline's damping with
+    it (without: the fit stays at A_w = 0 and the candidate scores dBIC +14)."""
+    from amphib_rollid.loaders import load_trial  # noqa: PLC0415
+    kvlcc2 = (Path(__file__).resolve().parents[4] / 'shared' / 'data' / 'kvlcc2-roll-decay'
+              / 'model_test_21337.csv')
+    trial = load_trial(kvlcc2).window(0.0, 30.0)
+    d = diagnose(trial, 'linear', config=DiagnoseConfig(workers=1))
+    wave = next(c for c in d.candidates if c.effect == 'wave_excitation')
+    assert wave.significant and wave.delta_bic < -100.0, wave.delta_bic
+    assert wave.error_fall > 0.7
+    w0 = d.baseline.params_['k/Ix'] ** 0.5
+    assert abs(wave.added_params['omega_w'] / w0 - 1.0) < 0.05      # at the roll frequency

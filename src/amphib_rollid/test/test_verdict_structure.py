@@ -86,7 +86,8 @@ def _cand(effect: str, added: dict[str, float]) -> Candidate:
     return Candidate(effect=effect, spec=effect, meaning='', model=_fitted(resid),
                      delta_bic=-30.0, nrmse=0.01, error_fall=0.2, p_value=1e-6,
                      significant=True, misfit_gone=True, error_over_noise=1.0,
-                     ljung_box_p=0.5, added_params=added)
+                     ljung_box_p=0.5, added_params=added, delta_bic_own=-30.0,
+                     n_eff_rank=float(resid.size))
 
 
 def test_an_active_memory_kernel_is_not_a_physical_explanation() -> None:
