@@ -47,6 +47,18 @@ their shape; a diagnosis should call them unexplained, not name a library effect
                                 nearly a multiple of air drag (~V^2): air drag x 6 leaves
                                 only 1.1-1.6x the noise, so it is a weak test of the
                                 unexplained verdict (see docs/vehicle-effects.md)
+``water_current``               a steady current of ``s`` m/s against the course (along
+                                -X; the field trial runs along +X; negative = following
+                                current), ``water.current_x_mps = -s``: afloat the jets
+                                and the hull work at the speed through the water, the
+                                odometry measures the speed over ground = through the
+                                water - ``s``, so the run ends ``s`` slower over ground
+                                at the same calm-water terminal speed through the water
+                                (also on the jets' thrust on the ramp). No library
+                                coefficient changes the speed over ground at the same
+                                forces: water resistance x (1 + c) lowers the terminal
+                                speed in proportion (~1/sqrt(1 + c)) at every throttle,
+                                the current by the same ``s`` at every throttle
 ==============================  =========================================================
 
 :func:`calibrate` finds the strength at which the effect's extra force carries a given
@@ -73,6 +85,7 @@ from numpy.typing import NDArray
 
 from amphib_dynamics import land as _land
 from amphib_dynamics.mcap_bag import BagWriter
+from amphib_dynamics.params import G_MPS2 as _G
 from amphib_dynamics.params import SimParams, updated
 from amphib_dynamics.scenario import Scenario, load_scenario, scenario_to_yaml
 from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand
@@ -85,7 +98,12 @@ TRIAL_EFFECTS: tuple[str, ...] = (
     'air_drag', 'bulldozing_resistance', 'compaction_resistance', 'track_slip',
     'water_resistance', 'added_mass', 'wave_force')
 #: Hidden effects that are NOT in the diagnosis library (amphib_rollid.vehicle.effects).
-OUTSIDE_EFFECTS: tuple[str, ...] = ('internal_resistance_speed', 'driveline_efficiency')
+OUTSIDE_EFFECTS: tuple[str, ...] = ('internal_resistance_speed', 'driveline_efficiency',
+                                     'water_current')
+#: Valid strength per outside effect (inclusive), unit in the comment.
+_OUTSIDE_RANGE = {'internal_resistance_speed': (-1.0, 20.0),   # 1 (factor on b - 1)
+                  'driveline_efficiency': (0.0, 0.5),          # 1 (share of eta lost)
+                  'water_current': (-3.0, 3.0)}                # m/s (head current)
 _ALL_EFFECTS = TRIAL_EFFECTS + OUTSIDE_EFFECTS
 
 #: The field-trial scenario: flat sandy loam, accelerate through gears 1-3, coast, brake,
@@ -169,6 +187,10 @@ def truth_params(p: SimParams, effect: str | None, strength: float, *,
         Wave period for ``wave_force``.
     """
     s = float(strength)
+    if effect in _OUTSIDE_RANGE:
+        lo, hi = _OUTSIDE_RANGE[effect]
+        if not (math.isfinite(s) and lo <= s <= hi):
+            raise ValueError(f'strength of {effect} = {s!r}: valid range {lo:g} .. {hi:g}')
     if effect is None or (s == 0.0 and effect in _ALL_EFFECTS):
         return p
     if effect == 'air_drag':
@@ -203,6 +225,9 @@ def truth_params(p: SimParams, effect: str | None, strength: float, *,
                            p.vehicle.internal_resistance_speed_n_per_t_kmh * (1.0 + s)})
     if effect == 'driveline_efficiency':
         return updated(p, {'driveline.efficiency': p.driveline.efficiency * (1.0 - s)})
+    if effect == 'water_current':
+        # head current along the course (+X): the water moves toward -X over ground
+        return updated(p, {'water.current_x_mps': -s})
     raise ValueError(f'effect = {effect!r}: valid {", ".join(_ALL_EFFECTS)} or None')
 
 
@@ -225,7 +250,7 @@ class TruthRun:
 
 _FORCE_KEYS = ('traction', 'traction_demand', 'adhesion_limit', 'bulldozing_resistance',
                'compaction_resistance', 'air_drag', 'water_resistance', 'wave_force',
-               'thrust', 'ground_support', 'internal_resistance')
+               'thrust', 'ground_support', 'internal_resistance', 'buoyancy')
 
 
 def run_truth(scenario: Scenario, params: SimParams | None = None, *, dt_s: float = 0.001,
@@ -315,7 +340,36 @@ def _extra_force(effect: str, s: float, nominal: SimParams, tr: TruthRun) -> NDA
             out[j] = (s * d.efficiency * _land.engine_torque(d, om, c.throttle) * i_tot
                       / nominal.vehicle.sprocket_radius_m)
         return out
+    if effect == 'water_current':
+        return _current_extra_force(s, nominal, tr)
     raise ValueError(effect)
+
+
+def _current_extra_force(s: float, nominal: SimParams, tr: TruthRun) -> NDArray[np.float64]:
+    """Extra jet thrust minus extra hull resistance of a head current ``s`` (m/s), N.
+
+    At the truth's state: speed over ground u (the CG's horizontal speed along the heading,
+    from the body velocity and pitch), through the water u_w = u + s. Jets (where
+    buoyant, not in land mode; on the ramp scaled by Q/W as in the simulator):
+    T0 throttle [max(0, 1 - u_w/u0) - max(0, 1 - u/u0)]; afloat also the hull resistance
+    -k (u_w|u_w| - u|u|).
+    """
+    d, k_res = nominal.driveline, nominal.hull.resistance_coeff_n_s2_m2
+    pitch = tr.rpy_rad[:, 1]
+    vb = tr.velocity_body_mps
+    u = vb[:, 0] * np.cos(pitch) + vb[:, 2] * np.sin(pitch)  # horizontal (pitch bow down +)
+    uw = u + s
+    i_drv = np.clip(np.searchsorted(tr.driver_t_s, tr.t_s, side='right') - 1, 0, None)
+    thr = np.array([tr.driver[int(k)].throttle for k in i_drv])
+    jets = np.array([tr.driver[int(k)].mode != 'land' for k in i_drv])
+    afloat = tr.phase == 3
+    w = nominal.vehicle.mass_kg * _G
+    scale = np.where(afloat, 1.0, np.minimum(tr.forces['buoyancy'] / w, 1.0))
+    scale = np.where(jets & (tr.forces['buoyancy'] > 0.0), scale, 0.0)
+    d_frac = (np.maximum(1.0 - uw / d.thrust_zero_speed_mps, 0.0)
+              - np.maximum(1.0 - u / d.thrust_zero_speed_mps, 0.0))
+    d_res = k_res * (uw * np.abs(uw) - u * np.abs(u)) * afloat
+    return np.asarray(d.bollard_thrust_n * thr * scale * d_frac - d_res)
 
 
 def strength_fraction(effect: str, s: float, scenario: Scenario, *,
@@ -341,7 +395,8 @@ def calibrate(effect: str, strength_frac: float, scenario: Scenario | None = Non
     scn = scenario if scenario is not None else field_trial_scenario()
     hi = upper if upper is not None else {'track_slip': 0.95, 'added_mass': 1.5,
                                           'wave_force': 1.0, 'air_drag': 8.0,
-                                          'driveline_efficiency': 0.5}.get(effect, 3.0)
+                                          'driveline_efficiency': 0.5,
+                                          'water_current': 1.0}.get(effect, 3.0)
 
     def frac(x: float) -> float:
         return strength_fraction(effect, x, scn, wave_period_s=wave_period_s)
