@@ -11,10 +11,10 @@ amphib_rollid.vehicle.diagnose, which sees only the MCAP. Per condition it repor
 - floor12: the final error is <= 1.2x the noise floor;
 - for no hidden effect: false alarm = any effect named (missing_effect not None);
 - for an effect OUTSIDE the library (``driveline_efficiency``, ``internal_resistance_speed``,
-  ``water_current`` of amphib_dynamics.hidden_vehicle_effects.OUTSIDE_EFFECTS):
+  ``bow_buoyancy_deficit`` of amphib_dynamics.hidden_vehicle_effects.OUTSIDE_EFFECTS):
   unexplained = the verdict says unexplained and names no effect.
 
-One condition alone: ``--effects water_current`` (any comma list of conditions).
+One condition alone: ``--effects bow_buoyancy_deficit`` (any comma list of conditions).
 
 Each rate comes with its 95 % Clopper-Pearson bound (one-sided: lower for a success rate,
 upper for the false-alarm rate).
@@ -40,7 +40,7 @@ from typing import Any
 EFFECTS = ('air_drag', 'bulldozing_resistance', 'compaction_resistance', 'track_slip',
            'water_resistance', 'added_mass', 'wave_force')
 OUTSIDE = ('driveline_efficiency', 'internal_resistance_speed',   # not in the library
-           'water_current')
+           'bow_buoyancy_deficit')
 
 
 def _one(job: tuple[str | None, float | None, float, int, float]) -> dict[str, Any]:

@@ -47,23 +47,24 @@ their shape; a diagnosis should call them unexplained, not name a library effect
                                 nearly a multiple of air drag (~V^2): air drag x 6 leaves
                                 only 1.1-1.6x the noise, so it is a weak test of the
                                 unexplained verdict (see docs/vehicle-effects.md)
-``water_current``               a steady current of ``s`` m/s against the course (along
-                                -X; the field trial runs along +X; negative = following
-                                current), ``water.current_x_mps = -s``: afloat the jets
-                                and the hull work at the speed through the water, the
-                                odometry measures the speed over ground = through the
-                                water - ``s``, so the run ends ``s`` slower over ground
-                                at the same calm-water terminal speed through the water
-                                (also on the jets' thrust on the ramp). No library
-                                coefficient changes the speed over ground at the same
-                                forces: water resistance x (1 + c) lowers the terminal
-                                speed in proportion (~1/sqrt(1 + c)) at every throttle,
-                                the current by the same ``s`` at every throttle
+``bow_buoyancy_deficit``        the bow holds less volume than the box hull model: the
+                                main hull box is ``s x L`` shorter at the bow (stern end,
+                                side bodies, mass and CG unchanged), so the main hull
+                                displaces ``s`` less at every draft, all of it forward
+                                (a raked bow plate, chamfers, track recesses the box
+                                model fills). Afloat the vehicle floats deeper and trims
+                                bow down; on the ramp the buoyancy about the rear edge
+                                builds later. Every library effect is a longitudinal
+                                force (the wave's vertical force has zero mean): none
+                                moves the floating height or trim
 ==============================  =========================================================
 
 :func:`calibrate` finds the strength at which the effect's extra force carries a given
 fraction of the RMS longitudinal force, defined here as the RMS over the run of the
 propulsive force (track traction + water-jet thrust, which the resistances balance).
+For the vertical ``bow_buoyancy_deficit`` the fraction is of the displacement instead: the
+buoyancy it removes when floating level at the planned draft / the weight (``s`` x the main
+hull's share of the displacement, :func:`displacement_share`).
 
 Noise model (``level`` scales every white-noise deviation; seeded ``numpy`` Generator):
 odometry position 0.02 m per axis, body velocity 0.02 m/s per axis, attitude 0.002 rad per
@@ -83,27 +84,27 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from amphib_dynamics import hull as _hull
 from amphib_dynamics import land as _land
 from amphib_dynamics.mcap_bag import BagWriter
-from amphib_dynamics.params import G_MPS2 as _G
 from amphib_dynamics.params import SimParams, updated
 from amphib_dynamics.scenario import Scenario, load_scenario, scenario_to_yaml
 from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand
 
 __all__ = ['OUTSIDE_EFFECTS', 'TRIAL_EFFECTS', 'FIELD_TRIAL_YAML', 'NoiseModel', 'TruthRun',
-           'calibrate', 'field_trial_scenario', 'make_vehicle_trial', 'run_truth',
-           'strength_fraction', 'truth_params']
+           'calibrate', 'displacement_share', 'field_trial_scenario', 'make_vehicle_trial',
+           'run_truth', 'strength_fraction', 'truth_params']
 
 TRIAL_EFFECTS: tuple[str, ...] = (
     'air_drag', 'bulldozing_resistance', 'compaction_resistance', 'track_slip',
     'water_resistance', 'added_mass', 'wave_force')
 #: Hidden effects that are NOT in the diagnosis library (amphib_rollid.vehicle.effects).
 OUTSIDE_EFFECTS: tuple[str, ...] = ('internal_resistance_speed', 'driveline_efficiency',
-                                     'water_current')
+                                     'bow_buoyancy_deficit')
 #: Valid strength per outside effect (inclusive), unit in the comment.
 _OUTSIDE_RANGE = {'internal_resistance_speed': (-1.0, 20.0),   # 1 (factor on b - 1)
                   'driveline_efficiency': (0.0, 0.5),          # 1 (share of eta lost)
-                  'water_current': (-3.0, 3.0)}                # m/s (head current)
+                  'bow_buoyancy_deficit': (0.0, 0.3)}          # 1 (share of L lost)
 _ALL_EFFECTS = TRIAL_EFFECTS + OUTSIDE_EFFECTS
 
 #: The field-trial scenario: flat sandy loam, accelerate through gears 1-3, coast, brake,
@@ -225,9 +226,14 @@ def truth_params(p: SimParams, effect: str | None, strength: float, *,
                            p.vehicle.internal_resistance_speed_n_per_t_kmh * (1.0 + s)})
     if effect == 'driveline_efficiency':
         return updated(p, {'driveline.efficiency': p.driveline.efficiency * (1.0 - s)})
-    if effect == 'water_current':
-        # head current along the course (+X): the water moves toward -X over ground
-        return updated(p, {'water.current_x_mps': -s})
+    if effect == 'bow_buoyancy_deficit':
+        # main hull box s L shorter at the bow: its centre moves s L / 2 aft; the side
+        # bodies (placed relative to that centre) are moved back to where they were
+        dx = 0.5 * p.hull.length_m * s
+        return updated(p, {'hull.length_m': p.hull.length_m * (1.0 - s),
+                           'hull.forward_m': p.hull.forward_m - dx,
+                           'side_bodies.front_x_m': p.side_bodies.front_x_m + dx,
+                           'side_bodies.rear_x_m': p.side_bodies.rear_x_m + dx})
     raise ValueError(f'effect = {effect!r}: valid {", ".join(_ALL_EFFECTS)} or None')
 
 
@@ -250,7 +256,7 @@ class TruthRun:
 
 _FORCE_KEYS = ('traction', 'traction_demand', 'adhesion_limit', 'bulldozing_resistance',
                'compaction_resistance', 'air_drag', 'water_resistance', 'wave_force',
-               'thrust', 'ground_support', 'internal_resistance', 'buoyancy')
+               'thrust', 'ground_support', 'internal_resistance')
 
 
 def run_truth(scenario: Scenario, params: SimParams | None = None, *, dt_s: float = 0.001,
@@ -340,41 +346,31 @@ def _extra_force(effect: str, s: float, nominal: SimParams, tr: TruthRun) -> NDA
             out[j] = (s * d.efficiency * _land.engine_torque(d, om, c.throttle) * i_tot
                       / nominal.vehicle.sprocket_radius_m)
         return out
-    if effect == 'water_current':
-        return _current_extra_force(s, nominal, tr)
     raise ValueError(effect)
 
 
-def _current_extra_force(s: float, nominal: SimParams, tr: TruthRun) -> NDArray[np.float64]:
-    """Extra jet thrust minus extra hull resistance of a head current ``s`` (m/s), N.
+def displacement_share(p: SimParams) -> float:
+    """Main hull's share of the displacement when floating level at the planned mass.
 
-    At the truth's state: speed over ground u (the CG's horizontal speed along the heading,
-    from the body velocity and pitch), through the water u_w = u + s. Jets (where
-    buoyant, not in land mode; on the ramp scaled by Q/W as in the simulator):
-    T0 throttle [max(0, 1 - u_w/u0) - max(0, 1 - u/u0)]; afloat also the hull resistance
-    -k (u_w|u_w| - u|u|).
+    The field trial floats with the side bodies partly immersed; the bow deficit takes a
+    share ``s`` of the main hull box's volume only, i.e. ``s`` x this of the displacement.
     """
-    d, k_res = nominal.driveline, nominal.hull.resistance_coeff_n_s2_m2
-    pitch = tr.rpy_rad[:, 1]
-    vb = tr.velocity_body_mps
-    u = vb[:, 0] * np.cos(pitch) + vb[:, 2] * np.sin(pitch)  # horizontal (pitch bow down +)
-    uw = u + s
-    i_drv = np.clip(np.searchsorted(tr.driver_t_s, tr.t_s, side='right') - 1, 0, None)
-    thr = np.array([tr.driver[int(k)].throttle for k in i_drv])
-    jets = np.array([tr.driver[int(k)].mode != 'land' for k in i_drv])
-    afloat = tr.phase == 3
-    w = nominal.vehicle.mass_kg * _G
-    scale = np.where(afloat, 1.0, np.minimum(tr.forces['buoyancy'] / w, 1.0))
-    scale = np.where(jets & (tr.forces['buoyancy'] > 0.0), scale, 0.0)
-    d_frac = (np.maximum(1.0 - uw / d.thrust_zero_speed_mps, 0.0)
-              - np.maximum(1.0 - u / d.thrust_zero_speed_mps, 0.0))
-    d_res = k_res * (uw * np.abs(uw) - u * np.abs(u)) * afloat
-    return np.asarray(d.bollard_thrust_n * thr * scale * d_frac - d_res)
+    boxes = _hull.vehicle_boxes(p)
+    rho = p.water.density_kg_m3
+    d0 = _hull.float_equilibrium(boxes, p.vehicle.mass_kg, rho)
+    v_main = _hull.immersion(boxes[:1], 0.0, 0.0, d0)[0]
+    return float(v_main * rho / p.vehicle.mass_kg)
 
 
 def strength_fraction(effect: str, s: float, scenario: Scenario, *,
                       wave_period_s: float = 4.0) -> float:
-    """RMS of the effect's extra force / RMS propulsive force, on the truth run."""
+    """RMS of the effect's extra force / RMS propulsive force, on the truth run.
+
+    For ``bow_buoyancy_deficit`` (a vertical effect): the buoyancy lost when floating level
+    at the planned draft / the weight, ``s`` x :func:`displacement_share`.
+    """
+    if effect == 'bow_buoyancy_deficit':
+        return s * displacement_share(scenario.params)
     tr = run_truth(scenario, truth_params(scenario.params, effect, s,
                                           wave_period_s=wave_period_s))
     extra = _extra_force(effect, s, scenario.params, tr)
@@ -391,12 +387,14 @@ def calibrate(effect: str, strength_frac: float, scenario: Scenario | None = Non
     The fraction grows monotonically with the strength but not always linearly (track slip
     starts only where the demand meets the lowered adhesion limit), so: one proportional
     guess, then bisection on a bracket (about 6 truth runs).
+    ``bow_buoyancy_deficit``: the lost buoyancy is linear in ``s``, solved directly.
     """
     scn = scenario if scenario is not None else field_trial_scenario()
+    if effect == 'bow_buoyancy_deficit':
+        return strength_frac / displacement_share(scn.params)
     hi = upper if upper is not None else {'track_slip': 0.95, 'added_mass': 1.5,
                                           'wave_force': 1.0, 'air_drag': 8.0,
-                                          'driveline_efficiency': 0.5,
-                                          'water_current': 1.0}.get(effect, 3.0)
+                                          'driveline_efficiency': 0.5}.get(effect, 3.0)
 
     def frac(x: float) -> float:
         return strength_fraction(effect, x, scn, wave_period_s=wave_period_s)

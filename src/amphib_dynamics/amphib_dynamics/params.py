@@ -371,20 +371,9 @@ class RampParams(_Group):
                            'soil turns from dry to wet over this distance above the waterline')
 
 
-_CURRENT = ('default: still water (the test plan of a calm lake or basin); range: lowland '
-            'rivers and tidal streams run 0-3 m/s (e.g. Chanson, The Hydraulics of Open '
-            'Channel Flow, 2004)')
-
-
 @dataclass(frozen=True)
 class WaterParams(_Group):
-    """Water density, a regular (Airy) wave for F_WAV, and a steady current.
-
-    The current acts afloat and on the jets on the ramp: water-jet thrust and hull
-    resistance depend on the speed through the water (along the heading), the odometry
-    measures the speed over ground (= speed through the water + current), and afloat the
-    hull drifts with the cross-heading component. The waves are not carried by it.
-    """
+    """Water density and a regular (Airy) wave for F_WAV."""
 
     GROUP = 'water'
     density_kg_m3: float = _p(1000.0, 'kg/m^3', 990.0, 1050.0,
@@ -394,12 +383,6 @@ class WaterParams(_Group):
     wave_period_s: float = _p(4.0, 's', 1.0, 30.0, 'regular wave period')
     wave_direction_rad: float = _p(0.0, 'rad', -math.pi, math.pi,
                                    'direction the waves travel to (ENU, from +X toward +Y)')
-    current_x_mps: float = _p(0.0, 'm/s', -3.0, 3.0,
-                              'steady uniform current (water moving over ground), odom X',
-                              source=_CURRENT)
-    current_y_mps: float = _p(0.0, 'm/s', -3.0, 3.0,
-                              'steady uniform current (water moving over ground), odom Y',
-                              source=_CURRENT)
 
 
 @dataclass(frozen=True)

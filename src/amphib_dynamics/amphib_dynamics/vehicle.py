@@ -242,7 +242,6 @@ class AmphibVehicle:
         self._rin_b = v.internal_resistance_speed_n_per_t_kmh * 3.6  # per m/s
         self._k_air = 0.5 * air.density_kg_m3 * v.drag_coeff * v.frontal_area_m2  # Eq. (6)
         self._wind = (air.wind_x_mps, air.wind_y_mps)
-        self._current = (p.water.current_x_mps, p.water.current_y_mps)
         self._jet_t0 = d.bollard_thrust_n
         self._jet_u0 = d.thrust_zero_speed_mps
         self._jet_arm = d.thrust_arm_m
@@ -534,8 +533,7 @@ class AmphibVehicle:
         f_l = self._k_air * v_rel * (v_rel if v_rel > 0.0 else -v_rel)  # Eq. (6)
         thrust = 0.0
         if q_b > 0.0 and cmd.mode != 'land':
-            # jets: speed through the water = over ground - current along the heading
-            frac = 1.0 - (v_h - (self._current[0] * cy + self._current[1] * sy)) / self._jet_u0
+            frac = 1.0 - v_h / self._jet_u0
             if frac > 0.0:
                 thrust = self._jet_t0 * thr * frac * (q_b / w if q_b < w else 1.0)
         # --- generalised force along the ramp, eqs. (1), (7), (8)
@@ -653,15 +651,13 @@ class AmphibVehicle:
                 self._events = (*self._events, 'grounded')
         u = self._u
         thr = cmd.throttle
-        cy, sy = self._cyaw, self._syaw
-        cx_w, cy_w = self._current
-        u_w = u - (cx_w * cy + cy_w * sy)  # through the water = over ground - current
         thrust = 0.0
         if cmd.mode != 'land':
-            frac = 1.0 - u_w / self._jet_u0
+            frac = 1.0 - u / self._jet_u0
             if frac > 0.0:
                 thrust = self._jet_t0 * thr * frac  # afloat.jet_thrust
-        r_w = self._k_res * u_w * (u_w if u_w > 0.0 else -u_w)  # afloat.water_resistance
+        r_w = self._k_res * u * (u if u > 0.0 else -u)  # afloat.water_resistance
+        cy, sy = self._cyaw, self._syaw
         v_rel = u - (self._wind[0] * cy + self._wind[1] * sy)
         f_l = self._k_air * v_rel * (v_rel if v_rel > 0.0 else -v_rel)  # Eq. (6)
         fwx = fwz = 0.0
@@ -687,9 +683,9 @@ class AmphibVehicle:
         self._wz += dw * dt
         self._q += dq * dt
         self._p = pr + dp * dt
-        c_p = cy_w * cy - cx_w * sy  # cross-heading current: the hull drifts with it
-        self._X += (u * cy - c_p * sy) * dt
-        self._y += (u * sy + c_p * cy) * dt
+        self._X += u * cy * dt
+        if sy != 0.0:
+            self._y += u * sy * dt
         self._Z += self._wz * dt
         self._pitch = pitch + self._q * dt
         self._roll = roll + self._p * dt
@@ -755,9 +751,6 @@ class AmphibVehicle:
         pitch, yaw = self._pitch, self._yaw
         cy, sy = math.cos(yaw), math.sin(yaw)
         vel_w = (vh * cy, vh * sy, vz)
-        if self._phase == Phase.AFLOAT and self._current != (0.0, 0.0):
-            c_p = self._current[1] * cy - self._current[0] * sy  # drift with the current
-            vel_w = (vh * cy - c_p * sy, vh * sy + c_p * cy, vz)
         acc_w = (ah * cy, ah * sy, az)
         vb = _world_to_body(roll, pitch, yaw, vel_w)
         fb = _world_to_body(roll, pitch, yaw, (acc_w[0], acc_w[1], acc_w[2] + G_MPS2))
