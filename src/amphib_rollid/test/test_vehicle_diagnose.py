@@ -195,6 +195,79 @@ def test_out_of_library_driveline_loss_is_unexplained(tmp_path: Path) -> None:
     assert 'outside the library' in str(d.verdict['summary'])
 
 
+def test_bow_buoyancy_deficit_floats_deeper_and_trims_bow_down_as_hydrostatics_say() -> None:
+    # truth side: the main hull box loses s L at the bow (stern, side bodies, mass, CG
+    # unchanged); 3 % of the displacement. Afloat at the end of the run (steady, full
+    # throttle; surge exerts no pitch moment in the model) the trim and sinkage relative to
+    # the nominal run must be the box hydrostatics computed here by hand.
+    scn = hve.field_trial_scenario()
+    p = scn.params
+    v, h, sb = p.vehicle, p.hull, p.side_bodies
+    rho = p.water.density_kg_m3
+    vol = v.mass_kg / rho
+    a_m, a_sb = h.length_m * h.beam_m, 4 * sb.length_m * sb.beam_m
+    t = (vol + a_sb * sb.bottom_above_keel_m) / (a_m + a_sb)  # level draft, side bodies wet
+    assert t > sb.bottom_above_keel_m
+    s = hve.calibrate('bow_buoyancy_deficit', 0.03, scn)
+    assert math.isclose(s * a_m * t / vol, 0.03, rel_tol=1e-9)  # 3 % of the displacement
+    q = hve.truth_params(p, 'bow_buoyancy_deficit', s)
+    assert math.isclose(q.hull.forward_m + q.hull.length_m / 2, h.forward_m + h.length_m / 2
+                        - s * h.length_m)                          # the bow end moved aft
+    assert math.isclose(q.hull.forward_m - q.hull.length_m / 2, h.forward_m - h.length_m / 2)
+    assert math.isclose(q.hull.forward_m + q.side_bodies.front_x_m, h.forward_m + sb.front_x_m)
+    assert math.isclose(q.hull.forward_m + q.side_bodies.rear_x_m, h.forward_m + sb.rear_x_m)
+    assert q.vehicle == v
+    # hand hydrostatics: the lost slab's buoyancy (ahead of the CG) trims the vehicle bow
+    # down about the new waterplane centre; the lost volume sinks it by dV / A_wp
+    dv = s * a_m * t
+    x_slab = h.length_m / 2 - s * h.length_m / 2
+    a_m2 = a_m * (1.0 - s)
+    a_wp = a_m2 + a_sb
+    x_f = -s * h.length_m / 2 * a_m2 / a_wp  # side bodies are symmetric fore and aft
+    t2 = t + dv / a_wp
+    keel = h.keel_clearance_m - v.cg_height_m
+    v_main, v_sb = a_m2 * t2, a_sb * (t2 - sb.bottom_above_keel_m)
+    z_b = (v_main * (keel + t2 / 2) + v_sb * (keel + sb.bottom_above_keel_m
+                                              + (t2 - sb.bottom_above_keel_m) / 2)) / vol
+    i_l = (h.beam_m * (h.length_m * (1.0 - s)) ** 3 / 12 + a_m2 * (-s * h.length_m / 2 - x_f)
+           ** 2 + sum(sb.beam_m * sb.length_m ** 3 / 12 + sb.length_m * sb.beam_m * (x - x_f)
+                      ** 2 for x in (sb.front_x_m, sb.rear_x_m) for _ in range(2)))
+    trim = dv * (x_slab - x_f) / (i_l + vol * z_b)   # rho g cancels (BG term included)
+    sink = -dv / a_wp + x_f * trim                    # the CG lies ahead of x_f
+    tr0 = hve.run_truth(scn)
+    tr = hve.run_truth(scn, q)
+    end = tr.t_s > 57.0
+    assert np.all(tr.phase[end] == 3) and np.all(tr0.phase[end] == 3)
+    d_pitch = float(np.mean(tr.rpy_rad[end, 1] - tr0.rpy_rad[end, 1]))
+    d_z = float(np.mean(tr.position_m[end, 2] - tr0.position_m[end, 2]))
+    assert trim > 0.02 and math.isclose(d_pitch, trim, rel_tol=0.03)   # bow down
+    assert sink < -0.02 and math.isclose(d_z, sink, rel_tol=0.05)      # deeper
+    # on land nothing changes
+    land = tr.t_s < 40.0
+    assert np.array_equal(tr.position_m[land], tr0.position_m[land])
+    with pytest.raises(ValueError, match='valid range 0 .. 0.3'):
+        hve.truth_params(p, 'bow_buoyancy_deficit', 0.5)
+
+
+@pytest.mark.slow
+def test_out_of_library_bow_buoyancy_deficit_is_unexplained(tmp_path: Path) -> None:
+    # truth: 3 % of the displacement missing at the bow (full 60 s run, noise level 2.5,
+    # the harder of the benchmark's two). Every library effect is a longitudinal force;
+    # none moves the floating height or trim: unexplained, nothing named.
+    path = hve.make_vehicle_trial('bow_buoyancy_deficit', strength_frac=0.03, seed=31,
+                                  noise_level=2.5, out_path=tmp_path / 'bow.mcap')
+    run = load_run(path)
+    m = model_for_run(run)
+    d = diagnose(run, m.params, m.initial)
+    assert float(d.baseline['metrics']['error']) > 1.8  # type: ignore[index]
+    assert d.failures['worst_phase'] in ('stage2', 'afloat')
+    assert d.failures['worst_channel'] in ('pitch_rad', 'z_m')
+    assert d.candidates[0].error > 1.5
+    assert d.verdict['missing_effect'] is None
+    assert d.verdict['unexplained'] is True
+    assert 'outside the library' in str(d.verdict['summary'])
+
+
 def test_cli_json_and_report(land_trials: dict[str, Path], tmp_path: Path,
                              capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / 'd.json'
