@@ -287,12 +287,15 @@ def test_cli_json_and_report(land_trials: dict[str, Path], tmp_path: Path,
 
 
 def test_cli_ladder_adds_the_hidden_effect_then_stops(land_trials: dict[str, Path],
-                                                      tmp_path: Path) -> None:
-    out = tmp_path / 'l.json'
-    rc = ladder_main([str(land_trials['air_drag']), '--json', str(out), '--report',
+                                                      tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    rc = ladder_main([str(land_trials['air_drag']), '--json', '-', '--report',
                       str(tmp_path / 'lrep')])
     assert rc == 0
-    d = json.loads(out.read_text())
+    cap = capsys.readouterr()
+    d = json.loads(cap.out)          # --json -: stdout is the JSON alone, the table on stderr
+    assert 'stopped:' in cap.err
     added = [s['added'] for s in d['steps']]
     assert added[:2] == [None, 'air_drag']
     assert d['steps'][1]['error'] < 0.5 * d['steps'][0]['error']

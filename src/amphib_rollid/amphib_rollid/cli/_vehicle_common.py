@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
+from collections.abc import Callable
 import sys
-from typing import Any
+from typing import Any, TextIO
 
+from amphib_rollid.cli.common import write_json
 from amphib_rollid.errors import RollIdError
 
-__all__ = ['add_vehicle_arguments', 'effect_list', 'write_json']
+__all__ = ['add_vehicle_arguments', 'effect_list', 'table_stream', 'write_outputs']
 
 
 def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,19 +44,15 @@ def effect_list(text: str | None) -> list[str] | None:
     return names
 
 
-def write_json(data: Any, dest: str) -> None:
-    """JSON to a file or stdout ('-'); NaN/inf become null."""
-    def clean(x: Any) -> Any:
-        if isinstance(x, float):
-            return x if x == x and abs(x) != float('inf') else None
-        if isinstance(x, dict):
-            return {str(k): clean(v) for k, v in x.items()}
-        if isinstance(x, list | tuple):
-            return [clean(v) for v in x]
-        return x
-    text = json.dumps(clean(data), indent=2, ensure_ascii=False)
-    if dest == '-':
-        sys.stdout.write(text + '\n')
-    else:
-        Path(dest).write_text(text + '\n', encoding='utf-8')
+def table_stream(args: argparse.Namespace) -> TextIO:
+    """Where the human-readable table goes: stderr when the JSON goes to stdout."""
+    return sys.stderr if args.json == '-' else sys.stdout
 
+
+def write_outputs(args: argparse.Namespace, data: dict[str, Any],
+                  report: Callable[[str], Any]) -> None:
+    """--json (through :func:`amphib_rollid.cli.common.write_json`) and --report DIR."""
+    if args.json:
+        write_json(data, args.json)
+    if args.report:
+        print(f'report: {report(args.report)}', file=sys.stderr)

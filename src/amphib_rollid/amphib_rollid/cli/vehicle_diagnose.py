@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-import sys
 
 from amphib_rollid.cli._vehicle_common import (
     add_vehicle_arguments,
     effect_list,
-    write_json,
+    table_stream,
+    write_outputs,
 )
 
 __all__ = ['VehicleDiagnoseVerb', 'main']
@@ -46,19 +46,15 @@ class VehicleDiagnoseVerb:
                         fit_dt_s=args.fit_dt)
         d = diag.to_dict()
         d['model_source'] = model.source
-        out = sys.stdout
+        out = table_stream(args)
         print(f'model under test: {model.source}', file=out)
         print(f'{"effect":<24}{"ΔBIC":>14}{"error":>9}{"fall %":>8}  significant', file=out)
         for c in diag.candidates:
             print(f'{c.effect:<24}{c.delta_bic:>14.1f}{c.error:>9.3f}'
                   f'{100 * c.error_fall:>8.1f}  {"yes" if c.significant else "no"}', file=out)
         print(f'verdict: {diag.verdict["summary"]}', file=out)
-        if args.json:
-            write_json(d, args.json)
-        if args.report:
-            from amphib_rollid.vehicle.report import write_diagnosis_report
-            page = write_diagnosis_report(diag, args.report)
-            print(f'report: {page}', file=sys.stderr)
+        from amphib_rollid.vehicle.report import write_diagnosis_report
+        write_outputs(args, d, lambda folder: write_diagnosis_report(diag, folder))
         return 0
 
 

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
-import sys
 
 from amphib_rollid.cli._vehicle_common import (
     add_vehicle_arguments,
     effect_list,
-    write_json,
+    table_stream,
+    write_outputs,
 )
 
 __all__ = ['VehicleLadderVerb', 'main']
@@ -48,18 +48,16 @@ class VehicleLadderVerb:
                      max_steps=args.max_steps)
         d = lad.to_dict()
         d['model_source'] = model.source
-        print(f'model under test: {model.source}')
-        print(f'{"step":<6}{"added":<24}{"error":>9}{"BIC":>16}{"ΔBIC":>14}')
+        out = table_stream(args)
+        print(f'model under test: {model.source}', file=out)
+        print(f'{"step":<6}{"added":<24}{"error":>9}{"BIC":>16}{"ΔBIC":>14}', file=out)
         for s in lad.steps:
             db = '' if s.delta_bic is None else f'{s.delta_bic:.1f}'
-            print(f'{s.step:<6}{s.added or "(model)":<24}{s.error:>9.3f}{s.bic:>16.1f}{db:>14}')
-        print(f'stopped: {lad.stop_reason}')
-        if args.json:
-            write_json(d, args.json)
-        if args.report:
-            from amphib_rollid.vehicle.report import write_ladder_report
-            page = write_ladder_report(lad, args.report)
-            print(f'report: {page}', file=sys.stderr)
+            print(f'{s.step:<6}{s.added or "(model)":<24}{s.error:>9.3f}{s.bic:>16.1f}{db:>14}',
+                  file=out)
+        print(f'stopped: {lad.stop_reason}', file=out)
+        from amphib_rollid.vehicle.report import write_ladder_report
+        write_outputs(args, d, lambda folder: write_ladder_report(lad, folder))
         return 0
 
 
