@@ -17,6 +17,9 @@ hidden -- plus at most one effect, named as in the rollid term library:
 ``radiation_memory``        ``-int K(tau) phi'(t - tau) dtau``, ``K = a exp(-tau/tau_r)
                             cos(omega_r tau)`` (no delay: the library's kernel form;
                             tau_r 0.35-1 roll periods, omega_r 0.8-1.25 omega_0)
+``delayed_memory``          the same kernel shifted by a transit delay ``tau_d`` = 0.3-1
+                            roll periods (the reflected wave of the virtual tank, whose
+                            default delay is ``2 gap / c_g``)
 ``roll_offset``             a constant heeling moment ``m0/Ix`` that appears with the push
                             (a loose mass shifted): the decay settles at a heel other than the
                             rest before the push, which the loader removes
@@ -73,9 +76,15 @@ __all__ = ['EFFECTS', 'NOISE_LEVELS_DEG', 'OUTSIDE', 'TrialSpec', 'effect_share'
 EFFECTS: tuple[str, ...] = (
     'quadratic_damping', 'cubic_damping', 'quadratic_restoring', 'cubic_restoring',
     'coulomb_friction', 'restoring_breakpoint', 'wave_excitation', 'radiation_memory',
-    'roll_offset', 'coupling')
+    'roll_offset', 'coupling', 'delayed_memory')
 #: Effects outside the library.
 OUTSIDE: tuple[str, ...] = ('second_mode',)
+#: Order of the effect-specific random streams (fixed: an effect added later comes last, so
+#: that every earlier effect's trials stay bit-identical).
+_STREAMS: tuple[str, ...] = (
+    'quadratic_damping', 'cubic_damping', 'quadratic_restoring', 'cubic_restoring',
+    'coulomb_friction', 'restoring_breakpoint', 'wave_excitation', 'radiation_memory',
+    'roll_offset', 'coupling', 'second_mode', 'delayed_memory')
 #: The two noise levels of the benchmark (white orientation noise, deg RMS).
 NOISE_LEVELS_DEG: tuple[float, float] = (0.02, 0.1)
 DEFAULT_DURATION_S = 20.0
@@ -105,6 +114,10 @@ class TrialSpec:
     share_orthogonal: float = 0.0
 
 
+#: Name of an effect's moment in the truth breakdown where it differs from the effect's.
+_MOMENT_KEY: dict[str, str] = {'delayed_memory': 'radiation_memory'}
+
+
 def effect_share(record: TankRecord, effect: str, *, orthogonal: bool = False) -> float:
     """RMS moment share of ``effect`` after release, from the truth breakdown.
 
@@ -116,7 +129,7 @@ def effect_share(record: TankRecord, effect: str, *, orthogonal: bool = False) -
     post = record.t_s >= record.truth['t_release_s']
     total = sum(v[post] for v in m.values())
     rms_total = float(np.sqrt(np.mean(total ** 2)))
-    eff = m[effect][post]
+    eff = m[_MOMENT_KEY.get(effect, effect)][post]
     if orthogonal:
         basis = np.stack([record.phi_rad[post], record.phi_dot_rps[post]], axis=1)
         coef, *_ = np.linalg.lstsq(basis, eff, rcond=None)
@@ -142,9 +155,11 @@ def _effect_changes(effect: str, c: float, prm: dict[str, float]) -> dict[str, A
     if effect == 'wave_excitation':
         return {'wave_amp_ix': c, 'wave_omega_rps': prm['omega'], 'wave_phase_rad':
                 prm['phase'], 'wave_decay_1ps': prm['decay']}
-    if effect == 'radiation_memory':
+    if effect in ('radiation_memory', 'delayed_memory'):
         return {'memory_a_ix': prm['sign'] * c, 'memory_tau_s': prm['tau'],
-                'memory_omega_rps': prm['omega'], 'memory_delay_s': 0.0, 'memory_scale': 1.0}
+                'memory_omega_rps': prm['omega'],
+                'memory_delay_s': prm['delay'] if effect == 'delayed_memory' else 0.0,
+                'memory_scale': 1.0}
     if effect == 'roll_offset':
         return {'offset_moment_ix': prm['sign'] * c, 'rest_heel_rad': 0.0}
     if effect == 'coupling':
@@ -162,14 +177,14 @@ _PROBE: dict[str, float] = {
     'quadratic_damping': 0.5, 'cubic_damping': 2.0, 'quadratic_restoring': 5.0,
     'cubic_restoring': 50.0, 'coulomb_friction': 0.01, 'restoring_breakpoint': 0.7,
     'wave_excitation': 0.02, 'radiation_memory': 0.07, 'roll_offset': 0.007, 'coupling': 2.0,
-    'second_mode': 0.1}
+    'second_mode': 0.1, 'delayed_memory': 0.07}
 
 #: Coefficient key of each effect in the rollid term library.
 _LIBRARY_KEY: dict[str, str] = {
     'quadratic_damping': 'd/Ix', 'cubic_damping': 'e/Ix', 'quadratic_restoring': 'p/Ix',
     'cubic_restoring': 'q/Ix', 'coulomb_friction': 'f/Ix', 'restoring_breakpoint': 'dk/Ix',
     'wave_excitation': 'A_w', 'radiation_memory': 'a_r', 'roll_offset': 'm0/Ix',
-    'coupling': 'c_pitch', 'second_mode': 'mu'}
+    'coupling': 'c_pitch', 'second_mode': 'mu', 'delayed_memory': 'a_r'}
 
 
 def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: float = 0.02,
@@ -211,8 +226,7 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
     w0 = probe.omega0
     c_ix = 2.0 * zeta * w0                     # c/(I+A) = 2 zeta w0 = 2 N_x/I_x
     # the effect's own free parameters, from an effect-specific stream
-    erng = np.random.default_rng([seed, 0xEFF, (EFFECTS + OUTSIDE).index(effect) + 1
-                                  if effect else 0])
+    erng = np.random.default_rng([seed, 0xEFF, _STREAMS.index(effect) + 1 if effect else 0])
     prm = {
         'sign': 1.0 if erng.random() < 0.5 else -1.0,
         'phi_b': math.radians(heel) * float(erng.uniform(0.3, 0.6)),
@@ -224,13 +238,14 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
         'beta': 0.0,
         'hardening': float(erng.uniform(1.5, 3.0)),
     }
-    if effect == 'radiation_memory':
+    if effect in ('radiation_memory', 'delayed_memory'):
         prm['omega'] = float(erng.uniform(0.8, 1.25)) * w0
         prm['sign'] = 1.0
     if effect == 'second_mode':
         prm['omega'] = float(erng.uniform(0.8, 1.25)) * w0
     # drawn last, so that every other effect's parameters stay those of earlier commits
     prm['kappa'] = float(erng.uniform(0.5, 1.5))
+    prm['delay'] = float(erng.uniform(0.3, 1.0)) * 2.0 * math.pi / w0
     noise = MtiNoise(orient_noise_deg=noise_deg)
 
     def run(eff: RollEffects) -> TankRecord:
@@ -301,8 +316,10 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
             coeffs['phi_b'] = float(ch['breakpoint_phi_rad'])
         elif effect == 'wave_excitation':
             coeffs.update(omega_w=prm['omega'], psi_w=prm['phase'], sigma_w=prm['decay'])
-        elif effect == 'radiation_memory':
+        elif effect in ('radiation_memory', 'delayed_memory'):
             coeffs.update(tau_r=prm['tau'], omega_r=prm['omega'])
+            if effect == 'delayed_memory':
+                coeffs['tau_d'] = prm['delay']
     share_orth = (effect_share(rec, effect, orthogonal=True) if effect is not None
                   and effect != 'roll_offset' else 0.0)
     spec = TrialSpec(effect=effect, strength_frac=strength_frac, share=share,

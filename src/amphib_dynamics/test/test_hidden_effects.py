@@ -13,6 +13,8 @@ import pytest
 from amphib_dynamics.hidden_effects import EFFECTS, OUTSIDE, generate, make_trial
 
 LINEAR_KEYS = ('linear_restoring', 'linear_damping')
+#: the truth breakdown's name of an effect's moment, where it differs
+MOMENT = {'delayed_memory': 'radiation_memory'}
 
 
 def _share(rec, key: str) -> float:
@@ -27,15 +29,33 @@ def _share(rec, key: str) -> float:
 def test_effect_carries_the_requested_share_and_nothing_else(effect: str) -> None:
     for seed in (0, 7):
         rec, spec = generate(effect, strength_frac=0.03, noise_deg=0.02, seed=seed)
-        share = _share(rec, effect)
+        share = _share(rec, MOMENT.get(effect, effect))
         assert share >= 0.03
         # every effect's share is measured the same way (plain RMS share), the second mode's
         # included; it is calibrated, not just "large"
         assert share < 0.05
         assert spec.share == pytest.approx(share, rel=1e-9)
         for key, v in rec.truth['moments_nm'].items():
-            if key not in LINEAR_KEYS + (effect,):
+            if key not in LINEAR_KEYS + (MOMENT.get(effect, effect),):
                 assert np.max(np.abs(v)) == 0.0, (effect, key)
+
+
+@pytest.mark.parametrize('seed', [0, 4])
+def test_delayed_memory_truth_returns_after_its_transit_delay(seed: int) -> None:
+    # the reflected wave of the tank truth: the memory moment is the undelayed kernel's
+    # response taken tau_d earlier (0.3-1 roll periods); radiation_memory has no delay
+    rec, spec = generate('delayed_memory', noise_deg=0.0, seed=seed)
+    t0 = 2.0 * math.pi / math.sqrt(spec.k_ix)
+    tau_d = spec.coefficients['tau_d']
+    assert rec.truth['memory']['delay_s'] == pytest.approx(tau_d)
+    assert 0.3 * t0 <= tau_d <= 1.0 * t0 * 1.3      # omega0 of the truth vs sqrt(k/I)
+    rec0, spec0 = generate('radiation_memory', noise_deg=0.0, seed=seed)
+    assert rec0.truth['memory']['delay_s'] == 0.0
+    # the moment starts only tau_d after the motion does (nothing moves before the push)
+    m = rec.truth['moments_nm']['radiation_memory']
+    moving = np.flatnonzero(np.abs(rec.phi_dot_rps) > 1e-9)
+    first = rec.t_s[np.flatnonzero(np.abs(m) > 1e-12)[0]]
+    assert first >= rec.t_s[moving[0]] + tau_d - 0.02
 
 
 @pytest.mark.parametrize('seed', [0, 1, 3])

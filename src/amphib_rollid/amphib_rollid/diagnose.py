@@ -60,6 +60,7 @@ from amphib_rollid.model import RollDecayModel
 from amphib_rollid.simulate import Problem
 from amphib_rollid.terms import (
     Coupling,
+    DelayedMemory,
     RadiationMemory,
     RestoringBreakpoint,
     RollOffset,
@@ -80,7 +81,7 @@ __all__ = ['LIBRARY', 'DiagnoseConfig', 'Candidate', 'Diagnosis', 'diagnose', 'E
 LIBRARY: tuple[str, ...] = (
     'quadratic_damping', 'cubic_damping', 'quadratic_restoring', 'cubic_restoring',
     'coulomb_friction', 'restoring_breakpoint', 'wave_excitation', 'radiation_memory',
-    'roll_offset', 'coupling')
+    'delayed_memory', 'roll_offset', 'coupling')
 
 #: Candidates within this delta BIC of the best are reported as not separable by the data
 #: (Kass & Raftery 1995: a BIC difference below 2 is "not worth more than a bare mention").
@@ -104,6 +105,9 @@ EFFECT_WORDS: Mapping[str, tuple[str, str]] = {
                         'moment (tank waves)'),
     'radiation_memory': ('depends on the past roll rate', 'memory damping (the radiated '
                          'wave reflected between side body and hull)'),
+    'delayed_memory': ('follows the roll rate of a transit time earlier', 'delayed memory '
+                       'damping (the radiated wave returning from the hull after its '
+                       'transit across the gap)'),
     'roll_offset': ('has a constant part', 'a roll offset (heel at rest or sensor bias)'),
     'coupling': ('follows another measured motion', 'coupling to another degree of '
                  'freedom'),
@@ -386,6 +390,18 @@ def _scan_starts(term: Term, sl: slice, rec: _Record, theta: Array, prob: Proble
                 amp = math.hypot(c[0], c[1])
                 psi = math.atan2(-c[1], c[0])  # A cos(wt+psi) = A cos psi cos - A sin psi sin
                 found.append((gain, [amp, float(om), psi, sg]))
+    elif isinstance(term, DelayedMemory):
+        # the delay sets the phase of the returning wave: steps of 1/12 period (0.5 rad);
+        # only a returning wave of the physical sign (a_r > 0) is a start
+        n_d = max(int(round((hi[3] - lo[3]) * w / (2.0 * math.pi) * 12.0)) + 1, 2)
+        for tau in np.geomspace(max(lo[1], 1e-3), hi[1], 6):
+            for om in np.linspace(0.0, 2.0 * w, 11):
+                z0 = _memory_state(t, v, float(tau), float(om))
+                for dl in np.linspace(lo[3], hi[3], n_d):
+                    z1 = np.interp(t - dl, t, z0, left=0.0)
+                    gain, c = lin.gain(-z1[:, None])
+                    if c[0] > 0.0:
+                        found.append((gain, [float(c[0]), float(tau), float(om), float(dl)]))
     elif isinstance(term, RadiationMemory):
         for tau in np.geomspace(max(lo[1], 1e-3), hi[1], 8):
             for om in np.linspace(0.0, 2.0 * w, 15):
@@ -410,7 +426,7 @@ def _scan_starts(term: Term, sl: slice, rec: _Record, theta: Array, prob: Proble
         if isinstance(term, RadiationMemory):
             # the same start with the stiffness, damping and initial state moved with it
             # (one joint Gauss-Newton step): a memory kernel shifts them by a lot
-            z1 = _memory_state(t, v, vals[1], vals[2])
+            z1 = _memory_state(t, v, *_memory_args(term, vals))
             cols_c = (-z1[:, None], np.array([vals[0]]))
         elif isinstance(term, WaveExcitation):
             # likewise for a forcing near the roll frequency, which acts as a damping that
@@ -475,14 +491,67 @@ def _gn_start(term: Term, sl: slice, rec: _Record, theta: Array, prob: Problem
     return np.clip(th, prob.lower, prob.upper)
 
 
-def _memory_state(t: Array, v: Array, tau: float, omega: float) -> Array:
-    """Re z of ``z' = (-1/tau + i omega) z + v``, z(0) = 0, along a sampled rate (exact ZOH)."""
+def _memory_state(t: Array, v: Array, tau: float, omega: float,
+                  delay: float = 0.0) -> Array:
+    """Re z of ``z' = (-1/tau + i omega) z + v``, z(0) = 0, along a sampled rate (exact ZOH),
+    read ``delay`` s earlier (0 before the first sample: :class:`DelayedMemory`)."""
     dt = float(np.median(np.diff(t)))
     lam = complex(-1.0 / tau, omega)
     e = complex(np.exp(lam * dt))
     g = (e - 1.0) / lam
-    z = lfilter([0.0, g], [1.0, -e], v.astype(complex))
-    return np.real(z)
+    z = np.real(lfilter([0.0, g], [1.0, -e], v.astype(complex)))
+    if delay > 0.0:
+        z = np.interp(t - delay, t, z, left=0.0)
+    return z
+
+
+def _memory_args(term: Term, coef: Sequence[float]) -> tuple[float, float, float]:
+    """(tau_r, omega_r, delay) of a memory term's coefficients."""
+    delay = float(coef[3]) if isinstance(term, DelayedMemory) else 0.0
+    return float(coef[1]), float(coef[2]), delay
+
+
+def _delay_scan_starts(sl: slice, lib: TermLibrary, rec: _Record, theta: Array,
+                       prob: Problem, keep: int = 4) -> list[Array]:
+    """Starts of a delayed memory from an equation-error scan over (tau_r, omega_r, tau_d).
+
+    Along the smoothed measured roll, the acceleration is regressed on roll, rate and the
+    delayed memory state (plus the baseline's other contributions held): the scan does not
+    lean on the baseline's free run, which a returning wave strong enough to matter moves
+    far from the truth (a first-order step from it then points at the wrong delay).
+    """
+    lo, hi = prob.search_lower[sl], prob.search_upper[sl]
+    w = float(rec.scales.omega_rps)
+    t, x, v, acc = rec.t, rec.xs, rec.vs, rec.acc
+    m = max(1, int(0.02 * x.size))
+    cut = slice(m, x.size - m)
+    base = np.column_stack([x, v])[cut]
+    pinv = np.linalg.pinv(base)
+    y = acc[cut] - base @ (pinv @ acc[cut])          # roll and rate projected out
+    yy = float(y @ y)
+    delays = np.linspace(lo[3], hi[3], max(int(round((hi[3] - lo[3]) * w / (2.0 * math.pi)
+                                                     * 24.0)) + 1, 2))
+    found: list[tuple[float, list[float]]] = []
+    for tau in np.geomspace(max(lo[1], 1e-3), hi[1], 8):
+        for om in np.linspace(0.0, 2.0 * w, 15):
+            z0 = _memory_state(t, v, float(tau), float(om))
+            zs = np.column_stack([np.interp(t - dl, t, z0, left=0.0) for dl in delays])[cut]
+            zp = zs - base @ (pinv @ zs)
+            zz = np.einsum('ij,ij->j', zp, zp)
+            zy = zp.T @ y
+            ok = zz > 0.0
+            coef = np.where(ok, -zy / np.where(ok, zz, 1.0), 0.0)  # contribution -a z
+            sse = yy - np.where(ok, zy * zy / np.where(ok, zz, 1.0), 0.0)
+            for j in np.flatnonzero(coef > 0.0):
+                found.append((float(sse[j]), [float(coef[j]), float(tau), float(om),
+                                              float(delays[j])]))
+    found.sort(key=lambda f: f[0])
+    out = []
+    for _, vals in found[:keep]:
+        th = np.array(theta, dtype=float)
+        th[sl] = vals
+        out.append(_ee_theta(lib, rec, np.clip(th, prob.lower, prob.upper), prob))
+    return out
 
 
 def _ee_theta(lib: TermLibrary, rec: _Record, theta: Array, prob: Problem) -> Array:
@@ -503,7 +572,7 @@ def _ee_fit(lib: TermLibrary, rec: _Record, theta: Array, prob: Problem
         if term.role == 'output':
             continue
         if isinstance(term, RadiationMemory):
-            z1 = _memory_state(t, v, coef[1], coef[2])
+            z1 = _memory_state(t, v, *_memory_args(term, coef))
             cols.append(-z1)
             idx.append(sl.start)
             continue
@@ -625,6 +694,7 @@ def fit_added(lib: TermLibrary, rec: _Record, warm: Mapping[str, float],
     ee[nc], ee[nc + 1] = warm_x0
     starts.append(ee)
     multimodal = False
+    must: list[int] = []        # starts refined whatever their free-run cost
     for term, sl in zip(lib.terms, lib.slices()):
         if all(k in warm for k in term.keys):
             continue
@@ -635,6 +705,11 @@ def fit_added(lib: TermLibrary, rec: _Record, warm: Mapping[str, float],
             continue
         multimodal = True
         scanned = _scan_starts(term, sl, rec, th_w, prob)
+        if isinstance(term, DelayedMemory):
+            ee_scan = _delay_scan_starts(sl, lib, rec, th_w, prob)
+            if ee_scan:
+                must.append(len(starts) + len(scanned))
+            scanned += ee_scan
         starts += scanned
         if scanned:
             continue
@@ -657,6 +732,10 @@ def fit_added(lib: TermLibrary, rec: _Record, warm: Mapping[str, float],
     n_ref = cfg.refine if multimodal else 1
     if lib.n_states:
         n_ref = 1       # finite-difference Jacobians: refine the best scanned start only
+    # the returning wave's phase is multimodal in the delay: the equation-error scan's best
+    # start is refined too (its free run from the smoothed record often ranks low at first)
+    order = order[:n_ref] + [i for i in must if i not in order[:n_ref] and
+                             np.isfinite(costs[i])]
     if nfev is None:
         nfev = cfg.max_nfev if multimodal else max(10, cfg.max_nfev // 3)
         # memory terms: a 7-parameter refinement from a first-order scan start needs the
@@ -664,7 +743,7 @@ def fit_added(lib: TermLibrary, rec: _Record, warm: Mapping[str, float],
         # observationally equivalent wave excitation then wins on the better fit)
     fcfg = FastConfig(max_nfev=nfev, tol=1e-8)
     best_th, best_c = th_w, float(costs[0]) if np.isfinite(costs[0]) else prob.cost(th_w)
-    for i in order[:n_ref]:
+    for i in order:
         try:
             r = output_error(prob, pts[i], fcfg)
         except (ValueError, FloatingPointError, np.linalg.LinAlgError) as err:
@@ -877,7 +956,7 @@ def run_candidates(specs: Sequence[str], base_lib: TermLibrary, rec: _Record,
         extra = tuple(t for t in add.terms if (t.name not in base_lib.names) or
                       (isinstance(t, Coupling) and t.channel not in chans))
         libs[spec] = TermLibrary(base_lib.terms + extra)
-    heavy = ('wave_excitation', 'radiation_memory', 'restoring_breakpoint')
+    heavy = ('wave_excitation', 'delayed_memory', 'radiation_memory', 'restoring_breakpoint')
     tasks = [(spec, libs[spec], rec, dict(warm), x0, cfg, moment, None) for spec in specs]
     tasks.sort(key=lambda a: 0 if a[0] in heavy else 1)
     out = _run(tasks, cfg)
@@ -1052,7 +1131,7 @@ def implausible(cand: Candidate) -> str | None:
     positive Lorentzians, so ``a_r < 0`` is a negative radiation damping at every
     frequency -- a fit that borrows the term's shape for something else.
     """
-    if cand.effect == 'radiation_memory':
+    if cand.effect in ('radiation_memory', 'delayed_memory'):
         a = float(cand.added_params.get('a_r', 0.0))
         if a < 0.0:
             return (f'the fitted memory kernel is active (a_r = {a:.3g} 1/s^2 < 0: negative '

@@ -77,6 +77,45 @@ def _term_stage(t: Term, ti: int, cn: list[str], sn: list[str], an: dict[str, st
     return lines
 
 
+def _delayed_terms(lib: TermLibrary) -> list[tuple[int, int, int]]:
+    """(term index, global index of its delayed state, global index of its delay
+    coefficient) of every term with a delay line."""
+    out = []
+    soff = 0
+    for ti, (t, sl) in enumerate(zip(lib.terms, lib.slices())):
+        d = getattr(t, 'delay_param', None)
+        if d is not None:
+            out.append((ti, soff + int(getattr(t, 'delayed_state', 0)), sl.start + int(d)))
+        soff += t.n_states
+    return out
+
+
+def _delay_read(ind: str, ti: int, tv: str, sv: str, name: str) -> list[str]:
+    """Statements setting ``name`` to the delayed state H<ti> at ``tv - cd<ti>``.
+
+    Stage times only grow, so one pointer ``jd<ti>`` walks the history; before the first
+    instant the state is 0 (held still); inside the current interval (a delay shorter than
+    one sample interval) it interpolates between the last stored sample and the stage's
+    own value ``sv`` at ``tv``.
+    """
+    h, jd = f'H{ti}', f'jd{ti}'
+    return [
+        ind + f'tq = {tv} - cd{ti}',
+        ind + 'if tq <= tg[0]:',
+        ind + f'    {name} = 0.0',
+        ind + 'else:',
+        ind + f'    while {jd} < j and tg[{jd} + 1] <= tq:',
+        ind + f'        {jd} += 1',
+        ind + f'    if {jd} < j:',
+        ind + f'        {name} = {h}[{jd}] + (tq - tg[{jd}]) * ({h}[{jd} + 1] - {h}[{jd}]) '
+              f'/ (tg[{jd} + 1] - tg[{jd}])',
+        ind + f'    elif {tv} > tg[j]:',
+        ind + f'        {name} = {h}[j] + (tq - tg[j]) * ({sv} - {h}[j]) / ({tv} - tg[j])',
+        ind + '    else:',
+        ind + f'        {name} = {h}[j]',
+    ]
+
+
 def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
     """Python source of the RK4 loop for ``lib`` and the objects it refers to."""
     ncoef = lib.n_params
@@ -97,6 +136,14 @@ def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
     L.append('    out[0] = x + ob')
     L.append('    vout[0] = v')
     L.append('    n = len(tg)')
+    # delay lines: a term with ``delay_param`` reads one of its states at t - delay (the
+    # state kept at the sample instants in H<ti>, read by linear interpolation)
+    delayed = _delayed_terms(lib)
+    for ti, st_i, c_d in delayed:
+        L.append(f'    H{ti} = [0.0] * n')
+        L.append(f'    H{ti}[0] = s{st_i}')
+        L.append(f'    jd{ti} = 0')
+        L.append(f'    cd{ti} = {c_all[c_d]}')
     L.append('    for j in range(n - 1):')
     L.append('        t0 = tg[j]')
     if substeps == 1:
@@ -142,10 +189,16 @@ def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
         soff = 0
         parts: list[str] = []
         extra: list[str] = []
+        dnames: dict[int, str] = {}
+        for ti, st_i, _c_d in delayed:
+            dnames[ti] = f'D{ti}_{si}'
+            L += _delay_read(ind, ti, tv, sv[st_i], dnames[ti])
         for ti, (t, sl) in enumerate(zip(lib.terms, lib.slices())):
             env[f'_T{ti}'] = t
             an = {a: f'{ap}{auxn.index(a)}' for a in t.aux_names()}
             sn = sv[soff:soff + t.n_states]
+            if ti in dnames:
+                sn = [*sn, dnames[ti]]
             rates = [f'k{si}s{soff + i}' for i in range(t.n_states)]
             soff += t.n_states
             lines = _term_stage(t, ti, c_all[sl], sn, an, xv, vv, tv, f'k{si}v', rates)
@@ -164,6 +217,8 @@ def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
         L.append(ind + f's{i} = s{i} + h6 * (k1s{i} + 2.0 * k2s{i} + 2.0 * k3s{i} + k4s{i})')
     L.append('        out[j + 1] = x + ob')
     L.append('        vout[j + 1] = v')
+    for ti, st_i, _c_d in delayed:
+        L.append(f'        H{ti}[j + 1] = s{st_i}')
     L.append('    return out, vout')
     # drop stage times / aux values no expression uses (pure-Python loop: every op counts)
     changed = True
@@ -440,14 +495,19 @@ class Problem:
             cached = True
         except TypeError:  # a user term that is not a frozen dataclass: compile uncached
             cached = False
+        # a delay line walks its history with one pointer per run: scalar runs only
+        scalar_only = bool(_delayed_terms(self.lib))
+        self._fb: Callable[..., Any] | None = None
         if cached:
             self._f1 = compile_library(self.lib, self.substeps, False)
-            self._fb = compile_library(self.lib, self.substeps, True)
+            if not scalar_only:
+                self._fb = compile_library(self.lib, self.substeps, True)
             self._acc = compile_accel(self.lib)
             self._lin = compile_linear(self.lib)
         else:
             self._f1 = compile_library.__wrapped__(self.lib, self.substeps, False)
-            self._fb = compile_library.__wrapped__(self.lib, self.substeps, True)
+            if not scalar_only:
+                self._fb = compile_library.__wrapped__(self.lib, self.substeps, True)
             self._acc = compile_accel.__wrapped__(self.lib)
             self._lin = None
         self.n = int(self.t_s.size)
@@ -500,6 +560,20 @@ class Problem:
         nc = self.lib.n_params
         out = np.empty((self.n, p))
         vout = np.empty((self.n, p))
+        if self._fb is None:
+            # scalar runs only (a delay line): one run per column, inf for one that raises
+            for i, row in enumerate(th.tolist()):
+                o = [0.0] * self.n
+                vo = [0.0] * self.n
+                try:
+                    self._f1(self._tl, row[nc], row[nc + 1], row[:nc], self._aux_l,
+                             [0.0] * self.lib.n_states, o, vo)
+                    out[:, i] = o
+                    vout[:, i] = vo
+                except (OverflowError, ZeroDivisionError, ValueError):
+                    out[:, i] = np.inf
+                    vout[:, i] = np.inf
+            return out, vout
         if p <= _SCALAR_BATCH_MAX:
             # a few columns (a Jacobian, a handful of starts): one scalar run per column is
             # several times faster than the NumPy loop (~1 us per array op and stage) and

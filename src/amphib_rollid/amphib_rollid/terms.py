@@ -54,7 +54,8 @@ __all__ = ['IdentificationError',
     'ParamDef', 'Term', 'TermLibrary', 'DataScales', 'TERMS', 'terms_from_spec',
     'LinearDamping', 'LinearRestoring', 'QuadraticDamping', 'CubicDamping',
     'QuadraticRestoring', 'CubicRestoring', 'CoulombFriction', 'RestoringBreakpoint',
-    'WaveExcitation', 'RadiationMemory', 'RollOffset', 'Coupling', 'ENTRY_POINT_GROUP',
+    'WaveExcitation', 'RadiationMemory', 'DelayedMemory', 'RollOffset', 'Coupling',
+    'ENTRY_POINT_GROUP',
 ]
 
 class IdentificationError(RollIdError, ValueError):
@@ -531,7 +532,7 @@ class RadiationMemory(Term):
     role: str = 'memory'
     n_states: ClassVar[int] = 2
 
-    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str:
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str | None:
         return f'-{c[0]}*{s[0]}'
 
     def state_code(self, c: Sequence[str], s: Sequence[str],
@@ -547,6 +548,62 @@ class RadiationMemory(Term):
     def start(self, scales: DataScales) -> list[float]:
         w = scales.omega_rps
         return [0.0, _inside(2.0 / w, self.params[1]), _inside(w, self.params[2])]
+
+
+@dataclass(frozen=True)
+class DelayedMemory(RadiationMemory):
+    """Radiation memory whose reflected wave returns after a transit delay ``tau_d``.
+
+    Kernel ``K(tau) = a exp(-(tau - tau_d)/tau_r) cos(omega_r (tau - tau_d))`` for ``tau >=
+    tau_d``, 0 before: the wave radiated by a side body crosses the gap to the hull and
+    comes back (``tau_d ~ 2 gap / c_g``) before it acts on the roll. Since the convolution
+    with a shifted kernel is the undelayed memory state taken ``tau_d`` earlier, the two
+    states are those of :class:`RadiationMemory` and the contribution is ``-a z1(t -
+    tau_d)`` (0 while ``t < tau_d``: the model is held still before release).
+
+    The generated RK4 loop keeps ``z1`` at the sample instants and interpolates it
+    linearly at ``t - tau_d`` (a delay shorter than one sample interval holds the last
+    stored sample). ``code`` receives the name of that delayed value as the entry after
+    the term's states (``s[n_states]``); :meth:`accel` on arrays interpolates the state
+    history it is given.
+    """
+
+    name: str = 'delayed_memory'
+    symbol: str = ('-int K(tau) phi_dot(t-tau) dtau, K = a exp(-(tau-tau_d)/tau_r) '
+                   'cos(omega_r (tau-tau_d)), tau >= tau_d')
+    equation: str = 'Cummins (1962) convolution with a transport delay, 2 states + delay line'
+    meaning: str = ('delayed memory damping: the radiated wave reflected by the hull '
+                    'returns after a transit time')
+    params: tuple[ParamDef, ...] = RadiationMemory.params + (
+        ParamDef('tau_d', 's', 0.0, 30.0, 0.5, linear=False, null=None,
+                 description='transit delay of the reflected wave (2 gap / group speed)'),)
+
+    #: index (in ``params``) of the delay, and which state is read delayed
+    delay_param: ClassVar[int] = 3
+    delayed_state: ClassVar[int] = 0
+
+    def code(self, c: Sequence[str], s: Sequence[str], a: Mapping[str, str]) -> str | None:
+        if len(s) <= self.n_states:
+            return None         # no delay line (vectorised paths): use accel()
+        return f'-{c[0]}*{s[self.n_states]}'
+
+    def accel(self, phi: Any, phi_dot: Any, t: Any, coef: Sequence[Any],
+              aux: Mapping[str, Any], state: Sequence[Any]) -> Any:
+        z1 = np.asarray(state[0], dtype=float) if state else np.zeros(1)
+        tt = np.asarray(t, dtype=float)
+        if z1.ndim == 0 or tt.ndim == 0 or z1.size != tt.size:
+            return -coef[0] * 0.0 * z1      # no history: nothing has returned yet
+        zd = np.interp(tt - float(coef[3]), tt, z1, left=0.0)
+        return -coef[0] * zd
+
+    def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
+        period = 2.0 * math.pi / scales.omega_rps
+        return super().search_bounds(scales) + [_clip(0.1 * period, 2.0 * period,
+                                                      self.params[3])]
+
+    def start(self, scales: DataScales) -> list[float]:
+        period = 2.0 * math.pi / scales.omega_rps
+        return super().start(scales) + [_inside(0.5 * period, self.params[3])]
 
 
 @dataclass(frozen=True)
@@ -769,7 +826,7 @@ TERMS: dict[str, type[Term]] = {
     cls().name: cls for cls in (
         LinearDamping, LinearRestoring, QuadraticDamping, CubicDamping, QuadraticRestoring,
         CubicRestoring, CoulombFriction, RestoringBreakpoint, WaveExcitation,
-        RadiationMemory, RollOffset, Coupling)
+        RadiationMemory, DelayedMemory, RollOffset, Coupling)
 }
 
 #: The paper's models.

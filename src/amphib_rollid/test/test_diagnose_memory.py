@@ -66,3 +66,36 @@ def test_wave_candidate_moves_the_damping_with_a_resonant_forcing():
     assert wave.error_fall > 0.7
     w0 = d.baseline.params_['k/Ix'] ** 0.5
     assert abs(wave.added_params['omega_w'] / w0 - 1.0) < 0.05      # at the roll frequency
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('delay_s', [None, 0.0])
+def test_the_tank_reflected_wave_and_its_transit_delay_are_identified(delay_s, tmp_path):
+    """Virtual tank, scheme a, the paper's eq. 10 as the model under test. The tank's truth
+    (dyn-roll's RollModel: side bodies leaving the water, their drag and radiation) has a
+    reflected-wave memory kernel that starts after the transport delay 2 gap / c_g (1.95 s
+    here, about one roll period). The diagnosis must name the delayed memory and recover
+    the kernel from the record; with the delay set to 0, a memory without delay."""
+    tank = pytest.importorskip('amphib_dynamics.tank')
+    from amphib_dynamics.roll import RollEffects
+    from amphib_rollid.loaders import load_trial
+    cfg = tank.TankTestConfig(scheme='a', heel0_deg=5.0, seed=1,
+                              effects=RollEffects(memory_delay_s=delay_s))
+    rec = tank.run_tank_test(cfg)
+    true = rec.truth['memory']
+    assert (true['delay_s'] > 1.5) == (delay_s is None)
+    path = tmp_path / 'tank_a.mcap'
+    tank.write_mcap(rec, path)
+    d = diagnose(load_trial(path), 'paper', config=DiagnoseConfig(workers=1))
+    assert not d.unexplained, d.summary
+    best = d.best
+    assert best is not None and best.error_over_noise < 1.1, d.summary
+    if delay_s is None:
+        assert d.missing_effect == 'delayed_memory', d.summary
+        p = best.added_params
+        assert p['tau_d'] == pytest.approx(true['delay_s'], rel=0.05)
+        assert p['a_r'] == pytest.approx(true['a_ix'], rel=0.1)
+        assert p['omega_r'] == pytest.approx(true['omega_rps'], rel=0.05)
+    else:
+        assert d.missing_effect in ('radiation_memory', 'delayed_memory'), d.summary
+        assert best.added_params.get('tau_d', 0.0) < 0.1
