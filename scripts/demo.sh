@@ -103,6 +103,9 @@ done
 echo "demo: [lab 3/6] identification of scheme a (eq. 10, GA + fast, segments) -> $lab/fit_a/"
 "$rollid" fit "$lab/tank_a.mcap" --model paper --segments auto --json "$lab/fit_a.json" \
   --report "$lab/fit_a" | sed 's/^/  /'
+echo "demo:           where eq. 10 misses the tank, and which effect is missing -> $lab/diagnose_a/"
+"$rollid" diagnose "$lab/tank_a.mcap" --model paper --json "$lab/diagnose_a.json" \
+  --report "$lab/diagnose_a" | sed 's/^/  /'
 
 echo "demo: [lab 4/6] scheme study (Fig. 9) -> $lab/schemes/"
 "$rollid" schemes "$lab"/tank_?.mcap --json "$lab/schemes.json" --report "$lab/schemes" \

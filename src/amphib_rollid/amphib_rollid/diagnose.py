@@ -1041,7 +1041,8 @@ def rank_candidates(rec: _Record, base_lib: TermLibrary, base: FittedModel, sigm
             continue
         term = res.terms.terms[-1]
         cands.append(_score(spec, term, res, ref, sigma, m, cfg, base, n_rank))
-    cands.sort(key=lambda c: (not c.significant, c.delta_bic))
+    # a fit whose parameters are not physical for its effect ranks after the physical ones
+    cands.sort(key=lambda c: (not c.significant, implausible(c) is not None, c.delta_bic))
     return cands
 
 
@@ -1123,19 +1124,37 @@ def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig) -> tuple
     return bool(left), eon, lb_p
 
 
+#: A radiation-memory kernel that rings longer than this many roll periods is a resonance.
+MEMORY_MAX_PERIODS = 5.0
+
+
 def implausible(cand: Candidate) -> str | None:
     """Why the candidate's fitted parameters are not physical for its effect (or None).
 
     A radiation-memory kernel must be passive (the radiated wave takes energy away): the
     cosine transform of ``a exp(-tau/tau_r) cos(omega_r tau)`` is ``a`` times a sum of two
     positive Lorentzians, so ``a_r < 0`` is a negative radiation damping at every
-    frequency -- a fit that borrows the term's shape for something else.
+    frequency -- a fit that borrows the term's shape for something else. And the memory of
+    a radiated wave is broad-band: it fades within a few roll periods (hull retardation
+    kernels within 1-2, the wave reflected from a side body's hull alike: its kernel
+    damping ratio ``1/(tau_r omega_r)`` is 0.1-0.5). A kernel that rings for more than
+    :data:`MEMORY_MAX_PERIODS` roll periods (``1/(tau_r omega_r)`` below ~0.03) is a
+    lightly damped resonance driven by the roll -- a second mode -- or, with its delay, the
+    same free decaying oscillation an external wave gives: not a radiation memory.
     """
     if cand.effect in ('radiation_memory', 'delayed_memory'):
         a = float(cand.added_params.get('a_r', 0.0))
         if a < 0.0:
             return (f'the fitted memory kernel is active (a_r = {a:.3g} 1/s^2 < 0: negative '
                     f'radiation damping), not a physical radiation memory')
+        tau = float(cand.added_params.get('tau_r', 0.0))
+        k = float(cand.model.params_.get('k/Ix', 0.0))
+        if k > 0.0 and a > 0.0:
+            periods = tau * math.sqrt(k) / (2.0 * math.pi)
+            if periods > MEMORY_MAX_PERIODS:
+                return (f'the fitted memory kernel rings for {periods:.0f} roll periods '
+                        f'(tau_r = {tau:.3g} s): a lightly damped resonance (a second '
+                        f'mode, or an external wave), not the memory of a radiated wave')
     return None
 
 
@@ -1176,6 +1195,12 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
         missing_words = f'coupling to {ch}'
     stats_s = (f'ΔBIC {best.delta_bic:+.0f}, error {-100 * best.error_fall:+.0f} % '
                f'(NRMSE {100 * base.nrmse:.2f} % -> {100 * best.nrmse:.2f} %)')
+    if best.effect == 'delayed_memory':
+        td = float(best.added_params.get('tau_d', 0.0))
+        k = float(best.model.params_.get('k/Ix', 0.0))
+        per = f', {td * math.sqrt(k) / (2.0 * math.pi):.2f} roll periods' if k > 0 else ''
+        stats_s += (f'; the wave returns after tau_d = {td:.3g} s{per} (compare 2 x the '
+                    f'side-body gap / the group speed g/(2 omega))')
     if best.effect == 'wave_excitation':
         w_w = float(best.added_params.get('omega_w', 0.0))
         k = float(best.model.params_.get('k/Ix', 0.0))

@@ -33,6 +33,7 @@ from amphib_rollid.diagnose import (
     _score,
     fit_added,
     fit_baseline,
+    implausible,
     rank_candidates,
 )
 from amphib_rollid.terms import RollOffset, TermLibrary, terms_from_spec
@@ -169,7 +170,7 @@ def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
             remaining = [e for e in library if e not in cur.terms.names or e == 'coupling']
             cands = rank_candidates(rec, cur.terms, cur, sigma, cfg, remaining)
             cands_per_step.append(cands)
-            sig = [c for c in cands if c.significant]
+            sig = [c for c in cands if c.significant and implausible(c) is None]
             if not sig:
                 stop = 'no further effect is significant'
                 break

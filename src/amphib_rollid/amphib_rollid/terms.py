@@ -691,13 +691,16 @@ class Coupling(Term):
 class TermLibrary:
     """An ordered set of terms; ``phi_ddot`` is the sum of their contributions.
 
-    Compose with ``+`` (a term or a library); names and coefficient keys must be unique.
+    Compose with ``+`` (a term or a library); names and coefficient keys must be unique
+    (a coupling is named with its channel: couplings to pitch and to yaw rate may both be
+    in a model).
     """
 
     terms: tuple[Term, ...] = ()
 
     def __post_init__(self) -> None:
-        names = [t.name for t in self.terms]
+        names = [f'{t.name}[{t.channel}]' if isinstance(t, Coupling) else t.name
+                 for t in self.terms]
         keys = [k for t in self.terms for k in t.keys]
         for label, items in (('term', names), ('coefficient', keys)):
             dup = sorted({x for x in items if items.count(x) > 1})

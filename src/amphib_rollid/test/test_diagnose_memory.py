@@ -96,6 +96,7 @@ def test_the_tank_reflected_wave_and_its_transit_delay_are_identified(delay_s, t
         assert p['tau_d'] == pytest.approx(true['delay_s'], rel=0.05)
         assert p['a_r'] == pytest.approx(true['a_ix'], rel=0.1)
         assert p['omega_r'] == pytest.approx(true['omega_rps'], rel=0.05)
+        assert f"tau_d = {p['tau_d']:.3g} s" in d.summary     # the delay, in words
     else:
         assert d.missing_effect in ('radiation_memory', 'delayed_memory'), d.summary
         assert best.added_params.get('tau_d', 0.0) < 0.1

@@ -76,3 +76,20 @@ def test_ladder_page_and_plots(two_effects, tmp_path):
     for png in ('ladder.png', 'ladder_steps.png'):
         data = (tmp_path / 'rep' / png).read_bytes()
         assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 5000
+
+
+@pytest.mark.slow
+def test_ladder_after_a_coupling_tries_the_other_channels(tmp_path):
+    """Hidden pitch coupling (generator, through MCAP): the ladder adds coupling[pitch]
+    first and then tries the remaining channels on top (a second coupling used to be
+    refused as a duplicate term and crashed the ladder)."""
+    he = pytest.importorskip('amphib_dynamics.hidden_effects')
+    from amphib_rollid.loaders import load_trial
+    path = tmp_path / 'coupling.mcap'
+    he.make_trial('coupling', strength_frac=0.03, noise_deg=0.02, seed=12, out_path=path)
+    lad = ladder(load_trial(path), config=CFG, max_steps=2)
+    assert lad.steps[1].added == 'coupling[pitch]'
+    assert len(lad.candidates) >= 2          # a second round was ranked
+    tried = {c.spec for c in lad.candidates[1]}
+    assert {'coupling[yaw_rate]', 'coupling[heave_acc]'} <= tried
+    assert 'coupling[pitch]' not in tried

@@ -31,6 +31,15 @@ def test_compose_with_plus_and_keys_in_order() -> None:
 def test_duplicate_term_is_rejected() -> None:
     with pytest.raises(ValueError, match='duplicate'):
         T.LinearDamping() + T.LinearDamping()
+    with pytest.raises(ValueError, match='duplicate'):
+        T.Coupling(channel='pitch') + T.Coupling(channel='pitch')
+
+
+def test_couplings_to_two_channels_make_one_model() -> None:
+    # the ladder adds a second coupling after the first (was refused as a duplicate name)
+    lib = T.terms_from_spec('linear,coupling[pitch],coupling[yaw_rate]')
+    assert lib.keys == ('N/Ix', 'k/Ix', 'c_pitch', 'c_yaw_rate')
+    assert lib.aux_names() == ('pitch', 'yaw_rate')
 
 
 def test_paramdef_checks_its_range() -> None:
