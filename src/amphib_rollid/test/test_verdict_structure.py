@@ -6,6 +6,8 @@ verdict code only sees the residual and the estimated sigma.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -81,9 +83,11 @@ def test_floor_ratio_range_is_enforced() -> None:
         DiagnoseConfig(floor_ratio=1.5, explained_ratio=1.3)
 
 
-def _cand(effect: str, added: dict[str, float]) -> Candidate:
+def _cand(effect: str, added: dict[str, float], k_ix: float = 0.0) -> Candidate:
     resid, _ = _residual(0.0)
-    return Candidate(effect=effect, spec=effect, meaning='', model=_fitted(resid),
+    model = _fitted(resid)
+    model.theta_[1] = k_ix                 # k/Ix of 'linear' (for the roll period)
+    return Candidate(effect=effect, spec=effect, meaning='', model=model,
                      delta_bic=-30.0, nrmse=0.01, error_fall=0.2, p_value=1e-6,
                      significant=True, misfit_gone=True, error_over_noise=1.0,
                      ljung_box_p=0.5, added_params=added, delta_bic_own=-30.0,
@@ -97,3 +101,15 @@ def test_an_active_memory_kernel_is_not_a_physical_explanation() -> None:
     assert implausible(_cand('radiation_memory', {'a_r': 0.05, 'tau_r': 1.0,
                                                   'omega_r': 3.0})) is None
     assert implausible(_cand('quadratic_damping', {'d/Ix': -0.5})) is None
+
+
+def test_a_memory_kernel_that_rings_for_many_periods_is_a_resonance() -> None:
+    # roll period 2 s (k/Ix = pi^2): tau_r = 4 s is 2 periods (a radiated wave's memory),
+    # 40 s is 20 periods (a lightly damped resonance, e.g. an external wave or second mode)
+    k = math.pi ** 2
+    for eff in ('radiation_memory', 'delayed_memory'):
+        short = {'a_r': 0.1, 'tau_r': 4.0, 'omega_r': 3.1, 'tau_d': 1.0}
+        long_ = dict(short, tau_r=40.0)
+        assert implausible(_cand(eff, short, k)) is None
+        why = implausible(_cand(eff, long_, k))
+        assert why is not None and '20 roll periods' in why
