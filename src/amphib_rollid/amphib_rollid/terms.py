@@ -562,8 +562,8 @@ class DelayedMemory(RadiationMemory):
     tau_d)`` (0 while ``t < tau_d``: the model is held still before release).
 
     The generated RK4 loop keeps ``z1`` at the sample instants and interpolates it
-    linearly at ``t - tau_d`` (a delay shorter than one sample interval holds the last
-    stored sample). ``code`` receives the name of that delayed value as the entry after
+    linearly at ``t - tau_d`` (for a delay shorter than one sample interval, between the
+    last stored sample and the stage's own value). ``code`` receives the name of that delayed value as the entry after
     the term's states (``s[n_states]``); :meth:`accel` on arrays interpolates the state
     history it is given.
     """

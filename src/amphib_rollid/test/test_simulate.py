@@ -146,3 +146,37 @@ def test_hoisted_loop_is_bit_identical_to_the_plain_one(monkeypatch: pytest.Monk
     y_old, v_old = prob.simulate(th)
     np.testing.assert_array_equal(y_new, y_old)
     np.testing.assert_array_equal(v_new, v_old)
+
+
+def test_delay_line_matches_a_brute_force_convolution_of_the_delayed_kernel() -> None:
+    """delayed_memory in the generated RK4 loop against an independent reference: the
+    roll equation with the convolution integral of the shifted kernel evaluated directly
+    (trapezoid over the whole history, 1 ms semi-implicit Euler steps)."""
+    t = np.arange(0.0, 6.0, 0.01)
+    n_ix, k_ix, a, tr, om, td, x0 = 0.05, 9.0, 0.8, 1.2, 3.0, 1.3, 0.08
+    scales = estimate_scales(t, x0 * np.cos(3.0 * t) * np.exp(-0.1 * t))
+    lib = T.terms_from_spec('linear,delayed_memory')
+    prob = Problem(lib, t, np.zeros_like(t), {}, 2, scales)
+    y, _ = prob.simulate([n_ix, k_ix, a, tr, om, td, x0, 0.0])
+    h = 1e-3
+    tt = np.arange(0.0, 6.0 + h / 2, h)
+    s = tt - td
+    kern = np.where(s >= 0.0, a * np.exp(-s / tr) * np.cos(om * s), 0.0)
+    x, v = np.zeros_like(tt), np.zeros_like(tt)
+    x[0] = x0
+    for i in range(tt.size - 1):
+        mem = np.trapezoid(kern[:i + 1][::-1] * v[:i + 1], dx=h) if i else 0.0
+        v[i + 1] = v[i] + h * (-2.0 * n_ix * v[i] - k_ix * x[i] - mem)
+        x[i + 1] = x[i] + h * v[i + 1]
+    ref = np.interp(t, tt, x)
+    assert np.max(np.abs(y - ref)) < 0.005 * x0
+    # the delay matters (the test can fail), and tau_d = 0 is the undelayed memory exactly
+    undelayed = Problem(T.terms_from_spec('linear,radiation_memory'), t, np.zeros_like(t), {},
+                        2, scales)
+    y0, _ = undelayed.simulate([n_ix, k_ix, a, tr, om, x0, 0.0])
+    assert np.max(np.abs(y - y0)) > 0.1 * x0
+    yz, _ = prob.simulate([n_ix, k_ix, a, tr, om, 0.0, x0, 0.0])
+    assert np.max(np.abs(yz - y0)) < 1e-12
+    # batches of a delay-line library run the scalar loop column by column
+    yb, _ = prob.simulate_batch(np.array([[n_ix, k_ix, a, tr, om, td, x0, 0.0]] * 20))
+    assert np.array_equal(yb[:, 7], y)
