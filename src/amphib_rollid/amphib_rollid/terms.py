@@ -563,9 +563,9 @@ class DelayedMemory(RadiationMemory):
 
     The generated RK4 loop keeps ``z1`` at the sample instants and interpolates it
     linearly at ``t - tau_d`` (for a delay shorter than one sample interval, between the
-    last stored sample and the stage's own value). ``code`` receives the name of that delayed value as the entry after
-    the term's states (``s[n_states]``); :meth:`accel` on arrays interpolates the state
-    history it is given.
+    last stored sample and the stage's own value). ``code`` receives the name of that
+    delayed value as the entry after the term's states (``s[n_states]``); :meth:`accel` on
+    arrays interpolates the state history it is given.
     """
 
     name: str = 'delayed_memory'
