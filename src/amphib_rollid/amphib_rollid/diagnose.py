@@ -516,9 +516,10 @@ def _delay_scan_starts(sl: slice, lib: TermLibrary, rec: _Record, theta: Array,
     """Starts of a delayed memory from an equation-error scan over (tau_r, omega_r, tau_d).
 
     Along the smoothed measured roll, the acceleration is regressed on roll, rate and the
-    delayed memory state (plus the baseline's other contributions held): the scan does not
-    lean on the baseline's free run, which a returning wave strong enough to matter moves
-    far from the truth (a first-order step from it then points at the wrong delay).
+    delayed memory state (the baseline's other terms are left out of the scan; each kept
+    start is then completed by equation error over every linear coefficient). The scan does
+    not lean on the baseline's free run, which a returning wave strong enough to matter
+    moves far from the truth (a first-order step from it then points at the wrong delay).
     """
     lo, hi = prob.search_lower[sl], prob.search_upper[sl]
     w = float(rec.scales.omega_rps)
