@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from amphib_rollid.failures import noise_sigma
+from amphib_rollid.stats import bic
 
 Array = NDArray[np.float64]
 
@@ -107,10 +108,6 @@ def _jac(t: Array, p: Array) -> Array:
     return j
 
 
-def _bic(sse: float, n: int, k: int) -> float:
-    return n * math.log(max(sse, 1e-300) / n) + k * math.log(n)
-
-
 def _greedy_component(t: Array, r: Array, w_max: float) -> Array:
     """(a, b, w, s) of the damped sinusoid that best fits ``r`` (periodogram peak + grid)."""
     n = r.size
@@ -159,7 +156,7 @@ def fit_damped_sinusoids(t_s: Array, x: Array, max_order: int = MAX_ORDER,
     wm = float(w_max) if w_max is not None else 0.2 * math.pi / dt
     p = np.array([float(np.mean(y))])
     r = y - _curve(t, p)
-    best_p, best_bic = p, _bic(float(r @ r), n, 1)
+    best_p, best_bic = p, bic(float(r @ r), n, 1)
     if n < 20:
         return SinusoidFit(0, best_p, _curve(t, best_p), sig,
                            float(np.sqrt(np.mean(r * r))))
@@ -181,7 +178,7 @@ def fit_damped_sinusoids(t_s: Array, x: Array, max_order: int = MAX_ORDER,
                 trials.insert(0, p1)      # else it left the physical range: the start only
         except (ValueError, np.linalg.LinAlgError):
             pass
-        bics = [_bic(float(np.sum((y - _curve(t, q)) ** 2)), n, q.size) for q in trials]
+        bics = [bic(float(np.sum((y - _curve(t, q)) ** 2)), n, q.size) for q in trials]
         i = int(np.argmin(bics))
         if not bics[i] < best_bic:
             break

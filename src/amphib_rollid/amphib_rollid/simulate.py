@@ -561,18 +561,9 @@ class Problem:
         out = np.empty((self.n, p))
         vout = np.empty((self.n, p))
         if self._fb is None:
-            # scalar runs only (a delay line): one run per column, inf for one that raises
-            for i, row in enumerate(th.tolist()):
-                o = [0.0] * self.n
-                vo = [0.0] * self.n
-                try:
-                    self._f1(self._tl, row[nc], row[nc + 1], row[:nc], self._aux_l,
-                             [0.0] * self.lib.n_states, o, vo)
-                    out[:, i] = o
-                    vout[:, i] = vo
-                except (OverflowError, ZeroDivisionError, ValueError):
-                    out[:, i] = np.inf
-                    vout[:, i] = np.inf
+            # scalar runs only (a delay line): :meth:`simulate` per column (inf if it raises)
+            for i, row in enumerate(th):
+                out[:, i], vout[:, i] = self.simulate(row)
             return out, vout
         if p <= _SCALAR_BATCH_MAX:
             # a few columns (a Jacobian, a handful of starts): one scalar run per column is

@@ -5,12 +5,12 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 import sys
-from typing import Any, TextIO
+from typing import Any
 
 from amphib_rollid.cli.common import write_json
 from amphib_rollid.errors import RollIdError
 
-__all__ = ['add_vehicle_arguments', 'effect_list', 'table_stream', 'write_outputs']
+__all__ = ['add_vehicle_arguments', 'effect_list', 'write_outputs']
 
 
 def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,11 +42,6 @@ def effect_list(text: str | None) -> list[str] | None:
     if not names:
         raise RollIdError('empty effect list')
     return names
-
-
-def table_stream(args: argparse.Namespace) -> TextIO:
-    """Where the human-readable table goes: stderr when the JSON goes to stdout."""
-    return sys.stderr if args.json == '-' else sys.stdout
 
 
 def write_outputs(args: argparse.Namespace, data: dict[str, Any],

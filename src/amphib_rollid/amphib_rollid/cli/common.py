@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 import sys
-from typing import Any
+from typing import Any, TextIO
 
 from amphib_rollid.loaders import load_trial
 from amphib_rollid.summary import finite_or_none
@@ -14,7 +14,7 @@ from amphib_rollid.summary import parse_segments as segments_k
 from amphib_rollid.trial import Trial
 
 __all__ = ['add_fit_arguments', 'add_output_arguments', 'add_trial_arguments', 'fmt_num',
-           'load_args', 'segments_k', 'write_json']
+           'load_args', 'segments_k', 'table_stream', 'write_json']
 
 
 def add_trial_arguments(parser: argparse.ArgumentParser, *, many: bool = False) -> None:
@@ -69,6 +69,11 @@ def load_args(args: argparse.Namespace, path: str) -> Trial:
     """Load one trial with the loader options of ``args``."""
     return load_trial(path, topic=args.topic, start_s=args.start, end_s=args.end,
                       units=args.units, frame=args.frame, duration_s=args.duration)
+
+
+def table_stream(args: argparse.Namespace) -> TextIO:
+    """Where a verb's human-readable table goes: stderr when ``--json -`` takes stdout."""
+    return sys.stderr if args.json == '-' else sys.stdout
 
 
 def write_json(obj: Any, out: str) -> None:

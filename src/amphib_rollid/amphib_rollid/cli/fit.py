@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 from amphib_rollid.cli.common import (
     add_fit_arguments,
@@ -11,6 +10,7 @@ from amphib_rollid.cli.common import (
     add_trial_arguments,
     load_args,
     segments_k,
+    table_stream,
     write_json,
 )
 from amphib_rollid.summary import fit_trial, parse_terms, result_dict, run_segments, summary_lines
@@ -41,7 +41,7 @@ class FitVerb:
         segments = (run_segments(trial, k, args.optimizer, args.seed) if k is not None
                     else None)
         res = result_dict(model, trial, spec=args.model, segments=segments)
-        out = sys.stderr if args.json == '-' else sys.stdout
+        out = table_stream(args)
         print('\n'.join(summary_lines(res)), file=out)
         if args.json:
             write_json(res, args.json)

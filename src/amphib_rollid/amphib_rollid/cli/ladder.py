@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
 from amphib_rollid.cli.common import (
@@ -11,6 +10,7 @@ from amphib_rollid.cli.common import (
     add_trial_arguments,
     fmt_num,
     load_args,
+    table_stream,
     write_json,
 )
 from amphib_rollid.errors import RollIdError
@@ -73,7 +73,7 @@ class LadderVerb:
         trial = load_args(args, args.trial)
         result = ladder(trial, start=args.start_model, manual=manual, seed=args.seed)
         d = result.to_dict()
-        out = sys.stderr if args.json == '-' else sys.stdout
+        out = table_stream(args)
         print(f'trial     {trial.name}  (release t = {trial.t_release_s:.3f} s, '
               f'{trial.duration_s:.2f} s fitted)', file=out)
         print('\n'.join(ladder_lines(d)), file=out)

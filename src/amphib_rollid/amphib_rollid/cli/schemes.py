@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-import sys
 
 from amphib_rollid.cli.common import (
     add_fit_arguments,
     add_output_arguments,
     add_trial_arguments,
     load_args,
+    table_stream,
     write_json,
 )
 from amphib_rollid.errors import RollIdError
@@ -44,7 +44,7 @@ class SchemesVerb:
         if dup and all(t.meta.get('scheme') for t in trials):
             raise RollIdError(f'scheme {", ".join(dup)} given more than once')
         rows = study(trials, model=args.model, optimizer=args.optimizer, seed=args.seed)
-        out = sys.stderr if args.json == '-' else sys.stdout
+        out = table_stream(args)
         print('\n'.join(table_lines(rows)), file=out)
         doc = {'model': args.model, 'optimizer': args.optimizer, 'seed': args.seed,
                'columns': [{'key': k, 'header': h, 'unit': u} for k, h, u in COLUMNS],

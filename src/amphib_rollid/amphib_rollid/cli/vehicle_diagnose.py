@@ -8,9 +8,9 @@ from collections.abc import Sequence
 from amphib_rollid.cli._vehicle_common import (
     add_vehicle_arguments,
     effect_list,
-    table_stream,
     write_outputs,
 )
+from amphib_rollid.cli.common import table_stream
 
 __all__ = ['VehicleDiagnoseVerb', 'main']
 
