@@ -157,7 +157,7 @@ def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
         raise ValueError(f'ladder: max_steps must be in 1..20, got {max_steps}')
     cfg = config or DiagnoseConfig()
     t0 = time.perf_counter()
-    bm, rec, base = fit_baseline(trial, start, seed)
+    bm, rec, base = fit_baseline(trial, start, seed, cfg.clean_aux)
     sigma = fl.noise_sigma(base.residual_)
     steps = [LadderStep(index=0, added=None, model=base, note='start')]
     cands_per_step: list[list[Candidate]] = []
