@@ -37,10 +37,8 @@ import tempfile
 import time
 from typing import Any
 
-EFFECTS = ('air_drag', 'bulldozing_resistance', 'compaction_resistance', 'track_slip',
-           'water_resistance', 'added_mass', 'wave_force')
-OUTSIDE = ('driveline_efficiency', 'internal_resistance_speed',   # not in the library
-           'bow_buoyancy_deficit')
+from amphib_dynamics.hidden_vehicle_effects import OUTSIDE_EFFECTS as OUTSIDE
+from amphib_dynamics.hidden_vehicle_effects import TRIAL_EFFECTS as EFFECTS
 
 
 def _one(job: tuple[str | None, float | None, float, int, float]) -> dict[str, Any]:

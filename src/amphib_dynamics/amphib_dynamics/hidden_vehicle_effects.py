@@ -98,13 +98,12 @@ __all__ = ['OUTSIDE_EFFECTS', 'TRIAL_EFFECTS', 'FIELD_TRIAL_YAML', 'NoiseModel',
 TRIAL_EFFECTS: tuple[str, ...] = (
     'air_drag', 'bulldozing_resistance', 'compaction_resistance', 'track_slip',
     'water_resistance', 'added_mass', 'wave_force')
-#: Hidden effects that are NOT in the diagnosis library (amphib_rollid.vehicle.effects).
-OUTSIDE_EFFECTS: tuple[str, ...] = ('internal_resistance_speed', 'driveline_efficiency',
-                                     'bow_buoyancy_deficit')
 #: Valid strength per outside effect (inclusive), unit in the comment.
-_OUTSIDE_RANGE = {'internal_resistance_speed': (-1.0, 20.0),   # 1 (factor on b - 1)
-                  'driveline_efficiency': (0.0, 0.5),          # 1 (share of eta lost)
+_OUTSIDE_RANGE = {'driveline_efficiency': (0.0, 0.5),          # 1 (share of eta lost)
+                  'internal_resistance_speed': (-1.0, 20.0),   # 1 (factor on b - 1)
                   'bow_buoyancy_deficit': (0.0, 0.3)}          # 1 (share of L lost)
+#: Hidden effects that are NOT in the diagnosis library (amphib_rollid.vehicle.effects).
+OUTSIDE_EFFECTS: tuple[str, ...] = tuple(_OUTSIDE_RANGE)
 _ALL_EFFECTS = TRIAL_EFFECTS + OUTSIDE_EFFECTS
 
 #: The field-trial scenario: flat sandy loam, accelerate through gears 1-3, coast, brake,
