@@ -386,10 +386,15 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
     rows = [[html.escape(str(c.get('spec') or c.get('effect'))), _fmt(c.get('delta_bic'), '.1f'),
              _fmt(None if c.get('nrmse') is None else 100 * c['nrmse'], '.3f'),
              _fmt(None if c.get('error_fall') is None else 100 * c['error_fall'], '.1f'),
+             _fmt(c.get('p_value'), '.1e'),
              'yes' if c.get('significant') else 'no'] for c in cands]
     parts.append('<h2>Candidate effects (best first)</h2>')
-    parts.append(_table(rows, ['effect', 'delta BIC', 'NRMSE (%)', 'error fall (%)',
+    parts.append(_table(rows, ['effect', 'delta BIC', 'NRMSE (%)', 'error fall (%)', 'p',
                                'significant']))
+    parts.append('<p>delta BIC ranks every candidate on one effective sample size (that of '
+                 'the whitest candidate residual); <i>significant</i> = p below alpha / '
+                 'number of candidates (Bonferroni) and delta BIC &lt; 0 on the candidate\'s '
+                 'own residual.</p>')
     if cands:
         fig = _fig(8.0, 0.5 + 0.35 * len(cands))
         ax = fig.add_subplot()

@@ -30,7 +30,7 @@ def diagnosis_lines(d: dict[str, Any]) -> list[str]:
     cands = d.get('candidates', []) or []
     if cands:
         out.append(f"{'rank':<5}{'effect':<28}{'dBIC':>10}{'NRMSE %':>10}{'error fall':>12}"
-                   f"{'significant':>13}")
+                   f"{'p':>10}{'significant':>13}")
         for i, c in enumerate(cands, start=1):
             nrc = c.get('nrmse')
             fall = c.get('error_fall')
@@ -38,7 +38,10 @@ def diagnosis_lines(d: dict[str, Any]) -> list[str]:
             out.append(f"{i:<5}{name:<28}{fmt_num(c.get('delta_bic'), '.1f'):>10}"
                        f"{fmt_num(None if nrc is None else 100 * nrc, '.3f'):>10}"
                        f"{fmt_num(None if fall is None else 100 * fall, '.1f') + ' %':>12}"
+                       f"{fmt_num(c.get('p_value'), '.1e'):>10}"
                        f"{'yes' if c.get('significant') else 'no':>13}")
+        out.append('     (dBIC ranks every candidate on one effective sample size; significant'
+                   ' = p below alpha/candidates and dBIC < 0 on its own residual\'s)')
     verdict = d.get('verdict', {}) or {}
     out.append(f"verdict   {verdict.get('summary', '')}")
     note = ('  (structure remains that no library effect explains)'
