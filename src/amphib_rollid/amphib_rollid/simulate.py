@@ -31,7 +31,7 @@ References
 from __future__ import annotations
 
 import ast
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 import functools
 import math
@@ -90,30 +90,48 @@ def _delayed_terms(lib: TermLibrary) -> list[tuple[int, int, int]]:
     return out
 
 
-def _delay_read(ind: str, ti: int, tv: str, sv: str, name: str) -> list[str]:
+def _delay_read(ind: str, ti: int, tv: str, sv: str, name: str,
+                prev: str | None = None) -> list[str]:
     """Statements setting ``name`` to the delayed state H<ti> at ``tv - cd<ti>``.
 
     Stage times only grow, so one pointer ``jd<ti>`` walks the history; before the first
     instant the state is 0 (held still); inside the current interval (a delay shorter than
     one sample interval) it interpolates between the last stored sample and the stage's
-    own value ``sv`` at ``tv``.
+    own value ``sv`` at ``tv``. ``prev``: the value read at the same stage time by the
+    previous stage (RK4's second and third stages share the midpoint): the pointer does
+    not move, so unless the read falls inside the current interval it is that value.
     """
-    h, jd = f'H{ti}', f'jd{ti}'
-    return [
-        ind + f'tq = {tv} - cd{ti}',
-        ind + 'if tq <= tg[0]:',
-        ind + f'    {name} = 0.0',
-        ind + 'else:',
-        ind + f'    while {jd} < j and tg[{jd} + 1] <= tq:',
-        ind + f'        {jd} += 1',
-        ind + f'    if {jd} < j:',
-        ind + f'        {name} = {h}[{jd}] + (tq - tg[{jd}]) * ({h}[{jd} + 1] - {h}[{jd}]) '
-              f'/ (tg[{jd} + 1] - tg[{jd}])',
+    h, jd, tq = f'H{ti}', f'jd{ti}', f'tq{ti}'
+    inside = [
         ind + f'    elif {tv} > tg[j]:',
-        ind + f'        {name} = {h}[j] + (tq - tg[j]) * ({sv} - {h}[j]) / ({tv} - tg[j])',
+        ind + f'        {name} = {h}[j] + ({tq} - tg[j]) * ({sv} - {h}[j]) / ({tv} - tg[j])',
         ind + '    else:',
         ind + f'        {name} = {h}[j]',
     ]
+    if prev is not None:
+        return [ind + f'if {tq} <= tg[0] or {jd} < j:',
+                ind + f'    {name} = {prev}',
+                *(line[4:] for line in inside)]
+    return [
+        ind + f'{tq} = {tv} - cd{ti}',
+        ind + f'if {tq} <= tg[0]:',
+        ind + f'    {name} = 0.0',
+        ind + 'else:',
+        ind + f'    while {jd} < j and tg[{jd} + 1] <= {tq}:',
+        ind + f'        {jd} += 1',
+        ind + f'    if {jd} < j:',
+        ind + f'        {name} = {h}[{jd}] + ({tq} - tg[{jd}]) * ({h}[{jd} + 1] - {h}[{jd}]) '
+              f'/ (tg[{jd} + 1] - tg[{jd}])',
+        *inside,
+    ]
+
+
+def _time_only(tpl: str, states: Sequence[str]) -> bool:
+    """Whether a term template reads neither phi, phi_dot nor a state (only t, the
+    coefficients and auxiliary channels)."""
+    if '{x}' in tpl or '{v}' in tpl:
+        return False
+    return not any(re.search(rf'\b{re.escape(s)}\b', tpl) for s in states)
 
 
 def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
@@ -192,7 +210,8 @@ def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
         dnames: dict[int, str] = {}
         for ti, st_i, _c_d in delayed:
             dnames[ti] = f'D{ti}_{si}'
-            L += _delay_read(ind, ti, tv, sv[st_i], dnames[ti])
+            L += _delay_read(ind, ti, tv, sv[st_i], dnames[ti],
+                             f'D{ti}_2' if si == 3 else None)
         for ti, (t, sl) in enumerate(zip(lib.terms, lib.slices())):
             env[f'_T{ti}'] = t
             an = {a: f'{ap}{auxn.index(a)}' for a in t.aux_names()}
@@ -202,8 +221,16 @@ def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
             rates = [f'k{si}s{soff + i}' for i in range(t.n_states)]
             soff += t.n_states
             lines = _term_stage(t, ti, c_all[sl], sn, an, xv, vv, tv, f'k{si}v', rates)
-            if t.code(c_all[sl], sn, an) is not None:  # fold templates into one expression
-                parts.append(lines[0].split(' += ', 1)[1])
+            tpl = t.code(c_all[sl], sn, an)
+            if tpl is not None:  # fold templates into one expression
+                expr = lines[0].split(' += ', 1)[1]
+                if si in (2, 3) and _time_only(tpl, sn) and re.search(
+                        r'\b(' + '|'.join([tv, *an.values()]) + r')\b', expr):
+                    # a moment of time alone (a forcing): stages 2 and 3 share the midpoint
+                    if si == 2:
+                        L.append(ind + f'F{ti} = {expr}')
+                    expr = f'F{ti}'
+                parts.append(expr)
                 extra += lines[1:]
             else:
                 extra += lines
