@@ -61,6 +61,7 @@ from amphib_rollid.simulate import Problem
 from amphib_rollid.terms import (
     Coupling,
     DelayedMemory,
+    IdentificationError,
     RadiationMemory,
     RestoringBreakpoint,
     RollOffset,
@@ -845,6 +846,16 @@ def candidate_specs(library: Sequence[str], baseline: TermLibrary,
             out.append(name)
             continue
         if name in baseline.names:
+            continue
+        try:
+            add = [t for t in terms_from_spec(name) if t.name not in baseline.names]
+        except IdentificationError:
+            out.append(name)        # a user spec: its errors are reported by the fit
+            continue
+        if set(k for t in add for k in t.keys) & set(baseline.keys):
+            # an alternative form of a term already there (radiation_memory beside a
+            # delayed_memory share a_r, tau_r, omega_r): not a further effect
+            _log.info('candidate %s skipped: its coefficients are already in the model', name)
             continue
         out.append(name)
     return out

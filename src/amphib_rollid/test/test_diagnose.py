@@ -107,6 +107,19 @@ def test_a_mode_outside_the_library_is_called_unexplained():
         'structure remains' in d.summary.lower() or 'outside the library' in d.summary
 
 
+def test_an_alternative_form_of_a_term_in_the_model_is_not_a_candidate():
+    """radiation_memory and delayed_memory share a_r, tau_r, omega_r: with one in the model
+    the other is not tried (it was, and the ladder crashed on the duplicate keys)."""
+    from amphib_rollid.diagnose import LIBRARY, candidate_specs  # noqa: PLC0415
+    from amphib_rollid.terms import terms_from_spec  # noqa: PLC0415
+    for there, other in (('delayed_memory', 'radiation_memory'),
+                         ('radiation_memory', 'delayed_memory')):
+        specs = candidate_specs(LIBRARY, terms_from_spec(f'linear,{there}'), {})
+        assert other not in specs and there not in specs
+        assert 'wave_excitation' in specs and 'quadratic_damping' in specs
+    assert 'radiation_memory' in candidate_specs(LIBRARY, terms_from_spec('linear'), {})
+
+
 def test_config_ranges_are_enforced():
     with pytest.raises(ValueError, match='alpha'):
         DiagnoseConfig(alpha=0.0)
