@@ -16,6 +16,8 @@ References
 .. [1] Savitzky & Golay (1964), Anal. Chem. 36(8).
 .. [2] Branch, Coleman & Li (1999), SIAM J. Sci. Comput. 21(1) (the 'trf' method).
 .. [3] Marquardt (1963), SIAM J. Appl. Math. 11(2); Nocedal & Wright (2006), ch. 10.
+.. [4] Transtrum & Sethna (2012), "Improvements to the Levenberg-Marquardt algorithm for
+   nonlinear least-squares minimization", arXiv:1201.5885 (geodesic acceleration).
 """
 
 from __future__ import annotations
@@ -62,6 +64,9 @@ class FastConfig:
         linear algebra on the k x k normal equations); 'trf':
         :func:`scipy.optimize.least_squares` (its SVD of the n x k Jacobian is slow when
         scipy's BLAS threads compete for a loaded machine).
+    geodesic : bool
+        'lm' only: add the geodesic acceleration to each step (default True; one more
+        free run per trial step, see :func:`bounded_lm`).
     """
 
     sg_window_periods: float = 0.4
@@ -70,6 +75,7 @@ class FastConfig:
     tol: float = 1e-10
     jacobian: str = 'tangent'
     solver: str = 'lm'
+    geodesic: bool = True
 
     def __post_init__(self) -> None:
         if not 0.0 < self.sg_window_periods <= 2.0:
@@ -207,7 +213,7 @@ def output_error(prob: Problem, theta0: Array, cfg: FastConfig = FastConfig()
     else:
         jf = jac if callable(jac) else prob.jacobian_batch
         th, jmat, nfev, ok, msg = bounded_lm(prob.residual, jf, th0, prob.lower, prob.upper,
-                                             typ, cfg.max_nfev, cfg.tol)
+                                             typ, cfg.max_nfev, cfg.tol, cfg.geodesic)
     c = prob.cost(th)
     if not c <= c0:
         _log.debug('output_error: refinement did not improve (%.3e > %.3e)', c, c0)
@@ -218,15 +224,25 @@ def output_error(prob: Problem, theta0: Array, cfg: FastConfig = FastConfig()
 
 def bounded_lm(fun: Callable[[Array], Array], jac: Callable[[Array], Array], x0: Array,
                lower: Array, upper: Array, scale: Array, max_nfev: int = 200,
-               tol: float = 1e-10) -> tuple[Array, Array, int, bool, str]:
-    """Bounded Levenberg-Marquardt on ``0.5 |fun(x)|^2`` [3]_.
+               tol: float = 1e-10, geodesic: bool = True
+               ) -> tuple[Array, Array, int, bool, str]:
+    """Bounded Levenberg-Marquardt on ``0.5 |fun(x)|^2`` [3]_, with geodesic acceleration [4]_.
 
     In scaled variables ``z = x / scale``: solve
-    ``(J_F^T J_F + lam (diag(J_F^T J_F) + I)) dz = -J_F^T r`` over the free variables F
-    (those not held at a bound by a gradient pushing outwards), project ``x + dz scale``
-    onto the box, accept when the cost falls (``lam /= 3``), else ``lam *= 4``. Stops
-    when an accepted step lowers the cost by less than ``tol`` relative (twice in a row),
-    when the step is below ``tol`` relative, or after ``max_nfev`` evaluations.
+    ``M dz = -J_F^T r`` with ``M = J_F^T J_F + lam (diag(J_F^T J_F) + I)`` over the free
+    variables F (those not held at a bound by a gradient pushing outwards). With
+    ``geodesic`` the step is ``dz + a / 2``, where the acceleration ``a`` solves
+    ``M a = -J_F^T r_vv`` and ``r_vv`` is the second directional derivative of the
+    residual along ``dz`` (finite difference: one more evaluation at ``x + 0.1 dz``);
+    where the acceleration is large (``2 |a| > 0.75 |dz|``: a kink of a friction or
+    breakpoint term between the probe and ``x``, or a valley bending within the step) the
+    plain step is taken. In a curved, narrow valley (a wave excitation beside a delayed memory:
+    observationally close effects) plain steps must stay short and the iteration crawls;
+    the accelerated step follows the valley. Project ``x + step scale`` onto the box,
+    accept when the cost falls (``lam /= 3``), else ``lam *= 4``. Stops when an accepted
+    step lowers the cost by less than ``tol`` relative (twice in a row), when the step is
+    below ``tol`` relative, or after ``max_nfev`` trial points (the geodesic probes are
+    not counted).
 
     Returns
     -------
@@ -240,6 +256,7 @@ def bounded_lm(fun: Callable[[Array], Array], jac: Callable[[Array], Array], x0:
     lam = 1e-3
     small = 0
     eps = 1e-12 * np.maximum(upper - lower, 1.0)
+    h_geo = 0.1
     while nfev < max_nfev:
         jz = j * scale[None, :]
         g = jz.T @ r
@@ -258,6 +275,17 @@ def bounded_lm(fun: Callable[[Array], Array], jac: Callable[[Array], Array], x0:
             m = h + lam * (np.diag(np.diag(h)) + np.eye(h.shape[0]) * 1e-12 * np.trace(h))
             try:
                 dz = -np.linalg.solve(m, gf)
+                if geodesic:
+                    probe = np.zeros_like(x)
+                    probe[free] = h_geo * dz * scale[free]
+                    r_h = fun(np.clip(x + probe, lower, upper))
+                    r_vv = (2.0 / h_geo) * ((r_h - r) / h_geo - a @ dz)
+                    acc = -np.linalg.solve(m, a.T @ r_vv)
+                    # a large acceleration: the probe crossed a kink (a friction's sign, a
+                    # breakpoint) or the valley bends within the step: take the plain step
+                    if np.all(np.isfinite(acc)) and \
+                            2.0 * float(np.linalg.norm(acc)) <= 0.75 * float(np.linalg.norm(dz)):
+                        dz = dz + 0.5 * acc
             except np.linalg.LinAlgError:
                 lam *= 4.0
                 continue
@@ -285,4 +313,3 @@ def bounded_lm(fun: Callable[[Array], Array], jac: Callable[[Array], Array], x0:
         if not accepted:
             break
     return x, j, nfev, False, 'max_nfev reached'
-

@@ -69,6 +69,40 @@ def test_wave_candidate_moves_the_damping_with_a_resonant_forcing():
 
 
 @pytest.mark.slow
+def test_geodesic_steps_converge_where_wave_and_delayed_memory_trade_off(monkeypatch):
+    """Real record (KVLCC2, 30 s), linear model + wave excitation, delayed memory tried on
+    top: the two effects are close in what they do to one decay, their coefficients lie in
+    a long, curved valley, and plain Levenberg-Marquardt steps crawl along it (30 trial
+    points end ~18 % above the optimum, which 300 reach). With the geodesic acceleration
+    the same budget reaches it; the ladder's choice between effects rests on that."""
+    import functools  # noqa: PLC0415
+
+    from amphib_rollid import diagnose as dg  # noqa: PLC0415
+    from amphib_rollid.fast import FastConfig  # noqa: PLC0415
+    from amphib_rollid.ladder import _rebind  # noqa: PLC0415
+    from amphib_rollid.loaders import load_trial  # noqa: PLC0415
+    from amphib_rollid.terms import TermLibrary, terms_from_spec  # noqa: PLC0415
+    kvlcc2 = (Path(__file__).resolve().parents[4] / 'shared' / 'data' / 'kvlcc2-roll-decay'
+              / 'model_test_21337.csv')
+    trial = load_trial(kvlcc2).window(0.0, 30.0)
+    cfg = DiagnoseConfig(workers=1)
+    _, rec, base = dg.fit_baseline(trial, 'linear')
+    wave = dg.rank_candidates(rec, base.terms, base, 1e-4, cfg, ['wave_excitation'])[0].model
+    rec = _rebind(rec, wave)
+    lib = TermLibrary(wave.terms.terms + terms_from_spec('delayed_memory').terms[-1:])
+    sse = {}
+    for geo in (False, True):
+        monkeypatch.setattr(dg, 'FastConfig', functools.partial(FastConfig, geodesic=geo))
+        sse[geo] = dg.fit_added(lib, rec, wave.params_, wave.x0_, cfg).sse
+    assert sse[True] < 0.9 * sse[False], sse
+    # and it is the optimum: a polish with ten times the budget finds < 0.1 % more
+    monkeypatch.setattr(dg, 'FastConfig', FastConfig)
+    fm = dg.fit_added(lib, rec, wave.params_, wave.x0_, cfg)
+    long = dg.fit_added(lib, rec, {}, (0.0, 0.0), cfg, nfev=300, theta0=fm.theta_)
+    assert long.sse > 0.999 * sse[True], (long.sse, sse)
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize('delay_s', [None, 0.0])
 def test_the_tank_reflected_wave_and_its_transit_delay_are_identified(delay_s, tmp_path):
     """Virtual tank, scheme a, the paper's eq. 10 as the model under test. The tank's truth
