@@ -39,6 +39,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
+import dataclasses
 from dataclasses import dataclass, field
 import logging
 import math
@@ -1032,8 +1033,7 @@ def rank_candidates(rec: _Record, base_lib: TermLibrary, base: FittedModel, sigm
         if off_fit.sse <= base.sse:
             ref = off_fit
         lin = _linearise(fit_lib, off_fit.prob, off_fit.theta_) if off_fit.prob else None
-        rec = _Record(t=rec.t, y=rec.y, aux=rec.aux, xs=rec.xs, vs=rec.vs, acc=rec.acc,
-                      substeps=rec.substeps, scales=rec.scales, lin=lin or rec.lin)
+        rec = dataclasses.replace(rec, lin=lin or rec.lin)
     others = [s for s in specs if not (off_fit is not None and s == 'roll_offset')]
     fits = run_candidates(others, fit_lib, rec, ref.params_, ref.x0_, cfg, moment)
     m = len(specs)

@@ -15,6 +15,7 @@ a text table; plots and an HTML page are in :mod:`amphib_rollid.ladder_report`.
 from __future__ import annotations
 
 from collections.abc import Sequence
+import dataclasses
 from dataclasses import dataclass, field
 import logging
 import math
@@ -25,6 +26,7 @@ from amphib_rollid import failures as fl
 from amphib_rollid import stats
 from amphib_rollid.diagnose import (
     LIBRARY,
+    TIE_DBIC,
     Candidate,
     DiagnoseConfig,
     FittedModel,
@@ -113,6 +115,7 @@ class Ladder:
             p = '' if s.p_value is None else f'{s.p_value:.1e}'
             lines.append(f"{s.index:<5}{s.added or '(start)':<24}{100 * s.nrmse:>9.3f}"
                          f"{fall:>8}{s.bic:>11.0f}{db:>9}{p:>10}  {s.model.terms.spec()}")
+        lines += [f'     step {s.index}: {s.note}' for s in self.steps[1:] if s.note]
         lines.append(self.summary)
         return '\n'.join(lines)
 
@@ -123,8 +126,7 @@ def _rebind(rec: _Record, fm: FittedModel) -> _Record:
     if fm.prob is None:
         fm.predict()
     lin = _linearise(fm.terms, fm.prob, fm.theta_) if fm.prob is not None else None
-    return _Record(t=rec.t, y=rec.y, aux=rec.aux, xs=rec.xs, vs=rec.vs, acc=rec.acc,
-                   substeps=rec.substeps, scales=rec.scales, lin=lin)
+    return dataclasses.replace(rec, lin=lin)
 
 
 def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
@@ -175,11 +177,15 @@ def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
                 stop = 'no further effect is significant'
                 break
             best = sig[0]
-            note = ''
+            notes = [f'tied with {c.spec} (delta BIC {c.delta_bic:+.1f} vs '
+                     f'{best.delta_bic:+.1f}: within {TIE_DBIC:g}, this record does not tell '
+                     f'them apart)' for c in sig[1:] if c.delta_bic <= best.delta_bic + TIE_DBIC]
             extra = [t.name for t in best.model.terms if t.name not in cur.terms.names
                      and isinstance(t, RollOffset) and best.effect != 'roll_offset']
             if extra:
-                note = 'with a nuisance roll offset (the removed rest level is an estimate)'
+                notes.append('with a nuisance roll offset (the removed rest level is an '
+                             'estimate)')
+            note = '; '.join(notes)
             steps.append(LadderStep(index=len(steps), added=best.spec, model=best.model,
                                     delta_bic=best.delta_bic, p_value=best.p_value,
                                     significant=True,

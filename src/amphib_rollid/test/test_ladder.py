@@ -93,3 +93,29 @@ def test_ladder_after_a_coupling_tries_the_other_channels(tmp_path):
     tried = {c.spec for c in lad.candidates[1]}
     assert {'coupling[yaw_rate]', 'coupling[heave_acc]'} <= tried
     assert 'coupling[pitch]' not in tried
+
+
+@pytest.mark.slow
+def test_a_tie_on_the_real_record_is_reported_not_hidden():
+    """KVLCC2, 30 s: after the resonant forcing, a short delayed memory kernel and a
+    stiffening of the first half cycles fit to within 2 BIC units of each other. The
+    ladder must take one and say, in the step's note, the table and the JSON, that the
+    record does not tell it from the other."""
+    from pathlib import Path  # noqa: PLC0415
+
+    from amphib_rollid.loaders import load_trial  # noqa: PLC0415
+    kvlcc2 = (Path(__file__).resolve().parents[4] / 'shared' / 'data' / 'kvlcc2-roll-decay'
+              / 'model_test_21337.csv')
+    trial = load_trial(kvlcc2).window(0.0, 30.0)
+    pair = {'delayed_memory', 'restoring_breakpoint'}
+    lad = ladder(trial, config=CFG, library=('wave_excitation', *sorted(pair)), max_steps=2)
+    assert [s.added for s in lad.steps[:2]] == [None, 'wave_excitation']
+    step = lad.steps[2]
+    assert step.added in pair
+    (other,) = pair - {step.added}
+    assert f'tied with {other}' in step.note
+    assert 'tied with' not in lad.steps[1].note      # the forcing won by far
+    assert f'step 2: tied with {other}' in lad.table()
+    assert lad.to_dict()['steps'][2]['note'] == step.note
+    from amphib_rollid.cli.ladder import ladder_lines  # noqa: PLC0415
+    assert f'     step 2: {step.note}' in ladder_lines(lad.to_dict())   # rollid ladder's table

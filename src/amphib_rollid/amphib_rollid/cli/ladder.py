@@ -35,6 +35,8 @@ def ladder_lines(d: dict[str, Any]) -> list[str]:
                    f"{fmt_num(None if nr is None else 100 * nr, '.3f'):>10}"
                    f"{fmt_num(bic, '.1f'):>12}  "
                    f"{','.join(terms) if isinstance(terms, list) else terms}")
+    out += [f"     step {i}: {s['note']}" for i, s in enumerate(ladder_steps(d))
+            if s.get('note')]
     if isinstance(d, dict) and d.get('summary'):
         out.append(f"summary   {d['summary']}")
     return out
