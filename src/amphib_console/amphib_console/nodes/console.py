@@ -68,6 +68,8 @@ RUN_NAMES = {VehicleState.RUN_IDLE: 'IDLE', VehicleState.RUN_RUNNING: 'RUNNING',
 MODES = {'auto': DriverInput.MODE_AUTO, 'land': DriverInput.MODE_LAND,
          'water': DriverInput.MODE_WATER}
 DRIVER_RATE_HZ = 50.0
+#: History of the driver/input publisher (2 s at DRIVER_RATE_HZ).
+DRIVER_DEPTH = 100
 #: Topics the sim (and motion_cue) publish continuously, even while IDLE.
 CONTINUOUS = ('/clock', 'vehicle/odom', 'imu/data', 'vehicle/state', 'visual/pose',
               'motion/cue')
@@ -92,7 +94,11 @@ class ConsoleNode(Node):
         self._set_params = self.create_client(
             SetParametersAtomically, f'{target}/set_parameters_atomically')
         self._get_params = self.create_client(GetParameters, f'{target}/get_parameters')
-        self.driver_pub = self.create_publisher(DriverInput, 'driver/input', 10)
+        # reliable, KEEP_LAST 100 (2 s at 50 Hz): a reader stalled for longer than the
+        # history (a recorder starved of CPU on a loaded host) still gets every input by
+        # retransmission (with 10, 0.2 s, a CI run under load lost the first 5 of 252: a
+        # reader that falls behind the history is the likely cause)
+        self.driver_pub = self.create_publisher(DriverInput, 'driver/input', DRIVER_DEPTH)
         self.lock = threading.Lock()
         self.state: VehicleState | None = None
         self.state_wall = 0.0

@@ -185,12 +185,14 @@ def _chi2(v: NDArray[np.float64]) -> float:
     return float(np.sum(v * v)) * len(CHANNELS)
 
 
-def _wave_period_guess(cmp: Comparison, trace: SimTrace) -> float:
-    """Dominant period (s) of the ax residual where the hull is wetted, in [1.5, 15] s."""
+def _wave_period_guess(cmp: Comparison, trace: SimTrace) -> tuple[float, float]:
+    """Dominant period (s) of the ax residual where the hull is wetted, in [1.5, 15] s,
+    and its relative uncertainty: one bin of the spectrum of the wetted stretch, its period
+    over the stretch's duration (clipped to 6-30 %)."""
     r = cmp.residuals(trace)['ax_mps2']
     sel = trace.wetted > 0.05
     if np.sum(sel) < 64:
-        return 4.0
+        return 4.0, 0.06
     y = r[sel] - np.mean(r[sel])
     dt = float(np.median(np.diff(trace.t_s)))
     n = int(2 ** math.ceil(math.log2(len(y)) + 3))
@@ -198,37 +200,27 @@ def _wave_period_guess(cmp: Comparison, trace: SimTrace) -> float:
     f = np.fft.rfftfreq(n, dt)
     band = (f >= 1 / 15.0) & (f <= 1 / 1.5)
     if not np.any(band):
-        return 4.0
-    return float(1.0 / f[band][int(np.argmax(spec[band]))])
+        return 4.0, 0.06
+    t_enc = float(1.0 / f[band][int(np.argmax(spec[band]))])
+    return t_enc, min(max(t_enc / (len(y) * dt), 0.06), 0.30)
 
 
-def _wave_periods_from_encounter(cmp: Comparison, trace: SimTrace, t_enc_s: float,
-                                 base: Coefs) -> list[float]:
-    """Wave periods whose encounter period at the measured speed is ``t_enc_s``.
-
-    Deep water (omega^2 = g k), waves travelling along ``water.wave_direction_rad`` of the
-    model relative to the heading: omega_e = omega - omega^2 U cos(mu) / g. For a following
-    sea two wave periods give the same encounter period (both are returned); U is the median
-    measured speed while wetted.
-    """
-    from amphib_dynamics.params import G_MPS2
+def _speed_along_waves(cmp: Comparison, trace: SimTrace, base: Coefs) -> float:
+    """U cos(mu), m/s: the median measured speed while wetted along the waves' direction
+    of travel (``water.wave_direction_rad`` of the model relative to the heading)."""
     sel = trace.wetted > 0.05
     u = float(np.median(cmp.run.channels['speed_mps'][sel])) if np.any(sel) else 0.0
-    p = apply_effects(cmp.params, base)
-    uc = u * math.cos(p.water.wave_direction_rad)
-    we = 2.0 * math.pi / t_enc_s
-    if abs(uc) < 1e-3:
-        return [t_enc_s]
-    out = []
-    disc = 1.0 - 4.0 * uc * we / G_MPS2
-    if disc < 0.0:  # beyond the peak of omega_e(omega): the nearest is the double root
-        disc = 0.0
-    for sign in (-1.0, 1.0):
-        w = (1.0 + sign * math.sqrt(disc)) * G_MPS2 / (2.0 * uc)
-        if w > 0:
-            out.append(2.0 * math.pi / w)
-    good = [t for t in out if 1.5 <= t <= 15.0]
-    return good or [t_enc_s]
+    return u * math.cos(apply_effects(cmp.params, base).water.wave_direction_rad)
+
+
+def _encounter_period_s(period_s: float, uc_mps: float) -> float:
+    """Encounter period of deep-water waves (omega^2 = g k) of ``period_s`` met at
+    ``uc_mps`` along their direction: omega_e = |omega - omega^2 U cos(mu) / g| (for a
+    following sea two wave periods share one encounter period)."""
+    from amphib_dynamics.params import G_MPS2
+    w = 2.0 * math.pi / period_s
+    we = abs(w - w * w * uc_mps / G_MPS2)
+    return 2.0 * math.pi / we if we > 0.0 else math.inf
 
 
 def _scan_start(cmp: Comparison, base: Coefs, name: str,
@@ -252,17 +244,28 @@ def _wave_start(cmp: Comparison, base: Coefs, trace: SimTrace) -> tuple[float, f
     """Start (amplitude, period) of the wave fit.
 
     The encounter period comes from the spectral peak of the acceleration residual while
-    wetted and gives one or two wave periods (Doppler shift at the measured speed), each
-    refined by a scan of +-6 % around it; the wave force is linear in its amplitude, so at
-    each scanned period one run at a trial amplitude gives the best amplitude and its chi^2
-    by linear least squares.
+    wetted, uncertain by one spectral bin (its period over the wetted stretch's duration:
+    a 16 s stretch afloat resolves an 8 s encounter period only to +-30 %, the clip). Every
+    wave period (3 % apart, 1.5-15 s) whose encounter period at the measured speed (Doppler
+    shift) is within that uncertainty is scanned. The force has no phase of its own (the
+    wave's phase at the vehicle follows from its period and the track), so the cost has a
+    narrow basin per period: a scan of +-6 % around the one or two wave periods of the peak
+    alone missed it on the 6 wave trials of 120 that were named otherwise or ended above
+    1.2x the noise. The wave force is linear in its amplitude, so at each scanned period one run at a trial
+    amplitude gives the best amplitude and its chi^2 by linear least squares.
     """
     r0 = cmp.vector(base)
-    t_enc = _wave_period_guess(cmp, trace)
-    guesses = _wave_periods_from_encounter(cmp, trace, t_enc, base)
-    best = (float(r0 @ r0), 0.02, guesses[0])
+    t_enc, rel = _wave_period_guess(cmp, trace)
+    uc = _speed_along_waves(cmp, trace, base)
+    # wave periods 3 % apart whose encounter period is within the peak's uncertainty (near
+    # the following sea's turning point a small change of encounter period is a large one
+    # of wave period, so the grid is laid in wave period)
+    grid = np.geomspace(1.5, 15.0, int(math.log(10.0) / math.log(1.03)) + 1)
+    scan = [float(t) for t in grid if abs(_encounter_period_s(float(t), uc) / t_enc - 1.0) <= rel]
+    if not scan:
+        scan = [float(min(grid, key=lambda t: abs(_encounter_period_s(float(t), uc) - t_enc)))]
+    best = (float(r0 @ r0), 0.02, scan[0])
     a0 = 0.03
-    scan = [g * f for g in guesses for f in np.linspace(0.94, 1.06, 5)]
     for period in scan:
         if not 1.5 <= period <= 15.0:
             continue
