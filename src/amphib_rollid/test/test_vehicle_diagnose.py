@@ -395,3 +395,21 @@ def test_ladder_with_two_missing_effects(tmp_path: Path) -> None:
     assert set(added[:2]) == {'air_drag', 'track_slip'}
     assert lad.steps[2].error <= 1.2
     assert lad.steps[1].error > lad.steps[2].error
+
+
+@pytest.mark.slow
+def test_a_wave_period_far_from_the_spectral_guess_is_found(tmp_path: Path) -> None:
+    """A following sea met for 16 s afloat: the encounter period's spectral peak is
+    uncertain by a third, and near the Doppler turning point a wave period 12 % off the
+    guess has almost the same encounter period. Seed 1 of the bench (the truth's period is
+    drawn by the generator, unseen here) was named track slip while only +-6 % around the
+    guess was scanned; the scan over the peak's uncertainty must name the wave force and
+    end at the noise."""
+    path = hve.make_vehicle_trial('wave_force', strength_frac=0.03, noise_level=1.0, seed=1,
+                                  out_path=tmp_path / 'wave.mcap')
+    run = load_run(path)
+    model = model_for_run(run)
+    d = diagnose(run, model.params, model.initial)
+    assert d.verdict['missing_effect'] == 'wave_force', d.verdict
+    assert not d.verdict['unexplained']
+    assert float(d.verdict['final_error']) < 1.1       # noise units (was 1.38)
