@@ -251,8 +251,9 @@ def _wave_start(cmp: Comparison, base: Coefs, trace: SimTrace) -> tuple[float, f
     wave's phase at the vehicle follows from its period and the track), so the cost has a
     narrow basin per period: a scan of +-6 % around the one or two wave periods of the peak
     alone missed it on the 6 wave trials of 120 that were named otherwise or ended above
-    1.2x the noise. The wave force is linear in its amplitude, so at each scanned period one run at a trial
-    amplitude gives the best amplitude and its chi^2 by linear least squares.
+    1.2x the noise. The wave force is linear in its amplitude, so at each scanned period
+    one run at a trial amplitude gives the best amplitude and its chi^2 by linear least
+    squares.
     """
     r0 = cmp.vector(base)
     t_enc, rel = _wave_period_guess(cmp, trace)
