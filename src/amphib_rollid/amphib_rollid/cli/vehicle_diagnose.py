@@ -53,8 +53,13 @@ class VehicleDiagnoseVerb:
             print(f'{c.effect:<24}{c.delta_bic:>14.1f}{c.error:>9.3f}'
                   f'{100 * c.error_fall:>8.1f}  {"yes" if c.significant else "no"}', file=out)
         print(f'verdict: {diag.verdict["summary"]}', file=out)
-        from amphib_rollid.vehicle.report import write_diagnosis_report
-        write_outputs(args, d, lambda folder: write_diagnosis_report(diag, folder))
+
+        def report(folder: str) -> object:
+            # matplotlib is imported only when a report is asked for
+            from amphib_rollid.vehicle.report import write_diagnosis_report
+            return write_diagnosis_report(diag, folder)
+
+        write_outputs(args, d, report)
         return 0
 
 

@@ -56,8 +56,13 @@ class VehicleLadderVerb:
             print(f'{s.step:<6}{s.added or "(model)":<24}{s.error:>9.3f}{s.bic:>16.1f}{db:>14}',
                   file=out)
         print(f'stopped: {lad.stop_reason}', file=out)
-        from amphib_rollid.vehicle.report import write_ladder_report
-        write_outputs(args, d, lambda folder: write_ladder_report(lad, folder))
+
+        def report(folder: str) -> object:
+            # matplotlib is imported only when a report is asked for
+            from amphib_rollid.vehicle.report import write_ladder_report
+            return write_ladder_report(lad, folder)
+
+        write_outputs(args, d, report)
         return 0
 
 
