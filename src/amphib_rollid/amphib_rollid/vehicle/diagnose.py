@@ -262,14 +262,12 @@ def _wave_start(cmp: Comparison, base: Coefs, trace: SimTrace) -> tuple[float, f
     # the following sea's turning point a small change of encounter period is a large one
     # of wave period, so the grid is laid in wave period)
     grid = np.geomspace(1.5, 15.0, int(math.log(10.0) / math.log(1.03)) + 1)
-    scan = [float(t) for t in grid if abs(_encounter_period_s(float(t), uc) / t_enc - 1.0) <= rel]
-    if not scan:
-        scan = [float(min(grid, key=lambda t: abs(_encounter_period_s(float(t), uc) - t_enc)))]
+    t_e = np.array([_encounter_period_s(float(t), uc) for t in grid])
+    scan = [float(t) for t in grid[np.abs(t_e / t_enc - 1.0) <= rel]] or \
+        [float(grid[int(np.argmin(np.abs(t_e - t_enc)))])]
     best = (float(r0 @ r0), 0.02, scan[0])
     a0 = 0.03
     for period in scan:
-        if not 1.5 <= period <= 15.0:
-            continue
         coefs = dict(base)
         coefs['wave_force'] = (a0, float(period))
         j = (cmp.vector(coefs) - r0) / a0
