@@ -102,7 +102,7 @@ def write_ladder_page(out_dir: str | Path, trial: Any, lad: Any) -> Path:
         '<th>error fall</th><th>BIC</th><th>delta BIC</th><th>p</th><th>parameters</th></tr>'
         + ''.join(rows) + '</table>'
         + ''.join(f'<p>step {s["index"]}: {html.escape(s["note"])}</p>'
-                  for s in d['steps'] if s.get('note')) +
+                  for s in d['steps'] if s['index'] > 0 and s.get('note')) +
         '<p><img src="ladder.png" alt="NRMSE and BIC per step"></p>'
         '<p><img src="ladder_steps.png" alt="measured and model per step"></p>'
         '</body></html>\n', encoding='utf-8')

@@ -118,4 +118,6 @@ def test_a_tie_on_the_real_record_is_reported_not_hidden():
     assert f'step 2: tied with {other}' in lad.table()
     assert lad.to_dict()['steps'][2]['note'] == step.note
     from amphib_rollid.cli.ladder import ladder_lines  # noqa: PLC0415
-    assert f'     step 2: {step.note}' in ladder_lines(lad.to_dict())   # rollid ladder's table
+    lines = ladder_lines(lad.to_dict())                                  # rollid ladder's table
+    assert f'     step 2: {step.note}' in lines
+    assert not any('step 0:' in line for line in lines)   # the start has nothing to note

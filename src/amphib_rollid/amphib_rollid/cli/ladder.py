@@ -36,7 +36,7 @@ def ladder_lines(d: dict[str, Any]) -> list[str]:
                    f"{fmt_num(bic, '.1f'):>12}  "
                    f"{','.join(terms) if isinstance(terms, list) else terms}")
     out += [f"     step {i}: {s['note']}" for i, s in enumerate(ladder_steps(d))
-            if s.get('note')]
+            if i > 0 and s.get('note')]    # step 0's note is 'start'
     if isinstance(d, dict) and d.get('summary'):
         out.append(f"summary   {d['summary']}")
     return out
