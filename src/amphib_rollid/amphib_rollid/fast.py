@@ -56,9 +56,12 @@ class FastConfig:
     tol : float
         ftol = xtol = gtol of least_squares (default 1e-10), (0, 1e-3].
     jacobian : {'tangent', '2-point'}
-        Jacobian of the refinement: the tangent-linear model (one extra pass, default;
-        falls back to '2-point' for libraries with memory states or user output terms)
-        or forward differences of the RK4 loop.
+        Jacobian of the refinement: the tangent-linear model (default; one extra pass, or
+        for memory states and delay lines the sensitivity recurrence of
+        :mod:`amphib_rollid.tangent`; falls back to '2-point' for user terms without a
+        template, output terms other than a bias, memory libraries that are affine, whose
+        batched runs are cheap, and delays of one to ten sample intervals) or forward
+        differences of the RK4 loop.
     solver : {'lm', 'trf'}
         'lm' (default): the bounded Levenberg-Marquardt of :func:`bounded_lm` (NumPy
         linear algebra on the k x k normal equations); 'trf':

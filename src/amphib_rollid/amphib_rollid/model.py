@@ -480,9 +480,10 @@ class RollDecayModel:
     @staticmethod
     def _jacobian(prob: Problem, th: Array) -> Array:
         """Jacobian of the free-run residual (n, k) for the intervals: the tangent-linear
-        model where available (agrees with central differences to ~1e-4 relative, one
-        extra pass), else central differences of the RK4 loop."""
-        if prob.tangent_available():
+        model of a stateless library (agrees with central differences to ~1e-4 relative,
+        one extra pass), else central differences of the RK4 loop (the sensitivity
+        recurrence of memory states, ~1e-3, serves the refinement's steps only)."""
+        if prob.tangent_available() and not prob.lib.n_states:
             return prob.jacobian_tangent(th)
         return RollDecayModel._jacobian_fd(prob, th)
 

@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from amphib_rollid.tangent import compile_rhs, delay_plan, state_jacobian
 from amphib_rollid.terms import (
     MATH_NS,
     NUMPY_NS,
@@ -75,19 +76,6 @@ def _term_stage(t: Term, ti: int, cn: list[str], sn: list[str], an: dict[str, st
         if srates:
             lines.append(f'{", ".join(srates)}, = _T{ti}.state_rate({args})')
     return lines
-
-
-def _delayed_terms(lib: TermLibrary) -> list[tuple[int, int, int]]:
-    """(term index, global index of its delayed state, global index of its delay
-    coefficient) of every term with a delay line."""
-    out = []
-    soff = 0
-    for ti, (t, sl) in enumerate(zip(lib.terms, lib.slices())):
-        d = getattr(t, 'delay_param', None)
-        if d is not None:
-            out.append((ti, soff + int(getattr(t, 'delayed_state', 0)), sl.start + int(d)))
-        soff += t.n_states
-    return out
 
 
 def _delay_read(ind: str, ti: int, tv: str, sv: str, name: str,
@@ -134,14 +122,20 @@ def _time_only(tpl: str, states: Sequence[str]) -> bool:
     return not any(re.search(rf'\b{re.escape(s)}\b', tpl) for s in states)
 
 
-def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
-    """Python source of the RK4 loop for ``lib`` and the objects it refers to."""
+def _source(lib: TermLibrary, substeps: int, record: bool = False
+            ) -> tuple[str, dict[str, Any]]:
+    """Python source of the RK4 loop for ``lib`` and the objects it refers to.
+
+    ``record``: the loop takes one more argument, ``sout`` (a list per memory state), and
+    stores the states at the sample instants in it (the nominal run of
+    :func:`amphib_rollid.tangent.state_jacobian`).
+    """
     ncoef = lib.n_params
     nst = lib.n_states
     auxn = lib.aux_names()
     env: dict[str, Any] = {}
     c_all = [f'c{i}' for i in range(ncoef)]
-    L = ['def _sim(tg, x, v, c, A, S, out, vout):']
+    L = ['def _sim(tg, x, v, c, A, S, out, vout' + (', sout):' if record else '):')]
     if ncoef:
         L.append(f'    {", ".join(c_all)}, = c')
     if nst:
@@ -153,10 +147,12 @@ def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
     L.append(f'    ob = {obs_s}')
     L.append('    out[0] = x + ob')
     L.append('    vout[0] = v')
+    if record:
+        L += [f'    sout[{i}][0] = s{i}' for i in range(nst)]
     L.append('    n = len(tg)')
     # delay lines: a term with ``delay_param`` reads one of its states at t - delay (the
     # state kept at the sample instants in H<ti>, read by linear interpolation)
-    delayed = _delayed_terms(lib)
+    delayed = lib.delay_lines()
     for ti, st_i, c_d in delayed:
         L.append(f'    H{ti} = [0.0] * n')
         L.append(f'    H{ti}[0] = s{st_i}')
@@ -244,6 +240,8 @@ def _source(lib: TermLibrary, substeps: int) -> tuple[str, dict[str, Any]]:
         L.append(ind + f's{i} = s{i} + h6 * (k1s{i} + 2.0 * k2s{i} + 2.0 * k3s{i} + k4s{i})')
     L.append('        out[j + 1] = x + ob')
     L.append('        vout[j + 1] = v')
+    if record:
+        L += [f'        sout[{i}][j + 1] = s{i}' for i in range(nst)]
     for ti, st_i, _c_d in delayed:
         L.append(f'        H{ti}[j + 1] = s{st_i}')
     L.append('    return out, vout')
@@ -313,7 +311,8 @@ def _hoist_invariants(src: str, coef_names: set[str]) -> str:
 
 
 @functools.lru_cache(maxsize=256)
-def compile_library(lib: TermLibrary, substeps: int, batch: bool) -> Callable[..., Any]:
+def compile_library(lib: TermLibrary, substeps: int, batch: bool, record: bool = False
+                    ) -> Callable[..., Any]:
     """Compile the RK4 loop of ``lib``.
 
     Parameters
@@ -324,6 +323,8 @@ def compile_library(lib: TermLibrary, substeps: int, batch: bool) -> Callable[..
     batch : bool
         False: Python floats (``out``, ``vout`` are lists); True: NumPy (P,) arrays
         (``out``, ``vout`` are (n, P) arrays).
+    record : bool
+        Also store the memory states at the sample instants (one more argument ``sout``).
 
     Returns
     -------
@@ -332,7 +333,7 @@ def compile_library(lib: TermLibrary, substeps: int, batch: bool) -> Callable[..
     """
     if substeps < 1:
         raise ValueError(f'substeps must be >= 1, got {substeps}')
-    src, env = _source(lib, substeps)
+    src, env = _source(lib, substeps, record)
     ns = dict(NUMPY_NS if batch else MATH_NS)
     ns.update(env)
     exec(compile(src, f'<rk4 {lib.spec()} x{substeps}>', 'exec'), ns)  # noqa: S102
@@ -523,20 +524,27 @@ class Problem:
         except TypeError:  # a user term that is not a frozen dataclass: compile uncached
             cached = False
         # a delay line walks its history with one pointer per run: scalar runs only
-        scalar_only = bool(_delayed_terms(self.lib))
+        scalar_only = bool(self.lib.delay_lines())
         self._fb: Callable[..., Any] | None = None
+        self._f1s: Callable[..., Any] | None = None   # the scalar loop recording states
+        self._cached = cached
         if cached:
             self._f1 = compile_library(self.lib, self.substeps, False)
             if not scalar_only:
                 self._fb = compile_library(self.lib, self.substeps, True)
             self._acc = compile_accel(self.lib)
             self._lin = compile_linear(self.lib)
+            # memory states, not affine: forward differences cost a scalar run per
+            # parameter; the sensitivity equations (amphib_rollid.tangent) about two
+            self._rhs = compile_rhs(self.lib) if self.lib.n_states and self._lin is None \
+                else None
         else:
             self._f1 = compile_library.__wrapped__(self.lib, self.substeps, False)
             if not scalar_only:
                 self._fb = compile_library.__wrapped__(self.lib, self.substeps, True)
             self._acc = compile_accel.__wrapped__(self.lib)
             self._lin = None
+            self._rhs = compile_rhs.__wrapped__(self.lib) if self.lib.n_states else None
         self.n = int(self.t_s.size)
         self.k = self.lib.n_params + 2
         y0 = float(np.median(self.phi[:3]))
@@ -693,9 +701,10 @@ class Problem:
         return c
 
     def tangent_available(self) -> bool:
-        """True when :meth:`jacobian_tangent` applies (stateless, templated terms, output
-        offsets only from :class:`RollOffset` bias)."""
-        if self._acc is None:
+        """True when :meth:`jacobian_tangent` applies (templated terms, stateless or with
+        memory states in a library that is not affine, output offsets only from
+        :class:`RollOffset` bias)."""
+        if self._acc is None and self._rhs is None:
             return False
         for t in self.lib.terms:
             if t.output_code(['c']) is not None and not (
@@ -712,24 +721,21 @@ class Problem:
         with a 3rd-order Taylor expansion of ``expm(A h)`` at the interval's mean ``A``,
         and the resulting affine recurrence ``s_{j+1} = M_j s_j + b_j`` is solved by a
         parallel prefix scan (log2(n) vectorised steps). Accurate to O((omega h)^3) per
-        step: good for Gauss-Newton steps; the final confidence intervals use central
-        differences of the exact RK4 loop instead.
+        step: good for Gauss-Newton steps. A library with memory states (and delay lines)
+        uses the sensitivity recurrence of :func:`amphib_rollid.tangent.state_jacobian`.
         """
+        th = np.asarray(theta, dtype=float)
+        if self._rhs is not None:
+            return self._jacobian_states(th)
         acc = self._acc
         if acc is None:
             raise ValueError('tangent Jacobian not available for this library')
-        th = np.asarray(theta, dtype=float)
         nc = self.lib.n_params
         y, v = self.simulate(th)
         if not (np.all(np.isfinite(y)) and np.all(np.isfinite(v))):
             return self.jacobian_batch(th)
         coef = list(th[:nc])
-        ob = 0.0
-        out_cols: list[int] = []
-        for term, sl in zip(self.lib.terms, self.lib.slices()):
-            if term.output_code(['c']) is not None:
-                ob += th[sl.start]
-                out_cols.append(sl.start)
+        ob, out_cols = self._output_offsets(th)
         x = y - ob
         t = self.t_s
         aux = self._aux_a
@@ -792,6 +798,49 @@ class Problem:
         for i in out_cols:
             sx[:, i] = 1.0
         return sx
+
+    def _output_offsets(self, th: Array) -> tuple[float, list[int]]:
+        """The summed output offsets of ``th`` and the coefficients that are one."""
+        ob = 0.0
+        out_cols: list[int] = []
+        for term, sl in zip(self.lib.terms, self.lib.slices()):
+            if term.output_code(['c']) is not None:
+                ob += float(th[sl.start])
+                out_cols.append(sl.start)
+        return ob, out_cols
+
+    def _jacobian_states(self, th: Array) -> Array:
+        """:meth:`jacobian_tangent` of a library with memory states: the nominal run
+        records the states, :func:`amphib_rollid.tangent.state_jacobian` solves the
+        sensitivity recurrence (forward differences where it does not apply)."""
+        assert self._rhs is not None
+        if self._f1s is None:
+            comp = compile_library if self._cached else compile_library.__wrapped__
+            self._f1s = comp(self.lib, self.substeps, False, True)
+        nc = self.lib.n_params
+        nst = self.lib.n_states
+        row = th.tolist()
+        plan = delay_plan(self.lib, self.t_s, row[:nc])
+        if plan is None:
+            return self.jacobian_batch(th)
+        out = [0.0] * self.n
+        vout = [0.0] * self.n
+        sout = [[0.0] * self.n for _ in range(nst)]
+        try:
+            self._f1s(self._tl, row[nc], row[nc + 1], row[:nc], self._aux_l, [0.0] * nst,
+                      out, vout, sout)
+        except (OverflowError, ZeroDivisionError, ValueError):
+            return self.jacobian_batch(th)
+        y, v = np.array(out), np.array(vout)
+        st = [np.array(q) for q in sout]
+        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(v))
+                and all(np.all(np.isfinite(q)) for q in st)):
+            return self.jacobian_batch(th)
+        ob, out_cols = self._output_offsets(th)
+        typ = np.maximum(self.search_upper - self.search_lower, 1e-12)
+        jac = state_jacobian(self.lib, self._rhs, self.t_s, y - ob, v, st, th, self._aux_a,
+                             out_cols, self.scales, typ, plan)
+        return self.jacobian_batch(th) if jac is None else jac
 
     def jacobian_batch(self, theta: Array, rel_step: float = 1e-6) -> Array:
         """Forward-difference Jacobian of :meth:`residual` (n, k), one batched run.

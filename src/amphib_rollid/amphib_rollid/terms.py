@@ -780,6 +780,18 @@ class TermLibrary:
             i += len(t.params)
         return out
 
+    def delay_lines(self) -> list[tuple[int, int, int]]:
+        """(term index, global index of its delayed state, global index of its delay
+        coefficient) of every term with a delay line (``delay_param``)."""
+        out = []
+        soff = 0
+        for ti, (t, sl) in enumerate(zip(self.terms, self.slices())):
+            d = getattr(t, 'delay_param', None)
+            if d is not None:
+                out.append((ti, soff + int(getattr(t, 'delayed_state', 0)), sl.start + int(d)))
+            soff += t.n_states
+        return out
+
     def is_linear_model(self) -> bool:
         """True for eq. (9): exactly linear damping + linear restoring."""
         return set(self.names) == {'linear_damping', 'linear_restoring'}
