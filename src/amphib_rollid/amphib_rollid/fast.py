@@ -60,7 +60,7 @@ class FastConfig:
         for memory states and delay lines the sensitivity recurrence of
         :mod:`amphib_rollid.tangent`; falls back to '2-point' for user terms without a
         template, output terms other than a bias, memory libraries that are affine, whose
-        batched runs are cheap, and delays of one to ten sample intervals) or forward
+        batched runs are cheap, and delays of half to fifteen sample intervals) or forward
         differences of the RK4 loop.
     solver : {'lm', 'trf'}
         'lm' (default): the bounded Levenberg-Marquardt of :func:`bounded_lm` (NumPy

@@ -121,7 +121,7 @@ def delay_plan(lib: TermLibrary, t: Array, coef: Sequence[float]
                ) -> tuple[list[_Read], list[tuple[int, int]]] | None:
     """The delay lines' reads at the interval midpoints and the blocks of intervals whose
     reads all lie before the block; None when the blocks would be too short to pay off
-    (a delay of about one to ten intervals: forward differences are cheaper)."""
+    (a delay of about half to fifteen intervals: forward differences are cheaper)."""
     n = t.size
     m = n - 1
     jj = np.arange(m)
@@ -182,10 +182,13 @@ def state_jacobian(lib: TermLibrary, rhs: Callable[..., Any], t: Array, x: Array
     Returns
     -------
     ndarray (n, k), or None where the recurrence does not apply: the per-interval
-    expansion would not be accurate (``|A h| > MAX_STEP_NORM``) or a delay is too short
-    for the blocks (see :func:`delay_plan`).
+    expansion would not be accurate (``|A h| > MAX_STEP_NORM``), a delay is too short for
+    the blocks (see :func:`delay_plan`), a partial derivative is not finite along the run,
+    or the record has fewer than 3 samples.
     """
     n = t.size
+    if n < 3:
+        return None
     nst = lib.n_states
     d = 2 + nst
     nc = lib.n_params
@@ -273,4 +276,6 @@ def state_jacobian(lib: TermLibrary, rhs: Callable[..., Any], t: Array, x: Array
     jac = sens[:, 0, :].copy()
     for i in out_cols:
         jac[:, i] = 1.0
+    if not np.all(np.isfinite(jac)):
+        return None     # a partial derivative undefined along the run: forward differences
     return jac
