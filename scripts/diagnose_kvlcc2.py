@@ -28,46 +28,47 @@ CSV = (Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'kvlcc2-roll-de
 READING = (
     'Over both windows the linear single-DOF model (eq. 9) leaves a misfit 16x (30 s) and '
     '41x (full record) the noise floor, largest in the first cycles (large heel) and '
-    'non-white; the largest local error (-0.4 deg) is in the first half cycle right '
-    'after the release, where the model is still leaving the push (worst cycle 0). The '
-    'measured period grows as the amplitude falls (2.527 s at 9.1 deg to '
-    '2.540 s at 7 deg), which eq. (9) cannot follow (constant 2.54 s): the residual moment '
-    'correlates with phi^3 / phi|phi| (r ~ -0.4). The best single effect is '
-    '`wave_excitation` fitted at the roll natural frequency itself (omega_w = 2.466 / '
-    '2.478 rad/s, omega_0 = sqrt(k/Ix) = 2.47 rad/s) and decaying at 0.12 / 0.07 1/s, '
-    '10-17x faster than the roll itself (N/(2 Ix) = 0.005-0.007 1/s): error -82 % / -91 % '
-    '(dBIC -143 / -475), well ahead of an amplitude-dependent stiffness (cubic or '
-    'quadratic restoring, breakpoint: -45 to -48 %, within a few BIC units of each other) '
-    'and of quadratic or cubic damping (-14 to -16 %); a delayed memory kernel at the '
-    'roll frequency (omega_r 2.45 rad/s, delay 1.6 s) fits almost as well (dBIC -139 / '
-    '-472) only by ringing for 4-7 roll periods (tau_r 9-17 s): the same slowly fading '
-    'moment at resonance, not the broad-band memory of a radiated wave (over the full '
-    'record, 6.7 periods, the diagnosis counts it implausible and would not name it). A '
-    'moment at resonance that fades '
-    'over the first 10-15 s acts as an extra damping of the first cycles that dies out '
-    'faster than the amplitude: the decay envelope is neither the exponential of linear '
-    'damping nor the amplitude law of quadratic or cubic damping. The data README '
-    'describes a plain roll decay at 0 kn (no waves are mentioned), and the verdict says '
-    'itself that a forcing at the roll frequency may stand for a damping that changes '
-    'along the record; it keeps `unexplained = true` on both windows (3.0x and 3.6x the '
-    'floor after it, residual not white). Beside the forcing the automatic ladder then '
-    'adds, over the 30 s, a delayed memory with a short kernel (a_r = 0.043 1/s^2, '
-    'tau_r = 0.99 s = 0.4 roll period, omega_r = 2.30 rad/s, after tau_d = 1.61 s = 0.64 '
-    'roll period; dBIC -53.4), tied with a restoring breakpoint (-53.2: the ladder\'s note '
-    'says that this record does not tell them apart), and ends at 2.0x the floor; over the '
-    'full record it adds the breakpoint (stiffening by dk/Ix = 3.9 1/s^2, +64 %, beyond '
-    '8.8 deg, which only the first half cycles reach; dBIC -49) and ends at 2.9x, still '
-    'above it. (Until the refinement took geodesic steps, fourth session, the 30 s ladder '
-    'took the breakpoint too: the delayed memory\'s refinement had stopped 18 % above its '
-    'optimum.) The single-degree-of-freedom decay model therefore fails on this record in '
-    'its damping law over the first cycles -- a transient that the library can only imitate '
-    'by a resonant, decaying forcing (the build-up of the radiated wave field after the '
-    'release, or a second mode near the roll frequency, would both look like this; the '
-    'library\'s one-kernel memory terms do not reproduce it alone) -- and then either in a '
-    'short returning-wave memory or in an amplitude-dependent stiffness, which one record '
-    'cannot separate (a second decay from another initial heel would: a stiffening '
-    'depends on the heel, a linear memory does not); over the full record the residual '
-    'also correlates with the measured pitch (coupling significant, -17 %, only there).')
+    'non-white; the largest local error (-0.4 deg) is in the first half cycle right after '
+    'the release, where the model is still leaving the push (worst cycle 0). The measured '
+    'period grows as the amplitude falls (2.527 s at 9.1 deg to 2.540 s at 7 deg), which '
+    'eq. (9) cannot follow (constant 2.54 s): the residual moment correlates with phi^3 / '
+    'phi|phi| (r ~ -0.4). The best single effect is `wave_excitation` fitted at the roll '
+    'natural frequency itself (omega_w = 2.466 / 2.478 rad/s, omega_0 = sqrt(k/Ix) = 2.47 '
+    'rad/s) and decaying at 0.12 / 0.07 1/s, 10-17x faster than the roll itself (N/(2 Ix) ='
+    ' 0.005-0.007 1/s): error -82 % / -91 % (dBIC -143 / -475), well ahead of an '
+    'amplitude-dependent stiffness (cubic or quadratic restoring, breakpoint: -45 to -48 %,'
+    ' within a few BIC units of each other) and of quadratic or cubic damping (-14 to -16 '
+    '%); a delayed memory kernel at the roll frequency (omega_r 2.45 rad/s, delay 1.6 s) '
+    'fits almost as well (dBIC -139 / -472) only by ringing for 3.6-6.7 roll periods (tau_r'
+    ' 9-17 s): the same slowly fading moment at resonance, not the broad-band memory of a '
+    'radiated wave (beyond 3 periods the diagnosis counts it implausible, on both windows: '
+    'it ranks after the physical candidates, marked yes*, and is never named). A moment at '
+    'resonance that fades over the first 10-15 s acts as an extra damping of the first '
+    'cycles that dies out faster than the amplitude: the decay envelope is neither the '
+    'exponential of linear damping nor the amplitude law of quadratic or cubic damping. The'
+    ' data README describes a plain roll decay at 0 kn (no waves are mentioned), and the '
+    'verdict says itself that a forcing at the roll frequency may stand for a damping that '
+    'changes along the record; it keeps `unexplained = true` on both windows (3.0x and 3.6x'
+    ' the floor after it, residual not white). Beside the forcing the automatic ladder then'
+    ' adds, over the 30 s, a delayed memory with a short kernel (a_r = 0.043 1/s^2, tau_r ='
+    ' 0.99 s = 0.4 roll period, omega_r = 2.30 rad/s, after tau_d = 1.61 s = 0.64 roll '
+    "period; dBIC -53.4), tied with a restoring breakpoint (-53.2: the ladder's note says "
+    'that this record does not tell them apart), and ends at 2.0x the floor; over the full '
+    'record it adds the breakpoint (stiffening by dk/Ix = 3.9 1/s^2, +64 %, beyond 8.8 deg,'
+    ' which only the first half cycles reach; dBIC -49.4, tied with a delayed memory at '
+    '-49.4) and ends at 2.9x, still above it. (Until the refinement took geodesic steps, '
+    "fourth session, the 30 s ladder took the breakpoint too: the delayed memory's "
+    'refinement had stopped 18 % above its optimum.) The single-degree-of-freedom decay '
+    'model therefore fails on this record in its damping law over the first cycles -- a '
+    'transient that the library can only imitate by a resonant, decaying forcing (the '
+    'build-up of the radiated wave field after the release, or a second mode near the roll '
+    "frequency, would both look like this; the library's one-kernel memory terms do not "
+    'reproduce it alone) -- and then either in a short returning-wave memory or in an '
+    'amplitude-dependent stiffness, which one record cannot separate (a second decay from '
+    'another initial heel would: a stiffening depends on the heel, a linear memory does '
+    'not); over the full record the residual also correlates with the measured pitch '
+    '(coupling significant, -17 %, only there).'
+)
 
 
 def main() -> int:
@@ -82,7 +83,12 @@ def main() -> int:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from amphib_rollid.diagnose import DiagnoseConfig, diagnose
+    from amphib_rollid.diagnose import (
+        DiagnoseConfig,
+        diagnose,
+        implausible_notes,
+        significance_label,
+    )
     from amphib_rollid.errors import RollIdError
     from amphib_rollid.ladder import ladder
     from amphib_rollid.ladder_report import plot_ladder
@@ -162,10 +168,13 @@ def main() -> int:
                               f.phase_plane['correlations'].items()),
                   '', '| candidate | delta BIC | NRMSE % | error fall | p | significant |',
                   '|---|---|---|---|---|---|']
-        for c in d.candidates:
+        cd = [c.to_dict() for c in d.candidates]
+        for c, cj in zip(d.candidates, cd):
             lines.append(f'| {c.spec} | {c.delta_bic:+.0f} | {100 * c.nrmse:.3f} | '
                          f'{-100 * c.error_fall:+.0f} % | {c.p_value:.1e} | '
-                         f'{"yes" if c.significant else "no"} |')
+                         f'{significance_label(cj)} |')
+        notes = implausible_notes(cd)
+        lines += [''] + notes if notes else []
         lines += ['', f'**Verdict:** {d.summary} (missing_effect = '
                   f'`{d.missing_effect}`, unexplained = {d.unexplained})', '',
                   '**Error ladder (automatic):**', '', '```', lad.table(), '```', '',

@@ -788,7 +788,8 @@ class Candidate:
             'misfit_gone': self.misfit_gone, 'error_over_noise': self.error_over_noise,
             'ljung_box_p': self.ljung_box_p, 'params': self.model.params_,
             'added_params': self.added_params, 'n_eff': self.model.n_eff,
-            'delta_bic_own': self.delta_bic_own, 'n_eff_rank': self.n_eff_rank})
+            'delta_bic_own': self.delta_bic_own, 'n_eff_rank': self.n_eff_rank,
+            'implausible': implausible(self)})
 
 
 @dataclass
@@ -1136,8 +1137,10 @@ def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig) -> tuple
     return bool(left), eon, lb_p
 
 
-#: A radiation-memory kernel that rings longer than this many roll periods is a resonance.
-MEMORY_MAX_PERIODS = 5.0
+#: A radiation-memory kernel that rings longer than this many roll periods is a resonance
+#: (twice the longest physical kernel: damping ratio 0.1 -> 1.6 periods; 5 until the fifth
+#: session, when wave trials were still taken for kernels ringing 3.5-5 periods).
+MEMORY_MAX_PERIODS = 3.0
 
 
 def implausible(cand: Candidate) -> str | None:
@@ -1149,8 +1152,9 @@ def implausible(cand: Candidate) -> str | None:
     frequency -- a fit that borrows the term's shape for something else. And the memory of
     a radiated wave is broad-band: it fades within a few roll periods (hull retardation
     kernels within 1-2, the wave reflected from a side body's hull alike: its kernel
-    damping ratio ``1/(tau_r omega_r)`` is 0.1-0.5). A kernel that rings for more than
-    :data:`MEMORY_MAX_PERIODS` roll periods (``1/(tau_r omega_r)`` below ~0.03) is a
+    damping ratio ``1/(tau_r omega_r)`` is 0.1-0.5, an e-folding time of 0.3-1.6 roll
+    periods). A kernel that rings for more than :data:`MEMORY_MAX_PERIODS` roll periods
+    (``1/(tau_r omega_r)`` below ~0.05) is a
     lightly damped resonance driven by the roll -- a second mode -- or, with its delay, the
     same free decaying oscillation an external wave gives: not a radiation memory.
     """
@@ -1164,10 +1168,25 @@ def implausible(cand: Candidate) -> str | None:
         if k > 0.0 and a > 0.0:
             periods = tau * math.sqrt(k) / (2.0 * math.pi)
             if periods > MEMORY_MAX_PERIODS:
-                return (f'the fitted memory kernel rings for {periods:.0f} roll periods '
+                return (f'the fitted memory kernel rings for {periods:.2g} roll periods '
                         f'(tau_r = {tau:.3g} s): a lightly damped resonance (a second '
                         f'mode, or an external wave), not the memory of a radiated wave')
     return None
+
+
+def significance_label(c: Mapping[str, Any]) -> str:
+    """'yes' / 'no' for a candidate of ``Diagnosis.to_dict()``; 'yes*' when significant but
+    physically implausible (see :func:`implausible_notes`)."""
+    if not c.get('significant'):
+        return 'no'
+    return 'yes*' if c.get('implausible') else 'yes'
+
+
+def implausible_notes(cands: Sequence[Mapping[str, Any]], indent: str = '') -> list[str]:
+    """One line per implausible candidate of ``Diagnosis.to_dict()['candidates']``: why it
+    ranks after the physical candidates and is never named."""
+    return [f"{indent}* {c.get('spec') or c.get('effect')}: {c['implausible']} (ranked after "
+            f"the physical candidates, never named)" for c in cands if c.get('implausible')]
 
 
 def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Candidate],

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from amphib_rollid.decay import cycles, extinction, noise_sigma, periods
+from amphib_rollid.diagnose import implausible_notes, significance_label
 from amphib_rollid.summary import result_dict
 from amphib_rollid.trial import Trial
 
@@ -386,11 +387,11 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
     rows = [[html.escape(str(c.get('spec') or c.get('effect'))), _fmt(c.get('delta_bic'), '.1f'),
              _fmt(None if c.get('nrmse') is None else 100 * c['nrmse'], '.3f'),
              _fmt(None if c.get('error_fall') is None else 100 * c['error_fall'], '.1f'),
-             _fmt(c.get('p_value'), '.1e'),
-             'yes' if c.get('significant') else 'no'] for c in cands]
+             _fmt(c.get('p_value'), '.1e'), significance_label(c)] for c in cands]
     parts.append('<h2>Candidate effects (best first)</h2>')
     parts.append(_table(rows, ['effect', 'delta BIC', 'NRMSE (%)', 'error fall (%)', 'p',
                                'significant']))
+    parts += [f'<p>{html.escape(line)}</p>' for line in implausible_notes(cands)]
     parts.append('<p>delta BIC ranks every candidate on one effective sample size (that of '
                  'the whitest candidate residual); <i>significant</i> = p below alpha / '
                  'number of candidates (Bonferroni) and delta BIC &lt; 0 on the candidate\'s '

@@ -113,3 +113,22 @@ def test_a_memory_kernel_that_rings_for_many_periods_is_a_resonance() -> None:
         assert implausible(_cand(eff, short, k)) is None
         why = implausible(_cand(eff, long_, k))
         assert why is not None and '20 roll periods' in why
+        # 3.5 periods: still twice the longest kernel of a radiated wave (damping ratio 0.1)
+        assert implausible(_cand(eff, dict(short, tau_r=7.0), k)) is not None
+
+
+def test_an_implausible_candidate_is_marked_in_the_json_and_the_table() -> None:
+    from amphib_rollid.cli.diagnose import diagnosis_lines
+    k = math.pi ** 2
+    ok = _cand('quadratic_damping', {'d/Ix': 0.1}, k)
+    ringing = _cand('delayed_memory', {'a_r': 0.1, 'tau_r': 40.0, 'omega_r': 3.1,
+                                       'tau_d': 1.0}, k)
+    cands = [ok.to_dict(), ringing.to_dict()]
+    assert cands[0]['implausible'] is None
+    assert '20 roll periods' in cands[1]['implausible']
+    lines = diagnosis_lines({'baseline': {}, 'candidates': cands, 'verdict': {}})
+    rows = {ln.split()[1]: ln for ln in lines if ln[:1].isdigit()}
+    assert rows['quadratic_damping'].rstrip().endswith(' yes')
+    assert rows['delayed_memory'].rstrip().endswith(' yes*')
+    note = [ln for ln in lines if ln.strip().startswith('* delayed_memory:')]
+    assert len(note) == 1 and '20 roll periods' in note[0] and 'never named' in note[0]

@@ -13,6 +13,7 @@ from amphib_rollid.cli.common import (
     table_stream,
     write_json,
 )
+from amphib_rollid.diagnose import implausible_notes, significance_label
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.summary import parse_terms
 
@@ -39,9 +40,10 @@ def diagnosis_lines(d: dict[str, Any]) -> list[str]:
                        f"{fmt_num(None if nrc is None else 100 * nrc, '.3f'):>10}"
                        f"{fmt_num(None if fall is None else 100 * fall, '.1f') + ' %':>12}"
                        f"{fmt_num(c.get('p_value'), '.1e'):>10}"
-                       f"{'yes' if c.get('significant') else 'no':>13}")
+                       f"{significance_label(c):>13}")
         out.append('     (dBIC ranks every candidate on one effective sample size; significant'
                    ' = p below alpha/candidates and dBIC < 0 on its own residual\'s)')
+        out += implausible_notes(cands, '     ')
     verdict = d.get('verdict', {}) or {}
     out.append(f"verdict   {verdict.get('summary', '')}")
     note = ('  (structure remains that no library effect explains)'
