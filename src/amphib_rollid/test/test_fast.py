@@ -71,25 +71,6 @@ def test_auto_keeps_the_best_of_fast_and_ga_on_a_multimodal_library() -> None:
     assert auto.params_['dk/Ix'] == pytest.approx(-4.0, rel=0.1)
 
 
-def test_tangent_jacobian_matches_central_differences() -> None:
-    t = np.arange(0.0, 15.0, 0.01)
-    y = truth(t, 0.15, 0.02, 9.0, d=1.0, p=5.0)
-    lib = terms_from_spec('paper,roll_offset')
-    prob = Problem(lib, t, y, {}, 1, estimate_scales(t, y))
-    th = np.array([0.02, 1.0, 0.1, 9.0, 5.0, 0.001, 0.15, 0.0])
-    jt = prob.jacobian_tangent(th)
-    cols = []
-    for i in range(th.size):
-        h = 1e-6 * max(abs(th[i]), 1e-2)
-        tp, tm = th.copy(), th.copy()
-        tp[i] += h
-        tm[i] -= h
-        cols.append((prob.residual(tp) - prob.residual(tm)) / (2 * h))
-    jf = np.column_stack(cols)
-    rel = np.linalg.norm(jt - jf, axis=0) / np.linalg.norm(jf, axis=0)
-    assert np.all(rel < 2e-3), rel
-
-
 def test_bounded_lm_matches_scipy_on_a_bounded_problem() -> None:
     rng = np.random.default_rng(2)
     a = rng.normal(size=(200, 3))

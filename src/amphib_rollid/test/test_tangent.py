@@ -1,5 +1,6 @@
-"""The sensitivity (tangent-linear) Jacobian of libraries with memory states and delay lines
-against central differences of the RK4 free run (amphib_rollid.tangent)."""
+"""The tangent-linear (sensitivity) Jacobians against central differences of the RK4 free
+run: stateless libraries (Problem.jacobian_tangent's prefix scan) and libraries with memory
+states and delay lines (amphib_rollid.tangent)."""
 
 from __future__ import annotations
 
@@ -24,6 +25,16 @@ def _central(prob: Problem, th: np.ndarray) -> np.ndarray:
         tm[i] -= h
         cols.append((prob.residual(tp) - prob.residual(tm)) / (2.0 * h))
     return np.column_stack(cols)
+
+
+def test_the_stateless_tangent_jacobian_matches_central_differences() -> None:
+    lib = terms_from_spec('paper,roll_offset')
+    prob = Problem(lib, T, Y, {}, 1, estimate_scales(T, Y))
+    th = np.array([0.02, 1.0, 0.1, 9.0, 5.0, 0.001, 0.15, 0.0])
+    jt = prob.jacobian_tangent(th)
+    jf = _central(prob, th)
+    rel = np.linalg.norm(jt - jf, axis=0) / np.linalg.norm(jf, axis=0)
+    assert np.all(rel < 2e-3), rel
 
 
 CASES = [
