@@ -800,7 +800,8 @@ class Problem:
         return sx
 
     def _output_offsets(self, th: Array) -> tuple[float, list[int]]:
-        """The summed output offsets of ``th`` and the coefficients that are one."""
+        """The sum of ``th``'s output offsets (a roll offset's bias) and the indices of
+        those coefficients (their Jacobian columns are 1)."""
         ob = 0.0
         out_cols: list[int] = []
         for term, sl in zip(self.lib.terms, self.lib.slices()):

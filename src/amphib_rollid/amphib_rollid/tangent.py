@@ -15,10 +15,13 @@ partial derivatives are central differences of the vectorised right-hand side
 (:func:`compile_rhs`) at the sample instants of the nominal run. As in the stateless
 tangent of :meth:`amphib_rollid.simulate.Problem.jacobian_tangent`, each sample interval is
 a 3rd-order Taylor expansion of ``expm(A h)`` at the interval mean of ``A``; the delayed
-sensitivity enters as a forcing read at the interval's midpoint from the sensitivities
-already computed (linear interpolation; for a delay shorter than half an interval, the
-interval's start). The delay makes the recurrence non-Markov, so it runs forward one
-interval at a time on (d, k) arrays (~10 us per interval) instead of the prefix scan.
+sensitivity enters as a forcing read at the interval's midpoint (linear interpolation of
+the sensitivity history; for a delay shorter than half an interval, the interval's start,
+folded into the interval's transition matrix). The delay makes the recurrence non-Markov,
+but a read ``tau`` back needs only sensitivities at least ``tau`` old: the intervals are
+cut into blocks about as long as the delay (:func:`delay_plan`), within which the delayed
+forcing is known from the blocks before, and each block is one prefix scan (log2 of its
+length stacked matrix products).
 
 Accurate to O((omega h)^3) per interval, like the stateless tangent: good for Gauss-Newton
 steps. It is used only where forward differences are expensive (libraries with memory
