@@ -69,6 +69,7 @@ from amphib_rollid.terms import (
     Term,
     TermLibrary,
     WaveExcitation,
+    read_delayed,
     terms_from_spec,
 )
 
@@ -400,7 +401,7 @@ def _scan_starts(term: Term, sl: slice, rec: _Record, theta: Array, prob: Proble
             for om in np.linspace(0.0, 2.0 * w, 11):
                 z0 = _memory_state(t, v, float(tau), float(om))
                 for dl in np.linspace(lo[3], hi[3], n_d):
-                    z1 = np.interp(t - dl, t, z0, left=0.0)
+                    z1 = read_delayed(t, z0, dl)
                     gain, c = lin.gain(-z1[:, None])
                     if c[0] > 0.0:
                         found.append((gain, [float(c[0]), float(tau), float(om), float(dl)]))
@@ -503,7 +504,7 @@ def _memory_state(t: Array, v: Array, tau: float, omega: float,
     g = (e - 1.0) / lam
     z = np.real(lfilter([0.0, g], [1.0, -e], v.astype(complex)))
     if delay > 0.0:
-        z = np.interp(t - delay, t, z, left=0.0)
+        z = read_delayed(t, z, delay)
     return z
 
 
@@ -538,7 +539,7 @@ def _delay_scan_starts(sl: slice, lib: TermLibrary, rec: _Record, theta: Array,
     for tau in np.geomspace(max(lo[1], 1e-3), hi[1], 8):
         for om in np.linspace(0.0, 2.0 * w, 15):
             z0 = _memory_state(t, v, float(tau), float(om))
-            zs = np.column_stack([np.interp(t - dl, t, z0, left=0.0) for dl in delays])[cut]
+            zs = np.column_stack([read_delayed(t, z0, dl) for dl in delays])[cut]
             zp = zs - base @ (pinv @ zs)
             zz = np.einsum('ij,ij->j', zp, zp)
             zy = zp.T @ y

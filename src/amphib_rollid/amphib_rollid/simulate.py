@@ -41,7 +41,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from amphib_rollid.tangent import compile_rhs, delay_plan, state_jacobian
+from amphib_rollid.tangent import (
+    coef_partials,
+    compile_rhs,
+    delay_plan,
+    interval_maps,
+    state_jacobian,
+)
 from amphib_rollid.terms import (
     MATH_NS,
     NUMPY_NS,
@@ -746,14 +752,8 @@ class Problem:
         k = th.size
         fc = np.zeros((t.size, k))
         typ = np.maximum(self.search_upper - self.search_lower, 1e-12)
-        for i in range(nc):
-            if i in out_cols:
-                continue
-            h = 1e-6 * max(abs(coef[i]), typ[i])
-            cp, cm = list(coef), list(coef)
-            cp[i] += h
-            cm[i] -= h
-            fc[:, i] = (acc(x, v, t, cp, aux) - acc(x, v, t, cm, aux)) / (2.0 * h)
+        for i, part in coef_partials(lambda cc: acc(x, v, t, cc, aux), coef, typ, out_cols):
+            fc[:, i] = part
         fx = np.broadcast_to(fx, t.shape)
         fv = np.broadcast_to(fv, t.shape)
         h = np.diff(t)
@@ -762,13 +762,10 @@ class Problem:
         a_[:, 0, 1] = 1.0
         a_[:, 1, 0] = 0.5 * (fx[1:] + fx[:-1])
         a_[:, 1, 1] = 0.5 * (fv[1:] + fv[:-1])
-        ah = a_ * h[:, None, None]
-        ah2 = ah @ ah
-        eye = np.eye(2)[None]
-        mm = eye + ah + ah2 / 2.0 + (ah2 @ ah) / 6.0
+        mm, gg = interval_maps(a_, h)
         bb = np.zeros((m, 2, k))
         bb[:, 1, :] = 0.5 * (fc[1:] + fc[:-1])
-        bb = (h[:, None, None] * (eye + ah / 2.0 + ah2 / 6.0)) @ bb
+        bb = gg @ bb
         # Hillis-Steele inclusive scan of the affine maps (M, b): M[d:] <- M[d:] M[:-d],
         # b[d:] <- M[d:] b[:-d] + b[d:], written out on the 2x2 entries (one NumPy call
         # per entry instead of a stacked matmul of 2x2 matrices)

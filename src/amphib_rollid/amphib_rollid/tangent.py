@@ -31,7 +31,7 @@ recurrence of :func:`amphib_rollid.simulate.compile_linear`).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 import functools
 from typing import Any
@@ -39,11 +39,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from amphib_rollid.terms import NUMPY_NS, DataScales, TermLibrary
+from amphib_rollid.terms import NUMPY_NS, DataScales, TermLibrary, read_delayed
 
 Array = NDArray[np.float64]
 
-__all__ = ['compile_rhs', 'delay_plan', 'state_jacobian', 'MAX_STEP_NORM']
+__all__ = ['compile_rhs', 'coef_partials', 'delay_plan', 'interval_maps', 'state_jacobian',
+           'MAX_STEP_NORM']
 
 #: Largest ``|A h|`` (infinity norm, per sample interval) for which the per-interval
 #: Taylor expansion is used; beyond it (a memory time constant near the step) the caller
@@ -87,10 +88,32 @@ def compile_rhs(lib: TermLibrary) -> Callable[..., Any] | None:
     return fn
 
 
-def _delayed(t: Array, tq: Array, hist: Array) -> Array:
-    """``hist`` (at the instants ``t``) read at ``tq`` by linear interpolation, 0 before
-    the first instant (the model is held still before release)."""
-    return np.interp(tq, t, hist, left=0.0)
+def coef_partials(fn: Callable[[list[float]], Array], coef: Sequence[float],
+                  typical: Sequence[float] | Array, skip: Sequence[int] = ()
+                  ) -> Iterator[tuple[int, Array]]:
+    """``(i, d fn / d coef_i)`` by central differences, step ``1e-6 max(|c_i|, typical_i)``,
+    for every coefficient not in ``skip`` (``fn`` maps a coefficient list to an array)."""
+    for i in range(len(coef)):
+        if i in skip:
+            continue
+        h = 1e-6 * max(abs(coef[i]), typical[i])
+        cp, cm = list(coef), list(coef)
+        cp[i] += h
+        cm[i] -= h
+        yield i, (fn(cp) - fn(cm)) / (2.0 * h)
+
+
+def interval_maps(a_mid: Array, h: Array) -> tuple[Array, Array]:
+    """Per sample interval of ``s' = A s + b`` with ``A`` (m, d, d) and ``b`` held at their
+    interval means: the transition ``M = I + Ah + (Ah)^2/2 + (Ah)^3/6`` (3rd-order Taylor of
+    ``expm(A h)``) and the input map ``G = h (I + Ah/2 + (Ah)^2/6)``, so that
+    ``s_{j+1} = M_j s_j + G_j b_j``."""
+    ah = a_mid * h[:, None, None]
+    ah2 = ah @ ah
+    eye = np.eye(a_mid.shape[1])[None]
+    mm: Array = eye + ah + ah2 / 2.0 + (ah2 @ ah) / 6.0
+    gg: Array = h[:, None, None] * (eye + ah / 2.0 + ah2 / 6.0)
+    return mm, gg
 
 
 def _affine_scan(mm: Array, bb: Array, s0: Array) -> Array:
@@ -203,7 +226,7 @@ def state_jacobian(lib: TermLibrary, rhs: Callable[..., Any], t: Array, x: Array
     reads, blocks = plan
     lines = lib.delay_lines()
     s_hist = [np.asarray(s, dtype=float) for s in states]
-    dvals = [_delayed(t, t - coef[cd], s_hist[si]) for _ti, si, cd in lines]
+    dvals = [read_delayed(t, s_hist[si], coef[cd]) for _ti, si, cd in lines]
 
     def f(xx: Any, vv: Any, ss: Sequence[Any], dd: Sequence[Any], cc: Sequence[float]
           ) -> Array:
@@ -234,27 +257,17 @@ def state_jacobian(lib: TermLibrary, rhs: Callable[..., Any], t: Array, x: Array
         g[:, 1:] = ((f(x, v, s_hist, dp, coef) - f(x, v, s_hist, dm, coef)) / (2.0 * hd)).T
         g_.append(g)
     b_ = np.zeros((n, d, k))
-    for i in range(nc):
-        if i in out_cols:
-            continue
-        h = 1e-6 * max(abs(coef[i]), float(typical[i]))
-        cp, cm = list(coef), list(coef)
-        cp[i] += h
-        cm[i] -= h
-        b_[:, 1:, i] = ((f(x, v, s_hist, dvals, cp) - f(x, v, s_hist, dvals, cm))
-                        / (2.0 * h)).T
+    for i, part in coef_partials(lambda cc: f(x, v, s_hist, dvals, cc), coef, typical,
+                                 out_cols):
+        b_[:, 1:, i] = part.T
     for (_ti, si, cd), g in zip(lines, g_):
-        sdot = _delayed(t, t - coef[cd], np.gradient(s_hist[si], t))
+        sdot = read_delayed(t, np.gradient(s_hist[si], t), coef[cd])
         b_[:, :, cd] -= g * sdot[:, None]
     hs = np.diff(t)
     am = 0.5 * (a_[1:] + a_[:-1])
-    ah = am * hs[:, None, None]
-    if float(np.max(np.abs(ah).sum(axis=2))) > MAX_STEP_NORM:
+    if float(np.max(np.abs(am * hs[:, None, None]).sum(axis=2))) > MAX_STEP_NORM:
         return None
-    eye = np.eye(d)[None]
-    ah2 = ah @ ah
-    mm = eye + ah + ah2 / 2.0 + (ah2 @ ah) / 6.0
-    gg = hs[:, None, None] * (eye + ah / 2.0 + ah2 / 6.0)
+    mm, gg = interval_maps(am, hs)
     bb = gg @ (0.5 * (b_[1:] + b_[:-1]))
     # a read inside the current interval takes the interval's start, s_j itself: it is
     # folded into M_j; the other reads are a forcing known before their block

@@ -550,6 +550,12 @@ class RadiationMemory(Term):
         return [0.0, _inside(2.0 / w, self.params[1]), _inside(w, self.params[2])]
 
 
+def read_delayed(t: Any, z: Any, delay: float) -> Any:
+    """``z`` (given at the instants ``t``) read ``delay`` earlier by linear interpolation,
+    0 before the first instant (the model is held still before release)."""
+    return np.interp(t - delay, t, z, left=0.0)
+
+
 @dataclass(frozen=True)
 class DelayedMemory(RadiationMemory):
     """Radiation memory whose reflected wave returns after a transit delay ``tau_d``.
@@ -593,8 +599,7 @@ class DelayedMemory(RadiationMemory):
         tt = np.asarray(t, dtype=float)
         if z1.ndim == 0 or tt.ndim == 0 or z1.size != tt.size:
             return -coef[0] * 0.0 * z1      # no history: nothing has returned yet
-        zd = np.interp(tt - float(coef[3]), tt, z1, left=0.0)
-        return -coef[0] * zd
+        return -coef[0] * read_delayed(tt, z1, float(coef[3]))
 
     def search_bounds(self, scales: DataScales) -> list[tuple[float, float]]:
         period = 2.0 * math.pi / scales.omega_rps
