@@ -400,10 +400,14 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
         fig = _fig(8.0, 0.5 + 0.35 * len(cands))
         ax = fig.add_subplot()
         y = np.arange(len(cands))[::-1]
+        colour = {'yes': 'tab:green', 'yes*': 'tab:orange', 'no': '0.6'}
         ax.barh(y, [float(c.get('delta_bic') or 0.0) for c in cands],
-                color=['tab:green' if c.get('significant') else '0.6' for c in cands])
-        ax.set_yticks(y, [str(c.get('spec') or c.get('effect')) for c in cands])
-        ax.set_xlabel('delta BIC when added (negative = better; green = significant)')
+                color=[colour[significance_label(c)] for c in cands])
+        ax.set_yticks(y, [str(c.get('spec') or c.get('effect'))
+                          + (' (implausible)' if c.get('implausible') else '') for c in cands])
+        ax.set_xlabel('delta BIC when added (negative = better)\n'
+                      'green: significant; orange: significant, not physical; grey: not '
+                      'significant')
         ax.grid(alpha=0.3, axis='x')
         parts.append(_img(_save(fig, out, 'candidates.png'), 'Delta BIC per candidate'))
     base_model = getattr(diagnosis, 'baseline', None)
