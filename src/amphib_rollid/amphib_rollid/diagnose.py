@@ -22,14 +22,16 @@ decay, breakpoint angle, memory time constants), and scores it:
   < 0``. The BIC condition also guards the candidates whose search over a frequency grid
   makes the F test's nominal level optimistic (Davies' problem);
 - ``misfit_gone``: whether the localised misfit went away: the residual of the enlarged
-  model is within ``explained_ratio`` of the noise floor, or white (Ljung-Box p >= 0.01).
+  model is within ``explained_ratio`` of the noise floor, or white (Ljung-Box p >= 0.01,
+  :func:`whiteness_p`).
 
 Candidates are ranked by ``delta_bic`` (best first). The **verdict** names the best
 significant candidate as the missing effect when it removes the misfit or most of it
 (error fall >= 50 %); ``unexplained`` is true when structure remains after it (or after
-the baseline when nothing is significant): an RMS error above ``explained_ratio`` times the
-noise floor together with a non-white residual. Then the summary says so plainly and a
-candidate that only nibbles at the misfit is not named.
+the baseline when nothing is significant): a residual that is not white (p < 0.01) with an
+RMS error above ``floor_ratio`` times the noise floor, or a far from white one (p < 1e-4)
+at any error (:func:`_structure_left`). Then the summary says so plainly and a candidate
+that only nibbles at the misfit is not named.
 
 The noise floor is the sensor noise, estimated from the residual's high-frequency content
 (:func:`amphib_rollid.failures.noise_sigma`: a second difference removes any smooth misfit).
@@ -117,11 +119,10 @@ EFFECT_WORDS: Mapping[str, tuple[str, str]] = {
 }
 
 
-#: Ljung-Box p of an overwhelmingly non-white residual (see :func:`_structure_left`).
-STRONG_WHITENESS_P = 1.0e-6
-#: Error over noise below which no residual counts as structure left (in the hidden-effect
-#: benchmark the right library effect ends at <= 1.031x the true floor, 599 of 600 trials).
-STRONG_FLOOR_RATIO = 1.03
+#: Ljung-Box p of a far from white residual, structure at any error (see
+#: :func:`_structure_left`): a chance of 1e-4 under white noise (until the sixth session
+#: 1e-6, and only above 1.03x the noise floor).
+STRONG_WHITENESS_P = 1.0e-4
 
 
 @dataclass(frozen=True)
@@ -136,14 +137,22 @@ class DiagnoseConfig:
         A residual RMS within this factor of the noise floor counts as explained (default
         1.3; the issue's target is 1.2x after adding the right effect), >= 1.
     whiteness_p : float
-        Ljung-Box p below which a residual counts as not white (default 0.01), (0, 0.5].
+        Ljung-Box p (:func:`whiteness_p`) below which a residual counts as not white
+        (default 0.01), (0, 0.5].
     floor_ratio : float
         The verdict's test for remaining structure after the best candidate: a residual
         RMS above this factor of the estimated noise that is also not white counts as
         structure left (default 1.1: in the hidden-effect benchmark the right library
         effect ends at <= 1.031x the floor in 599 of 600 trials, a 3 % out-of-library mode
-        at 0.02 deg noise leaves 1.15-1.25x with a far from white residual), 1 ..
+        at 0.02 deg noise leaves 1.15-1.25x with a far from white residual; a far from
+        white residual, p < :data:`STRONG_WHITENESS_P`, is structure at any error), 1 ..
         ``explained_ratio``.
+    noise_corr_s : float, s
+        Correlation time of the sensor noise (default 0: white; the whiteness test over
+        consecutive lags, the strongest). Given, the whiteness test spaces its lags and
+        the noise floor its differences by more than it: a noise that an output filter
+        colours over a few samples would otherwise read as structure left, and its floor
+        as too low. 0 .. 1.
     max_nfev : int
         Output-error evaluations per multi-start refinement (default 30; a third of it
         for single-start candidates), >= 10.
@@ -169,6 +178,7 @@ class DiagnoseConfig:
     explained_ratio: float = 1.3
     whiteness_p: float = 0.01
     floor_ratio: float = 1.1
+    noise_corr_s: float = 0.0
     max_nfev: int = 30
     refine: int = 2
     workers: int = 2
@@ -188,6 +198,9 @@ class DiagnoseConfig:
         if not 1.0 <= self.floor_ratio <= self.explained_ratio:
             raise ValueError(f'DiagnoseConfig.floor_ratio must be in 1 .. explained_ratio '
                              f'({self.explained_ratio}), got {self.floor_ratio}')
+        if not 0.0 <= self.noise_corr_s <= 1.0:
+            raise ValueError(f'DiagnoseConfig.noise_corr_s must be in 0 .. 1 s, '
+                             f'got {self.noise_corr_s}')
         if self.max_nfev < 10:
             raise ValueError(f'DiagnoseConfig.max_nfev must be >= 10, got {self.max_nfev}')
         if self.refine < 1:
@@ -933,7 +946,7 @@ def _score(spec: str, term: Term, fm: FittedModel, ref: FittedModel, sigma: floa
     ub = user_base or ref
     fall = 1.0 - fm.nrmse / ub.nrmse if ub.nrmse > 0 else 0.0
     rms = math.sqrt(fm.sse / fm.n)
-    lb_p = stats.ljung_box(fm.residual_, int(min(20, fm.n - 1)))[1]
+    lb_p = whiteness_p(fm, cfg.noise_corr_s)
     eon = rms / sigma if sigma > 0 else math.inf
     gone = bool(eon <= cfg.explained_ratio or lb_p >= cfg.whiteness_p)
     sig = bool(p < cfg.alpha / max(m, 1) and dbic < 0.0)
@@ -1103,7 +1116,7 @@ def diagnose(trial: Any, baseline: TermLibrary | str = 'linear', *, seed: int = 
     t0 = time.perf_counter()
     bm, rec, base = fit_baseline(trial, baseline, seed, cfg.clean_aux)
     t1 = time.perf_counter()
-    fails = fl.failures(trial, bm, phi_model=base.predict())
+    fails = fl.failures(trial, bm, phi_model=base.predict(), noise_corr_s=cfg.noise_corr_s)
     sigma = math.radians(fails.overall['noise_sigma_deg'])
     try:
         moment = fl.residual_moment(bm, rec.t, rec.xs, rec.vs, rec.acc, rec.aux)
@@ -1124,18 +1137,38 @@ def diagnose(trial: Any, baseline: TermLibrary | str = 'linear', *, seed: int = 
                                 'total': t4 - t0})
 
 
-def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig) -> tuple[bool, float,
-                                                                                 float]:
+def whiteness_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
+    """Ljung-Box p of a fitted model's residual over 20 lags.
+
+    Consecutive lags (1-20 samples) for a white sensor noise (``noise_corr_s`` = 0); for
+    a noise correlated over ``noise_corr_s`` the lags are spaced by more than that, with
+    Bartlett's variance (:func:`amphib_rollid.stats.ljung_box` ``step``), so that such a
+    noise passes while a leftover correlated over longer (a roll period) still shows.
+    1.0 when the record is too short for the lags.
+    """
+    t = np.asarray(fm.rec.t if fm.rec is not None else np.arange(fm.n) * 0.01, dtype=float)
+    step = fl.noise_step(t, noise_corr_s)
+    lags = 20
+    if lags * step > fm.n - 1:
+        return 1.0
+    return stats.ljung_box(fm.residual_, lags, step=step)[1]
+
+
+def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig
+                    ) -> tuple[bool, float, float]:
+    """Whether a fitted model leaves structure: (left, error over noise, :func:`whiteness_p`).
+
+    One whiteness test at two levels: above ``cfg.floor_ratio`` times the noise floor a
+    residual with p < ``cfg.whiteness_p`` is structure; at any error one with p <
+    :data:`STRONG_WHITENESS_P`. The second level needs no noise estimate, whose own scatter
+    (~3 % for a 20 s record) hides a leftover of a few per cent of the noise variance that
+    the correlation over 20 lags shows at p < 1e-5 (a 3 % second mode at 0.1 deg noise).
+    """
     rms = math.sqrt(fm.sse / fm.n)
     eon = rms / sigma if sigma > 0 else math.inf
-    lb_p = stats.ljung_box(fm.residual_, int(min(20, fm.n - 1)))[1]
-    # Two tiers: above floor_ratio a non-white residual (p < whiteness_p) is structure;
-    # closer to the floor only an overwhelmingly non-white one (p < STRONG_WHITENESS_P,
-    # a chance of 1e-6 under white noise) is, and never within STRONG_FLOOR_RATIO of the
-    # floor (the noise estimate's own scatter and a slightly coloured sensor noise).
-    left = (eon > cfg.floor_ratio and lb_p < cfg.whiteness_p) or (
-        eon > STRONG_FLOOR_RATIO and lb_p < STRONG_WHITENESS_P)
-    return bool(left), eon, lb_p
+    p = whiteness_p(fm, cfg.noise_corr_s)
+    left = (eon > cfg.floor_ratio and p < cfg.whiteness_p) or p < STRONG_WHITENESS_P
+    return bool(left), eon, p
 
 
 #: A radiation-memory kernel that rings longer than this many roll periods is a resonance
@@ -1190,25 +1223,32 @@ def implausible_notes(cands: Sequence[Mapping[str, Any]], indent: str = '') -> l
             f"the physical candidates, never named)" for c in cands if c.get('implausible')]
 
 
+def _p_words(p: float) -> str:
+    """'p 3e-05', or 'p < 1e-16' where the chi-square tail underflows."""
+    return 'p < 1e-16' if p < 1e-16 else f'p {p:.1g}'
+
+
 def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Candidate],
              sigma: float, cfg: DiagnoseConfig
              ) -> tuple[str | None, bool, str, fl.Failures | None]:
     sig = [c for c in cands if c.significant]
-    base_left, base_eon, _ = _structure_left(base, sigma, cfg)
+    base_left, base_eon, base_p = _structure_left(base, sigma, cfg)
     if not sig:
         if base_left:
             return None, True, (
                 f'The model leaves structure that no effect of the library explains: the '
-                f'error is {base_eon:.2f}x the noise floor and the residual is not white, but '
+                f'error is {base_eon:.2f}x the noise floor and the residual is not white '
+                f'(Ljung-Box {_p_words(base_p)}), but '
                 f'no added effect is significant. Something outside the library is missing '
                 f'(e.g. a second coupled mode).'), None
         return None, False, (
             f'Nothing is missing: the model fits to {base_eon:.2f}x the noise floor '
             f'(NRMSE {100 * base.nrmse:.2f} %) and no added effect is significant.'), None
     best = sig[0]
-    left, eon, _ = _structure_left(best.model, sigma, cfg)
+    left, eon, left_p = _structure_left(best.model, sigma, cfg)
     try:
-        final = fl.failures(trial, best.model, phi_model=best.model.predict())
+        final = fl.failures(trial, best.model, phi_model=best.model.predict(),
+                            noise_corr_s=cfg.noise_corr_s)
     except (ValueError, KeyError) as err:
         _log.debug('failures after the best candidate: %s', err)
         final = None
@@ -1262,11 +1302,12 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
             f'Adding {best.effect.replace("_", " ")} ({missing_words}) explains most of the '
             f'misfit ({stats_s}), but structure remains that no effect of the library '
             f'explains: the error is still {eon:.2f}x the noise floor and the residual is '
-            f'not white.'), final
+            f'not white (Ljung-Box {_p_words(left_p)}).'), final
     return None, True, (
         f'No effect of the library explains the misfit: the error is {base_eon:.2f}x the '
         f'noise floor; the best candidate ({best.effect}) lowers it by only '
-        f'{100 * best.error_fall:.0f} % and leaves a non-white residual at {eon:.2f}x the '
+        f'{100 * best.error_fall:.0f} % and leaves a non-white residual (Ljung-Box '
+        f'{_p_words(left_p)}) at {eon:.2f}x the '
         f'noise floor. Something outside the library is missing (e.g. a second coupled '
         f'mode).'), final
 

@@ -51,9 +51,11 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal, stats
 
+from amphib_rollid import stats as rstats
+
 Array = NDArray[np.float64]
 
-__all__ = ['Failures', 'localise', 'failures', 'noise_sigma', 'zero_crossings',
+__all__ = ['Failures', 'localise', 'failures', 'noise_sigma', 'noise_step', 'zero_crossings',
            'shape_regressors', 'residual_moment', 'effective_n', 'whiteness', 'SHAPES']
 
 _log = logging.getLogger(__name__)
@@ -72,23 +74,35 @@ SHAPES: Mapping[str, tuple[str, str]] = {
 # ------------------------------------------------------------------------------------
 # small helpers
 # ------------------------------------------------------------------------------------
-def noise_sigma(x: Array) -> float:
+def noise_sigma(x: Array, step: int = 1) -> float:
     """White-noise sigma of a uniformly sampled smooth signal plus noise.
 
     MAD of the second difference (which removes the smooth part) scaled to a Gaussian
     sigma, divided by sqrt(6) (a second difference of white noise has variance 6 sigma^2).
-    Quantised, nearly noise-free signals give a small value; a floor of the quantisation
-    step / sqrt(12) is applied when steps are detectable.
+    ``step > 1`` takes the difference over samples ``step`` apart, for a noise correlated
+    over fewer than ``step`` samples (:func:`noise_step`), whose neighbours' difference
+    would miss part of it. Quantised, nearly noise-free signals give a small value; a
+    floor of the quantisation step / sqrt(12) is applied when steps are detectable.
     """
     x = np.asarray(x, dtype=float)
-    if x.size < 5:
+    if step < 1:
+        raise ValueError(f'noise_sigma: step must be >= 1, got {step}')
+    if x.size < 4 * step + 1:
         return 0.0
-    d2 = np.diff(x, 2)
+    d2 = x[2 * step:] - 2.0 * x[step:-step] + x[:-2 * step]
     mad = float(np.median(np.abs(d2 - np.median(d2))))
     sig = 1.4826 * mad / math.sqrt(6.0)
     if sig == 0.0:      # quantised record: use the RMS second difference instead
         sig = float(np.sqrt(np.mean(d2 * d2)) / math.sqrt(6.0))
     return sig
+
+
+def noise_step(t_s: Array, noise_corr_s: float) -> int:
+    """Samples by which lags and differences are spaced for a noise correlated over
+    ``noise_corr_s`` (1 for a white noise)."""
+    t = np.asarray(t_s, dtype=float)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    return int(noise_corr_s / dt) + 1 if dt > 0.0 and noise_corr_s > 0.0 else 1
 
 
 def zero_crossings(t_s: Array, x: Array, band: float) -> tuple[Array, Array, Array]:
@@ -197,7 +211,7 @@ def effective_n(r: Array, max_lag: int | None = None) -> float:
     n = r.size
     if n < 8:
         return float(n)
-    rho = _acf(r, max_lag or min(n // 4, 500))
+    rho = rstats.acf(r, max_lag or min(n // 4, 500))
     s = 0.0
     for k in range(1, rho.size - 1, 2):
         pair = rho[k] + rho[k + 1]
@@ -205,16 +219,6 @@ def effective_n(r: Array, max_lag: int | None = None) -> float:
             break
         s += pair
     return float(min(max(n / max(1.0 + 2.0 * s, 1e-9), 1.0), n))
-
-
-def _acf(r: Array, nlags: int) -> Array:
-    r = np.asarray(r, dtype=float) - float(np.mean(r))
-    n = r.size
-    nlags = int(min(max(nlags, 1), n - 1))
-    nfft = 1 << int(math.ceil(math.log2(2 * n)))
-    f = np.fft.rfft(r, nfft)
-    ac = np.fft.irfft(f * np.conj(f), nfft)[: nlags + 1]
-    return ac / ac[0] if ac[0] > 0 else np.zeros(nlags + 1)
 
 
 def whiteness(r: Array, dt_s: float, max_lag: int | None = None) -> dict[str, Any]:
@@ -238,10 +242,9 @@ def whiteness(r: Array, dt_s: float, max_lag: int | None = None) -> dict[str, An
     r = np.asarray(r, dtype=float)
     n = r.size
     m = int(max_lag or max(1, min(n // 5, 25)))
-    rho = _acf(r, m)
+    rho = rstats.acf(r, m)
     k = np.arange(1, rho.size)
-    q = float(n * (n + 2) * np.sum(rho[1:] ** 2 / (n - k)))  # Ljung & Box (1978), eq. (2.1)
-    p = float(stats.chi2.sf(q, df=m))
+    q, p = rstats.ljung_box(r, m)
     band = 1.96 / math.sqrt(n)
     frac = float(np.mean(np.abs(rho[1:]) > band))
     return {'lags_s': (k * dt_s).tolist(), 'acf': rho[1:].tolist(), 'band': band,
@@ -676,7 +679,8 @@ def residual_moment(model: Any, t_s: Array, phi_s: Array, phi_dot_s: Array,
 
 
 def failures(trial: Any, model: Any, *, segments: Sequence[tuple[float, float]] | None = None,
-             bins: int = 9, phi_model: Array | None = None) -> Failures:
+             bins: int = 9, phi_model: Array | None = None,
+             noise_corr_s: float = 0.0) -> Failures:
     """Where a fitted ``RollDecayModel`` fails on ``trial`` (see :func:`localise`).
 
     Parameters
@@ -689,6 +693,8 @@ def failures(trial: Any, model: Any, *, segments: Sequence[tuple[float, float]] 
     bins : int
     phi_model : ndarray, rad, optional
         Precomputed free run.
+    noise_corr_s : float, s
+        Correlation time of the sensor noise (0 = white) for the noise floor.
 
     Returns
     -------
@@ -698,8 +704,9 @@ def failures(trial: Any, model: Any, *, segments: Sequence[tuple[float, float]] 
     y = np.asarray(trial.phi, dtype=float)
     ym = np.asarray(model.predict(trial) if phi_model is None else phi_model, dtype=float)
     e = y - ym
-    sig = noise_sigma(e)
-    held = _held_noise(trial)
+    step = noise_step(t, noise_corr_s)
+    sig = noise_sigma(e, step)
+    held = _held_noise(trial, step)
     if held is not None:
         sig = max(sig, held)
     ok = np.isfinite(e)
@@ -716,7 +723,7 @@ def failures(trial: Any, model: Any, *, segments: Sequence[tuple[float, float]] 
                     aux=dict(trial.aux), segments=segments, noise_sigma_rad=sig, bins=bins)
 
 
-def _held_noise(trial: Any) -> float | None:
+def _held_noise(trial: Any, step: int = 1) -> float | None:
     """Noise sigma of the held record before release, when the trial carries one."""
     t = np.asarray(trial.t_s, dtype=float)
     if t[0] >= 0.0:
@@ -724,4 +731,4 @@ def _held_noise(trial: Any) -> float | None:
     pre = np.asarray(trial.phi, dtype=float)[t < 0.0]
     if pre.size < 50:
         return None
-    return noise_sigma(pre)
+    return noise_sigma(pre, step)

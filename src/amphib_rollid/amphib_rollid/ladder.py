@@ -160,7 +160,7 @@ def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
     cfg = config or DiagnoseConfig()
     t0 = time.perf_counter()
     bm, rec, base = fit_baseline(trial, start, seed, cfg.clean_aux)
-    sigma = fl.noise_sigma(base.residual_)
+    sigma = fl.noise_sigma(base.residual_, fl.noise_step(rec.t, cfg.noise_corr_s))
     steps = [LadderStep(index=0, added=None, model=base, note='start')]
     cands_per_step: list[list[Candidate]] = []
     cur = base

@@ -17,6 +17,8 @@ References
 .. [2] Bayley & Hammersley (1946), effective number of independent observations;
    Thiebaux & Zwiers (1984), J. Climate Appl. Meteor. 23, eq. (2.4).
 .. [3] Seber & Wild (1989), "Nonlinear Regression", sec. 5.3 (F test for nested models).
+.. [4] Box, Jenkins & Reinsel, "Time Series Analysis", sec. 2.1.6 (Bartlett's variance of
+   the sample autocorrelation of a moving-average process beyond its order).
 """
 
 from __future__ import annotations
@@ -99,11 +101,17 @@ def acf_band(n: int, level: float = 0.95) -> float:
     return float(_st.norm.ppf(0.5 + 0.5 * level) / math.sqrt(n))
 
 
-def ljung_box(resid: Array, lags: int = 20, n_params: int = 0) -> tuple[float, float]:
+def ljung_box(resid: Array, lags: int = 20, n_params: int = 0,
+              step: int = 1) -> tuple[float, float]:
     """Ljung-Box portmanteau test of residual whiteness [1]_.
 
-    ``Q = n (n + 2) sum_{h=1}^{lags} rho_h^2 / (n - h)``, chi-square with
-    ``lags - n_params`` degrees of freedom under whiteness.
+    ``Q = n (n + 2) sum_h rho_h^2 / (n - h)`` over the lags ``h = step, 2 step, ..,
+    lags step``, chi-square with ``lags - n_params`` degrees of freedom under whiteness.
+    ``step > 1`` spaces the lags so that a noise correlated over fewer than ``step``
+    samples (a sensor's output filter) passes: its ``rho_h`` at those lags are
+    uncorrelated with the variance ``(1 + 2 sum_{0<j<step} rho_j^2) / n`` (Bartlett's
+    formula [4]_), by which ``Q`` is divided. A smooth leftover, correlated over a roll
+    period, shows as clearly as at consecutive lags.
 
     Returns
     -------
@@ -112,11 +120,16 @@ def ljung_box(resid: Array, lags: int = 20, n_params: int = 0) -> tuple[float, f
     """
     r = np.asarray(resid, dtype=float)
     n = r.size
-    if lags < 1 or lags >= n:
-        raise ValueError(f'lags must be in [1, {n - 1}], got {lags}')
-    rho = acf(r, lags)[1:]
-    h = np.arange(1, lags + 1)
+    if step < 1:
+        raise ValueError(f'lag step must be >= 1, got {step}')
+    if lags < 1 or lags * step >= n:
+        raise ValueError(f'lags {step}..{lags * step} must lie in [1, {n - 1}]')
+    rho_all = acf(r, lags * step)
+    h = np.arange(1, lags + 1) * step
+    rho = rho_all[h]
     q = float(n * (n + 2) * np.sum(rho ** 2 / (n - h)))
+    if step > 1:
+        q /= 1.0 + 2.0 * float(np.sum(rho_all[1:step] ** 2))
     dof = max(lags - n_params, 1)
     return q, float(_st.chi2.sf(q, dof))
 

@@ -343,6 +343,32 @@ def test_diagnose_verb_dispatches_and_writes_json(decay_csv: Path, tmp_path: Pat
                           match='bogus')
 
 
+def test_diagnose_noise_corr_passes_a_filtered_sensor_noise(tmp_path: Path) -> None:
+    """The right model on a record whose noise an output filter coloured (MA(2), 0.02 s):
+    under the default white-noise assumption that colour is structure left; told the
+    noise's correlation time, nothing is missing."""
+    t, phi = truth_decay(noise_deg=0.0)
+    w = np.random.default_rng(3).standard_normal(t.size + 2)
+    coloured = np.convolve(w, [1.0, 0.6, 0.3], 'valid') / math.sqrt(1.45)
+    csv = write_csv(tmp_path / 'filtered.csv', t, np.degrees(phi) + 0.05 * coloured)
+    verdicts, floors = {}, {}
+    for corr in ('0', '0.03'):
+        out = tmp_path / f'd{corr}.json'
+        proc = rollid('diagnose', csv, '--model', 'quadratic_damping', '--noise-corr', corr,
+                      '--json', out)
+        assert proc.returncode == 0, proc.stderr
+        d = json.loads(out.read_text())
+        verdicts[corr], floors[corr] = d['verdict'], d['baseline']['metrics']['noise_sigma_deg']
+    assert verdicts['0']['unexplained'] is True
+    assert verdicts['0.03']['unexplained'] is False
+    assert verdicts['0.03']['missing_effect'] is None
+    # and the noise floor is the coloured noise's own sigma (0.05 deg), not what the
+    # neighbours' difference sees of it (~0.03 deg)
+    assert floors['0.03'] == pytest.approx(0.05, rel=0.1) and floors['0'] < 0.035
+    assert_one_line_error(rollid('diagnose', csv, '--noise-corr', '5'), verb='diagnose',
+                          match='--noise-corr')
+
+
 def test_ladder_verb_dispatches_and_writes_json(decay_csv: Path, tmp_path: Path) -> None:
     """Automatic ladder on the quadratic-damping truth: the first step adds it."""
     out = tmp_path / 'ladder.json'

@@ -51,6 +51,19 @@ def test_noise_sigma_recovers_white_noise_on_a_decay():
         assert abs(est / sig - 1.0) < 0.1
 
 
+def test_noise_sigma_of_a_filtered_noise_needs_its_correlation_time():
+    # MA(2) noise (correlated over 2 samples, unit variance) on a decay
+    t, y = _truth(lambda x, v, tt: 0.0)
+    w = np.random.default_rng(4).standard_normal(y.size + 2)
+    sig = math.radians(0.05)
+    e = sig * np.convolve(w, [1.0, 0.6, 0.3], 'valid') / math.sqrt(1.45)
+    assert fl.noise_sigma(y + e) < 0.7 * sig          # neighbours share the noise
+    step = fl.noise_step(t, 0.02)
+    assert step == 3
+    assert abs(fl.noise_sigma(y + e, step) / sig - 1.0) < 0.1
+    assert fl.noise_step(t, 0.0) == 1
+
+
 def test_quadratic_damping_is_the_shape_of_the_residual_moment():
     rng = np.random.default_rng(2)
     t, y = _truth(lambda x, v, tt: -1.5 * abs(v) * v)

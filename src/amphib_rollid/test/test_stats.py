@@ -35,6 +35,38 @@ def test_ljung_box_accepts_white_noise_and_rejects_ar1() -> None:
     assert stats.ljung_box(ar1(1000, 0.3, 1), 20)[1] < 1e-6
 
 
+def ma(n: int, coeffs: list[float], seed: int) -> np.ndarray:
+    """A moving average of white noise: a sensor noise coloured over len(coeffs) samples."""
+    w = np.random.default_rng(seed).normal(size=n + len(coeffs) - 1)
+    return np.convolve(w, coeffs, 'valid')
+
+
+def test_spaced_lags_pass_a_short_memory_noise_and_keep_its_level() -> None:
+    # MA(2) noise (lag-1 correlation 0.54): consecutive lags reject it almost always, lags
+    # 5 apart with Bartlett's variance keep the nominal 5 % level
+    noise = [ma(2000, [1.0, 0.6, 0.3], s) for s in range(200)]
+    consecutive = sum(stats.ljung_box(x, 20)[1] < 0.05 for x in noise)
+    spaced = sum(stats.ljung_box(x, 20, step=5)[1] < 0.05 for x in noise)
+    assert consecutive > 190
+    assert 3 <= spaced <= 20            # binomial(200, 0.05): 10 +- 3
+    # white noise: the same level
+    white = sum(stats.ljung_box(np.random.default_rng(s).normal(size=2000), 20, step=5)[1]
+                < 0.05 for s in range(200))
+    assert 3 <= white <= 20
+
+
+def test_spaced_lags_see_a_smooth_leftover() -> None:
+    # a slow oscillation carrying 4 % of the noise variance under MA(2) noise
+    t = np.arange(2000) / 100.0
+    x = ma(2000, [1.0, 0.6, 0.3], 7)
+    x = x / x.std() + 0.2 * math.sqrt(2.0) * np.sin(3.0 * t)
+    assert stats.ljung_box(x, 20, step=5)[1] < 1e-4
+    with pytest.raises(ValueError, match='lags'):
+        stats.ljung_box(x, 200, step=10)
+    with pytest.raises(ValueError, match='step'):
+        stats.ljung_box(x, 20, step=0)
+
+
 def test_effective_sample_size_of_ar1() -> None:
     n, rho = 20000, 0.8
     expect = n * (1 - rho) / (1 + rho)

@@ -57,8 +57,8 @@ def test_white_noise_at_the_floor_is_not_structure(seed: int) -> None:
     resid, sigma = _residual(0.0, seed)
     left, eon, _ = _structure_left(_fitted(resid), sigma, DiagnoseConfig())
     assert eon < 1.1 and not left
-    # a small leftover (1.02 x sigma in all) stays below the strong tier's floor ratio
-    resid, sigma = _residual(0.2, seed)
+    # a leftover of 0.1 sigma RMS (1 % of the noise variance) is within chance
+    resid, sigma = _residual(0.1, seed)
     assert not _structure_left(_fitted(resid), sigma, DiagnoseConfig())[0]
 
 
@@ -70,13 +70,35 @@ def test_an_overwhelmingly_non_white_residual_near_the_floor_is_structure(seed: 
     left, eon, lb_p = _structure_left(_fitted(resid), sigma, DiagnoseConfig())
     assert 1.03 < eon < 1.1 and lb_p < 1e-6
     assert left
+    # and so it is where the noise estimate is 8 % too high (the MAD estimate scatters by
+    # ~3 %): the smooth leftover's test needs no noise estimate
+    left, eon, lb_p = _structure_left(_fitted(resid), 1.08 * sigma, DiagnoseConfig())
+    assert eon < 1.0 and left
     # a leftover that is not overwhelmingly coloured stays below it
     resid, sigma = _residual(0.1, seed)
     left, eon, lb_p = _structure_left(_fitted(resid), sigma, DiagnoseConfig())
     assert not left
 
 
+def test_a_sensor_noise_coloured_over_its_stated_correlation_time_is_not_structure() -> None:
+    # MA(2) noise (an output filter, 0.02 s at 100 Hz), sigma known: taken for structure
+    # under the default white-noise assumption, not once its correlation time is given
+    white_cfg, filt_cfg = DiagnoseConfig(), DiagnoseConfig(noise_corr_s=0.03)
+    flagged = {'white': 0, 'filtered': 0}
+    for seed in range(20):
+        w = np.random.default_rng(seed).standard_normal(2002)
+        e = 1.0e-3 * np.convolve(w, [1.0, 0.6, 0.3], 'valid') / math.sqrt(1.45)
+        flagged['white'] += _structure_left(_fitted(e), 1.0e-3, white_cfg)[0]
+        flagged['filtered'] += _structure_left(_fitted(e), 1.0e-3, filt_cfg)[0]
+    assert flagged['white'] == 20 and flagged['filtered'] <= 1
+    # the leftover beat still shows with the spaced lags
+    resid, sigma = _residual(0.35)
+    assert _structure_left(_fitted(resid), sigma, filt_cfg)[0]
+
+
 def test_floor_ratio_range_is_enforced() -> None:
+    with pytest.raises(ValueError, match='noise_corr_s'):
+        DiagnoseConfig(noise_corr_s=-0.01)
     with pytest.raises(ValueError, match='floor_ratio'):
         DiagnoseConfig(floor_ratio=0.9)
     with pytest.raises(ValueError, match='floor_ratio'):

@@ -6,15 +6,19 @@ import argparse
 import json
 from pathlib import Path
 import sys
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from amphib_rollid.loaders import load_trial
 from amphib_rollid.summary import finite_or_none
 from amphib_rollid.summary import parse_segments as segments_k
 from amphib_rollid.trial import Trial
 
-__all__ = ['add_fit_arguments', 'add_output_arguments', 'add_trial_arguments', 'fmt_num',
-           'load_args', 'segments_k', 'table_stream', 'write_json']
+if TYPE_CHECKING:
+    from amphib_rollid.diagnose import DiagnoseConfig
+
+__all__ = ['add_diagnose_arguments', 'add_fit_arguments', 'add_output_arguments',
+           'add_trial_arguments', 'diagnose_config', 'fmt_num', 'load_args', 'segments_k',
+           'table_stream', 'write_json']
 
 
 def add_trial_arguments(parser: argparse.ArgumentParser, *, many: bool = False) -> None:
@@ -54,6 +58,24 @@ def add_fit_arguments(parser: argparse.ArgumentParser, *, model_default: str = '
                         'better of both (default auto)')
     parser.add_argument('--seed', metavar='N', type=int, default=0,
                         help='random seed (same seed, same result; default 0)')
+
+
+def add_diagnose_arguments(parser: argparse.ArgumentParser) -> None:
+    """--noise-corr S (the diagnosis's noise assumption)."""
+    parser.add_argument('--noise-corr', metavar='S', type=float, default=0.0,
+                        help='correlation time of the sensor noise, s (0 .. 1; default 0: '
+                        'white). A noise that the sensor\'s output filter colours over a '
+                        'few samples is otherwise taken for structure that the model leaves')
+
+
+def diagnose_config(args: argparse.Namespace) -> DiagnoseConfig:
+    """The DiagnoseConfig of the command-line options (RollIdError for a bad value)."""
+    from amphib_rollid.diagnose import DiagnoseConfig
+    from amphib_rollid.errors import RollIdError
+    try:
+        return DiagnoseConfig(noise_corr_s=args.noise_corr)
+    except ValueError as err:
+        raise RollIdError(f'--noise-corr: {err}') from err
 
 
 def add_output_arguments(parser: argparse.ArgumentParser, *, json_required: bool = False

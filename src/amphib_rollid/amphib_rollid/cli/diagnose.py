@@ -6,8 +6,10 @@ import argparse
 from typing import Any
 
 from amphib_rollid.cli.common import (
+    add_diagnose_arguments,
     add_output_arguments,
     add_trial_arguments,
+    diagnose_config,
     fmt_num,
     load_args,
     table_stream,
@@ -69,6 +71,7 @@ class DiagnoseVerb:
                             help='baseline terms (default linear, eq. 9)')
         parser.add_argument('--seed', metavar='N', type=int, default=0,
                             help='random seed (default 0)')
+        add_diagnose_arguments(parser)
         add_output_arguments(parser)
 
     def main(self, *, args: argparse.Namespace) -> int | str:
@@ -78,7 +81,7 @@ class DiagnoseVerb:
         except ImportError as err:
             raise RollIdError(f'diagnosis not available in this build ({err})') from err
         trial = load_args(args, args.trial)
-        result = diagnose(trial, args.model, seed=args.seed)
+        result = diagnose(trial, args.model, seed=args.seed, config=diagnose_config(args))
         d = result.to_dict()
         out = table_stream(args)
         print(f'trial     {trial.name}  (release t = {trial.t_release_s:.3f} s, '
