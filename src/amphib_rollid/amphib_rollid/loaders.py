@@ -34,7 +34,9 @@ heel; everything before (held or pushed) is cut. ``start_s``/``end_s`` (source t
 override it. ``t_s`` of the trial is 0 at the release.
 
 Offset (heel at rest), removed and stored in ``Trial.offset_rad`` with
-``meta['offset_method']``, the first that applies of:
+``meta['offset_method']`` (and ``meta['offset_samples']``, the samples whose median it is,
+0 for ``extrema`` and ``none``: what the diagnosis's roll-offset test needs to know of the
+estimate's own uncertainty), the first that applies of:
 
 1. ``pre``: the model's rest before it was held/pushed — the longest quiet stretch
    (>= 1 s, range within ``max(6 sigma, 0.02 |A0|)``) before the release whose level is
@@ -654,14 +656,15 @@ def load_raw(path: str | os.PathLike[str], *, topic: str | None = None,
 
 
 def _offset(t: NDArray[np.float64], phi: NDArray[np.float64], r: int, rest0: float,
-            sigma: float) -> tuple[float, str]:
-    """Heel at rest and the method used (see the module docstring)."""
+            sigma: float) -> tuple[float, str, int]:
+    """Heel at rest, the method used (see the module docstring) and the number of samples
+    whose median it is (0 for 'extrema' and 'none')."""
     a0 = float(np.max(np.abs(phi[r:] - rest0)))
     # 1. A quiet stretch before the release, near the rough rest level (not a held heel).
     if r > 1:
         pre, tp = phi[:r], t[:r]
         tol = max(6.0 * sigma, 0.02 * a0)
-        best: tuple[float, float] | None = None
+        best: tuple[float, float, int] | None = None
         i = 0
         while i < pre.size:
             j = i
@@ -673,23 +676,23 @@ def _offset(t: NDArray[np.float64], phi: NDArray[np.float64], r: int, rest0: flo
             level = float(np.median(pre[i:j + 1]))
             if dur >= 1.0 and abs(level - rest0) < 0.25 * a0 and (best is None
                                                                  or dur > best[0]):
-                best = (dur, level)
+                best = (dur, level, j + 1 - i)
             i = j + 1
         if best is not None:
-            return best[1], 'pre'
+            return best[1], 'pre', best[2]
     post, tpost = phi[r:], t[r:]
     # 2. A settled tail.
     n_last_s = post.size - int(np.searchsorted(tpost, tpost[-1] - 1.0, 'left'))
     n_tail = max(int(0.2 * post.size), n_last_s)
     tail = post[-n_tail:] if n_tail > 0 else post
     if np.ptp(tail) < 0.1 * a0:
-        return float(np.median(tail)), 'tail'
+        return float(np.median(tail)), 'tail', int(tail.size)
     # 3. Symmetric last cycles.
     c = cycles(tpost, post - rest0, band=max(3.0 * sigma, 0.01 * a0))
     v = post[c.idx]
     if v.size >= 3:
-        return rest_level(v[-8:]), 'extrema'
-    return 0.0, 'none'
+        return rest_level(v[-8:]), 'extrema', 0
+    return 0.0, 'none', 0
 
 
 def load_trial(path: str | os.PathLike[str], *, topic: str | None = None,
@@ -758,7 +761,7 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
     else:
         r = r_auto
         how = 'auto (first extremum after let-go)'
-    offset, method = _offset(t, phi, r, rest0, sigma)
+    offset, method, n_rest = _offset(t, phi, r, rest0, sigma)
     t_end = t[-1] if end_s is None else end_s
     if duration_s is not None:
         t_end = min(t_end, t[r] + duration_s)
@@ -786,7 +789,8 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
                           f'release ({np.degrees(first):.2f} deg then up to '
                           f'{np.degrees(np.max(later)):.2f} deg)')
     meta = dict(raw.meta)
-    meta.update({'release': how, 'offset_method': method, 'noise_sigma_rad': f'{sigma:.3g}',
+    meta.update({'release': how, 'offset_method': method, 'offset_samples': str(n_rest),
+                 'noise_sigma_rad': f'{sigma:.3g}',
                  'record': f'{t[0]:.3f}..{t[-1]:.3f} s', 'record_start_s': repr(float(t[0]))})
     _log.info('%s: release at %.3f s (%s), offset %.4f deg (%s)', src, t[r], how,
               np.degrees(offset), method)

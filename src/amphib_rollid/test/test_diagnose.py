@@ -155,6 +155,26 @@ def test_generated_hidden_effect_is_ranked_first(effect, seed, tmp_path):
 
 
 @pytest.mark.slow
+def test_roll_offset_is_tested_against_the_loaders_own_rest_estimate(tmp_path):
+    """Hidden heel offset at 0.1 deg noise (seed 9: 0.03 deg): the loader's rest level is
+    the median of the 5 s at rest before the push, so its own error is small and the
+    offset is significant. Tested as if that level came from 1 s (a trial that does not
+    say how many samples it took), the same offset is within the rest level's error."""
+    import dataclasses
+    tr = _generated('roll_offset', 9, 0.1, tmp_path)
+    assert tr.meta['offset_method'] == 'pre' and int(tr.meta['offset_samples']) >= 300
+    cfg = CFG                           # the whole library: Bonferroni over all of it
+    known = diagnose(tr, 'linear', config=cfg)
+    meta = {k: v for k, v in tr.meta.items() if k != 'offset_samples'}
+    unknown = diagnose(dataclasses.replace(tr, meta=meta), 'linear', config=cfg)
+    p = {d: [c for c in r.candidates if c.effect == 'roll_offset'][0]
+         for d, r in (('known', known), ('unknown', unknown))}
+    assert p['known'].significant and known.missing_effect == 'roll_offset'
+    assert not p['unknown'].significant and unknown.missing_effect is None
+    assert p['known'].p_value < 0.1 * p['unknown'].p_value
+
+
+@pytest.mark.slow
 def test_generated_trials_without_effect_raise_no_alarm(tmp_path):
     named = []
     for seed in (20, 21, 22):

@@ -106,6 +106,8 @@ def test_csv_units_option_release_and_offset(tmp_path: Path) -> None:
     assert tr.t_s[0] == 0.0
     assert math.degrees(tr.offset_rad) == pytest.approx(0.4, abs=0.01)
     assert tr.meta['offset_method'] == 'tail'
+    # the last 20 % of the 20 s after the release
+    assert int(tr.meta['offset_samples']) == pytest.approx(0.2 * tr.n, abs=2)
     assert math.degrees(tr.phi[0]) == pytest.approx(5.0, abs=0.05)
     # Same samples as the truth after the release.
     i0 = int(round(tr.t_release_s * 100))
@@ -152,6 +154,8 @@ def test_pushed_release_found_at_first_extremum(tmp_path: Path) -> None:
     assert tr.t_release_s == pytest.approx(4.0, abs=0.011)
     assert tr.meta['offset_method'] == 'pre'
     assert math.degrees(tr.offset_rad) == pytest.approx(0.2, abs=1e-6)
+    # the rest level is the median of the 3 s at rest (and the push's first ~0.1 s)
+    assert 300 <= int(tr.meta['offset_samples']) <= 330
 
 
 def test_real_kvlcc2_loads_as_it_is() -> None:
@@ -241,6 +245,7 @@ def test_mcap_imu_roll_from_quaternion(tmp_path: Path) -> None:
     assert tr.meta['topic'] == '/imu/data' and tr.meta['time'] == 'header.stamp'
     assert tr.meta['scheme'] == 'c' and tr.meta['frame'] == 'ENU'
     assert tr.meta['offset_method'] == 'extrema'     # not settled after 14 s
+    assert tr.meta['offset_samples'] == '0'
     assert tr.t_release_s - 1_700_000_000.0 == pytest.approx(2.0, abs=0.011)
     assert math.degrees(tr.offset_rad) == pytest.approx(-0.3, abs=0.01)
     i0 = int(round((tr.t_release_s - 1_700_000_000.0) * 100))
