@@ -304,9 +304,9 @@ class _Record:
     substeps: int
     scales: Any
     lin: _Linearised | None = None
-    #: samples of the rest level the loader removed (``Trial.meta['offset_samples']``; 0:
-    #: not known)
-    rest_samples: int = 0
+    #: standard error of the rest level the loader removed, rad
+    #: (``Trial.meta['offset_se_rad']``; 0: not known)
+    rest_se: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -896,13 +896,13 @@ def _record(trial: Any, base: RollDecayModel, clean_aux: bool = True) -> _Record
         # not the noisy measurement (see amphib_rollid.auxfit)
         aux = clean_channels(t, aux, COUPLING_CHANNELS)
     try:
-        n_rest = int((getattr(trial, 'meta', None) or {}).get('offset_samples', 0))
+        rest_se = float((getattr(trial, 'meta', None) or {}).get('offset_se_rad', 0.0))
     except (TypeError, ValueError):
-        n_rest = 0
+        rest_se = 0.0
     return _Record(t=t, y=y, aux=aux,
                    xs=xs, vs=vs, acc=acc, substeps=prob.substeps, scales=prob.scales,
                    lin=_linearise(base.terms, prob, np.asarray(base.theta_, dtype=float)),
-                   rest_samples=max(n_rest, 0))
+                   rest_se=rest_se if math.isfinite(rest_se) and rest_se > 0.0 else 0.0)
 
 
 def _worker(args: tuple[Any, ...]) -> tuple[str, Any]:
@@ -943,19 +943,17 @@ def _score(spec: str, term: Term, fm: FittedModel, ref: FittedModel, sigma: floa
     if isinstance(term, RollOffset) and term.kind == 'bias' and f_stat > 0.0:
         # The loader removed a rest level estimated from >= 1 s of record (at rest before
         # the push, a settled tail or symmetric extrema): an offset within that estimate's
-        # uncertainty is the loader's error, not a physical heel, so b is tested against
-        # both variances. The median of the loader's n samples (``offset_samples``) has the
-        # variance (pi/2) sigma^2 / n (one sample per noise correlation step); for the
-        # extrema, or a trial without the count, sigma^2 / (samples in 1 s).
+        # error is the loader's, not a physical heel, so b is tested against both
+        # variances: the loader's standard error of its rest level (``offset_se_rad``),
+        # or where it does not know it (the extrema) that of a mean over 1 s.
         b = float(fm.params_[term.keys[0]])
         var_b = b * b / f_stat
-        t_rec = fm.rec.t if fm.rec is not None else np.arange(fm.n) * 0.01
-        n_rest = fm.rec.rest_samples if fm.rec is not None else 0
-        step = fl.noise_step(np.asarray(t_rec, dtype=float), cfg.noise_corr_s)
-        if n_rest > 0:
-            var_rest = 0.5 * math.pi * sigma * sigma * step / n_rest
+        se = fm.rec.rest_se if fm.rec is not None else 0.0
+        if se > 0.0:
+            var_rest = se * se
         else:
-            var_rest = sigma * sigma * float(np.median(np.diff(t_rec))) / 1.0
+            dt = float(np.median(np.diff(fm.rec.t))) if fm.rec is not None else 0.01
+            var_rest = sigma * sigma * dt / 1.0
         f2 = b * b / (var_b + var_rest)
         p = float(_st.f.sf(f2, 1, max(n_eff - k1, 1.0)))
     ub = user_base or ref

@@ -34,9 +34,9 @@ heel; everything before (held or pushed) is cut. ``start_s``/``end_s`` (source t
 override it. ``t_s`` of the trial is 0 at the release.
 
 Offset (heel at rest), removed and stored in ``Trial.offset_rad`` with
-``meta['offset_method']`` (and ``meta['offset_samples']``, the samples whose median it is,
-0 for ``extrema`` and ``none``: what the diagnosis's roll-offset test needs to know of the
-estimate's own uncertainty), the first that applies of:
+``meta['offset_method']`` and ``meta['offset_se_rad']`` (the rest level's standard error,
+what the diagnosis's roll-offset test needs to know of the loader's own error; 0 = not
+known, for ``extrema`` and ``none``), the first that applies of:
 
 1. ``pre``: the model's rest before it was held/pushed — the longest quiet stretch
    (>= 1 s, range within ``max(6 sigma, 0.02 |A0|)``) before the release whose level is
@@ -71,6 +71,7 @@ from numpy.typing import NDArray
 
 from amphib_rollid.decay import cycles, find_release, noise_sigma, rest_level
 from amphib_rollid.errors import RollIdError
+from amphib_rollid.stats import effective_sample_size
 from amphib_rollid.trial import Trial
 
 __all__ = ['G_MPS2', 'RawRecord', 'detect_format', 'load_raw', 'load_trial', 'rpy_from_quat',
@@ -655,16 +656,26 @@ def load_raw(path: str | os.PathLike[str], *, topic: str | None = None,
     return raw
 
 
+def _median_se(x: NDArray[np.float64], sigma: float) -> float:
+    """Standard error of the median of ``x``: ``sqrt(pi/2) s / sqrt(n_eff)``, ``s`` its
+    standard deviation (at least the record's noise ``sigma``), ``n_eff`` its effective
+    number of independent samples (a drift or a left-over oscillation lowers it)."""
+    if x.size < 3:
+        return 0.0
+    s = max(float(np.std(x)), sigma)
+    return math.sqrt(0.5 * math.pi) * s / math.sqrt(effective_sample_size(x))
+
+
 def _offset(t: NDArray[np.float64], phi: NDArray[np.float64], r: int, rest0: float,
-            sigma: float) -> tuple[float, str, int]:
-    """Heel at rest, the method used (see the module docstring) and the number of samples
-    whose median it is (0 for 'extrema' and 'none')."""
+            sigma: float) -> tuple[float, str, float]:
+    """Heel at rest, the method used (see the module docstring) and the rest level's
+    standard error (:func:`_median_se`; 0 = not known, for 'extrema' and 'none')."""
     a0 = float(np.max(np.abs(phi[r:] - rest0)))
     # 1. A quiet stretch before the release, near the rough rest level (not a held heel).
     if r > 1:
         pre, tp = phi[:r], t[:r]
         tol = max(6.0 * sigma, 0.02 * a0)
-        best: tuple[float, float, int] | None = None
+        best: tuple[float, float, float] | None = None
         i = 0
         while i < pre.size:
             j = i
@@ -676,7 +687,7 @@ def _offset(t: NDArray[np.float64], phi: NDArray[np.float64], r: int, rest0: flo
             level = float(np.median(pre[i:j + 1]))
             if dur >= 1.0 and abs(level - rest0) < 0.25 * a0 and (best is None
                                                                  or dur > best[0]):
-                best = (dur, level, j + 1 - i)
+                best = (dur, level, _median_se(pre[i:j + 1], sigma))
             i = j + 1
         if best is not None:
             return best[1], 'pre', best[2]
@@ -686,13 +697,13 @@ def _offset(t: NDArray[np.float64], phi: NDArray[np.float64], r: int, rest0: flo
     n_tail = max(int(0.2 * post.size), n_last_s)
     tail = post[-n_tail:] if n_tail > 0 else post
     if np.ptp(tail) < 0.1 * a0:
-        return float(np.median(tail)), 'tail', int(tail.size)
+        return float(np.median(tail)), 'tail', _median_se(tail, sigma)
     # 3. Symmetric last cycles.
     c = cycles(tpost, post - rest0, band=max(3.0 * sigma, 0.01 * a0))
     v = post[c.idx]
     if v.size >= 3:
-        return rest_level(v[-8:]), 'extrema', 0
-    return 0.0, 'none', 0
+        return rest_level(v[-8:]), 'extrema', 0.0
+    return 0.0, 'none', 0.0
 
 
 def load_trial(path: str | os.PathLike[str], *, topic: str | None = None,
@@ -761,7 +772,7 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
     else:
         r = r_auto
         how = 'auto (first extremum after let-go)'
-    offset, method, n_rest = _offset(t, phi, r, rest0, sigma)
+    offset, method, offset_se = _offset(t, phi, r, rest0, sigma)
     t_end = t[-1] if end_s is None else end_s
     if duration_s is not None:
         t_end = min(t_end, t[r] + duration_s)
@@ -789,7 +800,7 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
                           f'release ({np.degrees(first):.2f} deg then up to '
                           f'{np.degrees(np.max(later)):.2f} deg)')
     meta = dict(raw.meta)
-    meta.update({'release': how, 'offset_method': method, 'offset_samples': str(n_rest),
+    meta.update({'release': how, 'offset_method': method, 'offset_se_rad': f'{offset_se:.4g}',
                  'noise_sigma_rad': f'{sigma:.3g}',
                  'record': f'{t[0]:.3f}..{t[-1]:.3f} s', 'record_start_s': repr(float(t[0]))})
     _log.info('%s: release at %.3f s (%s), offset %.4f deg (%s)', src, t[r], how,

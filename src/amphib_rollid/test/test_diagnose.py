@@ -157,15 +157,17 @@ def test_generated_hidden_effect_is_ranked_first(effect, seed, tmp_path):
 @pytest.mark.slow
 def test_roll_offset_is_tested_against_the_loaders_own_rest_estimate(tmp_path):
     """Hidden heel offset at 0.1 deg noise (seed 9: 0.03 deg): the loader's rest level is
-    the median of the 5 s at rest before the push, so its own error is small and the
-    offset is significant. Tested as if that level came from 1 s (a trial that does not
-    say how many samples it took), the same offset is within the rest level's error."""
+    the median of the 5 s at rest before the push, so its own error is small (~0.005 deg)
+    and the offset is significant. Tested as if that level came from 1 s (a trial that
+    does not give the standard error), the same offset is within the rest level's error."""
     import dataclasses
     tr = _generated('roll_offset', 9, 0.1, tmp_path)
-    assert tr.meta['offset_method'] == 'pre' and int(tr.meta['offset_samples']) >= 300
+    se = float(tr.meta['offset_se_rad'])
+    assert tr.meta['offset_method'] == 'pre'
+    assert math.radians(0.1) / 40 < se < math.radians(0.1) / 15     # 5 s of 100 Hz
     cfg = CFG                           # the whole library: Bonferroni over all of it
     known = diagnose(tr, 'linear', config=cfg)
-    meta = {k: v for k, v in tr.meta.items() if k != 'offset_samples'}
+    meta = {k: v for k, v in tr.meta.items() if k != 'offset_se_rad'}
     unknown = diagnose(dataclasses.replace(tr, meta=meta), 'linear', config=cfg)
     p = {d: [c for c in r.candidates if c.effect == 'roll_offset'][0]
          for d, r in (('known', known), ('unknown', unknown))}

@@ -106,8 +106,11 @@ def test_csv_units_option_release_and_offset(tmp_path: Path) -> None:
     assert tr.t_s[0] == 0.0
     assert math.degrees(tr.offset_rad) == pytest.approx(0.4, abs=0.01)
     assert tr.meta['offset_method'] == 'tail'
-    # the last 20 % of the 20 s after the release
-    assert int(tr.meta['offset_samples']) == pytest.approx(0.2 * tr.n, abs=2)
+    # the median of the last 4 s, where the decay still oscillates at 3.5x the 0.01 deg
+    # noise: a few independent samples, an error of the order of the noise, not the
+    # white noise's 0.06x
+    se = float(tr.meta['offset_se_rad'])
+    assert 0.3 * math.radians(0.01) < se < 3.0 * math.radians(0.01)
     assert math.degrees(tr.phi[0]) == pytest.approx(5.0, abs=0.05)
     # Same samples as the truth after the release.
     i0 = int(round(tr.t_release_s * 100))
@@ -154,8 +157,8 @@ def test_pushed_release_found_at_first_extremum(tmp_path: Path) -> None:
     assert tr.t_release_s == pytest.approx(4.0, abs=0.011)
     assert tr.meta['offset_method'] == 'pre'
     assert math.degrees(tr.offset_rad) == pytest.approx(0.2, abs=1e-6)
-    # the rest level is the median of the 3 s at rest (and the push's first ~0.1 s)
-    assert 300 <= int(tr.meta['offset_samples']) <= 330
+    # noise-free rest: the standard error is that of the record's noise over ~3 s
+    assert 0.0 < float(tr.meta['offset_se_rad']) < 1e-4
 
 
 def test_real_kvlcc2_loads_as_it_is() -> None:
@@ -245,7 +248,7 @@ def test_mcap_imu_roll_from_quaternion(tmp_path: Path) -> None:
     assert tr.meta['topic'] == '/imu/data' and tr.meta['time'] == 'header.stamp'
     assert tr.meta['scheme'] == 'c' and tr.meta['frame'] == 'ENU'
     assert tr.meta['offset_method'] == 'extrema'     # not settled after 14 s
-    assert tr.meta['offset_samples'] == '0'
+    assert float(tr.meta['offset_se_rad']) == 0.0
     assert tr.t_release_s - 1_700_000_000.0 == pytest.approx(2.0, abs=0.011)
     assert math.degrees(tr.offset_rad) == pytest.approx(-0.3, abs=0.01)
     i0 = int(round((tr.t_release_s - 1_700_000_000.0) * 100))
