@@ -20,13 +20,16 @@ __all__ = ['Cycles', 'cycles', 'extinction', 'find_release', 'noise_sigma', 'per
            'rest_level']
 
 
-def noise_sigma(x: NDArray[np.float64]) -> float:
+def noise_sigma(x: NDArray[np.float64], step: int = 1) -> float:
     """Robust estimate of the white measurement noise of a smooth signal.
 
     Parameters
     ----------
     x : ndarray
         Uniformly sampled signal (any unit).
+    step : int
+        Difference over samples this far apart (default 1), for a noise correlated over
+        fewer than ``step`` samples, whose neighbours' difference would miss part of it.
 
     Returns
     -------
@@ -37,11 +40,14 @@ def noise_sigma(x: NDArray[np.float64]) -> float:
         give 0; callers floor their tolerances.
     """
     x = np.asarray(x, dtype=np.float64)
-    if x.size < 5:
+    if step < 1:
+        raise ValueError(f'noise_sigma: step must be >= 1, got {step}')
+    if x.size < 4 * step + 1:
         return 0.0
-    d2 = np.diff(x, 2)
+    d1 = x[step:] - x[:-step]                 # step 1: np.diff(x, 2) exactly
+    d2 = d1[step:] - d1[:-step]
     mad = float(np.median(np.abs(d2 - np.median(d2))))
-    return 1.4826 * mad / np.sqrt(6.0)
+    return float(1.4826 * mad / np.sqrt(6.0))
 
 
 @dataclass(frozen=True)

@@ -52,6 +52,7 @@ from numpy.typing import NDArray
 from scipy import signal, stats
 
 from amphib_rollid import stats as rstats
+from amphib_rollid.decay import noise_sigma as decay_noise_sigma
 
 Array = NDArray[np.float64]
 
@@ -77,22 +78,16 @@ SHAPES: Mapping[str, tuple[str, str]] = {
 def noise_sigma(x: Array, step: int = 1) -> float:
     """White-noise sigma of a uniformly sampled smooth signal plus noise.
 
-    MAD of the second difference (which removes the smooth part) scaled to a Gaussian
-    sigma, divided by sqrt(6) (a second difference of white noise has variance 6 sigma^2).
-    ``step > 1`` takes the difference over samples ``step`` apart, for a noise correlated
-    over fewer than ``step`` samples (:func:`noise_step`), whose neighbours' difference
-    would miss part of it. Quantised, nearly noise-free signals give a small value; a
-    floor of the quantisation step / sqrt(12) is applied when steps are detectable.
+    :func:`amphib_rollid.decay.noise_sigma` (the MAD of the second difference, over
+    samples ``step`` apart for a noise correlated over fewer, :func:`noise_step`), except
+    for a quantised, nearly noise-free signal, where that MAD is 0: then the RMS second
+    difference / sqrt(6), a floor of the order of the quantisation step.
     """
+    sig = decay_noise_sigma(x, step)
     x = np.asarray(x, dtype=float)
-    if step < 1:
-        raise ValueError(f'noise_sigma: step must be >= 1, got {step}')
-    if x.size < 4 * step + 1:
-        return 0.0
-    d2 = x[2 * step:] - 2.0 * x[step:-step] + x[:-2 * step]
-    mad = float(np.median(np.abs(d2 - np.median(d2))))
-    sig = 1.4826 * mad / math.sqrt(6.0)
-    if sig == 0.0:      # quantised record: use the RMS second difference instead
+    if sig == 0.0 and x.size >= 4 * step + 1:     # quantised record
+        d1 = x[step:] - x[:-step]             # step 1: np.diff(x, 2) exactly
+        d2 = d1[step:] - d1[:-step]
         sig = float(np.sqrt(np.mean(d2 * d2)) / math.sqrt(6.0))
     return sig
 
