@@ -1241,6 +1241,14 @@ def _p_words(p: float) -> str:
     return 'p < 1e-16' if p < 1e-16 else f'p {p:.1g}'
 
 
+def _small(eon: float, cfg: DiagnoseConfig) -> str:
+    """The words for a leftover that is non-white but not above the noise floor in size."""
+    if eon > cfg.floor_ratio:
+        return ''
+    return (': a leftover as small as the noise floor\'s own uncertainty, but correlated '
+            'far beyond chance')
+
+
 def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Candidate],
              sigma: float, cfg: DiagnoseConfig
              ) -> tuple[str | None, bool, str, fl.Failures | None]:
@@ -1251,7 +1259,7 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
             return None, True, (
                 f'The model leaves structure that no effect of the library explains: the '
                 f'error is {base_eon:.2f}x the noise floor and the residual is not white '
-                f'(Ljung-Box {_p_words(base_p)}), but '
+                f'(Ljung-Box {_p_words(base_p)}){_small(base_eon, cfg)}, yet '
                 f'no added effect is significant. Something outside the library is missing '
                 f'(e.g. a second coupled mode).'), None
         return None, False, (
@@ -1319,8 +1327,8 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
     return None, True, (
         f'No effect of the library explains the misfit: the error is {base_eon:.2f}x the '
         f'noise floor; the best candidate ({best.effect}) lowers it by only '
-        f'{100 * best.error_fall:.0f} % and leaves a non-white residual (Ljung-Box '
-        f'{_p_words(left_p)}) at {eon:.2f}x the '
-        f'noise floor. Something outside the library is missing (e.g. a second coupled '
+        f'{100 * best.error_fall:.0f} % and leaves a residual at {eon:.2f}x the noise floor '
+        f'that is not white (Ljung-Box {_p_words(left_p)}){_small(eon, cfg)}. '
+        f'Something outside the library is missing (e.g. a second coupled '
         f'mode).'), final
 

@@ -177,6 +177,24 @@ def test_roll_offset_is_tested_against_the_loaders_own_rest_estimate(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize('seed,noise', [(0, 0.02), (2, 0.1)])
+def test_an_out_of_library_second_mode_is_unexplained(seed, noise, tmp_path):
+    """A coupled sloshing mode (3 %), which no library term is. At 0.1 deg (seed 2) the
+    wave forcing named in its place leaves 0.98x the estimated floor, a residual that is
+    nonetheless correlated far beyond chance (Ljung-Box p ~ 1e-5): the verdict named the
+    wave until such a residual counted as structure at any error."""
+    he = pytest.importorskip('amphib_dynamics.hidden_effects')
+    from amphib_rollid.loaders import load_trial
+    path = tmp_path / f'second_mode_{seed}.mcap'
+    he.make_trial('second_mode', strength_frac=0.03, noise_deg=noise, seed=seed,
+                  out_path=path)
+    d = diagnose(load_trial(path), 'linear', config=CFG)
+    assert d.unexplained and d.missing_effect is None, d.summary
+    if noise == 0.1:
+        assert 'correlated far beyond chance' in d.summary, d.summary
+
+
+@pytest.mark.slow
 def test_generated_trials_without_effect_raise_no_alarm(tmp_path):
     named = []
     for seed in (20, 21, 22):
