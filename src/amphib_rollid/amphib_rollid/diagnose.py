@@ -1157,12 +1157,12 @@ def whiteness_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
     a noise correlated over ``noise_corr_s`` the lags are spaced by more than that, with
     Bartlett's variance (:func:`amphib_rollid.stats.ljung_box` ``step``), so that such a
     noise passes while a leftover correlated over longer (a roll period) still shows.
-    1.0 when the record is too short for the lags.
+    Fewer lags where 20 of them would not fit in the record; 1.0 when not even 5 do.
     """
     t = np.asarray(fm.rec.t if fm.rec is not None else np.arange(fm.n) * 0.01, dtype=float)
     step = fl.noise_step(t, noise_corr_s)
-    lags = 20
-    if lags * step > fm.n - 1:
+    lags = min(20, (fm.n - 1) // step)
+    if lags < 5:
         return 1.0
     return stats.ljung_box(fm.residual_, lags, step=step)[1]
 

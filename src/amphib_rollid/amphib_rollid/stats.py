@@ -111,7 +111,8 @@ def ljung_box(resid: Array, lags: int = 20, n_params: int = 0,
     samples (a sensor's output filter) passes: its ``rho_h`` at those lags are
     uncorrelated with the variance ``(1 + 2 sum_{0<j<step} rho_j^2) / n`` (Bartlett's
     formula [4]_), by which ``Q`` is divided. A smooth leftover, correlated over a roll
-    period, shows as clearly as at consecutive lags.
+    period, still shows; a leftover that is partly correlated over short lags only, less
+    clearly than at consecutive lags.
 
     Returns
     -------

@@ -94,6 +94,13 @@ def test_a_sensor_noise_coloured_over_its_stated_correlation_time_is_not_structu
     # the leftover beat still shows with the spaced lags
     resid, sigma = _residual(0.35)
     assert _structure_left(_fitted(resid), sigma, filt_cfg)[0]
+    # and with the longest correlation time allowed (lags 1.01 s apart: 19 of them fit in
+    # the 20 s record), a large leftover still shows, white noise still passes
+    long_cfg = DiagnoseConfig(noise_corr_s=1.0)
+    resid, sigma = _residual(0.66)
+    assert _structure_left(_fitted(resid), sigma, long_cfg)[0]
+    white, sigma = _residual(0.0)
+    assert not _structure_left(_fitted(white), sigma, long_cfg)[0]
 
 
 def test_floor_ratio_range_is_enforced() -> None:
