@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from amphib_rollid.decay import noise_sigma
 from amphib_rollid.vehicle.run import CHANNELS
 
 __all__ = ['PHASE_NAMES', 'ChannelMetrics', 'estimate_noise', 'metrics', 'residuals',
@@ -36,13 +37,13 @@ def estimate_noise(y: NDArray[np.float64]) -> float:
 
     For white noise ``e`` of deviation sigma, ``e[i+1] - 2 e[i] + e[i-1]`` has deviation
     ``sqrt(6) sigma``; the median absolute value (x 1.4826, Gaussian) makes the estimate
-    robust to the few samples where the signal itself bends sharply (phase changes).
+    robust to the few samples where the signal itself bends sharply (phase changes):
+    :func:`amphib_rollid.decay.noise_sigma`, NaN for fewer than 5 samples.
     """
     y = np.asarray(y, dtype=np.float64)
     if y.size < 5:
         return float('nan')
-    d2 = y[2:] - 2.0 * y[1:-1] + y[:-2]
-    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+    return noise_sigma(y)
 
 
 def residuals(measured: Mapping[str, NDArray[np.float64]],
