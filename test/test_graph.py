@@ -172,6 +172,61 @@ def test_console_commands_parameters_latency_and_sim_restart(launch, probe, ros_
     assert _wait_exit(sim2, 30) == 0
 
 
+_FAKE_SIM = """
+import sys
+import time
+import rclpy
+from rclpy.node import Node
+from amphib_msgs.srv import SimCommand
+rclpy.init()
+node = Node('sim')
+def on_command(req, res):
+    if req.command == SimCommand.Request.EXIT and sys.argv[1] == 'dies':
+        raise SystemExit(0)          # leaves the graph cleanly, the reply never sent
+    if req.command == SimCommand.Request.EXIT:
+        time.sleep(60)               # stays up and does not answer
+    res.success, res.reason = True, 'ok'
+    return res
+node.create_service(SimCommand, 'sim/command', on_command)
+try:
+    rclpy.spin(node)
+except SystemExit:
+    pass
+finally:
+    node.destroy_node()
+    rclpy.try_shutdown()
+"""
+
+
+def test_console_exit_is_done_when_the_sim_leaves_without_its_reply(ros_env, tmp_path) -> None:
+    """A sim that shuts down as it answers EXIT can take the reply with it (the demo's
+    `console exit` once waited its 10 s for it, the sim long gone): the console takes the
+    sim leaving the graph as done. A sim that stays and never answers is still an error."""
+    import sys
+    for mode, want in (('dies', 0), ('silent', 1)):
+        fake = subprocess.Popen([sys.executable, '-c', _FAKE_SIM, mode], env=ros_env,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True)
+        try:
+            console = str(ROOT / 'install' / 'amphib_console' / 'lib' / 'amphib_console' /
+                          'console')
+            t0 = time.monotonic()
+            ex = subprocess.run([console, '--timeout', '5', 'exit'], env=ros_env,
+                                capture_output=True, text=True, timeout=60)
+            dt = time.monotonic() - t0
+            assert ex.returncode == want, (mode, ex.stdout, ex.stderr)
+            if want == 0:
+                assert 'left the graph' in ex.stdout and dt < 4.5, (ex.stdout, dt)
+                assert fake.wait(10) == 0
+            else:
+                lines = [ln for ln in ex.stderr.splitlines() if ln.strip()]
+                assert len(lines) == 1 and 'no answer within 5 s' in lines[0], ex.stderr
+                assert fake.poll() is None
+        finally:
+            if fake.poll() is None:
+                fake.kill()
+                fake.wait(5)
+
+
 def _short_scenario(tmp_path: Path) -> Path:
     """ramp_entry starting 3 m before the crest at 2 m/s: on the ramp within a few s."""
     text = SCENARIO.read_text().replace(

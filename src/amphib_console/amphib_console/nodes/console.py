@@ -155,9 +155,21 @@ class ConsoleNode(Node):
         self._wait_service(self._cmd, 'sim/command', timeout_s)
         req = SimCommand.Request(command=COMMANDS[name], scenario_yaml=scenario_yaml)
         t0 = time.monotonic()
-        res = self._cmd.call(req, timeout_sec=timeout_s)
+        fut = self._cmd.call_async(req)
+        deadline = t0 + timeout_s
+        while not fut.done() and time.monotonic() < deadline:
+            if name == 'exit' and not self._cmd.service_is_ready():
+                # The sim left the graph without its reply reaching us: a reply written
+                # just before the process ends (or before it has matched this fresh
+                # client's reply reader) can be lost with it. What EXIT asked for happened.
+                self._cmd.remove_pending_request(fut)
+                return (True, 'exited (the sim left the graph before its reply arrived)',
+                        int(VehicleState.RUN_IDLE), time.monotonic() - t0)
+            time.sleep(0.01)
         dt = time.monotonic() - t0
+        res = fut.result() if fut.done() else None
         if res is None:
+            self._cmd.remove_pending_request(fut)
             raise ConsoleError(f'sim/command {name}: no answer within {timeout_s:g} s')
         return bool(res.success), str(res.reason), int(res.run_state), dt
 

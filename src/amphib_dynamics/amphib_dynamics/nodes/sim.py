@@ -748,7 +748,9 @@ class SimNode(Node):
         if cmd == SimCommand.Request.EXIT:
             self._exit_requested = True
             self._run_state = RUN_IDLE
-            self.create_timer(0.05, self._exit_now)
+            # time for the reply to reach the client before the process ends (the console
+            # also takes the sim leaving the graph as done)
+            self.create_timer(0.3, self._exit_now)
             return True, 'exiting'
         if cmd == SimCommand.Request.LOAD_SCENARIO:
             # validate first, so a bad scenario is reported as such in any state
