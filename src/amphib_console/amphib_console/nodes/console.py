@@ -156,8 +156,10 @@ class ConsoleNode(Node):
         req = SimCommand.Request(command=COMMANDS[name], scenario_yaml=scenario_yaml)
         t0 = time.monotonic()
         fut = self._cmd.call_async(req)
+        answered = threading.Event()            # wakes the wait as the reply arrives
+        fut.add_done_callback(lambda _f: answered.set())
         deadline = t0 + timeout_s
-        while not fut.done() and time.monotonic() < deadline:
+        while not answered.wait(0.01) and time.monotonic() < deadline:
             if name == 'exit' and not self._cmd.service_is_ready():
                 # The sim left the graph without its reply reaching us: a reply written
                 # just before the process ends (or before it has matched this fresh
@@ -165,7 +167,6 @@ class ConsoleNode(Node):
                 self._cmd.remove_pending_request(fut)
                 return (True, 'exited (the sim left the graph before its reply arrived)',
                         int(VehicleState.RUN_IDLE), time.monotonic() - t0)
-            time.sleep(0.01)
         dt = time.monotonic() - t0
         res = fut.result() if fut.done() else None
         if res is None:
