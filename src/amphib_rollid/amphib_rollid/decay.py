@@ -17,7 +17,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ['Cycles', 'cycles', 'extinction', 'find_release', 'noise_sigma', 'periods',
-           'rest_level']
+           'rest_level', 'second_difference']
+
+
+def second_difference(x: NDArray[np.float64], step: int = 1) -> NDArray[np.float64] | None:
+    """``x[i + 2 step] - 2 x[i + step] + x[i]`` (for ``step`` 1 the arithmetic of
+    ``np.diff(x, 2)``); None for fewer than ``4 step + 1`` samples."""
+    x = np.asarray(x, dtype=np.float64)
+    if step < 1:
+        raise ValueError(f'second difference: step must be >= 1, got {step}')
+    if x.size < 4 * step + 1:
+        return None
+    d1 = x[step:] - x[:-step]
+    return d1[step:] - d1[:-step]
 
 
 def noise_sigma(x: NDArray[np.float64], step: int = 1) -> float:
@@ -39,13 +51,9 @@ def noise_sigma(x: NDArray[np.float64], step: int = 1) -> float:
         second difference of white noise has variance ``6 sigma^2``. Quantised signals can
         give 0; callers floor their tolerances.
     """
-    x = np.asarray(x, dtype=np.float64)
-    if step < 1:
-        raise ValueError(f'noise_sigma: step must be >= 1, got {step}')
-    if x.size < 4 * step + 1:
+    d2 = second_difference(x, step)
+    if d2 is None:
         return 0.0
-    d1 = x[step:] - x[:-step]                 # step 1: np.diff(x, 2) exactly
-    d2 = d1[step:] - d1[:-step]
     mad = float(np.median(np.abs(d2 - np.median(d2))))
     return float(1.4826 * mad / np.sqrt(6.0))
 

@@ -240,6 +240,13 @@ class FittedModel:
         return float(self.theta_[nc]), float(self.theta_[nc + 1])
 
     @property
+    def t_s(self) -> Array:
+        """Sample instants of the record, s (100 Hz from 0 for a model bound to none)."""
+        if self.rec is not None:
+            return np.asarray(self.rec.t, dtype=float)
+        return np.arange(self.n, dtype=np.float64) * 0.01
+
+    @property
     def k(self) -> int:
         """Coefficients + 2 initial states."""
         return self.terms.n_params + 2
@@ -952,8 +959,7 @@ def _score(spec: str, term: Term, fm: FittedModel, ref: FittedModel, sigma: floa
         if se > 0.0:
             var_rest = se * se
         else:
-            dt = float(np.median(np.diff(fm.rec.t))) if fm.rec is not None else 0.01
-            var_rest = sigma * sigma * dt / 1.0
+            var_rest = sigma * sigma * float(np.median(np.diff(fm.t_s))) / 1.0
         f2 = b * b / (var_b + var_rest)
         p = float(_st.f.sf(f2, 1, max(n_eff - k1, 1.0)))
     ub = user_base or ref
@@ -1159,8 +1165,7 @@ def whiteness_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
     noise passes while a leftover correlated over longer (a roll period) still shows.
     Fewer lags where 20 of them would not fit in the record; 1.0 when not even 5 do.
     """
-    t = np.asarray(fm.rec.t if fm.rec is not None else np.arange(fm.n) * 0.01, dtype=float)
-    step = fl.noise_step(t, noise_corr_s)
+    step = fl.noise_step(fm.t_s, noise_corr_s)
     lags = min(20, (fm.n - 1) // step)
     if lags < 5:
         return 1.0

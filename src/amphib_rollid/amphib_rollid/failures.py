@@ -53,6 +53,7 @@ from scipy import signal, stats
 
 from amphib_rollid import stats as rstats
 from amphib_rollid.decay import noise_sigma as decay_noise_sigma
+from amphib_rollid.decay import second_difference
 
 Array = NDArray[np.float64]
 
@@ -84,10 +85,8 @@ def noise_sigma(x: Array, step: int = 1) -> float:
     difference / sqrt(6), a floor of the order of the quantisation step.
     """
     sig = decay_noise_sigma(x, step)
-    x = np.asarray(x, dtype=float)
-    if sig == 0.0 and x.size >= 4 * step + 1:     # quantised record
-        d1 = x[step:] - x[:-step]             # step 1: np.diff(x, 2) exactly
-        d2 = d1[step:] - d1[:-step]
+    d2 = second_difference(x, step) if sig == 0.0 else None
+    if d2 is not None:                          # quantised record (the rare case)
         sig = float(np.sqrt(np.mean(d2 * d2)) / math.sqrt(6.0))
     return sig
 
