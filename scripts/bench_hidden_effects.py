@@ -17,6 +17,16 @@ Trial. The bench (truth side) then scores the diagnosis:
   the diagnosis never sees it): NRMSE of the free run of the baseline and of every
   candidate (with its fitted parameters from the diagnosis) vs the clean truth, so that the
   error fall is not bounded by the noise floor.
+- with ``--oracle``, truth side only: what an ideal test could do on the same records. Each
+  (effect, share, seed) is diagnosed once more on its noise-free roll (same cut, the clean
+  truth in place of the measured roll): every candidate's fit to it is the nearest curve of
+  that effect's family to the truth, D = ||truth - projection|| (rad). At a noise sigma,
+  d = D / sigma; an ideal test that knew the truth and its nearest rival curve exactly (of
+  the effects with no more added parameters) would still take one for the other in
+  Phi(-d/2) (``amphib_rollid.stats.confusion_probability``): the cell's mean of
+  1 - Phi(-d/2) is the ranked-first rate no method reaches over both effects of the pair.
+  For the second mode, the leftover of the best library fit is detected by an ideal
+  matched filter at 1 % false alarm with probability Phi(d - 2.33).
 
 Results go to a JSON-lines file (one trial per line, so an interrupted run keeps what it
 did; ``--table-only`` rebuilds the table from it) and to ``docs/hidden-effects.md`` (table)
@@ -26,6 +36,7 @@ Usage::
 
     scripts/bench_hidden_effects.py [--seeds 30] [--noise 0.02,0.1] [--strength 0.03]
         [--second-mode-strength 0.03,0.15] [--workers 2] [--out docs/hidden-effects.md]
+        [--oracle]
 """
 
 from __future__ import annotations
@@ -136,6 +147,65 @@ def _one(job: tuple[str | None, float, float, int, str]) -> dict[str, Any]:
     return row
 
 
+def _oracle(job: tuple[str, float, float, int, str]) -> dict[str, Any]:
+    """Truth side: every candidate fitted to the noise-free roll of one trial."""
+    effect, strength, noise, seed, tmp = job
+    import dataclasses
+
+    import numpy as np
+
+    from amphib_dynamics.hidden_effects import generate
+    from amphib_dynamics.tank import write_mcap
+    from amphib_rollid.diagnose import DiagnoseConfig, diagnose, implausible
+    from amphib_rollid.errors import RollIdError
+    from amphib_rollid.loaders import load_trial
+
+    row: dict[str, Any] = {'kind': 'oracle', 'effect': effect, 'strength': strength,
+                           'seed': seed}
+    path = Path(tmp) / f'oracle_{effect}_{strength:g}_{seed}.mcap'
+    try:
+        rec, _ = generate(effect, strength_frac=strength, noise_deg=noise, seed=seed)
+        write_mcap(rec, path)
+        trial = load_trial(path)
+        path.unlink()
+        clean = clean_truth(trial.phi, np.radians(rec.euler_deg[:, 0]), rec.phi_rad)
+        d = diagnose(dataclasses.replace(trial, phi=clean), 'linear',
+                     config=DiagnoseConfig(workers=1))
+    except (RollIdError, OSError, ValueError, RuntimeError) as err:
+        row['error'] = f'{type(err).__name__}: {err}'
+        return row
+    row['base_D_rad'] = math.sqrt(d.baseline.sse)
+    row['candidates'] = [{'spec': c.spec, 'effect': c.effect,
+                          'D_rad': math.sqrt(c.model.sse), 'k_added': len(c.added_params),
+                          'implausible': implausible(c) is not None} for c in d.candidates]
+    return row
+
+
+def _job(job: tuple[Any, ...]) -> dict[str, Any]:
+    return _oracle(job[1:]) if job[0] == 'oracle' else _one(job[1:])
+
+
+def _ideal(orc: dict[str, Any] | None, effect: str, sigma: float) -> float | None:
+    """Ideal test's chance to rank ``effect`` first on an oracle row (None without one):
+    1 - Phi(-d/2) against the nearest rival with no more added parameters; for an effect
+    outside the library, the ideal detection of the best fit's leftover (1 % false alarm)."""
+    from scipy.stats import norm
+    if not orc or 'candidates' not in orc or not sigma > 0:
+        return None
+    cands = [c for c in orc['candidates'] if not c['implausible']]
+    own = [c for c in cands if c['effect'] == effect]
+    if effect == 'second_mode':
+        d = min((c['D_rad'] for c in cands), default=orc['base_D_rad']) / sigma
+        return float(norm.cdf(d - norm.ppf(0.99)))
+    if not own:
+        return None
+    k = min(c['k_added'] for c in own)
+    riv = [c['D_rad'] for c in cands if c['effect'] != effect and c['k_added'] <= k]
+    if not riv:
+        return 1.0
+    return 1.0 - float(norm.cdf(-0.5 * min(riv) / sigma))
+
+
 def _effect_of(spec: str | None) -> str | None:
     if spec is None:
         return None
@@ -145,7 +215,11 @@ def _effect_of(spec: str | None) -> str | None:
 def score(rows: list[dict[str, Any]]) -> dict[tuple[Any, ...], dict[str, Any]]:
     """Per (effect, strength, noise): the issue's criteria."""
     groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    oracle = {(r['effect'], r['strength'], r['seed']): r for r in rows
+              if r.get('kind') == 'oracle'}
     for r in rows:
+        if r.get('kind') == 'oracle':
+            continue
         groups.setdefault((r['effect'], r['strength'], r['noise_deg']), []).append(r)
     out = {}
     for key, rs in groups.items():
@@ -155,6 +229,12 @@ def score(rows: list[dict[str, Any]]) -> dict[tuple[Any, ...], dict[str, Any]]:
         if ok:
             s['t_diag_median_s'] = sorted(r['t_diag_s'] for r in ok)[len(ok) // 2]
             s['base_over_floor'] = sum(r['base_nrmse'] / r['floor'] for r in ok) / len(ok)
+        if eff is not None:
+            ideal = [_ideal(oracle.get((eff, key[1], r['seed'])), eff,
+                            math.radians(key[2])) for r in ok]
+            got = [v for v in ideal if v is not None]
+            s['ideal'] = sum(got) / len(got) if got else None
+            s['n_ideal'] = len(got)
         if eff in (None, 'second_mode'):
             s['named'] = sum(r['missing'] is not None for r in ok) / max(len(ok), 1)
             s['unexplained'] = sum(bool(r['unexplained']) for r in ok) / max(len(ok), 1)
@@ -206,11 +286,12 @@ def score(rows: list[dict[str, Any]]) -> dict[tuple[Any, ...], dict[str, Any]]:
 
 def table(sc: dict[tuple[Any, ...], dict[str, Any]]) -> str:
     lines = ['| hidden effect | strength | noise (deg) | trials | base NRMSE / floor | '
-             'ranked 1st | in top group (dBIC<=2) | fall >= 50 % | excess error halved | '
+             'ranked 1st | ideal test ranks 1st | in top group (dBIC<=2) | fall >= 50 % | '
+             'excess error halved | '
              'ends <= 1.2x floor | model error vs clean truth: falls >= 50 % | '
              'median fall vs clean truth | false alarm / unexplained | median diagnose (s) | '
              'ranked first instead |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
 
     def pc(v: Any) -> str:
         return '—' if v is None else f'{100 * v:.0f} %'
@@ -225,7 +306,7 @@ def table(sc: dict[tuple[Any, ...], dict[str, Any]]) -> str:
         eff, strength, noise = key
         bf = s.get('base_over_floor')
         if s['n'] == 0:
-            lines.append(f"| {eff or 'none'} | {strength:g} | {noise:g} | 0 | | | | | | | | | "
+            lines.append(f"| {eff or 'none'} | {strength:g} | {noise:g} | 0 | | | | | | | | | | "
                          f"not generated ({s['errors']} attempts failed: the generator "
                          f"cannot reach this share) | | |")
             continue
@@ -233,13 +314,16 @@ def table(sc: dict[tuple[Any, ...], dict[str, Any]]) -> str:
             fa = (f"named {pc(s.get('named'))}, unexplained {pc(s.get('unexplained'))}")
             if s.get('named_as'):
                 fa += ' (' + ', '.join(f'{k} {v}' for k, v in s['named_as'].items()) + ')'
+            if s.get('ideal') is not None:
+                fa += f"; an ideal detector flags {pc(s['ideal'])}"
             lines.append(f"| {eff or 'none'} | {strength:g} | {noise:g} | {s['n']} | "
-                         f"{'—' if bf is None else f'{bf:.2f}'} | | | | | | | | {fa} | "
+                         f"{'—' if bf is None else f'{bf:.2f}'} | | | | | | | | | {fa} | "
                          f"{s.get('t_diag_median_s', 0):.1f} | |")
         else:
             inst = ', '.join(f'{k} {v}' for k, v in s.get('instead', {}).items())
             lines.append(f"| {eff} | {strength:g} | {noise:g} | {s['n']} | "
                          f"{'—' if bf is None else f'{bf:.2f}'} | {pc(s['first'])} | "
+                         f"{pc(s.get('ideal'))} | "
                          f"{pc(s['tie'])} | {pc(s['fall50'])} | {pc(s['excess_fall50'])} | "
                          f"{pc(s['within'])} | {pc(s.get('clean_fall50'))} | "
                          f"{pc(s.get('clean_median_fall'))} | | "
@@ -278,7 +362,9 @@ def write_md(rows: list[dict[str, Any]], out: Path, args: argparse.Namespace,
     sc = score(rows)
     png = out.with_suffix('.png')
     plot(sc, png)
-    n_err = sum('error' in r for r in rows)
+    trials = [r for r in rows if r.get('kind') != 'oracle']
+    orc = [r for r in rows if r.get('kind') == 'oracle']
+    n_err = sum('error' in r for r in trials)
     txt = [
         '# Hidden-effect benchmark (roll diagnosis, issue 6)',
         '',
@@ -291,7 +377,9 @@ def write_md(rows: list[dict[str, Any]], out: Path, args: argparse.Namespace,
         "'linear')` sees only that trial. Noise floor = the generator's white roll noise "
         '/ measured range (the NRMSE of the true model).',
         '',
-        f'Trials: {len(rows)} ({n_err} failed to generate/load/diagnose).'
+        f'Trials: {len(trials)} ({n_err} failed to generate/load/diagnose).'
+        + (f' Noise-free (oracle) fits: {len(orc)} '
+           f"({sum('error' in r for r in orc)} failed)." if orc else '')
         + (f' Wall time {wall_s / 60:.1f} min.' if wall_s else ''),
         '',
         table(sc),
@@ -300,7 +388,14 @@ def write_md(rows: list[dict[str, Any]], out: Path, args: argparse.Namespace,
         '',
         'Columns: *ranked 1st* = the hidden effect is the best candidate and significant; '
         '*in top group* = it is among the significant candidates within 2 of the best '
-        'delta BIC (indistinguishable on this record); *fall >= 50 %* = NRMSE after adding '
+        'delta BIC (indistinguishable on this record); *ideal test ranks 1st* (with '
+        '`--oracle`, truth side) = mean over the trials of 1 - Phi(-d/2), d = the distance '
+        'of the noise-free truth from the nearest curve of a rival effect with no more '
+        'added parameters (fitted to the noise-free roll) over the noise sigma: the share '
+        'an ideal test that knew both curves exactly would rank first (no method does '
+        'better on both effects of the pair; for the second mode: an ideal detector of '
+        'the best library fit\'s leftover at 1 % false alarm, Phi(d - 2.33)); '
+        '*fall >= 50 %* = NRMSE after adding '
         'it <= half the baseline\'s; *excess error halved* = the error above the noise floor '
         '(sqrt(NRMSE^2 - floor^2)) at least halved; *ends <= 1.2x floor*; for "none" and '
         '"second_mode": share of trials where an effect was named / unexplained flagged; '
@@ -327,12 +422,15 @@ def main() -> int:
     ap.add_argument('--out', default=str(ROOT / 'docs' / 'hidden-effects.md'))
     ap.add_argument('--jsonl', default=None, help='results file (default: OUT with .jsonl)')
     ap.add_argument('--table-only', action='store_true', help='rebuild the table from JSONL')
+    ap.add_argument('--oracle', action='store_true', help='also fit every candidate to '
+                    "each trial's noise-free roll (truth side): the ideal test's column")
     args = ap.parse_args()
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     jl = Path(args.jsonl) if args.jsonl else out.with_suffix('.jsonl')
     if args.table_only:
-        rows = [json.loads(x) for x in jl.read_text().splitlines() if x.strip()]
+        rows: list[dict[str, Any]] = [json.loads(x) for x in jl.read_text().splitlines()
+                                      if x.strip()]
         write_md(rows, out, args, None)
         print(f'bench: {out} from {len(rows)} trials', file=sys.stderr)
         return 0
@@ -350,19 +448,28 @@ def main() -> int:
         for noise in noises:
             for eff in effects:
                 for st in (sm if eff == 'second_mode' else [args.strength]):
-                    jobs.append((eff, st, noise, seed, tmp))
-    rows: list[dict[str, Any]] = []
+                    jobs.append(('trial', eff, st, noise, seed, tmp))
+        if args.oracle:
+            jobs += [('oracle', eff, st, max(noises), seed, tmp) for eff in effects
+                     if eff is not None
+                     for st in (sm if eff == 'second_mode' else [args.strength])]
+    rows = []
     t0 = time.perf_counter()
     with jl.open('w') as fh, ProcessPoolExecutor(max_workers=args.workers) as ex:
-        for i, row in enumerate(ex.map(_one, jobs), start=1):
+        for i, row in enumerate(ex.map(_job, jobs), start=1):
             rows.append(row)
             fh.write(json.dumps(row) + '\n')
             fh.flush()
             el = time.perf_counter() - t0
-            tag = row.get('error') or (f"-> {row['missing']} unexpl={row['unexplained']} "
-                                       f"{row['t_diag_s']:.1f}s")
+            if row.get('kind') == 'oracle':
+                tag = row.get('error') or 'noise-free fits'
+                lvl = 'oracle'
+            else:
+                tag = row.get('error') or (f"-> {row['missing']} unexpl={row['unexplained']} "
+                                           f"{row['t_diag_s']:.1f}s")
+                lvl = f"{row['noise_deg']:g}"
             print(f"[{i}/{len(jobs)} {el / 60:.1f} min] {row['effect'] or 'none'} "
-                  f"{row['strength']:g} {row['noise_deg']:g} s{row['seed']}: {tag}",
+                  f"{row['strength']:g} {lvl} s{row['seed']}: {tag}",
                   file=sys.stderr, flush=True)
             if i % 24 == 0:
                 write_md(rows, out, args, None)

@@ -92,6 +92,11 @@ LIBRARY: tuple[str, ...] = (
 #: (Kass & Raftery 1995: a BIC difference below 2 is "not worth more than a bare mention").
 TIE_DBIC = 2.0
 
+#: The verdict names the nearest rival of the named effect when even an ideal test would
+#: take one for the other more often than this (5 %: the issue's ranked-first target of
+#: 95 %; :func:`nearest_rival`).
+RIVAL_CONFUSION = 0.05
+
 #: Aux channels a coupling candidate may use.
 COUPLING_CHANNELS: tuple[str, ...] = ('pitch', 'yaw_rate', 'heave_acc')
 
@@ -816,6 +821,78 @@ class Candidate:
             'implausible': implausible(self)})
 
 
+@dataclass(frozen=True)
+class Rival:
+    """How well the record separates the named effect from its nearest rival.
+
+    ``separation_sigma`` = ||x_best - x_rival|| / sigma over the record (the two fitted
+    free runs, sigma the noise floor; samples closer than the noise's correlation time
+    counted once); ``confusion`` = :func:`amphib_rollid.stats.confusion_probability` of
+    it: how often an ideal test that knew both curves exactly would take one for the
+    other on records like this one; ``noise_needed_rad`` = the sensor noise at which the
+    same two curves would be confused in :data:`RIVAL_CONFUSION` of records.
+    """
+
+    spec: str
+    separation_sigma: float
+    confusion: float
+    noise_needed_rad: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {'effect': self.spec, 'separation_sigma': self.separation_sigma,
+                'confusion_probability': self.confusion,
+                'noise_needed_deg': math.degrees(self.noise_needed_rad)}
+
+
+def separation(a: FittedModel, b: FittedModel, sigma: float,
+               noise_corr_s: float = 0.0) -> float:
+    """||x_a - x_b|| / sigma of two fitted models' free runs over the record.
+
+    With a noise correlated over ``noise_corr_s`` the samples within one
+    :func:`amphib_rollid.failures.noise_step` carry one noise value: the sum of squares is
+    divided by the step.
+    """
+    if not sigma > 0.0:
+        return math.inf
+    diff = np.asarray(a.predict(), dtype=float) - np.asarray(b.predict(), dtype=float)
+    step = fl.noise_step(a.t_s, noise_corr_s)
+    return float(math.sqrt(float(np.sum(diff * diff)) / step) / sigma)
+
+
+def nearest_rival(best: Candidate, others: Sequence[Candidate], sigma: float,
+                  noise_corr_s: float = 0.0) -> Rival | None:
+    """The named effect's nearest rival: of the other significant, physically plausible
+    candidates with no more added parameters (a rival with more is penalised by BIC for
+    its freedom, not confused by its shape), the one whose free run is nearest the best's.
+    None when there is none."""
+    best_d, best_spec = math.inf, ''
+    for c in others:
+        if (c is best or not c.significant or implausible(c) is not None
+                or len(c.added_params) > len(best.added_params)):
+            continue
+        d = separation(best.model, c.model, sigma, noise_corr_s)
+        if d < best_d:
+            best_d, best_spec = d, c.spec
+    if not math.isfinite(best_d):
+        return None
+    need = sigma * best_d / stats.separation_for(RIVAL_CONFUSION)
+    return Rival(spec=best_spec, separation_sigma=best_d,
+                 confusion=stats.confusion_probability(best_d), noise_needed_rad=need)
+
+
+def rival_words(rival: Rival | None) -> str:
+    """The verdict's clause for a rival too close to tell apart ('' when none is)."""
+    if rival is None or rival.confusion <= RIVAL_CONFUSION:
+        return ''
+    return (f'with {rival.spec} instead the free run differs from this one by only '
+            f'{rival.separation_sigma:.1f} noise sigma over the whole record: even an ideal '
+            f'test that knew both curves exactly would take one for the other in '
+            f'{100 * rival.confusion:.0f} % of such records (to tell them apart in '
+            f'{100 * (1 - RIVAL_CONFUSION):.0f} %: a sensor noise of at most '
+            f'{math.degrees(rival.noise_needed_rad):.2g} deg, or a larger initial heel, '
+            f'where the shapes differ more)')
+
+
 @dataclass
 class Diagnosis:
     """Result of :func:`diagnose` (``to_dict()`` is the JSON of issue 6)."""
@@ -830,6 +907,7 @@ class Diagnosis:
     noise_sigma_rad: float
     final_failures: fl.Failures | None = None
     timings_s: dict[str, float] = field(default_factory=dict)
+    rival: Rival | None = None
 
     @property
     def best(self) -> Candidate | None:
@@ -848,7 +926,8 @@ class Diagnosis:
             'failures': self.failures.to_dict(),
             'candidates': [c.to_dict() for c in self.candidates],
             'verdict': {'missing_effect': self.missing_effect,
-                        'unexplained': self.unexplained, 'summary': self.summary},
+                        'unexplained': self.unexplained, 'summary': self.summary,
+                        'rival': None if self.rival is None else self.rival.to_dict()},
             'timings_s': self.timings_s,
         }
         if self.final_failures is not None:
@@ -1145,12 +1224,13 @@ def diagnose(trial: Any, baseline: TermLibrary | str = 'linear', *, seed: int = 
     cands = rank_candidates(rec, base.terms, base, sigma, cfg,
                             tuple(cfg.library) + tuple(extra_terms), moment)
     t3 = time.perf_counter()
-    missing, unexplained, summary, final = _verdict(trial, base, fails, cands, sigma, cfg)
+    missing, unexplained, summary, final, rival = _verdict(trial, base, fails, cands,
+                                                           sigma, cfg)
     t4 = time.perf_counter()
     return Diagnosis(trial_name=str(getattr(trial, 'name', 'trial')), baseline=base,
                      failures=fails, candidates=cands, missing_effect=missing,
                      unexplained=unexplained, summary=summary, noise_sigma_rad=sigma,
-                     final_failures=final,
+                     final_failures=final, rival=rival,
                      timings_s={'baseline': t1 - t0, 'failures': t2 - t1,
                                 'candidates': t3 - t2, 'verdict': t4 - t3,
                                 'total': t4 - t0})
@@ -1256,7 +1336,7 @@ def _small(eon: float, cfg: DiagnoseConfig) -> str:
 
 def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Candidate],
              sigma: float, cfg: DiagnoseConfig
-             ) -> tuple[str | None, bool, str, fl.Failures | None]:
+             ) -> tuple[str | None, bool, str, fl.Failures | None, Rival | None]:
     sig = [c for c in cands if c.significant]
     base_left, base_eon, base_p = _structure_left(base, sigma, cfg)
     if not sig:
@@ -1266,10 +1346,10 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
                 f'error is {base_eon:.2f}x the noise floor and the residual is not white '
                 f'(Ljung-Box {_p_words(base_p)}){_small(base_eon, cfg)}, yet '
                 f'no added effect is significant. Something outside the library is missing '
-                f'(e.g. a second coupled mode).'), None
+                f'(e.g. a second coupled mode).'), None, None
         return None, False, (
             f'Nothing is missing: the model fits to {base_eon:.2f}x the noise floor '
-            f'(NRMSE {100 * base.nrmse:.2f} %) and no added effect is significant.'), None
+            f'(NRMSE {100 * base.nrmse:.2f} %) and no added effect is significant.'), None, None
     best = sig[0]
     left, eon, left_p = _structure_left(best.model, sigma, cfg)
     try:
@@ -1284,7 +1364,7 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
             f'The best candidate ({best.effect}, ΔBIC {best.delta_bic:+.0f}) fits, but '
             f'{why_not}: no effect of the library explains the misfit (error '
             f'{base_eon:.2f}x the noise floor, {eon:.2f}x after it). Something outside the '
-            f'library is missing (e.g. a second coupled mode).'), final
+            f'library is missing (e.g. a second coupled mode).'), final, None
     shows, missing_words = EFFECT_WORDS.get(best.effect, ('has a shape of its own',
                                                           best.meaning or best.effect))
     if best.effect == 'coupling':
@@ -1318,22 +1398,26 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
     if rivals:
         stats_s += (f'; {", ".join(rivals)} fit{"s" if len(rivals) == 1 else ""} almost as '
                     f'well (ΔBIC within {TIE_DBIC:g}): this record does not separate them')
+    rival = nearest_rival(best, sig[1:], sigma, cfg.noise_corr_s)
+    close = rival_words(rival)
+    if close:
+        stats_s += f'; {close}'
     if not left:
         return best.spec, False, (
             f'The residual {shows} and vanishes when {best.effect.replace("_", " ")} is '
             f'added: {missing_words} is missing, {stats_s}; what is left is '
-            f'{eon:.2f}x the noise floor.'), final
+            f'{eon:.2f}x the noise floor.'), final, rival
     if best.error_fall >= 0.5:
         return best.spec, True, (
             f'Adding {best.effect.replace("_", " ")} ({missing_words}) explains most of the '
             f'misfit ({stats_s}), but structure remains that no effect of the library '
             f'explains: the error is still {eon:.2f}x the noise floor and the residual is '
-            f'not white (Ljung-Box {_p_words(left_p)}).'), final
+            f'not white (Ljung-Box {_p_words(left_p)}).'), final, rival
     return None, True, (
         f'No effect of the library explains the misfit: the error is {base_eon:.2f}x the '
         f'noise floor; the best candidate ({best.effect}) lowers it by only '
         f'{100 * best.error_fall:.0f} % and leaves a residual at {eon:.2f}x the noise floor '
         f'that is not white (Ljung-Box {_p_words(left_p)}){_small(eon, cfg)}. '
         f'Something outside the library is missing (e.g. a second coupled '
-        f'mode).'), final
+        f'mode).'), final, None
 

@@ -36,7 +36,9 @@ from amphib_rollid.diagnose import (
     fit_added,
     fit_baseline,
     implausible,
+    nearest_rival,
     rank_candidates,
+    rival_words,
 )
 from amphib_rollid.terms import RollOffset, TermLibrary, terms_from_spec
 
@@ -180,6 +182,9 @@ def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
             notes = [f'tied with {c.spec} (delta BIC {c.delta_bic:+.1f} vs '
                      f'{best.delta_bic:+.1f}: within {TIE_DBIC:g}, this record does not tell '
                      f'them apart)' for c in sig[1:] if c.delta_bic <= best.delta_bic + TIE_DBIC]
+            close = rival_words(nearest_rival(best, sig[1:], sigma, cfg.noise_corr_s))
+            if close:
+                notes.append(close)
             extra = [t.name for t in best.model.terms if t.name not in cur.terms.names
                      and isinstance(t, RollOffset) and best.effect != 'roll_offset']
             if extra:

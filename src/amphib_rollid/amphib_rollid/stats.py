@@ -19,6 +19,8 @@ References
 .. [3] Seber & Wild (1989), "Nonlinear Regression", sec. 5.3 (F test for nested models).
 .. [4] Box, Jenkins & Reinsel, "Time Series Analysis", sec. 2.1.6 (Bartlett's variance of
    the sample autocorrelation of a moving-average process beyond its order).
+.. [5] Van Trees, "Detection, Estimation, and Modulation Theory" I, sec. 2.2 and 4.2
+   (binary detection of known signals in white Gaussian noise: error Phi(-d/2)).
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ Array = NDArray[np.float64]
 
 __all__ = ['aic', 'bic', 'gaussian_loglik', 'acf', 'acf_band', 'ljung_box',
            'effective_sample_size', 'NestedTest', 'nested_test', 'relative_error_rate',
-           'nrmse']
+           'nrmse', 'confusion_probability', 'separation_for']
 
 
 def _check_n_k(n: float, k: int) -> None:
@@ -223,3 +225,25 @@ def relative_error_rate(measured: Array, model: Array) -> float:
     if not den > 0.0:
         raise ValueError('relative_error_rate: measured signal is identically zero')
     return float(np.sum(np.abs(y - m)) / den)
+
+
+def confusion_probability(separation: float) -> float:
+    """The smallest chance of taking one of two known signals for the other.
+
+    ``separation`` = d = ||s_a - s_b|| / sigma, the Euclidean distance of the two
+    noise-free signals over the record in units of the white Gaussian noise's standard
+    deviation. With equal prior odds the best possible test (the likelihood ratio) errs
+    with probability Phi(-d/2) [5]; any test that does not know the two signals exactly
+    (parameters fitted from the same record) errs at least as often on the pair.
+    """
+    if not separation >= 0.0:
+        raise ValueError(f'separation must be >= 0, got {separation}')
+    return float(_st.norm.cdf(-0.5 * separation))
+
+
+def separation_for(confusion: float) -> float:
+    """The separation d at which :func:`confusion_probability` is ``confusion`` (0 .. 0.5):
+    -2 Phi^-1(confusion), 3.29 for 5 %."""
+    if not 0.0 < confusion <= 0.5:
+        raise ValueError(f'confusion must be in (0, 0.5], got {confusion}')
+    return float(-2.0 * _st.norm.ppf(confusion))

@@ -86,3 +86,41 @@ def test_table_rebuilds_from_rows_without_the_clean_columns() -> None:
     header, sep, *body = tab.splitlines()
     assert all(line.count('|') == header.count('|') for line in [sep, *body])
     assert bench.score(rows)[('cubic_damping', 0.03, 0.1)]['clean_fall50'] is None
+
+
+def test_ideal_test_column_from_the_noise_free_fits() -> None:
+    """The oracle row's rival nearest the truth among effects with no more added
+    parameters sets the ideal ranked-first share 1 - Phi(-d/2); a closer rival with more
+    parameters, or an implausible one, does not; the second mode's ideal detection is
+    Phi(d - z_0.99) of the best library fit's leftover."""
+    from scipy.stats import norm
+    bench = _bench()
+    sig = math.radians(0.1)
+    orc = {'kind': 'oracle', 'effect': 'quadratic_damping', 'strength': 0.03, 'seed': 0,
+           'base_D_rad': 10 * sig,
+           'candidates': [
+               {'spec': 'quadratic_damping', 'effect': 'quadratic_damping', 'D_rad': 0.0,
+                'k_added': 1, 'implausible': False},
+               {'spec': 'cubic_damping', 'effect': 'cubic_damping', 'D_rad': 2.0 * sig,
+                'k_added': 1, 'implausible': False},
+               {'spec': 'wave_excitation', 'effect': 'wave_excitation', 'D_rad': 0.5 * sig,
+                'k_added': 4, 'implausible': False},
+               {'spec': 'radiation_memory', 'effect': 'radiation_memory',
+                'D_rad': 0.1 * sig, 'k_added': 1, 'implausible': True}]}
+    rows = [_row('quadratic_damping', 0.0105, 0.0100, None, None), orc]
+    s = bench.score(rows)[('quadratic_damping', 0.03, 0.1)]
+    assert s['ideal'] == pytest.approx(1.0 - norm.cdf(-1.0))
+    assert s['n_ideal'] == 1
+    sm = dict(orc, effect='second_mode')
+    sm['candidates'] = [dict(c, D_rad=d * sig) for c, d in zip(orc['candidates'],
+                                                                (3.0, 2.0, 1.5, 0.1))]
+    rows2 = [dict(_row('second_mode', 0.0105, 0.0100, None, None), missing=None,
+                  unexplained=True), sm]
+    s2 = bench.score(rows2)[('second_mode', 0.03, 0.1)]
+    assert s2['ideal'] == pytest.approx(norm.cdf(1.5 - norm.ppf(0.99)))   # any size counts
+    tab = bench.table(bench.score(rows + rows2))
+    header, sep, *body = tab.splitlines()
+    assert 'ideal test ranks 1st' in header
+    assert all(line.count('|') == header.count('|') for line in [sep, *body])
+    assert '| 100 % | 84 % |' in tab
+    assert 'an ideal detector flags 20 %' in tab

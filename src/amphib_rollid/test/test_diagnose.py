@@ -81,7 +81,8 @@ def test_no_hidden_effect_no_alarm_and_json_contract():
     assert not any(c.significant for c in d.candidates)
     out = json.loads(json.dumps(d.to_dict()))
     assert set(out) >= {'baseline', 'failures', 'candidates', 'verdict'}
-    assert set(out['verdict']) == {'missing_effect', 'unexplained', 'summary'}
+    assert set(out['verdict']) == {'missing_effect', 'unexplained', 'summary', 'rival'}
+    assert out['verdict']['rival'] is None          # nothing named, so no rival of it
     c0 = out['candidates'][0]
     assert set(c0) >= {'effect', 'delta_bic', 'nrmse', 'error_fall', 'significant', 'params'}
     assert out['baseline']['metrics']['nrmse'] > 0
@@ -216,3 +217,35 @@ def test_a_flexible_term_does_not_outrank_the_true_coupling(seed, tmp_path):
     assert d.missing_effect == 'coupling[pitch]'
     n_rank = {c.n_eff_rank for c in d.candidates}
     assert len(n_rank) == 1 and max(c.model.n_eff for c in d.candidates) == n_rank.pop()
+
+
+@pytest.mark.slow
+def test_a_rival_the_record_cannot_separate_is_named_with_its_separation(tmp_path):
+    """Quadratic damping hidden at 3 % (seed 5): at 0.1 deg noise its free run and cubic
+    damping's are ~1.2 noise sigma apart over the record, so the verdict says that even an
+    ideal test would confuse them (~25 %) and what noise would separate them; at 0.02 deg
+    the same two curves are ~6 sigma apart and no such clause is given. The noise needed
+    is a property of the two curves, not of the record's noise: both levels agree."""
+    he = pytest.importorskip('amphib_dynamics.hidden_effects')
+    from amphib_rollid.loaders import load_trial
+    out = {}
+    for noise in (0.1, 0.02):
+        path = tmp_path / f'qd_{noise:g}.mcap'
+        he.make_trial('quadratic_damping', strength_frac=0.03, noise_deg=noise, seed=5,
+                      out_path=path)
+        out[noise] = diagnose(load_trial(path), 'linear', config=CFG)
+    noisy, quiet = out[0.1], out[0.02]
+    assert noisy.rival is not None and quiet.rival is not None
+    pair = {noisy.missing_effect, noisy.rival.spec}
+    assert pair == {'quadratic_damping', 'cubic_damping'}, noisy.summary
+    assert 0.6 < noisy.rival.separation_sigma < 2.0
+    assert 0.15 < noisy.rival.confusion < 0.4
+    assert 'ideal test' in noisy.summary and noisy.rival.spec in noisy.summary
+    assert quiet.missing_effect == 'quadratic_damping'
+    assert quiet.rival.spec == 'cubic_damping' and quiet.rival.separation_sigma > 4.0
+    assert 'ideal test' not in quiet.summary, quiet.summary
+    need = noisy.rival.noise_needed_rad / quiet.rival.noise_needed_rad
+    assert 0.75 < need < 1.33, need
+    js = json.loads(json.dumps(noisy.to_dict()))['verdict']['rival']
+    assert js['effect'] == noisy.rival.spec
+    assert js['noise_needed_deg'] == pytest.approx(math.degrees(noisy.rival.noise_needed_rad))

@@ -104,3 +104,36 @@ def test_nrmse_and_relative_error_rate() -> None:
     assert stats.relative_error_rate(y, m) == pytest.approx(0.3 / 3.0)
     with pytest.raises(ValueError):
         stats.nrmse(np.ones(3), np.ones(3))
+
+
+def test_confusion_probability_is_the_error_of_the_best_test_of_two_known_signals() -> None:
+    """Monte Carlo of the likelihood-ratio choice between two known decays in white noise:
+    its error rate is Phi(-d/2) at d = ||a - b|| / sigma, and a test fitting one free
+    amplitude per hypothesis (less knowledge) errs no less often."""
+    rng = np.random.default_rng(11)
+    t = np.arange(0.0, 20.0, 0.01)
+    a = np.exp(-0.1 * t) * np.cos(3.9 * t)
+    b = np.exp(-0.1 * t) * np.cos(3.9 * t + 0.03) * (1.0 - 0.01 * t)
+    sigma = 1.0
+    for target_d in (1.0, 2.5):
+        sigma = float(np.linalg.norm(a - b)) / target_d
+        n_trials, err_known, err_fit = 4000, 0, 0
+        for i in range(n_trials):
+            truth = a if i % 2 else b
+            y = truth + rng.normal(0.0, sigma, t.size)
+            pick_a = np.sum((y - a) ** 2) < np.sum((y - b) ** 2)
+            err_known += bool(pick_a) != bool(i % 2)
+            ra = y - a * (y @ a) / (a @ a)
+            rb = y - b * (y @ b) / (b @ b)
+            err_fit += bool(ra @ ra < rb @ rb) != bool(i % 2)
+        p = stats.confusion_probability(target_d)
+        tol = 4.0 * math.sqrt(p * (1 - p) / n_trials)
+        assert abs(err_known / n_trials - p) < tol, (target_d, err_known, p)
+        assert err_fit / n_trials > p - tol
+    assert stats.confusion_probability(0.0) == pytest.approx(0.5)
+    assert stats.separation_for(0.05) == pytest.approx(3.2897, abs=1e-3)
+    assert stats.confusion_probability(stats.separation_for(0.2)) == pytest.approx(0.2)
+    with pytest.raises(ValueError):
+        stats.confusion_probability(-1.0)
+    with pytest.raises(ValueError):
+        stats.separation_for(0.7)
