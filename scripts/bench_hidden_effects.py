@@ -188,9 +188,12 @@ def _job(job: tuple[Any, ...]) -> dict[str, Any]:
 def _ideal(orc: dict[str, Any] | None, effect: str, sigma: float) -> float | None:
     """Ideal test's chance to rank ``effect`` first on an oracle row (None without one):
     1 - Phi(-d/2) against the nearest rival with no more added parameters; for an effect
-    outside the library, the ideal detection of the best fit's leftover (1 % false alarm)."""
+    outside the library, the ideal detection of the best fit's leftover (1 % false alarm).
+    None for the roll offset: every other candidate carries a nuisance offset, so on the
+    noise-free roll each fits the offset too and none is its rival in shape; its own test
+    is against the loader's rest-level error."""
     from scipy.stats import norm
-    if not orc or 'candidates' not in orc or not sigma > 0:
+    if not orc or 'candidates' not in orc or not sigma > 0 or effect == 'roll_offset':
         return None
     cands = [c for c in orc['candidates'] if not c['implausible']]
     own = [c for c in cands if c['effect'] == effect]
@@ -331,6 +334,37 @@ def table(sc: dict[tuple[Any, ...], dict[str, Any]]) -> str:
     return '\n'.join(lines)
 
 
+def rival_table(rows: list[dict[str, Any]]) -> str:
+    """How the verdict's rival clause (``diagnose.rival_words``) fares, per noise level: on
+    the library trials where an effect is named, how often the clause is given when the
+    name is right and when it is wrong, and the confusion it states against how often the
+    name is then wrong."""
+    import re
+    pat = re.compile(r'with (\S+) instead the free run .*? take one for the other in '
+                     r'(\d+) %')
+    lines = ['| noise (deg) | named right | ... with a rival clause | named wrong | '
+             '... with a rival clause | ... the truth given as rival or within the '
+             'dBIC tie | stated confusion 5-15 / 15-25 / 25-50 %: trials, named wrong |',
+             '|---|---|---|---|---|---|---|']
+    lib = [r for r in rows if r.get('kind') != 'oracle' and 'error' not in r
+           and r['effect'] not in (None, 'second_mode', 'roll_offset') and r['missing']]
+    for noise in sorted({r['noise_deg'] for r in lib}):
+        rr = [r for r in lib if r['noise_deg'] == noise]
+        right = [r for r in rr if _effect_of(r['missing']) == r['effect']]
+        wrong = [r for r in rr if _effect_of(r['missing']) != r['effect']]
+        said = {id(r): pat.search(r['summary']) for r in rr}
+        told = sum(r['effect'] in r['summary'].replace(r['missing'], '') for r in wrong)
+        bins = []
+        for lo, hi in ((5, 15), (15, 25), (25, 51)):
+            b = [r for r in rr if (m := said[id(r)]) and lo <= int(m.group(2)) < hi]
+            nw = sum(r in wrong for r in b)
+            bins.append(f'{len(b)}, {nw}' + (f' ({100 * nw / len(b):.0f} %)' if b else ''))
+        lines.append(f'| {noise:g} | {len(right)} | {sum(bool(said[id(r)]) for r in right)} | '
+                     f'{len(wrong)} | {sum(bool(said[id(r)]) for r in wrong)} | {told} | '
+                     f'{" / ".join(bins)} |')
+    return '\n'.join(lines)
+
+
 def plot(sc: dict[tuple[Any, ...], dict[str, Any]], path: Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
@@ -346,11 +380,17 @@ def plot(sc: dict[tuple[Any, ...], dict[str, Any]], path: Path) -> None:
            label='ranked first')
     ax.bar([i + 0.2 for i in x], [100 * sc[k]['within'] for k in keys], 0.4,
            label='ends <= 1.2x noise floor')
+    ideal = [(i - 0.2, 100 * sc[k]['ideal']) for i, k in zip(x, keys)
+             if sc[k].get('ideal') is not None]
+    if ideal:
+        ax.scatter([p[0] for p in ideal], [p[1] for p in ideal], marker='_', s=160,
+                   color='k', lw=2.0, zorder=3, label='ideal test (knows both curves) ranks first')
     ax.axhline(95, color='k', lw=0.8, ls='--')
     ax.set_xticks(x, labels, rotation=75, fontsize=7)
     ax.set_ylabel('% of seeds')
-    ax.set_ylim(0, 105)
-    ax.legend(loc='lower left', fontsize=8)
+    ax.set_ylim(0, 122)
+    ax.set_yticks(range(0, 101, 20))
+    ax.legend(loc='upper center', ncol=3, fontsize=8, frameon=False)
     ax.set_title('Hidden-effect diagnosis (linear baseline)')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -385,6 +425,12 @@ def write_md(rows: list[dict[str, Any]], out: Path, args: argparse.Namespace,
         table(sc),
         '',
         f'![hidden-effect benchmark]({png.name})',
+        '',
+        'The verdict\'s rival clause (library effects but the roll offset, trials where an '
+        'effect is named; "stated confusion" = what an ideal test knowing both curves '
+        'would get wrong, by bin, against how often the named effect was then wrong):',
+        '',
+        rival_table(rows),
         '',
         'Columns: *ranked 1st* = the hidden effect is the best candidate and significant; '
         '*in top group* = it is among the significant candidates within 2 of the best '
@@ -432,7 +478,7 @@ def main() -> int:
         rows: list[dict[str, Any]] = [json.loads(x) for x in jl.read_text().splitlines()
                                       if x.strip()]
         write_md(rows, out, args, None)
-        print(f'bench: {out} from {len(rows)} trials', file=sys.stderr)
+        print(f'bench: {out} from {len(rows)} rows', file=sys.stderr)
         return 0
     from amphib_dynamics.hidden_effects import EFFECTS
     noises = [float(x) for x in args.noise.split(',')]

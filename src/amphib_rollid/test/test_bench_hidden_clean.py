@@ -111,6 +111,9 @@ def test_ideal_test_column_from_the_noise_free_fits() -> None:
     s = bench.score(rows)[('quadratic_damping', 0.03, 0.1)]
     assert s['ideal'] == pytest.approx(1.0 - norm.cdf(-1.0))
     assert s['n_ideal'] == 1
+    # the roll offset has no rival in shape (every candidate carries a nuisance offset)
+    off = [dict(_row('roll_offset', 0.0105, 0.0100, None, None)), dict(orc, effect='roll_offset')]
+    assert bench.score(off)[('roll_offset', 0.03, 0.1)]['ideal'] is None
     sm = dict(orc, effect='second_mode')
     sm['candidates'] = [dict(c, D_rad=d * sig) for c, d in zip(orc['candidates'],
                                                                 (3.0, 2.0, 1.5, 0.1))]
@@ -124,3 +127,24 @@ def test_ideal_test_column_from_the_noise_free_fits() -> None:
     assert all(line.count('|') == header.count('|') for line in [sep, *body])
     assert '| 100 % | 84 % |' in tab
     assert 'an ideal detector flags 20 %' in tab
+
+
+def test_rival_table_reads_the_verdicts_own_clause() -> None:
+    """The table parses the clause diagnose writes (rival_words), so a change of its words
+    that the bench no longer reads fails here."""
+    from amphib_rollid.diagnose import Rival, rival_words
+    bench = _bench()
+    close = rival_words(Rival('cubic_damping', 1.2, 0.27, math.radians(0.036)))
+    far = rival_words(Rival('cubic_damping', 6.0, 0.001, math.radians(0.036)))
+    assert close and not far
+    rows = []
+    for seed, (missing, clause) in enumerate([('quadratic_damping', close),
+                                              ('quadratic_damping', ''),
+                                              ('cubic_damping', close.replace(
+                                                  'cubic_damping', 'quadratic_damping'))]):
+        r = _row('quadratic_damping', 0.0105, 0.0100, None, None)
+        r.update(seed=seed, missing=missing,
+                 summary=f'{missing} is missing, dBIC -20; {clause}; what is left is 1.0x')
+        rows.append(r)
+    tab = bench.rival_table(rows)
+    assert '| 0.1 | 2 | 1 | 1 | 1 | 1 | 0, 0 / 0, 0 / 2, 1 (50 %) |' in tab, tab
