@@ -1394,12 +1394,14 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
                         'decaying harmonic moment: repeat at another initial heel - a '
                         'wavemaker\'s or a left-over wave does not scale with the heel, '
                         'these do')
-    rivals = [c.spec for c in sig[1:] if c.delta_bic <= best.delta_bic + TIE_DBIC]
+    rival = nearest_rival(best, sig[1:], sigma, cfg.noise_corr_s)
+    close = rival_words(rival)
+    # a tied candidate that the rival clause names is said once, by the clause
+    rivals = [c.spec for c in sig[1:] if c.delta_bic <= best.delta_bic + TIE_DBIC
+              and not (close and rival is not None and c.spec == rival.spec)]
     if rivals:
         stats_s += (f'; {", ".join(rivals)} fit{"s" if len(rivals) == 1 else ""} almost as '
                     f'well (ΔBIC within {TIE_DBIC:g}): this record does not separate them')
-    rival = nearest_rival(best, sig[1:], sigma, cfg.noise_corr_s)
-    close = rival_words(rival)
     if close:
         stats_s += f'; {close}'
     if not left:

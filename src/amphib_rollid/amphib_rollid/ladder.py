@@ -179,10 +179,13 @@ def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
                 stop = 'no further effect is significant'
                 break
             best = sig[0]
+            rival = nearest_rival(best, sig[1:], sigma, cfg.noise_corr_s)
+            close = rival_words(rival)
+            # a tied candidate that the rival clause names is said once, by the clause
             notes = [f'tied with {c.spec} (delta BIC {c.delta_bic:+.1f} vs '
                      f'{best.delta_bic:+.1f}: within {TIE_DBIC:g}, this record does not tell '
-                     f'them apart)' for c in sig[1:] if c.delta_bic <= best.delta_bic + TIE_DBIC]
-            close = rival_words(nearest_rival(best, sig[1:], sigma, cfg.noise_corr_s))
+                     f'them apart)' for c in sig[1:] if c.delta_bic <= best.delta_bic + TIE_DBIC
+                     and not (close and rival is not None and c.spec == rival.spec)]
             if close:
                 notes.append(close)
             extra = [t.name for t in best.model.terms if t.name not in cur.terms.names

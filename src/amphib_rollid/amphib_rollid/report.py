@@ -28,8 +28,9 @@ from matplotlib.figure import Figure
 import numpy as np
 from numpy.typing import NDArray
 
+from amphib_rollid import stats
 from amphib_rollid.decay import cycles, extinction, noise_sigma, periods
-from amphib_rollid.diagnose import implausible_notes, significance_label
+from amphib_rollid.diagnose import RIVAL_CONFUSION, implausible_notes, significance_label
 from amphib_rollid.summary import result_dict
 from amphib_rollid.trial import Trial
 
@@ -374,6 +375,56 @@ def _dict_table(d: Mapping[str, Any]) -> str:
     return _table(rows, ['key', 'value'])
 
 
+def _rival_part(out: Path, trial: Trial, diagnosis: Any, rival: Mapping[str, Any] | None
+                ) -> list[str]:
+    """The named effect against its nearest rival: where in the record their free runs
+    differ, against the noise, and the separation d accumulated along the record."""
+    best = getattr(diagnosis, 'best', None)
+    if not rival or best is None:
+        return []
+    other = next((c for c in getattr(diagnosis, 'candidates', [])
+                  if c.spec == rival.get('effect')), None)
+    sigma = float(getattr(diagnosis, 'noise_sigma_rad', 0.0))
+    if other is None or not sigma > 0.0:
+        return []
+    diff = (np.asarray(best.model.predict(trial), dtype=np.float64)
+            - np.asarray(other.model.predict(trial), dtype=np.float64))
+    d_total = float(rival['separation_sigma'])
+    raw = float(np.sqrt(np.sum(diff * diff))) / sigma
+    cum = np.sqrt(np.cumsum(diff * diff)) / sigma * (d_total / raw if raw > 0 else 1.0)
+    fig = _fig(11.0, 3.4)
+    ax = fig.add_subplot()
+    ax.plot(trial.t_s, np.degrees(diff), lw=0.9, color='tab:purple',
+            label=f'{best.spec} - {other.spec}')
+    ax.axhspan(-math.degrees(sigma), math.degrees(sigma), color='0.85', zorder=0,
+               label='+- noise sigma')
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel('difference of free runs (deg)')
+    ax.grid(alpha=0.3)
+    ax2 = ax.twinx()
+    ax2.plot(trial.t_s, cum, color='k', lw=1.2, label='separation d so far')
+    need = stats.separation_for(RIVAL_CONFUSION)
+    ax2.axhline(need, color='k', ls='--', lw=0.8,
+                label=f'd = {need:.2f}: confused in {100 * RIVAL_CONFUSION:.0f} %')
+    ax2.set_ylabel('separation d (noise sigma)')
+    ax2.set_ylim(0.0, max(1.1 * need, 1.05 * float(cum[-1])))
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, loc='upper right', fontsize=8)
+    name = _save(fig, out, 'rival.png')
+    words = (f"Nearest rival: <code>{html.escape(str(rival['effect']))}</code>, free runs "
+             f"{d_total:.2f} noise sigma apart over the record; an ideal test that knew "
+             f"both curves exactly would take one for the other in "
+             f"{100 * float(rival['confusion_probability']):.2g} % of such records (in "
+             f"{100 * RIVAL_CONFUSION:.0f} % at a sensor noise of "
+             f"{float(rival['noise_needed_deg']):.2g} deg). Where the curve below rises, "
+             f"the record tells the two apart; a trial that repeats those cycles (or starts "
+             f"from a heel where they differ more) adds to d.")
+    return ['<h2>The named effect against its nearest rival</h2>', f'<p>{words}</p>',
+            _img(name, 'Named effect minus its nearest rival (free runs), and the '
+                 'separation accumulated along the record')]
+
+
 def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, Any], *,
                            diagnosis: Any = None) -> Path:
     """``index.html`` for ``rollid diagnose``: verdict, candidates, misfit, baseline plots."""
@@ -432,6 +483,7 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
         fig = _fig(11.0, 3.2)
         plot_residual(fig.add_subplot(), trial, best_pred, pred, label, lin_label='baseline')
         parts.append(_img(_save(fig, out, 'residual.png'), 'Residuals'))
+        parts += _rival_part(out, trial, diagnosis, verdict.get('rival'))
     failures = d.get('failures', {}) or {}
     if isinstance(failures, Mapping) and failures:
         parts.append('<h2>Where the baseline fails</h2>')

@@ -339,6 +339,14 @@ def test_diagnose_verb_dispatches_and_writes_json(decay_csv: Path, tmp_path: Pat
     assert d['verdict']['missing_effect'] == 'quadratic_damping'
     assert 'verdict' in proc.stdout and 'quadratic_damping' in proc.stdout
     assert (tmp_path / 'rep' / 'candidates.png').exists()
+    # the named effect's nearest rival (cubic damping, far apart at this noise): one line,
+    # and the report's plot of where in the record their free runs differ
+    rv = d['verdict']['rival']
+    assert rv is not None and rv['effect'] != 'quadratic_damping'
+    assert rv['separation_sigma'] > 3.29 and rv['confusion_probability'] < 0.05
+    assert f"rival     {rv['effect']}: free runs" in proc.stdout
+    assert (tmp_path / 'rep' / 'rival.png').exists()
+    assert 'nearest rival' in (tmp_path / 'rep' / 'index.html').read_text()
     assert_one_line_error(rollid('diagnose', decay_csv, '--model', 'bogus'), verb='diagnose',
                           match='bogus')
 

@@ -240,7 +240,8 @@ def test_a_rival_the_record_cannot_separate_is_named_with_its_separation(tmp_pat
     assert pair == {'quadratic_damping', 'cubic_damping'}, noisy.summary
     assert 0.6 < noisy.rival.separation_sigma < 2.0
     assert 0.15 < noisy.rival.confusion < 0.4
-    assert 'ideal test' in noisy.summary and noisy.rival.spec in noisy.summary
+    assert 'ideal test' in noisy.summary
+    assert noisy.summary.count(noisy.rival.spec) == 1, noisy.summary    # tied too: said once
     assert quiet.missing_effect == 'quadratic_damping'
     assert quiet.rival.spec == 'cubic_damping' and quiet.rival.separation_sigma > 4.0
     assert 'ideal test' not in quiet.summary, quiet.summary

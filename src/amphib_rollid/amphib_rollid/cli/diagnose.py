@@ -51,6 +51,13 @@ def diagnosis_lines(d: dict[str, Any]) -> list[str]:
     note = ('  (structure remains that no library effect explains)'
             if verdict.get('unexplained') else '')
     out.append(f"missing   {verdict.get('missing_effect') or 'none'}{note}")
+    rival = verdict.get('rival')
+    if rival:
+        out.append(f"rival     {rival['effect']}: free runs "
+                   f"{fmt_num(rival['separation_sigma'], '.1f')} noise sigma apart over the "
+                   f"record (an ideal test confuses them in "
+                   f"{fmt_num(100 * rival['confusion_probability'], '.2g')} %; in 5 % at a "
+                   f"noise of {fmt_num(rival['noise_needed_deg'], '.2g')} deg)")
     return out
 
 
