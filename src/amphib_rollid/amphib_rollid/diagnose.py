@@ -1252,8 +1252,8 @@ def whiteness_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
     return stats.ljung_box(fm.residual_, lags, step=step)[1]
 
 
-def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig
-                    ) -> tuple[bool, float, float]:
+def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig,
+                    p: float | None = None) -> tuple[bool, float, float]:
     """Whether a fitted model leaves structure: (left, error over noise, :func:`whiteness_p`).
 
     One whiteness test at two levels: above ``cfg.floor_ratio`` times the noise floor a
@@ -1261,10 +1261,12 @@ def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig
     :data:`STRONG_WHITENESS_P`. The second level needs no noise estimate, whose own scatter
     (~3 % for a 20 s record) hides a leftover of a few per cent of the noise variance that
     the correlation over 20 lags shows at p < 1e-5 (a 3 % second mode at 0.1 deg noise).
+    ``p``: the model's :func:`whiteness_p` where it is known (a candidate's score has it).
     """
     rms = math.sqrt(fm.sse / fm.n)
     eon = rms / sigma if sigma > 0 else math.inf
-    p = whiteness_p(fm, cfg.noise_corr_s)
+    if p is None:
+        p = whiteness_p(fm, cfg.noise_corr_s)
     left = (eon > cfg.floor_ratio and p < cfg.whiteness_p) or p < STRONG_WHITENESS_P
     return bool(left), eon, p
 
@@ -1351,7 +1353,7 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
             f'Nothing is missing: the model fits to {base_eon:.2f}x the noise floor '
             f'(NRMSE {100 * base.nrmse:.2f} %) and no added effect is significant.'), None, None
     best = sig[0]
-    left, eon, left_p = _structure_left(best.model, sigma, cfg)
+    left, eon, left_p = _structure_left(best.model, sigma, cfg, best.ljung_box_p)
     try:
         final = fl.failures(trial, best.model, phi_model=best.model.predict(),
                             noise_corr_s=cfg.noise_corr_s)
