@@ -412,10 +412,12 @@ def _rival_part(out: Path, trial: Trial, diagnosis: Any, rival: Mapping[str, Any
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, loc='upper right', fontsize=8)
     name = _save(fig, out, 'rival.png')
+    pc = 100 * float(rival['confusion_probability'])
+    odds = (f'in {pc:.2g} % of such records' if pc >= 0.01 else
+            'practically never')
     words = (f"Nearest rival: <code>{html.escape(str(rival['effect']))}</code>, free runs "
              f"{d_total:.2f} noise sigma apart over the record; an ideal test that knew "
-             f"both curves exactly would take one for the other in "
-             f"{100 * float(rival['confusion_probability']):.2g} % of such records (in "
+             f"both curves exactly would take one for the other {odds} (in "
              f"{100 * RIVAL_CONFUSION:.0f} % at a sensor noise of "
              f"{float(rival['noise_needed_deg']):.2g} deg). Where the curve below rises, "
              f"the record tells the two apart; a trial that repeats those cycles (or starts "

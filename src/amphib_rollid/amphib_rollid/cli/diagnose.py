@@ -53,11 +53,13 @@ def diagnosis_lines(d: dict[str, Any]) -> list[str]:
     out.append(f"missing   {verdict.get('missing_effect') or 'none'}{note}")
     rival = verdict.get('rival')
     if rival:
+        pc = 100 * rival['confusion_probability']
+        conf = (f'an ideal test confuses them in {fmt_num(pc, ".2g")} %' if pc >= 0.01 else
+                'an ideal test would practically never confuse them')
         out.append(f"rival     {rival['effect']}: free runs "
                    f"{fmt_num(rival['separation_sigma'], '.1f')} noise sigma apart over the "
-                   f"record (an ideal test confuses them in "
-                   f"{fmt_num(100 * rival['confusion_probability'], '.2g')} %; in 5 % at a "
-                   f"noise of {fmt_num(rival['noise_needed_deg'], '.2g')} deg)")
+                   f"record ({conf}; in 5 % at a noise of "
+                   f"{fmt_num(rival['noise_needed_deg'], '.2g')} deg)")
     return out
 
 
