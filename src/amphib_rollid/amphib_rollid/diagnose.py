@@ -129,6 +129,16 @@ EFFECT_WORDS: Mapping[str, tuple[str, str]] = {
 #: 1e-6, and only above 1.03x the noise floor).
 STRONG_WHITENESS_P = 1.0e-4
 
+#: p of the roll-band power test (:func:`band_p`) at which a residual holds structure at
+#: any error (seventh session): a chance of 1e-3 under white noise, the test's own level
+#: beside the Ljung-Box's (together <= 1.1e-3 per model).
+BAND_P = 1.0e-3
+
+#: The roll band of :func:`band_p`, as multiples of the model's natural frequency, and the
+#: start of its white-noise reference band (up to Nyquist).
+ROLL_BAND = (0.5, 1.5)
+BAND_REFERENCE_FROM = 4.0
+
 
 @dataclass(frozen=True)
 class DiagnoseConfig:
@@ -1252,8 +1262,31 @@ def whiteness_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
     return stats.ljung_box(fm.residual_, lags, step=step)[1]
 
 
+def band_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
+    """p of excess residual power in the roll band (:func:`amphib_rollid.stats.band_power_test`).
+
+    Band :data:`ROLL_BAND` times the model's natural frequency sqrt(k/Ix) (the record's
+    where the model has none), white-noise reference from :data:`BAND_REFERENCE_FROM` times
+    it to Nyquist, the model's fitted parameters and initial state taken from the band's
+    degrees of freedom. 1.0 for a sensor noise correlated over ``noise_corr_s`` > 0 (its
+    output filter makes the reference band quieter than the roll band: the test would read
+    the filter as structure) and where the bands do not fit in the record.
+    """
+    if noise_corr_s > 0.0:
+        return 1.0
+    k = float(fm.params_.get('k/Ix', 0.0))
+    w0 = math.sqrt(k) if k > 0.0 else (float(fm.rec.scales.omega_rps)
+                                       if fm.rec is not None else 0.0)
+    t = fm.t_s
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    if not (w0 > 0.0 and dt > 0.0) or BAND_REFERENCE_FROM * w0 >= math.pi / dt:
+        return 1.0
+    return stats.band_power_test(fm.residual_, dt, (ROLL_BAND[0] * w0, ROLL_BAND[1] * w0),
+                                 BAND_REFERENCE_FROM * w0, fm.k)[1]
+
+
 def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig,
-                    p: float | None = None) -> tuple[bool, float, float]:
+                    p: float | None = None) -> tuple[bool, float, float, float]:
     """Whether a fitted model leaves structure: (left, error over noise, :func:`whiteness_p`).
 
     One whiteness test at two levels: above ``cfg.floor_ratio`` times the noise floor a
@@ -1262,13 +1295,21 @@ def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig,
     (~3 % for a 20 s record) hides a leftover of a few per cent of the noise variance that
     the correlation over 20 lags shows at p < 1e-5 (a 3 % second mode at 0.1 deg noise).
     ``p``: the model's :func:`whiteness_p` where it is known (a candidate's score has it).
+
+    Beside it, at any error, the roll band's power (:func:`band_p` < :data:`BAND_P`): an
+    autocorrelation over 20 short lags sees a leftover at the roll's own period only
+    through the square of its energy share, the band test through the share itself (a 3 %
+    second mode at 0.1 deg leaves 5-8 noise sigma beside a named term, Ljung-Box p 0.06-0.8).
+    Returns (left, error over noise, Ljung-Box p, band p).
     """
     rms = math.sqrt(fm.sse / fm.n)
     eon = rms / sigma if sigma > 0 else math.inf
     if p is None:
         p = whiteness_p(fm, cfg.noise_corr_s)
-    left = (eon > cfg.floor_ratio and p < cfg.whiteness_p) or p < STRONG_WHITENESS_P
-    return bool(left), eon, p
+    pb = band_p(fm, cfg.noise_corr_s)
+    left = ((eon > cfg.floor_ratio and p < cfg.whiteness_p) or p < STRONG_WHITENESS_P
+            or pb < BAND_P)
+    return bool(left), eon, p, pb
 
 
 #: A radiation-memory kernel that rings longer than this many roll periods is a resonance
@@ -1328,32 +1369,38 @@ def _p_words(p: float) -> str:
     return 'p < 1e-16' if p < 1e-16 else f'p {p:.1g}'
 
 
-def _small(eon: float, cfg: DiagnoseConfig) -> str:
+def _tests_words(p_lb: float, p_band: float) -> str:
+    """The two structure tests' p, as the verdict gives them."""
+    return f'Ljung-Box {_p_words(p_lb)}, power in the roll band {_p_words(p_band)}'
+
+
+def _small(eon: float, cfg: DiagnoseConfig, p_lb: float = 0.0) -> str:
     """The words for a leftover that is non-white but not above the noise floor in size."""
     if eon > cfg.floor_ratio:
         return ''
-    return (': a leftover as small as the noise floor\'s own uncertainty, but correlated '
-            'far beyond chance')
+    how = ('correlated far beyond chance' if p_lb < STRONG_WHITENESS_P else
+           'with more power at the roll\'s own frequencies than noise would give')
+    return f': a leftover as small as the noise floor\'s own uncertainty, but {how}'
 
 
 def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Candidate],
              sigma: float, cfg: DiagnoseConfig
              ) -> tuple[str | None, bool, str, fl.Failures | None, Rival | None]:
     sig = [c for c in cands if c.significant]
-    base_left, base_eon, base_p = _structure_left(base, sigma, cfg)
+    base_left, base_eon, base_p, base_pb = _structure_left(base, sigma, cfg)
     if not sig:
         if base_left:
             return None, True, (
                 f'The model leaves structure that no effect of the library explains: the '
                 f'error is {base_eon:.2f}x the noise floor and the residual is not white '
-                f'(Ljung-Box {_p_words(base_p)}){_small(base_eon, cfg)}, yet '
+                f'({_tests_words(base_p, base_pb)}){_small(base_eon, cfg, base_p)}, yet '
                 f'no added effect is significant. Something outside the library is missing '
                 f'(e.g. a second coupled mode).'), None, None
         return None, False, (
             f'Nothing is missing: the model fits to {base_eon:.2f}x the noise floor '
             f'(NRMSE {100 * base.nrmse:.2f} %) and no added effect is significant.'), None, None
     best = sig[0]
-    left, eon, left_p = _structure_left(best.model, sigma, cfg, best.ljung_box_p)
+    left, eon, left_p, left_pb = _structure_left(best.model, sigma, cfg, best.ljung_box_p)
     try:
         final = fl.failures(trial, best.model, phi_model=best.model.predict(),
                             noise_corr_s=cfg.noise_corr_s)
@@ -1416,12 +1463,12 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
             f'Adding {best.effect.replace("_", " ")} ({missing_words}) explains most of the '
             f'misfit ({stats_s}), but structure remains that no effect of the library '
             f'explains: the error is still {eon:.2f}x the noise floor and the residual is '
-            f'not white (Ljung-Box {_p_words(left_p)}).'), final, rival
+            f'not white ({_tests_words(left_p, left_pb)}).'), final, rival
     return None, True, (
         f'No effect of the library explains the misfit: the error is {base_eon:.2f}x the '
         f'noise floor; the best candidate ({best.effect}) lowers it by only '
         f'{100 * best.error_fall:.0f} % and leaves a residual at {eon:.2f}x the noise floor '
-        f'that is not white (Ljung-Box {_p_words(left_p)}){_small(eon, cfg)}. '
+        f'that is not white ({_tests_words(left_p, left_pb)}){_small(eon, cfg, left_p)}. '
         f'Something outside the library is missing (e.g. a second coupled '
         f'mode).'), final, None
 

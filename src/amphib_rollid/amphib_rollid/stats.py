@@ -21,6 +21,8 @@ References
    the sample autocorrelation of a moving-average process beyond its order).
 .. [5] Van Trees, "Detection, Estimation, and Modulation Theory" I, sec. 2.2 and 4.2
    (binary detection of known signals in white Gaussian noise: error Phi(-d/2)).
+.. [6] Priestley, "Spectral Analysis and Time Series" (1981), sec. 6.1 (periodogram
+   ordinates of white noise: independent, scaled chi-square with 2 degrees of freedom).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ Array = NDArray[np.float64]
 
 __all__ = ['aic', 'bic', 'gaussian_loglik', 'acf', 'acf_band', 'ljung_box',
            'effective_sample_size', 'NestedTest', 'nested_test', 'relative_error_rate',
-           'nrmse', 'confusion_probability', 'separation_for']
+           'nrmse', 'confusion_probability', 'separation_for', 'band_power_test']
 
 
 def _check_n_k(n: float, k: int) -> None:
@@ -247,3 +249,45 @@ def separation_for(confusion: float) -> float:
     if not 0.0 < confusion <= 0.5:
         raise ValueError(f'confusion must be in (0, 0.5], got {confusion}')
     return float(-2.0 * _st.norm.ppf(confusion))
+
+
+def band_power_test(resid: Array, dt_s: float, band_rps: tuple[float, float],
+                    ref_from_rps: float, n_fitted: int = 0) -> tuple[float, float, int]:
+    """Is there more residual power in a frequency band than white noise would give?
+
+    The periodogram ordinates of white noise are independent, each sigma^2 n / 2 times a
+    chi-square with 2 degrees of freedom [6], so the power summed over the band's B bins,
+    against the mean over the reference bins (``ref_from_rps`` up to Nyquist, excluded),
+    is F-distributed. A model of ``n_fitted`` parameters fitted to the record has taken
+    about that many degrees of freedom from the band where it acts (the roll band): they
+    are removed from the band's 2B. Unlike an autocorrelation test over short lags, the
+    test adds up a leftover's energy at the frequencies where it lives: its power grows
+    with ||leftover||^2 / sigma^2, not with its square over the record length. Needs a
+    white noise up to Nyquist (the reference is the noise level) and uniform sampling.
+
+    Returns
+    -------
+    (F, p, dof) : float, float, int
+        The statistic, its upper-tail p (1.0 when the band has fewer than 4 or the
+        reference fewer than 20 degrees of freedom) and the band's degrees of freedom.
+    """
+    r = np.asarray(resid, dtype=float)
+    lo, hi = band_rps
+    if not (dt_s > 0.0 and 0.0 <= lo < hi and ref_from_rps > hi):
+        raise ValueError(f'band_power_test: need dt > 0 and 0 <= band < reference, got dt '
+                         f'{dt_s}, band {band_rps}, reference from {ref_from_rps}')
+    p_f = np.abs(np.fft.rfft(r - float(np.mean(r)))) ** 2
+    w = 2.0 * math.pi * np.fft.rfftfreq(r.size, dt_s)
+    band = (w > 0.0) & (w >= lo) & (w <= hi)
+    ref = w >= ref_from_rps
+    if r.size % 2 == 0:
+        ref[-1] = False                     # the Nyquist ordinate has 1 degree of freedom
+    dof = 2 * int(np.sum(band)) - int(n_fitted)
+    dof_ref = 2 * int(np.sum(ref))
+    if dof < 4 or dof_ref < 20:
+        return 0.0, 1.0, max(dof, 0)
+    den = float(np.sum(p_f[ref])) / dof_ref
+    if not den > 0.0:
+        return 0.0, 1.0, dof
+    f_stat = (float(np.sum(p_f[band])) / dof) / den
+    return f_stat, float(_st.f.sf(f_stat, dof, dof_ref)), dof

@@ -137,3 +137,32 @@ def test_confusion_probability_is_the_error_of_the_best_test_of_two_known_signal
         stats.confusion_probability(-1.0)
     with pytest.raises(ValueError):
         stats.separation_for(0.7)
+
+
+def test_band_power_test_is_sized_and_counts_the_fitted_degrees_of_freedom() -> None:
+    """White noise: rejections at 5 % near 5 %. After least-squares removal of 6 in-band
+    regressors (what a fitted roll model takes), the band keeps 2B - 6 degrees of freedom:
+    with them counted the test keeps its size, without them it is conservative."""
+    rng = np.random.default_rng(5)
+    t = np.arange(2000) / 100.0
+    band, ref = (1.5, 4.5), 12.0
+    x = np.column_stack([f(w * t) for w in (2.0, 3.0, 4.0) for f in (np.cos, np.sin)])
+    rej = {'raw': 0, 'fit_counted': 0, 'fit_uncounted': 0}
+    n_trials = 1500
+    for _ in range(n_trials):
+        e = rng.standard_normal(t.size)
+        rej['raw'] += stats.band_power_test(e, 0.01, band, ref)[1] < 0.05
+        r = e - x @ np.linalg.lstsq(x, e, rcond=None)[0]
+        rej['fit_counted'] += stats.band_power_test(r, 0.01, band, ref, n_fitted=6)[1] < 0.05
+        rej['fit_uncounted'] += stats.band_power_test(r, 0.01, band, ref)[1] < 0.05
+    tol = 4.0 * math.sqrt(0.05 * 0.95 / n_trials)
+    assert abs(rej['raw'] / n_trials - 0.05) < tol, rej
+    assert abs(rej['fit_counted'] / n_trials - 0.05) < tol, rej
+    assert rej['fit_uncounted'] / n_trials < 0.05 - tol, rej
+    # a sinusoid in the band with 40 sigma^2 of energy is found, one above it is not
+    s = math.sqrt(2 * 40 / t.size) * np.cos(3.1 * t)
+    assert stats.band_power_test(rng.standard_normal(t.size) + s, 0.01, band, ref)[1] < 1e-3
+    s_hi = math.sqrt(2 * 40 / t.size) * np.cos(8.0 * t)
+    assert stats.band_power_test(rng.standard_normal(t.size) + s_hi, 0.01, band, ref)[1] > 1e-3
+    with pytest.raises(ValueError, match='band'):
+        stats.band_power_test(np.ones(100), 0.01, (3.0, 2.0), 5.0)

@@ -12,10 +12,13 @@ import numpy as np
 import pytest
 
 from amphib_rollid.diagnose import (
+    BAND_P,
+    STRONG_WHITENESS_P,
     Candidate,
     DiagnoseConfig,
     FittedModel,
     _structure_left,
+    band_p,
     implausible,
 )
 from amphib_rollid.terms import terms_from_spec
@@ -43,19 +46,19 @@ def test_structure_left_between_floor_ratio_and_explained_ratio() -> None:
     # (1.3 x sigma) called this explained, and the verdict named the best candidate
     resid, sigma = _residual(0.66)
     cfg = DiagnoseConfig()
-    left, eon, lb_p = _structure_left(_fitted(resid), sigma, cfg)
+    left, eon, lb_p, _ = _structure_left(_fitted(resid), sigma, cfg)
     assert 1.15 < eon < 1.25 and lb_p < 1e-6
     assert left
     # the same RMS of white noise (an underestimated sigma) is not structure
     white, _ = _residual(0.0)
-    left, eon, _ = _structure_left(_fitted(1.2 * white), sigma, cfg)
+    left, eon, _, _ = _structure_left(_fitted(1.2 * white), sigma, cfg)
     assert eon > 1.15 and not left
 
 
 @pytest.mark.parametrize('seed', range(5))
 def test_white_noise_at_the_floor_is_not_structure(seed: int) -> None:
     resid, sigma = _residual(0.0, seed)
-    left, eon, _ = _structure_left(_fitted(resid), sigma, DiagnoseConfig())
+    left, eon, _, _ = _structure_left(_fitted(resid), sigma, DiagnoseConfig())
     assert eon < 1.1 and not left
     # a leftover of 0.1 sigma RMS (1 % of the noise variance) is within chance
     resid, sigma = _residual(0.1, seed)
@@ -67,16 +70,16 @@ def test_an_overwhelmingly_non_white_residual_near_the_floor_is_structure(seed: 
     # 1.06 x sigma in all (below floor_ratio), but the beat is far beyond chance (a 3 %
     # out-of-library mode at 0.1 deg noise left eon 1.057 with Ljung-Box p 7e-75)
     resid, sigma = _residual(0.35, seed)
-    left, eon, lb_p = _structure_left(_fitted(resid), sigma, DiagnoseConfig())
+    left, eon, lb_p, _ = _structure_left(_fitted(resid), sigma, DiagnoseConfig())
     assert 1.03 < eon < 1.1 and lb_p < 1e-6
     assert left
     # and so it is where the noise estimate is 8 % too high (the MAD estimate scatters by
     # ~3 %): the smooth leftover's test needs no noise estimate
-    left, eon, lb_p = _structure_left(_fitted(resid), 1.08 * sigma, DiagnoseConfig())
+    left, eon, lb_p, _ = _structure_left(_fitted(resid), 1.08 * sigma, DiagnoseConfig())
     assert eon < 1.0 and left
     # a leftover that is not overwhelmingly coloured stays below it
     resid, sigma = _residual(0.1, seed)
-    left, eon, lb_p = _structure_left(_fitted(resid), sigma, DiagnoseConfig())
+    left, eon, lb_p, _ = _structure_left(_fitted(resid), sigma, DiagnoseConfig())
     assert not left
 
 
@@ -101,6 +104,43 @@ def test_a_sensor_noise_coloured_over_its_stated_correlation_time_is_not_structu
     assert _structure_left(_fitted(resid), sigma, long_cfg)[0]
     white, sigma = _residual(0.0)
     assert not _structure_left(_fitted(white), sigma, long_cfg)[0]
+
+
+def _roll_model(resid: np.ndarray, omega: float = 2.9) -> FittedModel:
+    """A fitted 'linear' model with natural frequency ``omega`` (its band test's band)."""
+    fm = _fitted(resid)
+    fm.theta_[1] = omega ** 2                  # k/Ix
+    return fm
+
+
+def test_a_leftover_at_the_roll_frequency_shows_in_the_band_not_in_short_lags() -> None:
+    """A decaying oscillation at the roll's own frequency, 0.15 sigma RMS (~45 sigma^2 of
+    energy over the record): its autocorrelation over lags of 0.01-0.2 s adds ~20 d^4/n to
+    Ljung-Box's statistic (~20, within chance), its power in the roll band adds d^2 to the
+    band's (which chance does not give). White noise stays below both levels."""
+    sigma = 1.0e-3
+    t = np.arange(2000) / 100.0
+    flags = {'band': 0, 'lb': 0}
+    for seed in range(10):
+        rng = np.random.default_rng(100 + seed)
+        mode = np.exp(-0.08 * t) * np.cos(2.6 * t + 0.3 * seed)
+        mode *= 0.15 * sigma / float(np.sqrt(np.mean(mode ** 2)))
+        fm = _roll_model(sigma * rng.standard_normal(t.size) + mode)
+        left, eon, lb_p, pb = _structure_left(fm, sigma, DiagnoseConfig())
+        assert eon < 1.1                                  # below the floor ratio
+        flags['band'] += pb < BAND_P
+        flags['lb'] += lb_p < STRONG_WHITENESS_P
+        assert left == (pb < BAND_P or lb_p < STRONG_WHITENESS_P)
+    assert flags['band'] >= 8 and flags['lb'] <= 1, flags
+    white = 0
+    for seed in range(200):
+        e = sigma * np.random.default_rng(seed).standard_normal(2000)
+        white += _structure_left(_roll_model(e), sigma, DiagnoseConfig())[0]
+    assert white <= 2                            # levels 1e-3 + 1e-4: expected 0.2
+    # a noise correlated over a stated time switches the band test off (its reference
+    # band would be quieter than the roll band); without a natural frequency it is 1 too
+    assert band_p(fm, noise_corr_s=0.03) == 1.0
+    assert band_p(_fitted(e)) == 1.0
 
 
 def test_floor_ratio_range_is_enforced() -> None:
