@@ -1268,9 +1268,10 @@ def band_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
     Band :data:`ROLL_BAND` times the model's natural frequency sqrt(k/Ix) (the record's
     where the model has none), white-noise reference from :data:`BAND_REFERENCE_FROM` times
     it to Nyquist, the model's fitted parameters and initial state taken from the band's
-    degrees of freedom. 1.0 for a sensor noise correlated over ``noise_corr_s`` > 0 (its
-    output filter makes the reference band quieter than the roll band: the test would read
-    the filter as structure) and where the bands do not fit in the record.
+    degrees of freedom (but a roll offset's, which acts at zero frequency). 1.0 for a
+    sensor noise correlated over ``noise_corr_s`` > 0 (its output filter makes the
+    reference band quieter than the roll band: the test would read the filter as
+    structure) and where the bands do not fit in the record.
     """
     if noise_corr_s > 0.0:
         return 1.0
@@ -1281,8 +1282,12 @@ def band_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     if not (w0 > 0.0 and dt > 0.0) or BAND_REFERENCE_FROM * w0 >= math.pi / dt:
         return 1.0
+    # a roll offset acts at zero frequency, outside the band: its coefficient is not one
+    # the band gave up (counting it made the test too eager: p 0.003 -> 0.0009 on a
+    # well-fitted trial once the nuisance offset was added)
+    at_dc = sum(len(t.params) for t in fm.terms if isinstance(t, RollOffset))
     return stats.band_power_test(fm.residual_, dt, (ROLL_BAND[0] * w0, ROLL_BAND[1] * w0),
-                                 BAND_REFERENCE_FROM * w0, fm.k)[1]
+                                 BAND_REFERENCE_FROM * w0, fm.k - at_dc)[1]
 
 
 def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig,
