@@ -1285,14 +1285,14 @@ def band_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
     # a roll offset acts at zero frequency, outside the band: its coefficient is not one
     # the band gave up (counting it made the test too eager: p 0.003 -> 0.0009 on a
     # well-fitted trial once the nuisance offset was added)
-    at_dc = sum(len(t.params) for t in fm.terms if isinstance(t, RollOffset))
+    at_dc = sum(len(term.params) for term in fm.terms if isinstance(term, RollOffset))
     return stats.band_power_test(fm.residual_, dt, (ROLL_BAND[0] * w0, ROLL_BAND[1] * w0),
                                  BAND_REFERENCE_FROM * w0, fm.k - at_dc)[1]
 
 
 def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig,
                     p: float | None = None) -> tuple[bool, float, float, float]:
-    """Whether a fitted model leaves structure: (left, error over noise, :func:`whiteness_p`).
+    """Whether a fitted model leaves structure: (left, error over noise, p, band p).
 
     One whiteness test at two levels: above ``cfg.floor_ratio`` times the noise floor a
     residual with p < ``cfg.whiteness_p`` is structure; at any error one with p <
