@@ -206,7 +206,8 @@ def _ideal(orc: dict[str, Any] | None, effect: str, sigma: float) -> float | Non
     riv = [c['D_rad'] for c in cands if c['effect'] != effect and c['k_added'] <= k]
     if not riv:
         return 1.0
-    return 1.0 - float(norm.cdf(-0.5 * min(riv) / sigma))
+    from amphib_rollid.stats import confusion_probability
+    return 1.0 - confusion_probability(min(riv) / sigma)
 
 
 def _effect_of(spec: str | None) -> str | None:

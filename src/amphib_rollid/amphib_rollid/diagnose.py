@@ -854,17 +854,34 @@ class Rival:
                 'noise_needed_deg': math.degrees(self.noise_needed_rad)}
 
 
+def free_run_difference(a: FittedModel, b: FittedModel) -> Array:
+    """x_a - x_b (rad) of two models fitted to the same record, from their residuals."""
+    ra, rb = np.asarray(a.residual_, dtype=float), np.asarray(b.residual_, dtype=float)
+    if ra.shape != rb.shape:
+        raise ValueError(f'free runs of different records ({ra.size} and {rb.size} samples)')
+    return ra - rb
+
+
+def tied(best: Candidate, others: Sequence[Candidate], rival: Rival | None
+         ) -> list[Candidate]:
+    """The candidates within :data:`TIE_DBIC` of the best, but the rival that
+    :func:`rival_words` already names (a tie is said once)."""
+    said = rival.spec if rival_words(rival) and rival is not None else None
+    return [c for c in others if c.delta_bic <= best.delta_bic + TIE_DBIC and c.spec != said]
+
+
 def separation(a: FittedModel, b: FittedModel, sigma: float,
                noise_corr_s: float = 0.0) -> float:
     """||x_a - x_b|| / sigma of two fitted models' free runs over the record.
 
-    With a noise correlated over ``noise_corr_s`` the samples within one
-    :func:`amphib_rollid.failures.noise_step` carry one noise value: the sum of squares is
-    divided by the step.
+    Both are fitted to the same record, so the difference of their free runs is that of
+    their residuals (free run - measured): no simulation. With a noise correlated over
+    ``noise_corr_s`` the samples within one :func:`amphib_rollid.failures.noise_step`
+    carry one noise value: the sum of squares is divided by the step.
     """
     if not sigma > 0.0:
         return math.inf
-    diff = np.asarray(a.predict(), dtype=float) - np.asarray(b.predict(), dtype=float)
+    diff = free_run_difference(a, b)
     step = fl.noise_step(a.t_s, noise_corr_s)
     return float(math.sqrt(float(np.sum(diff * diff)) / step) / sigma)
 
@@ -1450,9 +1467,7 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
                         'these do')
     rival = nearest_rival(best, sig[1:], sigma, cfg.noise_corr_s)
     close = rival_words(rival)
-    # a tied candidate that the rival clause names is said once, by the clause
-    rivals = [c.spec for c in sig[1:] if c.delta_bic <= best.delta_bic + TIE_DBIC
-              and not (close and rival is not None and c.spec == rival.spec)]
+    rivals = [c.spec for c in tied(best, sig[1:], rival)]
     if rivals:
         stats_s += (f'; {", ".join(rivals)} fit{"s" if len(rivals) == 1 else ""} almost as '
                     f'well (ΔBIC within {TIE_DBIC:g}): this record does not separate them')

@@ -39,6 +39,7 @@ from amphib_rollid.diagnose import (
     nearest_rival,
     rank_candidates,
     rival_words,
+    tied,
 )
 from amphib_rollid.terms import RollOffset, TermLibrary, terms_from_spec
 
@@ -181,11 +182,9 @@ def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
             best = sig[0]
             rival = nearest_rival(best, sig[1:], sigma, cfg.noise_corr_s)
             close = rival_words(rival)
-            # a tied candidate that the rival clause names is said once, by the clause
             notes = [f'tied with {c.spec} (delta BIC {c.delta_bic:+.1f} vs '
                      f'{best.delta_bic:+.1f}: within {TIE_DBIC:g}, this record does not tell '
-                     f'them apart)' for c in sig[1:] if c.delta_bic <= best.delta_bic + TIE_DBIC
-                     and not (close and rival is not None and c.spec == rival.spec)]
+                     f'them apart)' for c in tied(best, sig[1:], rival)]
             if close:
                 notes.append(close)
             extra = [t.name for t in best.model.terms if t.name not in cur.terms.names

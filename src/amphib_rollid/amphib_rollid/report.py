@@ -30,7 +30,12 @@ from numpy.typing import NDArray
 
 from amphib_rollid import stats
 from amphib_rollid.decay import cycles, extinction, noise_sigma, periods
-from amphib_rollid.diagnose import RIVAL_CONFUSION, implausible_notes, significance_label
+from amphib_rollid.diagnose import (
+    RIVAL_CONFUSION,
+    free_run_difference,
+    implausible_notes,
+    significance_label,
+)
 from amphib_rollid.summary import result_dict
 from amphib_rollid.trial import Trial
 
@@ -387,8 +392,7 @@ def _rival_part(out: Path, trial: Trial, diagnosis: Any, rival: Mapping[str, Any
     sigma = float(getattr(diagnosis, 'noise_sigma_rad', 0.0))
     if other is None or not sigma > 0.0:
         return []
-    diff = (np.asarray(best.model.predict(trial), dtype=np.float64)
-            - np.asarray(other.model.predict(trial), dtype=np.float64))
+    diff = free_run_difference(best.model, other.model)
     d_total = float(rival['separation_sigma'])
     raw = float(np.sqrt(np.sum(diff * diff))) / sigma
     cum = np.sqrt(np.cumsum(diff * diff)) / sigma * (d_total / raw if raw > 0 else 1.0)
