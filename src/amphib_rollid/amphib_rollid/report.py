@@ -414,7 +414,9 @@ def _rival_part(out: Path, trial: Trial, diagnosis: Any, rival: Mapping[str, Any
     ax2.set_ylim(0.0, max(1.1 * need, 1.05 * float(cum[-1])))
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, loc='upper right', fontsize=8)
+    # above the axes: inside, the legend covers the curves
+    ax.legend(h1 + h2, l1 + l2, loc='lower center', bbox_to_anchor=(0.5, 1.0), ncol=4,
+              fontsize=8, frameon=False)
     name = _save(fig, out, 'rival.png')
     pc = 100 * float(rival['confusion_probability'])
     odds = (f'in {pc:.2g} % of such records' if pc >= 0.01 else
