@@ -54,6 +54,7 @@ from scipy import signal, stats
 from amphib_rollid import stats as rstats
 from amphib_rollid.decay import noise_sigma as decay_noise_sigma
 from amphib_rollid.decay import second_difference
+from amphib_rollid.trial import fill_gaps
 
 Array = NDArray[np.float64]
 
@@ -156,17 +157,20 @@ def _savgol_window(dt_s: float, period_s: float, n: int) -> int:
 
 
 def smooth_derivatives(t_s: Array, phi: Array, period_s: float) -> tuple[Array, Array, Array]:
-    """Savitzky-Golay (cubic) phi, phi_dot, phi_ddot on a uniform grid.
+    """Savitzky-Golay (cubic) phi, phi_dot, phi_ddot at the samples.
 
     Window about 12 % of the roll period: passes the roll (and its 3rd harmonic) with
-    negligible bias while averaging the sensor noise.
+    negligible bias while averaging the sensor noise. The filter runs on the uniform grid
+    of :func:`amphib_rollid.simulate.fill_gaps` (a gap filled linearly), so that a gap in
+    the record is not read as one sample interval.
     """
-    dt = float(np.median(np.diff(t_s)))
-    w = _savgol_window(dt, period_s, phi.size)
+    grid, take = fill_gaps(t_s)
+    y = phi if take is None else np.interp(grid, t_s, phi)
+    dt = float(np.median(np.diff(grid)))
+    w = _savgol_window(dt, period_s, y.size)
     po = min(3, w - 1)
-    x = signal.savgol_filter(phi, w, po, deriv=0)
-    v = signal.savgol_filter(phi, w, po, deriv=1, delta=dt)
-    a = signal.savgol_filter(phi, w, po, deriv=2, delta=dt)
+    out = tuple(signal.savgol_filter(y, w, po, deriv=k, delta=dt) for k in range(3))
+    x, v, a = (o if take is None else o[take] for o in out)
     return x, v, a
 
 

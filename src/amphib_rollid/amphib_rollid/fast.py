@@ -34,11 +34,12 @@ from scipy.optimize import least_squares, lsq_linear
 from scipy.signal import savgol_filter
 
 from amphib_rollid.simulate import Problem
+from amphib_rollid.trial import fill_gaps
 
 Array = NDArray[np.float64]
 _log = logging.getLogger(__name__)
 
-__all__ = ['FastConfig', 'derivatives', 'equation_error', 'output_error']
+__all__ = ['FastConfig', 'derivatives', 'equation_error', 'near_gap', 'output_error', 'sg_window']
 
 
 @dataclass(frozen=True)
@@ -104,26 +105,50 @@ def derivatives(t_s: Array, phi: Array, omega_rps: float,
 
     Parameters
     ----------
-    t_s : ndarray, s (uniform enough: the median step is used)
+    t_s : ndarray, s (uniform but for gaps: the filter runs on the grid of
+        :func:`amphib_rollid.simulate.fill_gaps`, a gap filled linearly; the samples within
+        half a window of a gap are unreliable, see :func:`near_gap`)
     phi : ndarray, rad
     omega_rps : float, rad/s
         Roll frequency (sets the window: ``sg_window_periods * 2 pi / omega``).
 
     Returns
     -------
-    phi_s, phi_dot, phi_ddot : ndarray (rad, rad/s, rad/s^2)
+    phi_s, phi_dot, phi_ddot : ndarray (rad, rad/s, rad/s^2), at the samples
     """
-    dt = float(np.median(np.diff(t_s)))
-    n = phi.size
-    win = int(round(cfg.sg_window_periods * 2.0 * math.pi / omega_rps / dt))
+    grid, take = fill_gaps(t_s)
+    y = phi if take is None else np.interp(grid, t_s, phi)
+    dt = float(np.median(np.diff(grid)))
+    win = sg_window(dt, omega_rps, y.size, cfg)
+    po = min(cfg.sg_polyorder, win - 1)
+    out = tuple(savgol_filter(y, win, po, deriv=k, delta=dt, mode='interp') for k in range(3))
+    x, v, a = (o if take is None else o[take] for o in out)
+    return x, v, a
+
+
+def sg_window(dt_s: float, omega_rps: float, n: int, cfg: FastConfig = FastConfig()) -> int:
+    """Odd Savitzky-Golay window of :func:`derivatives`, samples."""
+    win = int(round(cfg.sg_window_periods * 2.0 * math.pi / omega_rps / dt_s))
     win = max(win, cfg.sg_polyorder + 2)
     win += 1 - win % 2
     if win > n:
         win = n - (1 - n % 2)
-    po = min(cfg.sg_polyorder, win - 1)
-    return (savgol_filter(phi, win, po, deriv=0, mode='interp'),
-            savgol_filter(phi, win, po, deriv=1, delta=dt, mode='interp'),
-            savgol_filter(phi, win, po, deriv=2, delta=dt, mode='interp'))
+    return win
+
+
+def near_gap(t_s: Array, omega_rps: float, cfg: FastConfig = FastConfig()
+             ) -> NDArray[np.bool_]:
+    """Samples whose :func:`derivatives` window reaches into a gap (bool, at the samples):
+    their smoothed rate and acceleration come partly from the line drawn across it."""
+    grid, take = fill_gaps(t_s)
+    bad = np.zeros(np.asarray(t_s).size, dtype=bool)
+    if take is None:
+        return bad
+    filled = np.ones(grid.size, dtype=bool)
+    filled[take] = False
+    half = sg_window(float(np.median(np.diff(grid))), omega_rps, grid.size, cfg) // 2
+    reach = np.convolve(filled.astype(float), np.ones(2 * half + 1), mode='same') > 0.0
+    return reach[take]
 
 
 def equation_error(prob: Problem, cfg: FastConfig = FastConfig(),
@@ -164,9 +189,16 @@ def equation_error(prob: Problem, cfg: FastConfig = FastConfig(),
         scale = np.maximum(np.sqrt(np.sum(a * a, axis=0)), 1e-300)
         lo = prob.lower[idx] * scale
         hi = prob.upper[idx] * scale
-        # trim the filter edges (polynomial extrapolation there is poor)
+        # trim the filter edges (polynomial extrapolation there is poor) and the samples
+        # whose window reaches into a gap
         m = max(1, int(0.02 * ph.size))
-        sel = slice(m, ph.size - m) if ph.size > 4 * m else slice(None)
+        sel = np.zeros(ph.size, dtype=bool)
+        sel[m:ph.size - m] = True
+        if ph.size <= 4 * m:
+            sel[:] = True
+        sel &= ~near_gap(prob.t_s, prob.scales.omega_rps, cfg)
+        if np.count_nonzero(sel) < 4 * len(idx):
+            sel[:] = True
         res = lsq_linear(a[sel] / scale, (pdd - fixed)[sel], bounds=(lo, hi), method='bvls')
         th[idx] = res.x / scale
     nc = lib.n_params

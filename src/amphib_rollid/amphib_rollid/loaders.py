@@ -72,7 +72,7 @@ from numpy.typing import NDArray
 from amphib_rollid.decay import cycles, find_release, noise_sigma, rest_level
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.stats import effective_sample_size
-from amphib_rollid.trial import Trial
+from amphib_rollid.trial import Trial, describe_gaps
 
 __all__ = ['G_MPS2', 'RawRecord', 'detect_format', 'load_raw', 'load_trial', 'rpy_from_quat',
            'trial_from_raw']
@@ -800,6 +800,9 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
                           f'release ({np.degrees(first):.2f} deg then up to '
                           f'{np.degrees(np.max(later)):.2f} deg)')
     meta = dict(raw.meta)
+    gaps = describe_gaps(tw - tw[0])
+    if gaps:
+        meta['gaps'] = gaps
     meta.update({'release': how, 'offset_method': method, 'offset_se_rad': f'{offset_se:.4g}',
                  'noise_sigma_rad': f'{sigma:.3g}',
                  'record': f'{t[0]:.3f}..{t[-1]:.3f} s', 'record_start_s': repr(float(t[0]))})

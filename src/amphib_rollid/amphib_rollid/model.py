@@ -71,6 +71,7 @@ from amphib_rollid.fast import FastConfig, derivatives, equation_error, output_e
 from amphib_rollid.ga import GAConfig, run_ga
 from amphib_rollid.simulate import Problem, auto_substeps, estimate_scales
 from amphib_rollid.terms import IdentificationError, TermLibrary, terms_from_spec
+from amphib_rollid.trial import fill_gaps
 
 Array = NDArray[np.float64]
 _log = logging.getLogger(__name__)
@@ -278,7 +279,8 @@ class RollDecayModel:
     def _problem(self, t: Array, y: Array, aux: Mapping[str, Array]) -> Problem:
         scales = estimate_scales(t, y, aux)
         if self.substeps == 'auto':
-            dt = float(np.max(np.diff(t)))
+            # the integrator steps on the grid with the gaps filled (fill_gaps)
+            dt = float(np.max(np.diff(fill_gaps(t)[0])))
             nsub = auto_substeps(dt, math.sqrt(2.0) * scales.omega_rps * 1.5)
         else:
             nsub = int(self.substeps)

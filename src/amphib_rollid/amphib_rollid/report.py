@@ -292,7 +292,9 @@ def write_fit_report(out_dir: str | Path, trial: Trial, model: Any, *,
              f"{res['trial']['offset_deg']:+.4f} deg removed "
              f"({html.escape(res['trial']['offset_method'])}); fitted "
              f"{res['trial']['window_s'][0]:.2f}..{res['trial']['window_s'][1]:.2f} s, "
-             f"{res['trial']['n']} samples.</p>",
+             f"{res['trial']['n']} samples"
+             + (f"; gaps: {html.escape(res['trial']['gaps'])}" if res['trial'].get('gaps')
+                else '') + ".</p>",
              f"<p>Equation: <code>{html.escape(res['equation'])}</code></p>",
              _param_table(res), _metric_table(res, lin_res)]
     for w in res.get('warnings', []):

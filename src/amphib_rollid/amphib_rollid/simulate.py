@@ -60,6 +60,7 @@ from amphib_rollid.terms import (
     Term,
     TermLibrary,
 )
+from amphib_rollid.trial import fill_gaps
 
 Array = NDArray[np.float64]
 
@@ -520,10 +521,13 @@ class Problem:
             raise IdentificationError(
                 f'terms need auxiliary channel(s) {", ".join(missing)} that the trial does '
                 f'not have (has: {", ".join(self.aux) or "none"})')
-        self._tl = self.t_s.tolist()
-        self._aux_l = [np.asarray(self.aux[a], dtype=float).tolist()
+        # the integration grid: the samples, and more points inside a gap (fill_gaps)
+        self._tg, self._take = fill_gaps(self.t_s)
+        self._ng = int(self._tg.size)
+        self._tl = self._tg.tolist()
+        self._aux_a = [self._on_grid(np.asarray(self.aux[a], dtype=float))
                        for a in self.lib.aux_names()]
-        self._aux_a = [np.asarray(self.aux[a], dtype=float) for a in self.lib.aux_names()]
+        self._aux_l = [a.tolist() for a in self._aux_a]
         try:
             hash(self.lib)
             cached = True
@@ -566,6 +570,15 @@ class Problem:
         self.search_lower = np.clip(np.array([b[0] for b in sb]), self.lower, self.upper)
         self.search_upper = np.clip(np.array([b[1] for b in sb]), self.lower, self.upper)
 
+    def _on_grid(self, a: Array) -> Array:
+        """A sampled channel on the integration grid (linear between samples, as the
+        integrator reads it between its steps)."""
+        return a if self._take is None else np.interp(self._tg, self.t_s, a)
+
+    def _at_samples(self, a: Array) -> Array:
+        """Rows of an integration-grid array at the samples."""
+        return a if self._take is None else a[self._take]
+
     @property
     def keys(self) -> tuple[str, ...]:
         """Names of theta's entries."""
@@ -581,15 +594,19 @@ class Problem:
 
     def simulate(self, theta: ArrayLike) -> tuple[Array, Array]:
         """Free run for one theta: (measured-roll model incl. offset, phi_dot), rad, rad/s."""
-        th = np.asarray(theta, dtype=np.float64).tolist()
+        y, v = self._run(np.asarray(theta, dtype=np.float64).tolist())
+        return self._at_samples(y), self._at_samples(v)
+
+    def _run(self, th: list[float]) -> tuple[Array, Array]:
+        """:meth:`simulate` on the integration grid (inf where the run raises)."""
         nc = self.lib.n_params
-        out = [0.0] * self.n
-        vout = [0.0] * self.n
+        out = [0.0] * self._ng
+        vout = [0.0] * self._ng
         try:
             self._f1(self._tl, th[nc], th[nc + 1], th[:nc], self._aux_l,
                      [0.0] * self.lib.n_states, out, vout)
         except (OverflowError, ZeroDivisionError, ValueError):
-            return np.full(self.n, np.inf), np.full(self.n, np.inf)
+            return np.full(self._ng, np.inf), np.full(self._ng, np.inf)
         return np.array(out), np.array(vout)
 
     def simulate_batch(self, thetas: Array) -> tuple[Array, Array]:
@@ -599,13 +616,13 @@ class Problem:
             return self._simulate_affine(th)
         p = th.shape[0]
         nc = self.lib.n_params
-        out = np.empty((self.n, p))
-        vout = np.empty((self.n, p))
+        out = np.empty((self._ng, p))
+        vout = np.empty((self._ng, p))
         if self._fb is None:
-            # scalar runs only (a delay line): :meth:`simulate` per column (inf if it raises)
-            for i, row in enumerate(th):
-                out[:, i], vout[:, i] = self.simulate(row)
-            return out, vout
+            # scalar runs only (a delay line): one run per column (inf if it raises)
+            for i, row in enumerate(th.tolist()):
+                out[:, i], vout[:, i] = self._run(row)
+            return self._at_samples(out), self._at_samples(vout)
         if p <= _SCALAR_BATCH_MAX:
             # a few columns (a Jacobian, a handful of starts): one scalar run per column is
             # several times faster than the NumPy loop (~1 us per array op and stage) and
@@ -615,12 +632,12 @@ class Problem:
             zs = [0.0] * self.lib.n_states
             try:
                 for i, row in enumerate(rows):
-                    o = [0.0] * self.n
-                    vo = [0.0] * self.n
+                    o = [0.0] * self._ng
+                    vo = [0.0] * self._ng
                     self._f1(self._tl, row[nc], row[nc + 1], row[:nc], self._aux_l, zs, o, vo)
                     out[:, i] = o
                     vout[:, i] = vo
-                return out, vout
+                return self._at_samples(out), self._at_samples(vout)
             except (OverflowError, ZeroDivisionError, ValueError):
                 pass
         coef = [th[:, i].copy() for i in range(nc)]
@@ -628,7 +645,7 @@ class Problem:
         with np.errstate(all='ignore'):
             self._fb(self._tl, th[:, nc].copy(), th[:, nc + 1].copy(), coef, self._aux_a,
                      states, out, vout)
-        return out, vout
+        return self._at_samples(out), self._at_samples(vout)
 
     def _simulate_affine(self, th: Array) -> tuple[Array, Array]:
         """:meth:`simulate_batch` of an affine autonomous library (see :func:`compile_linear`).
@@ -658,7 +675,7 @@ class Problem:
                 e[i] = 1.0
                 amat[:, 1:d - 1, i] = (rhs(e) - f0).T
             amat[:, 0, 1] = 1.0  # phi' = phi_dot
-            steps = np.diff(self.t_s) / float(self.substeps)
+            steps = np.diff(self._tg) / float(self.substeps)
             hu, inv = np.unique(steps, return_inverse=True)
             x1 = hu[:, None, None, None] * amat[None]  # (u, P, d, d)
             eye = np.eye(d)
@@ -667,20 +684,21 @@ class Problem:
             mu = eye + x1 + x2 / 2.0 + x3 / 6.0 + (x3 @ x1) / 24.0  # T4(h A)
             for _ in range(self.substeps - 1):
                 mu = mu @ (eye + x1 + x2 / 2.0 + x3 / 6.0 + (x3 @ x1) / 24.0)
-            zs = np.empty((self.n, p, d))
+            zs = np.empty((self._ng, p, d))
             z = np.zeros((p, d, 1))
             z[:, 0, 0] = th[:, nc]
             z[:, 1, 0] = th[:, nc + 1]
             z[:, d - 1, 0] = 1.0
             zs[0] = z[:, :, 0]
             inv_l = inv.ravel().tolist()
-            for j in range(self.n - 1):
+            for j in range(self._ng - 1):
                 z = mu[inv_l[j]] @ z
                 zs[j + 1] = z[:, :, 0]
             ob = np.zeros(p)
             for term, sl in zip(self.lib.terms, self.lib.slices()):
                 if term.output_code(['c']) is not None:
                     ob = ob + th[:, sl.start]
+            zs = self._at_samples(zs)
             return zs[:, :, 0] + ob[None, :], zs[:, :, 1].copy()
 
     def residual(self, theta: ArrayLike) -> Array:
@@ -737,13 +755,13 @@ class Problem:
         if acc is None:
             raise ValueError('tangent Jacobian not available for this library')
         nc = self.lib.n_params
-        y, v = self.simulate(th)
+        y, v = self._run(th.tolist())
         if not (np.all(np.isfinite(y)) and np.all(np.isfinite(v))):
             return self.jacobian_batch(th)
         coef = list(th[:nc])
         ob, out_cols = self._output_offsets(th)
         x = y - ob
-        t = self.t_s
+        t = self._tg
         aux = self._aux_a
         dx = 1e-6 * self.scales.phi_amp_rad
         dv = 1e-6 * self.scales.rate_amp
@@ -794,7 +812,7 @@ class Problem:
         sx[1:, nc + 1] += m01
         for i in out_cols:
             sx[:, i] = 1.0
-        return sx
+        return self._at_samples(sx)
 
     def _output_offsets(self, th: Array) -> tuple[float, list[int]]:
         """The sum of ``th``'s output offsets (a roll offset's bias) and the indices of
@@ -818,12 +836,12 @@ class Problem:
         nc = self.lib.n_params
         nst = self.lib.n_states
         row = th.tolist()
-        plan = delay_plan(self.lib, self.t_s, row[:nc])
+        plan = delay_plan(self.lib, self._tg, row[:nc])
         if plan is None:
             return self.jacobian_batch(th)
-        out = [0.0] * self.n
-        vout = [0.0] * self.n
-        sout = [[0.0] * self.n for _ in range(nst)]
+        out = [0.0] * self._ng
+        vout = [0.0] * self._ng
+        sout = [[0.0] * self._ng for _ in range(nst)]
         try:
             self._f1s(self._tl, row[nc], row[nc + 1], row[:nc], self._aux_l, [0.0] * nst,
                       out, vout, sout)
@@ -836,9 +854,9 @@ class Problem:
             return self.jacobian_batch(th)
         ob, out_cols = self._output_offsets(th)
         typ = np.maximum(self.search_upper - self.search_lower, 1e-12)
-        jac = state_jacobian(self.lib, self._rhs, self.t_s, y - ob, v, st, th, self._aux_a,
+        jac = state_jacobian(self.lib, self._rhs, self._tg, y - ob, v, st, th, self._aux_a,
                              out_cols, self.scales, typ, plan)
-        return self.jacobian_batch(th) if jac is None else jac
+        return self.jacobian_batch(th) if jac is None else self._at_samples(jac)
 
     def jacobian_batch(self, theta: Array, rel_step: float = 1e-6) -> Array:
         """Forward-difference Jacobian of :meth:`residual` (n, k), one batched run.

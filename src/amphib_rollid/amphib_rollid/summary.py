@@ -221,6 +221,7 @@ def result_dict(model: Any, trial: Trial, *, spec: str = '',
             'offset_method': trial.meta.get('offset_method', ''),
             'window_s': [float(trial.t_s[0]), float(trial.t_s[-1])],
             'duration_s': trial.duration_s, 'n': trial.n,
+            'gaps': trial.meta.get('gaps', ''),
             'amplitude_deg': math.degrees(amp)},
         'model': spec or ','.join(names),
         'terms': names,
@@ -264,6 +265,7 @@ def summary_lines(res: Mapping[str, Any]) -> list[str]:
         f"offset    {tr['offset_deg']:+.4f} deg removed ({tr['offset_method']}), heel at rest",
         f"window    {tr['window_s'][0]:.2f} .. {tr['window_s'][1]:.2f} s after release, "
         f"{tr['n']} samples, initial amplitude {tr['amplitude_deg']:.3f} deg",
+        *([f"gaps      {tr['gaps']}"] if tr.get('gaps') else []),
         f"model     {res['model']}  (optimizer {res['optimizer']})",
         f"equation  {res['equation']}",
     ]

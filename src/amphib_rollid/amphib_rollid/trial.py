@@ -17,6 +17,62 @@ from numpy.typing import NDArray
 
 from amphib_rollid.errors import RollIdError
 
+Array = NDArray[np.float64]
+
+#: A sample interval longer than this many median intervals is a gap (lost messages).
+GAP_FACTOR = 1.5
+
+
+def fill_gaps(t_s: Array) -> tuple[Array, NDArray[np.intp] | None]:
+    """The integration grid of a record with gaps, and where its samples lie on it.
+
+    A recording loses messages (a full buffer, a best-effort topic, a USB hiccup); the
+    physics does not stop meanwhile, so a free run goes through a gap. Each interval longer
+    than :data:`GAP_FACTOR` median intervals is split into ``ceil(h / median)`` equal
+    steps, so that the integrator's step (and :func:`auto_substeps`) is set by the sampling
+    rate, not by the longest gap (one 1 s gap in a 100 Hz record asked for 45 substeps on
+    every interval, and a filter over the samples read across the gap as if it were one
+    interval). Used by :class:`amphib_rollid.simulate.Problem` and the smoothing filters.
+
+    Returns
+    -------
+    (grid, take) : ndarray, ndarray of int or None
+        ``grid[take] == t_s``; ``take`` is None (and ``grid`` is ``t_s``) without a gap.
+    """
+    t = np.asarray(t_s, dtype=float)
+    if t.size < 3:
+        return t, None
+    h = np.diff(t)
+    med = float(np.median(h))
+    parts = np.ones(h.size, dtype=int)
+    long_ = h > GAP_FACTOR * med
+    if not (med > 0.0 and np.any(long_)):
+        return t, None
+    parts[long_] = np.maximum(np.rint(h[long_] / med),
+                              np.ceil(h[long_] / (GAP_FACTOR * med))).astype(int)
+    take = np.concatenate([[0], np.cumsum(parts)]).astype(np.intp)
+    grid = np.empty(int(take[-1]) + 1)
+    grid[take] = t
+    for j in np.flatnonzero(long_):
+        k = int(parts[j])
+        grid[take[j]:take[j + 1] + 1] = np.linspace(t[j], t[j + 1], k + 1)
+    return grid, take
+
+
+def describe_gaps(t_s: Array) -> str:
+    """Words for a record's gaps (:func:`fill_gaps`), '' when it has none."""
+    t = np.asarray(t_s, dtype=np.float64)
+    grid, take = fill_gaps(t)
+    if take is None:
+        return ''
+    h = np.diff(t)
+    parts = np.diff(take)
+    where = np.flatnonzero(parts > 1)
+    j = int(where[np.argmax(h[where])])
+    return (f'{where.size} (samples missing: {int(np.sum(parts[where] - 1))}; longest '
+            f'{h[j]:.3f} s after t = {t[j]:.3f} s); the model runs through them')
+
+
 #: Optional auxiliary channels a loader may fill (name -> unit).
 AUX_CHANNELS: Mapping[str, str] = MappingProxyType({
     'phi_dot': 'rad/s',     # gyro x (body roll rate)

@@ -93,6 +93,15 @@ def load_args(args: argparse.Namespace, path: str) -> Trial:
                       units=args.units, frame=args.frame, duration_s=args.duration)
 
 
+def trial_lines(trial: Trial) -> list[str]:
+    """The trial's heading of ``rollid diagnose`` / ``ladder``: release, fitted span, gaps."""
+    lines = [f'trial     {trial.name}  (release t = {trial.t_release_s:.3f} s, '
+             f'{trial.duration_s:.2f} s fitted)']
+    if trial.meta.get('gaps'):
+        lines.append(f"gaps      {trial.meta['gaps']}")
+    return lines
+
+
 def table_stream(args: argparse.Namespace) -> TextIO:
     """Where a verb's human-readable table goes: stderr when ``--json -`` takes stdout."""
     return sys.stderr if args.json == '-' else sys.stdout

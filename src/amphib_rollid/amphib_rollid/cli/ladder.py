@@ -13,6 +13,7 @@ from amphib_rollid.cli.common import (
     fmt_num,
     load_args,
     table_stream,
+    trial_lines,
     write_json,
 )
 from amphib_rollid.errors import RollIdError
@@ -80,8 +81,7 @@ class LadderVerb:
                         config=diagnose_config(args))
         d = result.to_dict()
         out = table_stream(args)
-        print(f'trial     {trial.name}  (release t = {trial.t_release_s:.3f} s, '
-              f'{trial.duration_s:.2f} s fitted)', file=out)
+        print('\n'.join(trial_lines(trial)), file=out)
         print('\n'.join(ladder_lines(d)), file=out)
         if args.json:
             write_json(d, args.json)
