@@ -307,6 +307,28 @@ def generate(effect: str | None, *, strength_frac: float = 0.03, noise_deg: floa
             c, rec, share = calibrate(c, rec, share)
         if share < strength_frac:  # pragma: no cover - the share grows monotonically with c
             raise RuntimeError(f'hidden effect {effect}: share {share:.4f} < {strength_frac}')
+        if effect in ('radiation_memory', 'delayed_memory'):
+            # a hull is passive: the reflected wave cannot take more damping away, at any
+            # frequency, than the linear damping gives (a delayed kernel's transform changes
+            # sign); the damping is affine in the kernel amplitude c, so is its minimum
+            def damping_min(c: float) -> tuple[float, float]:
+                m = RollModel(params, replace(base_eff, **_effect_changes(effect, c, prm)),
+                              linear_damping_ix=c_ix)
+                w = np.linspace(0.0, 10.0 * max(prm['omega'], w0, 1.0 / prm['tau']), 20001)
+                d = m.damping_at_ix(w)
+                return float(np.min(d)), float(w[int(np.argmin(d))])
+
+            low, at = damping_min(c)
+            if low < 0.0:
+                c_max = c * c_ix / (c_ix - low)
+                share_max = effect_share(
+                    run(replace(base_eff, **_effect_changes(effect, c_max, prm))), effect)
+                raise ValueError(
+                    f'hidden effect {effect}, seed {seed}: the kernel that carries '
+                    f'{100 * share:.1f} % of the RMS moment makes the roll damping negative at '
+                    f'{at:.2f} rad/s ({low:.3g} 1/s): an active hull whose roll grows by '
+                    f'itself; a passive kernel of this seed carries at most '
+                    f'{100 * share_max:.1f} % (strength_frac)')
         ch = _effect_changes(effect, c, prm)
         coeffs = {k: float(v) for k, v in ch.items() if isinstance(v, float)}
         # the signed value in the rollid library's key and sign convention

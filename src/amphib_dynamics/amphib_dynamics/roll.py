@@ -621,6 +621,28 @@ class RollModel:
         """
         return self.n_lin / self.inertia
 
+    def damping_at_ix(self, omega_rps: FloatArray) -> FloatArray:
+        """Small-heel roll damping at frequency ``omega`` per unit inertia, 1/s.
+
+        ``c/(I+A)`` plus the memory kernel's cosine transform ``int K(tau) cos(omega tau)
+        dtau``, which for eq. (2) is ``a [cos(omega tau_d) C - sin(omega tau_d) S]`` with
+        ``C, S = sum over +- of (1/2) (alpha, omega -+ omega_k) / (alpha^2 + (omega -+
+        omega_k)^2)``, ``alpha = 1/tau_k``: the in-phase moment against a roll rate at
+        ``omega``. A passive hull keeps it >= 0 at every frequency; where it is negative
+        the roll would grow by itself.
+        """
+        w = np.asarray(omega_rps, dtype=float)
+        out = np.full_like(w, self.c_ix)
+        if not self.memory_on:
+            return out
+        al = 1.0 / self.mem_tau
+        c = s = 0.0 * w
+        for d in (w - self.mem_omega, w + self.mem_omega):
+            c = c + 0.5 * al / (al * al + d * d)
+            s = s + 0.5 * d / (al * al + d * d)
+        wd = w * self.mem_delay
+        return out + self.mem_a * (np.cos(wd) * c - np.sin(wd) * s)
+
     @property
     def d_ix(self) -> float:
         """Upright quadratic damping d/(I+A), 1/rad."""

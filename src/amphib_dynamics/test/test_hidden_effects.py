@@ -40,6 +40,38 @@ def test_effect_carries_the_requested_share_and_nothing_else(effect: str) -> Non
                 assert np.max(np.abs(v)) == 0.0, (effect, key)
 
 
+def test_roll_damping_at_a_frequency_is_the_cosine_transform_of_the_kernel() -> None:
+    from amphib_dynamics.roll import RollEffects, RollModel, RollParams
+    eff = RollEffects(memory_a_ix=0.4, memory_tau_s=1.6, memory_omega_rps=3.1,
+                      memory_delay_s=1.4)
+    m = RollModel(RollParams(), eff, linear_damping_ix=0.25)
+    s = np.linspace(0.0, 60.0, 600001)           # time after the delay
+    kern = 0.4 * np.exp(-s / 1.6) * np.cos(3.1 * s)
+    for w in (0.0, 1.3, 2.7, 3.1, 7.0):
+        brute = 0.25 + float(np.trapezoid(kern * np.cos(w * (s + 1.4)), s))
+        assert float(m.damping_at_ix(np.array([w]))[0]) == pytest.approx(brute, abs=1e-6)
+
+
+def test_memory_truth_stays_passive_or_the_generator_says_why() -> None:
+    # a delayed reflection can take damping away near the roll frequency; the generator
+    # never makes a hull that would roll up by itself
+    from amphib_dynamics.roll import RollModel
+    with pytest.raises(ValueError, match=r'negative at .* an active hull .* at most '
+                                         r'(\d+\.\d) %') as err:
+        generate('delayed_memory', strength_frac=0.10, noise_deg=0.0, seed=4)
+    limit = float(str(err.value).rsplit('at most ', 1)[1].split(' %')[0]) / 100.0
+    assert 0.03 < limit < 0.10
+    rec, spec = generate('delayed_memory', strength_frac=0.97 * limit, noise_deg=0.0, seed=4)
+    # the accepted truth: damping >= 0 at every frequency, and the decay decays
+    eff = rec.truth['effects']
+    model = RollModel(rec.truth['roll_params'], eff, linear_damping_ix=spec.c_ix)
+    assert float(np.min(model.damping_at_ix(np.linspace(0.0, 40.0, 40001)))) >= 0.0
+    post = rec.t_s >= rec.truth['t_release_s']
+    phi = rec.phi_rad[post]
+    third = phi.size // 3
+    assert np.max(np.abs(phi[-third:])) < np.max(np.abs(phi[:third]))
+
+
 @pytest.mark.parametrize('seed', [0, 4])
 def test_delayed_memory_truth_returns_after_its_transit_delay(seed: int) -> None:
     # the reflected wave of the tank truth: the memory moment is the undelayed kernel's

@@ -1353,7 +1353,12 @@ def implausible(cand: Candidate) -> str | None:
     periods). A kernel that rings for more than :data:`MEMORY_MAX_PERIODS` roll periods
     (``1/(tau_r omega_r)`` below ~0.05) is a
     lightly damped resonance driven by the roll -- a second mode -- or, with its delay, the
-    same free decaying oscillation an external wave gives: not a radiation memory.
+    same free decaying oscillation an external wave gives: not a radiation memory. And a
+    hull is passive at every frequency: with a delay, the kernel's damping
+    (:meth:`RadiationMemory.radiation_damping`) changes sign along the frequency axis, and
+    where it takes away more than the linear damping ``2 N/Ix`` gives, the model would roll
+    up by itself (:func:`net_damping_min`): a reflected wave returns at most what the
+    radiation took.
     """
     if cand.effect in ('radiation_memory', 'delayed_memory'):
         a = float(cand.added_params.get('a_r', 0.0))
@@ -1368,7 +1373,38 @@ def implausible(cand: Candidate) -> str | None:
                 return (f'the fitted memory kernel rings for {periods:.2g} roll periods '
                         f'(tau_r = {tau:.3g} s): a lightly damped resonance (a second '
                         f'mode, or an external wave), not the memory of a radiated wave')
+        low = net_damping_min(cand.model)
+        if low is not None and low[0] < 0.0:
+            return (f'with its delay the fitted memory kernel makes the roll damping negative '
+                    f'at {low[1]:.2f} rad/s (2 N/Ix + Re K = {low[0]:.3g} 1/s): the hull '
+                    f'would roll up by itself there, which a reflected wave cannot do')
     return None
+
+
+def net_damping_min(model: FittedModel) -> tuple[float, float] | None:
+    """Lowest linear roll damping of a model with a memory kernel over frequency, and where.
+
+    ``2 N/Ix + Re K^(omega)`` (1/s, :meth:`RadiationMemory.radiation_damping`) for
+    ``omega`` from 0 to 10 times the largest of the kernel's and the roll's frequencies
+    (beyond, ``|K^| < a tau_r / 10``), in steps fine enough for the delay's turning of the
+    transform (at most a tenth of ``1 / tau_d``). None without a memory term.
+    """
+    p = model.params_
+    two_n = 2.0 * float(p.get('N/Ix', 0.0))
+    w0 = math.sqrt(max(float(p.get('k/Ix', 0.0)), 0.0))
+    low: tuple[float, float] | None = None
+    for term, sl in zip(model.terms.terms, model.terms.slices()):
+        if not isinstance(term, RadiationMemory):
+            continue
+        coef = [float(c) for c in model.theta_[sl]]
+        top = 10.0 * max(coef[2], 1.0 / coef[1], w0, 1e-3)
+        step = min(top / 2000.0, 0.1 / max(term.delay_s(coef), 1e-9))
+        w = np.linspace(0.0, top, int(min(top / step, 2e5)) + 1)
+        net = two_n + term.radiation_damping(w, coef)
+        i = int(np.argmin(net))
+        if low is None or net[i] < low[0]:
+            low = (float(net[i]), float(w[i]))
+    return low
 
 
 def significance_label(c: Mapping[str, Any]) -> str:

@@ -549,6 +549,27 @@ class RadiationMemory(Term):
         w = scales.omega_rps
         return [0.0, _inside(2.0 / w, self.params[1]), _inside(w, self.params[2])]
 
+    def delay_s(self, coef: Sequence[float]) -> float:
+        """Transit delay of the kernel, s (none here)."""
+        return 0.0
+
+    def radiation_damping(self, omega_rps: Any, coef: Sequence[float]) -> Any:
+        """The damping the memory adds at frequency ``omega`` per unit inertia, 1/s.
+
+        The in-phase part of the kernel's transform, ``Re K^(omega)``, with
+        ``K^(omega) = a exp(-i omega tau_d) (1/2) [1/(1/tau_r + i(omega - omega_r)) +
+        1/(1/tau_r + i(omega + omega_r))]``: against a roll rate ``exp(i omega t)`` the
+        memory moment is ``-K^(omega)`` times it, so its real part adds to eq. (9)'s
+        ``2 N/Ix`` and its imaginary part acts as added inertia. Without a delay it is
+        ``a`` times two positive Lorentzians (passive for ``a >= 0``); a delay turns it, so
+        that a reflected wave can take damping away at some frequencies.
+        """
+        a, tau, wr = float(coef[0]), float(coef[1]), float(coef[2])
+        w = np.asarray(omega_rps, dtype=float)
+        al = 1.0 / tau
+        g = 0.5 * (1.0 / (al + 1j * (w - wr)) + 1.0 / (al + 1j * (w + wr)))
+        return a * np.real(np.exp(-1j * w * self.delay_s(coef)) * g)
+
 
 def read_delayed(t: Any, z: Any, delay: float) -> Any:
     """``z`` (given at the instants ``t``) read ``delay`` earlier by linear interpolation,
@@ -609,6 +630,9 @@ class DelayedMemory(RadiationMemory):
     def start(self, scales: DataScales) -> list[float]:
         period = 2.0 * math.pi / scales.omega_rps
         return super().start(scales) + [_inside(0.5 * period, self.params[3])]
+
+    def delay_s(self, coef: Sequence[float]) -> float:
+        return float(coef[3])
 
 
 @dataclass(frozen=True)

@@ -201,3 +201,62 @@ def test_an_implausible_candidate_is_marked_in_the_json_and_the_table() -> None:
     assert rows['delayed_memory'].rstrip().endswith(' yes*')
     note = [ln for ln in lines if ln.strip().startswith('* delayed_memory:')]
     assert len(note) == 1 and '20 roll periods' in note[0] and 'never named' in note[0]
+
+
+def _memory_model(a_r: float, n_ix: float = 0.1278) -> FittedModel:
+    """A fitted 'linear,delayed_memory' model with the kernel the generator drew for
+    seed 4 (tau_r 1.614 s, omega_r 3.118 rad/s, tau_d 1.395 s; k/Ix 7.38 1/s^2)."""
+    lib = terms_from_spec('linear,delayed_memory')
+    p = {'N/Ix': n_ix, 'k/Ix': 7.38, 'a_r': a_r, 'tau_r': 1.614, 'omega_r': 3.118,
+         'tau_d': 1.395}
+    theta = np.array([p[k] for k in lib.keys] + [0.05, 0.0])
+    resid, _ = _residual(0.0)
+    return FittedModel(terms=lib, theta_=theta, sse=float(resid @ resid), n=resid.size,
+                       n_eff=float(resid.size), residual_=resid, nrmse=0.0)
+
+
+def test_radiation_damping_is_the_transform_of_the_kernel() -> None:
+    from amphib_rollid.terms import DelayedMemory
+    coef = [0.4, 1.614, 3.118, 1.395]
+    tau = coef[3] + np.linspace(0.0, 60.0, 600001)      # the kernel is 0 before tau_d
+    kern = coef[0] * np.exp(-(tau - coef[3]) / coef[1]) * np.cos(coef[2] * (tau - coef[3]))
+    for w in (0.0, 1.0, 2.717, 3.118, 6.0):
+        brute = float(np.trapezoid(kern * np.cos(w * tau), tau))
+        assert DelayedMemory().radiation_damping(w, coef) == pytest.approx(brute, abs=1e-5)
+
+
+def test_a_delayed_kernel_that_takes_more_damping_than_there_is_is_not_physical() -> None:
+    from amphib_rollid.diagnose import net_damping_min
+    from amphib_rollid.simulate import Problem, estimate_scales
+    added = {'tau_r': 1.614, 'omega_r': 3.118, 'tau_d': 1.395}
+    verdicts = {}
+    for a_r in (0.1377, 0.487):     # the 3 % and the 10 % kernels of that seed
+        model = _memory_model(a_r)
+        low = net_damping_min(model)
+        assert low is not None
+        cand = Candidate(effect='delayed_memory', spec='delayed_memory', meaning='',
+                         model=model, delta_bic=-30.0, nrmse=0.01, error_fall=0.2,
+                         p_value=1e-6, significant=True, misfit_gone=True,
+                         error_over_noise=1.0, ljung_box_p=0.5,
+                         added_params=dict(added, a_r=a_r), delta_bic_own=-30.0,
+                         n_eff_rank=2000.0)
+        verdicts[a_r] = (low, implausible(cand))
+        # what the sign means: the free run of the model itself grows when the damping at
+        # the roll frequency is negative, and decays when it is positive
+        t = np.arange(0.0, 60.0, 0.01)
+        prob = Problem(model.terms, t, np.zeros_like(t), {}, 2,
+                       estimate_scales(t, 0.05 * np.cos(2.7 * t)))
+        y, _ = prob.simulate(model.theta_)
+        early, late = np.max(np.abs(y[t < 10.0])), np.max(np.abs(y[t > 50.0]))
+        at_roll = 2 * 0.1278 + _kernel_damping(a_r, added, math.sqrt(7.38))
+        assert (late > early) == (at_roll < 0.0)
+    (low3, why3), (low10, why10) = verdicts[0.1377], verdicts[0.487]
+    assert low3[0] > 0.0 and why3 is None
+    assert low10[0] < 0.0 and why10 is not None and 'roll up by itself' in why10
+    assert 2.0 < low10[1] < 3.5         # near the roll frequency (2.72 rad/s)
+
+
+def _kernel_damping(a_r: float, added: dict[str, float], w: float) -> float:
+    from amphib_rollid.terms import DelayedMemory
+    return float(DelayedMemory().radiation_damping(
+        w, [a_r, added['tau_r'], added['omega_r'], added['tau_d']]))
