@@ -161,7 +161,7 @@ def smooth_derivatives(t_s: Array, phi: Array, period_s: float) -> tuple[Array, 
 
     Window about 12 % of the roll period: passes the roll (and its 3rd harmonic) with
     negligible bias while averaging the sensor noise. The filter runs on the uniform grid
-    of :func:`amphib_rollid.simulate.fill_gaps` (a gap filled linearly), so that a gap in
+    of :func:`amphib_rollid.trial.fill_gaps` (a gap filled linearly), so that a gap in
     the record is not read as one sample interval.
     """
     grid, take = fill_gaps(t_s)

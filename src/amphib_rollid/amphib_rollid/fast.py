@@ -106,7 +106,7 @@ def derivatives(t_s: Array, phi: Array, omega_rps: float,
     Parameters
     ----------
     t_s : ndarray, s (uniform but for gaps: the filter runs on the grid of
-        :func:`amphib_rollid.simulate.fill_gaps`, a gap filled linearly; the samples within
+        :func:`amphib_rollid.trial.fill_gaps`, a gap filled linearly; the samples within
         half a window of a gap are unreliable, see :func:`near_gap`)
     phi : ndarray, rad
     omega_rps : float, rad/s

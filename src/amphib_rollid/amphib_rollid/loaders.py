@@ -72,7 +72,7 @@ from numpy.typing import NDArray
 from amphib_rollid.decay import cycles, find_release, noise_sigma, rest_level
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.stats import effective_sample_size
-from amphib_rollid.trial import Trial, describe_gaps
+from amphib_rollid.trial import Trial, describe_gaps, fill_gaps
 
 __all__ = ['G_MPS2', 'RawRecord', 'detect_format', 'load_raw', 'load_trial', 'rpy_from_quat',
            'trial_from_raw']
@@ -782,6 +782,10 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
                           f't = {t[r]:.3f} s, at least {MIN_SAMPLES} needed')
     x = phi[r:e] - offset
     tw = t[r:e]
+    grid, _ = fill_gaps(tw)
+    if grid.size > 2 * tw.size:
+        raise RollIdError(f'{src}: {grid.size - tw.size} samples lost in gaps after the release, '
+                          f'more than the {tw.size} kept: cut the record with --start/--end')
     a0 = abs(x[0])
     if a0 <= max(10.0 * sigma, np.radians(0.05)):
         raise RollIdError(f'{src}: no decay: roll at the release ({np.degrees(a0):.3f} deg) is '

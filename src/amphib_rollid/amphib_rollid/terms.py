@@ -37,7 +37,7 @@ References
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import importlib.metadata
 import importlib.util
 import math
@@ -601,7 +601,12 @@ class DelayedMemory(RadiationMemory):
     equation: str = 'Cummins (1962) convolution with a transport delay, 2 states + delay line'
     meaning: str = ('delayed memory damping: the radiated wave reflected by the hull '
                     'returns after a transit time')
-    params: tuple[ParamDef, ...] = RadiationMemory.params + (
+    params: tuple[ParamDef, ...] = (
+        replace(RadiationMemory.params[0],
+                description='kernel amplitude (>= 0; with the delay the kernel takes damping '
+                            'away at some frequencies: passive only while 2 N/Ix + its '
+                            'radiation_damping stays >= 0, which the diagnosis checks)'),
+    ) + RadiationMemory.params[1:] + (
         ParamDef('tau_d', 's', 0.0, 30.0, 0.5, linear=False, null=None,
                  description='transit delay of the reflected wave (2 gap / group speed)'),)
 

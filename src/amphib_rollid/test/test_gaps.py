@@ -153,3 +153,17 @@ def test_loaded_record_with_a_gap_says_so(tmp_path: Path,
     full.write_text('time_s,roll_deg\n' + ''.join(
         f'{a:.4f},{b:.6f}\n' for a, b in zip(t, phi)))
     assert 'gaps' not in load_trial(full).meta
+
+
+def test_a_record_that_lost_more_than_it_kept_is_refused_in_one_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    t = np.arange(2000) * DT
+    phi = 5.0 * np.exp(-0.1 * t) * np.cos(2.8 * t)
+    keep = np.ones(t.size, dtype=bool)
+    keep[300:1500] = False                 # 12 s lost of 20
+    path = tmp_path / 'lossy.csv'
+    path.write_text('time_s,roll_deg\n' + ''.join(
+        f'{a:.4f},{b:.6f}\n' for a, b in zip(t[keep], phi[keep])))
+    assert rollid(['fit', str(path), '--model', 'linear']) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and 'lost in gaps' in err and '--start/--end' in err
