@@ -57,7 +57,7 @@ from scipy.signal import lfilter
 
 from amphib_rollid import failures as fl
 from amphib_rollid import stats
-from amphib_rollid.auxfit import clean_channels
+from amphib_rollid.auxfit import clean_channels, fit_damped_sinusoids
 from amphib_rollid.fast import FastConfig, derivatives, output_error
 from amphib_rollid.model import RollDecayModel
 from amphib_rollid.simulate import Problem
@@ -818,6 +818,12 @@ class Candidate:
     added_params: dict[str, float]
     delta_bic_own: float
     n_eff_rank: float
+    #: why it ranks where it does against the ΔBIC order ('' = it does not; see
+    #: :func:`prefer_measured`)
+    note: str = ''
+    #: spec of the candidate whose fit realises this one without its regressor's noise
+    #: (a wave excitation at the coupled channel's own mode), '' = none
+    twin: str = ''
 
     def to_dict(self) -> dict[str, Any]:
         return fl._clean({
@@ -828,7 +834,7 @@ class Candidate:
             'ljung_box_p': self.ljung_box_p, 'params': self.model.params_,
             'added_params': self.added_params, 'n_eff': self.model.n_eff,
             'delta_bic_own': self.delta_bic_own, 'n_eff_rank': self.n_eff_rank,
-            'implausible': implausible(self)})
+            'implausible': implausible(self), 'note': self.note, 'twin': self.twin})
 
 
 @dataclass(frozen=True)
@@ -1195,6 +1201,79 @@ def rank_candidates(rec: _Record, base_lib: TermLibrary, base: FittedModel, sigm
         cands.append(_score(spec, term, res, ref, sigma, m, cfg, base, n_rank))
     # a fit whose parameters are not physical for its effect ranks after the physical ones
     cands.sort(key=lambda c: (not c.significant, implausible(c) is not None, c.delta_bic))
+    return prefer_measured(cands, rec)
+
+
+#: A forcing rings at a measured channel's own mode when its frequency is within this share
+#: of the mode's, and its decay within SAME_MODE_DECAY (1/s) plus SAME_MODE_DECAY_SHARE of
+#: the mode's (on 10 seeds of a 10 % pitch coupling the wave's fit was within 0.4 % and
+#: 0.003 1/s of the pitch's own mode).
+SAME_MODE_OMEGA = 0.01
+SAME_MODE_DECAY = 0.02
+SAME_MODE_DECAY_SHARE = 0.1
+
+
+def ringing_mode(wave: Candidate, t_s: Array, channel: Array) -> tuple[float, float] | None:
+    """The mode (omega rad/s, decay 1/s) of a measured channel's ring-down at which a
+    fitted wave excitation's forcing rings, or None.
+
+    The channel is fitted as damped sinusoids (:func:`amphib_rollid.auxfit.
+    fit_damped_sinusoids`, which must explain it to its noise); a mode matches when
+    ``|omega_w - omega_k| <= SAME_MODE_OMEGA omega_k`` and ``|sigma_w - s_k| <=
+    SAME_MODE_DECAY + SAME_MODE_DECAY_SHARE |s_k|``.
+    """
+    w_w = float(wave.added_params.get('omega_w', 0.0))
+    s_w = float(wave.added_params.get('sigma_w', 0.0))
+    fit = fit_damped_sinusoids(np.asarray(t_s, dtype=float), np.asarray(channel, dtype=float))
+    if not fit.explains:
+        return None
+    for k in range(fit.order):
+        w_k, s_k = float(fit.params[3 + 4 * k]), float(fit.params[4 + 4 * k])
+        if (w_k > 0.0 and abs(w_w - w_k) <= SAME_MODE_OMEGA * w_k
+                and abs(s_w - s_k) <= SAME_MODE_DECAY + SAME_MODE_DECAY_SHARE * abs(s_k)):
+            return w_k, s_k
+    return None
+
+
+def twin_of(best: Candidate, cands: Sequence[Candidate]) -> Candidate:
+    """The candidate whose fit realises ``best`` (:attr:`Candidate.twin`), else ``best``."""
+    return next((c for c in cands if best.twin and c.spec == best.twin), best)
+
+
+def prefer_measured(cands: list[Candidate], rec: _Record) -> list[Candidate]:
+    """A wave excitation that rings at a measured channel's own mode ranks after that
+    channel's coupling.
+
+    A free decay sets the body's other degrees of freedom ringing too; a moment from one of
+    them (``+c pitch(t)``) is a damped sinusoid at the channel's own frequency and decay,
+    exactly the shape of a decaying harmonic forcing. The four-coefficient forcing fits it
+    without the channel's sensor noise, which the one-coefficient coupling carries into the
+    roll through its regressor (errors in variables: :mod:`amphib_rollid.auxfit`), so on a
+    strong coupling it can win on ΔBIC (10 % share, 0.02 deg: in 3 of 10 seeds, by up to
+    71). A tank wave at the frequency *and* decay of a measured motion is the unlikely
+    reading; the coupling is named, with a note that says why.
+    """
+    ok = [c for c in cands if c.significant and implausible(c) is None]
+    if not ok or ok[0].effect != 'wave_excitation':
+        return cands
+    wave = ok[0]
+    for c in ok[1:]:
+        if c.effect != 'coupling' or not c.spec.startswith('coupling['):
+            continue
+        ch = c.spec[len('coupling['):-1]
+        if ch not in rec.aux:
+            continue
+        mode = ringing_mode(wave, rec.t, rec.aux[ch])
+        if mode is None:
+            continue
+        note = (f'a wave excitation fits the same moment better (ΔBIC '
+                f'{wave.delta_bic:+.0f}), but at the measured {ch}\'s own frequency and decay '
+                f'({mode[0]:.3g} rad/s, {mode[1]:.3g} 1/s against '
+                f'{wave.added_params.get("omega_w", 0.0):.3g} and '
+                f'{wave.added_params.get("sigma_w", 0.0):.3g}): it is this coupling without '
+                f'the {ch} sensor\'s noise, and what is left is said of that fit')
+        first = dataclasses.replace(c, note=note, twin=wave.spec)
+        return [first] + [x for x in cands if x is not c]
     return cands
 
 
@@ -1458,9 +1537,13 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
             f'Nothing is missing: the model fits to {base_eon:.2f}x the noise floor '
             f'(NRMSE {100 * base.nrmse:.2f} %) and no added effect is significant.'), None, None
     best = sig[0]
-    left, eon, left_p, left_pb = _structure_left(best.model, sigma, cfg, best.ljung_box_p)
+    # a coupling whose moment a wave excitation at the channel's own mode fits without the
+    # regressor's noise (prefer_measured): what is left is that fit's
+    real = twin_of(best, sig)
+    sig = [c for c in sig if c is best or c is not real]
+    left, eon, left_p, left_pb = _structure_left(real.model, sigma, cfg, real.ljung_box_p)
     try:
-        final = fl.failures(trial, best.model, phi_model=best.model.predict(),
+        final = fl.failures(trial, real.model, phi_model=real.model.predict(),
                             noise_corr_s=cfg.noise_corr_s)
     except (ValueError, KeyError) as err:
         _log.debug('failures after the best candidate: %s', err)
@@ -1480,6 +1563,8 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
         missing_words = f'coupling to {ch}'
     stats_s = (f'ΔBIC {best.delta_bic:+.0f}, error {-100 * best.error_fall:+.0f} % '
                f'(NRMSE {100 * base.nrmse:.2f} % -> {100 * best.nrmse:.2f} %)')
+    if best.note:
+        stats_s += f'; {best.note}'
     if best.effect == 'delayed_memory':
         td = float(best.added_params.get('tau_d', 0.0))
         k = float(best.model.params_.get('k/Ix', 0.0))
@@ -1501,9 +1586,9 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
                         'decaying harmonic moment: repeat at another initial heel - a '
                         'wavemaker\'s or a left-over wave does not scale with the heel, '
                         'these do')
-    rival = nearest_rival(best, sig[1:], sigma, cfg.noise_corr_s)
+    rival = nearest_rival(real, sig[1:], sigma, cfg.noise_corr_s)
     close = rival_words(rival)
-    rivals = [c.spec for c in tied(best, sig[1:], rival)]
+    rivals = [c.spec for c in tied(real, sig[1:], rival)]
     if rivals:
         stats_s += (f'; {", ".join(rivals)} fit{"s" if len(rivals) == 1 else ""} almost as '
                     f'well (ΔBIC within {TIE_DBIC:g}): this record does not separate them')

@@ -40,6 +40,7 @@ from amphib_rollid.diagnose import (
     rank_candidates,
     rival_words,
     tied,
+    twin_of,
 )
 from amphib_rollid.terms import RollOffset, TermLibrary, terms_from_spec
 
@@ -180,24 +181,29 @@ def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
                 stop = 'no further effect is significant'
                 break
             best = sig[0]
-            rival = nearest_rival(best, sig[1:], sigma, cfg.noise_corr_s)
+            # a coupling realised by a wave excitation at the channel's own mode (without
+            # the regressor's noise, diagnose.prefer_measured): the step takes that fit
+            real = twin_of(best, sig)
+            others = [c for c in sig[1:] if c is not real]
+            rival = nearest_rival(real, others, sigma, cfg.noise_corr_s)
             close = rival_words(rival)
-            notes = [f'tied with {c.spec} (delta BIC {c.delta_bic:+.1f} vs '
-                     f'{best.delta_bic:+.1f}: within {TIE_DBIC:g}, this record does not tell '
-                     f'them apart)' for c in tied(best, sig[1:], rival)]
+            notes = [best.note] if best.note else []
+            notes += [f'tied with {c.spec} (delta BIC {c.delta_bic:+.1f} vs '
+                      f'{real.delta_bic:+.1f}: within {TIE_DBIC:g}, this record does not tell '
+                      f'them apart)' for c in tied(real, others, rival)]
             if close:
                 notes.append(close)
-            extra = [t.name for t in best.model.terms if t.name not in cur.terms.names
+            extra = [t.name for t in real.model.terms if t.name not in cur.terms.names
                      and isinstance(t, RollOffset) and best.effect != 'roll_offset']
             if extra:
                 notes.append('with a nuisance roll offset (the removed rest level is an '
                              'estimate)')
             note = '; '.join(notes)
-            steps.append(LadderStep(index=len(steps), added=best.spec, model=best.model,
-                                    delta_bic=best.delta_bic, p_value=best.p_value,
+            steps.append(LadderStep(index=len(steps), added=best.spec, model=real.model,
+                                    delta_bic=real.delta_bic, p_value=real.p_value,
                                     significant=True,
-                                    error_fall=1.0 - best.nrmse / cur.nrmse, note=note))
-            cur = best.model
+                                    error_fall=1.0 - real.nrmse / cur.nrmse, note=note))
+            cur = real.model
         else:
             stop = f'stopped after max_steps = {max_steps}'
     else:

@@ -250,3 +250,52 @@ def test_a_rival_the_record_cannot_separate_is_named_with_its_separation(tmp_pat
     js = json.loads(json.dumps(noisy.to_dict()))['verdict']['rival']
     assert js['effect'] == noisy.rival.spec
     assert js['noise_needed_deg'] == pytest.approx(math.degrees(noisy.rival.noise_needed_rad))
+
+
+def test_ringing_mode_matches_a_forcing_at_a_channels_own_frequency_and_decay() -> None:
+    from amphib_rollid.diagnose import Candidate, ringing_mode
+    t = np.arange(0.0, 20.0, 0.01)
+    rng = np.random.default_rng(2)
+    pitch = 0.01 * np.exp(-0.16 * t) * np.cos(2.19 * t + 0.3) + rng.normal(0.0, 3e-4, t.size)
+
+    def wave(w: float, s: float) -> Candidate:
+        return Candidate(effect='wave_excitation', spec='wave_excitation', meaning='',
+                         model=None, delta_bic=-100.0, nrmse=0.0, error_fall=0.5,  # type: ignore[arg-type]
+                         p_value=0.0, significant=True, misfit_gone=True,
+                         error_over_noise=1.0, ljung_box_p=0.5,
+                         added_params={'A_w': 0.05, 'omega_w': w, 'psi_w': 0.0, 'sigma_w': s},
+                         delta_bic_own=-100.0, n_eff_rank=2000.0)
+
+    mode = ringing_mode(wave(2.195, 0.162), t, pitch)
+    assert mode is not None and mode[0] == pytest.approx(2.19, rel=2e-3)
+    assert mode[1] == pytest.approx(0.16, abs=0.01)
+    assert ringing_mode(wave(2.26, 0.162), t, pitch) is None      # 3 % off in frequency
+    assert ringing_mode(wave(2.195, 0.30), t, pitch) is None       # another decay
+    # a channel that is only noise has no mode to ring at
+    assert ringing_mode(wave(2.195, 0.162), t, rng.normal(0.0, 3e-4, t.size)) is None
+
+
+@pytest.mark.slow
+def test_a_strong_coupling_is_named_though_a_wave_fits_it_without_the_pitch_noise(tmp_path):
+    """Pitch coupling carrying 10 % of the moment, 0.02 deg (seed 4): a four-coefficient
+    wave excitation fits the coupling moment better than the measured pitch does (its
+    regressor carries the pitch sensor's noise), at the pitch's own frequency and decay. The
+    coupling is named, and what is left is the wave fit's. A real wave (seed 4 of the wave
+    effect at 10 %) stays a wave."""
+    he = pytest.importorskip('amphib_dynamics.hidden_effects')
+    from amphib_rollid.loaders import load_trial
+    out = {}
+    for effect in ('coupling', 'wave_excitation'):
+        path = tmp_path / f'{effect}.mcap'
+        he.make_trial(effect, strength_frac=0.10, noise_deg=0.02, seed=4, out_path=path)
+        out[effect] = diagnose(load_trial(path), 'linear', config=CFG)
+    d = out['coupling']
+    by = {c.spec: c for c in d.candidates}
+    assert by['wave_excitation'].delta_bic < by['coupling[pitch]'].delta_bic - 10.0
+    assert d.missing_effect == 'coupling[pitch]' and not d.unexplained, d.summary
+    assert d.candidates[0].spec == 'coupling[pitch]'
+    assert d.candidates[0].twin == 'wave_excitation'
+    assert "measured pitch's own frequency and decay" in d.summary
+    assert d.to_dict()['candidates'][0]['twin'] == 'wave_excitation'
+    w = out['wave_excitation']
+    assert w.missing_effect == 'wave_excitation' and w.candidates[0].twin == ''
