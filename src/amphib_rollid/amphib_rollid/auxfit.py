@@ -38,7 +38,7 @@ from amphib_rollid.stats import bic
 
 Array = NDArray[np.float64]
 
-__all__ = ['EXPLAINED_RATIO', 'MAX_ORDER', 'SinusoidFit', 'clean_channels',
+__all__ = ['EXPLAINED_RATIO', 'MAX_ORDER', 'SinusoidFit', 'channel_fits', 'clean_channels',
            'fit_damped_sinusoids']
 
 #: Most damped sinusoids fitted to one channel.
@@ -68,6 +68,9 @@ class SinusoidFit:
         High-frequency white-noise estimate of the channel (its unit).
     resid_rms : float
         RMS of channel - fitted (its unit).
+    std_errors : ndarray or None
+        Standard errors of ``params`` (white noise of the channel's level through the
+        fit's Jacobian: ``noise^2 (J^T J)^-1``), None where not computed.
     """
 
     order: int
@@ -75,6 +78,7 @@ class SinusoidFit:
     fitted: Array
     noise: float
     resid_rms: float
+    std_errors: Array | None = None
 
     @property
     def explains(self) -> bool:
@@ -185,24 +189,41 @@ def fit_damped_sinusoids(t_s: Array, x: Array, max_order: int = MAX_ORDER,
         best_p, best_bic = trials[i], bics[i]
     fitted = _curve(t, best_p)
     r = y - fitted
+    jac = _jac(t, best_p)
+    with np.errstate(all='ignore'):
+        se = sig * np.sqrt(np.abs(np.diag(np.linalg.pinv(jac.T @ jac))))
     return SinusoidFit((best_p.size - 1) // 4, best_p, fitted, sig,
-                       float(np.sqrt(np.mean(r * r))))
+                       float(np.sqrt(np.mean(r * r))), se)
 
 
-def clean_channels(t_s: Array, aux: Mapping[str, Array], channels: Iterable[str]
-                   ) -> dict[str, Array]:
+def channel_fits(t_s: Array, aux: Mapping[str, Array], channels: Iterable[str]
+                 ) -> dict[str, SinusoidFit]:
+    """The damped-sinusoid fit of each of ``channels`` that ``aux`` has (finite, on the
+    grid) and that the fit explains to its noise floor."""
+    out: dict[str, SinusoidFit] = {}
+    for ch in channels:
+        a = aux.get(ch)
+        if a is None:
+            continue
+        a = np.asarray(a, dtype=float)
+        if a.size != np.asarray(t_s).size or not np.all(np.isfinite(a)):
+            continue
+        fit = fit_damped_sinusoids(np.asarray(t_s, dtype=float), a)
+        if fit.explains:
+            out[ch] = fit
+    return out
+
+
+def clean_channels(t_s: Array, aux: Mapping[str, Array], channels: Iterable[str],
+                   fits: Mapping[str, SinusoidFit] | None = None) -> dict[str, Array]:
     """``aux`` with each of ``channels`` replaced by its damped-sinusoid fit where it fits.
 
     A channel the fit explains to its noise floor is replaced by the fitted curve (a
     constant when no ringing mode is detectable); any other channel, and every channel not
-    named, is returned as measured.
+    named, is returned as measured. ``fits``: those of :func:`channel_fits`, if already made.
     """
     out = {k: np.asarray(v, dtype=float) for k, v in aux.items()}
-    for ch in channels:
-        a = out.get(ch)
-        if a is None or a.size != np.asarray(t_s).size or not np.all(np.isfinite(a)):
-            continue
-        fit = fit_damped_sinusoids(np.asarray(t_s, dtype=float), a)
-        if fit.explains:
-            out[ch] = fit.fitted
+    chosen = channel_fits(t_s, out, channels) if fits is None else fits
+    for ch, fit in chosen.items():
+        out[ch] = fit.fitted
     return out

@@ -57,7 +57,7 @@ from scipy.signal import lfilter
 
 from amphib_rollid import failures as fl
 from amphib_rollid import stats
-from amphib_rollid.auxfit import clean_channels, fit_damped_sinusoids
+from amphib_rollid.auxfit import SinusoidFit, channel_fits, clean_channels
 from amphib_rollid.fast import FastConfig, derivatives, output_error
 from amphib_rollid.model import RollDecayModel
 from amphib_rollid.simulate import Problem
@@ -329,6 +329,8 @@ class _Record:
     #: standard error of the rest level the loader removed, rad
     #: (``Trial.meta['offset_se_rad']``; 0: not known)
     rest_se: float = 0.0
+    #: the ring-down fits of the coupling channels that replaced them (auxfit.channel_fits)
+    aux_fits: Mapping[str, SinusoidFit] = dataclasses.field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -1010,10 +1012,12 @@ def _record(trial: Any, base: RollDecayModel, clean_aux: bool = True) -> _Record
     xs, vs, acc = derivatives(t, y, prob.scales.omega_rps)
     aux = {k: np.asarray(v, dtype=float) for k, v in
            dict(getattr(trial, 'aux', {}) or {}).items()}
+    fits: dict[str, SinusoidFit] = {}
     if clean_aux:
         # errors in variables: a coupling regressor is the channel's fitted free ring-down,
         # not the noisy measurement (see amphib_rollid.auxfit)
-        aux = clean_channels(t, aux, COUPLING_CHANNELS)
+        fits = channel_fits(t, aux, COUPLING_CHANNELS)
+        aux = clean_channels(t, aux, COUPLING_CHANNELS, fits)
     try:
         rest_se = float((getattr(trial, 'meta', None) or {}).get('offset_se_rad', 0.0))
     except (TypeError, ValueError):
@@ -1021,7 +1025,8 @@ def _record(trial: Any, base: RollDecayModel, clean_aux: bool = True) -> _Record
     return _Record(t=t, y=y, aux=aux,
                    xs=xs, vs=vs, acc=acc, substeps=prob.substeps, scales=prob.scales,
                    lin=_linearise(base.terms, prob, np.asarray(base.theta_, dtype=float)),
-                   rest_se=rest_se if math.isfinite(rest_se) and rest_se > 0.0 else 0.0)
+                   rest_se=rest_se if math.isfinite(rest_se) and rest_se > 0.0 else 0.0,
+                   aux_fits=fits)
 
 
 def _worker(args: tuple[Any, ...]) -> tuple[str, Any]:
@@ -1206,31 +1211,40 @@ def rank_candidates(rec: _Record, base_lib: TermLibrary, base: FittedModel, sigm
 
 #: A forcing rings at a measured channel's own mode when its frequency is within this share
 #: of the mode's, and its decay within SAME_MODE_DECAY (1/s) plus SAME_MODE_DECAY_SHARE of
-#: the mode's (on 10 seeds of a 10 % pitch coupling the wave's fit was within 0.4 % and
-#: 0.003 1/s of the pitch's own mode).
+#: the mode's, or within SAME_MODE_SE standard errors of the channel's fit, whichever is
+#: wider (on 10 seeds of a 10 % pitch coupling the wave's fit was within 0.4 % and 0.003
+#: 1/s of the pitch's own mode at 0.02 deg; at 0.1 deg the pitch's own fit is 4-5 times less
+#: certain, and the wave's frequency was 2.1-2.8 of its standard errors away).
 SAME_MODE_OMEGA = 0.01
 SAME_MODE_DECAY = 0.02
 SAME_MODE_DECAY_SHARE = 0.1
+SAME_MODE_SE = 4.0
 
 
-def ringing_mode(wave: Candidate, t_s: Array, channel: Array) -> tuple[float, float] | None:
+def ringing_mode(wave: Candidate, fit: SinusoidFit) -> tuple[float, float] | None:
     """The mode (omega rad/s, decay 1/s) of a measured channel's ring-down at which a
     fitted wave excitation's forcing rings, or None.
 
-    The channel is fitted as damped sinusoids (:func:`amphib_rollid.auxfit.
-    fit_damped_sinusoids`, which must explain it to its noise); a mode matches when
-    ``|omega_w - omega_k| <= SAME_MODE_OMEGA omega_k`` and ``|sigma_w - s_k| <=
-    SAME_MODE_DECAY + SAME_MODE_DECAY_SHARE |s_k|``.
+    ``fit``: the channel's damped sinusoids (:func:`amphib_rollid.auxfit.channel_fits`);
+    a mode (of an amplitude above the channel's noise) matches when ``|omega_w - omega_k|
+    <= max(SAME_MODE_OMEGA omega_k, SAME_MODE_SE se(omega_k))`` and ``|sigma_w - s_k| <=
+    max(SAME_MODE_DECAY + SAME_MODE_DECAY_SHARE |s_k|, SAME_MODE_SE se(s_k))``.
     """
     w_w = float(wave.added_params.get('omega_w', 0.0))
     s_w = float(wave.added_params.get('sigma_w', 0.0))
-    fit = fit_damped_sinusoids(np.asarray(t_s, dtype=float), np.asarray(channel, dtype=float))
     if not fit.explains:
         return None
     for k in range(fit.order):
+        a_k, b_k = float(fit.params[1 + 4 * k]), float(fit.params[2 + 4 * k])
         w_k, s_k = float(fit.params[3 + 4 * k]), float(fit.params[4 + 4 * k])
-        if (w_k > 0.0 and abs(w_w - w_k) <= SAME_MODE_OMEGA * w_k
-                and abs(s_w - s_k) <= SAME_MODE_DECAY + SAME_MODE_DECAY_SHARE * abs(s_k)):
+        if math.hypot(a_k, b_k) <= fit.noise:
+            continue
+        se_w = se_s = 0.0
+        if fit.std_errors is not None and np.all(np.isfinite(fit.std_errors)):
+            se_w, se_s = float(fit.std_errors[3 + 4 * k]), float(fit.std_errors[4 + 4 * k])
+        tol_w = max(SAME_MODE_OMEGA * w_k, SAME_MODE_SE * se_w)
+        tol_s = max(SAME_MODE_DECAY + SAME_MODE_DECAY_SHARE * abs(s_k), SAME_MODE_SE * se_s)
+        if w_k > 0.0 and abs(w_w - w_k) <= tol_w and abs(s_w - s_k) <= tol_s:
             return w_k, s_k
     return None
 
@@ -1250,22 +1264,27 @@ def prefer_measured(cands: list[Candidate], rec: _Record) -> list[Candidate]:
     without the channel's sensor noise, which the one-coefficient coupling carries into the
     roll through its regressor (errors in variables: :mod:`amphib_rollid.auxfit`), so on a
     strong coupling it can win on ΔBIC (10 % share, 0.02 deg: in 3 of 10 seeds, by up to
-    71). A tank wave at the frequency *and* decay of a measured motion is the unlikely
-    reading; the coupling is named, with a note that says why.
+    71), and so can a lightly damped memory kernel tied with the forcing (the same curve).
+    A tank wave at the frequency *and* decay of a measured motion is the unlikely reading:
+    when the best candidate, or one tied with it, is such a forcing and the channel's
+    coupling is significant, the coupling is named, with a note that says why.
     """
     ok = [c for c in cands if c.significant and implausible(c) is None]
-    if not ok or ok[0].effect != 'wave_excitation':
+    if not ok or ok[0].effect == 'coupling':
         return cands
-    wave = ok[0]
+    # the forcing, or a term tied with it (a lightly damped memory kernel rings the same)
+    wave = next((c for c in ok if c.effect == 'wave_excitation'
+                 and c.delta_bic <= ok[0].delta_bic + TIE_DBIC), None)
+    if wave is None:
+        return cands
     for c in ok[1:]:
         if c.effect != 'coupling' or not c.spec.startswith('coupling['):
             continue
-        ch = c.spec[len('coupling['):-1]
-        if ch not in rec.aux:
-            continue
-        mode = ringing_mode(wave, rec.t, rec.aux[ch])
+        fit = rec.aux_fits.get(c.spec[len('coupling['):-1])
+        mode = ringing_mode(wave, fit) if fit is not None else None
         if mode is None:
             continue
+        ch = c.spec[len('coupling['):-1]
         note = (f'a wave excitation fits the same moment better (ΔBIC '
                 f'{wave.delta_bic:+.0f}), but at the measured {ch}\'s own frequency and decay '
                 f'({mode[0]:.3g} rad/s, {mode[1]:.3g} 1/s against '

@@ -266,13 +266,16 @@ def test_ringing_mode_matches_a_forcing_at_a_channels_own_frequency_and_decay() 
                          added_params={'A_w': 0.05, 'omega_w': w, 'psi_w': 0.0, 'sigma_w': s},
                          delta_bic_own=-100.0, n_eff_rank=2000.0)
 
-    mode = ringing_mode(wave(2.195, 0.162), t, pitch)
+    from amphib_rollid.auxfit import fit_damped_sinusoids
+    fit = fit_damped_sinusoids(t, pitch)
+    mode = ringing_mode(wave(2.195, 0.162), fit)
     assert mode is not None and mode[0] == pytest.approx(2.19, rel=2e-3)
     assert mode[1] == pytest.approx(0.16, abs=0.01)
-    assert ringing_mode(wave(2.26, 0.162), t, pitch) is None      # 3 % off in frequency
-    assert ringing_mode(wave(2.195, 0.30), t, pitch) is None       # another decay
+    assert ringing_mode(wave(2.26, 0.162), fit) is None      # 3 % off in frequency
+    assert ringing_mode(wave(2.195, 0.30), fit) is None       # another decay
     # a channel that is only noise has no mode to ring at
-    assert ringing_mode(wave(2.195, 0.162), t, rng.normal(0.0, 3e-4, t.size)) is None
+    noise = fit_damped_sinusoids(t, rng.normal(0.0, 3e-4, t.size))
+    assert ringing_mode(wave(2.195, 0.162), noise) is None
 
 
 @pytest.mark.slow
