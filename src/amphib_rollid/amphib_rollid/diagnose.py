@@ -1280,11 +1280,11 @@ def prefer_measured(cands: list[Candidate], rec: _Record) -> list[Candidate]:
     for c in ok[1:]:
         if c.effect != 'coupling' or not c.spec.startswith('coupling['):
             continue
-        fit = rec.aux_fits.get(c.spec[len('coupling['):-1])
+        ch = c.spec[len('coupling['):-1]
+        fit = rec.aux_fits.get(ch)
         mode = ringing_mode(wave, fit) if fit is not None else None
         if mode is None:
             continue
-        ch = c.spec[len('coupling['):-1]
         note = (f'a wave excitation fits the same moment better (ΔBIC '
                 f'{wave.delta_bic:+.0f}), but at the measured {ch}\'s own frequency and decay '
                 f'({mode[0]:.3g} rad/s, {mode[1]:.3g} 1/s against '
