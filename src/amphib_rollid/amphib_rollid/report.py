@@ -35,6 +35,7 @@ from amphib_rollid.diagnose import (
     free_run_difference,
     implausible_notes,
     significance_label,
+    twin_of,
 )
 from amphib_rollid.summary import result_dict
 from amphib_rollid.trial import Trial
@@ -382,19 +383,33 @@ def _dict_table(d: Mapping[str, Any]) -> str:
     return _table(rows, ['key', 'value'])
 
 
+def named_fit(diagnosis: Any) -> tuple[Any, Any, str] | None:
+    """The named (else the first) candidate, the fit the verdict's "what is left" and its
+    rival are said of (its twin's, :func:`amphib_rollid.diagnose.twin_of`), and a label."""
+    cands = list(getattr(diagnosis, 'candidates', None) or [])
+    best = getattr(diagnosis, 'best', None) or (cands[0] if cands else None)
+    if best is None:
+        return None
+    real = twin_of(best, cands)
+    label = f'baseline + {best.spec}' + ('' if real is best else
+                                         f' (fitted as {real.spec} at its mode)')
+    return best, real.model, label
+
+
 def _rival_part(out: Path, trial: Trial, diagnosis: Any, rival: Mapping[str, Any] | None
                 ) -> list[str]:
     """The named effect against its nearest rival: where in the record their free runs
     differ, against the noise, and the separation d accumulated along the record."""
-    best = getattr(diagnosis, 'best', None)
-    if not rival or best is None:
+    named = named_fit(diagnosis) if getattr(diagnosis, 'best', None) is not None else None
+    if not rival or named is None:
         return []
+    best, model, _ = named
     other = next((c for c in getattr(diagnosis, 'candidates', [])
                   if c.spec == rival.get('effect')), None)
     sigma = float(getattr(diagnosis, 'noise_sigma_rad', 0.0))
     if other is None or not sigma > 0.0:
         return []
-    diff = free_run_difference(best.model, other.model)
+    diff = free_run_difference(model, other.model)
     d_total = float(rival['separation_sigma'])
     raw = float(np.sqrt(np.sum(diff * diff))) / sigma
     cum = np.sqrt(np.cumsum(diff * diff)) / sigma * (d_total / raw if raw > 0 else 1.0)
@@ -474,14 +489,12 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
     base_model = getattr(diagnosis, 'baseline', None)
     if base_model is not None and hasattr(base_model, 'predict'):
         pred = np.asarray(base_model.predict(trial), dtype=np.float64)
-        best = getattr(diagnosis, 'best', None) or (diagnosis.candidates[0]
-                                                    if getattr(diagnosis, 'candidates', None)
-                                                    else None)
+        named = named_fit(diagnosis)
         best_pred = None
         label = 'baseline'
-        if best is not None and hasattr(best.model, 'predict'):
-            best_pred = np.asarray(best.model.predict(trial), dtype=np.float64)
-            label = f'baseline + {best.spec}'
+        if named is not None and hasattr(named[1], 'predict'):
+            best_pred = np.asarray(named[1].predict(trial), dtype=np.float64)
+            label = named[2]
         fig = _fig()
         ax = fig.add_subplot()
         plot_fit(ax, trial, best_pred if best_pred is not None else pred,

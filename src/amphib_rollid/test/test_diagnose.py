@@ -300,5 +300,13 @@ def test_a_strong_coupling_is_named_though_a_wave_fits_it_without_the_pitch_nois
     assert d.candidates[0].twin == 'wave_excitation'
     assert "measured pitch's own frequency and decay" in d.summary
     assert d.to_dict()['candidates'][0]['twin'] == 'wave_excitation'
+    # the report plots the fit that what is left is said of, and says so
+    from amphib_rollid.report import named_fit
+    named = named_fit(d)
+    assert named is not None and named[0].spec == 'coupling[pitch]'
+    assert named[1] is by['wave_excitation'].model
+    assert named[2] == 'baseline + coupling[pitch] (fitted as wave_excitation at its mode)'
     w = out['wave_excitation']
     assert w.missing_effect == 'wave_excitation' and w.candidates[0].twin == ''
+    w_named = named_fit(w)
+    assert w_named is not None and w_named[2] == 'baseline + wave_excitation'
