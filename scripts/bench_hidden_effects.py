@@ -229,7 +229,9 @@ def score(rows: list[dict[str, Any]]) -> dict[tuple[Any, ...], dict[str, Any]]:
     for key, rs in groups.items():
         ok = [r for r in rs if 'error' not in r]
         eff = key[0]
-        s: dict[str, Any] = {'n': len(ok), 'errors': len(rs) - len(ok)}
+        s: dict[str, Any] = {'n': len(ok), 'errors': len(rs) - len(ok),
+                             'diag_errors': sum(str(r.get('error', '')).startswith('diagnose:')
+                                                for r in rs)}
         if ok:
             s['t_diag_median_s'] = sorted(r['t_diag_s'] for r in ok)[len(ok) // 2]
             s['base_over_floor'] = sum(r['base_nrmse'] / r['floor'] for r in ok) / len(ok)
@@ -239,9 +241,9 @@ def score(rows: list[dict[str, Any]]) -> dict[tuple[Any, ...], dict[str, Any]]:
             got = [v for v in ideal if v is not None]
             s['ideal'] = sum(got) / len(got) if got else None
             s['n_ideal'] = len(got)
+        s['unexplained'] = sum(bool(r['unexplained']) for r in ok) / max(len(ok), 1)
         if eff in (None, 'second_mode'):
             s['named'] = sum(r['missing'] is not None for r in ok) / max(len(ok), 1)
-            s['unexplained'] = sum(bool(r['unexplained']) for r in ok) / max(len(ok), 1)
             named = [_effect_of(r['missing']) for r in ok if r['missing']]
             s['named_as'] = {e: named.count(e) for e in sorted(set(named), key=str)}
         else:
@@ -325,12 +327,18 @@ def table(sc: dict[tuple[Any, ...], dict[str, Any]]) -> str:
                          f"{s.get('t_diag_median_s', 0):.1f} | |")
         else:
             inst = ', '.join(f'{k} {v}' for k, v in s.get('instead', {}).items())
-            lines.append(f"| {eff} | {strength:g} | {noise:g} | {s['n']} | "
+            # the seeds whose truth the generator refused (e.g. no passive hull at this
+            # share) are not trials: said beside the count, never counted as misses
+            n_gen = s['errors'] - s['diag_errors']
+            n_txt = (f"{s['n']}" + (f" (+{n_gen} not generated)" if n_gen else '')
+                     + (f" (+{s['diag_errors']} diagnose failed)" if s['diag_errors'] else ''))
+            lines.append(f"| {eff} | {strength:g} | {noise:g} | {n_txt} | "
                          f"{'—' if bf is None else f'{bf:.2f}'} | {pc(s['first'])} | "
                          f"{pc(s.get('ideal'))} | "
                          f"{pc(s['tie'])} | {pc(s['fall50'])} | {pc(s['excess_fall50'])} | "
                          f"{pc(s['within'])} | {pc(s.get('clean_fall50'))} | "
-                         f"{pc(s.get('clean_median_fall'))} | | "
+                         f"{pc(s.get('clean_median_fall'))} | "
+                         f"unexplained {pc(s['unexplained'])} | "
                          f"{s.get('t_diag_median_s', 0):.1f} | {inst} |")
     return '\n'.join(lines)
 
@@ -445,7 +453,9 @@ def write_md(rows: list[dict[str, Any]], out: Path, args: argparse.Namespace,
         '*fall >= 50 %* = NRMSE after adding '
         'it <= half the baseline\'s; *excess error halved* = the error above the noise floor '
         '(sqrt(NRMSE^2 - floor^2)) at least halved; *ends <= 1.2x floor*; for "none" and '
-        '"second_mode": share of trials where an effect was named / unexplained flagged; '
+        '"second_mode": share of trials where an effect was named / unexplained flagged, for '
+        'a library effect the share flagged unexplained (structure said to remain that no '
+        'effect of the library explains: a false flag there); '
         '*model error vs clean truth* (truth side only: the generator knows the noise-free '
         'roll, the diagnosis never sees it) = NRMSE of the free run of the model with the '
         'hidden effect added (its fitted parameters from the diagnosis) vs the clean roll, '
