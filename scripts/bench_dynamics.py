@@ -21,8 +21,10 @@ from amphib_dynamics.vehicle import AmphibVehicle, Phase
 
 
 def main() -> int:
+    from _args import integer  # scripts/_args.py: run as a script
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--repeat', type=int, default=5)
+    ap.add_argument('--repeat', type=integer(1, 1000), default=5,
+                    help='repetitions, 1 .. 1000 (default 5)')
     args = ap.parse_args()
     sc = default_scenario()
     dt = sc.params.solver.dt_s

@@ -418,8 +418,8 @@ def write_md(rows: list[dict[str, Any]], out: Path, args: argparse.Namespace,
         '# Hidden-effect benchmark (roll diagnosis, issue 6)',
         '',
         'Made by `scripts/bench_hidden_effects.py` '
-        f'(seeds {args.seeds}, noise {args.noise} deg, strength {args.strength}, '
-        f'second mode {args.second_mode_strength}). Each trial comes from '
+        f'(seeds {args.seeds}, noise {_csv(args.noise)} deg, strength {args.strength}, '
+        f'second mode {_csv(args.second_mode_strength)}). Each trial comes from '
         '`amphib_dynamics.hidden_effects.make_trial` (linear truth + one effect carrying '
         '>= the given share of the RMS moment), written to MCAP and read back by '
         '`amphib_rollid.loaders.load_trial`; `amphib_rollid.diagnose.diagnose(trial, '
@@ -466,16 +466,26 @@ def write_md(rows: list[dict[str, Any]], out: Path, args: argparse.Namespace,
     out.write_text('\n'.join(txt) + '\n', encoding='utf-8')
 
 
+def _csv(v: Any) -> str:
+    """A list of numbers as the comma list it was given as (a string stays as it is)."""
+    return ','.join(f'{x:g}' for x in v) if isinstance(v, list) else str(v)
+
+
 def main() -> int:
+    from _args import integer, real, reals  # scripts/_args.py: run as a script
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--seeds', type=int, default=30)
-    ap.add_argument('--seed0', type=int, default=0)
-    ap.add_argument('--noise', default='0.02,0.1', help='noise levels, deg (comma list)')
-    ap.add_argument('--strength', type=float, default=0.03)
-    ap.add_argument('--second-mode-strength', default='0.03,0.15')
+    ap.add_argument('--seeds', type=integer(1, 100000), default=30,
+                    help='seeds per cell, 1 .. 100000 (default 30)')
+    ap.add_argument('--seed0', type=integer(0), default=0, help='first seed, >= 0')
+    ap.add_argument('--noise', type=reals(0.0, 1.0), default='0.02,0.1',
+                    help='noise levels, deg (comma list, each 0 .. 1; default 0.02,0.1)')
+    ap.add_argument('--strength', type=real(0.001, 0.5), default=0.03,
+                    help='RMS moment share of a library effect, 0.001 .. 0.5 (default 0.03)')
+    ap.add_argument('--second-mode-strength', type=reals(0.001, 0.5), default='0.03,0.15',
+                    help='shares of the second mode (comma list, each 0.001 .. 0.5)')
     ap.add_argument('--effects', default=None, help='comma list (default: all, none, '
                     'second_mode)')
-    ap.add_argument('--workers', type=int, default=2)
+    ap.add_argument('--workers', type=integer(1, 16), default=2, help='processes, 1 .. 16')
     ap.add_argument('--out', default=str(ROOT / 'docs' / 'hidden-effects.md'))
     ap.add_argument('--jsonl', default=None, help='results file (default: OUT with .jsonl)')
     ap.add_argument('--table-only', action='store_true', help='rebuild the table from JSONL')
@@ -486,19 +496,27 @@ def main() -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     jl = Path(args.jsonl) if args.jsonl else out.with_suffix('.jsonl')
     if args.table_only:
-        rows: list[dict[str, Any]] = [json.loads(x) for x in jl.read_text().splitlines()
-                                      if x.strip()]
+        try:
+            rows: list[dict[str, Any]] = [json.loads(x) for x in
+                                          jl.read_text(encoding='utf-8').splitlines()
+                                          if x.strip()]
+        except (OSError, UnicodeDecodeError, ValueError) as err:
+            ap.error(f'--table-only: cannot read the results {jl}: {err}')
         write_md(rows, out, args, None)
         print(f'bench: {out} from {len(rows)} rows', file=sys.stderr)
         return 0
-    from amphib_dynamics.hidden_effects import EFFECTS
-    noises = [float(x) for x in args.noise.split(',')]
+    from amphib_dynamics.hidden_effects import EFFECTS, OUTSIDE
+    noises = args.noise
     effects: list[str | None]
     if args.effects:
         effects = [None if e == 'none' else e for e in args.effects.split(',')]
+        bad = [e for e in effects if e is not None and e not in (*EFFECTS, *OUTSIDE)]
+        if bad:
+            ap.error(f'--effects: unknown {", ".join(map(repr, bad))}; use none, '
+                     f'{", ".join(EFFECTS)} or {", ".join(OUTSIDE)}')
     else:
         effects = [None, *EFFECTS, 'second_mode']
-    sm = [float(x) for x in args.second_mode_strength.split(',')]
+    sm = args.second_mode_strength
     tmp = tempfile.mkdtemp(prefix='amphib-bench-')
     jobs = []
     for seed in range(args.seed0, args.seed0 + args.seeds):

@@ -125,10 +125,14 @@ def bench(rate: float, duration: float, n_topics: int, executor: str, out: Path)
 
 
 def main() -> int:
+    from _args import integer, real  # scripts/_args.py: run as a script
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    p.add_argument('--rate', type=float, default=2000.0, help='aggregate msg/s')
-    p.add_argument('--duration', type=float, default=60.0, help='s of publishing')
-    p.add_argument('--topics', type=int, default=4, help='number of topics')
+    p.add_argument('--rate', type=real(1.0, 1.0e6), default=2000.0,
+                   help='aggregate msg/s, 1 .. 1e6 (default 2000)')
+    p.add_argument('--duration', type=real(0.1, 3600.0), default=60.0,
+                   help='s of publishing, 0.1 .. 3600 (default 60)')
+    p.add_argument('--topics', type=integer(1, 64), default=4,
+                   help='number of topics, 1 .. 64 (default 4)')
     p.add_argument('--executor', choices=('events', 'single'), default='events')
     p.add_argument('--out', help='bag path (default: a temporary file)')
     p.add_argument('--publisher', action='store_true', help=argparse.SUPPRESS)

@@ -82,12 +82,14 @@ def _window_p99(samples: list[tuple[int, float]]) -> float | None:
 
 
 def main() -> int:
+    from _args import integer, real  # scripts/_args.py: run as a script
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--duration', type=float, default=60.0, help='seconds of RUNNING (60)')
+    ap.add_argument('--duration', type=real(1.0, 3600.0), default=60.0,
+                    help='seconds of RUNNING, 1 .. 3600 (default 60)')
     ap.add_argument('--json', type=Path, default=None, help='also write the results here')
-    ap.add_argument('--rt-priority', type=int, default=20,
+    ap.add_argument('--rt-priority', type=integer(0, 99), default=20,
                     help='rt_priority of sim, motion_cue and this receiver (default 20 = the '
-                         "nodes' default; 0 = normal scheduling)")
+                         "nodes' default; 0 = normal scheduling; 0 .. 99)")
     ap.add_argument('--executor', choices=('events', 'single'), default='events',
                     help='executor of sim, motion_cue and this receiver (default events)')
     args = ap.parse_args()

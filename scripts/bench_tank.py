@@ -34,8 +34,10 @@ def _time(fn, repeat: int) -> tuple[float, float]:
 
 
 def main() -> None:
+    from _args import integer  # scripts/_args.py: run as a script
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--repeat', type=int, default=7)
+    ap.add_argument('--repeat', type=integer(1, 1000), default=7,
+                    help='repetitions, 1 .. 1000 (default 7)')
     args = ap.parse_args()
     cases = {
         'tank a, physics default, 12 s @100 Hz': TankTestConfig(),

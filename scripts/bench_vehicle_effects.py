@@ -77,14 +77,18 @@ def _one(job: tuple[str | None, float | None, float, int, float]) -> dict[str, A
 
 
 def main(argv: list[str] | None = None) -> int:
+    from _args import integer, real, reals  # scripts/_args.py: run as a script
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--seeds', type=int, default=10)
-    ap.add_argument('--seed0', type=int, default=0)
-    ap.add_argument('--noise', default='1,2.5', help='comma list of noise levels')
-    ap.add_argument('--frac', type=float, default=0.03, help='strength fraction (>= 0.03)')
+    ap.add_argument('--seeds', type=integer(1, 100000), default=10,
+                    help='seeds per cell, 1 .. 100000 (default 10)')
+    ap.add_argument('--seed0', type=integer(0), default=0, help='first seed, >= 0')
+    ap.add_argument('--noise', type=reals(0.0, 100.0), default='1,2.5',
+                    help='comma list of noise levels, each 0 .. 100 (default 1,2.5)')
+    ap.add_argument('--frac', type=real(0.001, 0.5), default=0.03,
+                    help='strength fraction, 0.001 .. 0.5 (default 0.03; the issue asks >= 0.03)')
     ap.add_argument('--effects', default=','.join(EFFECTS) + ',driveline_efficiency,none',
                     help=f'comma list of {", ".join(EFFECTS + OUTSIDE)}, none')
-    ap.add_argument('--jobs', type=int, default=2)
+    ap.add_argument('--jobs', type=integer(1, 16), default=2, help='processes, 1 .. 16')
     ap.add_argument('--json', default=None, help='write all rows as JSON')
     ap.add_argument('--summarize', metavar='JSON', default=None,
                     help='only print the table of a previous --json file')
@@ -92,10 +96,15 @@ def main(argv: list[str] | None = None) -> int:
                     help='with --summarize: only rows whose "code" tag is in this comma list')
     ap.add_argument('--tag', default=None, help='store this "code" tag in every row')
     args = ap.parse_args(argv)
-    noises = [float(x) for x in args.noise.split(',')]
+    noises = args.noise
     effects: list[str | None] = [None if e == 'none' else e for e in args.effects.split(',')]
     if args.summarize:
-        rows_in = json.loads(Path(args.summarize).read_text())
+        try:
+            rows_in = json.loads(Path(args.summarize).read_text(encoding='utf-8'))
+            if not isinstance(rows_in, list):
+                raise ValueError('not a list of result rows')
+        except (OSError, UnicodeDecodeError, ValueError) as err:
+            ap.error(f'--summarize: cannot read the results {args.summarize}: {err}')
         if args.code:
             tags = args.code.split(',')
             rows_in = [r for r in rows_in if r.get('code') in tags]

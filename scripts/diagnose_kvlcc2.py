@@ -72,10 +72,12 @@ READING = (
 
 
 def main() -> int:
+    from _args import integer  # scripts/_args.py: run as a script
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--csv', default=str(CSV))
     ap.add_argument('--out', default=str(ROOT / 'docs' / 'validation-kvlcc2-diagnosis.md'))
-    ap.add_argument('--workers', type=int, default=2)
+    ap.add_argument('--workers', type=integer(1, 16), default=2,
+                    help='processes for the candidates, 1 .. 16 (default 2)')
     args = ap.parse_args()
 
     import matplotlib

@@ -45,8 +45,11 @@ def main() -> None:
     axes[1].legend(fontsize=8, ncol=3)
     axes[1].grid(alpha=0.3)
     fig.tight_layout()
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=110)
+    try:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(args.out, dpi=110)
+    except (OSError, ValueError) as err:
+        raise SystemExit(f'plot_roll_schemes: cannot write {args.out}: {err}') from None
     print(f'plot_roll_schemes: wrote {args.out}')
 
 

@@ -124,3 +124,42 @@ def test_pure_modules_do_not_import_rclpy(pkg: str):
                          timeout=120)
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.strip() == ''
+
+
+@pytest.mark.parametrize('script, args', [
+    ('bench_hidden_effects.py', ['--seeds', '-1']),
+    ('bench_hidden_effects.py', ['--noise', '0.1,abc']),
+    ('bench_hidden_effects.py', ['--effects', 'bogus']),
+    ('bench_hidden_effects.py', ['--workers', '0']),
+])
+def test_a_bad_benchmark_argument_keeps_the_earlier_results(tmp_path: Path, script: str,
+                                                             args: list[str]) -> None:
+    """A bad value is refused in one error line (argparse's, exit 2) before the script
+    opens its outputs: the results of an earlier run are left as they were."""
+    out, jl = tmp_path / 'prev.md', tmp_path / 'prev.jsonl'
+    out.write_text('earlier table\n')
+    jl.write_text('{"effect": null}\n')
+    r = subprocess.run([sys.executable, str(ROOT / 'scripts' / script), *args,
+                        '--out', str(out), '--jsonl', str(jl)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    errors = [x for x in r.stderr.splitlines() if 'error:' in x]
+    assert len(errors) == 1 and 'Traceback' not in r.stderr, r.stderr
+    assert out.read_text() == 'earlier table\n'
+    assert jl.read_text() == '{"effect": null}\n'
+
+
+@pytest.mark.parametrize('script, args, says', [
+    ('bench_tank.py', ['--repeat', '0'], '--repeat'),
+    ('bench_vehicle_effects.py', ['--seeds', '-1'], '--seeds'),
+    ('bench_sim.py', ['--duration', 'nan'], '--duration'),
+    ('bench_recorder.py', ['--rate', '-1'], '--rate'),
+    ('diagnose_kvlcc2.py', ['--workers', '0'], '--workers'),
+])
+def test_scripts_refuse_out_of_range_arguments_in_one_line(script: str, args: list[str],
+                                                           says: str) -> None:
+    r = subprocess.run([sys.executable, str(ROOT / 'scripts' / script), *args],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and 'Traceback' not in r.stderr, r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert says in last and 'valid range' in last, last
