@@ -129,15 +129,21 @@ EFFECT_WORDS: Mapping[str, tuple[str, str]] = {
 #: 1e-6, and only above 1.03x the noise floor).
 STRONG_WHITENESS_P = 1.0e-4
 
-#: p of the roll-band power test (:func:`band_p`) at which a residual holds structure at
-#: any error (seventh session): a chance of 1e-3 under white noise, the test's own level
-#: beside the Ljung-Box's (together <= 1.1e-3 per model).
+#: p of the band power tests (:func:`band_p`) at which a residual holds structure at any
+#: error (seventh session): a chance of 1e-3 under white noise for the two bands together
+#: (Bonferroni), beside the Ljung-Box's (together <= 1.1e-3 per model).
 BAND_P = 1.0e-3
 
 #: The roll band of :func:`band_p`, as multiples of the model's natural frequency, and the
 #: start of its white-noise reference band (up to Nyquist).
 ROLL_BAND = (0.5, 1.5)
 BAND_REFERENCE_FROM = 4.0
+
+#: The band just above the roll band (multiples of the natural frequency), tested beside it
+#: (ninth session): a mode above the roll's -- a hardening sloshing mode, a side body's own
+#: roll -- leaves 30-60 % of its leftover there beside its best library fit, while the
+#: library's terms act near omega_0 and, nonlinear, at its odd harmonics (3 omega_0 on).
+ABOVE_ROLL_BAND = (1.5, 2.5)
 
 
 @dataclass(frozen=True)
@@ -1378,15 +1384,18 @@ def whiteness_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
 
 
 def band_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
-    """p of excess residual power in the roll band (:func:`amphib_rollid.stats.band_power_test`).
+    """p of excess residual power at or just above the roll frequency
+    (:func:`amphib_rollid.stats.band_power_test`, two bands, Bonferroni).
 
-    Band :data:`ROLL_BAND` times the model's natural frequency sqrt(k/Ix) (the record's
-    where the model has none), white-noise reference from :data:`BAND_REFERENCE_FROM` times
-    it to Nyquist, the model's fitted parameters and initial state taken from the band's
-    degrees of freedom (but a roll offset's, which acts at zero frequency). 1.0 for a
-    sensor noise correlated over ``noise_corr_s`` > 0 (its output filter makes the
-    reference band quieter than the roll band: the test would read the filter as
-    structure) and where the bands do not fit in the record.
+    Bands :data:`ROLL_BAND` and :data:`ABOVE_ROLL_BAND` times the model's natural frequency
+    sqrt(k/Ix) (the record's where the model has none), white-noise reference from
+    :data:`BAND_REFERENCE_FROM` times it to Nyquist; p = 2 min(p_roll, p_above), at most 1.
+    The model's fitted parameters and initial state are taken from the roll band's degrees
+    of freedom (but a roll offset's, which acts at zero frequency); the band above keeps
+    all of its own (a fit that took some there only makes its test stricter on itself,
+    never easier). 1.0 for a sensor noise correlated over ``noise_corr_s`` > 0 (its output
+    filter makes the reference band quieter than the roll band: the test would read the
+    filter as structure) and where the bands do not fit in the record.
     """
     if noise_corr_s > 0.0:
         return 1.0
@@ -1401,8 +1410,12 @@ def band_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
     # the band gave up (counting it made the test too eager: p 0.003 -> 0.0009 on a
     # well-fitted trial once the nuisance offset was added)
     at_dc = sum(len(term.params) for term in fm.terms if isinstance(term, RollOffset))
-    return stats.band_power_test(fm.residual_, dt, (ROLL_BAND[0] * w0, ROLL_BAND[1] * w0),
-                                 BAND_REFERENCE_FROM * w0, fm.k - at_dc)[1]
+    r = fm.residual_
+    p_roll = stats.band_power_test(r, dt, (ROLL_BAND[0] * w0, ROLL_BAND[1] * w0),
+                                   BAND_REFERENCE_FROM * w0, fm.k - at_dc)[1]
+    p_above = stats.band_power_test(r, dt, (ABOVE_ROLL_BAND[0] * w0, ABOVE_ROLL_BAND[1] * w0),
+                                    BAND_REFERENCE_FROM * w0)[1]
+    return min(1.0, 2.0 * min(p_roll, p_above))
 
 
 def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig,
@@ -1416,10 +1429,11 @@ def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig,
     the correlation over 20 lags shows at p < 1e-5 (a 3 % second mode at 0.1 deg noise).
     ``p``: the model's :func:`whiteness_p` where it is known (a candidate's score has it).
 
-    Beside it, at any error, the roll band's power (:func:`band_p` < :data:`BAND_P`): an
-    autocorrelation over 20 short lags sees a leftover at the roll's own period only
-    through the square of its energy share, the band test through the share itself (a 3 %
-    second mode at 0.1 deg leaves 5-8 noise sigma beside a named term, Ljung-Box p 0.06-0.8).
+    Beside it, at any error, the power at and just above the roll frequency (:func:`band_p`
+    < :data:`BAND_P`): an autocorrelation over 20 short lags sees a leftover at the roll's
+    own period only through the square of its energy share, the band test through the share
+    itself (a 3 % second mode at 0.1 deg leaves 5-8 noise sigma beside a named term,
+    Ljung-Box p 0.06-0.8).
     Returns (left, error over noise, Ljung-Box p, band p).
     """
     rms = math.sqrt(fm.sse / fm.n)
@@ -1527,7 +1541,8 @@ def _p_words(p: float) -> str:
 
 def _tests_words(p_lb: float, p_band: float) -> str:
     """The two structure tests' p, as the verdict gives them."""
-    return f'Ljung-Box {_p_words(p_lb)}, power in the roll band {_p_words(p_band)}'
+    return (f'Ljung-Box {_p_words(p_lb)}, power at or just above the roll frequency '
+            f'{_p_words(p_band)}')
 
 
 def _small(eon: float, cfg: DiagnoseConfig, p_lb: float = 0.0) -> str:
@@ -1535,7 +1550,7 @@ def _small(eon: float, cfg: DiagnoseConfig, p_lb: float = 0.0) -> str:
     if eon > cfg.floor_ratio:
         return ''
     how = ('correlated far beyond chance' if p_lb < STRONG_WHITENESS_P else
-           'with more power at the roll\'s own frequencies than noise would give')
+           'with more power at or just above the roll\'s frequency than noise would give')
     return f': a leftover as small as the noise floor\'s own uncertainty, but {how}'
 
 

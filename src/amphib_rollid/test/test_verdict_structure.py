@@ -11,8 +11,11 @@ import math
 import numpy as np
 import pytest
 
+from amphib_rollid import stats
 from amphib_rollid.diagnose import (
     BAND_P,
+    BAND_REFERENCE_FROM,
+    ROLL_BAND,
     STRONG_WHITENESS_P,
     Candidate,
     DiagnoseConfig,
@@ -20,6 +23,7 @@ from amphib_rollid.diagnose import (
     _structure_left,
     band_p,
     implausible,
+    whiteness_p,
 )
 from amphib_rollid.terms import terms_from_spec
 
@@ -141,6 +145,32 @@ def test_a_leftover_at_the_roll_frequency_shows_in_the_band_not_in_short_lags() 
     # band would be quieter than the roll band); without a natural frequency it is 1 too
     assert band_p(fm, noise_corr_s=0.03) == 1.0
     assert band_p(_fitted(e)) == 1.0
+
+
+def test_a_leftover_just_above_the_roll_band_shows_in_the_band_above() -> None:
+    """A mode above the roll's (here 1.9 omega_0, outside the roll band 0.5-1.5 omega_0)
+    leaves its power where the roll band test does not look: the band above it
+    (1.5-2.5 omega_0) flags it, at the same family level; white noise still passes."""
+    sigma = 1.0e-3
+    w0 = 2.9
+    t = np.arange(2000) / 100.0
+    band = {'roll': 0, 'both': 0}
+    for seed in range(10):
+        rng = np.random.default_rng(300 + seed)
+        mode = np.exp(-0.08 * t) * np.cos(1.9 * w0 * t + 0.3 * seed)
+        mode *= 0.15 * sigma / float(np.sqrt(np.mean(mode ** 2)))
+        fm = _roll_model(sigma * rng.standard_normal(t.size) + mode, omega=w0)
+        p_roll = stats.band_power_test(fm.residual_, 0.01, (ROLL_BAND[0] * w0, ROLL_BAND[1] * w0),
+                                       BAND_REFERENCE_FROM * w0, fm.k)[1]
+        band['roll'] += p_roll < BAND_P
+        band['both'] += band_p(fm) < BAND_P
+        left = _structure_left(fm, sigma, DiagnoseConfig())[0]
+        assert left == (band_p(fm) < BAND_P or whiteness_p(fm) < STRONG_WHITENESS_P)
+    assert band['roll'] <= 1 and band['both'] >= 8, band
+    # the two bands together keep the family level: 1e-3 on white noise
+    white = sum(band_p(_roll_model(sigma * np.random.default_rng(seed).standard_normal(2000),
+                                   omega=w0)) < BAND_P for seed in range(400))
+    assert white <= 3                                     # expected 0.4
 
 
 def test_floor_ratio_range_is_enforced() -> None:
