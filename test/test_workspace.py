@@ -1,5 +1,6 @@
 """The workspace as a new user gets it: set-up's refusals, installed executables, messages."""
 
+import os
 from pathlib import Path
 import shutil
 import subprocess
@@ -163,3 +164,21 @@ def test_scripts_refuse_out_of_range_arguments_in_one_line(script: str, args: li
     assert r.returncode == 2 and 'Traceback' not in r.stderr, r.stderr
     last = r.stderr.strip().splitlines()[-1]
     assert says in last and 'valid range' in last, last
+
+
+@pytest.mark.parametrize('pkg, exe, ros_args', [
+    ('amphib_dynamics', 'sim', ['--params-file', '/nonexistent/params.yaml']),
+    ('amphib_dynamics', 'motion_cue', ['-p', 'output_rate_hz']),
+    ('amphib_rollid', 'identify', ['-p', 'model:=']),
+    ('amphib_rollid', 'identify', ['-p', 'trigger_deg:=-1.0']),
+])
+def test_nodes_refuse_bad_ros_arguments_in_one_line(pkg: str, exe: str,
+                                                    ros_args: list[str]) -> None:
+    """A params file that is not there, an override without ``:=``, an out-of-range value:
+    one line on stderr and exit 1, never rclpy's traceback (no DDS traffic is needed)."""
+    r = subprocess.run([str(ROOT / 'install' / pkg / 'lib' / pkg / exe), '--ros-args',
+                        *ros_args], capture_output=True, text=True, timeout=60,
+                       env={**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+    assert r.returncode == 1, (r.returncode, r.stderr)
+    lines = [x for x in r.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f'{exe}: '), r.stderr

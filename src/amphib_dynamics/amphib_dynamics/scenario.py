@@ -87,6 +87,9 @@ class DriverProfile:
             if 't_s' not in item:
                 raise ScenarioError(f'driver[{i}]: missing t_s (s)')
             t = _num(item['t_s'], f'driver[{i}].t_s', 0.0, 1e6, 's')
+            if out and not t > out[-1][0]:
+                raise ScenarioError(f'driver[{i}].t_s = {t:g} s is not after driver[{i - 1}] '
+                                    f'({out[-1][0]:g} s): breakpoints go forward in time')
             ch = {k: v for k, v in item.items() if k != 't_s'}
             try:
                 prev = dataclasses.replace(prev, **ch)

@@ -52,6 +52,8 @@ def test_driver_profile_holds_breakpoints_and_inherits_fields() -> None:
     ('initial: {x: 3}\n', 'initial.x_m'),
     ('driver: [{t_s: 0, throttle: 2}]\n', 'throttle'),
     ('driver: [{time: 0, throttle: 0.2}]\n', 't_s'),
+    ('driver: [{t_s: 5, throttle: 0.2}, {t_s: 1, throttle: 0.4}]\n',
+     'driver[1].t_s = 1 s is not after driver[0]'),
     ('duration_s: -1\n', 'duration_s'),
 ])
 def test_bad_scenarios_are_refused_in_one_line(text: str, needle: str) -> None:

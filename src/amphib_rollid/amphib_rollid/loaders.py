@@ -754,12 +754,16 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
     raw = _clean(raw)
     src = raw.meta.get('source', raw.name)
     t, phi = raw.t_s, raw.phi
+    peak = float(np.max(np.abs(phi))) if phi.size else 0.0
+    if not peak <= math.pi:
+        raise RollIdError(f'{src}: roll reaches {math.degrees(peak):.3g} deg, beyond +-180 deg: '
+                          'not a roll angle (wrong units or column?)')
     if t.size < MIN_SAMPLES:
         raise RollIdError(f'{src}: too short: {t.size} samples, at least {MIN_SAMPLES} needed')
     if start_s is not None and end_s is not None and not end_s > start_s:
         raise RollIdError(f'{src}: --end {end_s:g} s must be after --start {start_s:g} s')
-    if duration_s is not None and not duration_s > 0.0:
-        raise RollIdError(f'{src}: duration {duration_s:g} s must be > 0')
+    if duration_s is not None and not 0.0 < duration_s < math.inf:
+        raise RollIdError(f'{src}: duration {duration_s:g} s must be finite and > 0')
     for name, val in (('--start', start_s), ('--end', end_s)):
         if val is not None and not (t[0] <= val <= t[-1]):
             raise RollIdError(f'{src}: {name} {val:g} s outside the record '

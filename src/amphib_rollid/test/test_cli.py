@@ -188,7 +188,7 @@ def _imu_bag(path: Path, t: NDArray[np.float64], phi: NDArray[np.float64]) -> Pa
 
 @pytest.mark.parametrize('case', ['no_roll', 'wrong_type', 'too_short', 'no_decay', 'nan_gap',
                                   'non_monotonic', 'truncated', 'unknown', 'missing',
-                                  'no_units'])
+                                  'no_units', 'not_an_angle'])
 def test_bad_input_one_line(case: str, tmp_path: Path) -> None:
     t, phi = truth_decay(dur_s=8.0)
     deg = np.degrees(phi)
@@ -228,6 +228,9 @@ def test_bad_input_one_line(case: str, tmp_path: Path) -> None:
     elif case == 'missing':
         f = tmp_path / 'nope.csv'
         match = 'no such file'
+    elif case == 'not_an_angle':          # a column in other units: 1e100 deg overflowed
+        f = write_csv(tmp_path / 'h.csv', t, 1.0e100 * deg)
+        match = 'beyond +-180 deg'
     else:
         f = tmp_path / 'u.csv'
         f.write_text('time,phi\n' + ''.join(f'{a},{b}\n' for a, b in zip(t, phi)))
@@ -243,6 +246,17 @@ def test_bad_options_one_line(decay_csv: Path) -> None:
                           match='must be after')
     assert_one_line_error(rollid('fit', decay_csv, '--frame', 'ned', '--units', 'furlong'),
                           match='--units')
+    assert_one_line_error(rollid('fit', decay_csv, '--duration', 'inf'), match='finite')
+    assert_one_line_error(rollid('ladder', decay_csv, '--add', ','), verb='ladder',
+                          match='no effect named')
+    # argparse's refusals (usage line + one error line, exit 2): a negative seed, an empty
+    # output path (which used to write nothing and exit 0)
+    for verb, opt, val in (('fit', '--seed', '-1'), ('diagnose', '--seed', '-1'),
+                           ('ladder', '--seed', '-1'), ('fit', '--json', ''),
+                           ('diagnose', '--report', '')):
+        proc = rollid(verb, decay_csv, f'{opt}={val}')
+        assert proc.returncode == 2 and 'Traceback' not in proc.stderr, proc.stderr
+        assert f'argument {opt}' in proc.stderr.strip().splitlines()[-1], proc.stderr
 
 
 def test_ctrl_c_is_130_and_oserror_is_one_line(monkeypatch: pytest.MonkeyPatch,

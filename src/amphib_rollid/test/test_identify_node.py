@@ -178,6 +178,33 @@ def test_parameters_validated_atomically(ros: None) -> None:
         node.destroy_node()
 
 
+def test_start_up_refuses_bad_parameters_in_one_line(ros: None) -> None:
+    """Out of range, or a coupling to a channel the message type does not carry: the node
+    refuses to start with one line (SystemExit), not rclpy's traceback."""
+    for overrides, says in (({'trigger_deg': -1.0}, 'trigger_deg out of range'),
+                            ({'model': 'linear,coupling[zzz]'}, 'no channel zzz'),
+                            ({'model': 'linear,coupling[yaw_rate]', 'msg_type': 'euler'},
+                             'no channel yaw_rate in euler')):
+        with pytest.raises(SystemExit) as exc:
+            _node(**overrides).destroy_node()
+        text = str(exc.value.code)
+        assert says in text and '\n' not in text, text
+    node = _node(model='linear,coupling[pitch]', msg_type='euler')   # pitch it does carry
+    node.destroy_node()
+
+
+def test_segments_may_be_given_as_a_number(ros: None) -> None:
+    """``-p segments:=3`` arrives as an integer: taken as '3' stages, not a type error."""
+    node = _node(segments=3)
+    try:
+        assert node._params.segments == '3'
+        assert node.set_parameters([Parameter('segments', value=2)])[0].successful
+        assert node._params.segments == '2'
+        assert not node.set_parameters([Parameter('segments', value=99)])[0].successful
+    finally:
+        node.destroy_node()
+
+
 def test_detector_rebases_when_heeled_and_never_released() -> None:
     """A model left at a heel is a new rest level, not an endless armed state."""
     det = DecayDetector(DetectorParams(max_decay_s=5.0, pre_s=1.0))

@@ -47,6 +47,7 @@ from amphib_dynamics.cueing import CueingParams, CueOutput, MotionCueing
 from amphib_dynamics.nodes.rt import (
     declare_executor,
     declare_rt_priority,
+    init_or_exit,
     make_executor,
     set_realtime_priority,
     spin_until_shutdown,
@@ -225,7 +226,7 @@ def main(args: list[str] | None = None) -> None:
     if '-h' in own or '--help' in own:
         print(USAGE)
         sys.exit(0)
-    rclpy.init(args=args)
+    init_or_exit(NODE_NAME, args)
     try:
         node = MotionCueNode()
     except StartupError as err:

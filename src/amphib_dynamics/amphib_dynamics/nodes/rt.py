@@ -1,4 +1,5 @@
-"""Real-time aids for the live nodes: SCHED_FIFO for the time-critical thread, and the executor.
+"""Real-time aids for the live nodes: SCHED_FIFO for the time-critical thread, the executor,
+and start-up (ROS arguments that rcl refuses end in one line).
 
 The executor is ``rclpy.experimental.EventsExecutor`` by default: its event queue and timers
 run in C++, so a callback costs far less Python (and GIL) time than with the
@@ -9,15 +10,38 @@ run in C++, so a callback costs far less Python (and GIL) time than with the
 from __future__ import annotations
 
 import os
+import sys
 from typing import Any
 
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
 
 EXECUTORS = ('events', 'single')
 """Values of the nodes' ``executor`` parameter."""
+
+
+def own_args(name: str, argv: list[str]) -> list[str]:
+    """``argv`` without its ROS arguments, or one line on stderr and exit 1 when rcl refuses
+    them (a params file that is missing or does not parse, ``-p`` without ``:=``, a
+    trailing ``-r``): rclpy raises its RCLError there, a traceback for a typing slip."""
+    try:
+        return list(remove_ros_args(argv))
+    except RuntimeError as err:            # rclpy's RCLError and RCLInvalidROSArgsError
+        raise SystemExit(f'{name}: invalid ROS arguments: {" ".join(str(err).split())}'
+                         ) from None
+
+
+def init_or_exit(name: str, args: list[str] | None = None) -> None:
+    """``rclpy.init(args=args)`` after :func:`own_args` has checked the ROS arguments
+    (rcl's own parse at init would log a line of its own before the error)."""
+    own_args(name, list(sys.argv if args is None else args))
+    try:
+        rclpy.init(args=args)
+    except RuntimeError as err:
+        raise SystemExit(f'{name}: cannot start: {" ".join(str(err).split())}') from None
 
 
 def set_realtime_priority(priority: int, logger: Any, all_threads: bool = False) -> bool:

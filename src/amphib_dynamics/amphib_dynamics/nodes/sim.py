@@ -67,6 +67,7 @@ from amphib_dynamics.nodes import convert
 from amphib_dynamics.nodes.rt import (
     declare_executor,
     declare_rt_priority,
+    init_or_exit,
     make_executor,
     set_normal_priority,
     set_realtime_priority,
@@ -881,7 +882,7 @@ def main(args: list[str] | None = None) -> None:
     if '-h' in own or '--help' in own:
         print(USAGE)
         sys.exit(0)
-    rclpy.init(args=args)
+    init_or_exit(NODE_NAME, args)
     try:
         node = SimNode()
     except StartupError as err:

@@ -7,7 +7,7 @@ from collections.abc import Callable
 import sys
 from typing import Any
 
-from amphib_rollid.cli.common import write_json
+from amphib_rollid.cli.common import path_type, write_json
 from amphib_rollid.errors import RollIdError
 
 __all__ = ['add_vehicle_arguments', 'effect_list', 'write_outputs']
@@ -24,9 +24,9 @@ def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--fit-dt', metavar='S', type=float, default=0.005,
                         help='simulator step while fitting, s (defect-corrected against the '
                         '1 ms reference run; default 0.005)')
-    parser.add_argument('--json', metavar='OUT', default=None,
+    parser.add_argument('--json', metavar='OUT', type=path_type, default=None,
                         help='write the result as JSON to OUT (- for stdout)')
-    parser.add_argument('--report', metavar='DIR', default=None,
+    parser.add_argument('--report', metavar='DIR', type=path_type, default=None,
                         help='write index.html and PNG plots into DIR')
 
 

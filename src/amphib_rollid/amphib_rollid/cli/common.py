@@ -8,6 +8,7 @@ from pathlib import Path
 import sys
 from typing import TYPE_CHECKING, Any, TextIO
 
+from amphib_rollid.errors import RollIdError
 from amphib_rollid.loaders import load_trial
 from amphib_rollid.summary import finite_or_none
 from amphib_rollid.summary import parse_segments as segments_k
@@ -17,8 +18,8 @@ if TYPE_CHECKING:
     from amphib_rollid.diagnose import DiagnoseConfig
 
 __all__ = ['add_diagnose_arguments', 'add_fit_arguments', 'add_output_arguments',
-           'add_trial_arguments', 'diagnose_config', 'fmt_num', 'load_args', 'segments_k',
-           'table_stream', 'write_json']
+           'add_trial_arguments', 'diagnose_config', 'fmt_num', 'load_args', 'path_type',
+           'seed_type', 'segments_k', 'table_stream', 'write_json']
 
 
 def add_trial_arguments(parser: argparse.ArgumentParser, *, many: bool = False) -> None:
@@ -47,6 +48,17 @@ def add_trial_arguments(parser: argparse.ArgumentParser, *, many: bool = False) 
                         'else ENU)')
 
 
+def seed_type(text: str) -> int:
+    """``--seed``: an integer 0 .. 2^31-1 (argparse's one error line otherwise)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not an integer') from None
+    if not 0 <= v <= 2 ** 31 - 1:
+        raise argparse.ArgumentTypeError(f'{v} is outside 0 .. 2^31-1')
+    return v
+
+
 def add_fit_arguments(parser: argparse.ArgumentParser, *, model_default: str = 'paper') -> None:
     """--model, --optimizer, --seed."""
     parser.add_argument('--model', metavar='TERMS', default=model_default,
@@ -56,8 +68,8 @@ def add_fit_arguments(parser: argparse.ArgumentParser, *, model_default: str = '
     parser.add_argument('--optimizer', choices=('auto', 'ga', 'fast'), default='auto',
                         help='genetic algorithm, fast least squares + output error, or the '
                         'better of both (default auto)')
-    parser.add_argument('--seed', metavar='N', type=int, default=0,
-                        help='random seed (same seed, same result; default 0)')
+    parser.add_argument('--seed', metavar='N', type=seed_type, default=0,
+                        help='random seed, 0 .. 2^31-1 (same seed, same result; default 0)')
 
 
 def add_diagnose_arguments(parser: argparse.ArgumentParser) -> None:
@@ -71,19 +83,26 @@ def add_diagnose_arguments(parser: argparse.ArgumentParser) -> None:
 def diagnose_config(args: argparse.Namespace) -> DiagnoseConfig:
     """The DiagnoseConfig of the command-line options (RollIdError for a bad value)."""
     from amphib_rollid.diagnose import DiagnoseConfig
-    from amphib_rollid.errors import RollIdError
     try:
         return DiagnoseConfig(noise_corr_s=args.noise_corr)
     except ValueError as err:
         raise RollIdError(f'--noise-corr: {err}') from err
 
 
+def path_type(text: str) -> str:
+    """``--json`` / ``--report``: a path, not an empty string (which would write nothing)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError('empty path')
+    return text
+
+
 def add_output_arguments(parser: argparse.ArgumentParser, *, json_required: bool = False
                          ) -> None:
     """--json OUT and --report DIR."""
-    parser.add_argument('--json', metavar='OUT', default=None, required=json_required,
+    parser.add_argument('--json', metavar='OUT', type=path_type, default=None,
+                        required=json_required,
                         help='write the result as JSON to OUT (- for stdout)')
-    parser.add_argument('--report', metavar='DIR', default=None,
+    parser.add_argument('--report', metavar='DIR', type=path_type, default=None,
                         help='write an HTML report with PNG plots into DIR')
 
 

@@ -12,6 +12,7 @@ from amphib_rollid.cli.common import (
     diagnose_config,
     fmt_num,
     load_args,
+    seed_type,
     table_stream,
     trial_lines,
     write_json,
@@ -79,8 +80,8 @@ class DiagnoseVerb:
         add_trial_arguments(parser)
         parser.add_argument('--model', metavar='TERMS', default='linear',
                             help='baseline terms (default linear, eq. 9)')
-        parser.add_argument('--seed', metavar='N', type=int, default=0,
-                            help='random seed (default 0)')
+        parser.add_argument('--seed', metavar='N', type=seed_type, default=0,
+                            help='random seed, 0 .. 2^31-1 (default 0)')
         add_diagnose_arguments(parser)
         add_output_arguments(parser)
 

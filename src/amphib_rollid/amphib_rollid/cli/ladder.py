@@ -12,6 +12,7 @@ from amphib_rollid.cli.common import (
     diagnose_config,
     fmt_num,
     load_args,
+    seed_type,
     table_stream,
     trial_lines,
     write_json,
@@ -61,8 +62,8 @@ class LadderVerb:
                             help='first step (default linear, eq. 9)')
         parser.add_argument('--add', metavar='TERM[,TERM...]', default=None,
                             help='manual ladder: add these effects in this order')
-        parser.add_argument('--seed', metavar='N', type=int, default=0,
-                            help='random seed (default 0)')
+        parser.add_argument('--seed', metavar='N', type=seed_type, default=0,
+                            help='random seed, 0 .. 2^31-1 (default 0)')
         add_diagnose_arguments(parser)
         add_output_arguments(parser)
 
@@ -71,6 +72,8 @@ class LadderVerb:
         manual = None
         if args.add:
             manual = [s.strip() for s in args.add.split(',') if s.strip()]
+            if not manual:
+                raise RollIdError(f'--add {args.add!r}: no effect named (a comma list of terms)')
             parse_terms(','.join([args.start_model, *manual]))
         try:
             from amphib_rollid.ladder import ladder

@@ -33,13 +33,14 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import Imu
 
+from amphib_dynamics.nodes.rt import init_or_exit, own_args
 from amphib_msgs.msg import RollIdResult, RollSegment, RollTerm
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.live import DETECTOR_RANGES, DecayDetector, DetectorParams
@@ -106,10 +107,15 @@ class IdentifyParams:
         if not 0.1 <= self.idle_timeout_s <= 600.0:
             raise ValueError(f'idle_timeout_s = {self.idle_timeout_s} s is outside 0.1 .. 600 s')
         try:
-            parse_terms(self.model)
+            lib = parse_terms(self.model)
             parse_segments(self.segments)
         except RollIdError as err:
             raise ValueError(str(err)) from err
+        have = AUX_OF[self.msg_type]
+        lost = [a for a in lib.aux_names() if a not in have]
+        if lost:
+            raise ValueError(f'model {self.model}: no channel {", ".join(lost)} in '
+                             f'{self.msg_type} messages (they give {", ".join(have)})')
 
     def with_changes(self, changes: dict[str, Any]) -> IdentifyParams:
         """A validated copy with flat ROS-parameter changes (detector fields by name)."""
@@ -118,9 +124,15 @@ class IdentifyParams:
         unknown = [k for k in top if k not in {f.name for f in fields(self)} or k == 'detector']
         if unknown:
             raise ValueError(f'unknown parameter {", ".join(unknown)}')
+        if 'segments' in top and isinstance(top['segments'], int | float):
+            top['segments'] = f"{top['segments']:g}"
         detector = replace(self.detector, **{k: float(v) for k, v in det.items()})
         return replace(self, detector=detector, **top)
 
+
+#: The auxiliary channels each message type gives a trial (:meth:`IdentifyNode._on_imu`,
+#: :meth:`IdentifyNode._on_euler`): what a coupling term of ``model`` can use.
+AUX_OF = {'imu': ('phi_dot', 'pitch', 'yaw_rate', 'heave_acc'), 'euler': ('pitch',)}
 
 _READ_ONLY = ('topic', 'msg_type', 'qos_depth')
 _DESCRIPTIONS = {
@@ -161,7 +173,12 @@ class IdentifyNode(Node):
                 desc.integer_range = [IntegerRange(from_value=1, to_value=100000)]
             elif name == 'seed':
                 desc.integer_range = [IntegerRange(from_value=0, to_value=2 ** 31 - 1)]
-            self.declare_parameter(name, value, desc)
+            if name == 'segments':          # 'none', 'auto' or a number: 3 parses as int
+                desc.dynamic_typing = True
+            try:
+                self.declare_parameter(name, value, desc)
+            except ParameterException as err:   # out of range / wrong type at start-up
+                raise SystemExit('identify: ' + ' '.join(str(err).split())) from None
         try:
             self._params = defaults.with_changes(
                 {n: self.get_parameter(n).value for n in flat})
@@ -346,8 +363,8 @@ def _parser() -> argparse.ArgumentParser:
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run amphib_rollid identify``."""
     argv = list(sys.argv if args is None else args)
-    _parser().parse_args(remove_ros_args(argv)[1:])     # --help, or refuse stray arguments
-    rclpy.init(args=argv)
+    _parser().parse_args(own_args('identify', argv)[1:])   # --help, or refuse stray arguments
+    init_or_exit('identify', argv)
     node = None
     try:
         node = IdentifyNode()
