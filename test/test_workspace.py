@@ -171,6 +171,9 @@ def test_scripts_refuse_out_of_range_arguments_in_one_line(script: str, args: li
     ('amphib_dynamics', 'motion_cue', ['-p', 'output_rate_hz']),
     ('amphib_rollid', 'identify', ['-p', 'model:=']),
     ('amphib_rollid', 'identify', ['-p', 'trigger_deg:=-1.0']),
+    ('amphib_console', 'console', ['-p', 'x']),
+    ('amphib_console', 'record', ['--params-file', '/nonexistent/params.yaml']),
+    ('amphib_console', 'replay', ['-r']),
 ])
 def test_nodes_refuse_bad_ros_arguments_in_one_line(pkg: str, exe: str,
                                                     ros_args: list[str]) -> None:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from pathlib import Path
+import signal
 import subprocess
+import time
 from types import SimpleNamespace
 
 import pytest
@@ -37,7 +39,10 @@ def bad_scenarios(tmp_path: Path) -> dict[str, Path]:
     unitless.write_text(good.replace('duration_s: 60.0', 'duration: 60.0'))
     broken = tmp_path / 'broken.yaml'
     broken.write_text('name: [unclosed\n')
-    return {'unknown key': unknown, 'unit-less key': unitless, 'YAML syntax': broken}
+    binary = tmp_path / 'binary.bin'
+    binary.write_bytes(bytes(range(256)) * 16)     # 0x80 at offset 128: not UTF-8
+    return {'unknown key': unknown, 'unit-less key': unitless, 'YAML syntax': broken,
+            'not UTF-8': binary}
 
 
 @pytest.mark.parametrize('verb', ['load', 'run'])
@@ -46,6 +51,8 @@ def test_bad_scenario_files_refused_before_reaching_the_sim(ros_env, bad_scenari
     for what, path in bad_scenarios.items():
         line = _one_line_failure(_console(ros_env, verb, str(path)))
         assert line.startswith(f'console {verb}: {path}'), (what, line)
+    line = _one_line_failure(_console(ros_env, verb, str(bad_scenarios['not UTF-8'])))
+    assert line.endswith('not UTF-8 text (byte 0x80 at offset 128)'), line
     line = _one_line_failure(_console(ros_env, verb, str(tmp_path / 'missing.yaml')))
     assert 'No such file' in line
 
@@ -63,6 +70,72 @@ def test_malformed_arguments(ros_env) -> None:
     _one_line_failure(_console(ros_env, '--timeout', '0', 'start'))
     _one_line_failure(_console(ros_env, '--timeout', '1', 'run', str(SCENARIO),
                                '--duration', '-1'))
+
+
+@pytest.mark.parametrize('bad', ['inf', 'nan', '-1', '3601'])
+def test_timeout_outside_its_range_is_refused(ros_env, bad: str) -> None:
+    """``--timeout inf`` once waited for ever (deaf to SIGTERM); nan is no duration."""
+    line = _one_line_failure(_console(ros_env, '--timeout', bad, 'status'))
+    assert line == f'console: --timeout {bad}: must be in (0, 3600] s', line
+
+
+def test_bad_node_and_topic_names_are_refused_before_ros(ros_env, tmp_path) -> None:
+    """A bad --sim-node was a traceback (InvalidServiceNameException); a bad topic to record
+    reached the sim (RESET, LOAD) before the recorder child died of it."""
+    for bad in ('bad name!', '', '//sim', '2sim'):
+        line = _one_line_failure(_console(ros_env, '--timeout', '1', '--sim-node', bad,
+                                          'status'))
+        assert line.startswith(f'console: --sim-node {bad!r}: not a valid node name'), line
+    line = _one_line_failure(_console(ros_env, '--timeout', '1', 'run', str(SCENARIO),
+                                      '--topics', 'vehicle/state', 'bad topic!'))
+    assert line.startswith("console run: --topics 'bad topic!': not a valid topic name"), line
+    scen = tmp_path / 'bad_record_topics.yaml'
+    text = SCENARIO.read_text()
+    assert 'topics: [vehicle/state, ' in text
+    scen.write_text(text.replace('topics: [vehicle/state, ', "topics: ['imu//data', "))
+    line = _one_line_failure(_console(ros_env, '--timeout', '1', 'run', str(scen)))
+    assert line.startswith(f"console run: {scen}: record.topics 'imu//data': not a valid"), line
+
+
+def _wait_for_node(domain_id: int, name: str, timeout_s: float) -> None:
+    """Until a node called ``name`` is on the graph of ``domain_id`` (a process is up)."""
+    import rclpy
+    from rclpy.context import Context
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    node = rclpy.create_node('sigterm_probe', context=ctx)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while name not in node.get_node_names():
+            if time.monotonic() > deadline:
+                pytest.fail(f'timed out after {timeout_s} s waiting for node {name}')
+            time.sleep(0.05)
+    finally:
+        node.destroy_node()
+        ctx.try_shutdown()
+
+
+@pytest.mark.parametrize('verb', ['status', 'start'])
+def test_sigterm_ends_a_wait_for_the_sim_at_once_in_one_line(ros_env, verb) -> None:
+    """SIGTERM while waiting (for vehicle/state, for the sim/command service) ends the
+    console within seconds, not at the end of --timeout, with one line and no traceback."""
+    proc = subprocess.Popen([str(CONSOLE), '--timeout', '60', verb], env=ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        _wait_for_node(int(ros_env['ROS_DOMAIN_ID']), 'console', 30.0)
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=10)
+        dt = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5)
+    assert proc.returncode == 128 + signal.SIGTERM, (proc.returncode, err)
+    assert err.strip() == 'console: stopped by SIGTERM', err
+    assert dt < 5.0, dt
 
 
 def _state(t: float, phase: str, run: int = 1, **forces: float) -> SimpleNamespace:

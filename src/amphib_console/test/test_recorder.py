@@ -116,6 +116,33 @@ def test_record_refuses_existing_file_and_unwritable_dir_in_one_line(tmp_path: P
     assert 'Traceback' not in r.stderr and str(blocker) in r.stderr
 
 
+@pytest.mark.parametrize('args, says', [
+    (['--duration', '-1'], '--duration -1: must be in (0, 100000] s'),
+    (['--duration', 'nan'], '--duration nan: must be in (0, 100000] s'),
+    (['--duration', 'inf'], '--duration inf: must be in (0, 100000] s'),
+    (['--duration', '0'], '--duration 0: must be in (0, 100000] s'),
+    (['--discovery-timeout', '-1'], '--discovery-timeout -1: must be in [0, 3600] s'),
+    (['--discovery-timeout', 'nan'], '--discovery-timeout nan: must be in [0, 3600] s'),
+    (['--depth', '0'], '--depth 0: must be in [1, 100000]'),
+    (['--topics', 'imu/data', 'bad!topic'], "--topics 'bad!topic': not a valid topic name"),
+    (['--wait-for', 'a b'], "--wait-for 'a b': not a valid topic name"),
+    (['--scenario', 'BINARY'], 'not UTF-8 text (byte 0x80 at offset 128)'),
+])
+def test_record_bad_options_refused_in_one_line_before_any_file(
+        tmp_path: Path, args: list[str], says: str) -> None:
+    """Out-of-range numbers (once accepted: an empty recording, exit 0), bad topic names
+    (once a traceback from a timer) and a binary scenario: one line, exit 1, no file."""
+    binary = tmp_path / 'binary.bin'
+    binary.write_bytes(bytes(range(256)) * 16)
+    args = [str(binary) if a == 'BINARY' else a for a in args]
+    out = tmp_path / 'never.mcap'
+    r = _record('-o', str(out), *args, *([] if '--duration' in args else ['--duration', '1']))
+    assert r.returncode == 1, (r.returncode, r.stderr)
+    assert 'Traceback' not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert r.stderr.startswith('record: ') and says in r.stderr, r.stderr
+    assert not out.exists()
+
+
 def test_record_disk_full_exits_1_keeping_what_was_recorded(ros, tmp_path: Path) -> None:
     """A file-size limit (EFBIG, like ENOSPC for the writer) mid-run: one line, exit 1, and
     the chunks written before the error are recoverable."""

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import signal
 import subprocess
 import time
 
+import pytest
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import Imu
 from std_msgs.msg import String
@@ -84,8 +86,42 @@ def test_replay_bad_inputs_one_line(tmp_path) -> None:
     good = tmp_path / 'g.mcap'
     _bag(good, 'rp_bad')
     for args in ([str(bad)], [str(tmp_path / 'missing.mcap')],
-                 [str(good), '--topics', 'not/there'], [str(good), '--rate', '0']):
+                 [str(good), '--topics', 'not/there'], [str(good), '--rate', '0'],
+                 [str(good), '--timeout', 'nan'], [str(good), '--timeout', 'inf']):
         r = subprocess.run([str(REPLAY), *args], capture_output=True, text=True, timeout=60,
                            check=False)
         assert r.returncode == 1, (args, r.stderr)
         assert len(r.stderr.strip().splitlines()) == 1 and 'Traceback' not in r.stderr
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_signal_stops_a_replay_cleanly(ros, tmp_path, sig: int) -> None:
+    """SIGTERM mid-replay ends it as SIGINT does: exit 128 + signal, no traceback (rclpy's
+    handler once invalidated the context under a publish: RCLError); SIGTERM says so."""
+    path = tmp_path / 'long.mcap'
+    prefix = f'rp_sig{int(sig)}'
+    with BagWriter(path) as bag:
+        bag.add_topic(f'/{prefix}/text', 'std_msgs/msg/String')
+        for i in range(500):                       # 10 s of log time at 50 Hz
+            bag.write_msg(f'/{prefix}/text', {'data': str(i)}, 10**12 + i * DT_NS)
+    got: list[str] = []
+    ros.node(f'{prefix}_sub').create_subscription(
+        String, f'/{prefix}/text', lambda m: got.append(m.data), QoSProfile(depth=1000))
+    proc = subprocess.Popen([str(REPLAY), str(path), '--wait-subscribers', '1',
+                             '--timeout', '20'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ))
+    try:
+        ros.spin_until(lambda: len(got) >= 5, 30.0, 'replay under way')
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=15)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 128 + sig, (proc.returncode, err)
+    assert 'Traceback' not in err, err
+    if sig == signal.SIGTERM:
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith('replay: stopped by SIGTERM after '), err
+    assert len(got) < 500

@@ -48,12 +48,21 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rclpy.utilities import remove_ros_args
+from rclpy.signals import SignalHandlerOptions
 
 from amphib_console.errors import ConsoleError
+from amphib_console.nodes.rosutil import (
+    MAX_WAIT_S,
+    Terminated,
+    check_node_name,
+    check_topic_names,
+    read_text,
+    stop_on_signals,
+)
 from amphib_console.summary import RunSummary
 from amphib_console.topics import DEFAULT_TOPICS, resolve_topic
 from amphib_dynamics.mcap_bag import BagError, bag_topics
+from amphib_dynamics.nodes.rt import own_args
 from amphib_dynamics.scenario import Scenario, ScenarioError, load_scenario
 from amphib_msgs.msg import DriverInput, MotionCue, VehicleState
 from amphib_msgs.srv import SimCommand
@@ -287,7 +296,8 @@ class Session:
     """rclpy context + ConsoleNode spun in a background thread for one CLI invocation."""
 
     def __init__(self, sim_node: str, args: list[str] | None):
-        rclpy.init(args=args)
+        # rclpy's signal handlers off: stop_on_signals() turns SIGINT/SIGTERM into exceptions
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         self.node = ConsoleNode(sim_node)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
@@ -356,10 +366,7 @@ class StatusVerb(Verb):
 
 
 def _read_scenario(path: str, verb: str) -> tuple[Scenario, str]:
-    try:
-        text = Path(path).read_text()
-    except OSError as err:
-        raise ConsoleError(f'console {verb}: {path}: {err.strerror}') from None
+    text = read_text(path, f'console {verb}')
     try:
         return load_scenario(text), text
     except ScenarioError as err:
@@ -435,6 +442,18 @@ class RunVerb(Verb):
         if not 0 < duration <= 1e5:
             return f'console run: --duration {duration}: must be in (0, 1e5] s'
         return run_scenario(session.node, scen, text, args, duration)
+
+
+def _run_topics(args: argparse.Namespace, scen: Scenario) -> list[str]:
+    """What ``console run`` records (plus ``driver/input``); ConsoleError for a bad name."""
+    if args.topics:
+        check_topic_names(args.topics, 'console run: --topics')
+    elif scen.record_topics:
+        check_topic_names(scen.record_topics, f'console run: {args.scenario}: record.topics')
+    topics = list(args.topics or scen.record_topics or DEFAULT_TOPICS)
+    if 'driver/input' not in topics and '/driver/input' not in topics:
+        topics.append('driver/input')
+    return topics
 
 
 def _record_command() -> list[str]:
@@ -520,9 +539,7 @@ def run_scenario(node: ConsoleNode, scen: Scenario, text: str, args: argparse.Na
             Path('out') / 'run' / f'{scen.name}-{datetime.now():%Y%m%d-%H%M%S}.mcap')
         if out.exists():
             return f'console run: {out}: exists; refusing to overwrite a recording'
-        topics = list(args.topics or scen.record_topics or DEFAULT_TOPICS)
-        if 'driver/input' not in topics and '/driver/input' not in topics:
-            topics.append('driver/input')
+        topics = _run_topics(args, scen)
         wait_for = [t for t in topics if t in CONTINUOUS and node.count_publishers(
             resolve_topic(t, node.get_namespace())) > 0]
         recorder = RecorderChild(out, topics, wait_for, args.scenario,
@@ -693,8 +710,10 @@ VERBS: tuple[Verb, ...] = (
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='console', description=__doc__.split('\n')[0])
     p.add_argument('--timeout', type=float, default=10.0, metavar='S',
-                   help='how long to wait for the sim to answer (s, default 10)')
-    p.add_argument('--sim-node', default='sim', help='name of the sim node (default sim)')
+                   help='how long to wait for the sim to answer '
+                        f'(s, in (0, {MAX_WAIT_S:g}], default 10)')
+    p.add_argument('--sim-node', default='sim',
+                   help='name of the sim node, a ROS node name (default sim)')
     sub = p.add_subparsers(dest='verb', metavar='VERB')
     for verb in VERBS:
         doc = (verb.__doc__ or type(verb).__doc__ or '').strip().split('\n')[0]
@@ -705,18 +724,23 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``console``; returns the exit status (message on stderr, 1)."""
-    argv = remove_ros_args(args if args is not None else sys.argv)[1:]
+    argv = own_args('console', list(args if args is not None else sys.argv))[1:]
     opts = _parser().parse_args(argv)
-    if opts.timeout <= 0:
-        print('console: --timeout must be > 0 s', file=sys.stderr)
+    if not 0 < opts.timeout <= MAX_WAIT_S:
+        print(f'console: --timeout {opts.timeout:g}: must be in (0, {MAX_WAIT_S:g}] s',
+              file=sys.stderr)
         return 1
     verb = next((v for v in VERBS if v.name == opts.verb), None)
-    if verb is not None and verb.name in ('load', 'run'):
-        try:  # validate before touching ROS: a bad file never reaches the sim
-            _read_scenario(opts.scenario, verb.name)
-        except ConsoleError as err:
-            print(err, file=sys.stderr)
-            return 1
+    try:  # validate before touching ROS: a bad file or name never reaches the sim
+        check_node_name(opts.sim_node, 'console: --sim-node')
+        if verb is not None and verb.name in ('load', 'run'):
+            scen, _ = _read_scenario(opts.scenario, verb.name)
+            if verb.name == 'run' and not opts.no_record:
+                _run_topics(opts, scen)
+    except ConsoleError as err:
+        print(err, file=sys.stderr)
+        return 1
+    stop_on_signals()
     session = None
     try:
         session = Session(opts.sim_node, args)
@@ -726,6 +750,9 @@ def main(args: list[str] | None = None) -> int:
         rc = str(err)
     except OSError as err:
         rc = f'console: {err.filename or ""}: {err.strerror or err}'
+    except Terminated:
+        print('console: stopped by SIGTERM', file=sys.stderr)
+        rc = 128 + signal.SIGTERM
     except (KeyboardInterrupt, ExternalShutdownException):
         rc = 130
     finally:

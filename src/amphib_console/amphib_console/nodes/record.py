@@ -37,10 +37,15 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 
 from amphib_console.errors import ConsoleError
-from amphib_console.nodes.rosutil import message_class, starts_with_stamp, subscription_qos
+from amphib_console.nodes.rosutil import (
+    check_topic_names,
+    message_class,
+    read_text,
+    starts_with_stamp,
+    subscription_qos,
+)
 from amphib_console.runmeta import run_metadata
 from amphib_console.topics import (
     DEFAULT_TOPICS,
@@ -49,12 +54,18 @@ from amphib_console.topics import (
     resolve_topic,
 )
 from amphib_dynamics.mcap_bag import BagError, BagWriter
-from amphib_dynamics.nodes.rt import EXECUTORS, make_executor
+from amphib_dynamics.nodes.rt import EXECUTORS, make_executor, own_args
 
 #: Subscription history depth: deep enough that a 100 ms stall at 10 kmsg/s loses nothing.
 DEFAULT_DEPTH = 1000
+#: Valid range of ``--depth``, messages.
+DEPTH_RANGE = (1, 100_000)
 #: After SIGINT/SIGTERM, keep taking messages already delivered for this long, s.
 DRAIN_S = 0.3
+#: ``--duration`` is in (0, MAX_DURATION_S] s (the console's ``run --duration`` range).
+MAX_DURATION_S = 1e5
+#: ``--discovery-timeout`` is in [0, MAX_DISCOVERY_S] s.
+MAX_DISCOVERY_S = 3600.0
 
 
 class Recorder(Node):
@@ -179,18 +190,37 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--meta', nargs='+', default=[], metavar='KEY=VALUE',
                    help='extra run metadata (e.g. seed=3)')
     p.add_argument('--chunk-time', type=float, default=0.25, metavar='S',
-                   help='close a chunk at most this long after it opens (s, default 0.25)')
+                   help='close a chunk at most this long after it opens '
+                        '(s, in [0.01, 10], default 0.25)')
     p.add_argument('--depth', type=int, default=DEFAULT_DEPTH,
-                   help=f'subscription history depth (default {DEFAULT_DEPTH})')
+                   help='subscription history depth (messages, in '
+                        f'[{DEPTH_RANGE[0]}, {DEPTH_RANGE[1]}], default {DEFAULT_DEPTH})')
     p.add_argument('--discovery-timeout', type=float, default=5.0, metavar='S',
-                   help='announce ready after this even if topics lack publishers (s)')
+                   help='announce ready after this even if topics lack publishers '
+                        f'(s, in [0, {MAX_DISCOVERY_S:g}], default 5)')
     p.add_argument('--wait-for', nargs='+', default=[], metavar='TOPIC',
                    help='topics whose publishers must be matched before ready')
     p.add_argument('--duration', type=float, default=None, metavar='S',
-                   help='stop after this many seconds of wall time')
+                   help='stop after this many seconds of wall time '
+                        f'(s, in (0, {MAX_DURATION_S:g}]; default: until SIGINT/SIGTERM)')
     p.add_argument('--executor', choices=EXECUTORS, default='events',
                    help='rclpy executor (default: the experimental EventsExecutor)')
     return p
+
+
+def _check(args: argparse.Namespace) -> None:
+    """ConsoleError (one line) for an option out of its range or a bad topic name."""
+    if args.duration is not None and not 0 < args.duration <= MAX_DURATION_S:
+        raise ConsoleError(f'record: --duration {args.duration:g}: must be in '
+                           f'(0, {MAX_DURATION_S:g}] s')
+    if not 0 <= args.discovery_timeout <= MAX_DISCOVERY_S:
+        raise ConsoleError(f'record: --discovery-timeout {args.discovery_timeout:g}: must be '
+                           f'in [0, {MAX_DISCOVERY_S:g}] s')
+    if not DEPTH_RANGE[0] <= args.depth <= DEPTH_RANGE[1]:
+        raise ConsoleError(f'record: --depth {args.depth}: must be in '
+                           f'[{DEPTH_RANGE[0]}, {DEPTH_RANGE[1]}]')
+    check_topic_names(args.topics or (), 'record: --topics')
+    check_topic_names(args.wait_for, 'record: --wait-for')
 
 
 def _open_bag(args: argparse.Namespace) -> BagWriter:
@@ -198,10 +228,7 @@ def _open_bag(args: argparse.Namespace) -> BagWriter:
         Path('out') / 'record' / f'{datetime.now():%Y%m%d-%H%M%S}.mcap')
     scenario_text = None
     if args.scenario:
-        try:
-            scenario_text = Path(args.scenario).read_text()
-        except OSError as err:
-            raise ConsoleError(f'record: {args.scenario}: {err.strerror}') from None
+        scenario_text = read_text(args.scenario, 'record')
     try:
         extra = parse_assignments(args.meta)
     except ValueError as err:
@@ -212,9 +239,10 @@ def _open_bag(args: argparse.Namespace) -> BagWriter:
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``record``; returns the exit status."""
-    argv = remove_ros_args(args if args is not None else sys.argv)[1:]
+    argv = own_args('record', list(args if args is not None else sys.argv))[1:]
     opts = _parser().parse_args(argv)
-    try:
+    try:  # before the file is created: a refused run leaves nothing behind
+        _check(opts)
         bag = _open_bag(opts)
     except (ConsoleError, BagError) as err:
         print(f'record: {err}' if not str(err).startswith('record:') else err, file=sys.stderr)

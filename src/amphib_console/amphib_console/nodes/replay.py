@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+import signal
 import struct
 import sys
 import time
@@ -30,12 +31,19 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.utilities import remove_ros_args
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from amphib_console.errors import ConsoleError
-from amphib_console.nodes.rosutil import message_class, publisher_qos
+from amphib_console.nodes.rosutil import (
+    MAX_WAIT_S,
+    Terminated,
+    message_class,
+    publisher_qos,
+    stop_on_signals,
+)
 from amphib_console.topics import resolve_topic
+from amphib_dynamics.nodes.rt import own_args
 
 
 def _qos_name(meta: dict[str, str]) -> str:
@@ -168,18 +176,26 @@ def _parser() -> argparse.ArgumentParser:
                    help='--fast: wait for acknowledgements every this many messages')
     p.add_argument('--wait-subscribers', type=int, default=0, metavar='N',
                    help='start once every publisher has N subscribers')
-    p.add_argument('--timeout', type=float, default=10.0, help='for --wait-subscribers (s)')
+    p.add_argument('--timeout', type=float, default=10.0,
+                   help=f'for --wait-subscribers (s, in (0, {MAX_WAIT_S:g}], default 10)')
     return p
 
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``replay``; returns the exit status."""
-    argv = remove_ros_args(args if args is not None else sys.argv)[1:]
+    argv = own_args('replay', list(args if args is not None else sys.argv))[1:]
     opts = _parser().parse_args(argv)
     if not opts.rate > 0 or not opts.clock_hz > 0 or opts.batch < 1:
         print('replay: --rate and --clock-hz must be > 0, --batch >= 1', file=sys.stderr)
         return 1
-    rclpy.init(args=args)
+    if not 0 < opts.timeout <= MAX_WAIT_S:
+        print(f'replay: --timeout {opts.timeout:g}: must be in (0, {MAX_WAIT_S:g}] s',
+              file=sys.stderr)
+        return 1
+    # rclpy's signal handlers would invalidate the context under a publish in progress
+    # (RCLError on SIGTERM): SIGINT/SIGTERM raise in the main thread instead
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop_on_signals()
     node = None
     status = 0
     try:
@@ -196,6 +212,10 @@ def main(args: list[str] | None = None) -> int:
     except ConsoleError as err:
         print(err, file=sys.stderr)
         status = 1
+    except Terminated:
+        n = sum(node.published.values()) if node is not None else 0
+        print(f'replay: stopped by SIGTERM after {n} messages', file=sys.stderr)
+        status = 128 + signal.SIGTERM
     except (KeyboardInterrupt, ExternalShutdownException):
         status = 130
     finally:

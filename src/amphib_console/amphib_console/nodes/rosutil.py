@@ -1,10 +1,15 @@
-"""Helpers shared by the console's nodes: message classes by name, QoS from the graph."""
+"""Helpers shared by the console's nodes: message classes by name, QoS from the graph,
+checks of names and input files, signals."""
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 import importlib
+from pathlib import Path
+import signal
 from typing import Any
 
+from rclpy.exceptions import NameValidationException
 from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
@@ -12,9 +17,79 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
+from rclpy.validate_full_topic_name import validate_full_topic_name
+from rclpy.validate_namespace import validate_namespace
+from rclpy.validate_node_name import validate_node_name
 
 from amphib_console.errors import ConsoleError
-from amphib_console.topics import STAMP_FIRST_FIELD_TYPES
+from amphib_console.topics import STAMP_FIRST_FIELD_TYPES, resolve_topic
+
+#: Upper end of every ``--timeout`` (a wait for the graph), s: the valid range is
+#: (0, MAX_WAIT_S]; ``inf`` would never end and ``nan`` compares false to every deadline.
+MAX_WAIT_S = 3600.0
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived (see :func:`stop_on_signals`): unwinds like Ctrl-C does."""
+
+
+def stop_on_signals() -> None:
+    """SIGINT raises KeyboardInterrupt and SIGTERM :class:`Terminated` in the main thread.
+
+    For CLIs whose rclpy is initialised with ``SignalHandlerOptions.NO``: rclpy's handlers
+    shut the context down at once, under the main thread's feet (a publish or a service
+    wait in progress then fails with ``RCLError``), and nothing ends a wait on SIGTERM. An
+    exception instead unwinds through the ``finally`` blocks (a recorder child is stopped,
+    its file finished) to the entry point, which says so in one line.
+    """
+    def terminated(_signum: int, _frame: Any) -> None:
+        raise Terminated
+
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, terminated)
+
+
+def _reason(err: NameValidationException) -> str:
+    """rclpy's reason for a bad name, without its second and third lines (a caret)."""
+    first = str(err).splitlines()[0].rstrip(':')
+    return first.partition(': ')[2] or first
+
+
+def check_topic_names(names: Iterable[str], what: str) -> None:
+    """ConsoleError ``'<what> <name>: not a valid topic name (...)'`` for the first bad one.
+
+    Names are checked as the recorder uses them: relative ones resolved in a namespace
+    (:func:`amphib_console.topics.resolve_topic`, no ``~`` or ``{}`` substitution).
+    """
+    for name in names:
+        try:
+            validate_full_topic_name(resolve_topic(name, '/'))
+        except NameValidationException as err:
+            raise ConsoleError(
+                f'{what} {name!r}: not a valid topic name ({_reason(err)})') from None
+
+
+def check_node_name(name: str, what: str) -> None:
+    """ConsoleError unless ``name`` is a node name, maybe with a namespace (``sim``,
+    ``/sim``, ``ns/sim``), whose services can be named."""
+    try:
+        validate_node_name(name.rpartition('/')[2])
+        validate_namespace(resolve_topic(name, '/'))  # the node's full name
+    except NameValidationException as err:
+        raise ConsoleError(
+            f'{what} {name!r}: not a valid node name ({_reason(err)})') from None
+
+
+def read_text(path: str, who: str) -> str:
+    """The text of a UTF-8 file (a scenario); ConsoleError ``'<who>: <path>: <why>'`` when it
+    cannot be read or is not UTF-8 text (a binary file)."""
+    try:
+        return Path(path).read_text(encoding='utf-8')
+    except OSError as err:
+        raise ConsoleError(f'{who}: {path}: {err.strerror or err}') from None
+    except UnicodeDecodeError as err:
+        raise ConsoleError(f'{who}: {path}: not UTF-8 text (byte {err.object[err.start]:#04x} '
+                           f'at offset {err.start})') from None
 
 
 def message_class(type_name: str) -> Any:
