@@ -141,7 +141,7 @@ BAND_REFERENCE_FROM = 4.0
 
 #: The band just above the roll band (multiples of the natural frequency), tested beside it
 #: (ninth session): a mode above the roll's -- a hardening sloshing mode, a side body's own
-#: roll -- leaves 30-60 % of its leftover there beside its best library fit, while the
+#: roll -- leaves about 40-60 % of its leftover there beside its best library fit, while the
 #: library's terms act near omega_0 and, nonlinear, at its odd harmonics (3 omega_0 on).
 ABOVE_ROLL_BAND = (1.5, 2.5)
 
