@@ -87,7 +87,9 @@ def test_replay_bad_inputs_one_line(tmp_path) -> None:
     _bag(good, 'rp_bad')
     for args in ([str(bad)], [str(tmp_path / 'missing.mcap')],
                  [str(good), '--topics', 'not/there'], [str(good), '--rate', '0'],
-                 [str(good), '--timeout', 'nan'], [str(good), '--timeout', 'inf']):
+                 [str(good), '--timeout', 'nan'], [str(good), '--timeout', 'inf'],
+                 [str(good), '--rate', 'inf'], [str(good), '--rate', 'nan'],
+                 [str(good), '--wait-subscribers', '-1']):
         r = subprocess.run([str(REPLAY), *args], capture_output=True, text=True, timeout=60,
                            check=False)
         assert r.returncode == 1, (args, r.stderr)

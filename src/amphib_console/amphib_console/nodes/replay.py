@@ -166,7 +166,8 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='replay', description=__doc__.split('\n')[0])
     p.add_argument('file', help='recording (.mcap)')
     g = p.add_mutually_exclusive_group()
-    g.add_argument('--rate', type=float, default=1.0, help='playback speed factor (> 0)')
+    g.add_argument('--rate', type=float, default=1.0,
+                   help='playback speed factor, in (0, 1000] (default 1)')
     g.add_argument('--fast', action='store_true',
                    help='as fast as the subscribers keep up (reliable acknowledgements)')
     p.add_argument('--clock', action='store_true', help='publish /clock from the log time')
@@ -181,12 +182,19 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+#: Largest --rate (playback speed factor) and --clock-hz: beyond it use --fast; ``inf``
+#: would make every pause zero and ``nan`` compares false to every deadline.
+MAX_RATE = 1000.0
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``replay``; returns the exit status."""
     argv = own_args('replay', list(args if args is not None else sys.argv))[1:]
     opts = _parser().parse_args(argv)
-    if not opts.rate > 0 or not opts.clock_hz > 0 or opts.batch < 1:
-        print('replay: --rate and --clock-hz must be > 0, --batch >= 1', file=sys.stderr)
+    if (not 0 < opts.rate <= MAX_RATE or not 0 < opts.clock_hz <= MAX_RATE
+            or opts.batch < 1 or opts.wait_subscribers < 0):
+        print(f'replay: --rate and --clock-hz must be in (0, {MAX_RATE:g}], --batch >= 1, '
+              '--wait-subscribers >= 0', file=sys.stderr)
         return 1
     if not 0 < opts.timeout <= MAX_WAIT_S:
         print(f'replay: --timeout {opts.timeout:g}: must be in (0, {MAX_WAIT_S:g}] s',
