@@ -1384,28 +1384,34 @@ def whiteness_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
 
 
 def band_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
-    """p of excess residual power at or just above the roll frequency
-    (:func:`amphib_rollid.stats.band_power_test`, two bands, Bonferroni).
+    """p of excess residual power at or just above the roll frequency: the two p of
+    :func:`band_ps`, Bonferroni, ``min(1, 2 min(p_roll, p_above))``."""
+    return min(1.0, 2.0 * min(band_ps(fm, noise_corr_s)))
+
+
+def band_ps(fm: FittedModel, noise_corr_s: float = 0.0) -> tuple[float, float]:
+    """(p_roll, p_above): excess residual power in the roll band and in the band above it
+    (:func:`amphib_rollid.stats.band_power_test` each).
 
     Bands :data:`ROLL_BAND` and :data:`ABOVE_ROLL_BAND` times the model's natural frequency
     sqrt(k/Ix) (the record's where the model has none), white-noise reference from
-    :data:`BAND_REFERENCE_FROM` times it to Nyquist; p = 2 min(p_roll, p_above), at most 1.
-    The model's fitted parameters and initial state are taken from the roll band's degrees
-    of freedom (but a roll offset's, which acts at zero frequency); the band above keeps
-    all of its own (a fit that took some there only makes its test stricter on itself,
-    never easier). 1.0 for a sensor noise correlated over ``noise_corr_s`` > 0 (its output
-    filter makes the reference band quieter than the roll band: the test would read the
-    filter as structure) and where the bands do not fit in the record.
+    :data:`BAND_REFERENCE_FROM` times it to Nyquist. The model's fitted parameters and
+    initial state are taken from the roll band's degrees of freedom (but a roll offset's,
+    which acts at zero frequency); the band above keeps all of its own (a fit that took some
+    there only makes its test stricter on itself, never easier). Both 1.0 for a sensor
+    noise correlated over ``noise_corr_s`` > 0 (its output filter makes the reference band
+    quieter than the roll band: the test would read the filter as structure) and where the
+    bands do not fit in the record.
     """
     if noise_corr_s > 0.0:
-        return 1.0
+        return 1.0, 1.0
     k = float(fm.params_.get('k/Ix', 0.0))
     w0 = math.sqrt(k) if k > 0.0 else (float(fm.rec.scales.omega_rps)
                                        if fm.rec is not None else 0.0)
     t = fm.t_s
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     if not (w0 > 0.0 and dt > 0.0) or BAND_REFERENCE_FROM * w0 >= math.pi / dt:
-        return 1.0
+        return 1.0, 1.0
     # a roll offset acts at zero frequency, outside the band: its coefficient is not one
     # the band gave up (counting it made the test too eager: p 0.003 -> 0.0009 on a
     # well-fitted trial once the nuisance offset was added)
@@ -1415,7 +1421,7 @@ def band_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
                                    BAND_REFERENCE_FROM * w0, fm.k - at_dc)[1]
     p_above = stats.band_power_test(r, dt, (ABOVE_ROLL_BAND[0] * w0, ABOVE_ROLL_BAND[1] * w0),
                                     BAND_REFERENCE_FROM * w0)[1]
-    return min(1.0, 2.0 * min(p_roll, p_above))
+    return p_roll, p_above
 
 
 def _structure_left(fm: FittedModel, sigma: float, cfg: DiagnoseConfig,
@@ -1539,10 +1545,16 @@ def _p_words(p: float) -> str:
     return 'p < 1e-16' if p < 1e-16 else f'p {p:.1g}'
 
 
-def _tests_words(p_lb: float, p_band: float) -> str:
-    """The two structure tests' p, as the verdict gives them."""
-    return (f'Ljung-Box {_p_words(p_lb)}, power at or just above the roll frequency '
-            f'{_p_words(p_band)}')
+def _tests_words(p_lb: float, fm: FittedModel, cfg: DiagnoseConfig) -> str:
+    """The two structure tests' p, as the verdict gives them; the band test's with the band
+    whose power carries it (the one above the roll's points to a mode above the roll)."""
+    p_roll, p_above = band_ps(fm, cfg.noise_corr_s)
+    p_band = min(1.0, 2.0 * min(p_roll, p_above))
+    where = ('in the roll band' if p_roll <= p_above else
+             f'just above the roll band ({ABOVE_ROLL_BAND[0]:g}-{ABOVE_ROLL_BAND[1]:g} '
+             f'omega_0, where a mode above the roll\'s would ring)')
+    return f'Ljung-Box {_p_words(p_lb)}, power {where} {_p_words(p_band)}'
+
 
 
 def _small(eon: float, cfg: DiagnoseConfig, p_lb: float = 0.0) -> str:
@@ -1558,13 +1570,13 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
              sigma: float, cfg: DiagnoseConfig
              ) -> tuple[str | None, bool, str, fl.Failures | None, Rival | None]:
     sig = [c for c in cands if c.significant]
-    base_left, base_eon, base_p, base_pb = _structure_left(base, sigma, cfg)
+    base_left, base_eon, base_p, _ = _structure_left(base, sigma, cfg)
     if not sig:
         if base_left:
             return None, True, (
                 f'The model leaves structure that no effect of the library explains: the '
                 f'error is {base_eon:.2f}x the noise floor and the residual is not white '
-                f'({_tests_words(base_p, base_pb)}){_small(base_eon, cfg, base_p)}, yet '
+                f'({_tests_words(base_p, base, cfg)}){_small(base_eon, cfg, base_p)}, yet '
                 f'no added effect is significant. Something outside the library is missing '
                 f'(e.g. a second coupled mode).'), None, None
         return None, False, (
@@ -1575,7 +1587,7 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
     # regressor's noise (prefer_measured): what is left is that fit's
     real = twin_of(best, sig)
     sig = [c for c in sig if c is best or c is not real]
-    left, eon, left_p, left_pb = _structure_left(real.model, sigma, cfg, real.ljung_box_p)
+    left, eon, left_p, _ = _structure_left(real.model, sigma, cfg, real.ljung_box_p)
     try:
         final = fl.failures(trial, real.model, phi_model=real.model.predict(),
                             noise_corr_s=cfg.noise_corr_s)
@@ -1638,12 +1650,12 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
             f'Adding {best.effect.replace("_", " ")} ({missing_words}) explains most of the '
             f'misfit ({stats_s}), but structure remains that no effect of the library '
             f'explains: the error is still {eon:.2f}x the noise floor and the residual is '
-            f'not white ({_tests_words(left_p, left_pb)}).'), final, rival
+            f'not white ({_tests_words(left_p, real.model, cfg)}).'), final, rival
     return None, True, (
         f'No effect of the library explains the misfit: the error is {base_eon:.2f}x the '
         f'noise floor; the best candidate ({best.effect}) lowers it by only '
         f'{100 * best.error_fall:.0f} % and leaves a residual at {eon:.2f}x the noise floor '
-        f'that is not white ({_tests_words(left_p, left_pb)}){_small(eon, cfg, left_p)}. '
+        f'that is not white ({_tests_words(left_p, real.model, cfg)}){_small(eon, cfg, left_p)}. '
         f'Something outside the library is missing (e.g. a second coupled '
         f'mode).'), final, None
 

@@ -21,6 +21,7 @@ from amphib_rollid.diagnose import (
     DiagnoseConfig,
     FittedModel,
     _structure_left,
+    _tests_words,
     band_p,
     implausible,
     whiteness_p,
@@ -136,6 +137,7 @@ def test_a_leftover_at_the_roll_frequency_shows_in_the_band_not_in_short_lags() 
         flags['lb'] += lb_p < STRONG_WHITENESS_P
         assert left == (pb < BAND_P or lb_p < STRONG_WHITENESS_P)
     assert flags['band'] >= 8 and flags['lb'] <= 1, flags
+    assert 'power in the roll band' in _tests_words(lb_p, fm, DiagnoseConfig())
     white = 0
     for seed in range(200):
         e = sigma * np.random.default_rng(seed).standard_normal(2000)
@@ -167,6 +169,9 @@ def test_a_leftover_just_above_the_roll_band_shows_in_the_band_above() -> None:
         left = _structure_left(fm, sigma, DiagnoseConfig())[0]
         assert left == (band_p(fm) < BAND_P or whiteness_p(fm) < STRONG_WHITENESS_P)
     assert band['roll'] <= 1 and band['both'] >= 8, band
+    # the verdict says where the power is: above the roll band, where such a mode rings
+    words = _tests_words(whiteness_p(fm), fm, DiagnoseConfig())
+    assert 'just above the roll band (1.5-2.5 omega_0' in words, words
     # the two bands together keep the family level: 1e-3 on white noise
     white = sum(band_p(_roll_model(sigma * np.random.default_rng(seed).standard_normal(2000),
                                    omega=w0)) < BAND_P for seed in range(400))
