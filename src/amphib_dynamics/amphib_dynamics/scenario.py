@@ -127,20 +127,31 @@ def _num(v: object, name: str, lo: float, hi: float, unit: str) -> float:
     return float(v)
 
 
+def read_scenario_text(path: str | Path) -> str:
+    """The text of a scenario file: ScenarioError (one line) when it is not UTF-8 text (a
+    binary file), OSError when it cannot be read."""
+    try:
+        return Path(path).read_text(encoding='utf-8')
+    except UnicodeDecodeError as err:
+        raise ScenarioError(f'{path}: not UTF-8 text (byte {err.object[err.start]:#04x} at '
+                            f'offset {err.start})') from None
+
+
 def load_scenario(path_or_yaml_text: str | Path) -> Scenario:
     """Scenario from a YAML file path or YAML text.
 
     Raises
     ------
     ScenarioError
-        One line: unknown key, bad value, or a parameter error (its text).
+        One line: unknown key, bad value, a parameter error (its text), a file that is not
+        UTF-8 text (:func:`read_scenario_text`).
     OSError
         The file cannot be read.
     """
     src = path_or_yaml_text
     if isinstance(src, Path) or (isinstance(src, str) and '\n' not in src
                                  and src.strip().endswith(('.yaml', '.yml'))):
-        text = Path(src).read_text()
+        text = read_scenario_text(src)
         where = str(src)
     else:
         text = str(src)

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 import importlib
-from pathlib import Path
 import signal
 from typing import Any
 
@@ -23,6 +22,7 @@ from rclpy.validate_node_name import validate_node_name
 
 from amphib_console.errors import ConsoleError
 from amphib_console.topics import STAMP_FIRST_FIELD_TYPES, resolve_topic
+from amphib_dynamics.scenario import ScenarioError, read_scenario_text
 
 #: Upper end of every ``--timeout`` (a wait for the graph), s: the valid range is
 #: (0, MAX_WAIT_S]; ``inf`` would never end and ``nan`` compares false to every deadline.
@@ -81,15 +81,14 @@ def check_node_name(name: str, what: str) -> None:
 
 
 def read_text(path: str, who: str) -> str:
-    """The text of a UTF-8 file (a scenario); ConsoleError ``'<who>: <path>: <why>'`` when it
-    cannot be read or is not UTF-8 text (a binary file)."""
+    """The text of a scenario file (:func:`amphib_dynamics.scenario.read_scenario_text`);
+    ConsoleError ``'<who>: <path>: <why>'`` when it cannot be read or is not UTF-8 text."""
     try:
-        return Path(path).read_text(encoding='utf-8')
+        return read_scenario_text(path)
     except OSError as err:
         raise ConsoleError(f'{who}: {path}: {err.strerror or err}') from None
-    except UnicodeDecodeError as err:
-        raise ConsoleError(f'{who}: {path}: not UTF-8 text (byte {err.object[err.start]:#04x} '
-                           f'at offset {err.start})') from None
+    except ScenarioError as err:
+        raise ConsoleError(f'{who}: {err}') from None
 
 
 def message_class(type_name: str) -> Any:
