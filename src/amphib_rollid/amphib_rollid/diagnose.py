@@ -1386,7 +1386,12 @@ def whiteness_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
 def band_p(fm: FittedModel, noise_corr_s: float = 0.0) -> float:
     """p of excess residual power at or just above the roll frequency: the two p of
     :func:`band_ps`, Bonferroni, ``min(1, 2 min(p_roll, p_above))``."""
-    return min(1.0, 2.0 * min(band_ps(fm, noise_corr_s)))
+    return _both_bands(band_ps(fm, noise_corr_s))
+
+
+def _both_bands(ps: tuple[float, float]) -> float:
+    """The two bands' p of :func:`band_ps` as one test (Bonferroni)."""
+    return min(1.0, 2.0 * min(ps))
 
 
 def band_ps(fm: FittedModel, noise_corr_s: float = 0.0) -> tuple[float, float]:
@@ -1549,7 +1554,7 @@ def _tests_words(p_lb: float, fm: FittedModel, cfg: DiagnoseConfig) -> str:
     """The two structure tests' p, as the verdict gives them; the band test's with the band
     whose power carries it (the one above the roll's points to a mode above the roll)."""
     p_roll, p_above = band_ps(fm, cfg.noise_corr_s)
-    p_band = min(1.0, 2.0 * min(p_roll, p_above))
+    p_band = _both_bands((p_roll, p_above))
     where = ('in the roll band' if p_roll <= p_above else
              f'just above the roll band ({ABOVE_ROLL_BAND[0]:g}-{ABOVE_ROLL_BAND[1]:g} '
              f'omega_0, where a mode above the roll\'s would ring)')

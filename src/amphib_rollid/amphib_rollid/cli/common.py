@@ -18,8 +18,8 @@ if TYPE_CHECKING:
     from amphib_rollid.diagnose import DiagnoseConfig
 
 __all__ = ['add_diagnose_arguments', 'add_fit_arguments', 'add_output_arguments',
-           'add_trial_arguments', 'diagnose_config', 'fmt_num', 'load_args', 'path_type',
-           'seed_type', 'segments_k', 'table_stream', 'write_json']
+           'add_seed_argument', 'add_trial_arguments', 'diagnose_config', 'fmt_num',
+           'load_args', 'path_type', 'seed_type', 'segments_k', 'table_stream', 'write_json']
 
 
 def add_trial_arguments(parser: argparse.ArgumentParser, *, many: bool = False) -> None:
@@ -68,6 +68,11 @@ def add_fit_arguments(parser: argparse.ArgumentParser, *, model_default: str = '
     parser.add_argument('--optimizer', choices=('auto', 'ga', 'fast'), default='auto',
                         help='genetic algorithm, fast least squares + output error, or the '
                         'better of both (default auto)')
+    add_seed_argument(parser)
+
+
+def add_seed_argument(parser: argparse.ArgumentParser) -> None:
+    """--seed N (:func:`seed_type`), one declaration for every verb that draws at random."""
     parser.add_argument('--seed', metavar='N', type=seed_type, default=0,
                         help='random seed, 0 .. 2^31-1 (same seed, same result; default 0)')
 

@@ -8,11 +8,11 @@ from typing import Any
 from amphib_rollid.cli.common import (
     add_diagnose_arguments,
     add_output_arguments,
+    add_seed_argument,
     add_trial_arguments,
     diagnose_config,
     fmt_num,
     load_args,
-    seed_type,
     table_stream,
     trial_lines,
     write_json,
@@ -80,8 +80,7 @@ class DiagnoseVerb:
         add_trial_arguments(parser)
         parser.add_argument('--model', metavar='TERMS', default='linear',
                             help='baseline terms (default linear, eq. 9)')
-        parser.add_argument('--seed', metavar='N', type=seed_type, default=0,
-                            help='random seed, 0 .. 2^31-1 (default 0)')
+        add_seed_argument(parser)
         add_diagnose_arguments(parser)
         add_output_arguments(parser)
 

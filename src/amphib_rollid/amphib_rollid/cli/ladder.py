@@ -8,11 +8,11 @@ from typing import Any
 from amphib_rollid.cli.common import (
     add_diagnose_arguments,
     add_output_arguments,
+    add_seed_argument,
     add_trial_arguments,
     diagnose_config,
     fmt_num,
     load_args,
-    seed_type,
     table_stream,
     trial_lines,
     write_json,
@@ -62,8 +62,7 @@ class LadderVerb:
                             help='first step (default linear, eq. 9)')
         parser.add_argument('--add', metavar='TERM[,TERM...]', default=None,
                             help='manual ladder: add these effects in this order')
-        parser.add_argument('--seed', metavar='N', type=seed_type, default=0,
-                            help='random seed, 0 .. 2^31-1 (default 0)')
+        add_seed_argument(parser)
         add_diagnose_arguments(parser)
         add_output_arguments(parser)
 
