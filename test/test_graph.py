@@ -10,7 +10,9 @@
   ``mcap_ros2`` decoder, and holds every message the sim published while recording:
   per diagnostics window, the recorded count equals the sim's own ``outputs`` counter, the
   five 100 Hz topics hold the same output instants, and ``driver/input`` holds exactly what
-  the console published.
+  the console published;
+- a ``console run`` stopped by Ctrl-C or SIGTERM leaves the sim paused and the recording
+  finished, even when the signal comes twice.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from __future__ import annotations
 from collections.abc import Callable
 import json
 from pathlib import Path
+import signal
 import statistics
 import subprocess
 import threading
@@ -302,3 +305,55 @@ def test_console_run_records_every_published_message(launch, probe, tmp_path) ->
         stamps = sorted({pt for _, pt, _ in msgs[topic] if first <= pt <= last})
         assert stamps == sorted({pt for _, pt in running}), topic
     assert msgs['/motion/cue'] and msgs['/sound/cue'] and msgs['/cockpit/instruments']
+
+
+@pytest.mark.parametrize('sig, whole_group', [(signal.SIGINT, True), (signal.SIGTERM, False)])
+def test_console_run_stopped_by_a_signal_pauses_the_sim_and_finishes_the_recording(
+        launch, probe, tmp_path, sig: int, whole_group: bool) -> None:
+    """Ctrl-C (SIGINT to the terminal's process group: the recorder child hears it too) or
+    ``kill`` (SIGTERM to the console alone) in the middle of a run: the sim is left PAUSED,
+    not running unattended (it used to stay RUNNING); the same signal again, during that
+    clean-up, does not cut it short; the recording is a complete, indexed file; exit
+    128 + signal, no traceback."""
+    launch('amphib_dynamics', 'sim')
+    probe.wait(lambda: probe.node.state is not None, 30, 'vehicle/state')
+    scen = tmp_path / 'long.yaml'
+    scen.write_text(_short_scenario(tmp_path).read_text().replace(
+        'duration_s: 5.0', 'duration_s: 600.0'))
+    bag = tmp_path / 'run.mcap'
+    run = launch('amphib_console', 'console', '--timeout', '20', 'run', str(scen),
+                 '--record', str(bag))
+    probe.wait(lambda: probe.run_state() == VehicleState.RUN_RUNNING
+               and probe.node.state.sim_time > 1.0, 90, 'the run under way')
+
+    def send() -> None:
+        if whole_group:
+            run.signal(sig)
+        elif run.popen.poll() is None:
+            run.popen.send_signal(sig)
+
+    send()
+    probe.wait(lambda: 'interrupted' in run.stdout or run.popen.poll() is not None, 30,
+               'the console pausing the sim')
+    send()   # again, while the recorder finishes its file
+    assert _wait_exit(run, 60) == 128 + sig, (run.stdout, run.stderr)
+    err = run.stderr.strip()
+    assert 'Traceback' not in err, err
+    assert err == ('console: stopped by SIGTERM' if sig == signal.SIGTERM else ''), err
+    assert 'console run: interrupted; the sim is paused at t = ' in run.stdout, run.stdout
+    probe.wait(lambda: probe.run_state() == VehicleState.RUN_PAUSED, 5, 'the sim PAUSED')
+    t_paused = probe.node.state.sim_time
+    time.sleep(0.5)
+    assert probe.run_state() == VehicleState.RUN_PAUSED
+    assert probe.node.state.sim_time == t_paused
+    assert f'console run: recording finished: {bag}' in run.stdout, run.stdout
+
+    with open(bag, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None and summary.chunk_indexes   # finished and indexed
+        states = [dec.run_state for _, _, _, dec in
+                  reader.iter_decoded_messages(topics=['/vehicle/state'])]
+    assert VehicleState.RUN_RUNNING in states
+    if not whole_group:   # the recorder was stopped after the pause: the bag shows it
+        assert states[-1] == VehicleState.RUN_PAUSED, states[-20:]

@@ -1,7 +1,8 @@
-"""``console`` bad inputs: one line on stderr, exit 1, never a traceback; and the summary."""
+"""``console`` bad inputs: one line on stderr, exit 1, never a traceback; signals; the summary."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 import signal
 import subprocess
@@ -10,6 +11,7 @@ from types import SimpleNamespace
 
 import pytest
 
+from amphib_console.nodes.rosutil import Terminated, signals_deferred, stop_on_signals
 from amphib_console.summary import RunSummary
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -165,3 +167,35 @@ def test_summary_phases_peaks_and_platform_usage() -> None:
     text = '\n'.join(s.lines())
     assert 'LAND at 0.50 s, RAMP_STAGE1 at 1.00 s, AFLOAT at 2.00 s' in text
     assert 'max workspace usage 70.0 %' in text
+
+
+@pytest.mark.parametrize('sig, exc', [(signal.SIGINT, KeyboardInterrupt),
+                                      (signal.SIGTERM, Terminated)])
+def test_signals_deferred_holds_a_signal_until_the_clean_up_is_done(sig, exc) -> None:
+    """Inside the block a signal changes nothing; on leaving, the handlers in force before
+    are back and a held signal raises what its handler raises; an exception leaving the
+    block, or raise_held=False, drops it (the process is already stopping)."""
+    before = signal.getsignal(signal.SIGTERM)
+    stop_on_signals()
+    try:
+        done = []
+        with pytest.raises(exc):
+            with signals_deferred():
+                os.kill(os.getpid(), sig)
+                time.sleep(0.05)          # the handler has run (main thread, bytecode edge)
+                done.append(1)
+        assert done == [1]
+        with pytest.raises(ValueError):
+            with signals_deferred():
+                os.kill(os.getpid(), sig)
+                time.sleep(0.05)
+                raise ValueError('clean-up failed')
+        with signals_deferred(raise_held=False):
+            os.kill(os.getpid(), sig)
+            time.sleep(0.05)
+        with pytest.raises(exc):          # the old handlers are back
+            os.kill(os.getpid(), sig)
+            time.sleep(0.05)
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, before)

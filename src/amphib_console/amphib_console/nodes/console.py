@@ -15,7 +15,9 @@ wait until every continuously published topic has delivered a message), START, p
 ``driver/input`` from the scenario's driver profile at 50 Hz against the simulation time of
 ``vehicle/state``, PAUSE at ``duration_s``, stop the recorder with SIGINT (it drains and
 finishes an indexed file) and print the summary: phases with times, peak forces, platform
-usage, recorded message counts and the MCAP path.
+usage, recorded message counts and the MCAP path. A run stopped by a signal or a failure
+after START leaves the sim PAUSED and the recording finished; a second signal during that
+clean-up is held (``rosutil.signals_deferred``).
 
 The console talks to a sim that is already running; every command first waits (bounded)
 for the ``sim/command`` service, so a restarted sim is found again. A refusal from the sim
@@ -57,6 +59,7 @@ from amphib_console.nodes.rosutil import (
     check_node_name,
     check_topic_names,
     read_text,
+    signals_deferred,
     stop_on_signals,
 )
 from amphib_console.summary import RunSummary
@@ -545,6 +548,7 @@ def run_scenario(node: ConsoleNode, scen: Scenario, text: str, args: argparse.Na
         recorder = RecorderChild(out, topics, wait_for, args.scenario,
                                  {'scenario': scen.name, 'seed': str(scen.seed),
                                   'duration_s': f'{duration_s:g}'})
+    started = aborted = False
     try:
         if recorder is not None:
             recorder.wait_ready(30.0)
@@ -560,26 +564,32 @@ def run_scenario(node: ConsoleNode, scen: Scenario, text: str, args: argparse.Na
         with node.lock:
             node.summary = RunSummary()
         node.publish_driver(scen.driver.at(0.0))
+        started = True          # from here on, an abort pauses the sim (START may be done)
         ok, reason, _, dt = node.command('start', timeout_s=timeout)
         if not ok:
+            started = False
             return f'console run: start refused by the sim: {reason}'
         print(f'console run: {reason} ({dt * 1e3:.1f} ms); driving {scen.name} for '
               f'{duration_s:g} s of simulation time')
-        try:
-            _drive(node, scen, duration_s)
-        except ConsoleError:
-            # leave the sim stopped, not running unattended
-            if rclpy.ok(context=node.context):
-                node.command('pause', timeout_s=timeout)
-            raise
+        _drive(node, scen, duration_s)
         ok, reason, _, dt = node.command('pause', timeout_s=timeout)
         print(f'console run: {"stopped: " + reason if ok else "pause refused: " + reason} '
               f'({dt * 1e3:.1f} ms)')
         _wait_paused_state(node, 5.0)
+    except (ConsoleError, KeyboardInterrupt):
+        aborted = True
+        raise
     finally:
+        # after a signal or a failure mid-run: the sim paused, not running unattended;
+        # always: the recording finished. A second signal does not cut this short.
         rec_rc, rec_err = (0, '')
-        if recorder is not None:
-            rec_rc, rec_err = recorder.stop()
+        with signals_deferred(raise_held=not aborted):
+            if aborted and started:
+                _pause_after_abort(node, timeout)
+            if recorder is not None:
+                rec_rc, rec_err = recorder.stop()
+        if aborted and recorder is not None and rec_rc == 0:
+            print(f'console run: recording finished: {recorder.out}', flush=True)
     with node.lock:
         summary = node.summary or RunSummary()
         node.summary = None
@@ -624,6 +634,24 @@ def _drive(node: ConsoleNode, scen: Scenario, duration_s: float) -> None:
                                'time (paused from elsewhere, or far slower than real time)')
         next_t += period
         time.sleep(max(0.0, next_t - time.monotonic()))
+
+
+def _pause_after_abort(node: ConsoleNode, timeout_s: float) -> None:
+    """PAUSE after an aborted run; says on stdout what became of the sim (never raises)."""
+    if not rclpy.ok(context=node.context):
+        print('console run: interrupted; the sim could not be paused (ROS shut down)',
+              flush=True)
+        return
+    try:
+        ok, reason, state, _ = node.command('pause', timeout_s=timeout_s)
+    except ConsoleError as err:
+        print(f'console run: interrupted; the sim could not be paused: {err}', flush=True)
+        return
+    with node.lock:
+        t = float(node.state.sim_time) if node.state is not None else float('nan')
+    print(f'console run: interrupted; the sim is paused at t = {t:.2f} s' if ok else
+          f'console run: interrupted; the sim is {RUN_NAMES.get(state, state)}: {reason}',
+          flush=True)
 
 
 def _wait_paused_state(node: ConsoleNode, timeout_s: float) -> None:

@@ -3,7 +3,8 @@ checks of names and input files, signals."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+import contextlib
 import importlib
 import signal
 from typing import Any
@@ -47,6 +48,31 @@ def stop_on_signals() -> None:
 
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, terminated)
+
+
+@contextlib.contextmanager
+def signals_deferred(raise_held: bool = True) -> Iterator[None]:
+    """Hold SIGINT and SIGTERM for the length of a bounded clean-up (pause the sim, finish
+    a recording), so that a second Ctrl-C or ``kill`` cannot cut it short.
+
+    The handlers in force before are restored on leaving. With ``raise_held`` and a signal
+    held, the exception its handler raises comes then (``KeyboardInterrupt`` for SIGINT,
+    :class:`Terminated` for SIGTERM) unless the block was left by an exception; without
+    it (the process is already stopping) held signals are dropped. SIGKILL still ends the
+    process at once.
+    """
+    held: list[int] = []
+    sigs = (signal.SIGINT, signal.SIGTERM)
+    before = {sig: signal.getsignal(sig) for sig in sigs}
+    for sig in sigs:
+        signal.signal(sig, lambda signum, _frame: held.append(signum))
+    try:
+        yield
+    finally:
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
+    if held and raise_held:
+        raise Terminated if held[0] == signal.SIGTERM else KeyboardInterrupt
 
 
 def _reason(err: NameValidationException) -> str:
