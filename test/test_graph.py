@@ -357,3 +357,30 @@ def test_console_run_stopped_by_a_signal_pauses_the_sim_and_finishes_the_recordi
     assert VehicleState.RUN_RUNNING in states
     if not whole_group:   # the recorder was stopped after the pause: the bag shows it
         assert states[-1] == VehicleState.RUN_PAUSED, states[-20:]
+
+
+def test_console_run_ends_when_the_sim_dies_mid_run(launch, probe, tmp_path) -> None:
+    """The sim killed in the middle of a run: the console says so in one line within
+    --timeout (it used to drive on for 3x the scenario's duration), and the recording up to
+    then is a finished file."""
+    sim = launch('amphib_dynamics', 'sim')
+    probe.wait(lambda: probe.node.state is not None, 30, 'vehicle/state')
+    scen = tmp_path / 'long.yaml'
+    scen.write_text(_short_scenario(tmp_path).read_text().replace(
+        'duration_s: 5.0', 'duration_s: 600.0'))
+    bag = tmp_path / 'run.mcap'
+    run = launch('amphib_console', 'console', '--timeout', '3', 'run', str(scen),
+                 '--record', str(bag))
+    probe.wait(lambda: probe.run_state() == VehicleState.RUN_RUNNING
+               and probe.node.state.sim_time > 1.0, 90, 'the run under way')
+    sim.signal(signal.SIGKILL)
+    err = _one_line_refusal(run)
+    assert err.startswith('console run: no vehicle/state for 3 s at t = '), err
+    assert 'the sim has stopped' in err, err
+    assert 'could not be paused' in run.stdout, run.stdout
+    assert f'console run: recording finished: {bag}' in run.stdout, run.stdout
+    with open(bag, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_summary() is not None
+        n = sum(1 for _ in reader.iter_messages(topics=['/vehicle/state']))
+    assert n > 100

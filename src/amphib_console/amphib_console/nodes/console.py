@@ -571,7 +571,7 @@ def run_scenario(node: ConsoleNode, scen: Scenario, text: str, args: argparse.Na
             return f'console run: start refused by the sim: {reason}'
         print(f'console run: {reason} ({dt * 1e3:.1f} ms); driving {scen.name} for '
               f'{duration_s:g} s of simulation time')
-        _drive(node, scen, duration_s)
+        _drive(node, scen, duration_s, stale_s=timeout)
         ok, reason, _, dt = node.command('pause', timeout_s=timeout)
         print(f'console run: {"stopped: " + reason if ok else "pause refused: " + reason} '
               f'({dt * 1e3:.1f} ms)')
@@ -617,18 +617,30 @@ def run_scenario(node: ConsoleNode, scen: Scenario, text: str, args: argparse.Na
     return 0
 
 
-def _drive(node: ConsoleNode, scen: Scenario, duration_s: float) -> None:
-    """driver/input at 50 Hz from the profile, at the sim time of vehicle/state."""
+def _drive(node: ConsoleNode, scen: Scenario, duration_s: float, stale_s: float) -> None:
+    """driver/input at 50 Hz from the profile, at the sim time of vehicle/state.
+
+    While the sim is paused from elsewhere the input of the last running instant is held.
+    ConsoleError when no vehicle/state came for ``stale_s`` (the sim publishes it in every
+    run state: it has crashed or left the domain) or the run takes far longer than real
+    time.
+    """
     period = 1.0 / DRIVER_RATE_HZ
     wall_limit = time.monotonic() + 3.0 * duration_s + 30.0
-    next_t = time.monotonic()
+    next_t = t_begin = time.monotonic()
+    t_sim = 0.0
     while True:
         with node.lock:
-            s = node.state
-        t_sim = float(s.sim_time) if s is not None and s.run_state == 1 else None
-        if t_sim is not None and t_sim >= duration_s:
-            return
-        node.publish_driver(scen.driver.at(t_sim or 0.0))
+            s, age = node.state, time.monotonic() - max(node.state_wall, t_begin)
+        if s is not None and s.run_state == VehicleState.RUN_RUNNING:
+            t_sim = float(s.sim_time)
+            if t_sim >= duration_s:
+                return
+        if age > stale_s:
+            raise ConsoleError(f'console run: no vehicle/state for {stale_s:g} s at t = '
+                               f'{t_sim:.2f} s: the sim has stopped (crashed, or left the '
+                               'ROS domain)')
+        node.publish_driver(scen.driver.at(t_sim))
         if time.monotonic() > wall_limit:
             raise ConsoleError(f'console run: the sim did not reach t = {duration_s:g} s in '
                                'time (paused from elsewhere, or far slower than real time)')
