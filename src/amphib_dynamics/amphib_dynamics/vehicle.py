@@ -271,6 +271,7 @@ class AmphibVehicle:
         self._th = self._thd = self._thdd = 0.0
         self._acc = 0.0
         self._yaw_rate = 0.0
+        self._dt_prev = 0.0
         # afloat state (valid in AFLOAT): CG X, Z, pitch (bow down), their rates; roll
         self._X = self._Z = self._pitch = 0.0
         self._u = self._wz = self._q = 0.0
@@ -382,6 +383,8 @@ class AmphibVehicle:
 
     _gamma_cached = float('nan')
     _u_crest = 0.0
+    _vel_prev = (0.0, 0.0)   # ground CG velocity before the last step (m/s) and that step (s)
+    _dt_prev = 0.0
 
     # ------------------------------------------------------------------ step
     def step(self, dt_s: float, cmd: DriverCommand) -> None:
@@ -407,6 +410,8 @@ class AmphibVehicle:
         return vol if vol > 0.0 else 0.0
 
     def _step_ground(self, dt: float, cmd: DriverCommand) -> None:
+        vh_prev, vz_prev, _ = self._ground_cg_velocity()   # for the crest's acceleration
+        self._vel_prev, self._dt_prev = (vh_prev, vz_prev), dt
         w = self._w
         gear = cmd.gear
         self._gear = gear
@@ -622,6 +627,17 @@ class AmphibVehicle:
         return xd * cg + nd * sg, -xd * sg + nd * cg, -self._thd
 
     def _ground_cg_accel(self) -> tuple[float, float]:
+        """CG acceleration (horizontal along heading, vertical) in ground phases.
+
+        On the rounded crest it is the difference of :meth:`_ground_cg_velocity` over the
+        last step (that velocity's path curvature and its rotation about the contact centre
+        have no closed derivative here; the last step's difference is exact to O(dt jerk));
+        elsewhere the rigid-body terms of the stage-2 rotation about the rear edge.
+        """
+        if 0.0 < self._u_crest < 1.0 and self._dt_prev > 0.0:
+            vh, vz, _ = self._ground_cg_velocity()
+            ph, pz = self._vel_prev
+            return (vh - ph) / self._dt_prev, (vz - pz) / self._dt_prev
         xcg, ncg = self._xcg, self._ncg
         xdd = self._acc - ncg * self._thdd - xcg * self._thd ** 2
         ndd = xcg * self._thdd - ncg * self._thd ** 2
@@ -750,11 +766,16 @@ class AmphibVehicle:
             speed = self._v
         pitch, yaw = self._pitch, self._yaw
         cy, sy = math.cos(yaw), math.sin(yaw)
+        yr = self._yaw_rate
         vel_w = (vh * cy, vh * sy, vz)
-        acc_w = (ah * cy, ah * sy, az)
+        # d/dt of vel_w: the heading turns at yr, so a turn adds vh * yr to the left
+        acc_w = (ah * cy - vh * yr * sy, ah * sy + vh * yr * cy, az)
         vb = _world_to_body(roll, pitch, yaw, vel_w)
         fb = _world_to_body(roll, pitch, yaw, (acc_w[0], acc_w[1], acc_w[2] + G_MPS2))
-        ang = (p_rate, q, self._yaw_rate)  # body rates, small-angle (roll, pitch small)
+        # body rates from the Euler-angle rates (ZYX: yaw, pitch, roll), exact
+        cr, sr = math.cos(roll), math.sin(roll)
+        cp, sp = math.cos(pitch), math.sin(pitch)
+        ang = (p_rate - yr * sp, q * cr + yr * sr * cp, -q * sr + yr * cr * cp)
         d = self._z_water - self._Z
         n = _hull.up_in_body(roll, pitch)
         keel = min(n[0] * b.cx - abs(n[0]) * b.ax + n[1] * b.cy - abs(n[1]) * b.ay

@@ -234,3 +234,66 @@ def test_cached_buoyancy_tracks_exact_hull_within_half_a_percent(
                                    z_water - a.position_m[2])
         worst = max(worst, abs(q - rho_g * vol) / (rho_g * vol))
     assert worst < 0.005
+
+
+def _rot(q: tuple[float, float, float, float]) -> list[list[float]]:
+    x, y, z, w = q
+    return [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+
+
+def _steering(t: float) -> float:
+    """Left then right on flat land, left over the crest and down the ramp, left afloat."""
+    return (0.3 if 3.0 <= t < 5.0 else -0.3 if 5.0 <= t < 7.0 else
+            0.3 if 21.5 <= t < 29.0 else 0.5 if t >= 40.0 else 0.0)
+
+
+@pytest.fixture(scope='module')
+def steered_run() -> list[VehicleSnapshot]:
+    """The shipped scenario with the vehicle steered on land, down the ramp and afloat."""
+    sc = default_scenario()
+    times = sorted({t for t, _ in sc.driver.breakpoints} | {3.0, 5.0, 7.0, 21.5, 29.0, 40.0})
+    bps = []
+    for t in times:
+        c = sc.driver.at(t)
+        bps.append((t, DriverCommand(throttle=c.throttle, brake=c.brake, steering=_steering(t),
+                                     mode=c.mode, gear=c.gear)))
+    veh = AmphibVehicle(sc.params, sc.initial)
+    return _run(veh, DriverProfile(bps), sc.duration_s)
+
+
+def test_acceleration_and_body_rates_are_the_derivatives_of_velocity_and_attitude(
+        steered_run: list[VehicleSnapshot]) -> None:
+    """What the IMU is made of (specific force = R^T (a - g), body rates) must be what the
+    published motion does: a_world = d v_world / dt in every phase, the turn's v x yaw rate
+    and the crest's curvature included (both were missing: 1 m/s^2 of lateral force in a
+    turn, 0.37 m/s^2 over the crest), and the body rates those of the attitude's change
+    (they were the Euler rates: off by yaw rate x sin(pitch) when steering on the ramp)."""
+    snaps = steered_run
+    assert {s.phase for s in snaps} == set(Phase)
+    err_a: list[float] = []
+    err_w: list[float] = []
+    for a, b in zip(snaps[:-1], snaps[1:]):
+        if a.phase != b.phase:
+            continue
+        dt = b.t_s - a.t_s
+        if max(abs(x - y) for x, y in zip(a.accel_world_mps2, b.accel_world_mps2)) < 0.05:
+            # (a step of the acceleration, a driver input's, has no derivative to compare)
+            err_a.append(max(abs((vb - va) / dt - 0.5 * (aa + ab)) for va, vb, aa, ab in zip(
+                a.velocity_world_mps, b.velocity_world_mps, a.accel_world_mps2,
+                b.accel_world_mps2)))
+        ra, rb = _rot(a.quat_xyzw), _rot(b.quat_xyzw)
+        d = [[sum(ra[k][i] * rb[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+        w = ((d[2][1] - d[1][2]) / (2 * dt), (d[0][2] - d[2][0]) / (2 * dt),
+             (d[1][0] - d[0][1]) / (2 * dt))
+        err_w.append(max(abs(x - y) for x, y in zip(w, b.angular_rate_body_rps)))
+    lateral = max(abs(s.specific_force_body_mps2[1]) for s in snaps if s.phase == Phase.LAND)
+    ramp_roll_rate = max(abs(s.angular_rate_body_rps[0]) for s in snaps
+                         if s.phase == Phase.RAMP_STAGE1)    # yaw rate x sin(pitch)
+    assert lateral > 0.3 and ramp_roll_rate > 0.03, (lateral, ramp_roll_rate)  # has teeth
+    assert len(err_a) > 0.95 * len(snaps)
+    # m/s^2; up to 0.02 in stage 2, where the semi-implicit step's new rotation rate meets
+    # the acceleration of the state before it
+    assert max(err_a) < 0.03, max(err_a)
+    assert max(err_w) < 1e-3, max(err_w)   # rad/s
