@@ -156,6 +156,15 @@ def test_sim_and_motion_cue_graph(launch, probe: Probe) -> None:
     after = [m for t, m in probe.cues if t > t_kill]
     problems = [p for m in after for p in _within_limits(m, params)]
     assert not problems, problems[:5]
+    # one time base on the topic: hold and stale cues carry the last sample's (simulation)
+    # time on, at the steady clock's pace (they were stamped with the wall clock, 1.8e9 s)
+    def stamp_s(m: MotionCue) -> float:
+        return m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+    fresh = [(t, stamp_s(m)) for t, m in probe.cues if t <= t_kill and not m.stale]
+    t_last, s_last = fresh[-1]
+    later = [(t, stamp_s(m)) for t, m in probe.cues if t > t_last]
+    assert all(b >= a for (_, a), (_, b) in zip(later, later[1:]))
+    assert all(abs(s_c - (s_last + t - t_last)) < 0.5 for t, s_c in later), later[:3]
 
 
 def test_exit_command_ends_the_sim_with_status_0(launch, probe: Probe) -> None:

@@ -12,8 +12,10 @@ bunched are each stepped; a faster IMU is decimated), and while the stamps stand
 whenever no sample came for 1.5 periods (holding the last input, then, after
 ``stale_timeout_s``, driving the platform to neutral).
 Staleness is judged by *receive* time on the steady clock. ``header.stamp`` of a command is
-the stamp of the IMU sample it renders (while stale: this node's clock), so latency can be
-measured end to end from stamps.
+the stamp of the IMU sample it renders, so latency can be measured end to end from stamps;
+a timer step (hold or stale) is stamped with the last sample's stamp plus the steady time
+since it arrived, so the topic keeps one time base (the sample's: simulation time). Only
+before the first sample is this node's clock used.
 
 Parameters: one per :class:`~amphib_dynamics.cueing.CueingParams` field (description with
 unit and source; range enforced by constructing the dataclass in the on-set callback, the
@@ -139,6 +141,7 @@ class MotionCueNode(Node):
         self._mc = MotionCueing(self._params, self._dt)
         self._last_step = -math.inf
         self._last_stepped_stamp_ns: int | None = None
+        self._last_sample: tuple[int, float] | None = None   # (stamp ns, steady receive s)
         self._was_stale = True
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._post_set)
@@ -180,6 +183,7 @@ class MotionCueNode(Node):
                 throttle_duration_sec=5.0)
             return
         st = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._last_sample = (st, now)
         last = self._last_stepped_stamp_ns
         if (last is None or st < last                     # first sample, or the sim reset
                 or st - last >= 0.5 * self._dt * 1e9       # sample time advanced a period
@@ -196,8 +200,12 @@ class MotionCueNode(Node):
         self._last_step = now
         out = self._mc.step(now)
         msg = fill_cue(MotionCue(), out)
-        if stamp is not None and not out.stale:
+        if stamp is not None:
             msg.header.stamp = stamp
+        elif self._last_sample is not None:   # the sample's time base, carried on
+            st, t_rx = self._last_sample
+            ns = st + int(round((now - t_rx) * 1e9))
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
         else:
             msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = 'platform'
