@@ -213,6 +213,20 @@ class ImuNoiseStream:
         self._s_acc = noise.accel_noise_density * 1e-6 * G_STANDARD * math.sqrt(rate_hz)
         self.restart()
 
+    def variances(self) -> tuple[tuple[float, float, float], tuple[float, float, float],
+                                 tuple[float, float, float]]:
+        """Variance of the error this stream adds to each axis of (roll, pitch, yaw) in rad^2,
+        the rates in (rad/s)^2 and the specific force in (m/s^2)^2: white noise, plus the
+        per-record bias's prior, plus the angles' quantisation (step^2 / 12). What
+        ``sensor_msgs/Imu``'s covariances should say (REP-145)."""
+        n, d2r = self.noise, math.pi / 180.0
+        quant = (n.quantisation_deg * d2r) ** 2 / 12.0
+        white = self._s_orient ** 2 + quant
+        bias = (n.orient_bias_deg * d2r) ** 2
+        gyro = self._s_gyro ** 2 + (n.gyro_bias_dps * d2r) ** 2
+        acc = self._s_acc ** 2 + n.accel_bias_mps2 ** 2
+        return (white + bias, white + bias, white), (gyro,) * 3, (acc,) * 3
+
     def restart(self) -> None:
         """Draw the per-record biases afresh (roll/pitch, gyro, accelerometer)."""
         n, d2r = self.noise, math.pi / 180.0

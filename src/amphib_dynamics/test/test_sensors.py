@@ -150,3 +150,37 @@ def test_live_stream_has_the_documented_statistics_and_biases_per_record() -> No
         ImuNoiseStream(noise, 0.0)
     with pytest.raises(ValueError, match='seed'):
         ImuNoiseStream(noise, rate, seed=-1)
+
+
+def test_imu_message_covariances_are_the_variance_of_the_error_it_carries() -> None:
+    """REP-145: what imu/data's covariances declare is what its values scatter by around
+    the truth, biases (over records) and quantisation included. (They were the data sheet's
+    0.2 deg / 1.0 deg, 10x / 50x the default model's scatter.) The truth has zeros."""
+    from types import SimpleNamespace
+
+    from amphib_dynamics.nodes import convert
+
+    noise = MtiNoise(orient_noise_deg=0.05, orient_bias_deg=0.03, quantisation_deg=0.1,
+                     gyro_bias_dps=0.05, accel_bias_mps2=0.01)
+    stream = ImuNoiseStream(noise, 100.0, seed=3)
+    rpy = (0.02, -0.05, 0.7)
+    snap = SimpleNamespace(quat_xyzw=euler_to_quat(*rpy), angular_rate_body_rps=(0.1, 0.0, -0.2),
+                           specific_force_body_mps2=(0.5, -0.1, 9.8))
+    t = convert.stamp(0.0)
+    err_a, err_w, err_f = [], [], []
+    for _ in range(4000):
+        stream.restart()                      # one sample per record: biases vary too
+        msg = convert.imu(snap, t, stream)
+        q = msg.orientation
+        err_a.append(np.subtract(quat_to_euler(np.array([q.x, q.y, q.z, q.w])), rpy))
+        w, f = msg.angular_velocity, msg.linear_acceleration
+        err_w.append(np.subtract((w.x, w.y, w.z), snap.angular_rate_body_rps))
+        err_f.append(np.subtract((f.x, f.y, f.z), snap.specific_force_body_mps2))
+    for errs, cov in ((err_a, msg.orientation_covariance),
+                      (err_w, msg.angular_velocity_covariance),
+                      (err_f, msg.linear_acceleration_covariance)):
+        declared = np.asarray(cov).reshape(3, 3)
+        assert np.count_nonzero(declared - np.diag(np.diag(declared))) == 0
+        assert np.diag(declared) == pytest.approx(np.mean(np.square(errs), axis=0), rel=0.1)
+    truth = convert.imu(snap, t, None)
+    assert not any(truth.orientation_covariance) and not any(truth.angular_velocity_covariance)

@@ -4,12 +4,13 @@ Frames (REP-103/105): pose in ``odom`` (ENU), body quantities in ``base_link`` (
 y left, z up); the IMU sits at the CG aligned with ``base_link`` and reports in ``imu_link``.
 Stamps are simulation time (the time ``/clock`` publishes).
 
-Covariances: the simulated IMU values are noise-free truth at the CG; the covariances are
-the documented accuracy of the MTi-300-class sensor of :mod:`amphib_dynamics.sensors`
-(what a consumer of a real sensor in the loop would assume), see
-:data:`IMU_ORIENTATION_VAR`. Odometry is the exact
-simulated state: its covariances are all zero (no estimate; nav_msgs has no "unknown"
-marker, and a negative variance would upset estimators such as robot_localization).
+Covariances (REP-145): ``imu/data`` carries the MTi noise model of
+:mod:`amphib_dynamics.sensors` (``imu.*`` parameters) and its covariances are the variance
+of the error that model adds (:meth:`ImuNoiseStream.variances`: white noise, bias prior,
+quantisation), so a consumer weights it as it deserves. With the noise off (the truth) they
+are all zero, as for odometry, the exact simulated state (no estimate; nav_msgs has no
+"unknown" marker, and a negative variance would upset estimators such as
+robot_localization).
 """
 
 from __future__ import annotations
@@ -24,21 +25,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
 from amphib_dynamics.feeds import CockpitFeed, SoundFeed
-from amphib_dynamics.sensors import G_STANDARD, ImuNoiseStream, MtiNoise
+from amphib_dynamics.sensors import ImuNoiseStream
 from amphib_msgs.msg import CockpitInstruments, DriverInput, SoundCue, VehicleState
 
 ODOM_FRAME = 'odom'
 BASE_FRAME = 'base_link'
 IMU_FRAME = 'imu_link'
-
-# Xsens MTi-300 AHRS data sheet (the model of amphib_dynamics.sensors, the paper's sensor
-# class): roll/pitch 0.2 deg RMS dynamic accuracy, yaw 1.0 deg; gyro and accelerometer
-# noise densities from sensors.MtiNoise's defaults, over a 100 Hz bandwidth
-# (variance = density^2 x bandwidth).
-_MTI = MtiNoise()
-IMU_ORIENTATION_VAR = (math.radians(0.2) ** 2, math.radians(0.2) ** 2, math.radians(1.0) ** 2)
-IMU_GYRO_VAR = (math.radians(_MTI.gyro_noise_density) ** 2 * 100.0,) * 3
-IMU_ACCEL_VAR = ((_MTI.accel_noise_density * 1e-6 * G_STANDARD) ** 2 * 100.0,) * 3
 
 MODE_NAMES = {DriverInput.MODE_AUTO: 'auto', DriverInput.MODE_LAND: 'land',
               DriverInput.MODE_WATER: 'water'}
@@ -97,9 +89,11 @@ def imu(snap: Any, t: Time, noise: ImuNoiseStream | None = None) -> Imu:
     w.x, w.y, w.z = (float(v) for v in gyro)
     a = msg.linear_acceleration
     a.x, a.y, a.z = (float(v) for v in acc)
-    msg.orientation_covariance = _diag3(IMU_ORIENTATION_VAR)
-    msg.angular_velocity_covariance = _diag3(IMU_GYRO_VAR)
-    msg.linear_acceleration_covariance = _diag3(IMU_ACCEL_VAR)
+    if noise is not None:
+        v_orient, v_gyro, v_acc = noise.variances()
+        msg.orientation_covariance = _diag3(v_orient)
+        msg.angular_velocity_covariance = _diag3(v_gyro)
+        msg.linear_acceleration_covariance = _diag3(v_acc)
     return msg
 
 
