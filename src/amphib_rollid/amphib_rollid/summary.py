@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 import dataclasses
+import logging
 import math
 from typing import Any
 
@@ -27,6 +28,8 @@ import numpy as np
 
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.trial import Trial
+
+_log = logging.getLogger(__name__)
 
 __all__ = ['finite_or_none', 'fit_trial', 'initial_amplitude_rad', 'parse_segments',
            'parse_terms', 'result_dict', 'run_segments', 'segment_dicts', 'summary_lines']
@@ -91,9 +94,32 @@ def fit_trial(trial: Trial, terms: Any, *, optimizer: str = 'auto', seed: int = 
     if optimizer not in ('auto', 'ga', 'fast'):
         raise RollIdError(f'--optimizer {optimizer}: use auto, ga or fast')
     model = RollDecayModel(lib, optimizer=optimizer, seed=seed)
+    if warm_start is None and optimizer != 'ga':
+        warm_start = _scanned_start(trial, lib, seed)
     if warm_start is not None:
         return model.fit(trial, warm_start=warm_start)
     return model.fit(trial)
+
+
+def _scanned_start(trial: Trial, lib: Any, seed: int) -> Any:
+    """For a model with non-linear coefficients (a wave's frequency, a memory's time
+    constants, a breakpoint's angle): the fit ``diagnose`` / ``ladder`` would make of it
+    (the terms with linear coefficients first, then the others added by their scans and
+    multi-start, :func:`amphib_rollid.diagnose.fit_added`), as a warm start. From the
+    plain starts alone these terms stay at their null value (KVLCC2, linear + wave
+    excitation: NRMSE 0.545 % instead of the ladder's 0.098 %). None when not needed."""
+    from amphib_rollid.diagnose import DiagnoseConfig, fit_added, fit_baseline
+    from amphib_rollid.terms import TermLibrary
+
+    base = tuple(t for t in lib.terms if all(p.linear for p in t.params))
+    if len(base) == len(lib.terms):
+        return None
+    try:
+        _, rec, fitted = fit_baseline(trial, TermLibrary(base) if base else 'linear', seed)
+        return fit_added(lib, rec, fitted.params_, fitted.x0_, DiagnoseConfig())
+    except (ValueError, FloatingPointError, np.linalg.LinAlgError, RollIdError) as err:
+        _log.debug('no scanned start (%s): the plain starts only', err)
+        return None
 
 
 def initial_amplitude_rad(trial: Trial) -> float:

@@ -298,6 +298,23 @@ def test_kvlcc2_30s_after_release(model: str, limit: float, tmp_path: Path) -> N
     assert res['natural_period_s'] == pytest.approx(2.54, abs=0.05)   # measured: 2.53-2.55 s
 
 
+def test_fit_of_a_named_effect_reaches_the_ladders_fit(tmp_path: Path) -> None:
+    """`fit --model linear,wave_excitation` is the model the KVLCC2 diagnosis names: `fit`
+    must find the fit `ladder --add` finds (the wave's frequency by its scan), not stay at
+    A_w = 0 from the plain starts (it did: NRMSE 0.545 %, the linear model's, vs 0.098 %)."""
+    fit_json, lad_json = tmp_path / 'fit.json', tmp_path / 'ladder.json'
+    proc = rollid('fit', KVLCC2, '--model', 'linear,wave_excitation', '--duration', '30',
+                  '--json', fit_json)
+    assert proc.returncode == 0, proc.stderr
+    proc = rollid('ladder', KVLCC2, '--add', 'wave_excitation', '--duration', '30',
+                  '--json', lad_json)
+    assert proc.returncode == 0, proc.stderr
+    fit = json.loads(fit_json.read_text())
+    step = json.loads(lad_json.read_text())['steps'][-1]
+    assert fit['params']['A_w'] > 0.0
+    assert fit['metrics']['nrmse'] <= 1.02 * step['nrmse'], (fit['metrics'], step)
+
+
 # -- end to end: the virtual tank test's MCAP -> rollid fit ---------------------------------
 
 TANK_TEST = ROOT / 'install' / 'amphib_dynamics' / 'lib' / 'amphib_dynamics' / 'tank_test'
