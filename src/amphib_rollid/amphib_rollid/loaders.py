@@ -158,7 +158,7 @@ def detect_format(path: str | os.PathLike[str]) -> str:
         raise RollIdError(f'{p}: empty file')
     if b'\x00' in head:
         raise RollIdError(f'{p}: unknown format (binary, not an MCAP bag)')
-    text = head.decode('utf-8', errors='replace')
+    text = head.decode('utf-8-sig', errors='replace')   # -sig: a BOM (Excel) is no text
     lines = [ln for ln in text.splitlines() if ln.strip()]
     if any(ln.lstrip().startswith('//') for ln in lines[:50]):
         return 'mt'
@@ -344,7 +344,7 @@ def _unwrap_counter(c: NDArray[np.float64], modulus: float) -> NDArray[np.float6
 
 def _load_mt(p: Path, topic: str | None, frame: str | None) -> RawRecord:
     src = str(p)
-    text = p.read_text(encoding='utf-8', errors='replace')
+    text = p.read_text(encoding='utf-8-sig', errors='replace')
     lines = text.splitlines()
     rate_hz: float | None = None
     fr_file: str | None = None
@@ -450,7 +450,7 @@ def _load_mt(p: Path, topic: str | None, frame: str | None) -> RawRecord:
 def _read_units_file(path: Path) -> dict[str, str]:
     """``name,unit`` rows (a first row such as ``,0`` is skipped), or a header + one unit row."""
     try:
-        text = path.read_text(encoding='utf-8', errors='replace')
+        text = path.read_text(encoding='utf-8-sig', errors='replace')
     except OSError as err:
         raise RollIdError(f'{path}: cannot read units file ({err.strerror})') from err
     rows = [r for r in csv.reader(io.StringIO(text)) if any(c.strip() for c in r)]
@@ -525,16 +525,27 @@ def _angle_scale(name: str, units: Mapping[str, str], src: str) -> float | None:
     return scale
 
 
+def _name_and_unit(header: str) -> tuple[str, str]:
+    """``'Time [s]'`` / ``'roll (deg)'`` -> (``'Time'``, ``'s'``); else (header, '')."""
+    m = re.fullmatch(r'(.*?\S)\s*(?:\[([^\]]*)\]|\(([^)]*)\))', header)
+    if m is None:
+        return header, ''
+    return m.group(1), (m.group(2) if m.group(2) is not None else m.group(3) or '').strip()
+
+
 def _load_csv(p: Path, topic: str | None, units: str | Mapping[str, str] | None) -> RawRecord:
     src = str(p)
-    text = p.read_text(encoding='utf-8', errors='replace')
+    text = p.read_text(encoding='utf-8-sig', errors='replace')
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith('#')]
     if not lines:
         raise RollIdError(f'{src}: empty CSV file')
     first = lines[0]
     sep = ',' if ',' in first else (';' if ';' in first else '\t')
     header = [h.strip().strip('"') for h in first.split(sep)]
-    lower = {h.lower(): h for h in header}
+    # 'Time [s]', 'roll (deg)': the name, and its unit where no --units or units file says
+    named = {h: _name_and_unit(h) for h in header}
+    lower = {name.lower(): h for h, (name, _) in named.items()}
+    lower.update({h.lower(): h for h in header})
     time_col = next((lower[n] for n in _TIME_NAMES if n in lower), None)
     if time_col is None:
         raise RollIdError(f'{src}: no time column (one of {", ".join(_TIME_NAMES)}; '
@@ -555,6 +566,9 @@ def _load_csv(p: Path, topic: str | None, units: str | Mapping[str, str] | None)
         if uf is not None:
             unit_map = _read_units_file(uf)
             ufile = str(uf)
+    for h, (_, u) in named.items():
+        if u:
+            unit_map.setdefault(h, u)
     scale = _angle_scale(roll_col, unit_map, src)
     if scale is None:
         raise RollIdError(f'{src}: unit of roll column {roll_col!r} unknown: give --units deg '

@@ -129,6 +129,21 @@ def test_csv_without_units_refuses_to_guess(tmp_path: Path) -> None:
     assert load_trial(f).phi[0] == pytest.approx(math.radians(5.0), abs=1e-3)
 
 
+def test_csv_units_in_the_header_and_an_excel_bom(tmp_path: Path) -> None:
+    """'Time [ms]', 'Roll (deg)' headers and the UTF-8 BOM Excel writes: read by their units
+    (they were 'no time column', the BOM showing as an invisible character)."""
+    t, phi = truth_decay()
+    f = write_csv(tmp_path / 'excel.csv', 1e3 * t, {'Roll (deg)': np.degrees(phi)},
+                  time_name='Time [ms]')
+    f.write_bytes(b'\xef\xbb\xbf' + f.read_bytes())
+    raw = load_raw(f)
+    assert raw.t_s == pytest.approx(t, abs=1e-9)
+    assert raw.phi == pytest.approx(phi, abs=1e-12)
+    # --units still overrides what the header says
+    g = write_csv(tmp_path / 'rad.csv', t, {'roll [deg]': phi}, time_name='time [s]')
+    assert load_raw(g, units='roll [deg]=rad').phi == pytest.approx(phi, abs=1e-12)
+
+
 def test_window_start_end_override(tmp_path: Path) -> None:
     t, phi = truth_decay()
     f = write_csv(tmp_path / 'run.csv', t, {'phi_deg': np.degrees(phi)})

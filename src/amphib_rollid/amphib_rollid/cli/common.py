@@ -42,7 +42,8 @@ def add_trial_arguments(parser: argparse.ArgumentParser, *, many: bool = False) 
                         help='fit at most this long after the release, s')
     parser.add_argument('--units', metavar='U', default=None,
                         help='CSV units: deg | rad (roll column), NAME=UNIT[,...] or a units '
-                        'file (default: <stem>_units.csv next to the CSV)')
+                        'file (default: <stem>_units.csv next to the CSV, else the header\'s '
+                        '"name [unit]" / "name (unit)", else a _deg / _rad suffix)')
     parser.add_argument('--frame', choices=('ENU', 'NWU', 'NED'), type=str.upper, default=None,
                         help='earth frame of the IMU orientation (default: from the file, '
                         'else ENU)')
