@@ -190,7 +190,9 @@ def segment_dicts(segments: Sequence[Any]) -> list[dict[str, Any]]:
         model = getattr(s, 'model', None)
         row: dict[str, Any] = {
             'index': i, 't_start_s': s.t_start_s, 't_end_s': s.t_end_s,
-            't_start_std_s': s.t_start_std_s, 'n_over_ix': s.n_over_ix, 'eta': s.eta,
+            't_start_std_s': s.t_start_std_s,
+            't_end_std_s': getattr(s, 't_end_std_s', None), 'n_over_ix': s.n_over_ix,
+            'eta': s.eta,
             'nrmse': s.nrmse}
         for extra in ('n_over_ix_lin', 'label'):
             if hasattr(s, extra):
@@ -278,6 +280,16 @@ def _fmt(v: Any, spec: str = '.5g') -> str:
     return 'n/a' if v is None else format(v, spec)
 
 
+def segment_line(seg: Mapping[str, Any]) -> str:
+    """One row of :func:`segment_dicts` as ``rollid fit`` prints it: each limit with its
+    own uncertainty (the start's used to follow the end time)."""
+    return (f"segment   {seg['index'] + 1}: {seg['t_start_s']:.2f} "
+            f"(± {_fmt(seg['t_start_std_s'], '.2f')}) .. {seg['t_end_s']:.2f} "
+            f"(± {_fmt(seg.get('t_end_std_s'), '.2f')}) s  N/Ix "
+            f"{_fmt(seg['n_over_ix'])}  eta {_fmt(seg['eta'], '.3f')}  NRMSE "
+            f"{_fmt(None if seg['nrmse'] is None else 100 * seg['nrmse'], '.2f')} %")
+
+
 def summary_lines(res: Mapping[str, Any]) -> list[str]:
     """Human summary of a :func:`result_dict` (what ``rollid fit`` prints)."""
     tr = res['trial']
@@ -315,11 +327,7 @@ def summary_lines(res: Mapping[str, Any]) -> list[str]:
     if m.get('rer_linear') is not None or m.get('rer_model') is not None:
         lines.append(f"          relative error rate (Fig. 6): linear eq. "
                      f"{_fmt(m.get('rer_linear'))}, model {_fmt(m.get('rer_model'))}")
-    for seg in res.get('segments', []) or []:
-        lines.append(f"segment   {seg['index'] + 1}: {seg['t_start_s']:.2f} .. "
-                     f"{seg['t_end_s']:.2f} s (± {_fmt(seg['t_start_std_s'], '.2f')} s)  N/Ix "
-                     f"{_fmt(seg['n_over_ix'])}  eta {_fmt(seg['eta'], '.3f')}  NRMSE "
-                     f"{_fmt(None if seg['nrmse'] is None else 100 * seg['nrmse'], '.2f')} %")
+    lines += [segment_line(seg) for seg in res.get('segments', []) or []]
     for w in res.get('warnings', []):
         lines.append(f'warning   {w}')
     return lines

@@ -87,3 +87,17 @@ def test_fixed_k_is_respected() -> None:
     assert len(identify_segments(tr, k=2)) == 2
     with pytest.raises(ValueError, match='k must be'):
         identify_segments(tr, k=0)
+
+
+def test_printed_limits_carry_their_own_uncertainty() -> None:
+    """The CLI's segment lines give each limit its own +-: a boundary shows the same value at
+    the end of one stage and the start of the next (the start's used to follow the end)."""
+    from amphib_rollid.summary import segment_dicts, segment_line
+
+    segs = identify_segments(three_stage(1))
+    lines = [segment_line(row) for row in segment_dicts(segs)]
+    assert len(lines) == 3
+    for ln, s in zip(lines, segs):
+        assert f'{s.t_start_s:.2f} (± {s.t_start_std_s:.2f}) .. {s.t_end_s:.2f} ' \
+               f'(± {s.t_end_std_s:.2f}) s' in ln, ln
+    assert segs[0].t_end_std_s == segs[1].t_start_std_s > 0
