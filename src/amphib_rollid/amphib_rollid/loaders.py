@@ -217,6 +217,11 @@ def _frame_from_meta(meta: Mapping[str, Mapping[str, str]]) -> str | None:
 
 
 def _load_mcap(p: Path, topic: str | None, frame: str | None) -> RawRecord:
+    """Roll (and aux channels) of an MCAP bag: ``topic``, else the first usable of the
+    default topics, then of the other roll-type topics (by type, then name). A topic is
+    passed over, with its reason, when it has no orientation (``orientation_covariance[0]
+    = -1``, as ``/imu/data_raw``), an all-zero orientation, too few messages or a constant
+    roll (a platform's or the hull's fixed IMU); none usable: every reason in one line."""
     from amphib_dynamics.mcap_bag import BagError, bag_metadata, bag_topics, read_messages
 
     src = str(p)
@@ -230,38 +235,74 @@ def _load_mcap(p: Path, topic: str | None, frame: str | None) -> RawRecord:
         if want not in topics:
             listing = ', '.join(sorted(topics)) or 'none'
             raise RollIdError(f'{src}: topic {want} not in the bag (topics: {listing})')
-        mtype = topics[want][0]
-        if mtype not in _ROLL_TYPES:
-            raise RollIdError(f'{src}: topic {want} is {mtype}, not a roll source '
+        if topics[want][0] not in _ROLL_TYPES:
+            raise RollIdError(f'{src}: topic {want} is {topics[want][0]}, not a roll source '
                               f'({", ".join(_ROLL_TYPES)})')
+        cands = [want]
     else:
-        want = ''
-        for cand in _DEFAULT_TOPICS:
-            if cand in topics and topics[cand][0] in _ROLL_TYPES and topics[cand][1] > 0:
-                want = cand
-                break
-        if not want:
-            for ttype in _ROLL_TYPES:
-                found = sorted(tp for tp, (mt, n) in topics.items() if mt == ttype and n > 0)
-                if found:
-                    want = found[0]
-                    break
-        if not want:
+        cands = [c for c in _DEFAULT_TOPICS
+                 if c in topics and topics[c][0] in _ROLL_TYPES and topics[c][1] > 0]
+        for ttype in _ROLL_TYPES:
+            cands += sorted(tp for tp, (mt, n) in topics.items()
+                            if mt == ttype and n > 0 and tp not in cands)
+        if not cands:
             listing = ', '.join(f'{tp} ({mt})' for tp, (mt, _) in sorted(topics.items()))
             raise RollIdError(f'{src}: no roll channel (no Imu, Vector3Stamped euler, '
                               f'QuaternionStamped or Odometry topic; topics: {listing or "none"})')
+    fr = _check_frame(frame, src) or _frame_from_meta(meta_recs) or 'ENU'
+    passed_over: list[str] = []
+    for want in cands:
         mtype = topics[want][0]
-    rows: list[Any] = []
-    log_t: list[int] = []
-    try:
-        for m in read_messages(p, topics=[want]):
-            rows.append(m.msg)
-            log_t.append(m.log_time_ns)
-    except BagError as err:
-        raise RollIdError(str(err)) from err
+        rows: list[Any] = []
+        log_t: list[int] = []
+        try:
+            for m in read_messages(p, topics=[want]):
+                rows.append(m.msg)
+                log_t.append(m.log_time_ns)
+        except BagError as err:
+            raise RollIdError(str(err)) from err
+        try:
+            t, phi, aux, tsrc = _roll_of_messages(rows, log_t, mtype, want, src, fr)
+            if topic is None and len(cands) > 1:
+                _check_usable(phi, want, src)
+        except RollIdError as err:
+            if topic is not None or len(cands) == 1:
+                raise
+            passed_over.append(str(err).removeprefix(f'{src}: '))
+            continue
+        break
+    else:
+        raise RollIdError(f'{src}: no usable roll topic ({"; ".join(passed_over)}); '
+                          'choose one with --topic')
+    meta: dict[str, str] = {'source': src, 'format': 'mcap', 'topic': want, 'msg_type': mtype,
+                            'frame': fr, 'time': tsrc}
+    if passed_over:
+        meta['topics_passed_over'] = '; '.join(passed_over)
+    name = p.stem if p.is_file() else p.name
+    for rec_name, rec in meta_recs.items():
+        for k, v in rec.items():
+            meta[f'{rec_name}.{k}'] = str(v)
+        if rec_name == 'amphib_tank_test' and rec.get('scheme'):
+            meta['scheme'] = str(rec['scheme'])
+    return RawRecord(name=name, t_s=t, phi=phi, aux=aux, meta=meta)
+
+
+def _check_usable(phi: NDArray[np.float64], want: str, src: str) -> None:
+    """RollIdError when a candidate topic's roll cannot be a decay record."""
+    good = phi[np.isfinite(phi)]
+    if good.size < MIN_SAMPLES:
+        raise RollIdError(f'{src}: {want} has {good.size} roll samples, fewer than '
+                          f'{MIN_SAMPLES}')
+    if not float(np.max(good) - np.min(good)) > 0.0:
+        raise RollIdError(f'{src}: {want} roll is constant')
+
+
+def _roll_of_messages(rows: list[Any], log_t: list[int], mtype: str, want: str, src: str,
+                      fr: str) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                        dict[str, NDArray[np.float64]], str]:
+    """(t s, roll rad, aux channels, time source) of one topic's messages."""
     if not rows:
         raise RollIdError(f'{src}: topic {want} has no messages')
-    fr = _check_frame(frame, src) or _frame_from_meta(meta_recs) or 'ENU'
     stamps = np.array([_stamp_s(m) for m in rows])
     if np.all(stamps > 0.0):
         t = stamps
@@ -303,15 +344,7 @@ def _load_mcap(p: Path, topic: str | None, frame: str | None) -> RawRecord:
             aux['phi_dot'] = gyro[:, 0]
             aux['yaw_rate'] = sgn * gyro[:, 2]
             aux['heave_acc'] = sgn * acc_z - G_MPS2
-    meta: dict[str, str] = {'source': src, 'format': 'mcap', 'topic': want, 'msg_type': mtype,
-                            'frame': fr, 'time': tsrc}
-    name = p.stem if p.is_file() else p.name
-    for rec_name, rec in meta_recs.items():
-        for k, v in rec.items():
-            meta[f'{rec_name}.{k}'] = str(v)
-        if rec_name == 'amphib_tank_test' and rec.get('scheme'):
-            meta['scheme'] = str(rec['scheme'])
-    return RawRecord(name=name, t_s=t, phi=phi, aux=aux, meta=meta)
+    return t, phi, aux, tsrc
 
 
 # ------------------------------------------------------------------------------------------
@@ -774,6 +807,12 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
                           'not a roll angle (wrong units or column?)')
     if t.size < MIN_SAMPLES:
         raise RollIdError(f'{src}: too short: {t.size} samples, at least {MIN_SAMPLES} needed')
+    # A time before the record's first sample but within its length is "s into the record"
+    # (what `rollid fit` prints: the release 7.500 s into a bag stamped 1.7e9 s).
+    def in_record(v: float | None) -> float | None:
+        return float(t[0]) + v if v is not None and v < t[0] and 0.0 <= v <= t[-1] - t[0] \
+            else v
+    start_s, end_s = in_record(start_s), in_record(end_s)
     if start_s is not None and end_s is not None and not end_s > start_s:
         raise RollIdError(f'{src}: --end {end_s:g} s must be after --start {start_s:g} s')
     if duration_s is not None and not 0.0 < duration_s < math.inf:
@@ -781,7 +820,8 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
     for name, val in (('--start', start_s), ('--end', end_s)):
         if val is not None and not (t[0] <= val <= t[-1]):
             raise RollIdError(f'{src}: {name} {val:g} s outside the record '
-                              f'({t[0]:.3f}..{t[-1]:.3f} s)')
+                              f'({t[0]:.3f}..{t[-1]:.3f} s, or 0..{t[-1] - t[0]:.3f} s into '
+                              'it)')
     sigma = noise_sigma(phi)
     r_auto, rest0 = find_release(t, phi, sigma)
     if start_s is not None:

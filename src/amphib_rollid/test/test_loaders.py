@@ -276,6 +276,65 @@ def test_mcap_imu_roll_from_quaternion(tmp_path: Path) -> None:
     np.testing.assert_allclose(te.phi, tr.phi, atol=1e-9)
 
 
+def _several_imu_bag(path: Path, t: NDArray[np.float64], roll: NDArray[np.float64],
+                     topics: dict[str, str]) -> Path:
+    """Imu topics of kinds 'good' (roll), 'raw' (no orientation: covariance[0] = -1) and
+    'fixed' (a constant orientation, as a platform's IMU)."""
+    q = quat_from_rpy(roll, np.zeros_like(roll))
+    with BagWriter(path) as bag:
+        for name in topics:
+            bag.add_topic(name, 'sensor_msgs/msg/Imu')
+        for i in range(t.size):
+            ns = int(round((1_700_000_000.0 + t[i]) * 1e9))
+            stamp = {'sec': ns // 10**9, 'nanosec': ns % 10**9}
+            for name, kind in topics.items():
+                msg = {'header': {'stamp': stamp}, 'orientation': dict(zip('xyzw', map(
+                    float, q[i] if kind == 'good' else (0.0, 0.0, 0.0, 1.0))))}
+                if kind == 'raw':
+                    msg['orientation_covariance'] = [-1.0] + [0.0] * 8
+                bag.write_msg(name, msg, ns)
+    return path
+
+
+def test_window_in_seconds_into_the_record(tmp_path: Path) -> None:
+    """--start/--end as `rollid fit` prints the release (s into the record) work on a bag
+    stamped in epoch seconds, the same as the source time (they were 'outside the
+    record'); a time beyond the record's length stays refused."""
+    t, phi = truth_decay()
+    f = write_imu_bag(tmp_path / 'epoch.mcap', t, phi)
+    t0 = 1_700_000_000.0
+    absolute = load_trial(f, start_s=t0 + 2.5, end_s=t0 + 12.0)
+    into = load_trial(f, start_s=2.5, end_s=12.0)
+    assert into.t_release_s == absolute.t_release_s
+    assert into.phi == pytest.approx(absolute.phi)
+    with pytest.raises(RollIdError, match='outside the record'):
+        load_trial(f, start_s=t[-1] + 5.0)
+
+
+def test_mcap_with_several_imu_topics_takes_the_one_with_a_roll(tmp_path: Path) -> None:
+    """A bag with the raw IMU (no orientation) on /imu/data, a platform's fixed IMU, and the
+    MTi's filtered one: the roll comes from the one that has it, and the others are named as
+    passed over (the loader refused the bag, or took the first topic, constant, and failed
+    as 'too short'); none usable: every topic's reason in one line."""
+    t, phi = truth_decay()
+    f = _several_imu_bag(tmp_path / 'several.mcap', t, phi, {
+        '/imu/data': 'raw', '/a/platform_imu': 'fixed', '/xsens/imu': 'good'})
+    tr = load_trial(f)
+    assert tr.meta['topic'] == '/xsens/imu'
+    passed = tr.meta['topics_passed_over']
+    assert '/imu/data carries no orientation' in passed and '/a/platform_imu roll is' in passed
+    assert float(np.max(np.abs(tr.phi))) == pytest.approx(math.radians(5.0), abs=2e-3)
+    assert load_trial(f, topic='/xsens/imu').phi == pytest.approx(tr.phi)
+    with pytest.raises(RollIdError, match='carries no orientation'):
+        load_trial(f, topic='/imu/data')    # asked for: its own reason, not another topic
+    g = _several_imu_bag(tmp_path / 'none.mcap', t, phi, {
+        '/imu/data': 'raw', '/a/platform_imu': 'fixed'})
+    with pytest.raises(RollIdError, match=r'no usable roll topic \(/imu/data carries no '
+                       r'orientation .*; /a/platform_imu roll is constant\); choose one '
+                       r'with --topic'):
+        load_trial(g)
+
+
 def test_mcap_ned_frame_from_metadata_and_option(tmp_path: Path) -> None:
     t, phi = truth_decay()
     f = write_imu_bag(tmp_path / 'ned.mcap', t, phi, frame='NED', euler=False)

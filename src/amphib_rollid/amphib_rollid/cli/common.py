@@ -31,13 +31,17 @@ def add_trial_arguments(parser: argparse.ArgumentParser, *, many: bool = False) 
         parser.add_argument('trial', metavar='TRIAL',
                             help='MCAP bag or bag folder, MT Manager export, or CSV file')
     parser.add_argument('--topic', metavar='T', default=None,
-                        help='bag topic (default /imu/data, then /filter/euler) or the roll '
-                        'column of an MT export/CSV')
+                        help='bag topic (default: the first with a roll of /imu/data, '
+                        '/filter/euler, /filter/quaternion, then the other Imu, euler, '
+                        'quaternion and odometry topics) or the roll column of an MT '
+                        'export/CSV')
     parser.add_argument('--start', metavar='S', type=float, default=None,
-                        help='release instant, s in the file\'s time base (default: found '
-                        'automatically, the first extremum after the model is let go)')
+                        help='release instant, s in the file\'s time base or s into the '
+                        'record (as fit prints it) (default: found automatically, the first '
+                        'extremum after the model is let go)')
     parser.add_argument('--end', metavar='S', type=float, default=None,
-                        help='end of the fitted window, s in the file\'s time base')
+                        help='end of the fitted window, s in the file\'s time base or s into '
+                        'the record')
     parser.add_argument('--duration', metavar='S', type=float, default=None,
                         help='fit at most this long after the release, s')
     parser.add_argument('--units', metavar='U', default=None,
@@ -120,7 +124,10 @@ def load_args(args: argparse.Namespace, path: str) -> Trial:
 
 def trial_lines(trial: Trial) -> list[str]:
     """The trial's heading of ``rollid diagnose`` / ``ladder``: release, fitted span, gaps."""
-    lines = [f'trial     {trial.name}  (release t = {trial.t_release_s:.3f} s, '
+    into = trial.t_release_s - float(trial.meta.get('record_start_s', 0.0) or 0.0)
+    source = (f', source time {trial.t_release_s:.3f} s'
+              if abs(into - trial.t_release_s) > 1e-9 else '')
+    lines = [f'trial     {trial.name}  (release {into:.3f} s into the record{source}; '
              f'{trial.duration_s:.2f} s fitted)']
     if trial.meta.get('gaps'):
         lines.append(f"gaps      {trial.meta['gaps']}")
