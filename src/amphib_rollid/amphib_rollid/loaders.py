@@ -640,7 +640,9 @@ def _load_csv(p: Path, topic: str | None, units: str | Mapping[str, str] | None)
 
 
 def _clean(raw: RawRecord) -> RawRecord:
-    """Trim leading/trailing NaN rows, refuse NaN gaps and non-monotonic time."""
+    """Trim leading/trailing NaN rows; drop the samples inside with no value (a blank cell,
+    a lost packet): they become a gap the model runs through, as missing rows do; refuse
+    non-monotonic time."""
     src = raw.meta.get('source', raw.name)
     t, phi = np.asarray(raw.t_s, dtype=np.float64), np.asarray(raw.phi, dtype=np.float64)
     if t.size == 0:
@@ -650,25 +652,24 @@ def _clean(raw: RawRecord) -> RawRecord:
         raise RollIdError(f'{src}: roll channel {raw.meta.get("topic", "")} has no finite '
                           'value')
     first, last = int(np.argmax(ok)), int(ok.size - np.argmax(ok[::-1]) - 1)
-    sl = slice(first, last + 1)
-    t, phi = t[sl], phi[sl]
-    gap = ~(np.isfinite(t) & np.isfinite(phi))
-    if np.any(gap):
-        i = int(np.argmax(gap))
-        n = int(np.count_nonzero(gap))
-        where = f't = {t[i]:.3f} s' if np.isfinite(t[i]) else f'sample {first + i}'
-        raise RollIdError(f'{src}: NaN gap in the roll channel ({n} missing samples, first at '
-                          f'{where}); cut it with --start/--end or fill it')
+    keep = np.flatnonzero(ok[first:last + 1]) + first
+    meta = dict(raw.meta)
+    if keep.size < last + 1 - first:
+        i = int(np.argmax(~ok[first:last + 1])) + first
+        where = f'after t = {t[i - 1]:.3f} s' if i > 0 and np.isfinite(t[i - 1]) else \
+            f'at sample {i}'
+        meta['nan_samples'] = (f'{last + 1 - first - keep.size} samples with no value dropped '
+                               f'(first {where}): read as a gap')
+    t, phi = t[keep], phi[keep]
     d = np.diff(t)
     if np.any(d <= 0.0):
         i = int(np.argmax(d <= 0.0))
         raise RollIdError(f'{src}: timestamps not strictly increasing at sample {first + i + 1} '
                           f'(t = {t[i]:.6f} s then {t[i + 1]:.6f} s)')
     aux: dict[str, NDArray[np.float64]] = {}
-    meta = dict(raw.meta)
     dropped = []
     for k, v in raw.aux.items():
-        a = np.asarray(v, dtype=np.float64)[sl]
+        a = np.asarray(v, dtype=np.float64)[keep]
         if np.all(np.isfinite(a)):
             aux[k] = a
         else:
@@ -785,7 +786,7 @@ def load_trial(path: str | os.PathLike[str], *, topic: str | None = None,
     ------
     RollIdError
         One line: unknown format, no roll channel, wrong topic type, too short, no decay,
-        NaN gaps, non-monotonic timestamps, truncated MCAP, bad window.
+        non-monotonic timestamps, truncated MCAP, bad window.
     """
     raw = load_raw(path, topic=topic, units=units, frame=frame)
     return trial_from_raw(raw, start_s=start_s, end_s=end_s, duration_s=duration_s)
@@ -864,7 +865,8 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
     meta = dict(raw.meta)
     gaps = describe_gaps(tw - tw[0])
     if gaps:
-        meta['gaps'] = gaps
+        meta['gaps'] = gaps if 'nan_samples' not in meta else \
+            f"{gaps}; {meta['nan_samples']}"
     meta.update({'release': how, 'offset_method': method, 'offset_se_rad': f'{offset_se:.4g}',
                  'noise_sigma_rad': f'{sigma:.3g}',
                  'record': f'{t[0]:.3f}..{t[-1]:.3f} s', 'record_start_s': repr(float(t[0]))})

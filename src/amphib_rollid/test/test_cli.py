@@ -186,7 +186,7 @@ def _imu_bag(path: Path, t: NDArray[np.float64], phi: NDArray[np.float64]) -> Pa
     return path
 
 
-@pytest.mark.parametrize('case', ['no_roll', 'wrong_type', 'too_short', 'no_decay', 'nan_gap',
+@pytest.mark.parametrize('case', ['no_roll', 'wrong_type', 'too_short', 'no_decay',
                                   'non_monotonic', 'truncated', 'unknown', 'missing',
                                   'no_units', 'not_an_angle'])
 def test_bad_input_one_line(case: str, tmp_path: Path) -> None:
@@ -207,10 +207,6 @@ def test_bad_input_one_line(case: str, tmp_path: Path) -> None:
     elif case == 'no_decay':
         f = write_csv(tmp_path / 'n.csv', t, 0.01 * np.sin(t))
         match = 'no decay'
-    elif case == 'nan_gap':
-        deg[400:420] = np.nan
-        f = write_csv(tmp_path / 'g.csv', t, deg)
-        match = 'NaN gap'
     elif case == 'non_monotonic':
         t2 = t.copy()
         t2[300] = t2[100]

@@ -237,18 +237,24 @@ def test_mt_export_hand_written(tmp_path: Path) -> None:
     assert tg.aux['pitch'][0] == pytest.approx(math.radians(1.5))
 
 
-def test_mt_export_roll_gap_is_refused(tmp_path: Path) -> None:
+def test_mt_export_lost_packets_are_a_gap(tmp_path: Path) -> None:
+    """Blank roll fields (lost packets) are read as the gap they are, the same as rows left
+    out of the export (they were refused: 'NaN gap')."""
     t, phi = truth_decay()
     text = _mt_text(t, phi).splitlines()
     hdr = next(i for i, ln in enumerate(text) if ln.startswith('PacketCounter'))
+    blank = list(text)
     for j in range(hdr + 500, hdr + 505):
-        cells = text[j].split('\t')
+        cells = blank[j].split('\t')
         cells[8] = ''
-        text[j] = '\t'.join(cells)
+        blank[j] = '\t'.join(cells)
     f = tmp_path / 'gap.txt'
-    f.write_text('\n'.join(text))
-    with pytest.raises(RollIdError, match='NaN gap'):
-        load_trial(f)
+    f.write_text('\n'.join(blank))
+    g = tmp_path / 'rows_left_out.txt'
+    g.write_text('\n'.join(text[:hdr + 500] + text[hdr + 505:]))
+    a, b = load_trial(f), load_trial(g)
+    assert a.t_s == pytest.approx(b.t_s) and a.phi == pytest.approx(b.phi)
+    assert 'samples missing: 5' in a.meta['gaps'] and '5 samples with no value' in a.meta['gaps']
 
 
 # -- MCAP ---------------------------------------------------------------------------------
@@ -419,9 +425,11 @@ def test_bad_no_decay(tmp_path: Path) -> None:
 def test_bad_nan_gap_and_time(tmp_path: Path) -> None:
     t, phi = truth_decay()
     p = np.degrees(phi)
-    p[700:710] = np.nan
-    with pytest.raises(RollIdError, match='NaN gap'):
-        load_trial(write_csv(tmp_path / 'n.csv', t, {'phi_deg': p}))
+    p[700:710] = np.nan                      # blank cells: a gap, as rows left out
+    gap = load_trial(write_csv(tmp_path / 'n.csv', t, {'phi_deg': p}))
+    keep = np.isfinite(p)
+    cut = load_trial(write_csv(tmp_path / 'c.csv', t[keep], {'phi_deg': p[keep]}))
+    assert gap.t_s == pytest.approx(cut.t_s) and gap.phi == pytest.approx(cut.phi)
     t2 = t.copy()
     t2[500] = t2[498]
     with pytest.raises(RollIdError, match='not strictly increasing'):
