@@ -83,6 +83,9 @@ _log = logging.getLogger(__name__)
 G_MPS2 = 9.80665
 #: Fewest samples a trial may have.
 MIN_SAMPLES = 20
+#: Roll periods a decay record can have, s: model tests (~0.5 s) to full-scale ships
+#: (~30 s), with margin; outside, the time column's unit is likely wrong.
+PLAUSIBLE_PERIOD_S = (0.1, 100.0)
 _MCAP_MAGIC = b'\x89MCAP0\r\n'
 _FRAMES = ('ENU', 'NWU', 'NED')
 _IMU = 'sensor_msgs/msg/Imu'
@@ -863,6 +866,12 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
                           f'release ({np.degrees(first):.2f} deg then up to '
                           f'{np.degrees(np.max(later)):.2f} deg)')
     meta = dict(raw.meta)
+    period = 2.0 * float(np.median(np.diff(tw[c.idx])))
+    if not PLAUSIBLE_PERIOD_S[0] <= period <= PLAUSIBLE_PERIOD_S[1]:
+        meta['time_warning'] = (
+            f'roll period {period:.4g} s is outside {PLAUSIBLE_PERIOD_S[0]:g}..'
+            f'{PLAUSIBLE_PERIOD_S[1]:g} s, implausible for a roll decay: is the time column in '
+            'another unit? (--units time=ms)')
     gaps = describe_gaps(tw - tw[0])
     if gaps:
         meta['gaps'] = gaps if 'nan_samples' not in meta else \

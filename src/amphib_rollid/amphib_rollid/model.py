@@ -447,10 +447,13 @@ class RollDecayModel:
                     warnings.append(f'terms not separately identifiable: {keys[i]} and '
                                     f'{keys[j]} correlated {corr[i, j]:+.3f}')
         for i, p in enumerate(self.terms.param_defs):
-            span = p.upper - p.lower
-            if p.lower != p.upper and (th[i] - p.lower <= 1e-9 * max(span, 1.0)
-                                       or p.upper - th[i] <= 1e-9 * max(span, 1.0)):
-                at = 'lower' if th[i] - p.lower <= p.upper - th[i] else 'upper'
+            # at a bound: within 1e-9 of the value's own scale (an absolute 1e-9 of the span
+            # called k/Ix = 6e-6 "at its lower bound 0" for a span of 1e5)
+            tiny = 1e-12 * (p.upper - p.lower)
+            near = [abs(th[i] - b) <= 1e-9 * max(abs(b), abs(th[i]), tiny)
+                    for b in (p.lower, p.upper)]
+            if p.lower != p.upper and any(near):
+                at = 'lower' if near[0] else 'upper'
                 warnings.append(f'{p.key} at its {at} bound {getattr(p, at):g} {p.unit}')
         # --- metrics
         rer_model = stats.relative_error_rate(prob.phi, y_model)

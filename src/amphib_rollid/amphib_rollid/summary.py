@@ -265,7 +265,8 @@ def result_dict(model: Any, trial: Trial, *, spec: str = '',
         'vs_amplitude': {'columns': ['amplitude_deg', 'damping_ratio', 'period_s'],
                          'rows': vs_amp},
         'x0': [float(v) for v in getattr(model, 'x0_', base.get('x0', (0.0, 0.0)))],
-        'warnings': [str(w) for w in getattr(model, 'warnings_', base.get('warnings', []))],
+        'warnings': ([trial.meta['time_warning']] if trial.meta.get('time_warning') else [])
+        + [str(w) for w in getattr(model, 'warnings_', base.get('warnings', []))],
     })
     if segments is not None:
         out['segments'] = segment_dicts(segments)

@@ -302,6 +302,23 @@ def _several_imu_bag(path: Path, t: NDArray[np.float64], roll: NDArray[np.float6
     return path
 
 
+def test_time_in_ms_read_as_seconds_is_flagged(tmp_path: Path) -> None:
+    """A time column in ms without its unit gives a roll period of ~1400 s: the trial says
+    it is implausible and names --units (it was fitted silently); the fit's k/Ix ~ 2e-5 is
+    not called "at its lower bound 0" (a tolerance of 1e-9 of the 1e5 span did)."""
+    from amphib_rollid.model import RollDecayModel
+
+    t, phi = truth_decay()
+    ok = load_trial(write_csv(tmp_path / 's.csv', t, {'phi_deg': np.degrees(phi)}))
+    assert 'time_warning' not in ok.meta
+    ms = load_trial(write_csv(tmp_path / 'ms.csv', 1e3 * t, {'phi_deg': np.degrees(phi)}))
+    assert 'implausible for a roll decay' in ms.meta['time_warning']
+    assert '--units time=ms' in ms.meta['time_warning']
+    fit = RollDecayModel('linear', optimizer='fast').fit(ms)
+    assert 0.0 < fit.params_['k/Ix'] < 1e-3
+    assert not any('k/Ix at its lower bound' in w for w in fit.warnings_), fit.warnings_
+
+
 def test_window_in_seconds_into_the_record(tmp_path: Path) -> None:
     """--start/--end as `rollid fit` prints the release (s into the record) work on a bag
     stamped in epoch seconds, the same as the source time (they were 'outside the

@@ -131,6 +131,8 @@ def trial_lines(trial: Trial) -> list[str]:
              f'{trial.duration_s:.2f} s fitted)']
     if trial.meta.get('gaps'):
         lines.append(f"gaps      {trial.meta['gaps']}")
+    if trial.meta.get('time_warning'):
+        lines.append(f"warning   {trial.meta['time_warning']}")
     return lines
 
 
