@@ -691,6 +691,14 @@ def load_raw(path: str | os.PathLike[str], *, topic: str | None = None,
     """
     p = Path(path)
     fmt = detect_format(p)
+    # an option the format has no use for is refused, not silently ignored
+    if units is not None and fmt != 'csv':
+        raise RollIdError(f'{p}: --units applies to CSV files; this is '
+                          f'{"an MCAP bag (rad)" if fmt == "mcap" else "an MT export (deg)"}, '
+                          'whose units are known')
+    if frame is not None and fmt == 'csv':
+        raise RollIdError(f'{p}: --frame applies to IMU orientations (MCAP, MT export); a CSV '
+                          'roll column is taken as recorded')
     try:
         if fmt == 'mcap':
             raw = _load_mcap(p, topic, frame)

@@ -240,8 +240,8 @@ def test_bad_options_one_line(decay_csv: Path) -> None:
     assert_one_line_error(rollid('fit', decay_csv, '--segments', 'many'), match='--segments')
     assert_one_line_error(rollid('fit', decay_csv, '--start', '5', '--end', '3'),
                           match='must be after')
-    assert_one_line_error(rollid('fit', decay_csv, '--frame', 'ned', '--units', 'furlong'),
-                          match='--units')
+    assert_one_line_error(rollid('fit', decay_csv, '--units', 'furlong'), match='--units')
+    assert_one_line_error(rollid('fit', decay_csv, '--frame', 'ned'), match='--frame applies')
     assert_one_line_error(rollid('fit', decay_csv, '--duration', 'inf'), match='finite')
     assert_one_line_error(rollid('ladder', decay_csv, '--add', ','), verb='ladder',
                           match='no effect named')

@@ -319,6 +319,18 @@ def test_time_in_ms_read_as_seconds_is_flagged(tmp_path: Path) -> None:
     assert not any('k/Ix at its lower bound' in w for w in fit.warnings_), fit.warnings_
 
 
+def test_options_the_format_has_no_use_for_are_refused(tmp_path: Path) -> None:
+    """--units on a bag, --frame on a CSV: refused in one line (they were ignored)."""
+    t, phi = truth_decay()
+    bag = write_imu_bag(tmp_path / 'b.mcap', t, phi)
+    csv = write_csv(tmp_path / 'c.csv', t, {'phi_deg': np.degrees(phi)})
+    with pytest.raises(RollIdError, match='--units applies to CSV files'):
+        load_trial(bag, units='deg')
+    with pytest.raises(RollIdError, match='--frame applies to IMU orientations'):
+        load_trial(csv, frame='NED')
+    assert load_trial(bag, frame='ENU').phi.size and load_trial(csv, units='deg').phi.size
+
+
 def test_window_in_seconds_into_the_record(tmp_path: Path) -> None:
     """--start/--end as `rollid fit` prints the release (s into the record) work on a bag
     stamped in epoch seconds, the same as the source time (they were 'outside the
