@@ -37,6 +37,7 @@ from amphib_rollid.diagnose import (
     significance_label,
     twin_of,
 )
+from amphib_rollid.failures import SHAPES
 from amphib_rollid.summary import result_dict
 from amphib_rollid.trial import Trial
 
@@ -377,10 +378,274 @@ def write_schemes_report(out_dir: str | Path, rows: Sequence[Mapping[str, Any]])
     return _page(out, 'rollid schemes: scheme study', parts)
 
 
-def _dict_table(d: Mapping[str, Any]) -> str:
-    rows = [[html.escape(str(k)), _fmt(v) if not isinstance(v, Mapping | list) else
-             html.escape(str(v))[:300]] for k, v in d.items()]
-    return _table(rows, ['key', 'value'])
+def _n(v: Any, spec: str = '#.3g') -> str:
+    """:func:`_fmt` of a number, without the sign of a value that rounds to zero."""
+    out = _fmt(_num(v), spec)
+    try:
+        zero = float(out) == 0.0
+    except ValueError:
+        zero = False
+    return out.lstrip('+-') if zero else out
+
+
+def _pct(v: Any, spec: str = '#.3g') -> str:
+    """A fraction as percent (``—`` when missing)."""
+    x = _num(v)
+    return _n(None if x is None else 100.0 * x, spec)
+
+
+def _p_value(v: Any) -> str:
+    x = _num(v)
+    return '&lt; 0.0001' if x is not None and x < 1e-4 else '= ' + _n(x, '.2g')
+
+
+def _yes(v: Any) -> str:
+    return '<span class="warn">yes</span>' if v else 'no'
+
+
+def _num(v: Any) -> float | None:
+    """A finite float, else None (JSON null, strings, NaN)."""
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        return None
+    return float(v)
+
+
+def _decimals(values: Sequence[Any], digits: int = 3) -> int:
+    """Decimals that give the largest of ``values`` ``digits`` significant digits."""
+    top = max((abs(x) for x in map(_num, values) if x is not None), default=0.0)
+    return 3 if top == 0.0 else max(0, digits - 1 - math.floor(math.log10(top)))
+
+
+def _overall_part(o: Mapping[str, Any]) -> list[str]:
+    rows = [['NRMSE (RMS error / roll range)', _pct(o.get('nrmse')), '%'],
+            ['noise floor (noise sigma / roll range)', _pct(o.get('noise_floor_nrmse')), '%'],
+            ['RMS error', _n(o.get('rmse_deg'), '#.3g'), 'deg'],
+            ['largest error', _n(o.get('max_abs_error_deg'), '#.3g'), 'deg'],
+            ['roll range', _n(o.get('range_deg'), '#.3g'), 'deg'],
+            ['sensor noise sigma', _n(o.get('noise_sigma_deg'), '#.3g'), 'deg'],
+            ['RMS error / noise sigma (1 = only noise left)',
+             _n(o.get('error_over_noise'), '.1f'), '—'],
+            ['samples', _n(o.get('n'), '.0f'), '—']]
+    return ['<h3>Overall</h3>', _table(rows, ['quantity', 'value', 'unit'])]
+
+
+def _cycles_part(cyc: Sequence[Mapping[str, Any]], time_d: Mapping[str, Any]) -> list[str]:
+    out = ['<h3>Per cycle (in time)</h3>']
+    worst = [str(i) for i in time_d.get('worst_cycles') or []]
+    first, second = time_d.get('first_half_rmse_deg'), time_d.get('second_half_rmse_deg')
+    words = ('Cycles whose error stands out (RMS error above twice the median cycle and 3 '
+             'noise sigma), worst first: ' + (', '.join(worst) if worst else 'none') + '.')
+    if first is not None or second is not None:
+        words += (f' RMS error {_n(first, "#.3g")} deg in the first half of the record, '
+                  f'{_n(second, "#.3g")} deg in the second.')
+    out.append(f'<p>{words}</p>')
+    if cyc:
+        rows = [[_n(c.get('index'), '.0f'), _n(c.get('t_start_s'), '.2f'),
+                 _n(c.get('t_end_s'), '.2f'), _n(c.get('amplitude_deg'), '#.3g'),
+                 _n(c.get('rmse_deg'), '#.3g'), _pct(c.get('nrmse')),
+                 _pct(c.get('relative'), '.1f'), _yes(c.get('worse'))] for c in cyc]
+        out.append(_table(rows, ['cycle', 'start (s)', 'end (s)', 'amplitude (deg)',
+                                 'RMS error (deg)', 'NRMSE (%)', 'RMS error / amplitude (%)',
+                                 'stands out']))
+    return out
+
+
+def _segments_part(segs: Sequence[Mapping[str, Any]]) -> list[str]:
+    if not segs:
+        return []
+    rows = [[str(i + 1), _n(s.get('t_start_s'), '.2f'), _n(s.get('t_end_s'), '.2f'),
+             _n(s.get('rmse_deg'), '#.3g'), _pct(s.get('nrmse'))] for i, s in enumerate(segs)]
+    return ['<h3>Per segment</h3>',
+            _table(rows, ['segment', 'start (s)', 'end (s)', 'RMS error (deg)', 'NRMSE (%)'])]
+
+
+def _amplitude_part(a: Mapping[str, Any]) -> list[str]:
+    out = ['<h3>In amplitude</h3>']
+    if a.get('threshold_deg') is not None:
+        out.append(f"<p>Half cycles split at the median peak, {_n(a['threshold_deg'], '#.3g')}"
+                   f" deg: RMS error {_n(a.get('large_rmse_deg'), '#.3g')} deg at the larger "
+                   f"heel, {_n(a.get('small_rmse_deg'), '#.3g')} deg at the smaller (ratio "
+                   f"{_n(a.get('ratio'), '.2f')}).</p>")
+    else:
+        out.append('<p>Too few half cycles to split the error by amplitude.</p>')
+    bins = a.get('bins') or []
+    if bins:
+        rows = [[str(i + 1), _n(b.get('amplitude_lo_deg'), '#.3g'),
+                 _n(b.get('amplitude_hi_deg'), '#.3g'), _n(b.get('rmse_deg'), '#.3g')]
+                for i, b in enumerate(bins)]
+        out.append(_table(rows, ['peak-amplitude tercile', 'from (deg)', 'to (deg)',
+                                 'RMS error (deg)']))
+    return out
+
+
+def _frequency_part(fr: Mapping[str, Any]) -> list[str]:
+    out = ['<h3>Period vs amplitude</h3>']
+    meas = list(fr.get('period_measured_s') or [])
+    rms = fr.get('rms_period_error_s')
+    if not meas:
+        return out + ['<p>Too few zero crossings to measure a period.</p>']
+    out.append('<p>Period between same-direction zero crossings (measured roll, and the '
+               'baseline\'s free run in the same cycle); RMS period error '
+               + (f'{_n(rms, "#.2g")} s' if rms is not None else '— (no model cycle matched)')
+               + '.</p>')
+    amp = list(fr.get('amplitude_deg') or [])
+    mod = list(fr.get('period_model_s') or [])
+    err = list(fr.get('period_error_s') or [])
+
+    def at(xs: Sequence[Any], i: int) -> Any:
+        return xs[i] if i < len(xs) else None
+
+    rows = [[str(i + 1), _n(at(amp, i), '#.3g'), _n(p, '.3f'), _n(at(mod, i), '.3f'),
+             _n(at(err, i), '+.3f')] for i, p in enumerate(meas)]
+    out.append(_table(rows, ['#', 'amplitude (deg)', 'measured period (s)',
+                             'model period (s)', 'model − measured (s)']))
+    return out
+
+
+def _shape_name(key: str) -> tuple[str, str]:
+    """Regressor text and the effect a shape of :data:`failures.SHAPES` points to."""
+    if key == 'const':
+        return 'constant (1)', SHAPES[key][1]
+    if key in SHAPES:
+        return SHAPES[key]
+    if key.startswith('aux:'):
+        return f'channel {key[4:]}', 'coupling'
+    return key, ''
+
+
+def _phase_plane_part(pp: Mapping[str, Any]) -> list[str]:
+    out = ['<h3>In the phase plane</h3>']
+    rms, best = pp.get('rms_moment'), pp.get('best_shape')
+    corr = pp.get('correlations') or {}
+    words = ('Residual moment per unit inertia (equation error, measured roll acceleration '
+             f'minus the baseline\'s along the smoothed measured trajectory): RMS '
+             f'{_n(rms, "#.3g")} rad/s²')
+    if best:
+        text, eff = _shape_name(str(best))
+        words += (f'; it follows <code>{html.escape(text)}</code> most closely (partial '
+                  f'correlation {_n(corr.get(best), "+.2f")}), which points to '
+                  f'<code>{html.escape(str(pp.get("effect") or eff))}</code>')
+    out.append(f'<p>{words}.</p>')
+    if corr:
+        order = sorted(corr, key=lambda k: -abs(_num(corr[k]) or 0.0))
+        rows = [[f'<code>{html.escape(_shape_name(k)[0])}</code>',
+                 html.escape(_shape_name(k)[1]), _n(corr[k], '+.2f')] for k in order]
+        out.append(_table(rows, ['regressor shape', 'effect it points to',
+                                 'partial correlation'], left=2))
+    xe = list(pp.get('phi_edges_deg') or [])
+    ve = list(pp.get('phi_dot_edges_dps') or [])
+    mean = list(pp.get('mean_moment') or [])
+    count = list(pp.get('count') or [])
+    nx, nv = len(xe) - 1, len(ve) - 1
+    if nx < 1 or nv < 1 or len(mean) != nx or any(len(r) != nv for r in mean):
+        return out
+    dec = _decimals([v for r in mean for v in r])
+    head = ['roll rate (deg/s) \\ roll (deg)'] + [
+        f'{_n(xe[i], ".1f")} … {_n(xe[i + 1], ".1f")}' for i in range(nx)]
+    rows = []
+    for j in reversed(range(nv)):           # rate up, as in a phase portrait
+        cells = [f'{_n(ve[j], ".1f")} … {_n(ve[j + 1], ".1f")}']
+        for i in range(nx):
+            n = count[i][j] if i < len(count) and j < len(count[i]) else None
+            v = _n(mean[i][j], f'+.{dec}f')
+            tip = None if n is None else html.escape(f'{n} samples')
+            cells.append(v if tip is None else f'<span title="{tip}">{v}</span>')
+        rows.append(cells)
+    out.append('<p>Mean residual moment (rad/s² per unit inertia) per bin of roll and roll '
+               'rate; — = no sample in the bin.</p>')
+    out.append(_table(rows, head))
+    return out
+
+
+def _aux_part(aux: Mapping[str, Any]) -> list[str]:
+    out = ['<h3>Against the other measured channels</h3>']
+    if not aux:
+        return out + ['<p>No auxiliary channel with a usable signal in the record.</p>']
+    rows = [[html.escape(str(ch)), _n(a.get('r'), '+.2f'), _n(a.get('lag_s'), '+.2f'),
+             _n(a.get('band'), '.2f'), _n(a.get('n_eff'), '.0f'),
+             _yes(a.get('significant'))] for ch, a in aux.items()]
+    out.append('<p>Largest cross-correlation of the free-run residual with each channel over '
+               'lags up to one roll period (lag &gt; 0: the residual follows the channel); '
+               'significant when |r| exceeds the band, widened for autocorrelation '
+               '(Bartlett) and corrected for the lags searched.</p>')
+    out.append(_table(rows, ['channel', 'largest r', 'at lag (s)', 'band |r|',
+                             'effective samples', 'significant']))
+    return out
+
+
+def _whiteness_part(w: Mapping[str, Any]) -> list[str]:
+    out = ['<h3>Whiteness of the residual</h3>']
+    lags = list(w.get('lags_s') or [])
+    acf = list(w.get('acf') or [])
+    band = _num(w.get('band'))
+    white = w.get('white')
+    verdict = ('white: nothing systematic left' if white else 'not white: structure left '
+               'that the baseline does not explain') if white is not None else 'not tested'
+    span = f' at lags {_n(lags[0], ".2f")} … {_n(lags[-1], ".2f")} s' if lags else ''
+    out.append(f"<p>Residual autocorrelation{span}: {_pct(w.get('fraction_outside'), '.0f')} %"
+               f" of the {len(acf)} lags outside the 95 % band ± {_n(band, '.3f')} "
+               f"(1.96 / √n); Ljung-Box Q = {_n(w.get('q'), '.0f')} on "
+               f"{_n(w.get('dof'), '.0f')} lags, p {_p_value(w.get('p_value'))}: the "
+               f"residual is {verdict}.</p>")
+    if acf and len(lags) == len(acf):
+        cells = []
+        for r in acf:
+            v = _n(r, '+.2f')
+            x = _num(r)
+            cells.append(f'<span class="warn">{v}</span>' if band is not None and x is not None
+                         and abs(x) > band else v)
+        out.append('<div style="overflow-x:auto">' + _table(
+            [['autocorrelation'] + cells], ['lag (s)'] + [_n(t, '.2f') for t in lags])
+            + '</div>')
+    return out
+
+
+def _leaf_rows(prefix: str, v: Any) -> list[list[str]]:
+    """Flattened (path, formatted value) rows of a JSON value (for unknown fields)."""
+    if isinstance(v, Mapping):
+        return [r for k, x in v.items() for r in _leaf_rows(f'{prefix}.{k}', x)]
+    if isinstance(v, list) and v and all(isinstance(x, Mapping | list) for x in v):
+        return [r for i, x in enumerate(v) for r in _leaf_rows(f'{prefix}[{i}]', x)]
+    if isinstance(v, list):
+        return [[html.escape(prefix), ', '.join(_fmt(x, '.4g') for x in v) or '—']]
+    if isinstance(v, bool):
+        return [[html.escape(prefix), 'yes' if v else 'no']]
+    return [[html.escape(prefix), _fmt(v, '.4g')]]
+
+
+def _failures_part(f: Mapping[str, Any]) -> list[str]:
+    """The "Where the baseline fails" section from a diagnosis' ``failures`` object
+    (:meth:`amphib_rollid.failures.Failures.to_dict`): one labelled table or sentence per
+    kind of localisation."""
+    out = ['<h2>Where the baseline fails</h2>']
+    known = {'overall', 'cycles', 'time', 'segments', 'amplitude', 'frequency',
+             'phase_plane', 'aux', 'whiteness'}
+
+    def get(key: str) -> Any:
+        v = f.get(key)
+        return v if isinstance(v, Mapping) else {}
+
+    if get('overall'):
+        out += _overall_part(get('overall'))
+    cyc = f.get('cycles')
+    if cyc or get('time'):
+        out += _cycles_part([c for c in cyc or [] if isinstance(c, Mapping)], get('time'))
+    segs = f.get('segments')
+    out += _segments_part([s for s in segs or [] if isinstance(s, Mapping)])
+    if get('amplitude'):
+        out += _amplitude_part(get('amplitude'))
+    if get('frequency'):
+        out += _frequency_part(get('frequency'))
+    if get('phase_plane'):
+        out += _phase_plane_part(get('phase_plane'))
+    if 'aux' in f:
+        out += _aux_part(get('aux'))
+    if get('whiteness'):
+        out += _whiteness_part(get('whiteness'))
+    rest = [r for k, v in f.items() if k not in known for r in _leaf_rows(str(k), v)]
+    if rest:
+        out += ['<h3>Other</h3>', _table(rest, ['field', 'value'])]
+    return out
 
 
 def named_fit(diagnosis: Any) -> tuple[Any, Any, str] | None:
@@ -452,7 +717,8 @@ def _rival_part(out: Path, trial: Trial, diagnosis: Any, rival: Mapping[str, Any
 
 def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, Any], *,
                            diagnosis: Any = None) -> Path:
-    """``index.html`` for ``rollid diagnose``: verdict, candidates, misfit, baseline plots."""
+    """``index.html`` for ``rollid diagnose``: verdict, candidates, baseline plots and where
+    the baseline fails (``d['failures']`` as labelled tables, see :func:`_failures_part`)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     verdict = d.get('verdict', {}) or {}
@@ -509,6 +775,5 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
         parts += _rival_part(out, trial, diagnosis, verdict.get('rival'))
     failures = d.get('failures', {}) or {}
     if isinstance(failures, Mapping) and failures:
-        parts.append('<h2>Where the baseline fails</h2>')
-        parts.append(_dict_table(failures))
+        parts += _failures_part(failures)
     return _page(out, f'rollid diagnose: {trial.name}', parts)
