@@ -383,7 +383,7 @@ class AmphibVehicle:
 
     _gamma_cached = float('nan')
     _u_crest = 0.0
-    _vel_prev = (0.0, 0.0)   # ground CG velocity before the last step (m/s) and that step (s)
+    _vel_prev = (0.0, 0.0, 0.0)   # ground CG velocity (odom) before the last step, m/s
     _dt_prev = 0.0
 
     # ------------------------------------------------------------------ step
@@ -410,8 +410,8 @@ class AmphibVehicle:
         return vol if vol > 0.0 else 0.0
 
     def _step_ground(self, dt: float, cmd: DriverCommand) -> None:
-        vh_prev, vz_prev, _ = self._ground_cg_velocity()   # for the crest's acceleration
-        self._vel_prev, self._dt_prev = (vh_prev, vz_prev), dt
+        vx, vy, vz, _ = self._ground_world_velocity()   # for the acceleration over the step
+        self._vel_prev, self._dt_prev = (vx, vy, vz), dt
         w = self._w
         gear = cmd.gear
         self._gear = gear
@@ -606,48 +606,48 @@ class AmphibVehicle:
             if fn < 0.0 or (low and self._low_support_s >= self._hold_s):
                 self._to_afloat()
 
-    def _ground_cg_velocity(self) -> tuple[float, float, float]:
-        """CG velocity (horizontal along heading, vertical) and pitch rate in ground phases.
+    def _ground_world_velocity(self) -> tuple[float, float, float, float]:
+        """CG velocity in odom (ENU), m/s, and bow-down pitch rate, rad/s, in ground phases:
+        the time derivative of :meth:`_pose_ground`'s pose, exactly.
 
-        On the rounded crest the pitch-over rate ``d gamma/dt`` (centre moving at ``v`` along
-        the path) is included; the CG rotates about the contact centre.
+        The contact centre moves along the heading at the track's ground speed ``v cos
+        gamma`` (odom X rate ``s``); the ramp falls along X, so ``gamma`` and the height
+        follow X alone (on the rounded crest ``d gamma/dt = d gamma/dxm s``); the CG rotates
+        about the rear contact edge with ``d(gamma - theta)/dt``.
         """
+        cg, sg = self._cg, self._sg
+        s = self._v * cg * self._cyaw                     # d xm / dt
         u = self._u_crest
-        if 0.0 < u < 1.0:
-            cg, sg = self._cg, self._sg
-            dtg_du = self._tan_a * 6.0 * u * (1.0 - u)
-            q = dtg_du * cg * cg * self._v * cg * self._cyaw / self._l  # bow down
-            x = self._a - 0.5 * self._l
-            cp, sp = self._cpb, self._spb
-            return (self._v * cg + q * (-x * sp + self._hcg * cp),
-                    -self._v * sg + q * (-x * cp - self._hcg * sp), q)
-        xd = self._v - self._ncg * self._thd   # ramp axes
-        nd = self._xcg * self._thd
-        cg, sg = self._cg, self._sg
-        return xd * cg + nd * sg, -xd * sg + nd * cg, -self._thd
+        dg = (self._tan_a * 6.0 * u * (1.0 - u) * cg * cg / self._l * s
+              if 0.0 < u < 1.0 else 0.0)                  # d gamma / dt
+        half = 0.5 * self._l
+        xr_d = s + half * sg * dg                         # rear contact edge
+        zr_d = -(sg / cg) * s + half * cg * dg
+        pd = dg - self._thd                               # pitch rate, bow down
+        cp, sp = self._cpb, self._spb
+        return (xr_d + (-self._a * sp + self._hcg * cp) * pd,
+                self._v * cg * self._syaw,
+                zr_d + (-self._a * cp - self._hcg * sp) * pd, pd)
 
-    def _ground_cg_accel(self) -> tuple[float, float]:
-        """CG acceleration (horizontal along heading, vertical) in ground phases.
-
-        On the rounded crest it is the difference of :meth:`_ground_cg_velocity` over the
-        last step (that velocity's path curvature and its rotation about the contact centre
-        have no closed derivative here; the last step's difference is exact to O(dt jerk));
-        elsewhere the rigid-body terms of the stage-2 rotation about the rear edge.
-        """
-        if 0.0 < self._u_crest < 1.0 and self._dt_prev > 0.0:
-            vh, vz, _ = self._ground_cg_velocity()
-            ph, pz = self._vel_prev
-            return (vh - ph) / self._dt_prev, (vz - pz) / self._dt_prev
-        xcg, ncg = self._xcg, self._ncg
-        xdd = self._acc - ncg * self._thdd - xcg * self._thd ** 2
-        ndd = xcg * self._thdd - ncg * self._thd ** 2
-        cg, sg = self._cg, self._sg
-        return xdd * cg + ndd * sg, -xdd * sg + ndd * cg
+    def _ground_world_accel(self) -> tuple[float, float, float]:
+        """CG acceleration in odom, m/s^2, in ground phases: the change of
+        :meth:`_ground_world_velocity` over the last step (the semi-implicit step's own
+        velocity change; turn, crest curvature and the stage-2 rotation included)."""
+        if self._dt_prev > 0.0:
+            vx, vy, vz, _ = self._ground_world_velocity()
+            px, py, pz = self._vel_prev
+            return ((vx - px) / self._dt_prev, (vy - py) / self._dt_prev,
+                    (vz - pz) / self._dt_prev)
+        a = self._acc                                     # before the first step
+        return (a * self._cg * self._cyaw, a * self._cg * self._syaw,
+                -a * self._sg * self._cyaw)
 
     def _to_afloat(self) -> None:
         """Switch to free floating with the CG velocity and pitch rate of the ground state."""
-        vh, vz, q = self._ground_cg_velocity()
-        self._u, self._wz, self._q = vh, vz, q
+        vx, vy, vz, q = self._ground_world_velocity()
+        # along the heading (the afloat model has no sway: a steered entry's lateral part,
+        # from the ramp falling along X, is dropped)
+        self._u, self._wz, self._q = vx * self._cyaw + vy * self._syaw, vz, q
         self._roll = self._p = 0.0
         self._phase = Phase.AFLOAT
         self._events = (*self._events, 'afloat')
@@ -754,22 +754,22 @@ class AmphibVehicle:
 
     def snapshot(self) -> VehicleSnapshot:
         """The state now (contract C)."""
-        if self._phase == Phase.AFLOAT:
-            vh, vz, q = self._u, self._wz, self._q
-            ah, az = self._du, self._dw
-            roll, p_rate = self._roll, self._p
-            speed = self._u
-        else:
-            vh, vz, q = self._ground_cg_velocity()
-            ah, az = self._ground_cg_accel()
-            roll, p_rate = 0.0, 0.0
-            speed = self._v
         pitch, yaw = self._pitch, self._yaw
         cy, sy = math.cos(yaw), math.sin(yaw)
         yr = self._yaw_rate
-        vel_w = (vh * cy, vh * sy, vz)
-        # d/dt of vel_w: the heading turns at yr, so a turn adds vh * yr to the left
-        acc_w = (ah * cy - vh * yr * sy, ah * sy + vh * yr * cy, az)
+        if self._phase == Phase.AFLOAT:
+            u, q, ah = self._u, self._q, self._du
+            roll, p_rate = self._roll, self._p
+            speed = self._u
+            vel_w = (u * cy, u * sy, self._wz)
+            # d/dt of vel_w: the heading turns at yr, so a turn adds u * yr to the left
+            acc_w = (ah * cy - u * yr * sy, ah * sy + u * yr * cy, self._dw)
+        else:
+            vx, vy, vz, q = self._ground_world_velocity()
+            vel_w = (vx, vy, vz)
+            acc_w = self._ground_world_accel()
+            roll, p_rate = 0.0, 0.0
+            speed = self._v
         vb = _world_to_body(roll, pitch, yaw, vel_w)
         fb = _world_to_body(roll, pitch, yaw, (acc_w[0], acc_w[1], acc_w[2] + G_MPS2))
         # body rates from the Euler-angle rates (ZYX: yaw, pitch, roll), exact

@@ -266,18 +266,23 @@ def steered_run() -> list[VehicleSnapshot]:
 def test_acceleration_and_body_rates_are_the_derivatives_of_velocity_and_attitude(
         steered_run: list[VehicleSnapshot]) -> None:
     """What the IMU is made of (specific force = R^T (a - g), body rates) must be what the
-    published motion does: a_world = d v_world / dt in every phase, the turn's v x yaw rate
+    published motion does: v_world = d pose / dt and a_world = d v_world / dt in every
+    phase, steered on the ramp too, the turn's v x yaw rate
     and the crest's curvature included (both were missing: 1 m/s^2 of lateral force in a
     turn, 0.37 m/s^2 over the crest), and the body rates those of the attitude's change
     (they were the Euler rates: off by yaw rate x sin(pitch) when steering on the ramp)."""
     snaps = steered_run
     assert {s.phase for s in snaps} == set(Phase)
+    err_v: list[float] = []
     err_a: list[float] = []
     err_w: list[float] = []
     for a, b in zip(snaps[:-1], snaps[1:]):
         if a.phase != b.phase:
             continue
         dt = b.t_s - a.t_s
+        # the velocity is the pose's (steering on the ramp: 0.2-0.8 m/s off, vertically)
+        err_v.append(max(abs((pb - pa) / dt - v) for pa, pb, v in zip(
+            a.position_m, b.position_m, b.velocity_world_mps)))
         if max(abs(x - y) for x, y in zip(a.accel_world_mps2, b.accel_world_mps2)) < 0.05:
             # (a step of the acceleration, a driver input's, has no derivative to compare)
             err_a.append(max(abs((vb - va) / dt - 0.5 * (aa + ab)) for va, vb, aa, ab in zip(
@@ -293,6 +298,7 @@ def test_acceleration_and_body_rates_are_the_derivatives_of_velocity_and_attitud
                          if s.phase == Phase.RAMP_STAGE1)    # yaw rate x sin(pitch)
     assert lateral > 0.3 and ramp_roll_rate > 0.03, (lateral, ramp_roll_rate)  # has teeth
     assert len(err_a) > 0.95 * len(snaps)
+    assert max(err_v) < 0.005, max(err_v)  # m/s
     # m/s^2; up to 0.02 in stage 2, where the semi-implicit step's new rotation rate meets
     # the acceleration of the state before it
     assert max(err_a) < 0.03, max(err_a)
