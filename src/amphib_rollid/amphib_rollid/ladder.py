@@ -42,6 +42,7 @@ from amphib_rollid.diagnose import (
     tied,
     twin_of,
 )
+from amphib_rollid.summary import fmt_num
 from amphib_rollid.terms import RollOffset, TermLibrary, terms_from_spec
 
 __all__ = ['LadderStep', 'Ladder', 'ladder']
@@ -133,6 +134,34 @@ def _rebind(rec: _Record, fm: FittedModel) -> _Record:
     return dataclasses.replace(rec, lin=lin)
 
 
+def step_units(step: dict[str, Any]) -> dict[str, str]:
+    """Unit of each coefficient of a ladder step, from its terms' definitions
+    (:class:`amphib_rollid.terms.ParamDef`; the step's 'spec', else its 'terms')."""
+    spec = step.get('spec') or ','.join(step.get('terms') or [])
+    try:
+        return {q.key: q.unit for q in terms_from_spec(spec).param_defs}
+    except (ValueError, KeyError, TypeError):
+        return dict(step.get('units') or {})
+
+
+def param_text(params: dict[str, Any], units: dict[str, str], spec: str = '.4g') -> str:
+    """``key = value unit, ...`` (the unit left out where a term does not give one)."""
+    return ', '.join(f"{k} = {fmt_num(v, spec)}" + (f' {units[k]}' if units.get(k) else '')
+                     for k, v in params.items())
+
+
+#: What the BIC columns are, one item a sentence (the table's footnote, the ladder page's);
+#: ``{n}``: ' = <sample count>' or ''.
+BIC_LEGEND = (
+    'BIC (n): Gaussian BIC with the raw sample count n{n}.',
+    'dBIC (n_eff): this step\'s BIC minus the previous step\'s, both with the effective '
+    'sample size n_eff of the residuals (automatic ladder: the largest n_eff among the '
+    'step\'s candidates; manual: the step\'s own), so it is not the difference of the '
+    'BIC (n) column.',
+    'p: nested F test on n_eff (as diagnose scores it).',
+)
+
+
 def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
            manual: Sequence[str] | None = None, seed: int = 0,
            config: DiagnoseConfig | None = None, library: Sequence[str] = LIBRARY,
@@ -188,9 +217,9 @@ def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
             rival = nearest_rival(real, others, sigma, cfg.noise_corr_s)
             close = rival_words(rival)
             notes = [best.note] if best.note else []
-            notes += [f'tied with {c.spec} (delta BIC {c.delta_bic:+.1f} vs '
-                      f'{real.delta_bic:+.1f}: within {TIE_DBIC:g}, this record does not tell '
-                      f'them apart)' for c in tied(real, others, rival)]
+            notes += [f'tied with {c.spec} (dBIC (n_eff) {c.delta_bic:+.1f} for {c.spec} vs '
+                      f'{real.delta_bic:+.1f} for {best.spec}: within {TIE_DBIC:g}, this record '
+                      f'does not tell them apart)' for c in tied(real, others, rival)]
             if close:
                 notes.append(close)
             extra = [t.name for t in real.model.terms if t.name not in cur.terms.names

@@ -23,7 +23,8 @@ __all__ = ['plot_ladder', 'plot_steps', 'write_ladder_page']
 
 
 def plot_ladder(d: dict[str, Any], path: str | Path) -> Path:
-    """NRMSE (%) and BIC per step of ``Ladder.to_dict()``; returns the PNG path."""
+    """NRMSE (%) and BIC (raw sample count n) per step of ``Ladder.to_dict()``; returns
+    the PNG path."""
     steps = d.get('steps', [])
     out = Path(path)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11.0, 3.8))
@@ -37,7 +38,7 @@ def plot_ladder(d: dict[str, Any], path: str | Path) -> Path:
     a1.set_yscale('log')
     a1.legend(fontsize=8)
     a2.plot(x, [s.get('bic') or np.nan for s in steps], 's-', color='tab:red')
-    a2.set_ylabel('BIC')
+    a2.set_ylabel('BIC (n: raw sample count)')
     for ax in (a1, a2):
         ax.set_xticks(x, labels, rotation=20, fontsize=8)
         ax.grid(alpha=0.3)
@@ -73,7 +74,14 @@ def plot_steps(trial: Any, lad: Any, path: str | Path) -> Path:
 
 
 def write_ladder_page(out_dir: str | Path, trial: Any, lad: Any) -> Path:
-    """``index.html`` of the ladder: table, NRMSE/BIC plot, overlays; returns its path."""
+    """``index.html`` of the ladder: table, NRMSE/BIC plot, overlays; returns its path.
+
+    The table's "BIC (n)" is the raw-n BIC of each step, "dBIC (n_eff)" and p the step's
+    criteria with the effective sample size (:data:`amphib_rollid.cli.ladder.BIC_LEGEND`
+    below the table says so); parameters carry the units of their term definitions.
+    """
+    from amphib_rollid.ladder import BIC_LEGEND, param_text
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     d = lad.to_dict()
@@ -82,14 +90,17 @@ def write_ladder_page(out_dir: str | Path, trial: Any, lad: Any) -> Path:
     plot_ladder(d, out / 'ladder.png')
     plot_steps(trial, lad, out / 'ladder_steps.png')
     rows = []
-    for s in d['steps']:
+    for s, step in zip(d['steps'], lad.steps):
         fall = s.get('error_fall')
+        units = {q.key: q.unit for q in step.model.terms.param_defs}
         rows.append('<tr>' + ''.join(f'<td>{html.escape(str(v))}</td>' for v in (
             s['index'], s.get('added') or '(start)', f"{100 * s['nrmse']:.3f}",
             '' if fall is None else f'{-100 * fall:+.0f} %', f"{s['bic']:.0f}",
-            '' if s.get('delta_bic') is None else f"{s['delta_bic']:+.0f}",
+            '' if s.get('delta_bic') is None else f"{s['delta_bic']:+.1f}",
             '' if s.get('p_value') is None else f"{s['p_value']:.1e}",
-            ', '.join(f'{k} = {v:.4g}' for k, v in s['params'].items()))) + '</tr>')
+            param_text(s['params'], units))) + '</tr>')
+    n = getattr(lad.steps[0].model, 'n', None)
+    n_text = '' if n is None else f' = {n}'
     page = out / 'index.html'
     page.write_text(
         '<!doctype html><html><head><meta charset="utf-8">'
@@ -99,8 +110,11 @@ def write_ladder_page(out_dir: str | Path, trial: Any, lad: Any) -> Path:
         f'<p>noise floor: {math.degrees(lad.noise_sigma_rad):.4f} deg '
         f'(NRMSE {100 * d["noise_floor_nrmse"]:.3f} %)</p>'
         '<table border="1" cellpadding="3"><tr><th>step</th><th>added</th><th>NRMSE %</th>'
-        '<th>error fall</th><th>BIC</th><th>delta BIC</th><th>p</th><th>parameters</th></tr>'
+        '<th>error fall</th><th>BIC (n)</th><th>dBIC (n_eff)</th><th>p (n_eff)</th>'
+        '<th>parameters</th></tr>'
         + ''.join(rows) + '</table>'
+        + '<p>' + '<br>'.join(html.escape(item.format(n=n_text)) for item in BIC_LEGEND)
+        + '</p>'
         + ''.join(f'<p>step {s["index"]}: {html.escape(s["note"])}</p>'
                   for s in d['steps'] if s['index'] > 0 and s.get('note')) +
         '<p><img src="ladder.png" alt="NRMSE and BIC per step"></p>'

@@ -277,6 +277,11 @@ def result_dict(model: Any, trial: Trial, *, spec: str = '',
     return finite_or_none(out)
 
 
+def fmt_num(v: Any, spec: str) -> str:
+    """``format(v, spec)`` for a number, an em dash for anything else (missing values)."""
+    return '—' if v is None or not isinstance(v, int | float) else format(v, spec)
+
+
 def _fmt(v: Any, spec: str = '.5g') -> str:
     return 'n/a' if v is None else format(v, spec)
 

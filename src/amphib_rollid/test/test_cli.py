@@ -426,3 +426,101 @@ def test_vehicle_verbs_are_dispatched_by_the_installed_rollid(verb: str, tmp_pat
                           match='no such file')
     helptext = rollid(verb, '--help')
     assert helptext.returncode == 0 and 'RUN' in helptext.stdout.upper()
+
+
+# -- audit: period and damping ratio at one stated amplitude; labelled BIC columns -----------
+
+def _tank_period_at(potential: object, inertia: float, amp_rad: float) -> float:
+    """Undamped period (s) of the tank's roll at amplitude ``amp_rad``: the energy integral
+    ``T = 4 int_0^A dphi / sqrt(2 (V(A) - V(phi)) / I)`` of its restoring potential (the
+    exact GZ of hull and side bodies), with ``phi = A sin(theta)`` (midpoint rule)."""
+    n = 4000
+    th = (np.arange(n) + 0.5) * (0.5 * math.pi / n)
+    phi = amp_rad * np.sin(th)
+    assert callable(potential)
+    dv = float(potential(np.array([amp_rad]))[0]) - potential(phi)
+    integrand = amp_rad * np.cos(th) / np.sqrt(2.0 * dv / inertia)
+    return float(4.0 * np.sum(integrand) * (0.5 * math.pi / n))
+
+
+def test_schemes_period_and_zeta_at_the_trials_initial_amplitude(tmp_path: Path) -> None:
+    """User audit: `rollid schemes` printed 'period' = the eq. (10) fit extrapolated to zero
+    amplitude next to 'zeta' at the initial amplitude A0, unlabelled, and at the tested
+    6 deg that ordered schemes b and c the other way round from the tank. Now T(A0) and
+    zeta(A0) (describing function at A0) side by side, the small-amplitude T_n apart, all
+    labelled. Truth: the tank's own hydrostatics (amphib_dynamics' Python API, never the
+    file): its undamped period at A0 from the energy integral."""
+    sys.path.insert(0, str(ROOT / 'src' / 'amphib_dynamics'))
+    from amphib_dynamics.roll import RollModel  # noqa: PLC0415
+    from amphib_dynamics.tank import TankTestConfig, run_tank_test  # noqa: PLC0415
+
+    bags, tank = [], {}
+    for scheme in ('b', 'c'):
+        bag = tmp_path / f'{scheme}.mcap'
+        gen = subprocess.run([str(TANK_TEST), '--scheme', scheme, '--heel-deg', '6', '--side',
+                              'left', '--out', str(bag)], capture_output=True, text=True,
+                             timeout=120)
+        assert gen.returncode == 0, gen.stderr
+        bags.append(bag)
+        truth = run_tank_test(TankTestConfig(scheme=scheme, side='left', heel0_deg=6.0)).truth
+        tank[scheme] = RollModel(truth['roll_params'], truth['effects'])
+    out = tmp_path / 's.json'
+    proc = rollid('schemes', *bags, '--optimizer', 'fast', '--json', out)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(out.read_text())
+    rows = {r['scheme']: r for r in doc['schemes']}
+    t_true = {s: _tank_period_at(tank[s].restoring_potential, tank[s].inertia,
+                                 math.radians(rows[s]['amplitude_deg']))
+              for s in rows}
+    for s, r in rows.items():
+        assert r['amplitude_deg'] == pytest.approx(6.0, abs=0.1)
+        # period and damping ratio at the same, stated amplitude: the fit's A0
+        a0, zeta, period = r['fit']['vs_amplitude']['rows'][0]
+        assert a0 == pytest.approx(r['amplitude_deg'])
+        assert r['period_at_a0_s'] == pytest.approx(period)
+        assert r['damping_ratio_at_a0'] == pytest.approx(zeta) == r['damping_ratio']
+        assert r['natural_period_s'] == pytest.approx(r['fit']['natural_period_s'])
+        assert r['period_s'] == r['natural_period_s']                  # kept key, same meaning
+        assert r['period_at_a0_s'] == pytest.approx(t_true[s], rel=0.07)
+    # the tank's period at the tested amplitude orders b and c; the reported one must too
+    assert (rows['b']['period_at_a0_s'] < rows['c']['period_at_a0_s']) == \
+        (t_true['b'] < t_true['c'])
+    cols = {c['key']: c for c in doc['columns']}
+    assert cols['period_at_a0_s']['unit'] == 's' and 'A0' in cols['period_at_a0_s']['header']
+    assert 'A0' in cols['damping_ratio_at_a0']['header']
+    assert cols['natural_period_s']['unit'] == 's' and cols['amplitude_deg']['unit'] == 'deg'
+    assert all('amplitude' in cols[k]['description']
+               for k in ('period_at_a0_s', 'damping_ratio_at_a0', 'natural_period_s'))
+    # the printed table: each labelled column holds its own value
+    lines = proc.stdout.splitlines()
+    head = lines[0].split()
+    for s, r in rows.items():
+        cells = next(ln.split() for ln in lines if ln.split()[:1] == [s])
+        for key in ('period_at_a0_s', 'damping_ratio_at_a0', 'natural_period_s',
+                    'amplitude_deg'):
+            assert cells[head.index(cols[key]['header'])] == f'{r[key]:.4g}', key
+
+
+def test_ladder_cli_table_labels_both_bics_and_shows_dbic_and_p(decay_csv: Path,
+                                                                 tmp_path: Path) -> None:
+    """User audit: `rollid ladder` printed the raw-n BIC as 'BIC' and left out the dBIC
+    (effective sample size) and p that Ladder.table() and the docs show; parameters had no
+    units. The quadratic-damping truth of truth_decay, manual ladder."""
+    import re  # noqa: PLC0415
+
+    out = tmp_path / 'ladder.json'
+    proc = rollid('ladder', decay_csv, '--add', 'quadratic_damping', '--json', out)
+    assert proc.returncode == 0, proc.stderr
+    steps = json.loads(out.read_text())['steps']
+    lines = proc.stdout.splitlines()
+    i_head = next(i for i, ln in enumerate(lines) if ln.startswith('step'))
+    assert 'BIC (n)' in lines[i_head] and 'dBIC (n_eff)' in lines[i_head]
+    row = lines[i_head + 2].split()       # step, added, NRMSE, fall, BIC, dBIC, p, terms
+    assert row[:2] == ['1', 'quadratic_damping']
+    assert float(row[4]) == pytest.approx(steps[1]['bic'], abs=0.06)
+    assert float(row[5]) == pytest.approx(steps[1]['delta_bic'], abs=0.06)
+    assert float(row[6]) == pytest.approx(steps[1]['p_value'], rel=0.06)
+    words = ' '.join(proc.stdout.split())
+    assert 'raw sample count n = ' in words and 'effective sample size n_eff' in words
+    assert re.search(r'^ +1: .*d/Ix = [-+0-9.e]+ 1/rad', proc.stdout, re.MULTILINE)
+    assert re.search(r'^ +1: .*N/Ix = [-+0-9.e]+ 1/s,', proc.stdout, re.MULTILINE)

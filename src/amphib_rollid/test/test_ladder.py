@@ -121,3 +121,49 @@ def test_a_tie_on_the_real_record_is_reported_not_hidden():
     lines = ladder_lines(lad.to_dict())                                  # rollid ladder's table
     assert f'     step 2: {step.note}' in lines
     assert not any('step 0:' in line for line in lines)   # the start has nothing to note
+
+
+def _row(lines: list[str], step: int) -> list[str]:
+    """The whitespace-split table row of ``step`` in ``ladder_lines``' output."""
+    return next(ln.split() for ln in lines[1:] if ln.split()[:1] == [str(step)])
+
+
+def test_ladder_table_and_page_say_which_bic_and_give_the_units(two_effects, tmp_path):
+    """User audit: the ladder's 'BIC' column is the raw-n BIC while 'delta BIC' beside it
+    uses the effective sample size, unlabelled; the CLI table left dBIC and p out; the
+    parameters had no units. Now 'BIC (n)' / 'dBIC (n_eff)' / p, each with the value of
+    its own definition, and every parameter with the unit of its term definition."""
+    import re  # noqa: PLC0415
+
+    from amphib_rollid.cli.ladder import ladder_lines  # noqa: PLC0415
+    from amphib_rollid.ladder_report import write_ladder_page  # noqa: PLC0415
+    lad = ladder(two_effects, manual=['coulomb_friction'], config=CFG)
+    d = lad.to_dict()
+    s0, s1 = d['steps']
+    # the two definitions differ on this record: the BIC column's step is not the dBIC
+    assert abs((s1['bic'] - s0['bic']) - s1['delta_bic']) > 10.0
+    n = lad.steps[0].model.n
+    lines = ladder_lines(d, n=n)
+    head = lines[0]
+    assert 'BIC (n)' in head and 'dBIC (n_eff)' in head and ' p ' in head
+    words = ' '.join(' '.join(lines).split())          # the legend, unwrapped
+    assert f'BIC (n): Gaussian BIC with the raw sample count n = {n}' in words
+    assert 'dBIC (n_eff): ' in words and 'effective sample size n_eff' in words
+    # step 1: index, added, NRMSE, fall, BIC (n), dBIC (n_eff), p, terms
+    row = _row(lines, 1)
+    assert float(row[4]) == pytest.approx(s1['bic'], abs=0.06)
+    assert float(row[5]) == pytest.approx(s1['delta_bic'], abs=0.06)
+    assert float(row[6]) == pytest.approx(s1['p_value'], rel=0.06)
+    page = write_ladder_page(tmp_path / 'rep', two_effects, lad).read_text()
+    assert '<th>BIC (n)</th>' in page and '<th>dBIC (n_eff)</th>' in page
+    assert f'{s1["delta_bic"]:+.1f}' in page and 'effective sample size' in page
+    for i, step in enumerate(lad.steps):
+        (params_line,) = [ln for ln in lines if ' = ' in ln
+                          and ln.removeprefix('params').lstrip().startswith(f'{i}: ')]
+        defs = step.model.terms.param_defs
+        assert len(defs) == len(step.model.params_) >= 2
+        for q in defs:
+            assert q.unit
+            pat = re.escape(q.key) + r' = [-+0-9.e]+ ' + re.escape(q.unit) + r'(,|$|<)'
+            assert re.search(pat, params_line), (q.key, q.unit, params_line)
+            assert re.search(pat.replace('$', '</td>'), page), (q.key, q.unit)

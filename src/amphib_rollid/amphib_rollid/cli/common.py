@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.loaders import load_trial
-from amphib_rollid.summary import finite_or_none
+from amphib_rollid.summary import finite_or_none, fmt_num
 from amphib_rollid.summary import parse_segments as segments_k
 from amphib_rollid.trial import Trial
 
@@ -151,8 +151,3 @@ def write_json(obj: Any, out: str) -> None:
     if path.parent and not path.parent.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text + '\n')
-
-
-def fmt_num(v: Any, spec: str) -> str:
-    """``format(v, spec)`` for a number, an em dash for anything else (missing values)."""
-    return '—' if v is None or not isinstance(v, int | float) else format(v, spec)

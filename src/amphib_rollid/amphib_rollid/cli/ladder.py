@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import textwrap
 from typing import Any
 
 from amphib_rollid.cli.common import (
@@ -18,6 +19,7 @@ from amphib_rollid.cli.common import (
     write_json,
 )
 from amphib_rollid.errors import RollIdError
+from amphib_rollid.ladder import BIC_LEGEND, param_text, step_units
 from amphib_rollid.summary import parse_terms
 
 
@@ -27,19 +29,37 @@ def ladder_steps(d: dict[str, Any]) -> list[dict[str, Any]]:
     return list(steps) if isinstance(steps, list) else []
 
 
-def ladder_lines(d: dict[str, Any]) -> list[str]:
-    """Human table of an error ladder."""
-    out = [f"{'step':<5}{'added':<26}{'NRMSE %':>10}{'BIC':>12}  terms"]
-    for i, s in enumerate(ladder_steps(d)):
+def ladder_lines(d: dict[str, Any], *, n: int | None = None) -> list[str]:
+    """Human table of an error ladder: NRMSE, error fall, BIC (raw n), dBIC (n_eff), p per
+    step, then each step's parameters with their units. ``n``: the sample count (said in
+    the legend)."""
+    steps = ladder_steps(d)
+    out = [f"{'step':<5}{'added':<26}{'NRMSE %':>10}{'fall':>7}{'BIC (n)':>12}"
+           f"{'dBIC (n_eff)':>14}{'p':>10}  terms"]
+    for i, s in enumerate(steps):
         m = s.get('metrics', {}) or {}
         nr = s.get('nrmse', m.get('nrmse'))
         bic = s.get('bic', m.get('bic'))
+        fall = s.get('error_fall')
+        db = s.get('delta_bic')
+        pv = s.get('p_value')
         terms = s.get('terms', [])
         out.append(f"{i:<5}{str(s.get('added') or '(start)'):<26}"
                    f"{fmt_num(None if nr is None else 100 * nr, '.3f'):>10}"
-                   f"{fmt_num(bic, '.1f'):>12}  "
+                   f"{'' if fall is None else fmt_num(-100 * fall, '+.0f') + '%':>7}"
+                   f"{fmt_num(bic, '.1f'):>12}"
+                   f"{'' if db is None else fmt_num(db, '+.1f'):>14}"
+                   f"{'' if pv is None else fmt_num(pv, '.1e'):>10}  "
                    f"{','.join(terms) if isinstance(terms, list) else terms}")
-    out += [f"     step {i}: {s['note']}" for i, s in enumerate(ladder_steps(d))
+    nn = '' if n is None else f' = {n}'
+    for item in BIC_LEGEND:
+        out += textwrap.wrap(item.format(n=nn), 100, initial_indent=' ' * 10,
+                             subsequent_indent=' ' * 12)
+    for i, s in enumerate(steps):
+        if s.get('params'):
+            out.append(f"{'params' if i == 0 else '':<10}{i}: "
+                       f"{param_text(s['params'], step_units(s))}")
+    out += [f"     step {i}: {s['note']}" for i, s in enumerate(steps)
             if i > 0 and s.get('note')]    # step 0's note is 'start'
     if isinstance(d, dict) and d.get('summary'):
         out.append(f"summary   {d['summary']}")
@@ -50,8 +70,10 @@ class LadderVerb:
     """Error ladder: add the best significant effect until none is significant.
 
     Automatic (default: start from --start-model, add the best significant library effect
-    each step) or manual (--add a,b,c: the user's order); prints each step's model, NRMSE,
-    BIC and what was added; --json lists the steps, --report plots them.
+    each step) or manual (--add a,b,c: the user's order); prints each step's NRMSE, error
+    fall, BIC (raw sample count n), dBIC and F-test p (effective sample size n_eff), model
+    and parameters (with the units of their term definitions) and what was added; --json
+    lists the steps, --report plots them.
     """
 
     NAME = 'ladder'
@@ -84,7 +106,7 @@ class LadderVerb:
         d = result.to_dict()
         out = table_stream(args)
         print('\n'.join(trial_lines(trial)), file=out)
-        print('\n'.join(ladder_lines(d)), file=out)
+        print('\n'.join(ladder_lines(d, n=result.steps[0].model.n)), file=out)
         if args.json:
             write_json(d, args.json)
         if args.report:

@@ -14,7 +14,7 @@ from amphib_rollid.cli.common import (
     write_json,
 )
 from amphib_rollid.errors import RollIdError
-from amphib_rollid.schemes_study import COLUMNS, study, table_lines
+from amphib_rollid.schemes_study import COLUMNS, LEGACY_KEYS, NOTES, study, table_lines
 from amphib_rollid.summary import parse_terms
 
 
@@ -23,10 +23,11 @@ class SchemesVerb:
 
     The scheme study of the paper's Fig. 9: each trial is fitted with the nonlinear model
     (--model, default eq. 10) and the linear equation (eq. 9); the table gives k/Ix, d/Ix,
-    e/Ix, p/Ix, N/Ix, (N/Ix)_lin, eta = (N/Ix)/(N/Ix)_lin, natural period and damping
-    ratio per scheme (name from the bag's 'amphib_tank_test' metadata, else the file
-    name), printed, as JSON, as a PNG plot next to the JSON and, with --report, as an
-    HTML page.
+    e/Ix, p/Ix, N/Ix, (N/Ix)_lin, eta = (N/Ix)/(N/Ix)_lin, the period T(A0) and damping
+    ratio zeta(A0) both at the trial's initial amplitude A0 (describing function of the
+    nonlinear model), the small-amplitude natural period T_n and A0 per scheme (name from
+    the bag's 'amphib_tank_test' metadata, else the file name), printed, as JSON, as a PNG
+    plot next to the JSON and, with --report, as an HTML page.
     """
 
     NAME = 'schemes'
@@ -47,7 +48,11 @@ class SchemesVerb:
         out = table_stream(args)
         print('\n'.join(table_lines(rows)), file=out)
         doc = {'model': args.model, 'optimizer': args.optimizer, 'seed': args.seed,
-               'columns': [{'key': k, 'header': h, 'unit': u} for k, h, u in COLUMNS],
+               'columns': [{'key': k, 'header': h, 'unit': u,
+                            **({'description': NOTES[k]} if k in NOTES else {})}
+                           for k, h, u in COLUMNS],
+               'legacy_keys': {k: f'same as {v} (kept for compatibility)'
+                               for k, v in LEGACY_KEYS.items()},
                'schemes': rows}
         from amphib_rollid.report import plot_schemes, write_schemes_report
 
