@@ -112,14 +112,14 @@ class Ladder:
 
     def table(self) -> str:
         """The ladder as a text table (one line per step)."""
-        lines = [f"{'step':<5}{'added':<24}{'NRMSE %':>9}{'fall':>8}{'BIC':>11}"
-                 f"{'dBIC':>9}{'p':>10}  model"]
+        lines = [f"{'step':<5}{'added':<24}{'NRMSE %':>9}{'fall':>8}{'BIC (n)':>11}"
+                 f"{'dBIC (n_eff)':>14}{'p':>10}  model"]
         for s in self.steps:
             fall = '' if s.error_fall is None else f'{-100 * s.error_fall:+.0f}%'
             db = '' if s.delta_bic is None else f'{s.delta_bic:+.0f}'
             p = '' if s.p_value is None else f'{s.p_value:.1e}'
             lines.append(f"{s.index:<5}{s.added or '(start)':<24}{100 * s.nrmse:>9.3f}"
-                         f"{fall:>8}{s.bic:>11.0f}{db:>9}{p:>10}  {s.model.terms.spec()}")
+                         f"{fall:>8}{s.bic:>11.0f}{db:>14}{p:>10}  {s.model.terms.spec()}")
         lines += [f'     step {s.index}: {s.note}' for s in self.steps[1:] if s.note]
         lines.append(self.summary)
         return '\n'.join(lines)
