@@ -204,6 +204,26 @@ def segment_dicts(segments: Sequence[Any]) -> list[dict[str, Any]]:
     return rows
 
 
+def trial_dict(trial: Trial) -> dict[str, Any]:
+    """The record a result was made on (the JSON's ``trial``): source, format, topic,
+    release (source time and s into the record), offset removed, fitted window, gaps,
+    initial amplitude; enough to cut the same window again."""
+    return {
+        'name': trial.name, 'source': trial.meta.get('source', ''),
+        'format': trial.meta.get('format', ''), 'topic': trial.meta.get('topic', ''),
+        'frame': trial.meta.get('frame', ''), 'scheme': trial.meta.get('scheme', ''),
+        't_release_s': trial.t_release_s,
+        't_release_in_record_s': trial.t_release_s - float(
+            trial.meta.get('record_start_s', 0.0) or 0.0),
+        'release': trial.meta.get('release', ''),
+        'offset_rad': trial.offset_rad, 'offset_deg': math.degrees(trial.offset_rad),
+        'offset_method': trial.meta.get('offset_method', ''),
+        'window_s': [float(trial.t_s[0]), float(trial.t_s[-1])],
+        'duration_s': trial.duration_s, 'n': trial.n,
+        'gaps': trial.meta.get('gaps', ''),
+        'amplitude_deg': math.degrees(initial_amplitude_rad(trial))}
+
+
 def result_dict(model: Any, trial: Trial, *, spec: str = '',
                 segments: Sequence[Any] | None = None) -> dict[str, Any]:
     """The result layout (module docstring) of a fitted model on a trial (JSON-safe)."""
@@ -237,20 +257,7 @@ def result_dict(model: Any, trial: Trial, *, spec: str = '',
     names = list(getattr(lib, 'names', base.get('terms', [])))
     out: dict[str, Any] = dict(base)
     out.update({
-        'trial': {
-            'name': trial.name, 'source': trial.meta.get('source', ''),
-            'format': trial.meta.get('format', ''), 'topic': trial.meta.get('topic', ''),
-            'frame': trial.meta.get('frame', ''), 'scheme': trial.meta.get('scheme', ''),
-            't_release_s': trial.t_release_s,
-            't_release_in_record_s': trial.t_release_s - float(
-                trial.meta.get('record_start_s', 0.0) or 0.0),
-            'release': trial.meta.get('release', ''),
-            'offset_rad': trial.offset_rad, 'offset_deg': math.degrees(trial.offset_rad),
-            'offset_method': trial.meta.get('offset_method', ''),
-            'window_s': [float(trial.t_s[0]), float(trial.t_s[-1])],
-            'duration_s': trial.duration_s, 'n': trial.n,
-            'gaps': trial.meta.get('gaps', ''),
-            'amplitude_deg': math.degrees(amp)},
+        'trial': trial_dict(trial),
         'model': spec or ','.join(names),
         'terms': names,
         'equation': str(model.equation()) if hasattr(model, 'equation') else '',

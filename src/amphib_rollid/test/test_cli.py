@@ -376,6 +376,18 @@ def test_diagnose_verb_dispatches_and_writes_json(decay_csv: Path, tmp_path: Pat
     assert 'nearest rival' in (tmp_path / 'rep' / 'index.html').read_text()
     assert_one_line_error(rollid('diagnose', decay_csv, '--model', 'bogus'), verb='diagnose',
                           match='bogus')
+    # the record and window, as fit's JSON gives them (it was only the name): the same
+    # window cut again from them gives the same trial
+    fit_json = tmp_path / 'fit.json'
+    assert rollid('fit', decay_csv, '--model', 'linear', '--json', fit_json).returncode == 0
+    rec = d['trial']
+    assert rec == json.loads(fit_json.read_text())['trial']
+    from amphib_rollid.loaders import load_trial
+
+    again = load_trial(rec['source'], start_s=rec['t_release_s'],
+                       end_s=rec['t_release_s'] + rec['window_s'][1])
+    assert again.n == rec['n'] and math.degrees(again.offset_rad) == pytest.approx(
+        rec['offset_deg'], abs=0.05)
 
 
 def test_diagnose_noise_corr_passes_a_filtered_sensor_noise(tmp_path: Path) -> None:

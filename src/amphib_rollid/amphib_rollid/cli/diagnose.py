@@ -19,7 +19,7 @@ from amphib_rollid.cli.common import (
 )
 from amphib_rollid.diagnose import implausible_notes, significance_label
 from amphib_rollid.errors import RollIdError
-from amphib_rollid.summary import parse_terms
+from amphib_rollid.summary import parse_terms, trial_dict
 
 
 def diagnosis_lines(d: dict[str, Any]) -> list[str]:
@@ -93,6 +93,7 @@ class DiagnoseVerb:
         trial = load_args(args, args.trial)
         result = diagnose(trial, args.model, seed=args.seed, config=diagnose_config(args))
         d = result.to_dict()
+        d['trial'] = trial_dict(trial)    # the record and window, as fit's JSON has it
         out = table_stream(args)
         print('\n'.join(trial_lines(trial)), file=out)
         print('\n'.join(diagnosis_lines(d)), file=out)

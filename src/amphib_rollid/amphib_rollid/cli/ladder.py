@@ -20,7 +20,7 @@ from amphib_rollid.cli.common import (
 )
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.ladder import BIC_LEGEND, param_text, step_units
-from amphib_rollid.summary import parse_terms
+from amphib_rollid.summary import parse_terms, trial_dict
 
 
 def ladder_steps(d: dict[str, Any]) -> list[dict[str, Any]]:
@@ -104,6 +104,7 @@ class LadderVerb:
         result = ladder(trial, start=args.start_model, manual=manual, seed=args.seed,
                         config=diagnose_config(args))
         d = result.to_dict()
+        d['trial'] = trial_dict(trial)    # the record and window, as fit's JSON has it
         out = table_stream(args)
         print('\n'.join(trial_lines(trial)), file=out)
         print('\n'.join(ladder_lines(d, n=result.steps[0].model.n)), file=out)
