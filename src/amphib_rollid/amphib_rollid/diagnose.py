@@ -1646,10 +1646,14 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
     if close:
         stats_s += f'; {close}'
     if not left:
+        name = best.effect.replace('_', ' ')
+        # a small fall: the structure goes, but most of the error was the noise's
+        gone = (f' and vanishes when {name} is added' if best.error_fall >= 0.25 else
+                f'; with {name} added nothing systematic is left (most of the error was '
+                f'noise, so it falls little)')
         return best.spec, False, (
-            f'The residual {shows} and vanishes when {best.effect.replace("_", " ")} is '
-            f'added: {missing_words} is missing, {stats_s}; what is left is '
-            f'{eon:.2f}x the noise floor.'), final, rival
+            f'The residual {shows}{gone}: {missing_words} is missing, {stats_s}; what is '
+            f'left is {eon:.2f}x the noise floor.'), final, rival
     if best.error_fall >= 0.5:
         return best.spec, True, (
             f'Adding {best.effect.replace("_", " ")} ({missing_words}) explains most of the '
