@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import select
 import signal
 import subprocess
 import time
@@ -199,3 +200,29 @@ def test_signals_deferred_holds_a_signal_until_the_clean_up_is_done(sig, exc) ->
     finally:
         signal.signal(signal.SIGINT, signal.default_int_handler)
         signal.signal(signal.SIGTERM, before)
+
+
+def test_piped_commands_each_run_as_they_arrive(ros_env) -> None:
+    """Two commands in one write to the interactive console's stdin both run at once, with
+    the pipe still open (a buffered readline after select held the second back until the
+    next write: a piped 'pause' ran 6 s late); end of input ends the console, exit 0."""
+    proc = subprocess.Popen([str(CONSOLE)], env=ros_env, stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    assert proc.stdin is not None and proc.stdout is not None
+    try:
+        proc.stdin.write(b'help\nhelp\n')
+        proc.stdin.flush()
+        out = b''
+        deadline = time.monotonic() + 20.0
+        while out.count(b'\ncommands:') < 2 and time.monotonic() < deadline:
+            ready, _, _ = select.select([proc.stdout], [], [], 0.2)
+            if ready:
+                out += os.read(proc.stdout.fileno(), 65536)
+        assert out.count(b'\ncommands:') == 2, out
+        proc.stdin.close()
+        assert proc.wait(20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5)

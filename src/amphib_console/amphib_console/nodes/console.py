@@ -681,59 +681,94 @@ HELP = ('commands: start, pause, resume, reset, load FILE, set NAME=VALUE ..., s
         'exit (stops the sim), quit (leaves the console), help')
 
 
+class StdinLines:
+    """Complete lines of a file descriptor as they arrive: ``select`` and ``os.read``, no
+    Python buffer (a buffered ``readline`` after ``select`` held the second and later lines
+    of one write back until the next write or the end of input: a piped ``pause`` ran 6 s
+    late)."""
+
+    def __init__(self, fd: int):
+        self.fd = fd
+        self.eof = False
+        self._buf = b''
+
+    def poll(self, timeout_s: float) -> list[str]:
+        """The lines complete now, waiting up to ``timeout_s`` for input; at the end of
+        input (``eof``) an unterminated last line too."""
+        if not self.eof:
+            ready, _, _ = select.select([self.fd], [], [], timeout_s)
+            if ready:
+                chunk = os.read(self.fd, 65536)
+                self.eof = not chunk
+                self._buf += chunk
+        *lines, self._buf = self._buf.split(b'\n')
+        if self.eof and self._buf:
+            lines.append(self._buf)
+            self._buf = b''
+        return [ln.decode(errors='replace') for ln in lines]
+
+
 def interactive(session: Session, timeout_s: float) -> int:
-    """Live status line + typed commands (stdin lines; works piped too)."""
+    """Live status line + typed commands (stdin lines; piped too: each runs as it comes)."""
     node = session.node
     tty = sys.stdout.isatty()
     print(f'console: {HELP}', flush=True)
     last_status = 0.0
+    lines = StdinLines(sys.stdin.fileno())
     while True:
-        ready, _, _ = select.select([sys.stdin], [], [], 0.2)
+        batch = lines.poll(0.2)
         if tty and time.monotonic() - last_status > 0.2:
             width = shutil.get_terminal_size().columns
             sys.stdout.write('\r' + node.status_line()[:width - 1].ljust(width - 1))
             sys.stdout.flush()
             last_status = time.monotonic()
-        if not ready:
-            continue
-        line = sys.stdin.readline()
-        if not line:
+        for line in batch:
+            rc = _interactive_line(node, line, timeout_s, tty)
+            sys.stdout.flush()
+            if rc is not None:
+                return rc
+        if lines.eof:
             return 0
-        words = line.split()
-        if not words:
-            continue
-        if tty:
-            sys.stdout.write('\n')
-        verb, rest = words[0].lower(), words[1:]
-        try:
-            if verb in ('quit', 'q'):
+
+
+def _interactive_line(node: ConsoleNode, line: str, timeout_s: float, tty: bool
+                      ) -> int | None:
+    """Run one typed command; the exit status when the console should end, else None."""
+    words = line.split()
+    if not words:
+        return None
+    if tty:
+        sys.stdout.write('\n')
+    verb, rest = words[0].lower(), words[1:]
+    try:
+        if verb in ('quit', 'q'):
+            return 0
+        if verb == 'help':
+            print(HELP)
+        elif verb == 'status':
+            print(node.status_line())
+        elif verb == 'set':
+            ok, reason = node.set_sim_parameters(_assignments(rest, 'set'), timeout_s)
+            print('set: accepted' if ok else f'set: rejected: {reason}')
+        elif verb in COMMANDS:
+            text = ''
+            if verb == 'load':
+                if len(rest) != 1:
+                    print('load: give one scenario file')
+                    return None
+                _, text = _read_scenario(rest[0], 'load')
+            ok, reason, state, dt = node.command(verb, text, timeout_s)
+            if ok and verb != 'exit':
+                node.wait_run_state(state)
+            print(f'{verb}: {reason} [{RUN_NAMES.get(state, state)}, {dt * 1e3:.1f} ms]'
+                  if ok else f'{verb}: refused: {reason}')
+            if ok and verb == 'exit':
                 return 0
-            if verb == 'help':
-                print(HELP)
-            elif verb == 'status':
-                print(node.status_line())
-            elif verb == 'set':
-                ok, reason = node.set_sim_parameters(_assignments(rest, 'set'), timeout_s)
-                print('set: accepted' if ok else f'set: rejected: {reason}')
-            elif verb in COMMANDS:
-                text = ''
-                if verb == 'load':
-                    if len(rest) != 1:
-                        print('load: give one scenario file')
-                        continue
-                    _, text = _read_scenario(rest[0], 'load')
-                ok, reason, state, dt = node.command(verb, text, timeout_s)
-                if ok and verb != 'exit':
-                    node.wait_run_state(state)
-                print(f'{verb}: {reason} [{RUN_NAMES.get(state, state)}, {dt * 1e3:.1f} ms]'
-                      if ok else f'{verb}: refused: {reason}')
-                if ok and verb == 'exit':
-                    return 0
-            else:
-                print(f'{verb}: unknown command; {HELP}')
-        except ConsoleError as err:
-            print(err)
-        sys.stdout.flush()
+        else:
+            print(f'{verb}: unknown command; {HELP}')
+    except ConsoleError as err:
+        print(err)
+    return None
 
 
 # -- entry point -----------------------------------------------------------------------------
