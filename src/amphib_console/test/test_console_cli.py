@@ -60,6 +60,26 @@ def test_bad_scenario_files_refused_before_reaching_the_sim(ros_env, bad_scenari
     assert 'No such file' in line
 
 
+def test_run_outputs_refused_before_reaching_the_sim(ros_env, tmp_path) -> None:
+    """An existing recording, or a --record / --summary-json path that cannot be written, is
+    refused before anything is sent to the sim (no sim runs here: the old order waited for
+    it, then would RESET and LOAD it, and checked the summary path after the whole run)."""
+    existing = tmp_path / 'run.mcap'
+    existing.write_bytes(b'keep me')
+    blocker = tmp_path / 'file'
+    blocker.write_text('')
+    for extra, want in ((['--record', str(existing)], 'exists; refusing to overwrite'),
+                        (['--record', str(blocker / 'x.mcap')], 'cannot create its folder'),
+                        (['--no-record', '--summary-json', str(blocker / 's.json')],
+                         '--summary-json')):
+        t0 = time.monotonic()
+        line = _one_line_failure(_console(ros_env, '--timeout', '20', 'run', str(SCENARIO),
+                                          *extra))
+        assert want in line, line
+        assert time.monotonic() - t0 < 15.0      # not after waiting for a sim
+    assert existing.read_bytes() == b'keep me'
+
+
 def test_no_sim_running_is_one_line_naming_the_service(ros_env) -> None:
     for verb in ('start', 'pause', 'status'):
         line = _one_line_failure(_console(ros_env, '--timeout', '1', verb))

@@ -459,6 +459,37 @@ def _run_topics(args: argparse.Namespace, scen: Scenario) -> list[str]:
     return topics
 
 
+def run_outputs(args: argparse.Namespace, scen: Scenario) -> Path | None:
+    """The recording path of ``console run`` (None with --no-record; the default path is
+    fixed into ``args.record``), after checking that it and ``--summary-json`` can be
+    written: ConsoleError otherwise. Called before anything is sent to the sim, so a bad
+    path leaves the sim as it was (it used to be found after RESET and LOAD, the summary's
+    only after the whole run)."""
+    def writable_dir(path: Path, what: str) -> None:
+        parent = path.parent if str(path.parent) else Path('.')
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise ConsoleError(f'console run: {what} {path}: cannot create its folder '
+                               f'({err.strerror or err})') from None
+        if path.is_dir():
+            raise ConsoleError(f'console run: {what} {path}: is a folder')
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise ConsoleError(f'console run: {what} {path}: folder not writable')
+
+    if args.summary_json:
+        writable_dir(Path(args.summary_json), '--summary-json')
+    if args.no_record:
+        return None
+    if not args.record:
+        args.record = str(Path('out') / 'run' / f'{scen.name}-{datetime.now():%Y%m%d-%H%M%S}.mcap')
+    out = Path(args.record)
+    if out.exists():
+        raise ConsoleError(f'console run: {out}: exists; refusing to overwrite a recording')
+    writable_dir(out, '--record')
+    return out
+
+
 def _record_command() -> list[str]:
     """The ``record`` executable next to this package's (ros2 run layout), else -m."""
     try:
@@ -536,12 +567,8 @@ def run_scenario(node: ConsoleNode, scen: Scenario, text: str, args: argparse.Na
         return f'console run: refused by the sim: {reason}'
     print(f'console run: {reason}')
     recorder = None
-    out: Path | None = None
-    if not args.no_record:
-        out = Path(args.record) if args.record else (
-            Path('out') / 'run' / f'{scen.name}-{datetime.now():%Y%m%d-%H%M%S}.mcap')
-        if out.exists():
-            return f'console run: {out}: exists; refusing to overwrite a recording'
+    out = run_outputs(args, scen)    # checked again: the file may have appeared since
+    if out is not None:
         topics = _run_topics(args, scen)
         wait_for = [t for t in topics if t in CONTINUOUS and node.count_publishers(
             resolve_topic(t, node.get_namespace())) > 0]
@@ -810,8 +837,10 @@ def main(args: list[str] | None = None) -> int:
         check_node_name(opts.sim_node, 'console: --sim-node')
         if verb is not None and verb.name in ('load', 'run'):
             scen, _ = _read_scenario(opts.scenario, verb.name)
-            if verb.name == 'run' and not opts.no_record:
-                _run_topics(opts, scen)
+            if verb.name == 'run':
+                if not opts.no_record:
+                    _run_topics(opts, scen)
+                run_outputs(opts, scen)
     except ConsoleError as err:
         print(err, file=sys.stderr)
         return 1

@@ -4,11 +4,19 @@ Each channel gets a publisher of its recorded type (class resolved from the sche
 QoS from the channel's ``offered_qos_profiles``) and the recorded CDR bytes are published
 unchanged (``Publisher.publish(bytes)``, no deserialization). Messages go out in log-time
 order, paced by their log timestamps (``--rate R`` scales, e.g. 2 = twice as fast), or with
-``--fast`` as fast as the subscribers keep up: after every ``--batch`` messages on a
-topic the publisher waits until all its (reliable) subscribers acknowledged them.
-``--clock`` also publishes ``/clock`` with the playback time (the log time) at ``--clock-hz``
-and skips a recorded ``/clock``. ``--topics`` limits the replay; ``--wait-subscribers N``
-waits (bounded by ``--timeout``) until each publisher has N subscribers before starting.
+``--fast`` as fast as the subscribers acknowledge them: after every ``--batch`` messages on
+a topic the publisher waits until all its (reliable) subscribers acknowledged them. Under
+Fast DDS the replay's writers send a heartbeat every 10 ms (:func:`fast_heartbeats`): a
+reader acknowledges only on a heartbeat, and Fast DDS's default period of 3 s made every
+such wait cost up to 3 s.
+
+``--clock`` publishes ``/clock`` at ``--clock-hz`` per second of wall time, with the replayed
+time: the recording's own ``/clock`` value at the playback position when the recording has
+a ``/clock`` topic (interpolated between its samples: what a ``use_sim_time`` node saw while
+it was recorded, consistent with the stamps of the sim's messages), else the log time. The
+recorded ``/clock`` messages are then not republished (``--topics /clock`` with ``--clock``
+plays the clock alone). ``--topics`` limits the replay; ``--wait-subscribers N`` waits
+(bounded by ``--timeout``) until each publisher has N subscribers before starting.
 
 Usage::
 
@@ -18,12 +26,15 @@ Usage::
 from __future__ import annotations
 
 import argparse
+from bisect import bisect_right
 from collections.abc import Sequence
+import os
 import signal
 import struct
 import sys
+import tempfile
 import time
-from typing import Any
+from typing import Any, BinaryIO
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -42,8 +53,59 @@ from amphib_console.nodes.rosutil import (
     publisher_qos,
     stop_on_signals,
 )
-from amphib_console.topics import resolve_topic
+from amphib_console.topics import leading_stamp_ns, resolve_topic
 from amphib_dynamics.nodes.rt import own_args
+
+#: MCAP magic: the first and the last 8 bytes of a finished file.
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+CLOCK_TOPIC = '/clock'
+CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+#: How long one wait for the subscribers' acknowledgements may take (s).
+ACK_TIMEOUT_S = 10.0
+#: Heartbeat period of the replay's writers under Fast DDS (s); see :func:`fast_heartbeats`.
+HEARTBEAT_S = 0.01
+
+_HEARTBEAT_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <data_writer profile_name="amphib_replay_writers" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>{ns}</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
+</profiles>
+"""
+
+
+def fast_heartbeats() -> str | None:
+    """Make this process's Fast DDS writers send a heartbeat every :data:`HEARTBEAT_S`.
+
+    A reliable Fast DDS reader acknowledges samples only when a heartbeat asks for it, and
+    a writer sends one every 3 s by default (or piggybacked once its history is full), so
+    ``wait_for_all_acked`` after a batch took up to 3 s (measured: 3.0 s per wait with a
+    100-deep history; ~0.8 s on average in a user's ``--fast`` replay). Done through a
+    default ``data_writer`` XML profile in ``FASTRTPS_DEFAULT_PROFILES_FILE``, set before
+    ``rclpy.init``; the rmw layer still sets reliability, durability and history from the
+    channel's QoS. Nothing is changed under another rmw, or when the user already gives
+    Fast DDS a profiles file (their ``heartbeatPeriod`` then applies).
+
+    Returns
+    -------
+    str or None
+        The temporary profiles file (the caller removes it at exit), or ``None``.
+    """
+    rmw = os.environ.get('RMW_IMPLEMENTATION') or 'rmw_fastrtps_cpp'
+    if not rmw.startswith('rmw_fastrtps'):
+        return None
+    if any(os.environ.get(v) for v in ('FASTRTPS_DEFAULT_PROFILES_FILE',
+                                        'FASTDDS_DEFAULT_PROFILES_FILE')):
+        return None
+    if os.path.exists('DEFAULT_FASTRTPS_PROFILES.xml'):
+        return None
+    fd, path = tempfile.mkstemp(prefix='amphib-replay-', suffix='.xml')
+    with os.fdopen(fd, 'w') as f:
+        f.write(_HEARTBEAT_XML.format(ns=int(HEARTBEAT_S * 1e9)))
+    os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = path
+    return path
 
 
 def _qos_name(meta: dict[str, str]) -> str:
@@ -55,6 +117,80 @@ def _qos_name(meta: dict[str, str]) -> str:
     return 'reliable'
 
 
+def open_recording(path: str) -> tuple[BinaryIO, Any, Any]:
+    """The open file, its MCAP reader and summary; ConsoleError (one line) if unusable.
+
+    An empty file, a file that is no MCAP, and a recording cut short (no closing magic: the
+    recorder was killed; ``recover`` rebuilds it) are told apart before the reader runs:
+    the reader's own error for a cut file is a random record length read at the end.
+    """
+    try:
+        f = open(path, 'rb')  # noqa: SIM115 - closed by the caller (or here on error)
+    except OSError as err:
+        raise ConsoleError(f'replay: {path}: {err.strerror}') from None
+    try:
+        size = os.fstat(f.fileno()).st_size
+        if size == 0:
+            raise ConsoleError(f'replay: {path}: empty file (0 bytes), not a recording')
+        if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise ConsoleError(f'replay: {path}: not an MCAP file (no MCAP magic at its start)')
+        tail = b''
+        if size >= 2 * len(MCAP_MAGIC):
+            f.seek(-len(MCAP_MAGIC), os.SEEK_END)
+            tail = f.read(len(MCAP_MAGIC))
+        if tail != MCAP_MAGIC:
+            raise ConsoleError(f'replay: {path}: recording cut short (no MCAP footer: the '
+                               f'recorder was killed?): run `recover {path} FIXED.mcap`, '
+                               'then replay FIXED.mcap')
+        f.seek(0)
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        if summary is None:
+            raise ConsoleError(f'replay: {path}: no summary section (index): run '
+                               f'`recover {path} FIXED.mcap`, then replay FIXED.mcap')
+    except (McapError, ValueError, EOFError, struct.error, OSError) as err:
+        f.close()
+        why = str(err) or type(err).__name__
+        raise ConsoleError(f'replay: {path}: not a readable MCAP ({why})') from None
+    except BaseException:
+        f.close()
+        raise
+    return f, reader, summary
+
+
+class ClockMap:
+    """Playback position (log time, ns) -> replayed time (ns) published on ``/clock``.
+
+    With samples of a recorded ``/clock`` (their log times and values): the value at the
+    position, interpolated between consecutive samples going forward, held across a
+    backward jump (a reset) until it happens, held before the first and after the last
+    sample. Without samples: the log time itself.
+    """
+
+    def __init__(self, log_ns: Sequence[int] = (), value_ns: Sequence[int] = ()):
+        self.log_ns = list(log_ns)
+        self.value_ns = list(value_ns)
+
+    @property
+    def base(self) -> str:
+        """Which time the map gives: ``'recorded /clock'`` or ``'log time'``."""
+        return 'recorded /clock' if self.log_ns else 'log time'
+
+    def __call__(self, t_log: int) -> int:
+        if not self.log_ns:
+            return t_log
+        i = bisect_right(self.log_ns, t_log) - 1
+        if i < 0:
+            return self.value_ns[0]
+        if i >= len(self.log_ns) - 1:
+            return self.value_ns[-1]
+        l0, l1 = self.log_ns[i], self.log_ns[i + 1]
+        v0, v1 = self.value_ns[i], self.value_ns[i + 1]
+        if v1 < v0 or l1 == l0:
+            return v0
+        return v0 + (v1 - v0) * (t_log - l0) // (l1 - l0)
+
+
 class Replayer(Node):
     """Publishes the messages of one MCAP file.
 
@@ -63,9 +199,9 @@ class Replayer(Node):
     path : str
         Recording (.mcap, indexed; use ``recover`` on a killed one).
     topics : sequence of str, optional
-        Only these topics.
+        Only these topics (with ``clock``, ``/clock`` among them plays the clock alone).
     clock : bool
-        Publish ``/clock`` from the playback time.
+        Publish ``/clock`` with the replayed time (see :class:`ClockMap`).
     **kwargs
         Passed to :class:`rclpy.node.Node`.
     """
@@ -74,25 +210,31 @@ class Replayer(Node):
                  depth: int = 1000, **kwargs: Any):
         super().__init__('replay', **kwargs)
         self.path = path
+        self._f, self._reader, summary = open_recording(path)
         try:
-            self._f = open(path, 'rb')  # noqa: SIM115 - closed in destroy_node
-            self._reader = make_reader(self._f)
-            summary = self._reader.get_summary()
-        except OSError as err:
-            raise ConsoleError(f'replay: {path}: {err.strerror}') from None
-        except (McapError, ValueError, EOFError, struct.error) as err:
-            raise ConsoleError(f'replay: {path}: not a readable MCAP ({err})') from None
-        if summary is None:
-            raise ConsoleError(f'replay: {path}: no index (killed recording?): run '
-                               '`recover` first')
+            self._setup(summary, topics, clock, depth)
+        except BaseException:
+            self._f.close()
+            raise
+
+    def _setup(self, summary: Any, topics: Sequence[str] | None, clock: bool,
+               depth: int) -> None:
         ns = self.get_namespace()
         wanted = None if topics is None else {resolve_topic(t, ns) for t in topics}
         self._pubs: dict[int, Any] = {}
-        self.clock = clock
+        #: channels whose messages set the playback's time span (the published ones, and
+        #: with --clock a selected recorded /clock)
+        self._span: set[int] = set()
+        clock_channels = [cid for cid, ch in summary.channels.items()
+                          if ch.topic == CLOCK_TOPIC and ch.message_encoding == 'cdr'
+                          and getattr(summary.schemas.get(ch.schema_id), 'name', None)
+                          == CLOCK_TYPE]
         for cid, ch in summary.channels.items():
             if wanted is not None and ch.topic not in wanted:
                 continue
-            if clock and ch.topic == '/clock':
+            if clock and ch.topic == CLOCK_TOPIC:
+                if cid in clock_channels:
+                    self._span.add(cid)
                 continue
             schema = summary.schemas.get(ch.schema_id)
             if schema is None or ch.message_encoding != 'cdr':
@@ -101,60 +243,122 @@ class Replayer(Node):
             cls = message_class(schema.name)
             self._pubs[cid] = self.create_publisher(
                 cls, ch.topic, publisher_qos(_qos_name(dict(ch.metadata)), depth))
+            self._span.add(cid)
         if wanted is not None:
-            missing = wanted - {summary.channels[c].topic for c in self._pubs}
+            missing = wanted - {summary.channels[c].topic for c in self._span}
             if missing:
-                raise ConsoleError(f'replay: {path}: no topic {", ".join(sorted(missing))}')
-        self._clock_pub = self.create_publisher(Clock, '/clock', 10) if clock else None
+                raise ConsoleError(f'replay: {self.path}: no topic '
+                                   f'{", ".join(sorted(missing))}')
+        self.clock = clock
+        self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, 10) if clock else None
+        self.clock_map = ClockMap()
+        if clock and clock_channels:
+            log_ns: list[int] = []
+            value_ns: list[int] = []
+            for _, _, message in self._reader.iter_messages(topics=[CLOCK_TOPIC],
+                                                            log_time_order=True):
+                if message.channel_id not in clock_channels:
+                    continue
+                value = leading_stamp_ns(message.data)
+                if value is not None:
+                    log_ns.append(message.log_time)
+                    value_ns.append(value)
+            self.clock_map = ClockMap(log_ns, value_ns)
         self.published: dict[str, int] = {}
+        self.clock_ticks = 0
+        self._clock_period = 0.01
+        self._next_tick = 0.0
 
     def wait_subscribers(self, n: int, timeout_s: float) -> bool:
-        """Until every publisher has ``n`` subscribers (or the timeout)."""
+        """Until every publisher (``/clock`` too) has ``n`` subscribers (or the timeout)."""
+        pubs = [*self._pubs.values(), *([self._clock_pub] if self._clock_pub else [])]
         deadline = time.monotonic() + timeout_s
-        while any(p.get_subscription_count() < n for p in self._pubs.values()):
+        while any(p.get_subscription_count() < n for p in pubs):
             if time.monotonic() > deadline:
                 return False
             time.sleep(0.01)
         return True
 
+    # -- /clock --------------------------------------------------------------------------
+    def _tick(self, position: int, now: float, force: bool = False) -> None:
+        """Publish ``/clock`` for the playback position when a tick is due (or ``force``)."""
+        if self._clock_pub is None or not (force or now >= self._next_tick):
+            return
+        c = Clock()
+        c.clock.sec, c.clock.nanosec = divmod(self.clock_map(position), 1_000_000_000)
+        self._clock_pub.publish(c)
+        self.clock_ticks += 1
+        self._next_tick += self._clock_period
+        if self._next_tick <= now:        # late by a whole period (a long publish): no burst
+            self._next_tick = now + self._clock_period
+
+    def _sleep_until(self, due: float, position: Any) -> None:
+        """Sleep until ``due`` (monotonic s); ``/clock`` ticks meanwhile at
+        ``position(now)``."""
+        while True:
+            now = time.monotonic()
+            if self._clock_pub is not None:
+                self._tick(position(now), now)
+            if now >= due:
+                return
+            wake = due if self._clock_pub is None else min(due, self._next_tick)
+            time.sleep(max(0.0, wake - now))
+
+    def _wait_acked(self, pub: Any, position: int) -> bool:
+        """``pub.wait_for_all_acked`` (at most :data:`ACK_TIMEOUT_S`), ``/clock`` ticking."""
+        if self._clock_pub is None:
+            return bool(pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S)))
+        deadline = time.monotonic() + ACK_TIMEOUT_S
+        while True:
+            now = time.monotonic()
+            self._tick(position, now)
+            step = min(deadline - now, max(0.0, self._next_tick - now))
+            if pub.wait_for_all_acked(Duration(nanoseconds=int(max(step, 0.0) * 1e9))):
+                return True
+            if time.monotonic() >= deadline:
+                return False
+
     def play(self, *, rate: float = 1.0, fast: bool = False, batch: int = 100,
              clock_hz: float = 100.0) -> int:
         """Publish everything; returns the number of messages published."""
+        self._clock_period = 1.0 / clock_hz
         t0_wall = time.monotonic()
         t0_log: int | None = None
-        next_clock = 0
+        position = 0
         total = 0
         since_ack: dict[int, int] = {}
         for _, channel, message in self._reader.iter_messages(log_time_order=True):
+            if channel.id not in self._span:
+                continue
+            if t0_log is None:
+                t0_log = position = message.log_time
+                t0_wall = time.monotonic()
+                self._next_tick = t0_wall
+            if not fast:
+                due = t0_wall + (message.log_time - t0_log) * 1e-9 / rate
+                self._sleep_until(due, lambda now, s=t0_log, w=t0_wall, e=message.log_time:
+                                  min(e, s + int((now - w) * rate * 1e9)))
+            position = message.log_time
+            self._tick(position, time.monotonic())
             pub = self._pubs.get(channel.id)
             if pub is None:
                 continue
-            if t0_log is None:
-                t0_log = message.log_time
-            if not fast:
-                due = t0_wall + (message.log_time - t0_log) * 1e-9 / rate
-                delay = due - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-            if self._clock_pub is not None and message.log_time >= next_clock:
-                c = Clock()
-                c.clock.sec, c.clock.nanosec = divmod(message.log_time, 1_000_000_000)
-                self._clock_pub.publish(c)
-                next_clock = message.log_time + int(1e9 / clock_hz)
             pub.publish(message.data)
             total += 1
             self.published[channel.topic] = self.published.get(channel.topic, 0) + 1
             if fast:
                 k = since_ack.get(channel.id, 0) + 1
                 if k >= batch:
-                    pub.wait_for_all_acked(Duration(seconds=10))
+                    self._wait_acked(pub, position)
                     k = 0
                 since_ack[channel.id] = k
+        if t0_log is not None:
+            self._tick(position, time.monotonic(), force=True)   # the end of the replay
         # Paced too: a reliable subscriber that matched this writer a moment after it first
         # published gets the early samples only by retransmission (after a heartbeat), so
         # leaving before they are acknowledged would lose them (seen once in CI).
         for pub in self._pubs.values():
-            pub.wait_for_all_acked(Duration(seconds=10))
+            self._wait_acked(pub, position)
         return total
 
     def destroy_node(self) -> None:
@@ -169,9 +373,12 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument('--rate', type=float, default=1.0,
                    help='playback speed factor, in (0, 1000] (default 1)')
     g.add_argument('--fast', action='store_true',
-                   help='as fast as the subscribers keep up (reliable acknowledgements)')
-    p.add_argument('--clock', action='store_true', help='publish /clock from the log time')
-    p.add_argument('--clock-hz', type=float, default=100.0, help='/clock rate (Hz)')
+                   help='as fast as the subscribers acknowledge (reliable acknowledgements)')
+    p.add_argument('--clock', action='store_true',
+                   help='publish /clock with the replayed time (the recorded /clock if any, '
+                        'else the log time)')
+    p.add_argument('--clock-hz', type=float, default=100.0,
+                   help='/clock messages per second of wall time, in (0, 1000] (default 100)')
     p.add_argument('--topics', nargs='+', metavar='TOPIC', help='only these topics')
     p.add_argument('--batch', type=int, default=100,
                    help='--fast: wait for acknowledgements every this many messages')
@@ -187,26 +394,38 @@ def _parser() -> argparse.ArgumentParser:
 MAX_RATE = 1000.0
 
 
+def _range_error(opts: argparse.Namespace) -> str | None:
+    """``'--option value: must be ...'`` for the first option out of its range."""
+    checks = (
+        ('--rate', opts.rate, 0 < opts.rate <= MAX_RATE, f'in (0, {MAX_RATE:g}]'),
+        ('--clock-hz', opts.clock_hz, 0 < opts.clock_hz <= MAX_RATE, f'in (0, {MAX_RATE:g}]'),
+        ('--batch', opts.batch, opts.batch >= 1, '>= 1'),
+        ('--wait-subscribers', opts.wait_subscribers, opts.wait_subscribers >= 0, '>= 0'),
+        ('--timeout', opts.timeout, 0 < opts.timeout <= MAX_WAIT_S,
+         f'in (0, {MAX_WAIT_S:g}] s'),
+    )
+    for name, value, ok, what in checks:
+        if not ok:
+            return f'replay: {name} {value:g}: must be {what}'
+    return None
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``replay``; returns the exit status."""
     argv = own_args('replay', list(args if args is not None else sys.argv))[1:]
     opts = _parser().parse_args(argv)
-    if (not 0 < opts.rate <= MAX_RATE or not 0 < opts.clock_hz <= MAX_RATE
-            or opts.batch < 1 or opts.wait_subscribers < 0):
-        print(f'replay: --rate and --clock-hz must be in (0, {MAX_RATE:g}], --batch >= 1, '
-              '--wait-subscribers >= 0', file=sys.stderr)
+    bad = _range_error(opts)
+    if bad:
+        print(bad, file=sys.stderr)
         return 1
-    if not 0 < opts.timeout <= MAX_WAIT_S:
-        print(f'replay: --timeout {opts.timeout:g}: must be in (0, {MAX_WAIT_S:g}] s',
-              file=sys.stderr)
-        return 1
-    # rclpy's signal handlers would invalidate the context under a publish in progress
-    # (RCLError on SIGTERM): SIGINT/SIGTERM raise in the main thread instead
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop_on_signals()
+    profiles = fast_heartbeats()
     node = None
     status = 0
     try:
+        # rclpy's signal handlers would invalidate the context under a publish in progress
+        # (RCLError on SIGTERM): SIGINT/SIGTERM raise in the main thread instead
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        stop_on_signals()
         node = Replayer(opts.file, opts.topics, clock=opts.clock)
         if opts.wait_subscribers and not node.wait_subscribers(opts.wait_subscribers,
                                                                opts.timeout):
@@ -215,8 +434,10 @@ def main(args: list[str] | None = None) -> int:
         t0 = time.monotonic()
         n = node.play(rate=opts.rate, fast=opts.fast, batch=opts.batch,
                       clock_hz=opts.clock_hz)
+        clock = (f'; /clock: {node.clock_ticks} messages ({node.clock_map.base})'
+                 if opts.clock else '')
         print(f'replay: published {n} messages on {len(node.published)} topics in '
-              f'{time.monotonic() - t0:.2f} s')
+              f'{time.monotonic() - t0:.2f} s{clock}')
     except ConsoleError as err:
         print(err, file=sys.stderr)
         status = 1
@@ -230,6 +451,8 @@ def main(args: list[str] | None = None) -> int:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        if profiles is not None:
+            os.unlink(profiles)
     return status
 
 
