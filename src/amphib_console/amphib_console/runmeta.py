@@ -73,7 +73,7 @@ def _parse_scenario(text: str) -> tuple[str, str, dict[str, str]] | None:
     except ImportError:
         return None
     try:
-        sc = dyn_scenario.load_scenario(text)
+        sc = dyn_scenario.parse_scenario(text)
     except ValueError:
         return None
     flat = {k: str(v) for k, v in dyn_params.flatten(sc.params).items()}

@@ -246,3 +246,13 @@ def test_piped_commands_each_run_as_they_arrive(ros_env) -> None:
         if proc.poll() is None:
             proc.kill()
             proc.wait(5)
+
+
+def test_a_one_line_scenario_that_looks_like_a_path_is_read_as_yaml(ros_env, tmp_path
+                                                                    ) -> None:
+    """A scenario file holding only ``name: x.yaml`` (no newline) is YAML text, not a path
+    to open (it was: FileNotFoundError traceback in load, run and record --scenario)."""
+    f = tmp_path / 'one_line.yaml'
+    f.write_text('name: x.yaml')
+    line = _one_line_failure(_console(ros_env, '--timeout', '1', 'run', str(f), '--no-record'))
+    assert 'no sim answering' in line, line     # valid: it got as far as the sim

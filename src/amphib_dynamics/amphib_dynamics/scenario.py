@@ -151,11 +151,20 @@ def load_scenario(path_or_yaml_text: str | Path) -> Scenario:
     src = path_or_yaml_text
     if isinstance(src, Path) or (isinstance(src, str) and '\n' not in src
                                  and src.strip().endswith(('.yaml', '.yml'))):
-        text = read_scenario_text(src)
-        where = str(src)
-    else:
-        text = str(src)
-        where = 'scenario'
+        return parse_scenario(read_scenario_text(src), str(src))
+    return parse_scenario(str(src))
+
+
+def parse_scenario(text: str, where: str = 'scenario') -> Scenario:
+    """Scenario from YAML text (what a file holds, or what LOAD_SCENARIO carries): never
+    taken for a path, whatever it looks like (``name: x.yaml`` on one line used to be
+    opened as a file by :func:`load_scenario`). ``where`` names it in errors.
+
+    Raises
+    ------
+    ScenarioError
+        One line, as :func:`load_scenario`.
+    """
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as err:

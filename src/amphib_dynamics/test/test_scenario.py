@@ -79,3 +79,9 @@ def test_side_body_scheme_from_table_1() -> None:
     assert (s.params.side_bodies.front_gap_m, s.params.side_bodies.rear_gap_m) == (0.9, 1.0)
     with pytest.raises(ScenarioError, match="scheme = 'z'"):
         load_scenario('scheme: z\n')
+
+
+def test_parse_scenario_never_opens_a_path() -> None:
+    from amphib_dynamics.scenario import parse_scenario
+
+    assert parse_scenario('name: x.yaml').name == 'x.yaml'

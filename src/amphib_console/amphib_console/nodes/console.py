@@ -66,7 +66,7 @@ from amphib_console.summary import RunSummary
 from amphib_console.topics import DEFAULT_TOPICS, resolve_topic
 from amphib_dynamics.mcap_bag import BagError, bag_topics
 from amphib_dynamics.nodes.rt import own_args
-from amphib_dynamics.scenario import Scenario, ScenarioError, load_scenario
+from amphib_dynamics.scenario import Scenario, ScenarioError, parse_scenario
 from amphib_msgs.msg import DriverInput, MotionCue, VehicleState
 from amphib_msgs.srv import SimCommand
 
@@ -371,7 +371,7 @@ class StatusVerb(Verb):
 def _read_scenario(path: str, verb: str) -> tuple[Scenario, str]:
     text = read_text(path, f'console {verb}')
     try:
-        return load_scenario(text), text
+        return parse_scenario(text), text
     except ScenarioError as err:
         raise ConsoleError(f'console {verb}: {path}: {err}') from None
 

@@ -12,7 +12,12 @@ from dataclasses import dataclass
 import os
 
 from amphib_dynamics.params import ParamError, SimParams
-from amphib_dynamics.scenario import ScenarioError, default_scenario, load_scenario
+from amphib_dynamics.scenario import (
+    ScenarioError,
+    default_scenario,
+    load_scenario,
+    parse_scenario,
+)
 from amphib_dynamics.vehicle import InitialConditions
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.vehicle.run import RecordedRun
@@ -46,7 +51,7 @@ def model_for_run(run: RecordedRun,
             return ModelUnderTest(s.params, s.initial, f'scenario file {scenario}')
         text = run.meta.get(META_NAME, {}).get('scenario_yaml')
         if text:
-            s = load_scenario(text if '\n' in text else text + '\n')
+            s = parse_scenario(text)
             return ModelUnderTest(s.params, s.initial, f'test plan stored in the run ({s.name})')
         s = default_scenario()
         return ModelUnderTest(s.params, None, f'default scenario {s.name} (start state from '
