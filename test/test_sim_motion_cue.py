@@ -176,6 +176,8 @@ def test_exit_command_ends_the_sim_with_status_0(launch, probe: Probe) -> None:
     while sim.popen.poll() is None and time.monotonic() < deadline:
         probe.executor.spin_once(timeout_sec=0.05)
     assert sim.popen.poll() == 0, sim.stderr
+    # a clean exit logs no error (a SystemExit raised in the timer logged a FATAL traceback)
+    assert 'FATAL' not in sim.stderr and 'Traceback' not in sim.stderr, sim.stderr
 
 
 def test_sim_topics_contents_rates_and_pause(launch, probe: Probe) -> None:

@@ -74,7 +74,7 @@ from amphib_dynamics.nodes.rt import (
     spin_until_shutdown,
 )
 from amphib_dynamics.params import ParamError, SimParams, flatten, param_specs, updated
-from amphib_dynamics.scenario import Scenario, ScenarioError, load_scenario
+from amphib_dynamics.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 from amphib_dynamics.sensors import ImuNoiseStream, MtiNoise
 from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand, InitialConditions, Phase
 from amphib_msgs.msg import CockpitInstruments, DriverInput, SoundCue, VehicleState
@@ -758,7 +758,7 @@ class SimNode(Node):
             if not text.strip():
                 return False, 'load_scenario refused: scenario_yaml is empty'
             try:
-                scen = load_scenario(text if '\n' in text else text + '\n')
+                scen = parse_scenario(text)
             except (ScenarioError, OSError) as err:
                 return False, f'load_scenario refused: {err}'
             if self._run_state == RUN_RUNNING:
@@ -774,7 +774,10 @@ class SimNode(Node):
                       'LOAD_SCENARIO 5)'
 
     def _exit_now(self) -> None:
-        raise SystemExit(0)
+        # shut the context: the spin loop ends and main returns, exit status 0 (a SystemExit
+        # raised here was logged as "[FATAL] Exception in 'timers' callback")
+        self.get_logger().info(f'{NODE_NAME}: exiting (EXIT command)')
+        rclpy.try_shutdown(context=self.context)
 
     # ------------------------------------------------------------- parameters
     def _sync_ros_params(self, params: SimParams) -> int:
