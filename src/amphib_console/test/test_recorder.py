@@ -221,3 +221,39 @@ def test_signal_leaves_a_complete_indexed_file_with_every_delivered_message(
     assert proc.returncode == 0, err
     assert 'wrote 300 messages' in out_text
     assert bag_topics(out)['/' + topic] == ('sensor_msgs/msg/Imu', 300)   # indexed summary
+
+
+def test_duration_counts_from_ready_after_discovery(ros, tmp_path: Path) -> None:
+    """`record --duration 2` with the publisher joining 1.5 s after the recorder starts:
+    'ready' waits until discovery has found it (an empty graph early on is not a graph
+    without publishers), and the 2 s count from 'ready': about 2 s of the 100 Hz stream are
+    in the file (ready came at once and the duration ran from start: ~0.5 s kept)."""
+    import time
+
+    topic = 'late_pub/imu'
+    out = tmp_path / 'late.mcap'
+    proc = subprocess.Popen(
+        [str(RECORD), '-o', str(out), '--topics', topic, '--duration', '2',
+         '--discovery-timeout', '20'],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    try:
+        t_start = time.monotonic()
+        while time.monotonic() - t_start < 1.5:
+            ros.executor.spin_once(timeout_sec=0.05)
+        pub = ros.node('late_pub').create_publisher(Imu, topic, QoSProfile(depth=1000))
+        next_t = time.monotonic()
+        while proc.poll() is None and time.monotonic() - t_start < 30.0:
+            pub.publish(Imu())
+            next_t += 0.01
+            ros.executor.spin_once(timeout_sec=max(0.0, next_t - time.monotonic()))
+        out_text, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    ready = [ln for ln in out_text.splitlines() if ln.startswith('record: ready')]
+    assert ready and 'no publisher yet' not in ready[0], out_text
+    with open(out, 'rb') as f:
+        stamps = [m.log_time for _, _, m in make_reader(f).iter_messages()]
+    span_s = (max(stamps) - min(stamps)) * 1e-9
+    assert len(stamps) >= 120 and span_s >= 1.5, (len(stamps), span_s)

@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable, Sequence
 from datetime import datetime
+import os
 from pathlib import Path
 import signal
 import sys
@@ -66,6 +67,13 @@ DRAIN_S = 0.3
 MAX_DURATION_S = 1e5
 #: ``--discovery-timeout`` is in [0, MAX_DISCOVERY_S] s.
 MAX_DISCOVERY_S = 3600.0
+#: ``ready`` waits until no new topic or publisher has appeared for this long (and at least
+#: this long after start), s: DDS discovery takes some 0.1-2 s, and before it the graph
+#: looks empty, so "every topic with a publisher is matched" held at once (a hand-run
+#: ``record --duration 3`` said ready at 0.4 s and kept 1-3 s of a 3 s request).
+SETTLE_S = 1.0
+#: Topics every node publishes (this one too): no sign that discovery found anyone.
+_OWN_TOPICS = frozenset({'/rosout', '/parameter_events'})
 
 
 class Recorder(Node):
@@ -110,6 +118,8 @@ class Recorder(Node):
         self._announce = announce
         self._subs: dict[str, Any] = {}
         self._t0 = time.monotonic()
+        self._graph: frozenset[tuple[str, int]] = frozenset()
+        self._changed = self._t0     # last time a topic or publisher appeared
         self._discovery_timeout_s = discovery_timeout_s
         self.ready = False
         self.received: dict[str, int] = {}
@@ -120,6 +130,9 @@ class Recorder(Node):
     def _discover(self) -> None:
         types = dict(self.get_topic_names_and_types())
         candidates = list(types) if self._all else self._wanted
+        graph = frozenset((t, self.count_publishers(t)) for t in candidates if t in types)
+        if graph != self._graph:
+            self._graph, self._changed = graph, time.monotonic()
         for topic in candidates:
             if topic in self._subs or topic not in types:
                 continue
@@ -166,12 +179,18 @@ class Recorder(Node):
 
     def _on_timer(self) -> None:
         self._bag.tick()
-        elapsed = time.monotonic() - self._t0
-        if self._all or len(self._subs) < len(self._wanted):
+        now = time.monotonic()
+        elapsed = now - self._t0
+        if self._all or len(self._subs) < len(self._wanted) or not self.ready:
             # Every tick for the first seconds, then every 0.5 s.
             if elapsed < 5.0 or int(elapsed * 20) % 10 == 0:
                 self._discover()
-        if not self.ready and (self._matched() or elapsed > self._discovery_timeout_s):
+        # settled: nothing new for SETTLE_S, and some publisher of ours seen at all (an
+        # empty graph early on is discovery not done yet, not a graph without publishers)
+        seen = any(n > 0 for t, n in self._graph if t not in _OWN_TOPICS)
+        settled = seen and now - self._changed >= SETTLE_S
+        if not self.ready and ((settled and self._matched())
+                               or elapsed > self._discovery_timeout_s):
             self.ready = True
             missing = [t for t in self._wanted if self._subs.get(t) is None]
             n = sum(s is not None for s in self._subs.values())
@@ -258,14 +277,17 @@ def main(args: list[str] | None = None) -> int:
     try:
         topics = None if opts.all else (opts.topics or list(DEFAULT_TOPICS))
         node = Recorder(bag, topics, depth=opts.depth,
-                        discovery_timeout_s=opts.discovery_timeout, wait_for=opts.wait_for)
+                        discovery_timeout_s=opts.discovery_timeout, wait_for=opts.wait_for,
+                        announce=_say)
         executor = make_executor(opts.executor)
         executor.add_node(node)
-        t_end = None if opts.duration is None else time.monotonic() + opts.duration
+        t_end = None     # --duration counts from `ready`, when the topics are matched
         # spin_once in a loop, not spin(): the EventsExecutor's spin() ignores signals
         # (measured with rclpy 7.1.6); spin_once returns to Python between events.
         while not stop and rclpy.ok() and (t_end is None or time.monotonic() < t_end):
             executor.spin_once(timeout_sec=0.1)
+            if t_end is None and opts.duration is not None and node.ready:
+                t_end = time.monotonic() + opts.duration
         t_drain = time.monotonic() + DRAIN_S
         while rclpy.ok() and time.monotonic() < t_drain:
             executor.spin_once(timeout_sec=0.02)
@@ -287,9 +309,18 @@ def main(args: list[str] | None = None) -> int:
         rclpy.try_shutdown()
     total = sum(bag.message_counts.values())
     counts = ', '.join(f'{t}={n}' for t, n in sorted(bag.message_counts.items()))
-    print(f'record: wrote {total} messages on {len(bag.message_counts)} topics to {bag.path}'
-          f'{" (" + counts + ")" if counts else ""}', flush=True)
+    _say(f'record: wrote {total} messages on {len(bag.message_counts)} topics to {bag.path}'
+         f'{" (" + counts + ")" if counts else ""}')
     return status
+
+
+def _say(line: str) -> None:
+    """A status line on stdout; a reader that has gone (``record ... | head -1``) costs
+    nothing but the line (it used to end in a BrokenPipeError traceback)."""
+    try:
+        print(line, flush=True)
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
 if __name__ == '__main__':
