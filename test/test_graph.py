@@ -275,8 +275,12 @@ def test_console_run_records_every_published_message(launch, probe, tmp_path) ->
     assert meta['amphib_run']['seed'] == '0' and meta['amphib_run']['software_version']
     assert 'driver' in meta['amphib_scenario']['yaml']
 
-    # 1. driver/input: exactly what the console published
+    # 1. driver/input: exactly what the console published, stamped in simulation time like
+    #    every sim topic (it carried the wall clock, 1.8e9 s away from the odometry)
     assert len(msgs['/driver/input']) == summary['console_counts']['driver/input'] > 0
+    drv_t = [d.header.stamp.sec + 1e-9 * d.header.stamp.nanosec
+             for _, _, d in msgs['/driver/input']]
+    assert 0.0 <= min(drv_t) and max(drv_t) <= summary['last_sim_time_s'] + 0.1, drv_t[-3:]
 
     # 2. per diagnostics window, recorded outputs == the sim's own counter (+-1 at the
     #    window edges: the two topics reach the recorder through separate readers)

@@ -236,9 +236,15 @@ class ConsoleNode(Node):
         return bool(res.result.successful), str(res.result.reason)
 
     def publish_driver(self, cmd: Any) -> None:
-        """Publish a DriverCommand (amphib_dynamics.vehicle) as driver/input."""
+        """Publish a DriverCommand (amphib_dynamics.vehicle) as driver/input, stamped with
+        the simulation time of the latest vehicle/state (the time base of every sim topic;
+        the wall clock put recorded inputs 1.8e9 s away from the odometry), else this
+        node's clock."""
         msg = DriverInput()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        with self.lock:
+            state = self.state
+        msg.header.stamp = (state.header.stamp if state is not None
+                            else self.get_clock().now().to_msg())
         msg.throttle = float(cmd.throttle)
         msg.brake = float(cmd.brake)
         msg.steering = float(cmd.steering)
