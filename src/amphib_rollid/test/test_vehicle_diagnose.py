@@ -308,6 +308,7 @@ def test_cli_ladder_adds_the_hidden_effect_then_stops(land_trials: dict[str, Pat
     (['__NOT_MCAP__'], 'not an MCAP file'),
     (['__EMPTY_BAG__'], 'no vehicle/odom topic'),
     (['__RUN__', '--effects', 'warp_drive'], "unknown effect 'warp_drive'"),
+    (['__RUN__', '--effects', 'air_drag,air_drag'], 'effect air_drag given twice'),
     (['__RUN__', '--fit-dt', '0.5'], '--fit-dt 0.5'),
     (['__RUN__', '--scenario', '__BAD_SCN__'], 'mass_kg'),
 ])
@@ -413,3 +414,46 @@ def test_a_wave_period_far_from_the_spectral_guess_is_found(tmp_path: Path) -> N
     assert d.verdict['missing_effect'] == 'wave_force', d.verdict
     assert not d.verdict['unexplained']
     assert float(d.verdict['final_error']) < 1.1       # noise units (was 1.38)
+
+
+def test_load_run_puts_a_console_recording_on_the_sim_time_base(tmp_path: Path) -> None:
+    """A run recorded by the console: odometry and IMU stamped in sim time, which stands at
+    0 while the sim is IDLE, and driver/input stamped with the wall clock. A stamp of 0 is
+    the sim's first instant (it was read as 'no stamp', the log time put that sample
+    1.8e9 s away and the diagnosis simulated 1.8e9 s); the inputs go onto the sim time
+    through the log times (they all fell before the first odometry sample). The scenario
+    the recorder stored is the model under test (it was ignored)."""
+    from amphib_dynamics.mcap_bag import BagWriter
+
+    wall0 = 1_797_000_000.0
+    p = tmp_path / 'console.mcap'
+    scn_yaml = hve.FIELD_TRIAL_YAML
+    with BagWriter(p, metadata={'amphib_scenario': {'path': 'x.yaml', 'yaml': scn_yaml}}) as w:
+        for t, ty in (('/vehicle/odom', 'nav_msgs/msg/Odometry'),
+                      ('/imu/data', 'sensor_msgs/msg/Imu'),
+                      ('/driver/input', 'amphib_msgs/msg/DriverInput')):
+            w.add_topic(t, ty)
+
+        def stamp(s: float) -> dict[str, int]:
+            ns = int(round(s * 1e9))
+            return {'sec': ns // 10**9, 'nanosec': ns % 10**9}
+        idle = 1.0                                   # s of wall time before START
+        for k in range(700):                         # 100 Hz for 7 s of wall time
+            wall = k * 0.01
+            sim_t = max(0.0, wall - idle)
+            log = int(round((wall0 + wall) * 1e9))
+            w.write_msg('/vehicle/odom', {'header': {'stamp': stamp(sim_t)},
+                                          'pose': {'pose': {'position': {'x': sim_t},
+                                                            'orientation': {'w': 1.0}}},
+                                          'twist': {'twist': {'linear': {'x': 1.0}}}}, log)
+            w.write_msg('/imu/data', {'header': {'stamp': stamp(sim_t)}}, log)
+            if k % 2 == 0:                           # 50 Hz, wall-clock stamps
+                w.write_msg('/driver/input', {'header': {'stamp': stamp(wall0 + wall)},
+                                              'throttle': min(1.0, sim_t / 6.0)}, log)
+    run = load_run(p)
+    assert run.duration_s == pytest.approx(6.0, abs=0.02)
+    assert 'driver/input' in run.meta['amphib_time_base']['note']
+    drv = run.driver
+    running = drv.t_s > 0.0
+    assert drv.throttle[running] == pytest.approx(drv.t_s[running] / 6.0, abs=0.01)
+    assert model_for_run(run).source == 'scenario recorded with the run (field_trial_ramp_entry)'

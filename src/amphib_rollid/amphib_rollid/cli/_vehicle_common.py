@@ -10,7 +10,7 @@ from typing import Any
 from amphib_rollid.cli.common import path_type, write_json
 from amphib_rollid.errors import RollIdError
 
-__all__ = ['add_vehicle_arguments', 'effect_list', 'write_outputs']
+__all__ = ['add_vehicle_arguments', 'effect_list', 'header_lines', 'write_outputs']
 
 
 def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,7 +41,19 @@ def effect_list(text: str | None) -> list[str] | None:
             raise RollIdError(f'unknown effect {n!r} (library: {", ".join(EFFECTS)})')
     if not names:
         raise RollIdError('empty effect list')
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:   # a second air_drag "added" the same coefficient again
+        raise RollIdError(f'effect {", ".join(twice)} given twice')
     return names
+
+
+def header_lines(run: Any, model: Any) -> list[str]:
+    """What the run is compared with, and how its topics' times were read."""
+    lines = [f'model under test: {model.source}']
+    note = (run.meta.get('amphib_time_base') or {}).get('note')
+    if note:
+        lines.append(f'time base: {note}')
+    return lines
 
 
 def write_outputs(args: argparse.Namespace, data: dict[str, Any],

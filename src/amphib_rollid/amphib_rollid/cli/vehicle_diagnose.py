@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from amphib_rollid.cli._vehicle_common import (
     add_vehicle_arguments,
     effect_list,
+    header_lines,
     write_outputs,
 )
 from amphib_rollid.cli.common import table_stream
@@ -47,11 +48,11 @@ class VehicleDiagnoseVerb:
         d = diag.to_dict()
         d['model_source'] = model.source
         out = table_stream(args)
-        print(f'model under test: {model.source}', file=out)
-        print(f'{"effect":<24}{"ΔBIC":>14}{"error":>9}{"fall %":>8}  significant', file=out)
+        print('\n'.join(header_lines(run, model)), file=out)
+        print(f'{"effect":<24}{"ΔBIC":>14} {"error":>9} {"fall %":>8}  significant', file=out)
         for c in diag.candidates:
-            print(f'{c.effect:<24}{c.delta_bic:>14.1f}{c.error:>9.3f}'
-                  f'{100 * c.error_fall:>8.1f}  {"yes" if c.significant else "no"}', file=out)
+            print(f'{c.effect:<24}{c.delta_bic:>14.1f} {c.error:>9.3f}'
+                  f' {100 * c.error_fall:>8.1f}  {"yes" if c.significant else "no"}', file=out)
         print(f'verdict: {diag.verdict["summary"]}', file=out)
 
         def report(folder: str) -> object:

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from amphib_rollid.cli._vehicle_common import (
     add_vehicle_arguments,
     effect_list,
+    header_lines,
     write_outputs,
 )
 from amphib_rollid.cli.common import table_stream
@@ -49,7 +50,7 @@ class VehicleLadderVerb:
         d = lad.to_dict()
         d['model_source'] = model.source
         out = table_stream(args)
-        print(f'model under test: {model.source}', file=out)
+        print('\n'.join(header_lines(run, model)), file=out)
         print(f'{"step":<6}{"added":<24}{"error":>9}{"BIC":>16}{"ΔBIC":>14}', file=out)
         for s in lad.steps:
             db = '' if s.delta_bic is None else f'{s.delta_bic:.1f}'

@@ -2,8 +2,9 @@
 
 In order: the ``--scenario`` file the user names; the test-plan scenario stored in the
 run's ``amphib_field_trial`` metadata (what the trial was planned with: nominal parameters,
-start state; never any truth); else the simulator's shipped default scenario, started from
-the first odometry sample.
+start state; never any truth); the scenario the console's recorder stored with a
+simulator run (``amphib_scenario``); else the simulator's shipped default scenario, started
+from the first odometry sample.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ from amphib_rollid.vehicle.run import RecordedRun
 __all__ = ['ModelUnderTest', 'model_for_run']
 
 META_NAME = 'amphib_field_trial'
+#: Metadata record of the console's recorder: the run's scenario YAML (docs/recorder.md).
+RECORDED_SCENARIO = 'amphib_scenario'
 
 
 @dataclass(frozen=True)
@@ -53,6 +56,11 @@ def model_for_run(run: RecordedRun,
         if text:
             s = parse_scenario(text)
             return ModelUnderTest(s.params, s.initial, f'test plan stored in the run ({s.name})')
+        text = run.meta.get(RECORDED_SCENARIO, {}).get('yaml')
+        if text:    # the console's `record`: the scenario the sim ran (it used to be ignored)
+            s = parse_scenario(text)
+            return ModelUnderTest(s.params, s.initial,
+                                  f'scenario recorded with the run ({s.name})')
         s = default_scenario()
         return ModelUnderTest(s.params, None, f'default scenario {s.name} (start state from '
                               'the first odometry sample)')

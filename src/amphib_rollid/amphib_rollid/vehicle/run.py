@@ -102,12 +102,54 @@ class RecordedRun:
         return float((len(self.t_s) - 1) / max(self.duration_s, 1e-12))
 
 
-def _stamp_ns(header: object, log_time_ns: int) -> int:
+def _header_ns(header: object) -> int | None:
     stamp = getattr(header, 'stamp', None)
     if stamp is None:
-        return log_time_ns
-    ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-    return ns if ns > 0 else log_time_ns
+        return None
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+#: Longest run the diagnosis simulates, s (a longer odometry span is a time-base error).
+MAX_RUN_S = 1.0e5
+
+
+def _on_one_base(rows: dict[str, list[tuple[int | None, int]]]) -> tuple[
+        dict[str, NDArray[np.int64]], str]:
+    """Each topic's instants (ns) on one time base, and a note of what was done.
+
+    A topic is taken on its header stamps when it has them and any is > 0 (a stamp of 0 is
+    the simulation's first instant, not "no stamp": taking the log time for it made one
+    sample of a sim run 1.8e9 s late, and the diagnosis simulated 1.8e9 s). Odometry sets
+    the base. A topic whose stamps do not overlap the odometry's (the console stamped
+    driver/input with the wall clock, the sim stamps in sim time) is put on it through the
+    log times: the odometry's stamp at the same log time (interpolated; the simulation time
+    stands still while the sim is paused, and so do the mapped instants).
+    """
+    def stamped(rs: list[tuple[int | None, int]]) -> bool:
+        return all(h is not None for h, _ in rs) and any(h for h, _ in rs)
+
+    odom = rows[ODOM_TOPIC]
+    on_stamps = stamped(odom)
+    pairs = sorted((lg, h if on_stamps else lg) for h, lg in odom)
+    o_log = np.array([a for a, _ in pairs], dtype=np.float64)
+    o_t = np.maximum.accumulate(np.array([b for _, b in pairs], dtype=np.float64))
+    lo, hi = float(o_t[0]), float(o_t[-1])
+    margin = 60e9
+    out: dict[str, NDArray[np.int64]] = {}
+    moved = []
+    for topic, rs in rows.items():
+        hs = [h for h, _ in rs]
+        if stamped(rs) and (topic == ODOM_TOPIC or not on_stamps or (
+                min(hs) <= hi + margin and max(hs) >= lo - margin)):   # type: ignore
+            out[topic] = np.array(hs, dtype=np.int64)
+        else:
+            logs = np.array([lg for _, lg in rs], dtype=np.float64)
+            out[topic] = np.interp(logs, o_log, o_t).astype(np.int64)
+            if stamped(rs) and on_stamps:
+                moved.append(topic)
+    note = (f'{", ".join(moved)}: stamps on another time base than {ODOM_TOPIC}\'s, taken '
+            'by their log times' if moved else '')
+    return out, note
 
 
 def load_run(path: str | os.PathLike[str]) -> RecordedRun:
@@ -141,12 +183,15 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
     odom: list[tuple[int, tuple[float, ...]]] = []
     imu: list[tuple[int, float]] = []
     drv: list[tuple[int, float, float, float, str, int]] = []
+    times: dict[str, list[tuple[int | None, int]]] = {
+        ODOM_TOPIC: [], IMU_TOPIC: [], DRIVER_TOPIC: []}
     wanted = [names[ODOM_TOPIC], names[IMU_TOPIC], names[DRIVER_TOPIC]]
     try:
         for m in read_messages(p, wanted):
             topic = m.topic.lstrip('/')
             msg = m.msg
-            ns = _stamp_ns(getattr(msg, 'header', None), m.log_time_ns)
+            times[topic].append((_header_ns(getattr(msg, 'header', None)), m.log_time_ns))
+            ns = len(times[topic]) - 1          # the instant, set on one base below
             if topic == ODOM_TOPIC:
                 pos = msg.pose.pose.position
                 q = msg.pose.pose.orientation
@@ -165,6 +210,16 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
         raise RollIdError(f'{p}: only {len(odom)} {ODOM_TOPIC} messages (need >= 10)')
     if not imu or not drv:
         raise RollIdError(f'{p}: {IMU_TOPIC} or {DRIVER_TOPIC} holds no message')
+    base, note = _on_one_base(times)
+    odom = [(int(base[ODOM_TOPIC][i]), r) for i, r in odom]
+    imu = [(int(base[IMU_TOPIC][i]), a) for i, a in imu]
+    drv = [(int(base[DRIVER_TOPIC][r[0]]), *r[1:]) for r in drv]
+    span_s = (max(r[0] for r in odom) - min(r[0] for r in odom)) * 1e-9
+    if not span_s <= MAX_RUN_S:
+        raise RollIdError(f'{p}: {ODOM_TOPIC} spans {span_s:.3g} s, more than {MAX_RUN_S:g} s: '
+                          'its stamps mix time bases')
+    if note:
+        meta = {**meta, 'amphib_time_base': {'note': note}}
     odom.sort(key=lambda r: r[0])
     imu.sort(key=lambda r: r[0])
     drv.sort(key=lambda r: r[0])
