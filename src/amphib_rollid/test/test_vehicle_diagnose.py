@@ -131,6 +131,22 @@ def test_hidden_track_slip_is_ranked_first(land_trials: dict[str, Path]) -> None
     assert abs(d.candidates[0].coefs[0] - 0.5) < 0.05
 
 
+def test_an_effect_smaller_than_modelled_is_called_smaller(tmp_path: Path) -> None:
+    """A bulldozing resistance 40 % below the model's: named, and the verdict says it is
+    smaller than modelled (the words were 'larger' whatever the fitted sign)."""
+    scn = hve.field_trial_scenario(duration_s=LAND_S)
+    path = hve.make_vehicle_trial('bulldozing_resistance', strength=-0.4, seed=15,
+                                  out_path=tmp_path / 'low.mcap', scenario=scn)
+    run = load_run(path)
+    m = model_for_run(run)
+    d = diagnose(run, m.params, m.initial, effects=['bulldozing_resistance', 'air_drag'])
+    assert d.verdict['missing_effect'] == 'bulldozing_resistance'
+    assert d.candidates[0].coefs[0] < 0
+    assert 'is smaller than modelled' in d.verdict['summary']
+    assert 'larger' not in d.verdict['summary']
+    assert d.to_dict()['candidates'][0]['meaning'].endswith('smaller than modelled')
+
+
 def test_soil_resistances_on_one_soil_are_reported_ambiguous(
         land_trials: dict[str, Path]) -> None:
     # on the land run (one soil) bulldozing and compaction have the same signature

@@ -393,7 +393,8 @@ class Candidate:
         eff = EFFECTS[self.effect]
         params = {c.key: {'value': v, 'unit': c.unit}
                   for c, v in zip(eff.coefficients, self.coefs)}
-        return {'effect': self.effect, 'meaning': eff.meaning, 'delta_bic': self.delta_bic,
+        return {'effect': self.effect, 'meaning': eff.words(self.coefs),
+                'delta_bic': self.delta_bic,
                 'delta_chi2': self.delta_chi2, 'p_value': self.p_value,
                 'error': self.error, 'nrmse': self.error, 'error_fall': self.error_fall,
                 'significant': self.significant, 'params': params,
@@ -523,7 +524,8 @@ def _verdict(failures: Mapping[str, object], base_error: float,
     if best is not None and best.significant and best.error <= STRUCTURE_LIMIT:
         eff = EFFECTS[best.effect]
         text = (f'{where[0].upper()}{where[1:]}; with {best.effect.replace("_", " ")} added '
-                f'({_fmt_coef(best.effect, best.coefs)}) it matches again: {eff.meaning} — '
+                f'({_fmt_coef(best.effect, best.coefs)}) it matches again: '
+                f'{eff.words(best.coefs)} — '
                 f'ΔBIC {best.delta_bic:.0f}, error {-100 * best.error_fall:.0f} %, now '
                 f'{best.error:.2f}x the noise floor.')
         out: dict[str, object] = {'missing_effect': best.effect, 'unexplained': False,

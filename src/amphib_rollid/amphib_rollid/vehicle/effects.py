@@ -63,6 +63,15 @@ class VehicleEffect:
     meaning: str
     phases: tuple[str, ...]
     coefficients: tuple[Coefficient, ...]
+    #: The meaning when the first coefficient is below 0 (the opposite of ``meaning``).
+    meaning_below: str = ''
+
+    def words(self, coef: Sequence[float]) -> str:
+        """What the fitted coefficients say, in words: ``meaning``, or ``meaning_below``
+        for a negative first coefficient (a water resistance 30 % low was called "larger
+        than modelled")."""
+        return self.meaning_below if self.meaning_below and coef and coef[0] < 0 else \
+            self.meaning
 
     def bounds(self, p: SimParams) -> list[tuple[float, float]]:
         """Coefficient bounds for the model ``p`` (some depend on the model's own value)."""
@@ -123,23 +132,32 @@ class VehicleEffect:
 EFFECTS: dict[str, VehicleEffect] = {e.name: e for e in (
     VehicleEffect('air_drag', 'air resistance F_L = rho/2 V^2 C_w A (eq. 6) is larger than '
                   'modelled', ('land', 'stage1'),
-                  (Coefficient('k_L', '1', -0.9, 8.0, 0.0, 1.0),)),
+                  (Coefficient('k_L', '1', -0.9, 8.0, 0.0, 1.0),),
+                  'air resistance F_L = rho/2 V^2 C_w A (eq. 6) is smaller than modelled'),
     VehicleEffect('bulldozing_resistance', 'head (bulldozing) resistance of the soil wedge '
                   'ahead of the tracks (eq. 4) is larger than modelled', ('land', 'stage1'),
-                  (Coefficient('k_BUG', '1', -0.9, 2.5, 0.0, 0.3),)),
+                  (Coefficient('k_BUG', '1', -0.9, 2.5, 0.0, 0.3),),
+                  'head (bulldozing) resistance of the soil wedge ahead of the tracks (eq. 4) '
+                  'is smaller than modelled'),
     VehicleEffect('compaction_resistance', 'the soil is softer than modelled: compaction '
                   '(rut-making) resistance and sinkage are larger (eq. 5, Bekker)',
                   ('land', 'stage1'),
-                  (Coefficient('k_c', '1', -0.5, 4.0, 0.0, 0.3),)),
+                  (Coefficient('k_c', '1', -0.5, 4.0, 0.0, 0.3),),
+                  'the soil is firmer than modelled: compaction (rut-making) resistance and '
+                  'sinkage are smaller (eq. 5, Bekker)'),
     VehicleEffect('track_slip', 'the ground takes less traction than modelled (adhesion '
                   'u_R lower, eq. 3): the tracks slip', ('land', 'stage1', 'stage2'),
-                  (Coefficient('du_R', '1', -0.5, 0.9, 0.0, 0.1),)),
+                  (Coefficient('du_R', '1', -0.5, 0.9, 0.0, 0.1),),
+                  'the ground takes more traction than modelled (adhesion u_R higher, eq. 3)'),
     VehicleEffect('water_resistance', 'hull water resistance afloat is larger than '
                   'modelled', ('stage2', 'afloat'),
-                  (Coefficient('k_R', '1', -0.9, 4.0, 0.0, 0.3),)),
+                  (Coefficient('k_R', '1', -0.9, 4.0, 0.0, 0.3),),
+                  'hull water resistance afloat is smaller than modelled'),
     VehicleEffect('added_mass', 'surge added mass of the water moved with the hull is '
                   'larger than modelled', ('stage2', 'afloat'),
-                  (Coefficient('dm_a', '1', -0.1, 1.5, 0.0, 0.2),)),
+                  (Coefficient('dm_a', '1', -0.1, 1.5, 0.0, 0.2),),
+                  'surge added mass of the water moved with the hull is smaller than '
+                  'modelled'),
     VehicleEffect('wave_force', 'a regular wave force F_WAV (eqs. 7, 8) acts that the model '
                   'has not got', ('stage1', 'stage2', 'afloat'),
                   (Coefficient('zeta_a', 'm', 0.0, 1.0, 0.0, 0.1),
