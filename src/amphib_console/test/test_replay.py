@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import re
 import signal
 import subprocess
 import time
 
 import pytest
 from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 from std_msgs.msg import String
 
@@ -81,21 +83,149 @@ def test_paced_replay_follows_log_time_scaled_by_rate(ros, tmp_path) -> None:
 
 
 def test_replay_bad_inputs_one_line(tmp_path) -> None:
+    """Each refusal is one line that names what is wrong: the option out of range, an
+    empty file, a cut recording (with the hint to run ``recover``: the reader's own error
+    was a random record length read at the cut)."""
     bad = tmp_path / 'bad.mcap'
     bad.write_text('nope')
     good = tmp_path / 'g.mcap'
     _bag(good, 'rp_bad')
-    for args in ([str(bad)], [str(tmp_path / 'missing.mcap')],
-                 [str(good), '--topics', 'not/there'], [str(good), '--rate', '0'],
-                 [str(good), '--timeout', 'nan'], [str(good), '--timeout', 'inf'],
-                 [str(good), '--rate', 'inf'], [str(good), '--rate', 'nan'],
-                 [str(good), '--wait-subscribers', '-1']):
+    empty = tmp_path / 'empty.mcap'
+    empty.write_bytes(b'')
+    cut = tmp_path / 'cut.mcap'
+    data = good.read_bytes()
+    cut.write_bytes(data[:2 * len(data) // 3])   # what SIGKILL leaves: no summary, no footer
+    for args, says in (
+            ([str(bad)], 'not an MCAP file'), ([str(tmp_path / 'missing.mcap')], 'No such'),
+            ([str(empty)], 'empty file'), ([str(cut)], 'run `recover '),
+            ([str(good), '--topics', 'not/there'], 'no topic /not/there'),
+            ([str(good), '--rate', '0'], '--rate 0: must be in (0, 1000]'),
+            ([str(good), '--clock-hz', '0'], '--clock-hz 0: must be in (0, 1000]'),
+            ([str(good), '--clock-hz', '2000'], '--clock-hz 2000: must be'),
+            ([str(good), '--batch', '0'], '--batch 0: must be >= 1'),
+            ([str(good), '--timeout', 'nan'], '--timeout nan: must be'),
+            ([str(good), '--timeout', 'inf'], '--timeout inf: must be'),
+            ([str(good), '--rate', 'inf'], '--rate inf: must be'),
+            ([str(good), '--rate', 'nan'], '--rate nan: must be'),
+            ([str(good), '--wait-subscribers', '-1'], '--wait-subscribers -1: must be >= 0')):
         r = subprocess.run([str(REPLAY), *args], capture_output=True, text=True, timeout=60,
                            check=False)
         assert r.returncode == 1, (args, r.stderr)
         assert len(r.stderr.strip().splitlines()) == 1 and 'Traceback' not in r.stderr
+        assert says in r.stderr, (args, r.stderr)
 
 
+def _seconds(out: str) -> float:
+    m = re.search(r'published \d+ messages on \d+ topics in ([0-9.]+) s', out)
+    assert m, out
+    return float(m.group(1))
+
+
+def test_fast_replay_waits_for_acknowledgements_only_as_long_as_they_take(ros,
+                                                                         tmp_path) -> None:
+    """--fast with a small --batch (40 acknowledgement waits) takes far less than a quarter
+    of the log time (what --rate 4 takes) and delivers every message to a reliable
+    subscriber. A reader acknowledges on the writer's heartbeat, 3 s apart by default in
+    Fast DDS: every wait cost up to 3 s (this replay took about 2 min)."""
+    n, dt_ns = 400, 50_000_000                      # 20 s of log time at 20 Hz
+    path = tmp_path / 'slow.mcap'
+    with BagWriter(path) as bag:
+        bag.add_topic('/rp_ack/text', 'std_msgs/msg/String')
+        for i in range(n):
+            bag.write_msg('/rp_ack/text', {'data': str(i)}, 10**12 + i * dt_ns)
+    got: list[str] = []
+    ros.node('rp_ack_sub').create_subscription(
+        String, '/rp_ack/text', lambda m: got.append(m.data), QoSProfile(depth=100))
+    proc = subprocess.Popen([str(REPLAY), str(path), '--fast', '--batch', '10',
+                             '--wait-subscribers', '1', '--timeout', '20'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ))
+    try:
+        ros.spin_until(lambda: proc.poll() is not None and len(got) >= n, 60.0,
+                       'replay done and all messages received')
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        out, err = proc.communicate()
+    assert proc.returncode == 0, err
+    assert got == [str(i) for i in range(n)]
+    log_span = (n - 1) * dt_ns * 1e-9
+    assert _seconds(out) < log_span / 4, out
+
+
+CLOCK0_NS = 5_000_000_000          # the recorded sim time starts at 5 s ...
+LOG0_NS = 1_800_000_000 * 10**9    # ... received at a wall-clock log time (~1.8e9 s)
+
+
+def _clock_bag(path: Path) -> None:
+    """3 s: the sim's /clock at 100 Hz, imu (stamped in sim time) at 50 Hz, text at 1 Hz;
+    each message logged 1 ms after the clock sample of its instant."""
+    with BagWriter(path) as bag:
+        bag.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+        bag.add_topic('/rp_clk/imu', 'sensor_msgs/msg/Imu')
+        bag.add_topic('/rp_clk/text', 'std_msgs/msg/String')
+        for i in range(300):
+            sim_ns = CLOCK0_NS + i * 10_000_000
+            stamp = {'sec': sim_ns // 10**9, 'nanosec': sim_ns % 10**9}
+            log = LOG0_NS + i * 10_000_000
+            bag.write_msg('/clock', {'clock': stamp}, log)
+            if i % 2 == 0:
+                bag.write_msg('/rp_clk/imu', {'header': {'stamp': stamp}}, log + 1_000_000)
+            if i % 100 == 0:
+                bag.write_msg('/rp_clk/text', {'data': str(i)}, log + 1_000_000)
+
+
+@pytest.mark.parametrize(('extra', 'hz', 'rate', 'end_s'), [
+    # the end: the recorded clock at the last message, logged 1 ms after a 10 ms sample
+    (['--topics', 'rp_clk/text'], 100.0, 1.0, 7.001),   # a sparse topic: the clock still runs
+    (['--topics', 'rp_clk/imu', '--rate', '4', '--clock-hz', '50'], 50.0, 4.0, 7.981),
+    (['--topics', '/clock', '--rate', '2'], 100.0, 2.0, 7.99),   # the clock alone
+])
+def test_clock_runs_at_clock_hz_in_wall_time_with_the_recorded_sim_time(
+        ros, tmp_path, extra: list[str], hz: float, rate: float, end_s: float) -> None:
+    """/clock is a stream at --clock-hz per wall second (it came only with a replayed
+    message: 3 in 2 s on a 1 Hz topic, ~4x too many at --rate 4), its value the recorded
+    /clock at the playback position (it was the log time, ~1.8e9 s, while the messages are
+    stamped in sim time), so a use_sim_time node sees a clock that matches the stamps."""
+    path = tmp_path / 'clk.mcap'
+    _clock_bag(path)
+    clock: list[tuple[float, float]] = []     # (wall s, clock s)
+    lag: list[float] = []                     # imu stamp - the clock received before it
+    node = ros.node('rp_clk_sub')
+    node.create_subscription(
+        Clock, '/clock',
+        lambda m: clock.append((time.monotonic(), m.clock.sec + m.clock.nanosec * 1e-9)),
+        QoSProfile(depth=1000))
+    node.create_subscription(
+        Imu, '/rp_clk/imu', lambda m: lag.append(
+            m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 - clock[-1][1]
+            if clock else float('inf')), QoSProfile(depth=1000))
+    node.create_subscription(String, '/rp_clk/text', lambda m: None, QoSProfile(depth=1000))
+    proc = subprocess.Popen([str(REPLAY), str(path), '--clock', '--wait-subscribers', '1',
+                             '--timeout', '20', *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ))
+    try:
+        ros.spin_until(lambda: proc.poll() is not None and bool(clock)
+                       and abs(clock[-1][1] - end_s) < 1e-6, 60.0,
+                       f'replay done and /clock at its end ({end_s} s)')
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        out, err = proc.communicate()
+    assert proc.returncode == 0, err
+    assert '(recorded /clock)' in out, out
+    values = [c for _, c in clock]
+    assert all(a <= b for a, b in zip(values, values[1:])), values
+    assert CLOCK0_NS * 1e-9 - 1e-9 <= values[0] and values[-1] <= 7.99 + 1e-9, values
+    wall_span = clock[-1][0] - clock[0][0]
+    played_s = (end_s - values[0]) / rate     # wall time the replay should take
+    assert wall_span > 0.5 * played_s, (wall_span, played_s)
+    per_s = (len(clock) - 1) / wall_span
+    assert 0.3 * hz < per_s < 1.5 * hz, (per_s, len(clock), wall_span)
+    if 'rp_clk/imu' in extra:
+        assert len(lag) == 150
+        assert max(abs(x) for x in lag) < 1.0, lag
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_signal_stops_a_replay_cleanly(ros, tmp_path, sig: int) -> None:
     """SIGTERM mid-replay ends it as SIGINT does: exit 128 + signal, no traceback (rclpy's

@@ -6,7 +6,7 @@ unchanged (``Publisher.publish(bytes)``, no deserialization). Messages go out in
 order, paced by their log timestamps (``--rate R`` scales, e.g. 2 = twice as fast), or with
 ``--fast`` as fast as the subscribers acknowledge them: after every ``--batch`` messages on
 a topic the publisher waits until all its (reliable) subscribers acknowledged them. Under
-Fast DDS the replay's writers send a heartbeat every 10 ms (:func:`fast_heartbeats`): a
+Fast DDS the replay's writers send a heartbeat every 20 ms (:func:`fast_heartbeats`): a
 reader acknowledges only on a heartbeat, and Fast DDS's default period of 3 s made every
 such wait cost up to 3 s.
 
@@ -63,7 +63,7 @@ CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 #: How long one wait for the subscribers' acknowledgements may take (s).
 ACK_TIMEOUT_S = 10.0
 #: Heartbeat period of the replay's writers under Fast DDS (s); see :func:`fast_heartbeats`.
-HEARTBEAT_S = 0.01
+HEARTBEAT_S = 0.02
 
 _HEARTBEAT_XML = """<?xml version="1.0" encoding="UTF-8"?>
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
@@ -357,7 +357,7 @@ class Replayer(Node):
         # Paced too: a reliable subscriber that matched this writer a moment after it first
         # published gets the early samples only by retransmission (after a heartbeat), so
         # leaving before they are acknowledged would lose them (seen once in CI).
-        for pub in self._pubs.values():
+        for pub in [*self._pubs.values(), *([self._clock_pub] if self._clock_pub else [])]:
             self._wait_acked(pub, position)
         return total
 
