@@ -55,8 +55,14 @@ class DriverProfile:
         self._times = [b[0] for b in bps]
 
     def at(self, t_s: float) -> DriverCommand:
-        """Command in force at ``t_s`` (the first breakpoint's before it starts)."""
+        """Command in force at ``t_s`` (the first breakpoint's before it starts).
+
+        A breakpoint takes effect at its time within 1 ns: the simulation time summed step by
+        step (1000 x 1 ms) falls a few 1e-15 s short of 11.0 s, which applied an 11 s
+        breakpoint one step late (replays of the recorded inputs, on k x dt, did not).
+        """
         times = self._times
+        t_s = t_s + 1e-9
         lo, hi = 0, len(times)
         while lo < hi:  # last breakpoint with time <= t_s
             mid = (lo + hi) // 2

@@ -48,7 +48,15 @@ def test_batch_mcap_has_all_topics_counts_and_sim_time_stamps(tmp_path: Path, ca
     line = capsys.readouterr().out.strip()
     assert line.startswith('sim --batch: ramp_entry:') and '\n' not in line
     msgs = _decode(out)
-    assert sorted(msgs) == sorted(FAST + FEEDS)
+    assert sorted(msgs) == sorted([*FAST, *FEEDS, '/driver/input'])
+    # the inputs it ran with: one message at 0 and one per later breakpoint, stamped then
+    scen = load_scenario(_scenario_without_record(tmp_path))
+    want = [(0.0, scen.driver.at(0.0))] + [(t, c) for t, c in scen.driver.breakpoints
+                                           if 0.0 < t <= duration]
+    got = msgs['/driver/input']
+    assert [log for log, _ in got] == [int(round(t * 1e9)) for t, _ in want]
+    assert [(m.throttle, m.brake) for _, m in got] == [
+        pytest.approx((c.throttle, c.brake)) for _, c in want]
     n_fast = int(round(duration * 100)) + 1          # t = 0, 0.01, ..., 3.00
     for topic in FAST:
         assert len(msgs[topic]) == n_fast, topic
@@ -79,7 +87,7 @@ def test_batch_runs_the_same_dynamics_as_the_vehicle(tmp_path: Path) -> None:
     assert batch_main(['--batch', str(CONFIG), '--duration', str(duration),
                        '--record', str(out)]) == 0
     msgs = _decode(out)
-    assert sorted(msgs) == sorted('/' + t for t in scen.record_topics or ())
+    assert sorted(msgs) == sorted(['/driver/input', *('/' + t for t in scen.record_topics)])
     veh = AmphibVehicle(scen.params, scen.initial)
     dt = scen.params.solver.dt_s
     for _ in range(int(round(duration / dt))):

@@ -473,3 +473,24 @@ def test_load_run_puts_a_console_recording_on_the_sim_time_base(tmp_path: Path) 
     running = drv.t_s > 0.0
     assert drv.throttle[running] == pytest.approx(drv.t_s[running] / 6.0, abs=0.01)
     assert model_for_run(run).source == 'scenario recorded with the run (field_trial_ramp_entry)'
+
+
+def test_a_batch_sim_run_is_diagnosed_and_matches_its_own_model(tmp_path: Path) -> None:
+    """`sim --batch` records the driver inputs it ran with and its scenario, so its run can
+    be diagnosed (it could not: no driver/input topic), and against its own scenario nothing
+    is missing (an 11 s breakpoint the sim applied one 1 ms step late made the replay depart
+    at 10.6 s, 87x the noise floor of the noise-free odometry)."""
+    root = Path(__file__).resolve().parents[3]
+    sim = root / 'install' / 'amphib_dynamics' / 'lib' / 'amphib_dynamics' / 'sim'
+    bag = tmp_path / 'batch.mcap'
+    r = subprocess.run([str(sim), '--batch', str(root / 'src' / 'amphib_dynamics' / 'config'
+                                                 / 'ramp_entry.yaml'),
+                        '--duration', '25', '--record', str(bag)],
+                       capture_output=True, text=True, timeout=120, check=False)
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / 'd.json'
+    assert diagnose_main([str(bag), '--json', str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d['model_source'] == 'scenario recorded with the run (ramp_entry)'
+    assert d['verdict']['missing_effect'] is None and not d['verdict']['unexplained']
+    assert d['baseline']['metrics']['error'] <= 1.2, d['baseline']['metrics']

@@ -97,6 +97,21 @@ def imu(snap: Any, t: Time, noise: ImuNoiseStream | None = None) -> Imu:
     return msg
 
 
+MODE_CODES = {name: code for code, name in MODE_NAMES.items()}
+
+
+def driver_input(cmd: Any, t: Time) -> DriverInput:
+    """amphib_msgs/DriverInput of a :class:`amphib_dynamics.vehicle.DriverCommand`."""
+    msg = DriverInput()
+    msg.header.stamp = t
+    msg.throttle = float(cmd.throttle)
+    msg.brake = float(cmd.brake)
+    msg.steering = float(cmd.steering)
+    msg.propulsion_mode = MODE_CODES.get(str(cmd.mode), DriverInput.MODE_AUTO)
+    msg.gear = int(cmd.gear)
+    return msg
+
+
 def vehicle_state(snap: Any, t: Time, run_state: int) -> VehicleState:
     """amphib_msgs/VehicleState: phase, run state, the force breakdown (N) and pose."""
     msg = VehicleState()

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field, fields, replace
 import gc
 import importlib.metadata
 import math
+from pathlib import Path
 import re
 import sys
 import threading
@@ -91,6 +92,8 @@ FAST_TOPICS = (('/clock', 'rosgraph_msgs/msg/Clock'), ('vehicle/odom', 'nav_msgs
                ('visual/pose', 'geometry_msgs/msg/PoseStamped'))
 FEED_TOPICS = (('sound/cue', 'amphib_msgs/msg/SoundCue'),
                ('cockpit/instruments', 'amphib_msgs/msg/CockpitInstruments'))
+#: What ``--batch`` records besides the sim's outputs: the scenario's driver profile.
+INPUT_TOPICS = (('driver/input', 'amphib_msgs/msg/DriverInput'),)
 
 
 def max_gear() -> int:
@@ -241,18 +244,30 @@ def batch_main(argv: list[str]) -> int:
         core = SimCore(scen.params, scen.initial, imu_noise=imu_noise)
         steps_out = max(int(round(1.0 / (args.rate * core.dt_s))), 1)
         feed_every = max(int(round(args.rate / args.feeds_rate)), 1)
-        wanted = _wanted_topics(scen)
+        wanted = _wanted_topics(scen) | {'/driver/input'}   # the inputs: always recorded
         wanted_rel = {t for t, _ in FAST_TOPICS + FEED_TOPICS if _full(t) in wanted}
         n_out = int(math.floor(duration / (steps_out * core.dt_s) + 1e-9))
-        with BagWriter(args.record, metadata={'amphib_run': _run_metadata(scen, duration)}) \
-                as bag:
-            for topic, msg_type in FAST_TOPICS + FEED_TOPICS:
+        meta = {'amphib_run': _run_metadata(scen, duration),
+                'amphib_scenario': {'path': args.batch,
+                                    'yaml': Path(args.batch).read_text(encoding='utf-8')}}
+        # the driver profile as the inputs the run was driven with: one message at 0 and one
+        # at each later breakpoint (held in between, as the sim holds driver/input)
+        inputs = [(0.0, scen.driver.at(0.0))] + [
+            (t_b, cmd) for t_b, cmd in scen.driver.breakpoints if 0.0 < t_b <= duration]
+        with BagWriter(args.record, metadata=meta) as bag:
+            for topic, msg_type in FAST_TOPICS + FEED_TOPICS + INPUT_TOPICS:
                 if _full(topic) in wanted:
                     bag.add_topic(_full(topic), msg_type)
             for k in range(n_out + 1):
                 if k:
                     core.advance(steps_out, scen.driver.at)
                 ns = convert.stamp_ns(core.vehicle.t_s)
+                while inputs and '/driver/input' in wanted and \
+                        convert.stamp_ns(inputs[0][0]) <= ns:
+                    t_b, cmd = inputs.pop(0)
+                    t_in = convert.stamp(t_b)
+                    bag.write('/driver/input', serialize_message(convert.driver_input(
+                        cmd, t_in)), convert.stamp_ns(t_b), convert.stamp_ns(t_b))
                 for topic, msg in core.messages(RUN_RUNNING, k % feed_every == 0, wanted_rel):
                     bag.write(_full(topic), serialize_message(msg), ns, ns)
             counts = dict(bag.message_counts)
@@ -273,7 +288,7 @@ def _full(topic: str) -> str:
 
 
 def _wanted_topics(scen: Scenario) -> set[str]:
-    every = {_full(t) for t, _ in FAST_TOPICS + FEED_TOPICS}
+    every = {_full(t) for t, _ in FAST_TOPICS + FEED_TOPICS + INPUT_TOPICS}
     if not scen.record_topics:
         return every
     wanted = {_full(t) for t in scen.record_topics}
