@@ -131,6 +131,19 @@ def test_hidden_track_slip_is_ranked_first(land_trials: dict[str, Path]) -> None
     assert abs(d.candidates[0].coefs[0] - 0.5) < 0.05
 
 
+def test_the_worst_phase_clause_gives_that_phases_error(land_trials: dict[str, Path]
+                                                       ) -> None:
+    """The verdict's "is worst <phase> (error Nx the noise there ...)" is the phase's own
+    error from the per-phase metrics (it printed the whole run's error as the phase's)."""
+    run = load_run(land_trials['air_drag'])
+    m = model_for_run(run)
+    d = diagnose(run, m.params, m.initial, effects=['air_drag'])
+    f = d.to_dict()['failures']
+    wp = f['worst_phase']
+    want = f"error {f['per_phase'][wp]['error']:.1f}x the noise there"
+    assert want in d.verdict['summary'], d.verdict['summary']
+
+
 def test_an_effect_smaller_than_modelled_is_called_smaller(tmp_path: Path) -> None:
     """A bulldozing resistance 40 % below the model's: named, and the verdict says it is
     smaller than modelled (the words were 'larger' whatever the fitted sign)."""

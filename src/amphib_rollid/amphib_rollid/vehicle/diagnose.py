@@ -505,16 +505,27 @@ def _verdict(failures: Mapping[str, object], base_error: float,
     assert isinstance(per_channel, dict)
     wc_rms = float(per_channel[wc]['rms'])
     t_dep = failures.get('departure_time_s')
+    # the worst phase's own error and channel; the run's as a whole after it (the phase's
+    # clause used to carry the whole run's numbers)
+    per_phase = failures.get('per_phase') or {}
+    assert isinstance(per_phase, dict)
+    ph = per_phase.get(wp) or {}
+    ph_ch = ph.get('channels') or {}
+    if ph_ch:
+        pc = max(ph_ch, key=lambda c: ph_ch[c])
+        worst = (f'is worst {_PLAIN.get(wp, wp)} (error {float(ph["error"]):.1f}x the noise '
+                 f'there, most in {_CHAN[pc]}); over the whole run {_CHAN[wc]} is off by '
+                 f'{wc_rms:.3g} {CHANNEL_UNITS[wc]} RMS, error {base_error:.1f}x the noise')
+    else:
+        worst = (f'is worst {_PLAIN.get(wp, wp)} ({_CHAN[wc]} off by {wc_rms:.3g} '
+                 f'{CHANNEL_UNITS[wc]} RMS; error {base_error:.1f}x the noise)')
     if t_dep is not None:
         dp = str(failures['departure_phase'])
         dc = str(failures['departure_channel'])
         where = (f'the model departs from the run {_PLAIN.get(dp, dp)} at t = {t_dep:.1f} s '
-                 f'(first in {_CHAN[dc]}) and is worst {_PLAIN.get(wp, wp)} ({_CHAN[wc]} '
-                 f'off by {wc_rms:.3g} {CHANNEL_UNITS[wc]} RMS; error {base_error:.1f}x the '
-                 'noise)')
+                 f'(first in {_CHAN[dc]}) and {worst}')
     else:
-        where = (f'the model is worst {_PLAIN.get(wp, wp)} ({_CHAN[wc]} off by '
-                 f'{wc_rms:.3g} {CHANNEL_UNITS[wc]} RMS; error {base_error:.1f}x the noise)')
+        where = f'the model {worst}'
     # An effect is named only when, added and refitted, it brings the model back to the
     # noise (error <= STRUCTURE_LIMIT). A large error fall alone is not enough: the land
     # resistances mimic one another in part, so an effect outside the library loses much
