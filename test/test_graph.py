@@ -116,6 +116,12 @@ def test_console_commands_parameters_latency_and_sim_restart(launch, probe, ros_
     probe.wait(lambda: probe.node.state is not None, 30, 'vehicle/state from the sim')
     assert probe.run_state() == VehicleState.RUN_IDLE
 
+    # one-shot status: the timing (1 Hz diagnostics) and the platform usage are in the line
+    # (it printed on the first vehicle/state, before them)
+    status = launch('amphib_console', 'console', 'status')
+    assert _wait_exit(status, 60) == 0, status.stderr
+    assert 'IDLE' in status.stdout and 'rtf=' in status.stdout and 'platform' in status.stdout
+
     # CLI commands change the sim's state
     start = launch('amphib_console', 'console', 'start')
     assert _wait_exit(start, 60) == 0, start.stderr

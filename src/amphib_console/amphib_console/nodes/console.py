@@ -80,6 +80,9 @@ RUN_NAMES = {VehicleState.RUN_IDLE: 'IDLE', VehicleState.RUN_RUNNING: 'RUNNING',
 MODES = {'auto': DriverInput.MODE_AUTO, 'land': DriverInput.MODE_LAND,
          'water': DriverInput.MODE_WATER}
 DRIVER_RATE_HZ = 50.0
+#: How long ``console status`` waits for diagnostics and motion/cue after the first state, s
+#: (the sim's diagnostics come at 1 Hz).
+DIAG_WAIT_S = 1.5
 #: History of the driver/input publisher (2 s at DRIVER_RATE_HZ).
 DRIVER_DEPTH = 100
 #: Topics the sim (and motion_cue) publish continuously, even while IDLE.
@@ -264,8 +267,8 @@ class ConsoleNode(Node):
         stale = f' (no state for {age:.1f} s)' if age > 1.0 else ''
         line = (f'{RUN_NAMES.get(s.run_state, s.run_state):7s} t={s.sim_time:7.2f} s '
                 f'{s.phase_name:11s} v={s.speed:5.2f} m/s traction={s.traction / 1e3:6.1f} kN '
-                f'buoyancy={s.buoyancy / 1e3:6.1f} kN drag={s.water_resistance / 1e3:5.1f} kN '
-                f'pitch={s.pitch:+.3f} rad')
+                f'buoyancy={s.buoyancy / 1e3:6.1f} kN '
+                f'water_drag={s.water_resistance / 1e3:5.1f} kN pitch={s.pitch:+.3f} rad')
         if diag:
             line += (f' | rtf={diag.get("real_time_factor", "?")} '
                      f'p99={diag.get("lateness_p99_ms", "?")} ms')
@@ -370,6 +373,14 @@ class StatusVerb(Verb):
         if node.state is None:
             return (f'console status: no vehicle/state from a sim within {args.timeout:g} s '
                     '(is `sim` running in this ROS domain?)')
+        # the timing comes with the 1 Hz diagnostics, the platform with motion/cue: give
+        # them a diagnostics period to arrive (the line used to leave them out)
+        deadline = min(deadline, time.monotonic() + DIAG_WAIT_S)
+        while time.monotonic() < deadline:
+            with node.lock:
+                if node.diag and node.cue is not None:
+                    break
+            time.sleep(0.02)
         print(node.status_line())
         return 0
 
