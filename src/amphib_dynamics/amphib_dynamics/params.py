@@ -599,8 +599,16 @@ def updated(p: SimParams, changes: Mapping[str, object]) -> SimParams:
     new: dict[str, Any] = {}
     for group, ch in per_group.items():
         base = getattr(p, group)
-        if GROUPS[group] is SoilParams and 'name' in ch and ch['name'] in SOILS:
-            base = SOILS[str(ch['name'])]
+        if GROUPS[group] is SoilParams and 'name' in ch:
+            if ch['name'] in SOILS:
+                base = SOILS[str(ch['name'])]
+            elif len(ch) == 1 and ch['name'] != base.name:
+                # a name alone that is no SOILS key only relabelled the current soil (a
+                # typo passed silently): a user-defined soil comes with its values
+                raise ParamError(
+                    f'{group}.name {ch["name"]!r}: not a known soil ({", ".join(SOILS)}); a '
+                    f'user-defined soil gives its values with its name ({group}.k_c, '
+                    f'{group}.k_phi, ... in the same change)')
         new[group] = _build_group(group, base, ch)
     return dataclasses.replace(p, **new)
 

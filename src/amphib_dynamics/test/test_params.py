@@ -110,3 +110,14 @@ def test_bool_and_int_types_checked() -> None:
     assert 'side_bodies.enabled' in _one_line(err)
     with pytest.raises(ParamError):
         updated(SimParams(), {'solver.hull_update_steps': 2.5})
+
+
+def test_an_unknown_soil_name_alone_is_refused() -> None:
+    """A soil name that is no SOILS key, given alone, is refused (it relabelled the current
+    soil: a typo passed silently); with its values it is a user-defined soil."""
+    p = SimParams()
+    with pytest.raises(ParamError, match="soil.name 'nonsense': not a known soil"):
+        updated(p, {'soil.name': 'nonsense'})
+    q = updated(p, {'soil.name': 'my_bank', 'soil.k_c': 1000.0})
+    assert q.soil.name == 'my_bank' and q.soil.k_c == 1000.0
+    assert updated(q, {'soil.name': 'my_bank'}).soil == q.soil     # its own name: no change
