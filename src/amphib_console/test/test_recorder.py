@@ -46,6 +46,9 @@ def test_recorder_records_types_qos_stamps_and_metadata(ros, tmp_path: Path) -> 
     tl_pub = pub_node.create_publisher(
         Clock, 'rec_test/clock',
         QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    # a second, best-effort publisher of the pose: each publisher's offer is recorded
+    ros.node('test_pub2').create_publisher(
+        PoseStamped, 'rec_test/pose', QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
     path = tmp_path / 'rec.mcap'
     meta = run_metadata(extra={'seed': '42', 'scenario': 'unit'})
     bag = BagWriter(path, chunk_time_s=0.05, metadata=meta)
@@ -80,6 +83,11 @@ def test_recorder_records_types_qos_stamps_and_metadata(ros, tmp_path: Path) -> 
         assert 'reliability: reliable' in qos['/rec_test/imu']
         assert 'reliability: best_effort' in qos['/rec_test/pose']
         assert 'durability: transient_local' in qos['/rec_test/clock']
+        # one entry per publisher with what it offered, as rosbag2 records it (one preset
+        # entry was written whatever the publishers; the depth stays what discovery gives)
+        pose = qos['/rec_test/pose']
+        assert pose.count('- history:') == 2, pose
+        assert 'reliability: best_effort' in pose and 'reliability: reliable' in pose
         assert all(c.message_encoding == 'cdr' for c in chans.values())
         assert {s.name for s in summary.schemas.values()} == {
             'sensor_msgs/msg/Imu', 'geometry_msgs/msg/PoseStamped', 'rosgraph_msgs/msg/Clock'}

@@ -44,6 +44,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 __all__ = [
     'BagError', 'BagMessage', 'BagWriter', 'QOS_PRESETS', 'bag_metadata', 'bag_topics',
+    'qos_yaml',
     'read_messages', 'schema_text', 'type_hash',
 ]
 
@@ -60,12 +61,13 @@ class BagError(Exception):
     """A bag cannot be written or read; the message is one line meant for the user."""
 
 
-def _qos_yaml(reliability: str, durability: str, depth: int) -> str:
-    """``offered_qos_profiles`` in the string style rosbag2 writes since Iron/Jazzy."""
+def qos_yaml(reliability: str, durability: str, depth: int, history: str = 'keep_last') -> str:
+    """One ``offered_qos_profiles`` entry in the string style rosbag2 writes since
+    Iron/Jazzy (a channel's metadata is the entries of all its publishers, concatenated)."""
     def dur(name: str) -> str:
         return f'  {name}:\n    sec: {_INFINITE["sec"]}\n    nsec: {_INFINITE["nsec"]}\n'
     return (
-        f'- history: keep_last\n  depth: {depth}\n  reliability: {reliability}\n'
+        f'- history: {history}\n  depth: {depth}\n  reliability: {reliability}\n'
         f'  durability: {durability}\n' + dur('deadline') + dur('lifespan')
         + '  liveliness: automatic\n' + dur('liveliness_lease_duration')
         + '  avoid_ros_namespace_conventions: false\n')
@@ -73,9 +75,9 @@ def _qos_yaml(reliability: str, durability: str, depth: int) -> str:
 
 #: QoS presets a channel can be declared with (what the publisher offered).
 QOS_PRESETS: dict[str, str] = {
-    'reliable': _qos_yaml('reliable', 'volatile', 10),
-    'best_effort': _qos_yaml('best_effort', 'volatile', 10),
-    'reliable_transient_local': _qos_yaml('reliable', 'transient_local', 1),
+    'reliable': qos_yaml('reliable', 'volatile', 10),
+    'best_effort': qos_yaml('best_effort', 'volatile', 10),
+    'reliable_transient_local': qos_yaml('reliable', 'transient_local', 1),
 }
 
 

@@ -23,6 +23,7 @@ from rclpy.validate_node_name import validate_node_name
 
 from amphib_console.errors import ConsoleError
 from amphib_console.topics import STAMP_FIRST_FIELD_TYPES, resolve_topic
+from amphib_dynamics.mcap_bag import qos_yaml
 from amphib_dynamics.scenario import ScenarioError, read_scenario_text
 
 #: Upper end of every ``--timeout`` (a wait for the graph), s: the valid range is
@@ -150,9 +151,9 @@ def subscription_qos(node: Node, topic: str, depth: int) -> tuple[QoSProfile, st
     Returns
     -------
     (QoSProfile, str)
-        The subscription profile (KEEP_LAST ``depth``) and ``'reliable'``,
-        ``'best_effort'`` or ``'reliable_transient_local'`` for the bag's
-        ``offered_qos_profiles``.
+        The subscription profile (KEEP_LAST ``depth``) and the bag's
+        ``offered_qos_profiles``: each publisher's history, depth, reliability and
+        durability (a preset name, ``'reliable'`` ..., when none is seen).
     """
     infos = node.get_publishers_info_by_topic(topic)
     reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
@@ -169,7 +170,16 @@ def subscription_qos(node: Node, topic: str, depth: int) -> tuple[QoSProfile, st
         name = 'reliable_transient_local'
     else:
         name = 'reliable'
-    return qos, name
+    # what the publishers offered, one entry each, as rosbag2 records it (the presets said
+    # depth 10 for a publisher of depth 100)
+    offered = ''.join(qos_yaml(
+        'best_effort' if i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+        else 'reliable',
+        'transient_local' if i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        else 'volatile', int(i.qos_profile.depth),
+        'keep_all' if i.qos_profile.history == HistoryPolicy.KEEP_ALL else 'keep_last')
+        for i in infos)
+    return qos, offered or name
 
 
 def publisher_qos(name: str, depth: int) -> QoSProfile:
