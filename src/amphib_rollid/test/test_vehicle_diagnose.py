@@ -474,7 +474,8 @@ def test_load_run_puts_a_console_recording_on_the_sim_time_base(tmp_path: Path) 
             w.write_msg('/vehicle/odom', {'header': {'stamp': stamp(sim_t)},
                                           'pose': {'pose': {'position': {'x': sim_t},
                                                             'orientation': {'w': 1.0}}},
-                                          'twist': {'twist': {'linear': {'x': 1.0}}}}, log)
+                                          'twist': {'twist': {'linear': {
+                                              'x': 1.0 if sim_t > 0 else 0.0}}}}, log)
             w.write_msg('/imu/data', {'header': {'stamp': stamp(sim_t)}}, log)
             if k % 2 == 0:                           # 50 Hz, wall-clock stamps
                 w.write_msg('/driver/input', {'header': {'stamp': stamp(wall0 + wall)},
@@ -507,3 +508,41 @@ def test_a_batch_sim_run_is_diagnosed_and_matches_its_own_model(tmp_path: Path) 
     assert d['model_source'] == 'scenario recorded with the run (ramp_entry)'
     assert d['verdict']['missing_effect'] is None and not d['verdict']['unexplained']
     assert d['baseline']['metrics']['error'] <= 1.2, d['baseline']['metrics']
+
+
+def test_a_run_recorded_from_later_on_starts_from_its_first_sample(
+        land_trials: dict[str, Path]) -> None:
+    """The same air-drag trial recorded only from 10 s on: the test plan's start state (at
+    rest at x = 0) is not where the record starts, so the replay starts from the first
+    odometry sample and says so; the air drag is still found (from the planned start the
+    verdict was "2424x the noise, outside the library")."""
+    import dataclasses
+
+    from amphib_rollid.vehicle.run import DriverTrack
+
+    run = load_run(land_trials['air_drag'])
+    k = int(np.searchsorted(run.t_s, 10.0))
+    drv = run.driver
+    j = max(int(np.searchsorted(drv.t_s, run.t_s[k], 'right')) - 1, 0)
+    late = dataclasses.replace(
+        run, t_s=run.t_s[k:] - run.t_s[k],
+        channels={c: v[k:] for c, v in run.channels.items()}, y_m=run.y_m[k:],
+        yaw_rad=run.yaw_rad[k:],
+        driver=DriverTrack(t_s=np.maximum(drv.t_s[j:] - run.t_s[k], 0.0),
+                           throttle=drv.throttle[j:], brake=drv.brake[j:],
+                           steering=drv.steering[j:], mode=drv.mode[j:], gear=drv.gear[j:]))
+    m = model_for_run(late)
+    assert m.initial is None and 'started from the first odometry sample' in m.source
+    assert model_for_run(run).initial is not None          # the full run starts as planned
+    d = diagnose(late, m.params, m.initial, effects=['air_drag', 'bulldozing_resistance'])
+    assert d.verdict['missing_effect'] == 'air_drag', d.verdict['summary']
+
+
+def test_a_gap_in_the_driver_input_is_reported() -> None:
+    from amphib_rollid.vehicle.run import input_gaps
+
+    t = np.arange(0.0, 30.0, 0.02)
+    assert input_gaps(t) == ''
+    gap = t[(t < 20.0) | (t > 22.0)]
+    words = input_gaps(gap)
+    assert words.startswith('1 gap(s) in driver/input, the longest 2.04 s after t = 19.98 s')

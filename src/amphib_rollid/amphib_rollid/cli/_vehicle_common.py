@@ -53,6 +53,9 @@ def header_lines(run: Any, model: Any) -> list[str]:
     note = (run.meta.get('amphib_time_base') or {}).get('note')
     if note:
         lines.append(f'time base: {note}')
+    gaps = (run.meta.get('amphib_input_gaps') or {}).get('note')
+    if gaps:
+        lines.append(f'warning: {gaps}')
     return lines
 
 

@@ -51,18 +51,41 @@ def model_for_run(run: RecordedRun,
     try:
         if scenario is not None:
             s = load_scenario(os.fspath(scenario))
-            return ModelUnderTest(s.params, s.initial, f'scenario file {scenario}')
+            return _checked_start(run, s.params, s.initial, f'scenario file {scenario}')
         text = run.meta.get(META_NAME, {}).get('scenario_yaml')
         if text:
             s = parse_scenario(text)
-            return ModelUnderTest(s.params, s.initial, f'test plan stored in the run ({s.name})')
+            return _checked_start(run, s.params, s.initial,
+                                  f'test plan stored in the run ({s.name})')
         text = run.meta.get(RECORDED_SCENARIO, {}).get('yaml')
         if text:    # the console's `record`: the scenario the sim ran (it used to be ignored)
             s = parse_scenario(text)
-            return ModelUnderTest(s.params, s.initial,
+            return _checked_start(run, s.params, s.initial,
                                   f'scenario recorded with the run ({s.name})')
         s = default_scenario()
         return ModelUnderTest(s.params, None, f'default scenario {s.name} (start state from '
                               'the first odometry sample)')
     except (ScenarioError, ParamError) as err:
         raise RollIdError(str(err)) from err
+
+
+#: How far the first odometry sample may lie from the scenario's start state and still be
+#: that start (m, m/s): beyond, the recording began after the start.
+START_TOLERANCE = (1.0, 0.3)
+
+
+def _checked_start(run: RecordedRun, params: SimParams, initial: InitialConditions,
+                   source: str) -> ModelUnderTest:
+    """The scenario's start state, unless the run does not start there (the recording began
+    later): then the first odometry sample, and the source says so. (Replaying from the
+    planned start a run recorded from 10 s on gave "2424x the noise, outside the library".)
+    """
+    x0 = float(run.channels['x_m'][0])
+    v0 = float(run.channels['speed_mps'][0])
+    dx, dv = abs(x0 - initial.x_m), abs(v0 - initial.speed_mps)
+    if dx <= START_TOLERANCE[0] and dv <= START_TOLERANCE[1]:
+        return ModelUnderTest(params, initial, source)
+    return ModelUnderTest(params, None, (
+        f'{source}, started from the first odometry sample: the run starts at x = {x0:.2f} m, '
+        f'{v0:.2f} m/s, not at the scenario\'s x = {initial.x_m:.2f} m, '
+        f'{initial.speed_mps:.2f} m/s (recorded from later on?)'))

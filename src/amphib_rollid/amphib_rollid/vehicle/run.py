@@ -152,6 +152,23 @@ def _on_one_base(rows: dict[str, list[tuple[int | None, int]]]) -> tuple[
     return out, note
 
 
+def input_gaps(t_s: NDArray[np.float64]) -> str:
+    """Words for the gaps of a stream of inputs (longer than 5 of its periods and 0.2 s),
+    or ''. Inputs are held across a gap, so a change made inside it is replayed late: a
+    2 s gap around a brake onset turned "air drag" into "outside the library"."""
+    if len(t_s) < 3:
+        return ''
+    d = np.diff(t_s)
+    limit = max(0.2, 5.0 * float(np.median(d)))
+    idx = np.flatnonzero(d > limit)
+    if not idx.size:
+        return ''
+    worst = int(idx[np.argmax(d[idx])])
+    return (f'{idx.size} gap(s) in {DRIVER_TOPIC}, the longest {d[worst]:.2f} s after '
+            f't = {t_s[worst]:.2f} s: the input is held across them, so a change made in '
+            'one is replayed late (a misfit there may be the record\'s, not the model\'s)')
+
+
 def load_run(path: str | os.PathLike[str]) -> RecordedRun:
     """Read a recorded run (odometry, IMU, driver input) from an MCAP file or bag folder.
 
@@ -243,5 +260,8 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
         gear=np.array([r[5] for r in drv], dtype=np.int64))
     if not all(math.isfinite(v) for v in (t[-1], float(np.sum(o)))):
         raise RollIdError(f'{p}: odometry holds non-finite values')
+    gaps = input_gaps(driver.t_s)
+    if gaps:
+        meta = {**meta, 'amphib_input_gaps': {'note': gaps}}
     return RecordedRun(name=p.stem, t_s=t, channels=channels, y_m=o[:, 1].copy(),
                        yaw_rad=yaw, driver=driver, t0_ns=t0, meta=meta)
