@@ -489,7 +489,8 @@ def test_load_run_puts_a_console_recording_on_the_sim_time_base(tmp_path: Path) 
     assert model_for_run(run).source == 'scenario recorded with the run (field_trial_ramp_entry)'
 
 
-def test_a_batch_sim_run_is_diagnosed_and_matches_its_own_model(tmp_path: Path) -> None:
+def test_a_batch_sim_run_is_diagnosed_and_matches_its_own_model(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """`sim --batch` records the driver inputs it ran with and its scenario, so its run can
     be diagnosed (it could not: no driver/input topic), and against its own scenario nothing
     is missing (an 11 s breakpoint the sim applied one 1 ms step late made the replay depart
@@ -508,6 +509,11 @@ def test_a_batch_sim_run_is_diagnosed_and_matches_its_own_model(tmp_path: Path) 
     assert d['model_source'] == 'scenario recorded with the run (ramp_entry)'
     assert d['verdict']['missing_effect'] is None and not d['verdict']['unexplained']
     assert d['baseline']['metrics']['error'] <= 1.2, d['baseline']['metrics']
+    # its odometry is exact: said so, and one noise unit (the floor) for metrics and JSON
+    assert 'warning: no measurable noise on speed_mps, x_m' in capsys.readouterr().out
+    x = d['baseline']['metrics']['per_channel']['x_m']
+    assert x['sigma'] < 1e-4 and x['noise_unit'] == 1e-4
+    assert x['e'] == pytest.approx(x['rms'] / x['noise_unit'])
 
 
 def test_a_run_recorded_from_later_on_starts_from_its_first_sample(

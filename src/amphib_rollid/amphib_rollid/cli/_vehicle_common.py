@@ -10,7 +10,8 @@ from typing import Any
 from amphib_rollid.cli.common import path_type, write_json
 from amphib_rollid.errors import RollIdError
 
-__all__ = ['add_vehicle_arguments', 'effect_list', 'header_lines', 'write_outputs']
+__all__ = ['add_vehicle_arguments', 'effect_list', 'header_lines', 'noise_lines',
+           'write_outputs']
 
 
 def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,6 +46,20 @@ def effect_list(text: str | None) -> list[str] | None:
     if twice:   # a second air_drag "added" the same coefficient again
         raise RollIdError(f'effect {", ".join(twice)} given twice')
     return names
+
+
+def noise_lines(sigma: dict[str, float]) -> list[str]:
+    """A warning when channels carry no measurable noise (a simulator's exact odometry):
+    their errors are then counted in the channel's floor, not in a sensor's noise."""
+    from amphib_rollid.vehicle.compare import noise_floored, noise_unit
+    from amphib_rollid.vehicle.run import CHANNEL_UNITS
+
+    quiet = noise_floored(sigma)
+    if not quiet:
+        return []
+    floors = ', '.join(f'{c} {noise_unit(c, sigma[c]):g} {CHANNEL_UNITS[c]}' for c in quiet)
+    return [f'warning: no measurable noise on {", ".join(quiet)} (a noise-free record?): '
+            f'their errors are in units of the floors {floors}, not of a sensor\'s noise']
 
 
 def header_lines(run: Any, model: Any) -> list[str]:

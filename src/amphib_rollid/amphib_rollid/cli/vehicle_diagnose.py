@@ -9,6 +9,7 @@ from amphib_rollid.cli._vehicle_common import (
     add_vehicle_arguments,
     effect_list,
     header_lines,
+    noise_lines,
     write_outputs,
 )
 from amphib_rollid.cli.common import table_stream
@@ -49,6 +50,8 @@ class VehicleDiagnoseVerb:
         d['model_source'] = model.source
         out = table_stream(args)
         print('\n'.join(header_lines(run, model)), file=out)
+        for line in noise_lines(diag.sigma):
+            print(line, file=out)
         print(f'{"effect":<24}{"ΔBIC":>14} {"error":>9} {"fall %":>8}  significant', file=out)
         for c in diag.candidates:
             print(f'{c.effect:<24}{c.delta_bic:>14.1f} {c.error:>9.3f}'

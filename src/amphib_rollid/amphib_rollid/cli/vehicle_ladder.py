@@ -9,6 +9,7 @@ from amphib_rollid.cli._vehicle_common import (
     add_vehicle_arguments,
     effect_list,
     header_lines,
+    noise_lines,
     write_outputs,
 )
 from amphib_rollid.cli.common import table_stream
@@ -51,6 +52,8 @@ class VehicleLadderVerb:
         d['model_source'] = model.source
         out = table_stream(args)
         print('\n'.join(header_lines(run, model)), file=out)
+        for line in noise_lines(lad.sigma):
+            print(line, file=out)
         print(f'{"step":<6}{"added":<24}{"error":>9}{"BIC":>16}{"ΔBIC":>14}', file=out)
         for s in lad.steps:
             db = '' if s.delta_bic is None else f'{s.delta_bic:.1f}'

@@ -32,6 +32,19 @@ _MIN_SIGMA = {'speed_mps': 1e-4, 'x_m': 1e-4, 'z_m': 1e-4, 'pitch_rad': 1e-5,
               'ax_mps2': 1e-4}
 
 
+def noise_unit(channel: str, sigma: float) -> float:
+    """The noise unit errors of ``channel`` are counted in: its estimated deviation, or the
+    channel's floor (:data:`_MIN_SIGMA`: a record with no measurable noise, e.g. a
+    simulator's exact odometry). One value for the metrics, the plots and the JSON (the
+    plots divided by the raw estimate, 2e-11 m: a y axis up to 1.7e11)."""
+    return max(float(sigma), _MIN_SIGMA.get(channel, 1e-9))
+
+
+def noise_floored(sigma: Mapping[str, float]) -> list[str]:
+    """Channels whose estimated noise is below their floor (no measurable noise)."""
+    return [c for c, s in sigma.items() if c in _MIN_SIGMA and s < _MIN_SIGMA[c]]
+
+
 def estimate_noise(y: NDArray[np.float64]) -> float:
     """White-noise standard deviation of a sampled signal, from its second differences.
 
@@ -64,7 +77,7 @@ def weighted_residual_vector(res: Mapping[str, NDArray[np.float64]],
                              channels: Sequence[str] = CHANNELS) -> NDArray[np.float64]:
     """All channels' residuals in noise units, concatenated, scaled so that
     ``sum(v**2) / len(channel)`` is the mean of ``e_c**2`` (each channel weighs alike)."""
-    parts = [np.asarray(res[c]) / max(sigma[c], _MIN_SIGMA.get(c, 1e-9)) for c in channels]
+    parts = [np.asarray(res[c]) / noise_unit(c, sigma[c]) for c in channels]
     return np.concatenate(parts) / np.sqrt(len(channels))
 
 
@@ -117,9 +130,9 @@ def metrics(res: Mapping[str, NDArray[np.float64]], sigma: Mapping[str, float],
     n = 0
     for c in channels:
         r = np.asarray(res[c])
-        s = max(sigma[c], _MIN_SIGMA.get(c, 1e-9))
+        s = noise_unit(c, sigma[c])
         rms = float(np.sqrt(np.mean(r * r)))
-        per_channel[c] = {'rms': rms, 'e': rms / s, 'sigma': float(sigma[c])}
+        per_channel[c] = {'rms': rms, 'e': rms / s, 'sigma': float(sigma[c]), 'noise_unit': s}
         chi2 += float(np.sum((r / s) ** 2))
         n += r.size
     error = float(np.sqrt(np.mean([per_channel[c]['e'] ** 2 for c in channels])))
@@ -132,7 +145,7 @@ def metrics(res: Mapping[str, NDArray[np.float64]], sigma: Mapping[str, float],
             es = {}
             for c in channels:
                 r = np.asarray(res[c])[sel]
-                es[c] = float(np.sqrt(np.mean(r * r)) / max(sigma[c], _MIN_SIGMA.get(c, 1e-9)))
+                es[c] = float(np.sqrt(np.mean(r * r)) / noise_unit(c, sigma[c]))
             per_phase[name] = {'error': float(np.sqrt(np.mean(list(np.square(list(
                 es.values())))))), 'n': int(np.sum(sel)), 'channels': es}
     return ChannelMetrics(error=error, per_channel=per_channel, per_phase=per_phase,

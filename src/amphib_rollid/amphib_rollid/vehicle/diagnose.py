@@ -51,11 +51,11 @@ from amphib_dynamics.params import ParamError, SimParams
 from amphib_dynamics.vehicle import InitialConditions
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.vehicle.compare import (
-    _MIN_SIGMA,
     PHASE_NAMES,
     ChannelMetrics,
     estimate_noise,
     metrics,
+    noise_unit,
     residuals,
     weighted_residual_vector,
 )
@@ -406,7 +406,7 @@ def _vec_metrics(cmp: Comparison, vec: NDArray[np.float64]) -> ChannelMetrics:
     """Metrics of a weighted residual vector on the fitting stamps."""
     per = len(cmp.t_fit)
     res = {c: vec[i * per:(i + 1) * per] * math.sqrt(len(CHANNELS))
-           * max(cmp.sigma[c], _MIN_SIGMA[c]) for i, c in enumerate(CHANNELS)}
+           * noise_unit(c, cmp.sigma[c]) for i, c in enumerate(CHANNELS)}
     return metrics(res, cmp.sigma, cmp.phase_fit)
 
 
@@ -438,7 +438,7 @@ def _failures(cmp: Comparison, m: ChannelMetrics, res: Mapping[str, NDArray[np.f
     win = max(int(round(cmp.run.rate_hz)), 5)   # 1 s moving RMS
     kernel = np.ones(win) / win
     for c in CHANNELS:
-        z = np.convolve((np.asarray(res[c]) / max(cmp.sigma[c], _MIN_SIGMA[c])) ** 2, kernel,
+        z = np.convolve((np.asarray(res[c]) / noise_unit(c, cmp.sigma[c])) ** 2, kernel,
                         'same')
         above = np.sqrt(z) > 3.0
         if np.any(above):

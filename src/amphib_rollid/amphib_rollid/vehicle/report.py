@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
-from amphib_rollid.vehicle.compare import PHASE_NAMES  # noqa: E402
+from amphib_rollid.vehicle.compare import PHASE_NAMES, noise_unit  # noqa: E402
 from amphib_rollid.vehicle.diagnose import VehicleDiagnosis, VehicleLadder  # noqa: E402
 from amphib_rollid.vehicle.replay import SimTrace  # noqa: E402
 from amphib_rollid.vehicle.run import CHANNEL_UNITS, CHANNELS  # noqa: E402
@@ -57,7 +57,7 @@ def _channel_plot(path: Path, channel: str, t: NDArray[np.float64],
         r = measured - sim
         if channel == 'ax_mps2':
             r = r - np.mean(r)
-        a2.plot(t, r / max(sigma, 1e-12), color=col, lw=0.7)
+        a2.plot(t, r / noise_unit(channel, sigma), color=col, lw=0.7)
     a1.set_ylabel(f'{channel} ({CHANNEL_UNITS[channel]})')
     if off:
         a1.set_title(f'accelerometer bias {off:+.3f} m/s^2 removed in the residual', fontsize=8)
