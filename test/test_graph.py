@@ -317,6 +317,22 @@ def test_console_run_records_every_published_message(launch, probe, tmp_path) ->
     assert msgs['/motion/cue'] and msgs['/sound/cue'] and msgs['/cockpit/instruments']
 
 
+def _long_run_under_way(launch, probe, tmp_path: Path, timeout_s: float):
+    """sim up, then `console --timeout T run` of a 600 s scenario recording to run.mcap,
+    waited for until it drives (sim time > 1 s); (sim, console, bag)."""
+    sim = launch('amphib_dynamics', 'sim')
+    probe.wait(lambda: probe.node.state is not None, 30, 'vehicle/state')
+    scen = tmp_path / 'long.yaml'
+    scen.write_text(_short_scenario(tmp_path).read_text().replace(
+        'duration_s: 5.0', 'duration_s: 600.0'))
+    bag = tmp_path / 'run.mcap'
+    run = launch('amphib_console', 'console', '--timeout', f'{timeout_s:g}', 'run', str(scen),
+                 '--record', str(bag))
+    probe.wait(lambda: probe.run_state() == VehicleState.RUN_RUNNING
+               and probe.node.state.sim_time > 1.0, 90, 'the run under way')
+    return sim, run, bag
+
+
 @pytest.mark.parametrize('sig, whole_group', [(signal.SIGINT, True), (signal.SIGTERM, False)])
 def test_console_run_stopped_by_a_signal_pauses_the_sim_and_finishes_the_recording(
         launch, probe, tmp_path, sig: int, whole_group: bool) -> None:
@@ -325,16 +341,7 @@ def test_console_run_stopped_by_a_signal_pauses_the_sim_and_finishes_the_recordi
     not running unattended (it used to stay RUNNING); the same signal again, during that
     clean-up, does not cut it short; the recording is a complete, indexed file; exit
     128 + signal, no traceback."""
-    launch('amphib_dynamics', 'sim')
-    probe.wait(lambda: probe.node.state is not None, 30, 'vehicle/state')
-    scen = tmp_path / 'long.yaml'
-    scen.write_text(_short_scenario(tmp_path).read_text().replace(
-        'duration_s: 5.0', 'duration_s: 600.0'))
-    bag = tmp_path / 'run.mcap'
-    run = launch('amphib_console', 'console', '--timeout', '20', 'run', str(scen),
-                 '--record', str(bag))
-    probe.wait(lambda: probe.run_state() == VehicleState.RUN_RUNNING
-               and probe.node.state.sim_time > 1.0, 90, 'the run under way')
+    _, run, bag = _long_run_under_way(launch, probe, tmp_path, timeout_s=20)
 
     def send() -> None:
         if whole_group:
@@ -373,19 +380,12 @@ def test_console_run_ends_when_the_sim_dies_mid_run(launch, probe, tmp_path) -> 
     """The sim killed in the middle of a run: the console says so in one line within
     --timeout (it used to drive on for 3x the scenario's duration), and the recording up to
     then is a finished file."""
-    sim = launch('amphib_dynamics', 'sim')
-    probe.wait(lambda: probe.node.state is not None, 30, 'vehicle/state')
-    scen = tmp_path / 'long.yaml'
-    scen.write_text(_short_scenario(tmp_path).read_text().replace(
-        'duration_s: 5.0', 'duration_s: 600.0'))
-    bag = tmp_path / 'run.mcap'
-    run = launch('amphib_console', 'console', '--timeout', '3', 'run', str(scen),
-                 '--record', str(bag))
-    probe.wait(lambda: probe.run_state() == VehicleState.RUN_RUNNING
-               and probe.node.state.sim_time > 1.0, 90, 'the run under way')
+    # --timeout 8, not less: a console started on a loaded machine may need seconds to
+    # discover the sim's service (3 s failed so, beside a CI run)
+    sim, run, bag = _long_run_under_way(launch, probe, tmp_path, timeout_s=8)
     sim.signal(signal.SIGKILL)
     err = _one_line_refusal(run)
-    assert err.startswith('console run: no vehicle/state for 3 s at t = '), err
+    assert err.startswith('console run: no vehicle/state for 8 s at t = '), err
     assert 'the sim has stopped' in err, err
     assert 'could not be paused' in run.stdout, run.stdout
     assert f'console run: recording finished: {bag}' in run.stdout, run.stdout

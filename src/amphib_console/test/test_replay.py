@@ -35,6 +35,21 @@ def _bag(path: Path, prefix: str) -> None:
                 bag.write_msg(f'/{prefix}/text', {'data': f'm{i}'}, t)
 
 
+def _play(ros, args: list[str], done, what: str) -> str:
+    """Run ``replay ARGS``, spinning ``ros`` until it has exited and ``done()``; its stdout
+    (exit 0 asserted)."""
+    proc = subprocess.Popen([str(REPLAY), *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    try:
+        ros.spin_until(lambda: proc.poll() is not None and done(), 60.0, what)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        out, err = proc.communicate()
+    assert proc.returncode == 0, err
+    return out
+
+
 def _replay(ros, path: Path, prefix: str, *extra: str) -> tuple[list, list, list[float]]:
     node = ros.node(f'{prefix}_sub')
     imu: list[Imu] = []
@@ -45,18 +60,8 @@ def _replay(ros, path: Path, prefix: str, *extra: str) -> tuple[list, list, list
                              QoSProfile(depth=1000))
     node.create_subscription(String, f'/{prefix}/text', lambda m: text.append(m.data),
                              QoSProfile(depth=1000))
-    proc = subprocess.Popen([str(REPLAY), str(path), '--wait-subscribers', '1',
-                             '--timeout', '20', *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ))
-    try:
-        ros.spin_until(lambda: proc.poll() is not None and len(imu) >= N, 60.0,
-                       'replay done and all messages received')
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        out, err = proc.communicate()
-    assert proc.returncode == 0, err
+    out = _play(ros, [str(path), '--wait-subscribers', '1', '--timeout', '20', *extra],
+                lambda: len(imu) >= N, 'replay done and all messages received')
     assert f'published {N + N // 10} messages on 2 topics' in out
     return imu, text, wall
 
@@ -136,18 +141,9 @@ def test_fast_replay_waits_for_acknowledgements_only_as_long_as_they_take(ros,
     got: list[str] = []
     ros.node('rp_ack_sub').create_subscription(
         String, '/rp_ack/text', lambda m: got.append(m.data), QoSProfile(depth=100))
-    proc = subprocess.Popen([str(REPLAY), str(path), '--fast', '--batch', '10',
-                             '--wait-subscribers', '1', '--timeout', '20'],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ))
-    try:
-        ros.spin_until(lambda: proc.poll() is not None and len(got) >= n, 60.0,
-                       'replay done and all messages received')
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        out, err = proc.communicate()
-    assert proc.returncode == 0, err
+    out = _play(ros, [str(path), '--fast', '--batch', '10', '--wait-subscribers', '1',
+                      '--timeout', '20'],
+                lambda: len(got) >= n, 'replay done and all messages received')
     assert got == [str(i) for i in range(n)]
     log_span = (n - 1) * dt_ns * 1e-9
     assert _seconds(out) < log_span / 4, out
@@ -201,19 +197,10 @@ def test_clock_runs_at_clock_hz_in_wall_time_with_the_recorded_sim_time(
             m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 - clock[-1][1]
             if clock else float('inf')), QoSProfile(depth=1000))
     node.create_subscription(String, '/rp_clk/text', lambda m: None, QoSProfile(depth=1000))
-    proc = subprocess.Popen([str(REPLAY), str(path), '--clock', '--wait-subscribers', '1',
-                             '--timeout', '20', *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ))
-    try:
-        ros.spin_until(lambda: proc.poll() is not None and bool(clock)
-                       and abs(clock[-1][1] - end_s) < 1e-6, 60.0,
-                       f'replay done and /clock at its end ({end_s} s)')
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        out, err = proc.communicate()
-    assert proc.returncode == 0, err
+    out = _play(ros, [str(path), '--clock', '--wait-subscribers', '1', '--timeout', '20',
+                      *extra],
+                lambda: bool(clock) and abs(clock[-1][1] - end_s) < 1e-6,
+                f'replay done and /clock at its end ({end_s} s)')
     assert '(recorded /clock)' in out, out
     values = [c for _, c in clock]
     assert all(a <= b for a, b in zip(values, values[1:])), values
