@@ -185,9 +185,13 @@ def test_driver_input_sanitised_and_counted_never_propagated(rig: Rig) -> None:
         rig.driver.publish(m)
     rig.driver.publish(clamp)
     wait_for(lambda: rig.sim._inputs.received >= 6, 5.0, 'all driver inputs')
-    assert rig.sim._inputs.rejected == 4
-    assert rig.sim._inputs.clamped == 1
-    cmd = rig.sim._core.command
+    # under the sim's lock: the callback counts an input, then sets the command, both
+    # holding it (read without it, a CI run saw the count before the command)
+    with rig.sim._lock:
+        rejected, clamped = rig.sim._inputs.rejected, rig.sim._inputs.clamped
+        cmd = rig.sim._core.command
+    assert rejected == 4
+    assert clamped == 1
     assert (cmd.throttle, cmd.steering, cmd.gear) == (1.0, -1.0, 5)
     assert all(math.isfinite(v) for v in (cmd.throttle, cmd.brake, cmd.steering))
     # run with the sanitised command: the state stays finite
