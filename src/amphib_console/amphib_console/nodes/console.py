@@ -65,6 +65,7 @@ from amphib_console.nodes.rosutil import (
 from amphib_console.summary import RunSummary
 from amphib_console.topics import DEFAULT_TOPICS, resolve_topic
 from amphib_dynamics.mcap_bag import BagError, bag_topics
+from amphib_dynamics.nodes.convert import driver_input
 from amphib_dynamics.nodes.rt import own_args
 from amphib_dynamics.scenario import Scenario, ScenarioError, parse_scenario
 from amphib_msgs.msg import DriverInput, MotionCue, VehicleState
@@ -77,8 +78,6 @@ COMMANDS = {
 }
 RUN_NAMES = {VehicleState.RUN_IDLE: 'IDLE', VehicleState.RUN_RUNNING: 'RUNNING',
              VehicleState.RUN_PAUSED: 'PAUSED'}
-MODES = {'auto': DriverInput.MODE_AUTO, 'land': DriverInput.MODE_LAND,
-         'water': DriverInput.MODE_WATER}
 DRIVER_RATE_HZ = 50.0
 #: How long ``console status`` waits for diagnostics and motion/cue after the first state, s
 #: (the sim's diagnostics come at 1 Hz).
@@ -243,17 +242,10 @@ class ConsoleNode(Node):
         the simulation time of the latest vehicle/state (the time base of every sim topic;
         the wall clock put recorded inputs 1.8e9 s away from the odometry), else this
         node's clock."""
-        msg = DriverInput()
         with self.lock:
             state = self.state
-        msg.header.stamp = (state.header.stamp if state is not None
-                            else self.get_clock().now().to_msg())
-        msg.throttle = float(cmd.throttle)
-        msg.brake = float(cmd.brake)
-        msg.steering = float(cmd.steering)
-        msg.propulsion_mode = MODES.get(str(cmd.mode), DriverInput.MODE_AUTO)
-        msg.gear = int(cmd.gear)
-        self.driver_pub.publish(msg)
+        self.driver_pub.publish(driver_input(cmd, state.header.stamp if state is not None
+                                             else self.get_clock().now().to_msg()))
         with self.lock:
             self.counts['driver/input'] = self.counts.get('driver/input', 0) + 1
 
