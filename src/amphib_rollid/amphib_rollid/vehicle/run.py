@@ -130,7 +130,7 @@ def _on_one_base(rows: dict[str, list[tuple[int | None, int]]]) -> tuple[
 
     odom = rows[ODOM_TOPIC]
     on_stamps = stamped(odom)
-    pairs = sorted((lg, h if on_stamps else lg) for h, lg in odom)
+    pairs = sorted((lg, h if on_stamps and h is not None else lg) for h, lg in odom)
     o_log = np.array([a for a, _ in pairs], dtype=np.float64)
     o_t = np.maximum.accumulate(np.array([b for _, b in pairs], dtype=np.float64))
     lo, hi = float(o_t[0]), float(o_t[-1])
@@ -138,9 +138,9 @@ def _on_one_base(rows: dict[str, list[tuple[int | None, int]]]) -> tuple[
     out: dict[str, NDArray[np.int64]] = {}
     moved = []
     for topic, rs in rows.items():
-        hs = [h for h, _ in rs]
+        hs = [h for h, _ in rs if h is not None]     # all of them when stamped(rs)
         if stamped(rs) and (topic == ODOM_TOPIC or not on_stamps or (
-                min(hs) <= hi + margin and max(hs) >= lo - margin)):   # type: ignore
+                min(hs) <= hi + margin and max(hs) >= lo - margin)):
             out[topic] = np.array(hs, dtype=np.int64)
         else:
             logs = np.array([lg for _, lg in rs], dtype=np.float64)
