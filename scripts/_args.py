@@ -51,3 +51,11 @@ def reals(lo: float | None = None, hi: float | None = None) -> Callable[[str], l
         return [one(x) for x in items]
     parse.__name__ = 'list of floats'
     return parse
+
+
+def add_seed_arguments(parser: argparse.ArgumentParser, default: int) -> None:
+    """``--seeds`` (seeds per cell, 1 .. 100000) and ``--seed0`` (the first, >= 0) of the
+    hidden-effect benchmarks."""
+    parser.add_argument('--seeds', type=integer(1, 100000), default=default,
+                        help=f'seeds per cell, 1 .. 100000 (default {default})')
+    parser.add_argument('--seed0', type=integer(0), default=0, help='first seed, >= 0')

@@ -472,11 +472,14 @@ def _csv(v: Any) -> str:
 
 
 def main() -> int:
-    from _args import integer, real, reals  # scripts/_args.py: run as a script
+    from _args import (  # scripts/_args.py: run as a script
+        add_seed_arguments,
+        integer,
+        real,
+        reals,
+    )
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--seeds', type=integer(1, 100000), default=30,
-                    help='seeds per cell, 1 .. 100000 (default 30)')
-    ap.add_argument('--seed0', type=integer(0), default=0, help='first seed, >= 0')
+    add_seed_arguments(ap, 30)
     ap.add_argument('--noise', type=reals(0.0, 1.0), default='0.02,0.1',
                     help='noise levels, deg (comma list, each 0 .. 1; default 0.02,0.1)')
     ap.add_argument('--strength', type=real(0.001, 0.5), default=0.03,

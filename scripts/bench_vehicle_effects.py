@@ -77,11 +77,14 @@ def _one(job: tuple[str | None, float | None, float, int, float]) -> dict[str, A
 
 
 def main(argv: list[str] | None = None) -> int:
-    from _args import integer, real, reals  # scripts/_args.py: run as a script
+    from _args import (  # scripts/_args.py: run as a script
+        add_seed_arguments,
+        integer,
+        real,
+        reals,
+    )
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--seeds', type=integer(1, 100000), default=10,
-                    help='seeds per cell, 1 .. 100000 (default 10)')
-    ap.add_argument('--seed0', type=integer(0), default=0, help='first seed, >= 0')
+    add_seed_arguments(ap, 10)
     ap.add_argument('--noise', type=reals(0.0, 100.0), default='1,2.5',
                     help='comma list of noise levels, each 0 .. 100 (default 1,2.5)')
     ap.add_argument('--frac', type=real(0.001, 0.5), default=0.03,
