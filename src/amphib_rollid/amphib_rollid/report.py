@@ -338,15 +338,23 @@ def write_fit_report(out_dir: str | Path, trial: Trial, model: Any, *,
 
 
 def plot_schemes(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
-    """Fig. 9 style: one bar chart per quantity, schemes on the x axis."""
+    """Fig. 9 style: one bar chart per column of the table, schemes on the x axis.
+
+    Every column has its panel, the small-amplitude period T_n and the initial amplitude A0
+    included: T(A0) and zeta(A0) of two schemes compare only at the same A0.
+    """
     from amphib_rollid.schemes_study import COLUMNS
 
     p = Path(path)
-    fig = _fig(12.0, 8.0)
-    axes = fig.subplots(3, 3)
+    ncol = 4
+    nrow = -(-len(COLUMNS) // ncol)
+    fig = _fig(14.0, 2.8 * nrow)
+    axes = fig.subplots(nrow, ncol).ravel()
+    for ax in axes[len(COLUMNS):]:
+        ax.set_axis_off()
     names = [str(r['scheme']) for r in rows]
     x = np.arange(len(rows))
-    for ax, (key, head, unit) in zip(axes.ravel(), COLUMNS):
+    for ax, (key, head, unit) in zip(axes, COLUMNS):
         vals = np.array([np.nan if r.get(key) is None else float(r[key]) for r in rows])
         ax.bar(x, np.nan_to_num(vals), color='tab:blue', alpha=0.75)
         for xi, v in zip(x, vals):

@@ -34,9 +34,9 @@ from amphib_rollid.trial import Trial
 __all__ = ['COLUMNS', 'LEGACY_KEYS', 'NOTES', 'scheme_name', 'study', 'study_trial',
            'table_lines', 'write_csv']
 
-#: Table columns: (key, header, unit). The first nine are the panels of
-#: :func:`amphib_rollid.report.plot_schemes` (a 3 x 3 grid): Fig. 9's seven quantities and
-#: T(A0), zeta(A0); the small-amplitude period and A0 follow (table, CSV, JSON, HTML).
+#: Table columns: (key, header, unit), each a panel of
+#: :func:`amphib_rollid.report.plot_schemes`: Fig. 9's seven quantities, T(A0), zeta(A0),
+#: the small-amplitude period and A0 (also the table, CSV, JSON and HTML columns).
 COLUMNS: tuple[tuple[str, str, str], ...] = (
     ('k/Ix', 'k/Ix', '1/s^2'), ('d/Ix', 'd/Ix', '1/rad'), ('e/Ix', 'e/Ix', 's/rad^2'),
     ('p/Ix', 'p/Ix', '1/(s^2 rad)'), ('N/Ix', 'N/Ix', '1/s'),

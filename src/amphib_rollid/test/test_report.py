@@ -103,15 +103,29 @@ def test_fit_report_page_and_plots(fitted: tuple[Trial, object, object], tmp_pat
     assert 'linear eq. (9)' in html and 'eta' in html
 
 
-def test_schemes_plot(tmp_path: Path) -> None:
+def test_schemes_plot(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from matplotlib.figure import Figure
+
     from amphib_rollid.report import write_schemes_report
+    from amphib_rollid.schemes_study import COLUMNS
+
+    titles: list[str] = []
+    save = Figure.savefig
+
+    def savefig(fig: Figure, *a: object, **k: object) -> None:
+        titles.extend(ax.get_title() for ax in fig.axes if ax.get_title())
+        save(fig, *a, **k)
+
+    monkeypatch.setattr(Figure, 'savefig', savefig)
 
     rows = [{'scheme': s, 'k/Ix': k, 'd/Ix': 0.1, 'e/Ix': None, 'p/Ix': 1.0, 'N/Ix': 0.05,
              '(N/Ix)_lin': 0.06, 'eta': 0.05 / 0.06, 'period_s': 2 * math.pi / math.sqrt(k),
              'damping_ratio': 0.02, 'nrmse': 0.01, 'trial': s} for s, k in (('a', 9.0),
                                                                               ('b', 7.0))]
     page = write_schemes_report(tmp_path, rows)
-    assert png_size(tmp_path / 'schemes.png') == (1200, 800)
+    assert png_size(tmp_path / 'schemes.png') == (1400, 840)
+    # a panel per column: T(A0) and zeta(A0) are read beside the A0 they were taken at
+    assert titles == [f'{head} ({unit})' for _, head, unit in COLUMNS]
     text = page.read_text()
     assert '<td class="l">a</td>' in text and '0.8333' in text and '—' in text
 
