@@ -998,6 +998,8 @@ def candidate_specs(library: Sequence[str], baseline: TermLibrary,
         except IdentificationError:
             out.append(name)        # a user spec: its errors are reported by the fit
             continue
+        if not add:
+            continue                # a user spec whose term the model already has
         if set(k for t in add for k in t.keys) & set(baseline.keys):
             # an alternative form of a term already there (radiation_memory beside a
             # delayed_memory share a_r, tau_r, omega_r): not a further effect

@@ -47,11 +47,13 @@ def assert_one_line_error(proc: subprocess.CompletedProcess[str], *, verb: str =
 
 def truth_decay(*, n_s: float = 0.05, d: float = 0.4, k: float = 20.0, phi0_deg: float = 6.0,
                 hold_s: float = 2.0, dur_s: float = 20.0, noise_deg: float = 0.02,
-                seed: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Held at phi0 for hold_s, released: phi'' = -2n phi' - d|phi'|phi' - k phi (+ noise)."""
+                seed: int = 0, h: float = 0.0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Held at phi0 for hold_s, released: phi'' = -2n phi' - d|phi'|phi' - h|phi|phi' - k phi
+    (+ noise); ``h`` is the heel damping of src/amphib_rollid/examples/heel_damping.py."""
     t = np.arange(0.0, hold_s + dur_s, 0.01)
     free = t >= hold_s
-    sol = solve_ivp(lambda _t, y: [y[1], -2 * n_s * y[1] - d * abs(y[1]) * y[1] - k * y[0]],
+    sol = solve_ivp(lambda _t, y: [y[1], -2 * n_s * y[1] - d * abs(y[1]) * y[1]
+                                   - h * abs(y[0]) * y[1] - k * y[0]],
                     (t[free][0], t[-1]), [math.radians(phi0_deg), 0.0], t_eval=t[free],
                     rtol=1e-10, atol=1e-12)
     phi = np.full(t.size, math.radians(phi0_deg))
@@ -536,3 +538,40 @@ def test_ladder_cli_table_labels_both_bics_and_shows_dbic_and_p(decay_csv: Path,
     assert 'raw sample count n = ' in words and 'effective sample size n_eff' in words
     assert re.search(r'^ +1: .*d/Ix = [-+0-9.e]+ 1/rad', proc.stdout, re.MULTILINE)
     assert re.search(r'^ +1: .*N/Ix = [-+0-9.e]+ 1/s,', proc.stdout, re.MULTILINE)
+
+
+HEEL_DAMPING = (ROOT / 'src' / 'amphib_rollid' / 'examples' / 'heel_damping.py')
+
+
+@pytest.fixture(scope='module')
+def heel_damping_csv(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A decay whose truth holds the user effect of the worked example (h/Ix = 8)."""
+    t, phi = truth_decay(d=0.0, h=8.0, seed=5)
+    return write_csv(tmp_path_factory.mktemp('also') / 'heel.csv', t, np.degrees(phi))
+
+
+def test_diagnose_and_ladder_try_a_users_effect_given_with_also(heel_damping_csv: Path,
+                                                                tmp_path: Path) -> None:
+    """`--also FILE.py:Class` ranks the user's effect with the library, from the command
+    line (it took Python before); the ladder adds it once and stops."""
+    spec = f'{HEEL_DAMPING}:HeelDamping'
+    out = tmp_path / 'd.json'
+    proc = rollid('diagnose', heel_damping_csv, '--also', spec, '--json', out)
+    assert proc.returncode == 0, proc.stderr
+    d = json.loads(out.read_text())
+    assert d['verdict']['missing_effect'] == spec and not d['verdict']['unexplained']
+    assert d['candidates'][0]['effect'] == 'heel_damping'
+    assert d['candidates'][0]['params']['h/Ix'] == pytest.approx(8.0, rel=0.1)
+    assert 'heel_damping' in proc.stdout
+    out = tmp_path / 'l.json'
+    proc = rollid('ladder', heel_damping_csv, '--also', spec, '--json', out)
+    assert proc.returncode == 0, proc.stderr
+    added = [s['added'] for s in json.loads(out.read_text())['steps'][1:]]
+    assert added[:1] == [spec] and added.count(spec) == 1, added
+
+
+def test_also_refuses_an_unknown_effect_and_a_manual_ladder(heel_damping_csv: Path) -> None:
+    assert_one_line_error(rollid('diagnose', heel_damping_csv, '--also', 'no_such_effect'),
+                          verb='diagnose', match='--also')
+    assert_one_line_error(rollid('ladder', heel_damping_csv, '--also', 'quadratic_damping',
+                                 '--add', 'cubic_damping'), verb='ladder', match='--also')

@@ -66,3 +66,13 @@ def test_a_user_file_with_postponed_annotations_loads(tmp_path):
     lib = terms_from_spec(f'linear,{user}:HeelDamping')
     term = lib.term('heel_damping')
     assert float(term.accel(0.1, 0.2, 0.0, [3.0], {}, [])) == -3.0 * 0.1 * 0.2
+
+
+def test_a_user_effect_already_in_the_model_is_no_further_candidate():
+    """The automatic ladder passes its candidate specs on each step: a user's effect it has
+    added must not be refitted as a candidate of the next step (a duplicate term)."""
+    from amphib_rollid.diagnose import candidate_specs
+
+    with_it = terms_from_spec(f'linear,{SPEC}')
+    assert candidate_specs([SPEC, 'cubic_damping'], with_it, {}) == ['cubic_damping']
+    assert candidate_specs([SPEC], terms_from_spec('linear'), {}) == [SPEC]

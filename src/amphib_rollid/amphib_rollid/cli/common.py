@@ -12,13 +12,14 @@ from amphib_rollid.errors import RollIdError
 from amphib_rollid.loaders import load_trial
 from amphib_rollid.summary import finite_or_none, fmt_num
 from amphib_rollid.summary import parse_segments as segments_k
+from amphib_rollid.terms import terms_from_spec
 from amphib_rollid.trial import Trial
 
 if TYPE_CHECKING:
     from amphib_rollid.diagnose import DiagnoseConfig
 
 __all__ = ['add_diagnose_arguments', 'add_fit_arguments', 'add_output_arguments',
-           'add_seed_argument', 'add_trial_arguments', 'diagnose_config', 'fmt_num',
+           'add_seed_argument', 'add_trial_arguments', 'also_specs', 'diagnose_config', 'fmt_num',
            'load_args', 'path_type', 'seed_type', 'segments_k', 'table_stream', 'write_json']
 
 
@@ -83,11 +84,31 @@ def add_seed_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def add_diagnose_arguments(parser: argparse.ArgumentParser) -> None:
-    """--noise-corr S (the diagnosis's noise assumption)."""
+    """--noise-corr S (the diagnosis's noise assumption) and --also TERMS (user effects)."""
     parser.add_argument('--noise-corr', metavar='S', type=float, default=0.0,
                         help='correlation time of the sensor noise, s (0 .. 1; default 0: '
                         'white). A noise that the sensor\'s output filter colours over a '
                         'few samples is otherwise taken for structure that the model leaves')
+    parser.add_argument('--also', metavar='TERM[,TERM...]', default=None,
+                        help='try these effects too, ranked with the library: your own '
+                        '(FILE.py:Class, or an installed amphib_rollid.terms entry point; '
+                        'docs/adding-an-effect.md) or a library term with its argument, '
+                        'e.g. coupling[yaw_rate]')
+
+
+def also_specs(args: argparse.Namespace) -> list[str]:
+    """The term specs of ``--also``, each checked (RollIdError in one line for a bad one)."""
+    if args.also is None:
+        return []
+    specs = [s.strip() for s in args.also.split(',') if s.strip()]
+    if not specs:
+        raise RollIdError(f'--also {args.also!r}: no effect named (a comma list of terms)')
+    for spec in specs:
+        try:
+            terms_from_spec(spec)
+        except RollIdError as err:
+            raise RollIdError(f'--also: {err}') from err
+    return specs
 
 
 def diagnose_config(args: argparse.Namespace) -> DiagnoseConfig:

@@ -10,6 +10,7 @@ from amphib_rollid.cli.common import (
     add_output_arguments,
     add_seed_argument,
     add_trial_arguments,
+    also_specs,
     diagnose_config,
     fmt_num,
     load_args,
@@ -70,8 +71,9 @@ class DiagnoseVerb:
 
     Fits the baseline (--model, default linear = eq. 9), localises the misfit (cycles,
     amplitude, phase plane, period, auxiliary channels, whiteness), tries every effect of
-    the term library on top (warm-started refit, delta BIC, error fall, significance) and
-    gives a verdict in words; --json writes baseline, failures, candidates and verdict.
+    the term library on top, and your own effects given with --also (warm-started refit,
+    delta BIC, error fall, significance), and gives a verdict in words; --json writes
+    baseline, failures, candidates and verdict.
     """
 
     NAME = 'diagnose'
@@ -86,12 +88,14 @@ class DiagnoseVerb:
 
     def main(self, *, args: argparse.Namespace) -> int | str:
         parse_terms(args.model)
+        also = also_specs(args)
         try:
             from amphib_rollid.diagnose import diagnose
         except ImportError as err:
             raise RollIdError(f'diagnosis not available in this build ({err})') from err
         trial = load_args(args, args.trial)
-        result = diagnose(trial, args.model, seed=args.seed, config=diagnose_config(args))
+        result = diagnose(trial, args.model, seed=args.seed, config=diagnose_config(args),
+                          extra_terms=also)
         d = result.to_dict()
         d['trial'] = trial_dict(trial)    # the record and window, as fit's JSON has it
         out = table_stream(args)

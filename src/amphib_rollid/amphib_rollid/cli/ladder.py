@@ -11,6 +11,7 @@ from amphib_rollid.cli.common import (
     add_output_arguments,
     add_seed_argument,
     add_trial_arguments,
+    also_specs,
     diagnose_config,
     fmt_num,
     load_args,
@@ -69,11 +70,11 @@ def ladder_lines(d: dict[str, Any], *, n: int | None = None) -> list[str]:
 class LadderVerb:
     """Error ladder: add the best significant effect until none is significant.
 
-    Automatic (default: start from --start-model, add the best significant library effect
-    each step) or manual (--add a,b,c: the user's order); prints each step's NRMSE, error
-    fall, BIC (raw sample count n), dBIC and F-test p (effective sample size n_eff), model
-    and parameters (with the units of their term definitions) and what was added; --json
-    lists the steps, --report plots them.
+    Automatic (default: start from --start-model, add the best significant library effect,
+    or effect of --also, each step) or manual (--add a,b,c: the user's order); prints each
+    step's NRMSE, error fall, BIC (raw sample count n), dBIC and F-test p (effective sample
+    size n_eff), model and parameters (with the units of their term definitions) and what
+    was added; --json lists the steps, --report plots them.
     """
 
     NAME = 'ladder'
@@ -96,13 +97,18 @@ class LadderVerb:
             if not manual:
                 raise RollIdError(f'--add {args.add!r}: no effect named (a comma list of terms)')
             parse_terms(','.join([args.start_model, *manual]))
+        also = also_specs(args)
+        if manual is not None and also:
+            raise RollIdError('--also is for the automatic ladder (it adds the candidates the '
+                              'ladder may choose from); a manual ladder takes them in --add')
         try:
             from amphib_rollid.ladder import ladder
         except ImportError as err:
             raise RollIdError(f'error ladder not available in this build ({err})') from err
         trial = load_args(args, args.trial)
+        cfg = diagnose_config(args)
         result = ladder(trial, start=args.start_model, manual=manual, seed=args.seed,
-                        config=diagnose_config(args))
+                        config=cfg, library=tuple(cfg.library) + tuple(also))
         d = result.to_dict()
         d['trial'] = trial_dict(trial)    # the record and window, as fit's JSON has it
         out = table_stream(args)
