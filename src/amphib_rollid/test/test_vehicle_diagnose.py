@@ -8,6 +8,7 @@ Fast tests use a 25 s land run (the field-trial scenario cut before the ramp); t
 
 from __future__ import annotations
 
+from collections.abc import Callable
 import json
 import math
 from pathlib import Path
@@ -23,11 +24,11 @@ from amphib_rollid.cli.vehicle_diagnose import VehicleDiagnoseVerb
 from amphib_rollid.cli.vehicle_diagnose import main as diagnose_main
 from amphib_rollid.cli.vehicle_ladder import main as ladder_main
 from amphib_rollid.errors import RollIdError
-from amphib_rollid.vehicle.compare import estimate_noise
+from amphib_rollid.vehicle.compare import estimate_noise, noise_unit, residuals
 from amphib_rollid.vehicle.diagnose import diagnose, ladder
 from amphib_rollid.vehicle.effects import EFFECTS
 from amphib_rollid.vehicle.model import model_for_run
-from amphib_rollid.vehicle.run import load_run
+from amphib_rollid.vehicle.run import CHANNELS, load_run
 
 LAND_S = 25.0
 
@@ -552,3 +553,131 @@ def test_a_gap_in_the_driver_input_is_reported() -> None:
     gap = t[(t < 20.0) | (t > 22.0)]
     words = input_gaps(gap)
     assert words.startswith('1 gap(s) in driver/input, the longest 2.04 s after t = 19.98 s')
+
+
+# -- one sample set for the scores side by side ------------------------------------------
+FIT_EVERY = 5    # Comparison's fit_every: the fitting stamps are every 5th odometry sample
+
+
+def _json_keys(obj: object) -> list[str]:
+    """Every key of a JSON tree."""
+    if isinstance(obj, dict):
+        return [k for k, v in obj.items() for k in (k, *_json_keys(v))]
+    if isinstance(obj, list):
+        return [k for v in obj for k in _json_keys(v)]
+    return []
+
+
+def test_the_ladders_error_chi2_and_bic_come_from_the_same_residuals(
+        land_trials: dict[str, Path]) -> None:
+    """Each step's error and per-phase errors are those of the residuals its chi^2 and BIC
+    are counted on: the 1 ms run on the fitting stamps, where the coefficients are fitted
+    and ΔBIC is counted (the error was the one on every sample)."""
+    run = load_run(land_trials['air_drag'])
+    m = model_for_run(run)
+    lad = ladder(run, m.params, m.initial, manual=['air_drag'])
+    meas = {c: run.channels[c][::FIT_EVERY] for c in CHANNELS}
+    for step, tr in zip(lad.steps, lad.traces):
+        res = residuals(meas, {c: tr.channels[c][::FIT_EVERY] for c in CHANNELS})
+        z = {c: res[c] / noise_unit(c, lad.sigma[c]) for c in CHANNELS}
+        chi2 = sum(float(np.sum(v * v)) for v in z.values())
+        error = math.sqrt(float(np.mean([np.mean(v * v) for v in z.values()])))
+        n = len(meas['x_m']) * len(CHANNELS)
+        assert step.chi2 == pytest.approx(chi2, rel=1e-9)
+        assert step.error == pytest.approx(error, rel=1e-9)
+        assert step.chi2 == pytest.approx(n * step.error ** 2, rel=1e-9)
+        k = sum(len(v) for v in step.coefs.values())
+        assert step.bic == pytest.approx(chi2 + k * math.log(n), rel=1e-9)
+    assert lad.steps[1].error < 0.5 * lad.steps[0].error
+
+
+def test_the_baseline_json_holds_one_chi2_the_candidates_are_ranked_against(
+        land_trials: dict[str, Path]) -> None:
+    """The baseline of vehicle-diagnose's JSON has one chi^2 (it had two: the metrics' on
+    every sample beside the ranking's on the fitting stamps): the one every candidate's
+    Δchi^2 and ΔBIC start from, with the error and BIC of the same samples."""
+    run = load_run(land_trials['air_drag'])
+    m = model_for_run(run)
+    d = diagnose(run, m.params, m.initial, effects=['air_drag', 'bulldozing_resistance'])
+    base = json.loads(json.dumps(d.to_dict()))['baseline']
+    assert _json_keys(base).count('chi2') == 1
+    assert base['n'] == len(run.t_s[::FIT_EVERY]) * len(CHANNELS)
+    assert base['chi2'] == pytest.approx(base['n'] * base['error'] ** 2, rel=1e-9)
+    assert base['bic'] == base['chi2']           # the model as given: no coefficient
+    for c in d.candidates:
+        assert c.chi2 + c.delta_chi2 == pytest.approx(base['chi2'], rel=1e-12)
+        assert c.error_fall == pytest.approx((base['error'] - c.error) / base['error'])
+        assert c.chi2 == pytest.approx(base['n'] * c.error ** 2, rel=1e-9)
+
+
+# -- namespaced recordings ---------------------------------------------------------------
+def _recorded_in(src: Path, dst: Path, namespaces: list[str]) -> Path:
+    """The recording ``src`` again with its topics in each of ``namespaces`` (a graph run
+    with ``-r __ns:=/ns``): the same messages byte for byte, the same metadata."""
+    from mcap.reader import make_reader
+
+    from amphib_dynamics.mcap_bag import BagWriter, bag_metadata
+
+    with open(src, 'rb') as f, BagWriter(dst, metadata=bag_metadata(src)) as w:
+        for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            assert schema is not None
+            for ns in namespaces:
+                topic = f'{ns}/{channel.topic.lstrip("/")}'
+                w.add_topic(topic, schema.name)
+                w.write(topic, message.data, message.log_time)
+    return dst
+
+
+def test_a_namespaced_recording_is_diagnosed_as_the_plain_one(
+        land_trials: dict[str, Path], tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """/rover1/vehicle/odom, /rover1/imu/data, /rover1/driver/input: the only namespace
+    holding odometry is read, said in one line on stderr, and the diagnosis is the
+    un-namespaced run's (the loader found only the un-namespaced names)."""
+    plain = land_trials['air_drag']
+    spaced = _recorded_in(plain, tmp_path / 'ns' / plain.name, ['/rover1'])
+    given = load_run(spaced, 'rover1/')              # ns, /ns, /ns/: one namespace
+    assert given.namespace == '/rover1'
+    assert np.array_equal(given.channels['x_m'], load_run(plain).channels['x_m'])
+    outs = []
+    for path in (plain, spaced):
+        out = tmp_path / f'{len(outs)}.json'
+        assert diagnose_main([str(path), '--effects', 'air_drag', '--json', str(out)]) == 0
+        outs.append(json.loads(out.read_text()))
+        err = capsys.readouterr().err.strip()
+        if path == spaced:
+            assert err == ('rollid vehicle-diagnose: reading namespace /rover1 (the only one '
+                           'holding vehicle/odom)')
+        else:
+            assert err == ''
+    assert [d.pop('namespace') for d in outs] == ['/', '/rover1']
+    assert outs[0] == outs[1]
+    assert outs[1]['verdict']['missing_effect'] == 'air_drag'
+
+
+@pytest.mark.parametrize('main', [diagnose_main, ladder_main])
+@pytest.mark.parametrize('extra, fragments', [
+    ([], ['vehicle/odom is recorded in 2 namespaces (/a, /b): choose one with --namespace']),
+    (['--namespace', '/c'], ['no vehicle/odom topic in namespace /c',
+                             'vehicle/odom is recorded in /a, /b: choose with --namespace']),
+])
+def test_an_ambiguous_or_wrong_namespace_is_refused_in_one_line(
+        main: Callable[[list[str]], int], extra: list[str], fragments: list[str],
+        land_trials: dict[str, Path], tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    two = _recorded_in(land_trials['none'], tmp_path / 'two.mcap', ['/a', '/b'])
+    rc = main([str(two), *extra])
+    err = capsys.readouterr().err.strip()
+    assert rc == 1
+    assert len(err.splitlines()) == 1 and 'Traceback' not in err, err
+    for f in fragments:
+        assert f in err, err
+    assert load_run(two, '/b').namespace == '/b'     # a namespace chosen: read
+
+
+def test_a_namespace_given_for_an_un_namespaced_recording_is_refused(
+        land_trials: dict[str, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    assert ladder_main([str(land_trials['none']), '--namespace', 'rover1']) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert 'no vehicle/odom topic in namespace /rover1 (vehicle/odom is recorded in /:' in err

@@ -5,20 +5,28 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from amphib_rollid.cli.common import path_type, write_json
 from amphib_rollid.errors import RollIdError
 
-__all__ = ['add_vehicle_arguments', 'effect_list', 'header_lines', 'noise_lines',
-           'write_outputs']
+if TYPE_CHECKING:
+    from amphib_rollid.vehicle.run import RecordedRun
+
+__all__ = ['add_vehicle_arguments', 'effect_list', 'header_lines', 'load_vehicle_run',
+           'noise_lines', 'write_outputs']
 
 
 def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
-    """RUN.mcap, --scenario, --fit-dt, --json, --report."""
+    """RUN.mcap, --namespace, --scenario, --fit-dt, --json, --report."""
     parser.add_argument('run', metavar='RUN.mcap',
                         help='recorded run: MCAP file or bag folder with vehicle/odom, '
                         'imu/data and driver/input')
+    parser.add_argument('--namespace', metavar='NS', default=None,
+                        help='read NS/vehicle/odom, NS/imu/data, NS/driver/input (a graph '
+                        'run in a namespace; / is the root); default: the un-namespaced '
+                        'topics, else the one namespace holding vehicle/odom (said on '
+                        'stderr); with several, this option must choose')
     parser.add_argument('--scenario', metavar='S.yaml', default=None,
                         help='model under test (parameters, start state); default: the test '
                         'plan stored in the run, else the shipped ramp_entry scenario')
@@ -29,6 +37,18 @@ def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
                         help='write the result as JSON to OUT (- for stdout)')
     parser.add_argument('--report', metavar='DIR', type=path_type, default=None,
                         help='write index.html and PNG plots into DIR')
+
+
+def load_vehicle_run(args: argparse.Namespace, verb: str) -> RecordedRun:
+    """The recorded run of ``args.run`` in ``args.namespace``; a namespace found
+    automatically is said in one line on stderr."""
+    from amphib_rollid.vehicle.run import load_run
+
+    run = load_run(args.run, args.namespace)
+    if args.namespace is None and run.namespace != '/':
+        print(f'rollid {verb}: reading namespace {run.namespace} (the only one holding '
+              'vehicle/odom)', file=sys.stderr)
+    return run
 
 
 def effect_list(text: str | None) -> list[str] | None:

@@ -9,6 +9,7 @@ from amphib_rollid.cli._vehicle_common import (
     add_vehicle_arguments,
     effect_list,
     header_lines,
+    load_vehicle_run,
     noise_lines,
     write_outputs,
 )
@@ -25,7 +26,9 @@ class VehicleDiagnoseVerb:
     stage 2, afloat), then adds each effect of the library (air_drag,
     bulldozing_resistance, compaction_resistance, track_slip, water_resistance, added_mass,
     wave_force), refits its coefficient and ranks them by ΔBIC with a likelihood-ratio
-    test; prints the verdict. --json holds baseline, failures, candidates and verdict.
+    test; prints the verdict. The model's and the candidates' errors, chi^2 and ΔBIC are
+    on one sample set (the fitting stamps); the failures and the final error on every
+    sample. --json holds baseline, failures, candidates and verdict.
     """
 
     NAME = 'vehicle-diagnose'
@@ -38,21 +41,24 @@ class VehicleDiagnoseVerb:
     def main(self, *, args: argparse.Namespace) -> int | str:
         from amphib_rollid.vehicle.diagnose import diagnose
         from amphib_rollid.vehicle.model import model_for_run
-        from amphib_rollid.vehicle.run import load_run
         if not 0.0005 <= args.fit_dt <= 0.02:
             return f'rollid {self.NAME}: --fit-dt {args.fit_dt}: valid range 0.0005 .. 0.02 s'
         effects = effect_list(args.effects)
-        run = load_run(args.run)
+        run = load_vehicle_run(args, self.NAME)
         model = model_for_run(run, args.scenario)
         diag = diagnose(run, model.params, model.initial, effects=effects,
                         fit_dt_s=args.fit_dt)
         d = diag.to_dict()
         d['model_source'] = model.source
+        d['namespace'] = run.namespace
         out = table_stream(args)
         print('\n'.join(header_lines(run, model)), file=out)
         for line in noise_lines(diag.sigma):
             print(line, file=out)
         print(f'{"effect":<24}{"ΔBIC":>14} {"error":>9} {"fall %":>8}  significant', file=out)
+        e0 = diag.baseline['error']     # on the candidates' samples: their fall is from it
+        assert isinstance(e0, float)
+        print(f'{"(model)":<24}{"":>14} {e0:>9.3f}', file=out)
         for c in diag.candidates:
             print(f'{c.effect:<24}{c.delta_bic:>14.1f} {c.error:>9.3f}'
                   f' {100 * c.error_fall:>8.1f}  {"yes" if c.significant else "no"}', file=out)

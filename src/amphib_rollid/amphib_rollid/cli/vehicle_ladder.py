@@ -9,6 +9,7 @@ from amphib_rollid.cli._vehicle_common import (
     add_vehicle_arguments,
     effect_list,
     header_lines,
+    load_vehicle_run,
     noise_lines,
     write_outputs,
 )
@@ -22,8 +23,9 @@ class VehicleLadderVerb:
 
     Automatic (default: each step adds the library effect with the best significant ΔBIC
     and refits every added coefficient together) or manual (--add a,b: the user's order);
-    prints each step's error (in units of the noise), BIC and what was added; --json lists
-    the steps, --report plots them.
+    prints each step's error (in units of the noise), BIC and what was added (error, chi^2
+    and BIC of one sample set: the fitting stamps, where ΔBIC is counted); --json lists the
+    steps, --report plots them.
     """
 
     NAME = 'vehicle-ladder'
@@ -38,18 +40,18 @@ class VehicleLadderVerb:
     def main(self, *, args: argparse.Namespace) -> int | str:
         from amphib_rollid.vehicle.diagnose import ladder
         from amphib_rollid.vehicle.model import model_for_run
-        from amphib_rollid.vehicle.run import load_run
         if not 0.0005 <= args.fit_dt <= 0.02:
             return f'rollid {self.NAME}: --fit-dt {args.fit_dt}: valid range 0.0005 .. 0.02 s'
         if args.max_steps < 1:
             return f'rollid {self.NAME}: --max-steps {args.max_steps}: must be >= 1'
         manual = effect_list(args.add)
-        run = load_run(args.run)
+        run = load_vehicle_run(args, self.NAME)
         model = model_for_run(run, args.scenario)
         lad = ladder(run, model.params, model.initial, manual=manual, fit_dt_s=args.fit_dt,
                      max_steps=args.max_steps)
         d = lad.to_dict()
         d['model_source'] = model.source
+        d['namespace'] = run.namespace
         out = table_stream(args)
         print('\n'.join(header_lines(run, model)), file=out)
         for line in noise_lines(lad.sigma):

@@ -93,22 +93,20 @@ class ChannelMetrics:
         channel -> {'rms': in the channel's unit, 'e': noise units, 'sigma': noise}.
     per_phase : dict
         phase name -> {'error': noise units, 'n': samples, 'channels': {c: e_c}}.
-    chi2 : float
-        Sum of squared residuals in noise units over all channels and samples.
-    n : int
-        Number of residual values (samples x channels).
+
+    Errors only: the chi^2 and BIC of a model are counted once, on the samples its
+    coefficients are fitted on (``vehicle.diagnose``); this class held a second chi^2 on
+    whichever samples it was given, and the JSON of a baseline showed both.
     """
 
     error: float
     per_channel: dict[str, dict[str, float]]
     per_phase: dict[str, dict[str, object]]
-    chi2: float
-    n: int
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready form."""
         return {'error': self.error, 'per_channel': self.per_channel,
-                'per_phase': self.per_phase, 'chi2': self.chi2, 'n': self.n}
+                'per_phase': self.per_phase}
 
 
 def metrics(res: Mapping[str, NDArray[np.float64]], sigma: Mapping[str, float],
@@ -126,15 +124,11 @@ def metrics(res: Mapping[str, NDArray[np.float64]], sigma: Mapping[str, float],
         Phase index (0 land .. 3 afloat) per sample.
     """
     per_channel: dict[str, dict[str, float]] = {}
-    chi2 = 0.0
-    n = 0
     for c in channels:
         r = np.asarray(res[c])
         s = noise_unit(c, sigma[c])
         rms = float(np.sqrt(np.mean(r * r)))
         per_channel[c] = {'rms': rms, 'e': rms / s, 'sigma': float(sigma[c]), 'noise_unit': s}
-        chi2 += float(np.sum((r / s) ** 2))
-        n += r.size
     error = float(np.sqrt(np.mean([per_channel[c]['e'] ** 2 for c in channels])))
     per_phase: dict[str, dict[str, object]] = {}
     if phase is not None:
@@ -148,5 +142,4 @@ def metrics(res: Mapping[str, NDArray[np.float64]], sigma: Mapping[str, float],
                 es[c] = float(np.sqrt(np.mean(r * r)) / noise_unit(c, sigma[c]))
             per_phase[name] = {'error': float(np.sqrt(np.mean(list(np.square(list(
                 es.values())))))), 'n': int(np.sum(sel)), 'channels': es}
-    return ChannelMetrics(error=error, per_channel=per_channel, per_phase=per_phase,
-                          chi2=chi2, n=n)
+    return ChannelMetrics(error=error, per_channel=per_channel, per_phase=per_phase)

@@ -20,11 +20,12 @@ The loop of issue 6 for the vehicle dynamics:
 Statistics. The residual of a model that explains the run is the measurement noise, white
 with the deviation ``sigma_c`` estimated from the record (second differences). With known
 ``sigma`` the Gaussian log-likelihood is ``-chi^2/2``, so ``BIC = chi^2 + k ln N`` (N =
-samples x channels) and the nested-model likelihood-ratio statistic ``chi^2_0 - chi^2_1``
-follows chi^2 with one degree of freedom per added coefficient when the effect is absent.
-An effect is *significant* when that test gives ``p < alpha`` (default 1e-3, so that seven
-tries keep the family-wise false alarm near 0.7 %) and ``ΔBIC < -10`` ("very strong" on
-Kass & Raftery's scale).
+fitting samples x channels: every chi^2, BIC and error reported side by side is counted on
+the fitting stamps, :func:`_fit_score`) and the nested-model likelihood-ratio statistic
+``chi^2_0 - chi^2_1`` follows chi^2 with one degree of freedom per added coefficient when
+the effect is absent. An effect is *significant* when that test gives ``p < alpha``
+(default 1e-3, so that seven tries keep the family-wise false alarm near 0.7 %) and
+``ΔBIC < -10`` ("very strong" on Kass & Raftery's scale).
 
 Speed. Fitting uses a coarser step (``fit_dt_s``, default 5 ms instead of the 1 ms of the
 simulator) with a defect correction: the difference between a 1 ms and a ``fit_dt_s`` run
@@ -182,6 +183,8 @@ class Comparison:
 
 
 def _chi2(v: NDArray[np.float64]) -> float:
+    """chi^2 (1) of a weighted residual vector: the sum of the squared residuals in noise
+    units (:func:`weighted_residual_vector` divides them by sqrt(channels))."""
     return float(np.sum(v * v)) * len(CHANNELS)
 
 
@@ -410,6 +413,20 @@ def _vec_metrics(cmp: Comparison, vec: NDArray[np.float64]) -> ChannelMetrics:
     return metrics(res, cmp.sigma, cmp.phase_fit)
 
 
+def _fit_score(cmp: Comparison, vec: NDArray[np.float64], k: int,
+               ) -> tuple[ChannelMetrics, float, float]:
+    """Error metrics (noise units), chi^2 (1) and BIC (1) of a model with ``k`` fitted
+    coefficients from its weighted residual vector on the fitting stamps.
+
+    The one sample set of every score reported side by side (baseline, candidates, ladder
+    steps): the fitting stamps, on which the coefficients are fitted and ΔBIC, the
+    likelihood-ratio test and N = :attr:`Comparison.n_values` are counted, so chi^2 =
+    N error^2 (the ladder's error used to be on every sample, beside this chi^2 and BIC).
+    """
+    chi2 = _chi2(vec)
+    return _vec_metrics(cmp, vec), chi2, chi2 + k * math.log(cmp.n_values)
+
+
 def _score(cmp: Comparison, name: str, coefs: Coefs, chi2: float, base_chi2: float,
            base_error: float, worst_phase: str, k_added: int, vec: NDArray[np.float64],
            alpha: float) -> Candidate:
@@ -609,9 +626,9 @@ def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | N
     base_trace = cmp.center_trace if base == cmp.center else cmp.recenter(base)
     base_res = cmp.residuals(base_trace)
     base_m = cmp.metrics(base_trace)
-    base_vec = cmp.fine_vector(base_trace)
-    base_chi2 = _chi2(base_vec)
-    base_fit_error = _vec_metrics(cmp, base_vec).error  # same stamps as the candidates
+    base_fm, base_chi2, base_bic = _fit_score(cmp, cmp.fine_vector(base_trace),
+                                              sum(len(v) for v in base.values()))
+    base_fit_error = base_fm.error  # the candidates' stamps (their error_fall, ΔBIC)
     failures = _failures(cmp, base_m, base_res)
     worst_phase = str(failures['worst_phase'])
     names = [e for e in (effects or list(EFFECTS)) if e not in base]
@@ -661,9 +678,12 @@ def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | N
         best_trace = None
     for c in cands:
         c.confirmed = c.effect in confirmed
+    # one chi^2 per model: the score (error, chi2, bic, n) on the fitting stamps, as the
+    # candidates'; 'metrics': errors of the 1 ms run on every sample, as the failures and
+    # the verdict's final_error (it held a second chi^2)
     baseline = {'effects': {k: list(v) for k, v in base.items()},
-                'metrics': base_m.to_dict(), 'chi2': base_chi2,
-                'bic': base_chi2 + sum(len(v) for v in base.values()) * math.log(cmp.n_values),
+                'metrics': base_m.to_dict(), 'error': base_fit_error, 'chi2': base_chi2,
+                'bic': base_bic, 'n': cmp.n_values, 'fit_every': cmp.fit_every,
                 'noise': cmp.sigma, 'fit_dt_s': cmp.fit_dt_s, 'dt_s': cmp.dt_s}
     return VehicleDiagnosis(run_name=run.name, baseline=baseline, failures=failures,
                             candidates=cands, verdict=verdict, coefs=base,
@@ -674,7 +694,9 @@ def diagnose(run: RecordedRun, params: SimParams, initial: InitialConditions | N
 
 @dataclass(frozen=True)
 class LadderStep:
-    """One rung of the error ladder."""
+    """One rung of the error ladder: the 1 ms run of the refitted model, scored on the
+    fitting stamps (:func:`_fit_score`: ``error`` and ``per_phase`` in noise units, ``chi2``
+    and ``bic`` (1) from the same residuals; ``delta_bic`` against the step before)."""
 
     step: int
     added: str | None
@@ -732,11 +754,9 @@ def ladder(run: RecordedRun, params: SimParams, initial: InitialConditions | Non
     for e in manual or []:
         if e not in EFFECTS:
             raise RollIdError(f'unknown effect {e!r} (library: {", ".join(EFFECTS)})')
-    n = cmp.n_values
     coefs: Coefs = {}
-    m0 = cmp.metrics(cmp.baseline_trace)
-    chi0 = _chi2(cmp.fine_vector(cmp.baseline_trace))
-    steps = [LadderStep(0, None, {}, m0.error, chi0, chi0, None, m0.per_phase)]
+    m0, chi0, bic0 = _fit_score(cmp, cmp.fine_vector(cmp.baseline_trace), 0)
+    steps = [LadderStep(0, None, {}, m0.error, chi0, bic0, None, m0.per_phase)]
     traces = [cmp.baseline_trace]
     stop = ''
     while True:
@@ -768,9 +788,8 @@ def ladder(run: RecordedRun, params: SimParams, initial: InitialConditions | Non
         cmp.recenter(fitted)   # refine about the fit, where the coarse run is exact
         coefs, _ = _fit(cmp, {}, free, fitted, max_nfev=3 + 2 * len(free))
         tr = cmp.recenter(coefs)   # fine run; the next diagnosis is relative to it
-        mm = cmp.metrics(tr)
-        chi = _chi2(cmp.fine_vector(tr))
-        bic = chi + sum(len(v) for v in coefs.values()) * math.log(n)
+        mm, chi, bic = _fit_score(cmp, cmp.fine_vector(tr),
+                                  sum(len(v) for v in coefs.values()))
         steps.append(LadderStep(k, name, dict(coefs), mm.error, chi, bic,
                                 bic - steps[-1].bic, mm.per_phase))
         traces.append(tr)

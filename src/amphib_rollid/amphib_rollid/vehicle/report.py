@@ -125,8 +125,10 @@ def write_diagnosis_report(diag: VehicleDiagnosis, out_dir: str | os.PathLike[st
         f'<h1>Vehicle diagnosis: {html.escape(diag.run_name)}</h1>',
         f'<p><b>{html.escape(str(diag.verdict["summary"]))}</b></p>',
         '<h2>Baseline (model under test)</h2>',
-        f'<p>error {metrics["error"]:.3g} x the noise floor (1.0 = only noise left)</p>',
-        '<h3>Per phase (error in noise units)</h3>',
+        f'<p>error {diag.baseline["error"]:.3g} x the noise floor (1.0 = only noise left) on '
+        'the fitting stamps, the candidates\' samples; '
+        f'{metrics["error"]:.3g} on every sample</p>',
+        '<h3>Per phase (error in noise units, every sample)</h3>',
         _table(_per_phase_rows(metrics['per_phase']), ['phase', 'samples', 'error', *CHANNELS]),
         '<h2>Candidates (best first)</h2>',
         _table(cand_rows, ['effect', 'coefficients', 'ΔBIC', 'p', 'error', 'error fall',

@@ -3,7 +3,9 @@
 What a field trial records, and all that the vehicle diagnosis reads: ``vehicle/odom``
 (nav_msgs/Odometry, odom -> base_link, REP-105), ``imu/data`` (sensor_msgs/Imu, frame
 imu_link at the CG) and ``driver/input`` (amphib_msgs/DriverInput). A field trial has no
-force sensors, so a recorded ``vehicle/state`` force breakdown is never read.
+force sensors, so a recorded ``vehicle/state`` force breakdown is never read. The three
+names are relative: a graph run in a namespace records ``/ns/vehicle/odom`` and so on
+(:func:`run_namespace`); nothing absolute (``/clock``) is read.
 
 All channels are resampled onto the odometry stamps (time 0 = first odometry message):
 
@@ -17,7 +19,7 @@ Driver inputs are kept as recorded (their own stamps) and replayed by zero-order
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 import math
 import os
@@ -30,7 +32,7 @@ from amphib_dynamics.mcap_bag import BagError, bag_metadata, bag_topics, read_me
 from amphib_rollid.errors import RollIdError
 
 __all__ = ['CHANNELS', 'CHANNEL_UNITS', 'DriverTrack', 'RecordedRun', 'load_run',
-           'pitch_from_quat']
+           'pitch_from_quat', 'run_namespace']
 
 #: Compared channels, in order, with their units.
 CHANNELS: tuple[str, ...] = ('speed_mps', 'x_m', 'z_m', 'pitch_rad', 'ax_mps2')
@@ -80,7 +82,8 @@ class DriverTrack:
 
 @dataclass(frozen=True)
 class RecordedRun:
-    """One recorded run on the odometry time grid (see the module docstring)."""
+    """One recorded run on the odometry time grid (see the module docstring); ``namespace``
+    is the one its topics were read in (``/`` the root)."""
 
     name: str
     t_s: NDArray[np.float64]
@@ -90,6 +93,7 @@ class RecordedRun:
     driver: DriverTrack
     t0_ns: int
     meta: Mapping[str, Mapping[str, str]] = field(default_factory=dict)
+    namespace: str = '/'
 
     @property
     def duration_s(self) -> float:
@@ -169,7 +173,54 @@ def input_gaps(t_s: NDArray[np.float64]) -> str:
             'one is replayed late (a misfit there may be the record\'s, not the model\'s)')
 
 
-def load_run(path: str | os.PathLike[str]) -> RecordedRun:
+def _absolute(topic: str) -> str:
+    """A recorded topic name as an absolute one (the trial writer records ``vehicle/odom``,
+    ``ros2 bag record`` ``/vehicle/odom``)."""
+    return '/' + topic.lstrip('/')
+
+
+def _in_namespace(name: str, namespace: str) -> str:
+    """Absolute name of the relative topic ``name`` in ``namespace`` (ROS name resolution,
+    as ``amphib_console.topics.resolve_topic``)."""
+    return f'{namespace.rstrip("/")}/{name}'
+
+
+def _odom_namespaces(topics: Iterable[str]) -> list[str]:
+    """The namespaces (``/`` the root) in which ``vehicle/odom`` is recorded, sorted."""
+    suffix = '/' + ODOM_TOPIC
+    return sorted({_absolute(t)[:-len(suffix)] or '/' for t in topics
+                   if _absolute(t).endswith(suffix)})
+
+
+def run_namespace(topics: Iterable[str], namespace: str | None = None) -> str:
+    """The namespace whose ``vehicle/odom``, ``imu/data`` and ``driver/input`` are read.
+
+    Parameters
+    ----------
+    topics : iterable of str
+        The recorded topic names.
+    namespace : str, optional
+        The user's choice (``ns``, ``/ns`` and ``/ns/`` are one namespace; ``/`` the root),
+        returned normalised. Default: the root when it holds ``vehicle/odom`` (or nothing
+        does: the missing topic is reported later), else the one namespace that does.
+
+    Raises
+    ------
+    RollIdError
+        No namespace chosen, and ``vehicle/odom`` is recorded in several.
+    """
+    if namespace is not None:
+        return '/' + namespace.strip('/') if namespace.strip('/') else '/'
+    held = _odom_namespaces(topics)
+    if not held or '/' in held:
+        return '/'
+    if len(held) > 1:
+        raise RollIdError(f'{ODOM_TOPIC} is recorded in {len(held)} namespaces '
+                          f'({", ".join(held)}): choose one with --namespace')
+    return held[0]
+
+
+def load_run(path: str | os.PathLike[str], namespace: str | None = None) -> RecordedRun:
     """Read a recorded run (odometry, IMU, driver input) from an MCAP file or bag folder.
 
     Parameters
@@ -177,6 +228,9 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
     path : path
         ``.mcap`` file or rosbag2 folder holding ``vehicle/odom``, ``imu/data`` and
         ``driver/input`` (a leading ``/`` on topic names is accepted).
+    namespace : str, optional
+        Namespace of the three topics (``/ns``: ``/ns/vehicle/odom`` ...); default
+        automatic (:func:`run_namespace`; the one used is ``RecordedRun.namespace``).
 
     Returns
     -------
@@ -185,7 +239,8 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
     Raises
     ------
     RollIdError
-        Unreadable file, a missing topic, or fewer than 10 odometry messages.
+        Unreadable file, a missing topic (in the namespace), odometry in several namespaces
+        and none chosen, or fewer than 10 odometry messages.
     """
     p = Path(path)
     try:
@@ -193,19 +248,29 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
         meta = bag_metadata(p)
     except BagError as err:
         raise RollIdError(str(err)) from err
-    names = {t.lstrip('/'): t for t in topics}
+    try:
+        namespace = run_namespace(topics, namespace)
+    except RollIdError as err:
+        raise RollIdError(f'{p}: {err}') from None
+    recorded = {_absolute(t): t for t in topics}
+    key: dict[str, str] = {}        # recorded name -> relative name
     for need in (ODOM_TOPIC, IMU_TOPIC, DRIVER_TOPIC):
-        if need not in names:
-            raise RollIdError(f'{p}: no {need} topic (has: {", ".join(sorted(names)) or "none"})')
+        full = _in_namespace(need, namespace)
+        if full not in recorded:
+            where = '' if namespace == '/' else f' in namespace {namespace}'
+            held = [h for h in _odom_namespaces(topics) if h != namespace]
+            hint = (f'{ODOM_TOPIC} is recorded in {", ".join(held)}: choose with --namespace'
+                    if held else f'has: {", ".join(sorted(recorded)) or "none"}')
+            raise RollIdError(f'{p}: no {need} topic{where} ({hint})')
+        key[recorded[full]] = need
     odom: list[tuple[int, tuple[float, ...]]] = []
     imu: list[tuple[int, float]] = []
     drv: list[tuple[int, float, float, float, str, int]] = []
     times: dict[str, list[tuple[int | None, int]]] = {
         ODOM_TOPIC: [], IMU_TOPIC: [], DRIVER_TOPIC: []}
-    wanted = [names[ODOM_TOPIC], names[IMU_TOPIC], names[DRIVER_TOPIC]]
     try:
-        for m in read_messages(p, wanted):
-            topic = m.topic.lstrip('/')
+        for m in read_messages(p, list(key)):
+            topic = key[m.topic]
             msg = m.msg
             times[topic].append((_header_ns(getattr(msg, 'header', None)), m.log_time_ns))
             ns = len(times[topic]) - 1          # the instant, set on one base below
@@ -264,4 +329,4 @@ def load_run(path: str | os.PathLike[str]) -> RecordedRun:
     if gaps:
         meta = {**meta, 'amphib_input_gaps': {'note': gaps}}
     return RecordedRun(name=p.stem, t_s=t, channels=channels, y_m=o[:, 1].copy(),
-                       yaw_rad=yaw, driver=driver, t0_ns=t0, meta=meta)
+                       yaw_rad=yaw, driver=driver, t0_ns=t0, meta=meta, namespace=namespace)
