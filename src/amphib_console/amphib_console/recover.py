@@ -35,7 +35,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 import zstandard
 
-from amphib_console.errors import ConsoleError
+from amphib_console.errors import ConsoleError, fail
 
 
 @dataclass
@@ -221,12 +221,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         report = recover(args.input, args.output)
-    except ConsoleError as err:
-        print(err, file=sys.stderr)
-        return 1
-    except OSError as err:
-        print(f'recover: {err.filename or ""}: {err.strerror or err}', file=sys.stderr)
-        return 1
+    except (ConsoleError, OSError) as err:
+        return fail('recover', err)
     except KeyboardInterrupt:
         return 130
     print(f'recover: {args.output}: {report.line()}')

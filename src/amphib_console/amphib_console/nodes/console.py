@@ -52,7 +52,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
-from amphib_console.errors import ConsoleError
+from amphib_console.errors import ConsoleError, error_line, fail
 from amphib_console.nodes.rosutil import (
     MAX_WAIT_S,
     Terminated,
@@ -838,10 +838,9 @@ def main(args: list[str] | None = None) -> int:
     argv = own_args('console', list(args if args is not None else sys.argv))[1:]
     opts = _parser().parse_args(argv)
     if not 0 < opts.timeout <= MAX_WAIT_S:
-        print(f'console: --timeout {opts.timeout:g}: must be in (0, {MAX_WAIT_S:g}] s',
-              file=sys.stderr)
-        return 1
+        return fail('console', f'--timeout {opts.timeout:g}: must be in (0, {MAX_WAIT_S:g}] s')
     verb = next((v for v in VERBS if v.name == opts.verb), None)
+    prog = 'console' if verb is None else f'console {verb.name}'
     try:  # validate before touching ROS: a bad file or name never reaches the sim
         check_node_name(opts.sim_node, 'console: --sim-node')
         if verb is not None and verb.name in ('load', 'run'):
@@ -851,18 +850,15 @@ def main(args: list[str] | None = None) -> int:
                     _run_topics(opts, scen)
                 run_outputs(opts, scen)
     except ConsoleError as err:
-        print(err, file=sys.stderr)
-        return 1
+        return fail(prog, err)
     stop_on_signals()
     session = None
     try:
         session = Session(opts.sim_node, args)
         rc: int | str = (interactive(session, opts.timeout) if verb is None
                          else verb.main(args=opts, session=session))
-    except ConsoleError as err:
-        rc = str(err)
-    except OSError as err:
-        rc = f'console: {err.filename or ""}: {err.strerror or err}'
+    except (ConsoleError, OSError) as err:
+        rc = error_line(prog, err)
     except Terminated:
         print('console: stopped by SIGTERM', file=sys.stderr)
         rc = 128 + signal.SIGTERM
@@ -872,8 +868,7 @@ def main(args: list[str] | None = None) -> int:
         if session is not None:
             session.close()
     if isinstance(rc, str):
-        print(rc, file=sys.stderr)
-        return 1
+        return fail(prog, rc)
     return rc
 
 

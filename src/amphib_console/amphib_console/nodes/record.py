@@ -39,7 +39,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from amphib_console.errors import ConsoleError
+from amphib_console.errors import ConsoleError, fail
 from amphib_console.nodes.rosutil import (
     check_topic_names,
     message_class,
@@ -264,8 +264,7 @@ def main(args: list[str] | None = None) -> int:
         _check(opts)
         bag = _open_bag(opts)
     except (ConsoleError, BagError) as err:
-        print(f'record: {err}' if not str(err).startswith('record:') else err, file=sys.stderr)
-        return 1
+        return fail('record', err)
     # Our own SIGINT/SIGTERM handlers: stop taking new work, drain what DDS already holds
     # for a moment, then finish the file (rclpy's handlers would shut the context at once).
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -294,8 +293,7 @@ def main(args: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (BagError, ConsoleError) as err:
-        print(f'record: {err}', file=sys.stderr)
-        status = 1
+        status = fail('record', err)
     finally:
         if node is not None:
             node.destroy_node()
@@ -303,8 +301,8 @@ def main(args: list[str] | None = None) -> int:
             bag.close()
         except (BagError, OSError) as err:
             if status == 0:
-                print(f'record: {bag.path}: could not finish the file ({err}); '
-                      'rebuild it with `recover`', file=sys.stderr)
+                fail('record', f'{bag.path}: could not finish the file ({err}); '
+                     'rebuild it with `recover`')
             status = 1
         rclpy.try_shutdown()
     total = sum(bag.message_counts.values())

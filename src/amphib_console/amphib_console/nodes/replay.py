@@ -45,7 +45,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from amphib_console.errors import ConsoleError
+from amphib_console.errors import ConsoleError, fail
 from amphib_console.nodes.rosutil import (
     MAX_WAIT_S,
     Terminated,
@@ -416,8 +416,7 @@ def main(args: list[str] | None = None) -> int:
     opts = _parser().parse_args(argv)
     bad = _range_error(opts)
     if bad:
-        print(bad, file=sys.stderr)
-        return 1
+        return fail('replay', bad)
     profiles = fast_heartbeats()
     node = None
     status = 0
@@ -438,9 +437,8 @@ def main(args: list[str] | None = None) -> int:
                  if opts.clock else '')
         print(f'replay: published {n} messages on {len(node.published)} topics in '
               f'{time.monotonic() - t0:.2f} s{clock}')
-    except ConsoleError as err:
-        print(err, file=sys.stderr)
-        status = 1
+    except (ConsoleError, OSError) as err:
+        status = fail('replay', err)
     except Terminated:
         n = sum(node.published.values()) if node is not None else 0
         print(f'replay: stopped by SIGTERM after {n} messages', file=sys.stderr)
