@@ -18,7 +18,9 @@ def _ranged(kind: type, lo: float | None, hi: float | None, text: str) -> float 
     except ValueError:
         raise argparse.ArgumentTypeError(f'{text!r} is not a{"n" if kind is int else ""} '
                                           f'{kind.__name__}') from None
-    span = f'{"-inf" if lo is None else lo:g} .. {"inf" if hi is None else hi:g}'
+    # an open end is 'inf' text ('inf' with the :g of a bound raised ValueError, which
+    # argparse showed as "invalid int value" for any --seed0)
+    span = f'{"-inf" if lo is None else f"{lo:g}"} .. {"inf" if hi is None else f"{hi:g}"}'
     if not math.isfinite(v) or (lo is not None and v < lo) or (hi is not None and v > hi):
         raise argparse.ArgumentTypeError(f'{text} is outside its valid range {span}')
     return v

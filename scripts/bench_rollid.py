@@ -27,7 +27,7 @@ JSON, ``--compare DIR`` checks the current results against saved ones (same rank
 ``significant`` flags and verdict; delta BIC and NRMSE within ``--rtol``).
 
 Usage: python scripts/bench_rollid.py [--de-maxiter N] [--skip-de] [--skip-ga]
-       python scripts/bench_rollid.py --diagnose [--effects a,b] [--seeds N]
+       python scripts/bench_rollid.py --diagnose [--effects a,b] [--seeds N] [--seed0 S]
            [--ladder-every K] [--save DIR | --compare DIR]
 """
 
@@ -109,12 +109,12 @@ DIAG_EFFECTS = ('none', 'quadratic_damping', 'cubic_damping', 'cubic_restoring',
                 'radiation_memory', 'roll_offset', 'coupling')
 
 
-def _diag_trials(effects: list[str], noises: list[float], seeds: int, tmp: Path,
+def _diag_trials(effects: list[str], noises: list[float], seeds: range, tmp: Path,
                  kvlcc2: Path) -> list[tuple[str, Any]]:
     from amphib_dynamics.hidden_effects import make_trial
     from amphib_rollid.loaders import load_trial
     out: list[tuple[str, Any]] = []
-    for seed in range(seeds):
+    for seed in seeds:
         for noise in noises:
             for eff in effects:
                 name = f'{eff}_{noise:g}_{seed}'
@@ -178,9 +178,9 @@ def bench_diagnose(args: argparse.Namespace) -> int:
     from amphib_rollid.ladder import ladder
     cfg = DiagnoseConfig(workers=args.workers)
     effects = args.effects.split(',') if args.effects else list(DIAG_EFFECTS)
-    noises = [float(x) for x in args.noise.split(',')]
+    seeds = range(args.seed0, args.seed0 + args.seeds)
     with tempfile.TemporaryDirectory(prefix='amphib-bench-rollid-') as tmp:
-        trials = _diag_trials(effects, noises, args.seeds, Path(tmp), Path(args.kvlcc2))
+        trials = _diag_trials(effects, args.noise, seeds, Path(tmp), Path(args.kvlcc2))
     save = Path(args.save) if args.save else None
     if save:
         save.mkdir(parents=True, exist_ok=True)
@@ -228,21 +228,27 @@ def bench_diagnose(args: argparse.Namespace) -> int:
 
 
 def main() -> int:
+    from _args import add_seed_arguments, integer, real, reals  # scripts/_args.py
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--de-maxiter', type=int, default=15)
+    ap.add_argument('--de-maxiter', type=integer(1, 100000), default=15,
+                    help='generations of differential evolution, 1 .. 100000 (default 15)')
     ap.add_argument('--skip-de', action='store_true')
     ap.add_argument('--skip-ga', action='store_true')
     ap.add_argument('--diagnose', action='store_true',
                     help='time diagnose/ladder in CPU s instead (issue 6)')
     ap.add_argument('--effects', default=None, help='--diagnose: comma list (none = no effect)')
-    ap.add_argument('--noise', default='0.02,0.1', help='--diagnose: noise levels, deg')
-    ap.add_argument('--seeds', type=int, default=1, help='--diagnose: seeds per cell')
-    ap.add_argument('--ladder-every', type=int, default=3,
-                    help='--diagnose: run the ladder on every K-th trial and KVLCC2 (0: never)')
-    ap.add_argument('--workers', type=int, default=1, help='--diagnose: DiagnoseConfig.workers')
+    ap.add_argument('--noise', type=reals(0.0, 1.0), default='0.02,0.1',
+                    help='--diagnose: noise levels, deg, each 0 .. 1')
+    add_seed_arguments(ap, default=1)      # --diagnose: --seeds per cell, --seed0
+    ap.add_argument('--ladder-every', type=integer(0, 100000), default=3,
+                    help='--diagnose: run the ladder on every K-th trial and KVLCC2 '
+                         '(0: never; 0 .. 100000)')
+    ap.add_argument('--workers', type=integer(1, 16), default=1,
+                    help='--diagnose: DiagnoseConfig.workers, 1 .. 16 (default 1)')
     ap.add_argument('--save', default=None, help='--diagnose: write result JSONs here')
     ap.add_argument('--compare', default=None, help='--diagnose: compare with saved JSONs')
-    ap.add_argument('--rtol', type=float, default=1e-6, help='--compare tolerance')
+    ap.add_argument('--rtol', type=real(0.0, 1.0), default=1e-6,
+                    help='--compare tolerance, 0 .. 1 (default 1e-6)')
     ap.add_argument('--kvlcc2', default=str(KVLCC2), help='--diagnose: the KVLCC2 CSV '
                     '(default: ../shared/data/kvlcc2-roll-decay/ beside the repository)')
     args = ap.parse_args()

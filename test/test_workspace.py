@@ -156,6 +156,16 @@ def test_a_bad_benchmark_argument_keeps_the_earlier_results(tmp_path: Path, scri
     ('bench_sim.py', ['--duration', 'nan'], '--duration'),
     ('bench_recorder.py', ['--rate', '-1'], '--rate'),
     ('diagnose_kvlcc2.py', ['--workers', '0'], '--workers'),
+    # bench_rollid took these as plain ints: --seeds 0/-1 ended in a traceback after the
+    # KVLCC2 trial (min() of no timings), --workers 0 in DiagnoseConfig's ValueError
+    ('bench_rollid.py', ['--diagnose', '--seeds', '0', '--kvlcc2', '/nonexistent'],
+     '--seeds'),
+    ('bench_rollid.py', ['--diagnose', '--seeds', '-1', '--kvlcc2', '/nonexistent'],
+     '--seeds'),
+    ('bench_rollid.py', ['--diagnose', '--workers', '0', '--effects', 'none',
+                         '--ladder-every', '0', '--kvlcc2', '/nonexistent'], '--workers'),
+    ('bench_rollid.py', ['--de-maxiter', '0', '--skip-de', '--skip-ga'], '--de-maxiter'),
+    ('bench_hidden_effects.py', ['--seed0', '-1'], '--seed0'),
 ])
 def test_scripts_refuse_out_of_range_arguments_in_one_line(script: str, args: list[str],
                                                            says: str) -> None:
@@ -164,6 +174,17 @@ def test_scripts_refuse_out_of_range_arguments_in_one_line(script: str, args: li
     assert r.returncode == 2 and 'Traceback' not in r.stderr, r.stderr
     last = r.stderr.strip().splitlines()[-1]
     assert says in last and 'valid range' in last, last
+
+
+def test_an_open_ended_range_takes_its_values(tmp_path: Path) -> None:
+    """``--seed0`` (>= 0, no upper end) took no value at all: formatting the open end of
+    its range raised, and argparse said "invalid int value: '30'"."""
+    r = subprocess.run([sys.executable, str(ROOT / 'scripts' / 'bench_hidden_effects.py'),
+                        '--seed0', '30', '--table-only', '--jsonl', str(tmp_path / 'none.jsonl'),
+                        '--out', str(tmp_path / 'x.md')], capture_output=True, text=True,
+                       timeout=120)
+    last = r.stderr.strip().splitlines()[-1]
+    assert r.returncode == 2 and 'cannot read the results' in last, r.stderr
 
 
 @pytest.mark.parametrize('pkg, exe, ros_args', [
