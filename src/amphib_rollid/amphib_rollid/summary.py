@@ -22,6 +22,7 @@ from collections.abc import Mapping, Sequence
 import dataclasses
 import logging
 import math
+import numbers
 from typing import Any
 
 import numpy as np
@@ -31,8 +32,9 @@ from amphib_rollid.trial import Trial
 
 _log = logging.getLogger(__name__)
 
-__all__ = ['finite_or_none', 'fit_trial', 'initial_amplitude_rad', 'parse_segments',
-           'parse_terms', 'result_dict', 'run_segments', 'segment_dicts', 'summary_lines']
+__all__ = ['MISSING', 'finite_or_none', 'fit_trial', 'fmt_num', 'initial_amplitude_rad',
+           'parse_segments', 'parse_terms', 'result_dict', 'run_segments', 'segment_dicts',
+           'segment_line', 'summary_lines']
 
 #: Metrics every result carries (NaN -> null in JSON when an estimator lacks one).
 METRIC_KEYS = ('nrmse', 'rmse_deg', 'aic', 'bic', 'rer_linear', 'rer_model', 'n', 'k', 'sigma')
@@ -284,23 +286,30 @@ def result_dict(model: Any, trial: Trial, *, spec: str = '',
     return finite_or_none(out)
 
 
-def fmt_num(v: Any, spec: str) -> str:
-    """``format(v, spec)`` for a number, an em dash for anything else (missing values)."""
-    return '—' if v is None or not isinstance(v, int | float) else format(v, spec)
+#: The text of a missing value in every table and line of amphib_rollid (the CLI's
+#: summaries and tables, the HTML reports, the benchmark tables).
+MISSING = '—'
 
 
-def _fmt(v: Any, spec: str = '.5g') -> str:
-    return 'n/a' if v is None else format(v, spec)
+def fmt_num(v: Any, spec: str = '.5g') -> str:
+    """``format(v, spec)`` for a real number (NumPy scalars too), :data:`MISSING` for
+    anything else (``None``: a value the fit or the record could not give).
+
+    The one number formatter of ``rollid fit``'s summary lines, the diagnose and ladder
+    tables and the ladder's coefficient lines (``rollid fit`` used to print ``n/a`` through
+    a twin of its own while the others printed an em dash).
+    """
+    return format(v, spec) if isinstance(v, numbers.Real) else MISSING
 
 
 def segment_line(seg: Mapping[str, Any]) -> str:
     """One row of :func:`segment_dicts` as ``rollid fit`` prints it: each limit with its
     own uncertainty (the start's used to follow the end time)."""
     return (f"segment   {seg['index'] + 1}: {seg['t_start_s']:.2f} "
-            f"(± {_fmt(seg['t_start_std_s'], '.2f')}) .. {seg['t_end_s']:.2f} "
-            f"(± {_fmt(seg.get('t_end_std_s'), '.2f')}) s  N/Ix "
-            f"{_fmt(seg['n_over_ix'])}  eta {_fmt(seg['eta'], '.3f')}  NRMSE "
-            f"{_fmt(None if seg['nrmse'] is None else 100 * seg['nrmse'], '.2f')} %")
+            f"(± {fmt_num(seg['t_start_std_s'], '.2f')}) .. {seg['t_end_s']:.2f} "
+            f"(± {fmt_num(seg.get('t_end_std_s'), '.2f')}) s  N/Ix "
+            f"{fmt_num(seg['n_over_ix'])}  eta {fmt_num(seg['eta'], '.3f')}  NRMSE "
+            f"{fmt_num(None if seg['nrmse'] is None else 100 * seg['nrmse'], '.2f')} %")
 
 
 def summary_lines(res: Mapping[str, Any]) -> list[str]:
@@ -324,22 +333,23 @@ def summary_lines(res: Mapping[str, Any]) -> list[str]:
         lo, hi = (res['ci'].get(key) or [None, None])
         unit = res['units'].get(key, '')
         half = (None if lo is None or hi is None else 0.5 * (hi - lo))
-        lines.append(f'  {key:>10} = {_fmt(val, ".6g"):>12} ± {_fmt(half, ".2g"):<8} '
-                     f'{unit:<10} 95 % CI [{_fmt(lo)}, {_fmt(hi)}]')
+        lines.append(f'  {key:>10} = {fmt_num(val, ".6g"):>12} ± {fmt_num(half, ".2g"):<8} '
+                     f'{unit:<10} 95 % CI [{fmt_num(lo)}, {fmt_num(hi)}]')
     zeta = res['damping_ratio']
-    lines.append(f"period    {_fmt(res['natural_period_s'], '.4f')} s natural, damping ratio "
-                 f"{_fmt(zeta, '.4f')} at {res['damping_ratio_amplitude_deg']:.2f} deg")
+    lines.append(f"period    {fmt_num(res['natural_period_s'], '.4f')} s natural, damping ratio "
+                 f"{fmt_num(zeta, '.4f')} at {res['damping_ratio_amplitude_deg']:.2f} deg")
     rows = (res.get('vs_amplitude') or {}).get('rows') or []
     if rows:
         lines.append('vs amp.   ' + ', '.join(
-            f'{a:.2f} deg: zeta {_fmt(z, ".4f")} T {_fmt(t, ".4f")} s' for a, z, t in rows))
+            f'{a:.2f} deg: zeta {fmt_num(z, ".4f")} T {fmt_num(t, ".4f")} s'
+            for a, z, t in rows))
     nr = m.get('nrmse')
-    lines.append(f"fit       NRMSE {_fmt(None if nr is None else 100 * nr, '.3f')} %, RMS error "
-                 f"{_fmt(m.get('rmse_deg'), '.4f')} deg, AIC {_fmt(m.get('aic'), '.1f')}, "
-                 f"BIC {_fmt(m.get('bic'), '.1f')}")
+    lines.append(f"fit       NRMSE {fmt_num(None if nr is None else 100 * nr, '.3f')} %, "
+                 f"RMS error {fmt_num(m.get('rmse_deg'), '.4f')} deg, "
+                 f"AIC {fmt_num(m.get('aic'), '.1f')}, BIC {fmt_num(m.get('bic'), '.1f')}")
     if m.get('rer_linear') is not None or m.get('rer_model') is not None:
         lines.append(f"          relative error rate (Fig. 6): linear eq. "
-                     f"{_fmt(m.get('rer_linear'))}, model {_fmt(m.get('rer_model'))}")
+                     f"{fmt_num(m.get('rer_linear'))}, model {fmt_num(m.get('rer_model'))}")
     lines += [segment_line(seg) for seg in res.get('segments', []) or []]
     for w in res.get('warnings', []):
         lines.append(f'warning   {w}')

@@ -103,6 +103,36 @@ def test_fit_report_page_and_plots(fitted: tuple[Trial, object, object], tmp_pat
     assert 'linear eq. (9)' in html and 'eta' in html
 
 
+def test_printed_summary_and_report_write_a_missing_value_alike(
+        fitted: tuple[Trial, object, object], tmp_path: Path) -> None:
+    """``rollid fit``'s summary lines wrote a missing value ``n/a`` (a twin formatter of
+    summary.py) while its report, the diagnose and ladder tables wrote an em dash."""
+    import copy
+
+    from amphib_rollid.report import write_fit_report
+    from amphib_rollid.summary import fmt_num, segment_line, summary_lines
+
+    trial, model, _ = fitted
+    res = copy.deepcopy(result_dict(model, trial, spec='paper'))
+    res['ci']['k/Ix'] = None                      # an interval the fit could not give
+    res['metrics']['rer_linear'] = None
+    res['metrics']['rer_model'] = 0.5
+    lines = summary_lines(res)
+    text = '\n'.join(lines)
+    assert 'n/a' not in text, text
+    k_line = next(ln for ln in lines if ln.lstrip().startswith('k/Ix ='))
+    assert k_line.count('—') == 3, k_line         # the +- and both ends of the CI
+    assert 'linear eq. —, model 0.5' in text, text
+    seg = segment_line({'index': 0, 't_start_s': 1.0, 't_start_std_s': None, 't_end_s': 5.0,
+                        't_end_std_s': 0.25, 'n_over_ix': None, 'eta': 0.5, 'nrmse': None})
+    assert seg == 'segment   1: 1.00 (± —) .. 5.00 (± 0.25) s  N/Ix —  eta 0.500  NRMSE — %'
+    page = write_fit_report(tmp_path / 'rep', trial, model, result=res)
+    assert 'n/a' not in page.read_text() and '—' in page.read_text()
+    # NumPy scalars are numbers too (an np.int64 count used to print as missing)
+    assert [fmt_num(np.int64(3)), fmt_num(np.float32(0.5), '.2f'), fmt_num(None),
+            fmt_num('x')] == ['3', '0.50', '—', '—']
+
+
 def test_schemes_plot(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from matplotlib.figure import Figure
 
