@@ -114,7 +114,17 @@ def main() -> int:
              f'{full.t_release_s:.2f} s of the record, rest level removed: '
              f'{math.degrees(full.offset_rad):.4f} deg, method '
              f"`{full.meta.get('offset_method', '?')}`). Baseline: eq. (9) "
-             '(linear damping + linear restoring), fitted by output error.', '']
+             '(linear damping + linear restoring), fitted by output error.', '',
+             'Noise floor (given per window below, and what every "x the noise floor" is '
+             'measured against): the high-frequency scatter of the eq. (9) residual on that '
+             'window, 1.4826 MAD of its second difference / sqrt(6) '
+             '(`amphib_rollid.failures.noise_sigma`); the record is quantised in 0.005 deg '
+             "steps. It is not the loader's `noise_sigma_rad` of the trial "
+             f"({math.degrees(float(full.meta['noise_sigma_rad'])):.4f} deg): the same "
+             'estimate on the raw record, its constant 22 s at rest included, where the '
+             'median absolute second difference is one quantisation step (1.4826 x 0.005 deg '
+             "/ sqrt(6) = 0.0030 deg); it sets only the loader's release and rest "
+             'thresholds.', '']
     for label, tr in windows.items():
         t0 = time.perf_counter()
         d = diagnose(tr, 'linear', config=cfg)
@@ -153,9 +163,8 @@ def main() -> int:
         lpng = plot_ladder(ld, out.with_name(f'kvlcc2-ladder-{tag}.png'))
         lines += [f'## {label}', '',
                   f'- samples: {tr.n}, range {o["range_deg"]:.3f} deg; noise floor '
-                  f'(second-difference estimate, the record is quantised in ~0.005 deg '
-                  f'steps) {o["noise_sigma_deg"]:.4f} deg = NRMSE '
-                  f'{100 * o["noise_floor_nrmse"]:.3f} %',
+                  f'(high-frequency scatter of the eq. (9) residual) '
+                  f'{o["noise_sigma_deg"]:.4f} deg = NRMSE {100 * o["noise_floor_nrmse"]:.3f} %',
                   f'- eq. (9): NRMSE {100 * o["nrmse"]:.3f} %, RMS error {o["rmse_deg"]:.4f} deg '
                   f'= {o["error_over_noise"]:.1f}x the noise floor; residual white: '
                   f'{f.whiteness["white"]} (Ljung-Box p = {f.whiteness["p_value"]:.2g})',

@@ -17,6 +17,7 @@ import numpy as np
 
 from amphib_rollid.decay import cycles, periods
 from amphib_rollid.errors import RollIdError
+from amphib_rollid.failures import noise_sigma
 from amphib_rollid.loaders import load_trial
 from amphib_rollid.summary import fit_trial
 
@@ -38,7 +39,9 @@ def main() -> int:
         return 1
     print(f'release {full.t_release_s:.3f} s, phi0 {math.degrees(full.phi[0]):+.3f} deg, '
           f'offset {math.degrees(full.offset_rad):+.4f} deg ({full.meta["offset_method"]}), '
-          f'decay recorded {full.duration_s:.2f} s, noise {full.meta["noise_sigma_rad"]} rad')
+          f'decay recorded {full.duration_s:.2f} s, loader noise_sigma_rad '
+          f'{full.meta["noise_sigma_rad"]} rad (the raw record, rest included: one 0.005 deg '
+          'quantisation step, not the noise floor of the decay)')
     w30 = full.window(0.0, 30.0)
     print('\n== 30 s after release ==')
     fits = {}
@@ -78,7 +81,8 @@ def main() -> int:
     spec_p = np.abs(np.fft.rfft(full.phi * np.hanning(r.size)))
     i_r = int(np.argmax(spec_r))
     print(f'residual of eq. 10 (whole): largest line {f[i_r]:.4f} Hz ({1 / f[i_r]:.3f} s); roll '
-          f'line {f[int(np.argmax(spec_p))]:.4f} Hz')
+          f'line {f[int(np.argmax(spec_p))]:.4f} Hz; noise floor (its high-frequency scatter, '
+          f'as diagnose measures it) {math.degrees(noise_sigma(r)):.4f} deg')
     for a in range(0, int(full.t_s[-1]) + 1, 5):
         s = (full.t_s >= a) & (full.t_s < a + 5)
         rms = math.degrees(float(np.sqrt(np.mean(r[s] ** 2))))
