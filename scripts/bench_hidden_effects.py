@@ -26,7 +26,11 @@ Trial. The bench (truth side) then scores the diagnosis:
   Phi(-d/2) (``amphib_rollid.stats.confusion_probability``): the cell's mean of
   1 - Phi(-d/2) is the ranked-first rate no method reaches over both effects of the pair.
   For the second mode, the leftover of the best library fit is detected by an ideal
-  matched filter at 1 % false alarm with probability Phi(d - 2.33).
+  matched filter at 1 % false alarm with probability Phi(d - 2.33); an ideal energy test
+  that knows the bands where the verdict looks (roll band and the band above, nu degrees
+  of freedom) but not the leftover's shape, at the verdict's level (BAND_P), with all of
+  the leftover's energy in those bands, flags it with P(chi'^2(nu, d^2) > chi^2_nu(1 -
+  BAND_P)): the ceiling of a test that does not know what it looks for.
 
 Results go to a JSON-lines file (one trial per line, so an interrupted run keeps what it
 did; ``--table-only`` rebuilds the table from it) and to ``docs/hidden-effects.md`` (table)
@@ -178,7 +182,40 @@ def _oracle(job: tuple[str, float, float, int, str]) -> dict[str, Any]:
     row['candidates'] = [{'spec': c.spec, 'effect': c.effect,
                           'D_rad': math.sqrt(c.model.sse), 'k_added': len(c.added_params),
                           'implausible': implausible(c) is not None} for c in d.candidates]
+    plausible = [c.model for c in d.candidates if implausible(c) is None]
+    row['band_dof'] = band_dof(trial.t_s, min(plausible, key=lambda m: m.sse)
+                               if plausible else d.baseline)
     return row
+
+
+def band_dof(t_s: Any, model: Any) -> int:
+    """Degrees of freedom of the verdict's two bands (``ROLL_BAND`` and
+    ``ABOVE_ROLL_BAND`` times the model's natural frequency) on the record's grid: twice
+    the periodogram ordinates they hold (0 where the model has no restoring)."""
+    import numpy as np
+
+    from amphib_rollid.diagnose import ABOVE_ROLL_BAND, ROLL_BAND
+    k = float(model.params_.get('k/Ix', 0.0))
+    t = np.asarray(t_s, dtype=float)
+    if not k > 0.0 or t.size < 2:
+        return 0
+    w0 = math.sqrt(k)
+    w = 2.0 * math.pi * np.fft.rfftfreq(t.size, float(np.median(np.diff(t))))
+    inside = (w > 0.0) & (w >= ROLL_BAND[0] * w0) & (w <= ABOVE_ROLL_BAND[1] * w0)
+    return 2 * int(np.sum(inside))
+
+
+def band_ideal(d: float, dof: int) -> float | None:
+    """Chance that an ideal energy test over ``dof`` degrees of freedom (it knows the
+    bands, not the shape), at the verdict's level ``BAND_P``, flags a leftover of ``d``
+    noise sigma whose energy lies in those bands: noncentral chi-square, P(chi'^2(dof,
+    d^2) > chi^2_dof(1 - BAND_P)). None without bands."""
+    from scipy.stats import chi2, ncx2
+
+    from amphib_rollid.diagnose import BAND_P
+    if dof < 1:
+        return None
+    return float(ncx2.sf(chi2.isf(BAND_P, dof), dof, d * d))
 
 
 def _job(job: tuple[Any, ...]) -> dict[str, Any]:
@@ -198,8 +235,7 @@ def _ideal(orc: dict[str, Any] | None, effect: str, sigma: float) -> float | Non
     cands = [c for c in orc['candidates'] if not c['implausible']]
     own = [c for c in cands if c['effect'] == effect]
     if effect == 'second_mode':
-        d = min((c['D_rad'] for c in cands), default=orc['base_D_rad']) / sigma
-        return float(norm.cdf(d - norm.ppf(0.99)))
+        return float(norm.cdf(_leftover_sigma(orc, sigma) - norm.ppf(0.99)))
     if not own:
         return None
     k = min(c['k_added'] for c in own)
@@ -208,6 +244,21 @@ def _ideal(orc: dict[str, Any] | None, effect: str, sigma: float) -> float | Non
         return 1.0
     from amphib_rollid.stats import confusion_probability
     return 1.0 - confusion_probability(min(riv) / sigma)
+
+
+def _leftover_sigma(orc: dict[str, Any], sigma: float) -> float:
+    """d: the leftover of the best plausible library fit to the noise-free roll, in noise
+    sigma (the baseline's where no candidate is plausible)."""
+    cands = [c for c in orc['candidates'] if not c['implausible']]
+    return min((c['D_rad'] for c in cands), default=orc['base_D_rad']) / sigma
+
+
+def _blind(orc: dict[str, Any] | None, sigma: float) -> float | None:
+    """:func:`band_ideal` of an oracle row of the second mode (None for rows of runs that
+    did not record the bands' degrees of freedom)."""
+    if not orc or 'candidates' not in orc or not sigma > 0 or not orc.get('band_dof'):
+        return None
+    return band_ideal(_leftover_sigma(orc, sigma), int(orc['band_dof']))
 
 
 def _effect_of(spec: str | None) -> str | None:
@@ -241,6 +292,11 @@ def score(rows: list[dict[str, Any]]) -> dict[tuple[Any, ...], dict[str, Any]]:
             got = [v for v in ideal if v is not None]
             s['ideal'] = sum(got) / len(got) if got else None
             s['n_ideal'] = len(got)
+        if eff == 'second_mode':
+            blind = [_blind(oracle.get((eff, key[1], r['seed'])), math.radians(key[2]))
+                     for r in ok]
+            got = [v for v in blind if v is not None]
+            s['blind'] = sum(got) / len(got) if got else None
         s['unexplained'] = sum(bool(r['unexplained']) for r in ok) / max(len(ok), 1)
         if eff in (None, 'second_mode'):
             s['named'] = sum(r['missing'] is not None for r in ok) / max(len(ok), 1)
@@ -322,6 +378,9 @@ def table(sc: dict[tuple[Any, ...], dict[str, Any]]) -> str:
                 fa += ' (' + ', '.join(f'{k} {v}' for k, v in s['named_as'].items()) + ')'
             if s.get('ideal') is not None:
                 fa += f"; an ideal detector flags {pc(s['ideal'])}"
+            if s.get('blind') is not None:
+                fa += (f" knowing the leftover's shape, {pc(s['blind'])} knowing only its "
+                       f"bands")
             lines.append(f"| {eff or 'none'} | {strength:g} | {noise:g} | {s['n']} | "
                          f"{'—' if bf is None else f'{bf:.2f}'} | | | | | | | | | {fa} | "
                          f"{s.get('t_diag_median_s', 0):.1f} | |")
@@ -449,7 +508,10 @@ def write_md(rows: list[dict[str, Any]], out: Path, args: argparse.Namespace,
         'added parameters (fitted to the noise-free roll) over the noise sigma: the share '
         'an ideal test that knew both curves exactly would rank first (no method does '
         'better on both effects of the pair; for the second mode: an ideal detector of '
-        'the best library fit\'s leftover at 1 % false alarm, Phi(d - 2.33)); '
+        'the best library fit\'s leftover at 1 % false alarm, Phi(d - 2.33), which knows '
+        'the leftover\'s shape; and an ideal energy test that knows only the verdict\'s two '
+        'bands (nu degrees of freedom, all of the leftover\'s energy in them), at the '
+        'verdict\'s level 1e-3: P(chi\'^2(nu, d^2) > chi^2_nu(0.999))); '
         '*fall >= 50 %* = NRMSE after adding '
         'it <= half the baseline\'s; *excess error halved* = the error above the noise floor '
         '(sqrt(NRMSE^2 - floor^2)) at least halved; *ends <= 1.2x floor*; for "none" and '

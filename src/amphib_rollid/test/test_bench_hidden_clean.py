@@ -148,3 +148,31 @@ def test_rival_table_reads_the_verdicts_own_clause() -> None:
         rows.append(r)
     tab = bench.rival_table(rows)
     assert '| 0.1 | 2 | 1 | 1 | 1 | 1 | 0, 0 / 0, 0 / 2, 1 (50 %) |' in tab, tab
+
+
+def test_band_ideal_is_the_energy_tests_size_and_power() -> None:
+    """The second mode's shape-blind ceiling: at d = 0 the energy test flags at its level
+    (BAND_P), it grows with d, and it stays below the matched filter that knows the
+    leftover's shape (at the same level) for the bands' degrees of freedom of a record."""
+    from scipy.stats import norm
+
+    from amphib_rollid.diagnose import BAND_P
+    bench = _bench()
+    assert bench.band_ideal(0.0, 34) == pytest.approx(BAND_P, rel=1e-6)
+    ps = [bench.band_ideal(d, 34) for d in (2.0, 4.0, 6.0, 8.0, 12.0)]
+    assert ps == sorted(ps) and ps[-1] > 0.99 and ps[0] < 0.01
+    for d in (3.0, 5.0, 7.0):
+        assert bench.band_ideal(d, 34) < norm.cdf(d - norm.isf(BAND_P))
+    assert bench.band_ideal(5.0, 0) is None
+
+
+def test_band_dof_counts_both_bands_of_the_model(tmp_path: Path) -> None:
+    """2 x the periodogram ordinates within 0.5-2.5 omega_0 of the fitted model."""
+    from types import SimpleNamespace
+
+    bench = _bench()
+    t = np.arange(0.0, 20.0, 0.01)                      # 20 s: ordinates every 0.05 Hz
+    w0 = 2.0 * math.pi * 0.51                           # 0.51 Hz: bands 0.255-1.275 Hz
+    model = SimpleNamespace(params_={'k/Ix': w0 * w0})
+    assert bench.band_dof(t, model) == 2 * 20          # 0.30, 0.35, ..., 1.25 Hz
+    assert bench.band_dof(t, SimpleNamespace(params_={})) == 0
