@@ -30,7 +30,9 @@ Trial. The bench (truth side) then scores the diagnosis:
   that knows the bands where the verdict looks (roll band and the band above, nu degrees
   of freedom) but not the leftover's shape, at the verdict's level (BAND_P), with all of
   the leftover's energy in those bands, flags it with P(chi'^2(nu, d^2) > chi^2_nu(1 -
-  BAND_P)): the ceiling of a test that does not know what it looks for.
+  BAND_P)): a reference for a test that does not know the shape it looks for (not a
+  strict ceiling: a leftover whose energy sits in fewer ordinates than the bands hold
+  is seen more easily by a test that finds them).
 
 Results go to a JSON-lines file (one trial per line, so an interrupted run keeps what it
 did; ``--table-only`` rebuilds the table from it) and to ``docs/hidden-effects.md`` (table)
@@ -379,8 +381,8 @@ def table(sc: dict[tuple[Any, ...], dict[str, Any]]) -> str:
             if s.get('ideal') is not None:
                 fa += f"; an ideal detector flags {pc(s['ideal'])}"
             if s.get('blind') is not None:
-                fa += (f" knowing the leftover's shape, {pc(s['blind'])} knowing only its "
-                       f"bands")
+                fa += (f" knowing the leftover's shape, an ideal energy test over the "
+                       f"verdict's bands {pc(s['blind'])}")
             lines.append(f"| {eff or 'none'} | {strength:g} | {noise:g} | {s['n']} | "
                          f"{'—' if bf is None else f'{bf:.2f}'} | | | | | | | | | {fa} | "
                          f"{s.get('t_diag_median_s', 0):.1f} | |")
