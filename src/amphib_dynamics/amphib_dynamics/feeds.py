@@ -11,8 +11,14 @@ cockpit and a visual system besides the motion platform. This module turns
 * :class:`CockpitFeed` (``cockpit/instruments``): speed, engine speed, gear and propulsion
   mode, pitch and roll, and warnings: *slip* (latched over the publish interval: traction
   demand exceeded adhesion on any step), *bow-down at entry* (pitch beyond
-  ``bow_down_warn_rad`` while on the ramp, wetted or afloat) and *heel* (|roll| beyond
-  ``heel_warn_rad``).
+  ``bow_down_warn_rad`` while on the ramp, wetted or afloat), *heel* (|roll| beyond
+  ``heel_warn_rad``) and *engine overspeed* (engine speed above ``overspeed_warn_frac`` x
+  the governed speed, :func:`amphib_dynamics.land.engine_overspeed`; latched over the
+  publish interval like slip).
+
+Engine speed is observed with :meth:`FeedState.observe_engine` (the sim node: once per
+output, 100 Hz); :meth:`FeedState.take_engine_window` hands the diagnostics the peak since
+its last call.
 
 Call :meth:`FeedState.observe` on every simulation step and :meth:`FeedState.sound` /
 :meth:`FeedState.cockpit` when publishing. No rclpy here; the node turns these into messages.
@@ -24,6 +30,9 @@ from collections import deque
 from dataclasses import dataclass, field, fields
 import math
 from typing import Any
+
+from amphib_dynamics import land as _land
+from amphib_dynamics.params import DrivelineParams
 
 EVENT_NONE = 0
 EVENT_CODES: dict[str, int] = {'water_contact': 1, 'splash': 2, 'afloat': 3}
@@ -47,6 +56,11 @@ class FeedParams:
     heel_warn_rad: float = field(default=math.radians(15.0), metadata=_meta(
         'rad', 0.0, 1.5, 'heel warning: |roll| beyond',
         'assumed instructor threshold, about where the side bodies start to emerge'))
+    overspeed_warn_frac: float = field(default=_land.OVERSPEED_WARN_FRAC, metadata=_meta(
+        '1', 1.0, 3.0, 'engine overspeed warning: engine speed beyond this x the governed '
+        'speed (driveline.engine_max_speed_rps)',
+        'assumed: 10 % above governed speed, past the governor cut-off (1 + droop = 1.05): '
+        'the tracks drive the engine'))
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -84,6 +98,17 @@ class CockpitFeed:
     warn_bow_down: bool
     warn_heel: bool
     warnings: tuple[str, ...]
+    warn_overspeed: bool = False   # in ``warnings`` only (CockpitInstruments has no field)
+
+
+@dataclass(frozen=True)
+class EngineWindow:
+    """Peak engine speed over a window (diagnostics)."""
+
+    peak_rps: float
+    peak_ratio: float          # peak / governed speed
+    overspeed_samples: int     # observations above overspeed_warn_frac x governed
+    samples: int
 
 
 class FeedState:
@@ -94,10 +119,33 @@ class FeedState:
         self._events: deque[int] = deque(maxlen=64)
         self._slip = False
         self.events_seen = 0
+        self._eng = (0.0, 0.0, 0.0)      # cockpit latch: peak rps, peak ratio, governed rps
+        self._win = [0.0, 0.0, 0, 0]     # diagnostics: peak rps, ratio, over, samples
 
     def reset(self) -> None:
         self._events.clear()
         self._slip = False
+        self._eng = (0.0, 0.0, 0.0)
+        self._win = [0.0, 0.0, 0, 0]
+
+    def observe_engine(self, driveline: DrivelineParams, engine_speed_rps: float) -> None:
+        """Take one engine-speed sample (overspeed latched until the next cockpit feed)."""
+        ratio = _land.engine_speed_ratio(driveline, engine_speed_rps)
+        if ratio > self._eng[1]:
+            self._eng = (engine_speed_rps, ratio, driveline.engine_max_speed_rps)
+        w = self._win
+        if ratio > w[1]:
+            w[0], w[1] = engine_speed_rps, ratio
+        if _land.engine_overspeed(driveline, engine_speed_rps, self.params.overspeed_warn_frac):
+            w[2] += 1
+        w[3] += 1
+
+    def take_engine_window(self) -> EngineWindow:
+        """Peak engine speed since the last call (and restart the window)."""
+        w = self._win
+        self._win = [0.0, 0.0, 0, 0]
+        return EngineWindow(peak_rps=float(w[0]), peak_ratio=float(w[1]),
+                            overspeed_samples=int(w[2]), samples=int(w[3]))
 
     def observe(self, snap: Any) -> None:
         """Take one simulation step's snapshot (events are only present on their step)."""
@@ -137,6 +185,9 @@ class FeedState:
         entering = int(snap.phase) != PHASE_LAND or float(snap.wetted_fraction) > 0.0
         bow = entering and pitch > p.bow_down_warn_rad
         heel = abs(roll) > p.heel_warn_rad
+        eng_rps, eng_ratio, governed = self._eng
+        self._eng = (0.0, 0.0, 0.0)
+        over = eng_ratio > p.overspeed_warn_frac
         warnings: list[str] = []
         if slip:
             warnings.append('slip: traction demand exceeds adhesion')
@@ -146,8 +197,15 @@ class FeedState:
         if heel:
             warnings.append(f'heel {math.degrees(roll):+.1f} deg (limit '
                             f'{math.degrees(p.heel_warn_rad):.0f} deg)')
+        if over:
+            rpm = 30.0 / math.pi
+            warnings.append(f'engine overspeed {eng_rps * rpm:.0f} rpm = {100 * eng_ratio:.0f} % '
+                            f'of governed {governed * rpm:.0f} rpm (limit '
+                            f'{100 * p.overspeed_warn_frac:.0f} %): the tracks drive the '
+                            f'engine; brake or shift up')
         return CockpitFeed(speed_mps=float(snap.speed_mps),
                            engine_speed_rps=float(snap.engine_speed_rps), gear=int(snap.gear),
                            propulsion_mode=MODE_CODES.get(mode, 0), pitch_rad=float(pitch),
                            roll_rad=float(roll), phase=int(snap.phase), warn_slip=slip,
-                           warn_bow_down=bow, warn_heel=heel, warnings=tuple(warnings))
+                           warn_bow_down=bow, warn_heel=heel, warnings=tuple(warnings),
+                           warn_overspeed=over)

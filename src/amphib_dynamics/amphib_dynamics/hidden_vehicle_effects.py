@@ -210,8 +210,9 @@ def truth_params(p: SimParams, effect: str | None, strength: float, *,
         ch['vehicle.track_entry_angle_rad'] = math.atan(max(tb, 0.0))
         return updated(p, ch)
     if effect == 'track_slip':
-        return updated(p, {'soil.adhesion_coeff': p.soil.adhesion_coeff * (1.0 - s),
-                           'wet_soil.adhesion_coeff': p.wet_soil.adhesion_coeff * (1.0 - s)})
+        # u_R = adhesion_factor (tan(phi) + c A/W) (params.adhesion_coeff): x (1 - s)
+        return updated(p, {'soil.adhesion_factor': p.soil.adhesion_factor * (1.0 - s),
+                           'wet_soil.adhesion_factor': p.wet_soil.adhesion_factor * (1.0 - s)})
     if effect == 'water_resistance':
         return updated(p, {'hull.resistance_coeff_n_s2_m2':
                            p.hull.resistance_coeff_n_s2_m2 * (1.0 + s)})

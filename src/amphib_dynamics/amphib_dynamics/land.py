@@ -93,6 +93,28 @@ def engine_friction(d: DrivelineParams, omega_rps: float) -> float:
     return d.engine_friction_torque_nm * (omega_rps - w0) / (d.engine_max_speed_rps - w0)
 
 
+OVERSPEED_WARN_FRAC = 1.1
+"""Engine overspeed warning: engine speed above this x the governed speed (1). Beyond the
+governor's cut-off ``(1 + governor_droop)`` the engine gives no torque: above it the tracks
+drive the engine (engine braking in too low a gear, e.g. rolling down a ramp)."""
+
+
+def engine_speed_ratio(d: DrivelineParams, omega_rps: float) -> float:
+    """Engine speed over the governed maximum speed ``engine_max_speed_rps``, 1."""
+    return omega_rps / d.engine_max_speed_rps
+
+
+def engine_overspeed(d: DrivelineParams, omega_rps: float,
+                     warn_frac: float = OVERSPEED_WARN_FRAC) -> bool:
+    """True when the engine runs above ``warn_frac`` x its governed speed (overspeed).
+
+    The track-locked engine speed (:func:`engine_speed`) is not limited by the governor: the
+    governor only cuts the torque (:func:`engine_torque`), so a vehicle that gravity drives
+    faster than the gear's governed speed drags the engine above it (engine braking).
+    """
+    return engine_speed_ratio(d, omega_rps) > warn_frac
+
+
 def engine_speed(p: SimParams, speed_mps: float, gear: int) -> float:
     """Engine speed: track-locked ``|v| i / r_z`` but not below idle (slipping clutch), rad/s."""
     i_tot = gear_ratio(p.driveline, gear) * p.driveline.final_drive_ratio

@@ -93,6 +93,8 @@ def _field_error(name: str, value: object, meta: Mapping[str, Any], why: str) ->
 def _coerce_and_check(obj: Any, group: str) -> None:
     """Type-check and range-check every field of a frozen group dataclass (in place)."""
     for f in dataclasses.fields(obj):
+        if f.metadata.get('derived'):
+            continue  # set (and checked) by SimParams, see SoilParams.adhesion_coeff
         value = getattr(obj, f.name)
         name = f'{group}.{f.name}'
         meta = f.metadata
@@ -143,8 +145,6 @@ class VehicleParams(_Group):
     track_width_m: float = _p(0.5, 'm', 0.15, 1.2, 'track width b_k (eqs. 4, 5)')
     contact_length_m: float = _p(4.2, 'm', 1.0, 8.0, 'track ground-contact length per track',
                                  needs_reset=True)
-    track_gauge_m: float = _p(2.8, 'm', 1.0, 4.5,
-                              'distance between the track centre lines (skid steering)')
     sprocket_radius_m: float = _p(0.32, 'm', 0.1, 0.7, 'drive sprocket pitch radius r_z (eq. 2)')
     cg_height_m: float = _p(1.1, 'm', 0.2, 3.0,
                             'CG height above the track ground line', needs_reset=True)
@@ -241,9 +241,6 @@ class HullParams(_Group):
                                  'hull bottom above the track ground line', needs_reset=True)
     forward_m: float = _p(0.0, 'm', -2.0, 2.0,
                           'hull box centre ahead of the track contact centre', needs_reset=True)
-    bow_plate_angle_rad: float = _p(0.6, 'rad', 0.0, 1.5,
-                                    'angle beta of the bow (front ski) plate to the horizontal '
-                                    '(direction of F_WAV in eqs. 7, 8)')
     added_mass_surge_frac: float = _p(0.1, '1', 0.0, 2.0,
                                       'surge added mass / vehicle mass',
                                       source='box-like hulls ~0.05-0.15, Journee & Massie, '
@@ -294,13 +291,24 @@ class SideBodyParams(_Group):
 
 
 _WONG = ('Wong, Theory of Ground Vehicles 4th ed. (2008), Table 2.3 terrain values (after '
-         'Bekker); u_R = tan(phi) + c A/W for the default 25 t vehicle (Mohr-Coulomb, Wong '
-         'ch. 2)')
+         'Bekker)')
+_MOHR_COULOMB = ('Mohr-Coulomb shear strength of the soil under the tracks, F_max = c A + W '
+                 'tan(phi) (Wong 2008 ch. 2), divided by the weight W')
+ADHESION_RANGE = (0.02, 1.5)
+"""Valid range of the derived adhesion coefficient u_R (1): below 0.02 the vehicle cannot
+move, above 1.5 no track reaches (rubber on dry concrete ~0.8-1.0)."""
 
 
 @dataclass(frozen=True)
 class SoilParams(_Group):
-    """Terrain: Bekker pressure-sinkage values (eq. 5), shear strength, adhesion (eq. 3)."""
+    """Terrain: Bekker pressure-sinkage values (eq. 5), shear strength, adhesion (eq. 3).
+
+    ``adhesion_coeff`` (u_R of eq. 3) is *derived*, not a parameter: :class:`SimParams`
+    sets it to ``adhesion_factor (tan(friction_angle_rad) + cohesion_pa A / W)`` with the
+    vehicle's own weight ``W = m g`` and track contact area ``A = 2 b l``
+    (:func:`adhesion_coeff`), so a heavier vehicle or a smaller contact gets less of the
+    cohesion term. A soil outside a SimParams (e.g. a :data:`SOILS` entry) has NaN there.
+    """
 
     GROUP = 'soil'
     name: str = _p('sandy_loam', '', None, None, 'soil name (SOILS key or user-defined)')
@@ -310,10 +318,21 @@ class SoilParams(_Group):
                       'Bekker frictional modulus k_phi (eq. 5)', source=_WONG)
     n: float = _p(0.7, '1', 0.05, 2.0, 'Bekker sinkage exponent n (eq. 5)', source=_WONG)
     friction_angle_rad: float = _p(math.radians(29.0), 'rad', 0.0, 1.2,
-                                   'internal friction angle rho of eq. (4)', source=_WONG)
-    cohesion_pa: float = _p(1720.0, 'Pa', 0.0, 2.0e5, 'cohesion c', source=_WONG)
-    adhesion_coeff: float = _p(0.584, '1', 0.02, 1.5, 'adhesion coefficient u_R (eq. 3)',
-                               source=_WONG)
+                                   'internal friction angle phi: rho of eq. (4) (bulldozing) '
+                                   'and the friction term tan(phi) of the adhesion u_R (eq. 3)',
+                                   source=_WONG)
+    cohesion_pa: float = _p(1720.0, 'Pa', 0.0, 2.0e5,
+                            'cohesion c: the term c A / W of the adhesion u_R (eq. 3), with the '
+                            'vehicle weight W and track contact area A = 2 b l', source=_WONG)
+    adhesion_factor: float = _p(1.0, '1', 0.01, 2.0,
+                                'factor on the Mohr-Coulomb adhesion u_R = tan(phi) + c A / W '
+                                '(eq. 3): 1 = the soil\'s shear strength; < 1 e.g. worn grousers, '
+                                'a polished or wet track',
+                                source='1: ' + _MOHR_COULOMB)
+    adhesion_coeff: float = field(default=math.nan, init=False, compare=False, metadata={
+        'unit': '1', 'lo': ADHESION_RANGE[0], 'hi': ADHESION_RANGE[1], 'derived': True,
+        'description': 'adhesion coefficient u_R (eq. 3), derived: adhesion_factor (tan(phi) + '
+                       'c A / W)', 'source': _MOHR_COULOMB, 'needs_reset': False})
     rigid: bool = _p(False, '', None, None,
                      'rigid surface: no sinkage, no bulldozing/compaction resistance')
 
@@ -321,13 +340,9 @@ class SoilParams(_Group):
 def _soil(name: str, kc_kn: float, kphi_kn: float, n: float, phi_deg: float, c_kpa: float,
           rigid: bool = False) -> SoilParams:
     """A SOILS entry from Wong's table units (kN/m^(n+1), kN/m^(n+2), kPa, degrees)."""
-    phi = math.radians(phi_deg)
-    contact_m2 = 2 * 0.5 * 4.2
-    weight_n = 25000.0 * G_MPS2
-    u_r = math.tan(phi) + c_kpa * 1e3 * contact_m2 / weight_n
     return SoilParams(name=name, k_c=kc_kn * 1e3, k_phi=kphi_kn * 1e3, n=n,
-                      friction_angle_rad=phi, cohesion_pa=c_kpa * 1e3,
-                      adhesion_coeff=round(u_r, 3), rigid=rigid)
+                      friction_angle_rad=math.radians(phi_deg), cohesion_pa=c_kpa * 1e3,
+                      rigid=rigid)
 
 
 SOILS: Mapping[str, SoilParams] = {
@@ -339,9 +354,10 @@ SOILS: Mapping[str, SoilParams] = {
     'clay': _soil('clay', 13.19, 692.15, 0.5, 13.0, 4.14),
     # Wong (2008) Table 2.3: lean clay, 32 % moisture (WES) -- stands for wet bank soil
     'wet_bank_soil': _soil('wet_bank_soil', 5.76, 1522.39, 0.5, 7.0, 4.83),
-    # Synthetic: a rigid road (tests, paved approach); u_R of tracks on dry concrete ~0.8
+    # Synthetic: a rigid road (tests, paved approach); u_R of tracks on dry concrete ~0.8:
+    # no cohesion, friction angle atan(0.8) (rigid: no bulldozing, so only u_R sees it)
     'hard_ground': SoilParams(name='hard_ground', k_c=0.0, k_phi=1.0e10, n=1.0,
-                              friction_angle_rad=0.0, cohesion_pa=0.0, adhesion_coeff=0.8,
+                              friction_angle_rad=math.atan(0.8), cohesion_pa=0.0,
                               rigid=True),
 }
 """Named soils. Sources: Wong (2008) Table 2.3 (Bekker values); ``hard_ground`` synthetic."""
@@ -411,15 +427,24 @@ class RollParams(_Group):
                                          'quadratic roll damping d')
 
 
+HULL_INTERVAL_MAX_S = 0.01
+"""Longest interval between two exact hull evaluations, s (``solver.dt_s x
+solver.hull_update_steps``). The centre of buoyancy is frozen in between: at 0.2 s (20 ms x
+10) the default run's peak afloat pitch was 59 % above the 1 ms result; with the interval
+held at 10 ms, steps of 1-20 ms agree within 4 %."""
+
+
 @dataclass(frozen=True)
 class SolverParams(_Group):
     """Fixed-step integration and phase detection."""
 
     GROUP = 'solver'
-    dt_s: float = _p(0.001, 's', 1.0e-4, 0.02, 'fixed internal step (1 kHz)')
+    dt_s: float = _p(0.001, 's', 1.0e-4, HULL_INTERVAL_MAX_S,
+                     'fixed internal step (1 kHz); dt_s x hull_update_steps <= 0.01 s')
     hull_update_steps: int = _p(10, '1', 1, 100,
                                 'exact hull buoyancy recomputed every this many steps '
-                                '(linear heave correction in between)')
+                                '(linear heave correction in between); dt_s x '
+                                'hull_update_steps <= 0.01 s')
     afloat_support_frac: float = _p(0.005, '1', 0.0, 0.5,
                                     'afloat when ground support < this x weight ...')
     afloat_hold_s: float = _p(0.2, 's', 0.0, 5.0, '... continuously for this long (hysteresis)')
@@ -442,6 +467,12 @@ class SimParams:
     solver: SolverParams = field(default_factory=SolverParams)
 
     def __post_init__(self) -> None:
+        area = contact_area_m2(self.vehicle)
+        for group in ('soil', 'wet_soil'):
+            soil = dataclasses.replace(getattr(self, group))  # a copy: SOILS stays NaN
+            object.__setattr__(soil, 'adhesion_coeff',
+                               adhesion_coeff(soil, self.vehicle.mass_kg, area))
+            object.__setattr__(self, group, soil)
         _check_cross(self)
 
 
@@ -452,6 +483,22 @@ GROUPS: dict[str, type[_Group]] = {
     'solver': SolverParams,
 }
 
+
+
+def contact_area_m2(v: VehicleParams) -> float:
+    """Ground-contact area of both tracks, A = 2 b l, m^2."""
+    return 2.0 * v.track_width_m * v.contact_length_m
+
+
+def adhesion_coeff(soil: SoilParams, mass_kg: float, contact_area_m2: float) -> float:
+    """Adhesion coefficient u_R of eq. (3) for a vehicle of ``mass_kg`` on ``soil``, 1.
+
+    Mohr-Coulomb shear strength over the track contact, F_max = c A + W tan(phi) (Wong 2008
+    ch. 2), per unit weight, times ``soil.adhesion_factor``:
+    ``u_R = adhesion_factor (tan(phi) + c A / (m g))``.
+    """
+    return soil.adhesion_factor * (math.tan(soil.friction_angle_rad)
+                                   + soil.cohesion_pa * contact_area_m2 / (mass_kg * G_MPS2))
 
 
 def float_draft_m(p: SimParams) -> float:
@@ -502,12 +549,88 @@ def _check_cross(p: SimParams) -> None:
         raise ParamError(f'ramp.waterline_distance_m = {r.waterline_distance_m:g} m: the bow '
                          f'would reach the water before the tracks are on the slope; valid '
                          f'range >= {min_w:.2f} m')
+    _check_tip_over(p)
+    _check_adhesion(p)
+    sv = p.solver
+    interval = sv.dt_s * sv.hull_update_steps
+    if interval > HULL_INTERVAL_MAX_S * (1.0 + 1e-9):
+        most = max(int(HULL_INTERVAL_MAX_S / sv.dt_s * (1.0 + 1e-9)), 1)
+        raise ParamError(f'solver.dt_s x solver.hull_update_steps = {sv.dt_s:g} s x '
+                         f'{sv.hull_update_steps} = {interval:g} s between exact hull '
+                         f'evaluations: more than {HULL_INTERVAL_MAX_S:g} s (the centre of '
+                         f'buoyancy is frozen in between, so the results would depend on the '
+                         f'step size); valid range <= {HULL_INTERVAL_MAX_S:g} s (at solver.dt_s '
+                         f'= {sv.dt_s:g} s: solver.hull_update_steps 1 .. {most})')
+
+
+def _check_tip_over(p: SimParams) -> None:
+    """The weight line must fall within the track contact on flat land and on the ramp.
+
+    As in vehicle.py, ``a = l/2 + cg_forward`` is the CG ahead of the rear contact edge along
+    the track and ``h`` its height above the track ground line; on a slope ``alpha`` falling
+    ahead of the vehicle (the ramp falls along the heading; the crest's rounding and the flat
+    bottom are gentler) the weight's support point lies ``x = a + h tan(alpha)`` ahead of the
+    rear edge (vehicle.py's ``x_N = -Q_theta/F_N`` without buoyancy). Forward tip-over: ``x >=
+    l``. The uphill mirror case ``a - h tan(alpha) <= 0`` needs the bow up the slope, which
+    this terrain (a bank falling along +X, the bow always down-slope on it) cannot pose; the
+    rearward limit is therefore that of flat land, ``a > 0``.
+    """
+    v, r = p.vehicle, p.ramp
+    a, h, l_c = v.contact_length_m / 2.0 + v.cg_forward_m, v.cg_height_m, v.contact_length_m
+    x = a + h * math.tan(r.slope_rad)
+    if x >= l_c:
+        lim = l_c / 2.0 - h * math.tan(r.slope_rad)
+        raise ParamError(f'vehicle.cg_forward_m = {v.cg_forward_m:g} m: with vehicle.cg_height_m '
+                         f'= {h:g} m on the ramp (ramp.slope_rad = {r.slope_rad:g} rad) the '
+                         f'weight line falls {x:.2f} m ahead of the rear track edge (a + h '
+                         f'tan(slope), a = {a:.2f} m), at or beyond the {l_c:g} m track contact '
+                         f'(vehicle.contact_length_m): the vehicle would tip over forward; valid '
+                         f'range < {lim:.2f} m (or a lower vehicle.cg_height_m, a gentler '
+                         f'ramp.slope_rad)')
+    if a <= 0.0:
+        raise ParamError(f'vehicle.cg_forward_m = {v.cg_forward_m:g} m: the CG lies {-a:.2f} m '
+                         f'behind the rear track edge (vehicle.contact_length_m = {l_c:g} m): '
+                         f'the vehicle would tip over rearward on flat land; valid range > '
+                         f'{-l_c / 2.0:g} m')
+
+
+def _check_adhesion(p: SimParams) -> None:
+    """The derived adhesion coefficient u_R of both soils must lie in ADHESION_RANGE."""
+    lo, hi = ADHESION_RANGE
+    area = contact_area_m2(p.vehicle)
+    for group in ('soil', 'wet_soil'):
+        s = getattr(p, group)
+        u = s.adhesion_coeff
+        if not lo * (1.0 - 1e-9) <= u <= hi * (1.0 + 1e-9):  # (a factor set to the floor)
+            raise ParamError(
+                f'{group}.adhesion_coeff = {u:.3g} (derived: {group}.adhesion_factor '
+                f'{s.adhesion_factor:g} x (tan({group}.friction_angle_rad = '
+                f'{s.friction_angle_rad:g} rad) + {group}.cohesion_pa {s.cohesion_pa:g} Pa x '
+                f'contact area {area:g} m^2 / weight {p.vehicle.mass_kg * G_MPS2:.0f} N)): '
+                f'out of range; valid range {lo:g} .. {hi:g}')
 
 
 # ---------------------------------------------------------------- spec, flatten, mapping
 
 def _group_fields(cls: type) -> list[dataclasses.Field[Any]]:
-    return list(dataclasses.fields(cls))
+    """The parameters of a group: its fields except the derived ones."""
+    return [f for f in dataclasses.fields(cls) if not f.metadata.get('derived')]
+
+
+REMOVED: Mapping[str, str] = {
+    'vehicle.track_gauge_m': 'removed: nothing used it (skid steering on land is kinematic, '
+                             'vehicle.max_yaw_rate_rps; afloat the jets steer with '
+                             'driveline.thrust_arm_m)',
+    'hull.bow_plate_angle_rad': 'removed: nothing used it (F_WAV of eqs. 7, 8 is the '
+                                'Froude-Krylov force of a regular wave on the immersed hull, '
+                                'applied at the centre of buoyancy; no bow plate is modelled)',
+    'soil.adhesion_coeff': 'derived, not settable: u_R = soil.adhesion_factor (tan('
+                           'soil.friction_angle_rad) + soil.cohesion_pa A / W) with the '
+                           'vehicle\'s weight W and track contact area A = 2 b l; set '
+                           'soil.adhesion_factor (or the friction angle, cohesion)',
+}
+"""Names that are no (longer) parameters, with the reason the loader gives
+(``wet_soil.*`` as ``soil.*``)."""
 
 
 def param_specs() -> list[ParamSpec]:
@@ -561,6 +684,10 @@ def _build_group(group: str, base: Any, changes: Mapping[str, object]) -> Any:
     names = [f.name for f in _group_fields(cls)]
     for key in changes:
         if key not in names:
+            gone = REMOVED.get(f'{cls.GROUP}.{key}')
+            if gone is not None:
+                raise ParamError(f'{group}.{key}: not a parameter; '
+                                 + gone.replace(f'{cls.GROUP}.', f'{group}.'))
             raise ParamError(_suggest(group, str(key), names))
     try:
         return dataclasses.replace(base, **changes)

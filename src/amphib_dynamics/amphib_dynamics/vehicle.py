@@ -1,7 +1,8 @@
 """AmphibVehicle: land -> ramp stage 1 -> ramp stage 2 -> afloat (contract C).
 
 One rigid body in the vertical plane of its heading (surge/heave/pitch), plus yaw and y
-(kinematic skid steering on land, differential thrust afloat) and roll afloat.
+(kinematic skid steering on land, differential thrust afloat), the cross-slope roll on the
+ground (kinematic) and roll afloat.
 
 Ground phases (LAND, RAMP_STAGE1, RAMP_STAGE2) use two generalised coordinates: ``s``, the
 path position of the tracks' *rear contact edge* along the terrain (state ``xr``, its odom X,
@@ -19,6 +20,13 @@ moment (``theta`` locked) as long as ``Q_theta <= 0``; stage 2 starts on the ste
 positive, i.e. when the buoyancy moment exceeds the gravity moment about the rear contact
 edge (see water_entry.py for why the *rear* edge). F_N is the constraint force normal to the
 ramp (eq. 7 in stage 1; with the inertial term of the rotation in stage 2).
+
+Heading: the terrain falls along odom +X; at heading ``psi`` the ground phases use the slope
+along the heading, ``tan(gamma_h) = tan(gamma) cos(psi)`` (pitch, grade force, path), and
+carry the cross slope as a roll ``tan(phi) = tan(gamma) sin(psi) cos(gamma_h)`` with the
+normal load ``cos(phi)`` of it; the tracks hold the lateral part of gravity (no side force,
+no side slip). The water-entry stages stay planar in the heading plane (exact on the fall
+line; see docs/dynamics.md, Known limits).
 
 Integration: semi-implicit (symplectic) Euler at a fixed step: velocities first with the
 accelerations of the current state, then positions with the new velocities. A constant
@@ -129,6 +137,13 @@ class VehicleSnapshot:
     ``'grounded'`` (afloat, a track end touches the terrain). Extra fields beyond the
     contract: CG velocity/acceleration in odom, the support point of F_N from the rear
     contact edge (m) and the stage-2 rotation theta (rad, bow up).
+
+    ``speed_mps`` has one definition in every phase: the CG velocity along the body x
+    axis (forward), i.e. ``velocity_body_mps[0]`` (the odometry twist's linear x). On a
+    straight slope or flat land at rest relative to the ground it is the track speed over
+    ground ``v``; afloat it is ``u cos(pitch) - w sin(pitch)`` of surge ``u`` and heave
+    ``w``. (It used to be the rear contact edge's ``ds/dt`` on the ground and the surge
+    ``u`` afloat, which jumped at the afloat switch while stage 2 rotated the hull.)
     """
 
     t_s: float
@@ -261,12 +276,13 @@ class AmphibVehicle:
         self._ic = ic
         self._t = 0.0
         self._phase = Phase.LAND
-        # contact centre, odom X (x_m is the CG X on flat land, cg_forward ahead of it)
-        self._xm = ic.x_m - (self._a - 0.5 * self._l)
-        self._xr = self._xm - 0.5 * self._l
-        self._y = ic.y_m
+        # contact centre, odom X, Y (x_m, y_m: the CG on flat land, cg_forward ahead of it)
         self._yaw = ic.yaw_rad
         self._cyaw, self._syaw = math.cos(self._yaw), math.sin(self._yaw)
+        self._xm = ic.x_m - (self._a - 0.5 * self._l) * self._cyaw
+        self._ym = ic.y_m - (self._a - 0.5 * self._l) * self._syaw
+        self._xr = self._xm - 0.5 * self._l
+        self._y = ic.y_m
         self._v = ic.speed_mps
         self._th = self._thd = self._thdd = 0.0
         self._acc = 0.0
@@ -297,7 +313,7 @@ class AmphibVehicle:
         self._track_speed = self._v
         self._gear = 1
         self._pose_ground()
-        self._fn = self._w * self._cg
+        self._fn = self._w * self._cg * self._cr
 
     def set_params(self, params: SimParams) -> None:
         """Swap in new parameters keeping the motion state (time, pose, velocities, phase).
@@ -334,42 +350,63 @@ class AmphibVehicle:
         return self._af
 
     def _pose_ground(self) -> None:
-        """CG position and bow-down pitch from the ground state (xm, theta).
+        """CG position and attitude from the ground state (xm, ym, yaw, theta).
 
-        ``xm`` is the odom X of the track contact centre. The bank edge is rounded over one
+        ``(xm, ym)`` is the odom X, Y of the track contact centre. The terrain falls along
+        odom +X (its fall line) with ``tan(gamma) = T(xm)``. The bank edge is rounded over one
         contact length: for ``u = (xm - x_crest + l/2)/l`` in (0, 1) the centre rides on
-        ``z = -tan(alpha) l (u^3 - u^4/2)`` whose slope ``tan(gamma) = tan(alpha) S(u)``
-        (smoothstep ``S = 3u^2 - 2u^3``) joins the flat and the straight slope with
-        continuous slope and curvature, so velocity and pitch rate are continuous over the
-        crest. The rear contact edge (stage-2 pivot) is ``l/2`` behind the centre.
+        ``z = -tan(alpha) l (u^3 - u^4/2)`` whose slope ``T = tan(alpha) S(u)`` (smoothstep
+        ``S = 3u^2 - 2u^3``) joins the flat and the straight slope with continuous slope and
+        curvature, so velocity and pitch rate are continuous over the crest.
+
+        The vehicle at heading ``psi`` sees the slope along its heading, ``tan(gamma_h) = T
+        cos(psi)`` (its ground pitch, bow down +, so facing uphill is bow up, negative), and
+        the cross slope as a roll ``tan(phi) = T sin(psi) cos(gamma_h)`` (the ZYX roll that
+        puts the body z axis on the terrain normal; left side up +, REP-103: facing +Y the
+        uphill -X side is the left one). Attitude ``(phi, gamma_h - theta, psi)`` (ZYX); the
+        rear contact edge (stage-2 pivot) is ``l/2`` behind the centre along body x, the CG
+        at ``(a, 0, h)`` from it in body axes.
         """
         xm = self._xm
         half = 0.5 * self._l
         u = (xm - self._xc + half) / self._l
         if u <= 0.0:
-            gamma = 0.0
+            tf = dtf = 0.0
             zm = 0.0
         elif u < 1.0:
-            tg = self._tan_a * u * u * (3.0 - 2.0 * u)
-            gamma = math.atan(tg)
+            tf = self._tan_a * u * u * (3.0 - 2.0 * u)
+            dtf = self._tan_a * 6.0 * u * (1.0 - u) / self._l   # d T / d xm
             zm = -self._tan_a * self._l * u * u * u * (1.0 - 0.5 * u)
         elif xm < self._x_end:
-            gamma = self._alpha
+            tf, dtf = self._tan_a, 0.0
             zm = -(xm - self._xc) * self._tan_a
         else:
-            gamma = 0.0
+            tf = dtf = 0.0
             zm = self._z_bottom
-        if gamma != self._gamma_cached:
-            self._gamma_cached = gamma
-            self._cg, self._sg = math.cos(gamma), math.sin(gamma)
-        self._gamma = gamma
+        cy, sy = self._cyaw, self._syaw
+        if tf != self._gamma_cached or self._yaw != self._yaw_cached:
+            self._gamma_cached, self._yaw_cached = tf, self._yaw
+            th_ = tf * cy                                   # tan(gamma_h)
+            cg = 1.0 / math.sqrt(1.0 + th_ * th_)
+            self._cg, self._sg = cg, th_ * cg
+            self._gamma = math.atan(th_)
+            tr = tf * sy * cg                               # tan(phi)
+            if tr == 0.0:
+                self._roll_g, self._cr, self._sr = 0.0, 1.0, 0.0
+            else:
+                cr = 1.0 / math.sqrt(1.0 + tr * tr)
+                self._roll_g, self._cr, self._sr = math.atan(tr), cr, tr * cr
+        cg, sg = self._cg, self._sg
+        gamma = self._gamma
+        self._tf, self._dtf = tf, dtf
         self._u_crest = u
-        xr = xm - half * self._cg
-        zr = zm + half * self._sg
+        xr = xm - half * cg * cy
+        yr = self._ym - half * cg * sy
+        zr = zm + half * sg
         self._xr = xr
         th = self._th
         if th == 0.0:
-            cp, sp = self._cg, self._sg
+            cp, sp = cg, sg
             self._xcg, self._ncg = self._a, self._hcg
         else:
             cp, sp = math.cos(gamma - th), math.sin(gamma - th)
@@ -378,12 +415,22 @@ class AmphibVehicle:
             self._ncg = self._a * st + self._hcg * ct
         self._pitch = gamma - th
         self._cpb, self._spb = cp, sp
-        self._X = xr + self._a * cp + self._hcg * sp
-        self._Z = zr - self._a * sp + self._hcg * cp
+        hc = self._hcg * self._cr
+        fwd = self._a * cp + hc * sp                        # CG from the edge: forward,
+        lat = -self._hcg * self._sr                         # left (the roll),
+        self._X = xr + fwd * cy - lat * sy
+        self._y = yr + fwd * sy + lat * cy
+        self._Z = zr - self._a * sp + hc * cp               # and up
 
+    _yaw_cached = float('nan')
+    _roll_g = 0.0                 # ground phases: cross-slope roll (left side up +), rad
+    _cr, _sr = 1.0, 0.0
+    _tf = _dtf = 0.0
     _gamma_cached = float('nan')
     _u_crest = 0.0
     _vel_prev = (0.0, 0.0, 0.0)   # ground CG velocity (odom) before the last step, m/s
+    _q_prev = 0.0                 # ground pitch rate (bow down) before the last step, rad/s
+    _p_prev = 0.0                 # ground roll rate (Euler) before the last step, rad/s
     _dt_prev = 0.0
 
     # ------------------------------------------------------------------ step
@@ -410,8 +457,8 @@ class AmphibVehicle:
         return vol if vol > 0.0 else 0.0
 
     def _step_ground(self, dt: float, cmd: DriverCommand) -> None:
-        vx, vy, vz, _ = self._ground_world_velocity()   # for the acceleration over the step
-        self._vel_prev, self._dt_prev = (vx, vy, vz), dt
+        vx, vy, vz, qp, pp = self._ground_world_velocity()  # for the accelerations over
+        self._vel_prev, self._q_prev, self._p_prev, self._dt_prev = (vx, vy, vz), qp, pp, dt
         w = self._w
         gear = cmd.gear
         self._gear = gear
@@ -422,10 +469,11 @@ class AmphibVehicle:
         # --- buoyancy Q (hull.py), once the hull can reach the water
         d = self._z_water - self._Z
         q_b = 0.0
-        q_theta = -w * (xcg * cg + ncg * sg)  # gravity moment about the rear edge (bow up +)
+        cn = cg * self._cr  # normal to the terrain: the cross-slope roll takes its part
+        q_theta = -w * (xcg * cn + ncg * sg)  # gravity moment about the rear edge (bow up +)
         bs = bn = 0.0
         if d > -self._reach:
-            vol = self._update_hull(d, 0.0, self._pitch)
+            vol = self._update_hull(d, self._roll_g, self._pitch)
             if vol > 0.0:
                 q_b = self._rho_g * vol
                 cx, _, cz = self._cob
@@ -434,7 +482,7 @@ class AmphibVehicle:
                 rz = -sp * cx + cp * cz     # CB above the CG
                 bs = xcg + rh * cg - rz * sg  # CB from the edge, ramp axes
                 bn = ncg + rh * sg + rz * cg
-                q_theta += q_b * (bs * cg + bn * sg)  # + buoyancy moment about the edge
+                q_theta += q_b * (bs * cn + bn * sg)  # + buoyancy moment about the edge
                 if not self._wetted_once:
                     self._wetted_once = True
                     self._events = ('water_contact',)
@@ -455,10 +503,10 @@ class AmphibVehicle:
         # --- ground support F_N, normal to the ground
         if phase == 2:
             fn = self._m * (xcg * self._thdd - ncg * self._thd * self._thd) \
-                + (w - q_b) * cg - fw_n
+                + (w - q_b) * cn - fw_n
             x_n = 0.0
         else:
-            fn = (w - q_b) * cg - fw_n  # Eq. (7), F_z row with dv_z/dt = 0
+            fn = (w - q_b) * cn - fw_n  # Eq. (7), F_z row with dv_z/dt = 0
             x_n = -q_theta / fn if fn > 1e-9 else 0.0  # support point from the edge
         self._fn = fn
         self._support_pt = x_n
@@ -543,16 +591,13 @@ class AmphibVehicle:
                 thrust = self._jet_t0 * thr * frac * (q_b / w if q_b < w else 1.0)
         # --- generalised force along the ramp, eqs. (1), (7), (8)
         grade = (w - q_b) * sg  # (F_G - Q) sin(alpha), + down-slope
-        drive = ft + grade + (thrust - f_l) * cg + fw_s
+        ext = grade + (thrust - f_l) * cg + fw_s  # external force along the ramp
+        drive = ft + ext
         resist = f_bug + r_c + r_in
         held = False
-        if v == 0.0:  # at rest: static friction of soil resistance and brakes (Coulomb)
-            lim_static = resist + brake
-            if (drive if drive > 0.0 else -drive) <= lim_static:
-                held = True
-                q_s = 0.0
-            else:
-                q_s = drive - (lim_static if drive > 0.0 else -lim_static)
+        if v == 0.0:  # at rest: static friction of the soil and the brake-locked tracks
+            q_s = self._rest_force(ext, demand, brake, lim, resist)
+            held = q_s == 0.0
         else:
             q_s = drive - resist * vs
         delta_m = self._delta_m[gear + 1]
@@ -576,7 +621,7 @@ class AmphibVehicle:
         # --- semi-implicit Euler: velocities, then positions with the new velocities
         v_new = v + acc * dt
         if v_new * v < 0.0 and phase != 2 \
-                and (drive if drive > 0.0 else -drive) <= resist + brake:
+                and self._rest_force(ext, demand, brake, lim, resist) == 0.0:
             v_new = 0.0  # brakes/resistances stop the vehicle (and hold it), never reverse it
         self._v = v_new
         self._track_speed = v_new + (slip_v if f_ground > 0.0 else -slip_v)
@@ -590,7 +635,7 @@ class AmphibVehicle:
         step = v_new * cg * dt  # the contact centre follows the (rounded) path
         self._xm += step * cy
         if sy != 0.0:
-            self._y += step * sy
+            self._ym += step * sy
         steer = cmd.steering
         if steer != 0.0 or self._yaw_rate != 0.0:
             vmax = 1.0 if -1.0 < v_new < 1.0 else abs(v_new)
@@ -606,49 +651,110 @@ class AmphibVehicle:
             if fn < 0.0 or (low and self._low_support_s >= self._hold_s):
                 self._to_afloat()
 
-    def _ground_world_velocity(self) -> tuple[float, float, float, float]:
-        """CG velocity in odom (ENU), m/s, and bow-down pitch rate, rad/s, in ground phases:
-        the time derivative of :meth:`_pose_ground`'s pose, exactly.
+    @staticmethod
+    def _rest_force(ext: float, demand: float, brake: float, lim: float,
+                    resist: float) -> float:
+        """Net force along the ramp on the vehicle at rest, N (0: it is held).
+
+        Static (Coulomb) contact: the tracks transmit any force within the adhesion limit
+        ``[-lim, +lim]`` (eq. 3) that the driveline and the brake can supply, the driveline's
+        ``demand`` plus a brake force within ``[-brake, +brake]``; the soil resistances hold up
+        to ``resist`` either way. The vehicle is held if the external force ``ext`` can be
+        balanced within those limits; otherwise it starts to slide with the track force at
+        the limit it is pressed against (and the resistances at theirs). With the brake the
+        tracks can therefore never hold more than ``lim + resist``, as when moving.
+        """
+        lo = demand - brake
+        hi = demand + brake
+        if lo < -lim:
+            lo = -lim
+        if hi > lim:
+            hi = lim
+        if lo > hi:  # the driveline alone exceeds the adhesion: the tracks spin
+            lo = hi = lim if demand > 0.0 else -lim
+        f = ext + hi + resist
+        if f < 0.0:
+            return f
+        f = ext + lo - resist
+        return f if f > 0.0 else 0.0
+
+    def _ground_world_velocity(self) -> tuple[float, float, float, float, float]:
+        """CG velocity in odom (ENU), m/s, and the bow-down pitch rate and roll rate (Euler
+        rates), rad/s, in ground phases: the time derivative of :meth:`_pose_ground`'s pose.
 
         The contact centre moves along the heading at the track's ground speed ``v cos
-        gamma`` (odom X rate ``s``); the ramp falls along X, so ``gamma`` and the height
-        follow X alone (on the rounded crest ``d gamma/dt = d gamma/dxm s``); the CG rotates
-        about the rear contact edge with ``d(gamma - theta)/dt``.
+        gamma_h`` (``gamma_h`` the slope along the heading); the terrain slope ``T`` follows
+        odom X (on the rounded crest ``dT/dt = T'(xm) dxm/dt``), the heading turns at the yaw
+        rate, and the CG rotates about the rear contact edge with ``d(gamma_h - theta)/dt``
+        and the roll rate.
         """
         cg, sg = self._cg, self._sg
-        s = self._v * cg * self._cyaw                     # d xm / dt
-        u = self._u_crest
-        dg = (self._tan_a * 6.0 * u * (1.0 - u) * cg * cg / self._l * s
-              if 0.0 < u < 1.0 else 0.0)                  # d gamma / dt
+        cy, sy = self._cyaw, self._syaw
+        yr = self._yaw_rate
+        vh = self._v * cg
+        xm_d, ym_d = vh * cy, vh * sy                     # contact centre
+        tf = self._tf
+        tf_d = self._dtf * xm_d                           # d T / dt
+        # d gamma_h / dt from tan(gamma_h) = T cos(psi)
+        dg = (tf_d * cy - tf * sy * yr) * cg * cg if (tf_d != 0.0 or yr != 0.0) else 0.0
         half = 0.5 * self._l
-        xr_d = s + half * sg * dg                         # rear contact edge
-        zr_d = -(sg / cg) * s + half * cg * dg
+        hcg = self._hcg
+        cr, sr = self._cr, self._sr
+        # roll rate from tan(phi) = T sin(psi) cos(gamma_h)
+        dr = 0.0
+        if tf != 0.0 or tf_d != 0.0:
+            dr = (tf_d * sy * cg + tf * cy * yr * cg - tf * sy * sg * dg) * cr * cr
         pd = dg - self._thd                               # pitch rate, bow down
         cp, sp = self._cpb, self._spb
-        return (xr_d + (-self._a * sp + self._hcg * cp) * pd,
-                self._v * cg * self._syaw,
-                zr_d + (-self._a * cp - self._hcg * sp) * pd, pd)
+        # rear contact edge
+        xr_d = xm_d + half * (sg * dg * cy + cg * sy * yr)
+        yr_d = ym_d + half * (sg * dg * sy - cg * cy * yr)
+        zr_d = -tf * xm_d + half * cg * dg
+        # CG from the edge in the heading frame: forward, left, up, and their rates
+        hc = hcg * cr
+        fwd = self._a * cp + hc * sp
+        lat = -hcg * sr
+        up = -self._a * sp + hc * cp
+        fwd_d = up * pd - hcg * sr * sp * dr
+        lat_d = -hc * dr
+        up_d = -fwd * pd - hcg * sr * cp * dr
+        return (xr_d + fwd_d * cy - lat_d * sy - yr * (fwd * sy + lat * cy),
+                yr_d + fwd_d * sy + lat_d * cy + yr * (fwd * cy - lat * sy),
+                zr_d + up_d, pd, dr)
 
     def _ground_world_accel(self) -> tuple[float, float, float]:
         """CG acceleration in odom, m/s^2, in ground phases: the change of
         :meth:`_ground_world_velocity` over the last step (the semi-implicit step's own
         velocity change; turn, crest curvature and the stage-2 rotation included)."""
         if self._dt_prev > 0.0:
-            vx, vy, vz, _ = self._ground_world_velocity()
+            vx, vy, vz, _, _ = self._ground_world_velocity()
             px, py, pz = self._vel_prev
             return ((vx - px) / self._dt_prev, (vy - py) / self._dt_prev,
                     (vz - pz) / self._dt_prev)
         a = self._acc                                     # before the first step
-        return (a * self._cg * self._cyaw, a * self._cg * self._syaw,
-                -a * self._sg * self._cyaw)
+        return (a * self._cg * self._cyaw, a * self._cg * self._syaw, -a * self._sg)
 
     def _to_afloat(self) -> None:
-        """Switch to free floating with the CG velocity and pitch rate of the ground state."""
-        vx, vy, vz, q = self._ground_world_velocity()
-        # along the heading (the afloat model has no sway: a steered entry's lateral part,
-        # from the ramp falling along X, is dropped)
-        self._u, self._wz, self._q = vx * self._cyaw + vy * self._syaw, vz, q
-        self._roll = self._p = 0.0
+        """Switch to free floating with the CG velocity and pitch rate of the ground state.
+
+        The afloat derivative memories (surge, heave, pitch acceleration), which the
+        snapshot reports until the first afloat step replaces them, are seeded with the
+        ground phase's acceleration over its last step, so the published acceleration and
+        specific force do not drop to zero on the switch step.
+        """
+        vx, vy, vz, q, pr = self._ground_world_velocity()
+        ax, ay, az = self._ground_world_accel()
+        cy, sy = self._cyaw, self._syaw
+        # along the heading (the afloat model has no sway: the lateral CG velocity of a
+        # steered or cross-slope entry, yaw rate and roll rate times the CG's offsets from
+        # the rear contact edge, is dropped)
+        self._u, self._wz, self._q = vx * cy + vy * sy, vz, q
+        self._du, self._dw = ax * cy + ay * sy, az
+        dt = self._dt_prev
+        self._dq = (q - self._q_prev) / dt if dt > 0.0 else 0.0
+        # the cross-slope roll carries on afloat (roll.py's dynamics take it from there)
+        self._roll, self._p = self._roll_g, pr
+        self._dp = (pr - self._p_prev) / dt if dt > 0.0 else 0.0
         self._phase = Phase.AFLOAT
         self._events = (*self._events, 'afloat')
         self._k_hull = 0
@@ -760,17 +866,16 @@ class AmphibVehicle:
         if self._phase == Phase.AFLOAT:
             u, q, ah = self._u, self._q, self._du
             roll, p_rate = self._roll, self._p
-            speed = self._u
             vel_w = (u * cy, u * sy, self._wz)
             # d/dt of vel_w: the heading turns at yr, so a turn adds u * yr to the left
             acc_w = (ah * cy - u * yr * sy, ah * sy + u * yr * cy, self._dw)
         else:
-            vx, vy, vz, q = self._ground_world_velocity()
+            vx, vy, vz, q, p_rate = self._ground_world_velocity()
             vel_w = (vx, vy, vz)
             acc_w = self._ground_world_accel()
-            roll, p_rate = 0.0, 0.0
-            speed = self._v
+            roll = self._roll_g
         vb = _world_to_body(roll, pitch, yaw, vel_w)
+        speed = vb[0]  # one definition in every phase: the CG velocity along body x
         fb = _world_to_body(roll, pitch, yaw, (acc_w[0], acc_w[1], acc_w[2] + G_MPS2))
         # body rates from the Euler-angle rates (ZYX: yaw, pitch, roll), exact
         cr, sr = math.cos(roll), math.sin(roll)

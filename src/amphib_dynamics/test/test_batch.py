@@ -125,3 +125,40 @@ def test_bad_imu_seed_gives_one_line_and_exit_1(tmp_path: Path) -> None:
     assert res.returncode == 1
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and '--imu-seed -3' in lines[0], res.stderr
+
+
+def test_sim_core_surfaces_engine_overspeed_in_cockpit_and_diagnostics() -> None:
+    """The default run's overspeed (21.4-23.6 s, engine braking in 1st gear) reaches the
+    cockpit warnings and the diagnostics status 'sim: vehicle'; the approach does not."""
+    import threading  # noqa: PLC0415
+    from types import SimpleNamespace  # noqa: PLC0415
+
+    from diagnostic_msgs.msg import DiagnosticStatus  # noqa: PLC0415
+
+    from amphib_dynamics.nodes.sim import RUN_RUNNING, SimCore, SimNode  # noqa: PLC0415
+    from amphib_dynamics.scenario import default_scenario  # noqa: PLC0415
+    scen = default_scenario()
+    core = SimCore(scen.params, scen.initial)
+    node = SimpleNamespace(_lock=threading.RLock(), _core=core, _out_rate=100.0,
+                           get_name=lambda: 'sim')
+
+    def until(t_s: float) -> tuple[list[str], DiagnosticStatus]:
+        warnings: list[str] = []
+        k = 0
+        while core.vehicle.t_s < t_s - 1e-9:
+            core.advance(10, scen.driver.at)
+            k += 1
+            for topic, msg in core.messages(RUN_RUNNING, k % 5 == 0):
+                if topic == 'cockpit/instruments':
+                    warnings += [w for w in msg.warnings if 'overspeed' in w]
+        return warnings, SimNode._vehicle_status(node)  # type: ignore[arg-type]
+
+    warnings, status = until(20.0)
+    assert warnings == [] and status.level == DiagnosticStatus.OK
+    assert status.name == 'sim: vehicle'
+    warnings, status = until(23.0)
+    assert warnings and status.level == DiagnosticStatus.WARN
+    assert 'engine overspeed' in status.message
+    values = {kv.key: kv.value for kv in status.values}
+    assert float(values['engine_speed_peak_ratio']) > 1.3
+    assert float(values['overspeed_s']) == pytest.approx(23.0 - 21.4, abs=0.1)

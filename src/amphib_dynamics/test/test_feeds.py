@@ -93,3 +93,72 @@ def test_cueing_and_feeds_do_not_import_rclpy() -> None:
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == 'ok', out.stderr
+
+
+def _overspeed_warnings(scen: object, duration_s: float) -> tuple[list[float], float, list[str]]:
+    """Run ``scen`` as the sim node does: engine sampled per 10 ms output, cockpit at 20 Hz.
+
+    Returns the cockpit times with the overspeed warning, the peak engine speed / governed
+    speed and the warning texts.
+    """
+    from amphib_dynamics import land  # noqa: PLC0415
+    veh = AmphibVehicle(scen.params, scen.initial)  # type: ignore[attr-defined]
+    feeds = FeedState()
+    d = scen.params.driveline  # type: ignore[attr-defined]
+    dt = scen.params.solver.dt_s  # type: ignore[attr-defined]
+    times, texts, peak = [], [], 0.0
+    for k in range(int(round(duration_s / dt))):
+        veh.step(dt, scen.driver.at(veh.t_s))  # type: ignore[attr-defined]
+        if k % 10 == 9:
+            s = veh.snapshot()
+            feeds.observe_engine(d, s.engine_speed_rps)
+            peak = max(peak, land.engine_speed_ratio(d, s.engine_speed_rps))
+            if k % 50 == 49:
+                c = feeds.cockpit(s, 'auto')
+                assert c.warn_overspeed == any('overspeed' in w for w in c.warnings)
+                if c.warn_overspeed:
+                    times.append(round(s.t_s, 3))
+                    texts += [w for w in c.warnings if 'overspeed' in w]
+    return times, peak, texts
+
+
+def test_engine_overspeed_warns_on_the_default_run_at_the_water_edge() -> None:
+    """From 20.8 s the default driver has throttle 0.3 in 1st gear while gravity takes the
+    vehicle past the gear's governed speed: the tracks drive the engine to ~149 %."""
+    times, peak, texts = _overspeed_warnings(default_scenario(), 26.0)
+    assert peak > 1.45                                   # ~1.49 (3870 rpm / 2600 rpm)
+    assert times, 'no overspeed warning on the default run'
+    assert 21.3 <= times[0] <= 21.6 and 23.5 <= times[-1] <= 23.7
+    assert len(times) == round((times[-1] - times[0]) / 0.05) + 1   # every cockpit between
+    assert any(' % of governed 2600 rpm' in t for t in texts)
+    assert max(int(t.split(' = ')[1].split(' %')[0]) for t in texts) >= 145
+
+
+def test_no_overspeed_warning_while_the_engine_stays_under_governed_speed() -> None:
+    """The same entry with 3rd gear from 20.8 s: the engine stays within the governor's range
+    (at most 1 + droop = 1.05 x governed speed: 1.02 on the flat approach in 1st gear)."""
+    from amphib_dynamics.scenario import DriverProfile  # noqa: PLC0415
+    scen = default_scenario()
+    bps = [(t, replace(c, gear=3) if t >= 20.8 else c) for t, c in scen.driver.breakpoints]
+    scen = replace(scen, driver=DriverProfile(bps))
+    times, peak, _ = _overspeed_warnings(scen, 30.0)
+    assert peak < 1.05 and times == []
+
+
+def test_overspeed_is_latched_until_reported_and_windowed_for_diagnostics() -> None:
+    from amphib_dynamics.params import DrivelineParams  # noqa: PLC0415
+    d = DrivelineParams()
+    feeds = FeedState()
+    feeds.observe_engine(d, 1.2 * d.engine_max_speed_rps)
+    feeds.observe_engine(d, 0.5 * d.engine_max_speed_rps)
+    c = feeds.cockpit(snap(), 'land')
+    assert c.warn_overspeed and '120 % of governed' in c.warnings[0]
+    assert not feeds.cockpit(snap(), 'land').warn_overspeed     # cleared once reported
+    feeds.observe_engine(d, 1.05 * d.engine_max_speed_rps)      # above governed, below 1.1x
+    assert not feeds.cockpit(snap(), 'land').warn_overspeed
+    win = feeds.take_engine_window()
+    assert win.samples == 3 and win.overspeed_samples == 1
+    assert win.peak_ratio == pytest.approx(1.2)
+    assert feeds.take_engine_window().samples == 0
+    with pytest.raises(ValueError, match='overspeed_warn_frac'):
+        FeedParams(overspeed_warn_frac=0.9)

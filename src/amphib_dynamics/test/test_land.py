@@ -82,7 +82,7 @@ def test_terminal_speed_where_traction_equals_air_drag_matches_closed_form() -> 
 
 
 def test_eq3_demand_above_adhesion_is_capped_and_slip_reported() -> None:
-    p = _flat_hard({'soil.adhesion_coeff': 0.1})
+    p = _flat_hard({'soil.adhesion_factor': 0.125})  # u_R = 0.8 x 0.125
     veh = AmphibVehicle(p)
     veh.step(1e-3, DriverCommand(throttle=1.0, gear=1))
     s = veh.snapshot()
@@ -94,7 +94,7 @@ def test_eq3_demand_above_adhesion_is_capped_and_slip_reported() -> None:
     assert 'slip' in s.events
     assert s.track_speed_mps >= s.speed_mps
     # below the limit: no slip
-    veh2 = AmphibVehicle(updated(p, {'soil.adhesion_coeff': 0.9}))
+    veh2 = AmphibVehicle(updated(p, {'soil.adhesion_factor': 1.125}))  # u_R = 0.9
     veh2.step(1e-3, DriverCommand(throttle=1.0, gear=1))
     assert veh2.snapshot().forces.slip is False
 

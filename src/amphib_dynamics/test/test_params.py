@@ -91,7 +91,8 @@ def test_updated_is_atomic_and_soil_names_load_table() -> None:
 def test_soil_table_has_required_soils_with_sources() -> None:
     for name in ('dry_sand', 'sandy_loam', 'clay', 'wet_bank_soil'):
         s = SOILS[name]
-        assert s.k_phi > 0 and 0 < s.n < 2 and 0 < s.adhesion_coeff < 1.5
+        assert s.k_phi > 0 and 0 < s.n < 2
+        assert 0 < SimParams(soil=s).soil.adhesion_coeff < 1.5
     src = {sp.name: sp.source for sp in param_specs()}
     assert 'Wong' in src['soil.k_c']
 

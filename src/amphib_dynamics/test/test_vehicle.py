@@ -46,6 +46,10 @@ def test_velocity_continuous_across_every_phase_change(
         dq = abs(a.angular_rate_body_rps[1] - b.angular_rate_body_rps[1])
         assert dq < 0.01, (b.phase, dq)
         assert math.dist(a.position_m, b.position_m) < 0.02
+        # one speed definition in every phase (was 4.174 -> 3.495 m/s at the afloat switch:
+        # the rear contact edge's ds/dt before, the CG surge after)
+        assert abs(b.speed_mps - a.speed_mps) <= 1.5 * amax * 1e-3 + 1e-9, (b.phase, a, b)
+        assert b.speed_mps == pytest.approx(b.velocity_body_mps[0], abs=1e-12)
 
 
 def test_events_on_the_step_they_happen(
@@ -277,9 +281,9 @@ def test_acceleration_and_body_rates_are_the_derivatives_of_velocity_and_attitud
     err_a: list[float] = []
     err_w: list[float] = []
     for a, b in zip(snaps[:-1], snaps[1:]):
+        dt = b.t_s - a.t_s
         if a.phase != b.phase:
             continue
-        dt = b.t_s - a.t_s
         # the velocity is the pose's (steering on the ramp: 0.2-0.8 m/s off, vertically)
         err_v.append(max(abs((pb - pa) / dt - v) for pa, pb, v in zip(
             a.position_m, b.position_m, b.velocity_world_mps)))
@@ -294,12 +298,137 @@ def test_acceleration_and_body_rates_are_the_derivatives_of_velocity_and_attitud
              (d[1][0] - d[0][1]) / (2 * dt))
         err_w.append(max(abs(x - y) for x, y in zip(w, b.angular_rate_body_rps)))
     lateral = max(abs(s.specific_force_body_mps2[1]) for s in snaps if s.phase == Phase.LAND)
-    ramp_roll_rate = max(abs(s.angular_rate_body_rps[0]) for s in snaps
-                         if s.phase == Phase.RAMP_STAGE1)    # yaw rate x sin(pitch)
+    # steering on the slope rolls the vehicle (cross slope): an Euler roll rate that is
+    # not a body rate; the body turns about the terrain normal, so its body x rate is ~0
+    ramp = [(a, b) for a, b in zip(snaps[:-1], snaps[1:])
+            if a.phase == b.phase == Phase.RAMP_STAGE1]
+    ramp_roll_rate = max(abs(b.rpy_rad[0] - a.rpy_rad[0]) / (b.t_s - a.t_s) for a, b in ramp)
     assert lateral > 0.3 and ramp_roll_rate > 0.03, (lateral, ramp_roll_rate)  # has teeth
+    assert max(abs(b.angular_rate_body_rps[0]) for _, b in ramp) < 1e-3
     assert len(err_a) > 0.95 * len(snaps)
     assert max(err_v) < 0.005, max(err_v)  # m/s
     # m/s^2; up to 0.02 in stage 2, where the semi-implicit step's new rotation rate meets
     # the acceleration of the state before it
     assert max(err_a) < 0.03, max(err_a)
     assert max(err_w) < 1e-3, max(err_w)   # rad/s
+
+
+def _switch_errors(snaps: list[VehicleSnapshot]) -> list[tuple[Phase, float, float]]:
+    """Per phase switch: |d v_world/dt - mean reported acceleration| and the jump of the
+    specific force over the switch step, m/s^2."""
+    out = []
+    for a, b in zip(snaps[:-1], snaps[1:]):
+        if a.phase == b.phase:
+            continue
+        dt = b.t_s - a.t_s
+        e_a = max(abs((vb - va) / dt - 0.5 * (aa + ab)) for va, vb, aa, ab in zip(
+            a.velocity_world_mps, b.velocity_world_mps, a.accel_world_mps2, b.accel_world_mps2))
+        e_f = max(abs(x - y) for x, y in zip(a.specific_force_body_mps2,
+                                             b.specific_force_body_mps2))
+        out.append((b.phase, e_a, e_f))
+    return out
+
+
+def test_acceleration_is_the_derivative_of_velocity_across_the_phase_switches(
+        default_run: tuple[AmphibVehicle, list[VehicleSnapshot]]) -> None:
+    """The derivative test above skips the switch steps; on them too the reported world
+    acceleration (what the IMU's specific force is made of) must be the velocity's change.
+    The afloat switch left the afloat derivative memories unseeded: a zero world
+    acceleration on the switch step, specific force x -0.614 -> -0.313 -> -0.883 m/s^2."""
+    errs = _switch_errors(default_run[1])
+    assert [e[0] for e in errs] == [Phase.RAMP_STAGE1, Phase.RAMP_STAGE2, Phase.AFLOAT]
+    for ph, e_a, e_f in errs:
+        assert e_a < 0.03 and e_f < 0.06, (ph, e_a, e_f)
+
+
+def _braked_on_slope(soil: str, v0: float, t_end: float = 5.0) -> float:
+    """Full brake, 1st gear, no throttle, on a 15 deg slope of ``soil``: distance in t_end."""
+    p = updated(SimParams(), {'soil.name': soil, 'ramp.slope_rad': math.radians(15.0),
+                              'ramp.length_m': 200.0, 'ramp.waterline_distance_m': 150.0})
+    veh = AmphibVehicle(p, InitialConditions(x_m=50.0, speed_mps=v0))
+    x0 = veh.snapshot().position_m[0]
+    cmd = DriverCommand(brake=1.0, gear=1)
+    while veh.t_s < t_end - 1e-9:
+        veh.step(1e-3, cmd)
+    return veh.snapshot().position_m[0] - x0
+
+
+def test_brakes_hold_at_rest_only_within_the_soil_adhesion() -> None:
+    """At rest the brake-locked tracks transmit at most u_R F_N, as when moving: on wet bank
+    soil at 15 deg (grade 63.5 kN > u_R F_N 48.8 kN + 5.5 kN resistances) the vehicle slides
+    from rest as from 1 mm/s (the old hold limit, resistances + the uncapped brake, kept it
+    at rest: 0 m against 2.57 m); where the adhesion suffices it still holds."""
+    from_rest = _braked_on_slope('wet_bank_soil', 0.0)
+    creeping = _braked_on_slope('wet_bank_soil', 0.001)
+    assert from_rest > 2.0, from_rest
+    assert from_rest == pytest.approx(creeping, abs=0.02)
+    assert _braked_on_slope('sandy_loam', 0.0, 2.0) == 0.0   # 138 kN of adhesion
+    assert _braked_on_slope('hard_ground', 0.0, 2.0) == 0.0
+    assert _braked_on_slope('sandy_loam', 0.5, 3.0) < 0.5    # stops, then holds
+
+
+def _coast_on_slope(yaw_deg: float, t_end: float = 3.0
+                    ) -> tuple[float, float, float, VehicleSnapshot]:
+    """Neutral, no brake, from rest on a straight 15 deg slope of hard ground at heading
+    ``yaw_deg`` (the fall line is odom +X): kinetic energy gained, potential energy
+    released and the resistances' work (internal resistance, air drag), J; last snapshot."""
+    from amphib_dynamics import land
+    p = updated(SimParams(), {'soil.name': 'hard_ground', 'ramp.length_m': 200.0,
+                              'ramp.waterline_distance_m': 150.0})
+    veh = AmphibVehicle(p, InitialConditions(x_m=60.0, yaw_rad=math.radians(yaw_deg)))
+    z0 = veh.snapshot().position_m[2]
+    work = 0.0
+    cmd = DriverCommand(gear=0)
+    while veh.t_s < t_end - 1e-9:
+        veh.step(1e-3, cmd)
+        s = veh.snapshot()
+        v = s.speed_mps  # along the slope (body x)
+        work += (s.forces.internal_resistance * abs(v) + s.forces.air_drag * v) * 1e-3
+    ke = 0.5 * land.mass_factor(p, 0) * p.vehicle.mass_kg * s.speed_mps ** 2
+    pe = p.vehicle.mass_kg * G_MPS2 * (z0 - s.position_m[2])
+    return ke, pe, work, s
+
+
+@pytest.mark.parametrize('yaw_deg', [0.0, 60.0, 90.0, 180.0])
+def test_coasting_on_the_slope_conserves_energy_at_every_heading(yaw_deg: float) -> None:
+    """The slope acts along the heading, tan(gamma_h) = tan(gamma) cos(psi): kinetic energy
+    gained = potential energy released - the resistances' work. The ramp ignored the
+    heading (the full grade force along it at every yaw): +514 kJ of kinetic energy at every
+    yaw for 573 kJ released at 0 deg, 286 at 60, 0 at 90 and -573 at 180 deg."""
+    ke, pe, work, s = _coast_on_slope(yaw_deg)
+    w = SimParams().vehicle.mass_kg * G_MPS2
+    expect = 572.7e3 * math.cos(math.radians(yaw_deg)) ** 2 / (
+        1.0 + (math.tan(math.radians(15.0)) * math.sin(math.radians(yaw_deg))) ** 2) ** 0.5
+    if yaw_deg == 90.0:
+        assert ke == pe == work == 0.0 and s.speed_mps == 0.0  # along the contour: held
+    else:
+        assert ke == pytest.approx(pe - work, rel=2e-3, abs=1e-3 * w)
+        assert pe == pytest.approx(abs(expect), rel=0.02)
+    # the cross slope is a roll (left side up +, REP-103), the slope along the heading the
+    # pitch (bow down +)
+    g, psi = math.radians(15.0), math.radians(yaw_deg)
+    pitch = math.atan(math.tan(g) * math.cos(psi))
+    assert s.rpy_rad[1] == pytest.approx(pitch, abs=1e-9)
+    assert s.rpy_rad[0] == pytest.approx(
+        math.atan(math.tan(g) * math.sin(psi) * math.cos(pitch)), abs=1e-9)
+
+
+def test_facing_uphill_the_bow_is_up_and_the_body_z_axis_is_the_terrain_normal() -> None:
+    g = math.radians(15.0)
+    p = updated(SimParams(), {'soil.name': 'hard_ground', 'ramp.length_m': 200.0,
+                              'ramp.waterline_distance_m': 150.0})
+    for yaw in (math.pi, 0.0, 1.0, -2.0, math.pi / 2):
+        veh = AmphibVehicle(p, InitialConditions(x_m=60.0, yaw_rad=yaw))
+        for _ in range(10):
+            veh.step(1e-3, DriverCommand(brake=1.0))
+        s = veh.snapshot()
+        assert s.speed_mps == 0.0
+        if yaw == math.pi:
+            assert s.rpy_rad[1] == pytest.approx(-g)  # bow up: pitch < 0 (bow down +)
+        # the body z axis is the terrain normal (sin g, 0, cos g) (tracks flat on the
+        # ground at any heading); at rest the specific force is g up, in body axes
+        r = _rot(s.quat_xyzw)
+        normal_body = [r[0][i] * math.sin(g) + r[2][i] * math.cos(g) for i in range(3)]
+        assert normal_body[2] == pytest.approx(1.0, abs=1e-12)
+        assert s.specific_force_body_mps2 == pytest.approx(
+            tuple(G_MPS2 * r[2][i] for i in range(3)), abs=1e-9)

@@ -35,7 +35,7 @@ float64 water_resistance    # N, hull resistance afloat
 float64 thrust              # N, water propulsion thrust
 
 float64 sinkage             # m, Bekker sinkage t_g (eq. 5)
-float64 speed               # m/s, forward speed over ground / through water
+float64 speed               # m/s, CG velocity along body x (forward), every phase
 float64 roll                # rad, about body x (REP-103: positive = left side up)
 float64 pitch               # rad, about body y (REP-103: positive = bow down)
 float64 draft               # m, depth of the hull keel below the water surface (0 on land)

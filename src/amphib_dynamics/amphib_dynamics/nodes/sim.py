@@ -192,6 +192,9 @@ class SimCore:
         """
         snap = self.vehicle.snapshot()
         t = convert.stamp(snap.t_s)
+        # engine overspeed (land.engine_overspeed), sampled once per output: latched for the
+        # cockpit warning and the diagnostics status 'sim: vehicle'
+        self.feeds.observe_engine(self.params.driveline, snap.engine_speed_rps)
         # imu/data first: it drives the motion platform (latency budget, docs/graph.md)
         builders: list[tuple[str, Callable[[], Any]]] = [
             ('imu/data', lambda: convert.imu(snap, t, self.imu_noise)),
@@ -701,13 +704,37 @@ class SimNode(Node):
             name=f'{self.get_name()}: timing', hardware_id='amphib_sim',
             message='; '.join(warn) if warn else f'{values["run_state"]}, timing ok',
             values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        arr = DiagnosticArray(status=[status])
+        arr = DiagnosticArray(status=[status, self._vehicle_status()])
         arr.header.stamp = convert.stamp(self._core.vehicle.t_s)
         try:
             self._diag_pub.publish(arr)
         except RuntimeError:                 # rclpy's RCLError once the context shut down
             if self.context.ok():
                 raise
+
+    def _vehicle_status(self) -> DiagnosticStatus:
+        """Status 'sim: vehicle': engine overspeed over this diagnostics window."""
+        with self._lock:
+            win = self._core.feeds.take_engine_window()
+            frac = self._core.feeds.params.overspeed_warn_frac
+            governed = self._core.params.driveline.engine_max_speed_rps
+            out_s = 1.0 / self._out_rate
+        over = win.overspeed_samples > 0
+        rpm = 30.0 / math.pi
+        values = {
+            'engine_speed_peak_rpm': f'{win.peak_rps * rpm:.0f}',
+            'engine_speed_peak_ratio': f'{win.peak_ratio:.3f}',
+            'engine_governed_rpm': f'{governed * rpm:.0f}',
+            'overspeed_warn_frac': f'{frac:g}',
+            'overspeed_s': f'{win.overspeed_samples * out_s:.2f}',
+        }
+        return DiagnosticStatus(
+            level=DiagnosticStatus.WARN if over else DiagnosticStatus.OK,
+            name=f'{self.get_name()}: vehicle', hardware_id='amphib_sim',
+            message=(f'engine overspeed: {win.peak_rps * rpm:.0f} rpm = '
+                     f'{100 * win.peak_ratio:.0f} % of governed (limit {100 * frac:.0f} %)'
+                     if over else 'engine speed ok'),
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])
 
     # ------------------------------------------------------------- driver input
     def _on_driver(self, msg: DriverInput) -> None:

@@ -113,9 +113,12 @@ class VehicleEffect:
             ch['vehicle.track_entry_angle_rad'] = math.atan(max(tb, 0.0))
             return updated(p, ch)
         if self.name == 'track_slip':
-            return updated(p, {'soil.adhesion_coeff': max(p.soil.adhesion_coeff * (1 - c), 0.02),
-                               'wet_soil.adhesion_coeff':
-                                   max(p.wet_soil.adhesion_coeff * (1 - c), 0.02)})
+            # u_R = adhesion_factor (tan(phi) + c A/W) (params.adhesion_coeff): x (1 - c),
+            # not below 0.02 (the valid range of u_R)
+            fs = max(1.0 - c, 0.02 / p.soil.adhesion_coeff)
+            fw = max(1.0 - c, 0.02 / p.wet_soil.adhesion_coeff)
+            return updated(p, {'soil.adhesion_factor': p.soil.adhesion_factor * fs,
+                               'wet_soil.adhesion_factor': p.wet_soil.adhesion_factor * fw})
         if self.name == 'water_resistance':
             return updated(p, {'hull.resistance_coeff_n_s2_m2':
                                p.hull.resistance_coeff_n_s2_m2 * (1.0 + c)})
