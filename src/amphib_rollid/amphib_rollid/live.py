@@ -6,12 +6,28 @@ the roll leaves rest by more than ``trigger_deg`` (the model being heeled or pus
 the first crossing of the rest level as the proof that the model was let go, follows the
 decay half cycle by half cycle and closes it when
 
-- a half cycle's amplitude falls below ``max(end_amplitude_deg, end_fraction * A0)``
-  (the decay has faded), or
+- half a half cycle's peak-to-peak swing falls below
+  ``max(end_amplitude_deg, end_fraction * A0)`` (the decay has faded), or
 - ``max_decay_s`` has passed since the crossing (timeout), or
-- a half cycle is larger than ``1.1 x`` the previous one (the model is being excited
-  again: the decay ends at the previous crossing), or
+- a half cycle's amplitude is larger than ``1.1 x`` that of the half cycle a full cycle
+  before (same side of rest), plus a noise margin (the second half cycle: than the first;
+  the model is being excited again: the decay ends at the previous crossing), or
+- a gap in the samples is longer than the decay so far (the trial would lose more than it
+  keeps: the decay ends before the gap), or
 - :meth:`DecayDetector.flush` is called (the stream stopped).
+
+The rest level follows the roll only while it stays within ``3 sigma`` of the noise
+(sigma re-estimated at rest every 0.5 s of sensor time), and is re-taken as the median of
+the last second when the roll is steady there; it is frozen from the moment the roll leaves
+that band, so an operator's slow heel does not drag it along. Amplitudes are compared on
+the same side of rest and the end uses peak-to-peak swings, so that a rest level off by a
+little (which makes alternate half cycles larger and smaller) splits no decay.
+
+After :meth:`~DecayDetector.flush` or a decay closed at a gap, the detector arms again only
+after ``pre_s`` of roll within ``trigger_deg`` of rest: the rest of an oscillation seen
+again after a dropout is not a new release. Shorter gaps inside a decay are kept (the
+trial's model runs through them) and reported in :attr:`DecayDetector.notes`. The
+parameters are read at every sample: a change of ``trigger_deg`` applies at once.
 
 The closed record (from ``pre_s`` before the excitation to the end) goes through the same
 release/offset/checks as a file (:func:`amphib_rollid.loaders.trial_from_raw`), so a live
@@ -28,6 +44,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from amphib_rollid.decay import noise_sigma
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.loaders import RawRecord, trial_from_raw
 from amphib_rollid.trial import Trial
@@ -41,6 +58,17 @@ DETECTOR_RANGES: Mapping[str, tuple[float, float, str]] = MappingProxyType({
     'end_fraction': (0.0, 0.9, '1'), 'max_decay_s': (1.0, 3600.0, 's'),
     'min_decay_s': (0.1, 600.0, 's'), 'pre_s': (0.5, 600.0, 's'),
     'fit_duration_s': (0.0, 3600.0, 's')})
+
+#: The rest level follows the roll only within this many noise sigmas of it.
+REST_GATE_SIGMAS = 3.0
+#: Window over which a steady roll re-takes the rest level (its median), s.
+STEADY_WINDOW_S = 1.0
+#: Sensor time between re-estimates of the noise and of a steady rest level, s.
+_UPDATE_S = 0.5
+#: Floor of the noise-based tolerances (a noise-free or quantised stream), rad.
+_SIGMA_FLOOR = math.radians(0.005)
+#: An interval longer than this many median intervals, inside a decay, is a gap (notes).
+_GAP_FACTOR = 5.0
 
 
 @dataclass(frozen=True)
@@ -105,11 +133,17 @@ class DecayDetector:
         self.name = name
         self.meta = dict(meta or {})
         self.count = 0
+        #: Why each closed decay gave no trial (the caller drains and logs it).
         self.rejected: list[str] = []
+        #: Events worth a warning: gaps kept in a decay, waits for quiet (drained likewise).
+        self.notes: list[str] = []
+        self._sigma = 0.0              # noise estimate at rest (rad), 0 = not yet known
+        self._t_update = -math.inf     # sensor time of the last noise / steady-rest estimate
+        self._need_quiet = False       # after a flush or a gap: wait for pre_s of quiet
+        self._t_quiet: float | None = None
         self._reset(rest=None)
 
     def _reset(self, rest: float | None) -> None:
-        p = self.params
         self._t: deque[float] = deque()
         self._phi: deque[float] = deque()
         self._aux: dict[str, deque[float]] = {}
@@ -117,12 +151,16 @@ class DecayDetector:
         self._armed = False
         self._t_armed = 0.0
         self._in_decay = False
-        self._trigger = math.radians(p.trigger_deg)
         self._t_cross = 0.0
         self._sign = 0
         self._ext = 0.0              # extremum of the current half cycle (signed, from rest)
-        self._amps: list[float] = []
+        self._exts: list[float] = []  # the heel, then each half cycle's extremum (signed)
         self._i_cross: list[int] = []
+
+    @property
+    def last_t(self) -> float | None:
+        """Sensor time of the last sample taken (s), None before the first."""
+        return self._t[-1] if self._t else None
 
     @property
     def state(self) -> str:
@@ -140,16 +178,69 @@ class DecayDetector:
             for d in self._aux.values():
                 d.popleft()
 
+    def _gate(self) -> float:
+        """Band around rest within which the rest level follows the roll (rad)."""
+        return max(REST_GATE_SIGMAS * self._sigma, _SIGMA_FLOOR)
+
+    def _update_rest(self, t_s: float) -> None:
+        """At rest, every _UPDATE_S: re-estimate the noise, re-take a steady rest level."""
+        if t_s - self._t_update < _UPDATE_S or len(self._t) < 20:
+            return
+        self._t_update = t_s
+        t = np.asarray(self._t)
+        phi = np.asarray(self._phi)
+        self._sigma = noise_sigma(phi[-500:])
+        w = phi[int(np.searchsorted(t, t_s - STEADY_WINDOW_S, 'left')):]
+        if w.size < 10 or t_s - t[-w.size] < 0.9 * STEADY_WINDOW_S:
+            return
+        tol = max(self._sigma, _SIGMA_FLOOR)
+        half = w.size // 2
+        trend = abs(float(np.median(w[half:])) - float(np.median(w[:half])))
+        if float(np.ptp(w)) < 10.0 * tol and trend < tol:
+            self._rest = float(np.median(w))
+
+    def _gap_in_decay(self, t_s: float) -> Trial | None:
+        """A sample after a gap in a decay: note the gap, close the decay if too long."""
+        if not self._in_decay or len(self._t) < 3:
+            return None
+        h = t_s - self._t[-1]
+        if not h > 3.0 * (self._t[-1] - self._t[-2]):
+            return None
+        n = min(len(self._t), 50)
+        recent = np.asarray([self._t[-k] for k in range(n, 0, -1)])
+        med = float(np.median(np.diff(recent)))
+        if not h > _GAP_FACTOR * med:
+            return None
+        t_prev = self._t[-1]
+        kept = t_prev - self._t_cross
+        if h <= kept and h <= self.params.max_decay_s:
+            self.notes.append(f'gap of {h:.3f} s in the decay at t = {t_prev:.3f} s '
+                              '(samples lost): decay kept open, the model runs through it')
+            return None
+        self.notes.append(f'gap of {h:.3f} s in the decay at t = {t_prev:.3f} s, longer than '
+                          f'the {kept:.2f} s of decay before it: decay closed there; '
+                          f'waiting for {self.params.pre_s:g} s at rest before arming again')
+        trial = self._close(end_index=len(self._t) - 1, why='gap')
+        self._wait_for_quiet()
+        return trial
+
+    def _wait_for_quiet(self) -> None:
+        self._need_quiet = True
+        self._t_quiet = None
+
     def feed(self, t_s: float, phi: float, aux: Mapping[str, float] | None = None
              ) -> Trial | None:
         """Add one sample (sensor time, s; roll, rad); returns a Trial when a decay closed.
 
         Samples not after the previous one are ignored (duplicates, reordered messages).
+        The parameters are read at each sample, so a change of :attr:`params` (e.g.
+        ``trigger_deg``) applies from the next sample on.
         """
         if not (math.isfinite(t_s) and math.isfinite(phi)):
             return None
         if self._t and t_s <= self._t[-1]:
             return None
+        closed = self._gap_in_decay(t_s)
         aux = aux or {}
         if not self._t:
             self._aux = {k: deque() for k in aux}
@@ -164,22 +255,33 @@ class DecayDetector:
             d.append(float(aux[k]))
         if self._rest is None:
             self._rest = phi
-        x = phi - self._rest
+        trigger = math.radians(self.params.trigger_deg)
         if not self._armed and not self._in_decay:
-            if abs(x) > self._trigger:
+            self._update_rest(t_s)
+            x = phi - self._rest
+            if self._need_quiet:
+                if self._t_quiet is None or abs(x) > trigger:
+                    self._t_quiet = t_s
+                elif t_s - self._t_quiet >= self.params.pre_s:
+                    self._need_quiet = False
+            elif abs(x) > trigger:
                 self._armed = True
                 self._t_armed = t_s
                 self._sign = 1 if x > 0 else -1
-            else:
-                # Slow rest tracking (time constant ~ 2 s at 100 Hz) while quiet.
+                return closed
+            # Slow rest tracking (time constant ~ 2 s at 100 Hz), only within the noise band
+            # around rest: frozen as soon as the roll leaves it (a slow heel).
+            if abs(x) < self._gate():
                 self._rest += 0.005 * x
-                self._trim()
-            return None
+            self._trim()
+            return closed
+        x = phi - self._rest
         if self._armed and not self._in_decay:
             if self._sign * x < 0.0:            # crossed the rest level: let go
                 self._in_decay = True
                 self._t_cross = t_s
-                self._amps = [self._max_excursion()]
+                heel = self._max_excursion()
+                self._exts = [self._sign * heel]
                 self._i_cross = [len(self._t) - 1]
                 self._sign = -self._sign
                 self._ext = x
@@ -191,24 +293,32 @@ class DecayDetector:
                 self.rejected.append(f'armed at {self._t_armed:.3f} s but never released: '
                                      f'new rest level {math.degrees(self._rest):.3f} deg')
                 self._trim()
-            return None
+            return closed
         # In a decay: follow the half cycles.
+        amp0 = abs(self._exts[0])
         limit = max(math.radians(self.params.end_amplitude_deg),
-                    self.params.end_fraction * self._amps[0])
+                    self.params.end_fraction * amp0)
         # Hysteresis well inside the end limit, so that the last half cycles still count.
-        band = min(0.5 * limit, max(0.01 * self._amps[0], math.radians(0.02)))
+        band = min(0.5 * limit, max(0.01 * amp0, math.radians(0.02)))
         if self._sign * x > self._sign * self._ext:
             self._ext = x
         if self._sign * x < -band:              # next half cycle begins
-            amp = abs(self._ext)
-            prev = self._amps[-1]
-            self._amps.append(amp)
+            self._exts.append(self._ext)
             self._i_cross.append(len(self._t) - 1)
             self._sign = -self._sign
             self._ext = x
-            if amp > 1.1 * prev and len(self._amps) > 2:
+            # A rest level off by d makes alternate half cycles larger and smaller by d: so
+            # an amplitude is compared with the one a full cycle before, on the same side of
+            # rest (both off by the same d), and the end uses the peak-to-peak swing. The
+            # heel may not be a free swing (a knock, a throw): the second half cycle is
+            # compared with the first.
+            ptp = abs(self._exts[-1] - self._exts[-2])
+            margin = max(6.0 * self._sigma, math.radians(0.02))
+            j = len(self._exts) - 1
+            ref = abs(self._exts[1]) if j == 2 else abs(self._exts[j - 2]) if j > 2 else math.inf
+            if abs(self._exts[j]) > 1.1 * ref + margin:
                 return self._close(end_index=self._i_cross[-2], why='re-excited')
-            if amp < limit:
+            if 0.5 * ptp < limit:
                 return self._close(end_index=len(self._t) - 1, why='faded')
         if t_s - self._t_cross > self.params.max_decay_s:
             return self._close(end_index=len(self._t) - 1, why='timeout')
@@ -219,9 +329,16 @@ class DecayDetector:
         return float(np.max(np.abs(np.asarray(self._phi) - rest)))
 
     def flush(self) -> Trial | None:
-        """The stream stopped: close a decay in progress (if long enough)."""
+        """The stream stopped: close a decay in progress (if long enough).
+
+        The detector then arms again only after ``pre_s`` of roll within ``trigger_deg``
+        of rest (the end of the same oscillation, seen when the stream resumes, is not a
+        new release).
+        """
         if self._in_decay:
-            return self._close(end_index=len(self._t) - 1, why='stream ended')
+            trial = self._close(end_index=len(self._t) - 1, why='stream ended')
+            self._wait_for_quiet()
+            return trial
         return None
 
     def _close(self, *, end_index: int, why: str) -> Trial | None:

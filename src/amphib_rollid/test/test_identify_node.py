@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 import math
 import time
+from typing import Any
 
 from geometry_msgs.msg import Vector3Stamped
 import numpy as np
@@ -22,6 +23,7 @@ from sensor_msgs.msg import Imu
 from amphib_msgs.msg import RollIdResult
 from amphib_rollid.live import DecayDetector, DetectorParams
 from amphib_rollid.nodes.identify import IdentifyNode
+from amphib_rollid.summary import fit_trial, result_dict
 
 N_TRUE, K_TRUE = 0.25, 9.0          # eq. (9): phi'' = -2 N phi' - k phi
 T_RELEASE = 1000.0 + 4.0            # sensor time of the release, s
@@ -59,7 +61,50 @@ def _node(**overrides: object) -> IdentifyNode:
     return IdentifyNode(parameter_overrides=params)
 
 
-def _run(node: IdentifyNode, msg_type: str) -> list[RollIdResult]:
+def _imu_msg(ti: float, p: float) -> Imu:
+    msg = Imu()
+    msg.orientation.x = math.sin(p / 2.0)
+    msg.orientation.w = math.cos(p / 2.0)
+    msg.linear_acceleration.z = 9.80665
+    msg.header.frame_id = 'imu_link'
+    msg.header.stamp.sec = int(ti)
+    msg.header.stamp.nanosec = int(round((ti - int(ti)) * 1e9))
+    return msg
+
+
+class _Logs:
+    """Record what a node logs (and still log it): ``node.get_logger()`` is replaced."""
+
+    def __init__(self, node: IdentifyNode) -> None:
+        self.lines: list[tuple[str, str]] = []
+        real = node.get_logger()
+        logs = self
+
+        class _Rec:     # one call site per severity: rclpy refuses a change at one
+            def info(self, text: str, **kw: Any) -> None:
+                logs.lines.append(('info', text))
+                real.info(text, **kw)
+
+            def warning(self, text: str, **kw: Any) -> None:
+                logs.lines.append(('warning', text))
+                real.warning(text, **kw)
+
+            def error(self, text: str, **kw: Any) -> None:
+                logs.lines.append(('error', text))
+                real.error(text, **kw)
+
+        node.get_logger = lambda: _Rec()   # type: ignore[method-assign]
+
+    def find(self, level: str, *words: str) -> list[str]:
+        return [t for lv, t in self.lines if lv == level and all(w in t for w in words)]
+
+
+def _run(node: IdentifyNode, msg_type: str, record: tuple[np.ndarray, np.ndarray] | None = None,
+         pause: tuple[float, float] | None = None) -> list[RollIdResult]:
+    """Publish a record (default :func:`truth_record`) to the node; collect the results.
+
+    ``pause = (sensor time, wall s)``: stop publishing that long before that sample.
+    """
     feeder = rclpy.create_node('feeder')
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     topic = 'imu/data' if msg_type == 'imu' else 'filter/euler'
@@ -75,20 +120,23 @@ def _run(node: IdentifyNode, msg_type: str) -> list[RollIdResult]:
                 'rollid/result') == 0:
             assert time.monotonic() < deadline, 'no discovery within 10 s'
             ex.spin_once(timeout_sec=0.05)
-        t, phi = truth_record()
+        t, phi = truth_record() if record is None else record
+        paused = pause is None
         for i, (ti, p) in enumerate(zip(t, phi)):
+            if not paused and ti >= pause[0]:       # type: ignore[index]
+                paused = True
+                end = time.monotonic() + pause[1]   # type: ignore[index]
+                while time.monotonic() < end:       # the node's timer sees the silence
+                    ex.spin_once(timeout_sec=0.02)
             msg: Imu | Vector3Stamped
             if msg_type == 'imu':
-                msg = Imu()
-                msg.orientation.x = math.sin(p / 2.0)
-                msg.orientation.w = math.cos(p / 2.0)
-                msg.linear_acceleration.z = 9.80665
+                msg = _imu_msg(float(ti), float(p))
             else:
                 msg = Vector3Stamped()
                 msg.vector.x = math.degrees(p)
-            msg.header.frame_id = 'imu_link'
-            msg.header.stamp.sec = int(ti)
-            msg.header.stamp.nanosec = int(round((ti - int(ti)) * 1e9))
+                msg.header.frame_id = 'imu_link'
+                msg.header.stamp.sec = int(ti)
+                msg.header.stamp.nanosec = int(round((ti - int(ti)) * 1e9))
             pub.publish(msg)
             # Let the node take it (reliable, depth 1000: nothing may be dropped).
             while node.received <= i - 500:
@@ -126,6 +174,9 @@ def test_identify_publishes_the_decay_parameters(ros: None, msg_type: str) -> No
     assert res.rmse_deg < 1.2 * 0.01
     assert res.terms and res.equation and res.source.startswith(topic)
     assert abs(res.offset) < math.radians(0.01)
+    # Stamped on the sensor time base of t_release (the decay's last sample), not wall time.
+    stamp = res.header.stamp.sec + 1e-9 * res.header.stamp.nanosec
+    assert stamp == pytest.approx(res.t_release + res.duration, abs=0.02)
     if msg_type == 'euler':       # a constant damping: both stages find the same N/Ix
         assert len(res.segments) == 2
         assert res.segments[0].t_end == pytest.approx(res.segments[1].t_start)
@@ -215,3 +266,222 @@ def test_detector_rebases_when_heeled_and_never_released() -> None:
     assert det.state == 'rest'
     assert any('never released' in r for r in det.rejected)
     assert len(det._t) < 200                      # history trimmed to pre_s
+
+
+# -- audit fixes: slow heel, dropouts, silent rejections and topics, runtime trigger -----------
+
+def heel_record(ramp_s: float, n: float = 0.1, noise_deg: float = 0.02, seed: int = 0,
+                ) -> tuple[np.ndarray, np.ndarray, float]:
+    """Rest 5 s, heel to 5 deg in ``ramp_s`` (linear, as by hand), hold 2 s, release, 35 s
+    of decay (eq. 9, N/Ix = n, k/Ix = K_TRUE), 5 s of rest; and the release time."""
+    dt = 0.01
+    t_rel = 1000.0 + 5.0 + ramp_s + 2.0
+    t = 1000.0 + np.arange(0.0, 5.0 + ramp_s + 2.0 + 40.0, dt)
+    phi0 = math.radians(5.0)
+    wd = math.sqrt(K_TRUE - n ** 2)
+    u = t - t_rel
+    phi = np.where(u >= 0.0, phi0 * np.exp(-n * np.maximum(u, 0.0))
+                   * (np.cos(wd * u) + n / wd * np.sin(wd * u)), phi0)
+    ramp = (t >= 1005.0) & (t < 1005.0 + ramp_s)
+    phi[t < 1005.0] = 0.0
+    phi[ramp] = phi0 * (t[ramp] - 1005.0) / ramp_s
+    rng = np.random.default_rng(seed)
+    return t, phi + rng.normal(0.0, math.radians(noise_deg), t.size), t_rel
+
+
+def _detect(det: DecayDetector, t: np.ndarray, phi: np.ndarray, flush: bool = True) -> list[Any]:
+    trials = [tr for tr in (det.feed(float(a), float(b)) for a, b in zip(t, phi)) if tr]
+    last = det.flush() if flush else None
+    return trials + ([last] if last is not None else [])
+
+
+@pytest.mark.parametrize('ramp_s', [0.2, 1.0, 3.0, 6.0, 10.0])
+def test_detector_slow_heel_is_one_release(ramp_s: float) -> None:
+    """The rest level does not follow the operator's heel: one release, one trial, at the
+    true release with the true coefficients (a 1 s heel was closed 're-excited', a 3 .. 10 s
+    heel split into two trials, one starting 3 s late)."""
+    t, phi, t_rel = heel_record(ramp_s)
+    det = DecayDetector(DetectorParams())
+    trials = _detect(det, t, phi)
+    assert len(trials) == 1, (det.rejected, [tr.meta for tr in trials])
+    assert trials[0].meta['end'] == 'faded'
+    assert trials[0].t_release_s == pytest.approx(t_rel, abs=0.1)
+    params = result_dict(fit_trial(trials[0], 'linear', optimizer='fast'), trials[0])['params']
+    assert params['N/Ix'] == pytest.approx(0.1, rel=0.05)
+    assert params['k/Ix'] == pytest.approx(K_TRUE, rel=0.01)
+
+
+def test_detector_genuine_re_excitation_still_ends_the_decay() -> None:
+    """Pushed again 6 s into a decay: the first trial ends 're-excited', the second is the
+    new release."""
+    t, phi, t_rel = heel_record(1.0)
+    t2_rel = t_rel + 8.0
+    wd = math.sqrt(K_TRUE - 0.01)
+    u = t - t2_rel
+    a = phi[np.searchsorted(t, t_rel + 6.0)]
+    push = (t >= t_rel + 6.0) & (t < t2_rel - 1.0)          # to 4 deg in 1 s, hold 1 s
+    phi[push] = a + (math.radians(4.0) - a) * (t[push] - t_rel - 6.0)
+    phi[(t >= t2_rel - 1.0) & (u < 0.0)] = math.radians(4.0)
+    phi[u >= 0.0] = math.radians(4.0) * np.exp(-0.1 * u[u >= 0.0]) * (
+        np.cos(wd * u[u >= 0.0]) + 0.1 / wd * np.sin(wd * u[u >= 0.0]))
+    det = DecayDetector(DetectorParams())
+    trials = _detect(det, t, phi)
+    assert len(trials) == 2 and trials[0].meta['end'] == 're-excited', det.rejected
+    assert trials[0].t_release_s == pytest.approx(t_rel, abs=0.1)
+    assert trials[1].t_release_s == pytest.approx(t2_rel, abs=0.1)
+
+
+def test_detector_no_phantom_release_after_a_flush() -> None:
+    """The stream stopped 7 s into a decay (flush) and came back 3 s later with the rest of
+    the oscillation (~2 deg): that is not a new release (it was published as one)."""
+    t, phi, t_rel = heel_record(1.0)
+    det = DecayDetector(DetectorParams())
+    before = t < t_rel + 7.0
+    first = _detect(det, t[before], phi[before], flush=True)
+    assert len(first) == 1 and first[0].meta['end'] == 'stream ended'
+    after = t >= t_rel + 10.0
+    assert _detect(det, t[after], phi[after], flush=False) == [], det.rejected
+    assert det.state == 'rest'
+    # ... and a real release after pre_s at rest is taken again.
+    t2, phi2, t2_rel = heel_record(1.0, seed=1)
+    shift = t[-1] + 1.0 - t2[0]
+    again = _detect(det, t2 + shift, phi2)
+    assert len(again) == 1 and again[0].t_release_s == pytest.approx(t2_rel + shift, abs=0.1)
+
+
+def test_detector_keeps_a_decay_open_across_a_gap() -> None:
+    """Samples lost for 1.5 s inside a decay: one trial through the gap (noted); a gap longer
+    than the decay before it closes the decay there, with no phantom release after it."""
+    t, phi, t_rel = heel_record(1.0)
+    keep = (t < t_rel + 5.0) | (t >= t_rel + 6.5)
+    det = DecayDetector(DetectorParams())
+    trials = _detect(det, t[keep], phi[keep])
+    assert len(trials) == 1 and trials[0].meta['end'] == 'faded'
+    assert trials[0].t_release_s == pytest.approx(t_rel, abs=0.1)
+    assert 'gaps' in trials[0].meta
+    assert any('gap of 1.5' in n and 'kept open' in n for n in det.notes), det.notes
+    keep = (t < t_rel + 3.0) | (t >= t_rel + 7.0)
+    det = DecayDetector(DetectorParams())
+    trials = _detect(det, t[keep], phi[keep])
+    assert [tr.meta['end'] for tr in trials] == ['gap'], (det.rejected, det.notes)
+    assert any('decay closed there' in n for n in det.notes), det.notes
+
+
+def test_dropout_keeps_the_decay_and_is_logged(ros: None) -> None:
+    """The stream pauses 1.2 s (idle_timeout_s 0.5) with 1 s of samples lost, 5 s into the
+    decay: one result through the gap, and the dropout is in the log (the decay was closed
+    at the pause and the rest of it published as a second release)."""
+    t, phi, t_rel = heel_record(1.0)
+    keep = (t < t_rel + 5.0) | (t >= t_rel + 6.0)
+    node = _node(idle_timeout_s=0.5, end_fraction=0.2)
+    logs = _Logs(node)
+    try:
+        results = _run(node, 'imu', (t[keep], phi[keep]), pause=(t_rel + 6.0, 1.2))
+        time.sleep(0.5)
+    finally:
+        node.destroy_node()
+    assert len(results) == 1, [(r.t_release, r.duration) for r in results]
+    assert results[0].t_release == pytest.approx(t_rel, abs=0.1)
+    assert results[0].duration > 10.0
+    assert logs.find('warning', 'no message on imu/data', 'during a decay', 'kept open')
+    assert logs.find('warning', 'messages again on imu/data')
+    assert logs.find('warning', 'gap of', 'kept open')
+
+
+def test_rejected_decays_are_logged(ros: None) -> None:
+    """A heavily damped decay is dropped inside feed(): the reason is logged (was silent)."""
+    t, phi, _ = heel_record(0.3, n=2.0)         # one overshoot of 0.3 deg, then noise
+    node = _node()
+    logs = _Logs(node)
+    try:
+        for ti, p in zip(t, phi):
+            node._on_imu(_imu_msg(float(ti), float(p)))
+    finally:
+        node.destroy_node()
+    assert not logs.find('info', 'released at'), logs.lines
+    assert logs.find('info', 'decay ignored', 'no decay'), logs.lines
+
+
+def test_runtime_trigger_change_applies_at_once(ros: None) -> None:
+    """trigger_deg set to 10 deg: a 5 deg release is no longer a decay (the old value was
+    cached until the next decay closed)."""
+    node = _node()
+    try:
+        assert node.set_parameters([Parameter('trigger_deg', value=10.0)])[0].successful
+        t, phi = truth_record()
+        for ti, p in zip(t, phi):
+            node._on_imu(_imu_msg(float(ti), float(p)))
+            assert node._detector.state == 'rest'
+        assert node._detector.count == 0 and node.received == t.size
+    finally:
+        node.destroy_node()
+
+
+def _spin_until(nodes: list[Any], done: Any, timeout: float) -> None:
+    ex = SingleThreadedExecutor()
+    for n in nodes:
+        ex.add_node(n)
+    try:
+        deadline = time.monotonic() + timeout
+        while not done() and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+    finally:
+        ex.shutdown()
+
+
+@pytest.mark.parametrize('overrides, says', [
+    ({'topic': 'imu/other'}, ['no roll sample on /imu/other', '0 publisher(s)',
+                              'Imu / Vector3Stamped topics published: /imu/data (Imu)']),
+    ({'msg_type': 'euler'}, ['no roll sample on /imu/data', '1 publisher(s) of '
+                             'sensor_msgs/msg/Imu', 'wrong type, use msg_type:=imu'])])
+def test_nothing_received_is_diagnosed(ros: None, overrides: dict[str, Any],
+                                       says: list[str]) -> None:
+    """Wrong topic or wrong type: one warning after idle_timeout_s naming the publishers,
+    their types and the roll topics (was: 'waiting for roll decays' and silence)."""
+    # Another participant, as a driver is (Fast DDS refuses, in one participant, a
+    # subscription whose type differs from a publisher's on the same topic).
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    feeder = rclpy.create_node('feeder', context=ctx)
+    pub = feeder.create_publisher(Imu, 'imu/data', 10)
+    node = _node(idle_timeout_s=1.5, **overrides)
+    logs = _Logs(node)
+    try:
+        _spin_until([node], lambda: bool(logs.find('warning', 'no roll sample'))
+                    or pub.publish(_imu_msg(1000.0, 0.0)) is not None, 10.0)
+    finally:
+        node.destroy_node()
+        feeder.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    found = logs.find('warning', *says)
+    assert len(found) == 1, logs.lines
+    assert node.received == 0
+
+
+def test_imu_without_orientation_is_warned_and_not_fed(ros: None) -> None:
+    """A raw IMU (orientation_covariance[0] = -1) has no roll: warned once, not fed."""
+    node = _node()
+    logs = _Logs(node)
+    try:
+        for i in range(20):
+            msg = _imu_msg(1000.0 + 0.01 * i, 0.0)
+            msg.orientation.w = 1.0
+            msg.orientation_covariance[0] = -1.0
+            node._on_imu(msg)
+    finally:
+        node.destroy_node()
+    assert node.received == 0 and node.ignored == 20
+    assert len(logs.find('warning', 'without an orientation')) == 1
+
+
+def test_segments_refuses_a_boolean(ros: None) -> None:
+    """``-p segments:=true`` is a boolean, not one stage: refused with the reason."""
+    with pytest.raises(SystemExit) as exc:
+        _node(segments=True).destroy_node()
+    assert 'segments = true' in str(exc.value.code)
+    node = _node()
+    try:
+        bad = node.set_parameters([Parameter('segments', value=False)])[0]
+        assert not bad.successful and 'boolean' in bad.reason
+    finally:
+        node.destroy_node()

@@ -6,7 +6,13 @@ degrees, x = roll; ``msg_type`` = ``euler``, e.g. ``topic:=filter/euler``), live
 bag being replayed. A :class:`~amphib_rollid.live.DecayDetector` (pure) finds each release
 and the end of its decay in sensor time; the decay is then identified in a worker thread
 (so the executor keeps taking messages) and published as ``amphib_msgs/RollIdResult`` on
-``rollid/result``, with a one-line log summary.
+``rollid/result``, with a one-line log summary. Every decay the detector drops is logged
+with its reason. Nothing on the topic within ``idle_timeout_s`` of the start gives one
+warning naming the topic's publishers and their types and the Imu / Vector3Stamped topics
+that exist; Imu samples without an orientation (``orientation_covariance[0] == -1``, a raw
+IMU) are not fed and warned about once. A silence of ``idle_timeout_s`` is logged; a decay
+in progress is kept open across it (a dropout: the trial's model runs through the gap) and
+closed only after ``5 x idle_timeout_s`` without a message (the bag or the sensor stopped).
 
 Parameters (all validated together, an invalid set is rejected atomically with a reason):
 ``topic``, ``msg_type``, ``qos_depth`` (read-only), ``frame`` (ENU/NWU/NED), ``model``,
@@ -72,10 +78,12 @@ class IdentifyParams:
         GA seed (default 0, 0 .. 2^31-1).
     segments : str
         Segmented identification (sec. 4.3) of each decay: ``none`` (default), ``auto`` or
-        a number of stages 1 .. 10.
+        a number of stages 1 .. 10 (an integer parameter is taken as that number; a
+        boolean is refused).
     idle_timeout_s : float, s
-        Wall time without messages after which a decay in progress is closed (default 2,
-        0.1 .. 600): the bag or the sensor stopped.
+        Wall time without messages after which the silence is logged (default 2,
+        0.1 .. 600); a decay in progress is kept open across it (a dropout) and closed
+        after :data:`CLOSE_AFTER` times as long (the bag or the sensor stopped).
     detector : DetectorParams
         Release / end-of-decay detection.
     """
@@ -124,6 +132,9 @@ class IdentifyParams:
         unknown = [k for k in top if k not in {f.name for f in fields(self)} or k == 'detector']
         if unknown:
             raise ValueError(f'unknown parameter {", ".join(unknown)}')
+        if 'segments' in top and isinstance(top['segments'], bool):
+            raise ValueError(f"segments = {str(top['segments']).lower()}: use none, auto or a "
+                             'number of stages 1 .. 10 (a boolean is not a number of stages)')
         if 'segments' in top and isinstance(top['segments'], int | float):
             top['segments'] = f"{top['segments']:g}"
         detector = replace(self.detector, **{k: float(v) for k, v in det.items()})
@@ -134,6 +145,12 @@ class IdentifyParams:
 #: :meth:`IdentifyNode._on_euler`): what a coupling term of ``model`` can use.
 AUX_OF = {'imu': ('phi_dot', 'pitch', 'yaw_rate', 'heave_acc'), 'euler': ('pitch',)}
 
+#: A decay in progress is closed after this many ``idle_timeout_s`` without a message.
+CLOSE_AFTER = 5.0
+
+#: The ROS type each msg_type subscribes to (for the no-data diagnosis).
+TYPE_OF = {'imu': 'sensor_msgs/msg/Imu', 'euler': 'geometry_msgs/msg/Vector3Stamped'}
+
 _READ_ONLY = ('topic', 'msg_type', 'qos_depth')
 _DESCRIPTIONS = {
     'topic': 'roll source topic (relative)', 'msg_type': "'imu' (sensor_msgs/Imu) or "
@@ -142,7 +159,8 @@ _DESCRIPTIONS = {
     'model': 'terms: linear (eq. 9), paper (eq. 10) or a comma list',
     'optimizer': 'fast, ga or auto', 'seed': 'GA seed',
     'segments': 'segmented identification: none, auto or a number of stages',
-    'idle_timeout_s': 's, close a decay when no message came for this long (wall time)',
+    'idle_timeout_s': 's, log a silence this long (wall time); a decay in progress is kept '
+    'open across it and closed after 5 x as long',
     'trigger_deg': 'deg, excursion from rest that arms the detector',
     'end_amplitude_deg': 'deg, decay over below this half-cycle amplitude',
     'end_fraction': '1, ... or below this fraction of the initial amplitude',
@@ -192,8 +210,13 @@ class IdentifyNode(Node):
                                        meta={'topic': p.topic, 'frame': p.frame})
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='rollid-fit')
         self._pending: list[Future[None]] = []
-        self._last_msg_wall = time.monotonic()
+        self._t_start = time.monotonic()
+        self._last_msg_wall = self._t_start
         self.received = 0                  # roll samples taken (diagnostics, tests)
+        self.ignored = 0                   # Imu messages without an orientation
+        self._silence: str | None = None   # state when a silence was logged (None: none)
+        self._no_data_warned = False
+        self._no_orientation_warned = False
         self._pub = self.create_publisher(RollIdResult, 'rollid/result', 10)
         qos = QoSProfile(depth=p.qos_depth, reliability=ReliabilityPolicy.RELIABLE)
         if p.msg_type == 'imu':
@@ -228,6 +251,16 @@ class IdentifyNode(Node):
         return float(st.sec) + 1e-9 * float(st.nanosec)
 
     def _on_imu(self, msg: Imu) -> None:
+        if msg.orientation_covariance[0] == -1.0:     # REP-145: no orientation estimate
+            self.ignored += 1
+            if not self._no_orientation_warned:
+                self._no_orientation_warned = True
+                self.get_logger().warning(
+                    f'identify: {self.resolve_topic_name(self._params.topic)}: Imu messages '
+                    'without an orientation (orientation_covariance[0] = -1: a raw IMU): no '
+                    'roll, samples ignored; subscribe to the MTi filter output (imu/data, or '
+                    'filter/euler with msg_type:=euler)')
+            return
         q = msg.orientation
         n = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
         if not n > 1e-9:
@@ -249,26 +282,111 @@ class IdentifyNode(Node):
                    {'pitch': sgn * math.radians(msg.vector.y)})
 
     def _feed(self, t_s: float, roll: float, aux: dict[str, float]) -> None:
-        self._last_msg_wall = time.monotonic()
+        now = time.monotonic()
+        silent = now - self._last_msg_wall
+        self._last_msg_wall = now
         self.received += 1
         with self._lock:
             trial = self._detector.feed(t_s, roll, aux)
+            rejected, notes = self._drain()
+        if self._silence is not None:
+            text = (f'identify: messages again on {self._params.topic} after {silent:.1f} s '
+                    f'without (sensor time {t_s:.3f} s)')
+            if self._silence == 'decay':
+                self.get_logger().warning(text)
+            else:
+                self.get_logger().info(text)
+            self._silence = None
+        self._report(rejected, notes)
         if trial is not None:
             self._submit(trial)
 
-    def _on_idle(self) -> None:
-        if time.monotonic() - self._last_msg_wall < self._params.idle_timeout_s:
-            return
-        with self._lock:
-            if self._detector.state != 'decay':
-                return
-            trial = self._detector.flush()
-            rejected = list(self._detector.rejected)
-            self._detector.rejected.clear()
+    def _drain(self) -> tuple[list[str], list[str]]:
+        """The detector's rejections and notes so far (call with the lock held)."""
+        rejected, notes = list(self._detector.rejected), list(self._detector.notes)
+        self._detector.rejected.clear()
+        self._detector.notes.clear()
+        return rejected, notes
+
+    def _report(self, rejected: list[str], notes: list[str]) -> None:
         for r in rejected:
             self.get_logger().info(f'identify: decay ignored: {r}')
+        for n in notes:
+            self.get_logger().warning(f'identify: {self._params.topic}: {n}')
+
+    def _on_idle(self) -> None:
+        p = self._params
+        now = time.monotonic()
+        if self.received == 0:
+            if not self._no_data_warned and now - self._t_start >= p.idle_timeout_s:
+                self._no_data_warned = True
+                text, problem = self._no_data_report(now - self._t_start)
+                if problem:         # one call site per severity (rclpy refuses a change)
+                    self.get_logger().warning(text)
+                else:
+                    self.get_logger().info(text)
+            return
+        silent = now - self._last_msg_wall
+        if silent < p.idle_timeout_s:
+            return
+        with self._lock:
+            state = self._detector.state
+            last_t = self._detector.last_t
+            last = float('nan') if last_t is None else last_t
+            close = state == 'decay' and silent >= CLOSE_AFTER * p.idle_timeout_s
+            trial = self._detector.flush() if close else None
+            rejected, notes = self._drain()
+        log = self.get_logger()
+        if self._silence is None:
+            self._silence = state
+            if state == 'decay':
+                log.warning(f'identify: no message on {p.topic} for {silent:.1f} s during a '
+                            f'decay (last sample at sensor time {last:.3f} s): kept open across '
+                            f'the dropout, closed after {CLOSE_AFTER * p.idle_timeout_s:.1f} s '
+                            'without a message')
+            else:
+                log.info(f'identify: no message on {p.topic} for {silent:.1f} s (last sample '
+                         f'at sensor time {last:.3f} s): the stream stopped or paused')
+        if close:
+            self._silence = 'rest'
+            log.warning(f'identify: no message on {p.topic} for {silent:.1f} s: decay closed '
+                        '(stream ended); the detector arms again after pre_s at rest')
+        self._report(rejected, notes)
         if trial is not None:
             self._submit(trial)
+
+    def _no_data_report(self, waited: float) -> tuple[str, bool]:
+        """Why nothing arrives: the topic's publishers and types, and the roll topics.
+
+        Also whether that is a problem (no publisher, wrong type, incompatible QoS, no
+        orientation) rather than a matching publisher that has not sent anything yet.
+        """
+        p = self._params
+        name = self.resolve_topic_name(p.topic)
+        want = TYPE_OF[p.msg_type]
+        infos = self.get_publishers_info_by_topic(name)
+        types = sorted({i.topic_type for i in infos})
+        n = self.count_publishers(name)
+        text = (f'identify: no roll sample on {name} in {waited:.1f} s: {n} publisher(s)'
+                + (f' of {", ".join(types)}' if types else '')
+                + f'; this node takes {want} (msg_type {p.msg_type})')
+        problem = n == 0 or self.ignored > 0
+        if types and want not in types:
+            other = [k for k, v in TYPE_OF.items() if v in types]
+            text += ': wrong type' + (f', use msg_type:={other[0]}' if other else '')
+            problem = True
+        elif any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos):
+            text += ': the publisher is best effort, this subscription reliable (no match)'
+            problem = True
+        if self.ignored:
+            text += f'; {self.ignored} Imu messages had no orientation'
+        roll = sorted({f'{t} ({i.topic_type.split("/")[-1]})'     # published, not our own
+                       for t, tys in self.get_topic_names_and_types()
+                       if any(ty in TYPE_OF.values() for ty in tys)
+                       for i in self.get_publishers_info_by_topic(t)
+                       if i.topic_type in TYPE_OF.values()})
+        return (text + f'; Imu / Vector3Stamped topics published: {", ".join(roll) or "none"}',
+                problem)
 
     # -- identification (worker thread) ----------------------------------------------------
     def _submit(self, trial: Trial) -> None:
@@ -302,7 +420,13 @@ class IdentifyNode(Node):
             return float('nan') if v is None else float(v)
 
         msg = RollIdResult()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        # Stamped on the sensor time base of t_release: the decay's last sample.
+        t_end = f(res['trial']['t_release_s']) + f(res['trial']['duration_s'])
+        if math.isfinite(t_end) and t_end >= 0.0:
+            ns = int(round(t_end * 1e9))
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        else:
+            msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = 'imu_link'
         msg.source = str(res['trial']['name'])
         msg.terms = list(res['terms'])
