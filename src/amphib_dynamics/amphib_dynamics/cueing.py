@@ -53,6 +53,9 @@ G_MPS2 = 9.80665
 """Standard gravity, m/s^2 (ISO 80000-3)."""
 
 Vec3 = tuple[float, float, float]
+TRACKER_OMEGA_DT_MAX = 0.5
+"""Largest ``tracker_omega_rps * dt_s``: the discrete tracker chatters at its acceleration
+limit from about 0.85 (bang-bang on most steps); 0.5 keeps it well damped."""
 _AXES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
 
 
@@ -128,7 +131,8 @@ class CueingParams:
         '1', 0.1, 0.99, 'soft saturation: linear up to this share of each limit, then tanh',
         'ours'))
     tracker_omega_rps: float = field(default=25.0, metadata=_meta(
-        'rad/s', 1.0, 200.0, 'bandwidth of the limit-respecting tracker (critically damped)',
+        'rad/s', 1.0, 50.0, 'bandwidth of the limit-respecting tracker (critically damped); '
+        f'and tracker_omega_rps / rate_hz <= {TRACKER_OMEGA_DT_MAX:g} (stability)',
         'ours; well above the washout, below the 100 Hz output rate'))
     # --- staleness ---
     stale_timeout_s: float = field(default=0.1, metadata=_meta(
@@ -317,6 +321,7 @@ class MotionCueing:
     def __init__(self, params: CueingParams, dt_s: float):
         if not (1e-4 <= dt_s <= 0.1):
             raise ValueError(f'cueing: dt_s = {dt_s} s out of range [0.0001, 0.1]')
+        self.check_rate(params, dt_s)
         self.params = params
         self.dt_s = dt_s
         p = params
@@ -336,6 +341,48 @@ class MotionCueing:
         self._offset = _Filter([[1.0 / tau**2, 2.0 / tau]] * 6, dt_s)
         self._plim, self._vlim, self._alim = p.limits()
         self.reset()
+
+    @staticmethod
+    def check_rate(params: CueingParams, dt_s: float) -> None:
+        """Raise ValueError unless ``tracker_omega_rps * dt_s <= TRACKER_OMEGA_DT_MAX``."""
+        x = params.tracker_omega_rps * dt_s
+        if not x <= TRACKER_OMEGA_DT_MAX:
+            raise ValueError(
+                f'cueing.tracker_omega_rps = {params.tracker_omega_rps:g} rad/s is too high for '
+                f'the output rate rate_hz = {1.0 / dt_s:g} Hz: tracker_omega_rps / rate_hz = '
+                f'{x:.3g} > {TRACKER_OMEGA_DT_MAX:g} (the tracker would chatter); use '
+                f'tracker_omega_rps <= {TRACKER_OMEGA_DT_MAX / dt_s:g} rad/s or a higher rate_hz')
+
+    def workspace_violation(self, params: CueingParams) -> str | None:
+        """Why the current state could not continue inside ``params``' workspace, or None.
+
+        The limiter keeps the pose inside its limits only from a state that can still brake
+        inside them: ``|p| <= P`` and, braking at the (new) acceleration limit from the
+        current velocity, the stopping point within +/- P. A state outside would have to
+        jump, so such a change of position/angle or acceleration limits is refused (retry
+        when the platform is nearer neutral). A lower velocity limit alone is fine (the
+        tracker brakes at the acceleration limit).
+        """
+        plim, _, amax = params.limits()
+        dt = self.dt_s
+        p0, v0 = self._pos, self._vel
+        room_hi = plim - p0
+        room_lo = plim + p0
+        with np.errstate(invalid='ignore'):
+            v_hi = amax * (-dt + np.sqrt(dt * dt + 2.0 * np.maximum(room_hi, 0.0) / amax))
+            v_lo = -amax * (-dt + np.sqrt(dt * dt + 2.0 * np.maximum(room_lo, 0.0) / amax))
+        tol = 1e-12
+        bad = ((room_hi < -tol) | (room_lo < -tol)
+               | (v0 - amax * dt > v_hi + tol) | (v0 + amax * dt < v_lo - tol))
+        if not bad.any():
+            return None
+        i = int(np.flatnonzero(bad)[0])
+        names = (('position_limit_m', 'acceleration_limit_mps2', 'm') if i < 3 else
+                 ('angle_limit_rad', 'angular_accel_limit_rps2', 'rad'))
+        return (f'cueing.{names[0]}/{names[1]}: the platform is at {_AXES[i]} = '
+                f'{p0[i]:.4g} {names[2]} moving at {v0[i]:.4g} {names[2]}/s and could not stop '
+                f'within the new limit +/-{plim[i]:.4g} {names[2]} (it would jump): refused; '
+                'change it when the platform is nearer neutral')
 
     # ---------------------------------------------------------------- state
     def reset(self) -> None:
@@ -357,9 +404,14 @@ class MotionCueing:
     def transfer_state_from(self, other: MotionCueing) -> None:
         """Continue from ``other``'s output and input (after a parameter change).
 
-        The washout re-engages bumplessly from the current pose; if the new limits are
-        tighter than the current state, the tracker brakes at its acceleration limit.
+        The washout re-engages bumplessly from the current pose; if the new velocity limit is
+        below the current velocity, the tracker brakes at its acceleration limit. Raises
+        ValueError (nothing changed) if the pose could not stay inside the new position/angle
+        limits without a jump (:meth:`workspace_violation`).
         """
+        reason = other.workspace_violation(self.params)
+        if reason is not None:
+            raise ValueError(reason)
         self._pos = other._pos.copy()
         self._vel = other._vel.copy()
         self._acc = np.zeros(6)
@@ -513,7 +565,8 @@ class MotionCueing:
                asoft: NDArray[np.float64] | None) -> bool:
         """Pick the acceleration nearest the tracker's demand inside the set that keeps all limits.
 
-        Demand: ``a = tacc + 2 w (v_ref - v)``, ``v_ref = tvel + (w / 2)(target - p)``
+        Demand: ``a = tacc + 2 w (v_ref - tacc dt - v)``,
+        ``v_ref = tvel + (w / 2)(target - tvel dt - p)``
         (critically damped, bandwidth w); while stale ``v_ref`` and ``a`` are first limited to
         the gentle ``vsoft``/``asoft``. Hard set (semi-implicit Euler: v1 = v0 + a dt,
         p1 = p0 + v1 dt): |a| <= A, |v1| <= V and p1 + v1 |v1| / (2 A) within +/- P (the
@@ -525,12 +578,13 @@ class MotionCueing:
         wt = self.params.tracker_omega_rps
         p0, v0 = self._pos, self._vel
         plim, vlim, amax = self._plim, self._vlim, self._alim
-        # position error against the target one step back (target - tvel dt), so that a
-        # matched state follows an exact trajectory with a = tacc
+        # errors against the reference one step back (position target - tvel dt, velocity
+        # tvel - tacc dt), so that a matched state follows it exactly with a = tacc (a
+        # velocity step of the reference is not amplified by the feedback: no overshoot)
         v_ref = tvel + 0.5 * wt * (target - tvel * dt - p0)
         if vsoft is not None:
             v_ref = np.clip(v_ref, -vsoft, vsoft)
-        a_des = tacc + 2.0 * wt * (v_ref - v0)
+        a_des = tacc + 2.0 * wt * (v_ref - tacc * dt - v0)
         if asoft is not None:
             a_des = np.clip(a_des, -asoft, asoft)
         room_hi = np.maximum(plim - p0, 0.0)

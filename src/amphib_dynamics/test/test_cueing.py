@@ -241,3 +241,90 @@ def test_from_flat_rejects_unknown_keys() -> None:
     with pytest.raises(ValueError, match='unknown'):
         CueingParams.from_flat({'position_limit': [0.1, 0.1, 0.1]})
     assert CueingParams.from_flat({'knee_fraction': 0.7}).knee_fraction == 0.7
+
+
+def _pulse_sign_changes(params: CueingParams, dt: float) -> tuple[int, float]:
+    """Sign changes of the x acceleration and max |a_x| / A over a 2 m/s^2, 2 s pulse."""
+    mc = MotionCueing(params, dt)
+    acc = []
+    for k in range(round(8.0 / dt)):
+        t = (k + 1) * dt
+        mc.feed(t, (2.0 if 1.0 < t < 3.0 else 0.0, 0.0, G_MPS2), (0.0, 0.0, 0.0))
+        mc.step(t)
+        acc.append(mc.state_vectors()[2][0])
+    a = np.array(acc)
+    return int(np.sum(np.diff(np.sign(a)) != 0)), float(np.max(np.abs(a))
+                                                         / params.acceleration_limit_mps2[0])
+
+
+def test_tracker_bandwidth_too_high_for_the_step_is_refused_naming_both() -> None:
+    with pytest.raises(ValueError, match=r'tracker_omega_rps.*rate_hz'):
+        MotionCueing(replace(CueingParams(), tracker_omega_rps=50.0), 0.02)
+    with pytest.raises(ValueError, match=r'tracker_omega_rps.*rate_hz'):
+        MotionCueing(CueingParams(), 0.05)             # default 25 rad/s at 20 Hz
+    with pytest.raises(ValueError, match='tracker_omega_rps'):
+        replace(CueingParams(), tracker_omega_rps=200.0)  # beyond any accepted rate
+    MotionCueing(CueingParams(), DT)                     # the defaults pass
+
+
+@pytest.mark.parametrize('omega, dt', [(50.0, 0.01), (25.0, 0.02), (5.0, 0.1), (25.0, 0.01)])
+def test_tracker_at_the_accepted_boundary_does_not_chatter(omega: float, dt: float) -> None:
+    changes, peak = _pulse_sign_changes(replace(CueingParams(), tracker_omega_rps=omega), dt)
+    assert changes <= 10          # the pulse's own edges (unstable: 600-700 of 800 steps)
+    assert peak < 0.5             # never bang-bang at the acceleration limit
+
+
+def _tilted() -> tuple[MotionCueing, float]:
+    mc = MotionCueing(CueingParams(), DT)
+    run(mc, lambda t: ((0.0, 5.0, G_MPS2), (0.0, 0.0, 0.0)), 0.0, 15.0)
+    return mc, 15.0
+
+
+def test_limit_below_the_current_pose_is_refused_not_jumped_to() -> None:
+    mc, _ = _tilted()
+    p0, _, _ = mc.state_vectors()
+    assert math.degrees(p0[3]) > 14.0
+    small = replace(CueingParams(), angle_limit_rad=(math.radians(5.0),) * 3,
+                    tilt_max_rad=math.radians(4.0))
+    reason = mc.workspace_violation(small)
+    assert reason is not None and 'angle_limit_rad' in reason and 'roll' in reason
+    new = MotionCueing(small, DT)
+    with pytest.raises(ValueError, match='angle_limit_rad'):
+        new.transfer_state_from(mc)
+    assert np.all(new.state_vectors()[0] == 0.0)          # nothing taken over
+    # an acceleration limit too low to stop inside the workspace is refused as well
+    mc2 = MotionCueing(CueingParams(), DT)
+    run(mc2, lambda t: ((0.0, 0.0, G_MPS2), (2.0 if t > 0.1 else 0.0, 0.0, 0.0)), 0.0, 0.3)
+    p, v, _ = mc2.state_vectors()
+    assert abs(v[3]) > 0.1
+    low_acc = replace(CueingParams(), angular_accel_limit_rps2=(0.01,) * 3)
+    assert 'angular_accel_limit_rps2' in (mc2.workspace_violation(low_acc) or '')
+
+
+def test_tighter_limit_the_platform_can_stop_inside_is_taken_without_a_jump() -> None:
+    mc, t = _tilted()
+    p0, v0, _ = mc.state_vectors()
+    tight = replace(CueingParams(), angle_limit_rad=(abs(p0[3]) * 1.02,) * 3,
+                    tilt_max_rad=abs(p0[3]) * 1.01)
+    assert mc.workspace_violation(tight) is None
+    new = MotionCueing(tight, DT)
+    new.transfer_state_from(mc)
+    p, v, a, _ = run(new, lambda t: ((0.0, 6.0, G_MPS2), (0.0, 0.0, 0.0)), t, t + 3.0)
+    plim, vlim, alim = tight.limits()
+    steps = np.abs(np.diff(np.vstack([p0, p]), axis=0))
+    assert np.all(steps <= vlim * DT * (1 + 1e-9))        # moved by at most V dt per step
+    assert_within_limits(tight, p, v, a)
+
+
+@pytest.mark.parametrize('axis', [0, 1])
+def test_tilt_rate_never_exceeds_its_limit_at_onset(axis: int) -> None:
+    """A 5 m/s^2 step: the tilt starts at 3 deg/s without overshoot (was 3.87 deg/s)."""
+    params = CueingParams()
+    f = [0.0, 0.0, G_MPS2]
+    f[axis] = 5.0
+    p, v, _, _ = run(MotionCueing(params, DT),
+                     lambda t: (tuple(f) if t > 1.0 else (0.0, 0.0, G_MPS2), (0, 0, 0)),
+                     0.0, 10.0)
+    rate = np.abs(v[:, 4 - axis])                        # fx -> pitch, fy -> roll
+    assert rate.max() <= params.tilt_rate_limit_rps * (1 + 1e-9)
+    assert rate.max() >= params.tilt_rate_limit_rps * 0.99

@@ -4,30 +4,34 @@ Subscribes ``imu/data`` (sensor_msgs/Imu: ``linear_acceleration`` = specific for
 REP-103; ``angular_velocity``) and publishes ``motion/cue`` (amphib_msgs/MotionCue) at
 ``rate_hz``. The washout itself is :class:`amphib_dynamics.cueing.MotionCueing`.
 
-Timing: a fresh IMU sample is processed as it arrives (one washout step, published at once),
-so the command lags the vehicle only by transport and processing, not by a timer's phase.
-Steps follow the *sample* time: one per output period of IMU stamps (samples that arrive
-bunched are each stepped; a faster IMU is decimated), and while the stamps stand still
-(sim IDLE/PAUSED) one per output period of arrival time. A timer at ``rate_hz`` steps
-whenever no sample came for 1.5 periods (holding the last input, then, after
+Timing (:class:`amphib_dynamics.cue_clock.CueClock`): a fresh IMU sample is processed as it
+arrives (washout stepped, published at once), so the command lags the vehicle only by
+transport and processing, not by a timer's phase. Steps follow the *sample* time, counted
+from the accumulated stamps: one step per output period of IMU stamps (samples that arrive
+bunched are each stepped; a faster IMU is decimated to one command per period; a sample
+``n`` periods on is stepped ``n`` times), and while the stamps stand still (sim IDLE/PAUSED)
+one per output period of arrival time. A sample stamped behind the platform's time (out of
+order) only updates the input; a jump back by more than 1 s or to near zero (sim reset)
+restarts the time base. A timer at ``rate_hz`` holds when no sample was *received* for 1.5
+periods (or none yet): then it steps on every tick (holding the last input, then, after
 ``stale_timeout_s``, driving the platform to neutral).
 Staleness is judged by *receive* time on the steady clock. ``header.stamp`` of a command is
 the stamp of the IMU sample it renders, so latency can be measured end to end from stamps;
-a timer step (hold or stale) is stamped with the last sample's stamp plus the steady time
-since it arrived, so the topic keeps one time base (the sample's: simulation time). Only
-before the first sample is this node's clock used.
+a timer step (hold or stale) is stamped one output period after the previous step, so the
+topic keeps one time base (the sample's: simulation time). Only before the first sample is
+this node's clock used.
 
 Parameters: one per :class:`~amphib_dynamics.cueing.CueingParams` field (description with
-unit and source; range enforced by constructing the dataclass in the on-set callback, the
-post-set callback swaps the filter in, continuing from the current platform pose), plus
-``rate_hz`` (read-only).
+unit and source; range enforced by constructing the dataclass in the on-set callback, which
+also refuses ``tracker_omega_rps / rate_hz > 0.5`` and limits the platform could not stop
+inside from its current state; the post-set callback swaps the filter in, continuing from
+the current platform pose), plus ``rate_hz`` (read-only).
 """
 
 from __future__ import annotations
 
 from dataclasses import fields, replace
 import gc
-import math
 import sys
 import time
 from typing import Any
@@ -45,6 +49,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu
 
+from amphib_dynamics.cue_clock import CueClock
 from amphib_dynamics.cueing import CueingParams, CueOutput, MotionCueing
 from amphib_dynamics.nodes.rt import (
     declare_executor,
@@ -121,7 +126,8 @@ class MotionCueNode(Node):
     def _init(self) -> None:
         self.declare_parameter('rate_hz', 100.0, ParameterDescriptor(
             description='output rate [Hz] (read-only; the filters are discretised for it); '
-                        'range [10, 1000]; default 100 Hz = the sim\'s output rate',
+                        'range [10, 1000], and tracker_omega_rps / rate_hz <= 0.5; '
+                        'default 100 Hz = the sim\'s output rate',
             read_only=True,
             floating_point_range=[FloatingPointRange(from_value=10.0, to_value=1000.0)]))
         self._rate_hz = float(self.get_parameter('rate_hz').value)
@@ -138,10 +144,11 @@ class MotionCueNode(Node):
         except ValueError as err:
             raise StartupError(f'{NODE_NAME}: {err}') from None
         self._dt = 1.0 / self._rate_hz
-        self._mc = MotionCueing(self._params, self._dt)
-        self._last_step = -math.inf
-        self._last_stepped_stamp_ns: int | None = None
-        self._last_sample: tuple[int, float] | None = None   # (stamp ns, steady receive s)
+        try:
+            self._mc = MotionCueing(self._params, self._dt)   # cross-checks rate_hz
+        except ValueError as err:
+            raise StartupError(f'{NODE_NAME}: {err}') from None
+        self._cue_clock = CueClock(self._dt)
         self._was_stale = True
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._post_set)
@@ -159,9 +166,13 @@ class MotionCueNode(Node):
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         try:
-            replace(self._params, **self._changes(params))
+            new = replace(self._params, **self._changes(params))
+            MotionCueing.check_rate(new, self._dt)
         except (TypeError, ValueError) as err:
             return SetParametersResult(successful=False, reason=str(err))
+        reason = self._mc.workspace_violation(new)   # would the pose have to jump?
+        if reason is not None:
+            return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
     def _post_set(self, params: list[Parameter]) -> None:
@@ -183,30 +194,23 @@ class MotionCueNode(Node):
                 throttle_duration_sec=5.0)
             return
         st = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self._last_sample = (st, now)
-        last = self._last_stepped_stamp_ns
-        if (last is None or st < last                     # first sample, or the sim reset
-                or st - last >= 0.5 * self._dt * 1e9       # sample time advanced a period
-                or (st == last and now - self._last_step >= 0.5 * self._dt)):  # IDLE/PAUSED
-            self._last_stepped_stamp_ns = st
-            self._step(now, msg.header.stamp)
+        steps, stamp_ns = self._cue_clock.on_sample(st, now)   # values fed in any case
+        if steps:
+            self._step(now, steps, stamp_ns)
 
     def _on_timer(self) -> None:
         now = time.monotonic()
-        if now - self._last_step >= 1.5 * self._dt:   # no sample for 1.5 periods: hold/stale
-            self._step(now, None)
+        steps, stamp_ns = self._cue_clock.on_tick(now)   # no sample for 1.5 periods: hold/stale
+        if steps:
+            self._step(now, steps, stamp_ns)
 
-    def _step(self, now: float, stamp: Any) -> None:
-        self._last_step = now
-        out = self._mc.step(now)
+    def _step(self, now: float, steps: int, stamp_ns: int | None) -> None:
+        for _ in range(steps):
+            out = self._mc.step(now)
         msg = fill_cue(MotionCue(), out)
-        if stamp is not None:
-            msg.header.stamp = stamp
-        elif self._last_sample is not None:   # the sample's time base, carried on
-            st, t_rx = self._last_sample
-            ns = st + int(round((now - t_rx) * 1e9))
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
-        else:
+        if stamp_ns is not None:                # the sample's time base (simulation time)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        else:                                   # before the first sample
             msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = 'platform'
         self._pub.publish(msg)
