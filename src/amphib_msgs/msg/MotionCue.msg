@@ -2,7 +2,7 @@
 # Platform frame `platform` : x fwd, y left, z up (REP-103), neutral = all zero.
 std_msgs/Header header
 geometry_msgs/Pose pose               # m, quaternion: commanded platform pose
-geometry_msgs/Twist velocity          # m/s, rad/s: commanded platform velocity
+geometry_msgs/Twist velocity          # m/s; angular: rates of the commanded roll/pitch/yaw (Euler), rad/s
 geometry_msgs/Vector3 acceleration    # m/s^2: commanded platform linear acceleration
 geometry_msgs/Vector3 specific_force_in   # m/s^2: vehicle specific force received (body)
 geometry_msgs/Vector3 angular_rate_in     # rad/s: vehicle angular rate received (body)
