@@ -23,11 +23,11 @@ float64 sim_time            # s, since reset
 float64 traction            # N, track traction actually transmitted (eq. 1, 3)
 float64 traction_demand     # N, driveline demand before the adhesion cap
 float64 adhesion_limit      # N, u_R * F_N (eq. 3)
-bool slip                   # true when demand exceeds the adhesion limit
+bool slip                   # true when the track force asked for (driveline demand minus brake) exceeds the adhesion limit u_R F_N
 float64 bulldozing_resistance  # N, head/bulldozing resistance F_BUG (eq. 4)
 float64 compaction_resistance  # N, Bekker compaction (rolling) resistance
 float64 air_drag            # N, F_L (eq. 6)
-float64 grade_force         # N, component of weight along the slope (eq. 1, 7), + downhill
+float64 grade_force         # N, (F_G - Q) sin(gamma_h): weight less buoyancy along the slope seen along the heading (eqs. 1, 7), + down-slope
 float64 buoyancy            # N, Q (eq. 7, 8)
 float64 ground_support      # N, F_N (eq. 7, 8)
 float64 wave_force          # N, F_WAV (eq. 7, 8)

@@ -9,12 +9,12 @@ arrives (washout stepped, published at once), so the command lags the vehicle on
 transport and processing, not by a timer's phase. Steps follow the *sample* time, counted
 from the accumulated stamps: one step per output period of IMU stamps (samples that arrive
 bunched are each stepped; a faster IMU is decimated to one command per period; a sample
-``n`` periods on is stepped ``n`` times), and while the stamps stand still (sim IDLE/PAUSED)
-one per output period of arrival time. A sample stamped behind the platform's time (out of
-order) only updates the input; a jump back by more than 1 s or to near zero (sim reset)
-restarts the time base. A timer at ``rate_hz`` holds when no sample was *received* for 1.5
-periods (or none yet): then it steps on every tick (holding the last input, then, after
-``stale_timeout_s``, driving the platform to neutral).
+``n`` periods on is stepped ``n`` times, at most ``cue_clock.MAX_STEPS``), and while the
+stamps stand still (sim IDLE/PAUSED) one per output period of arrival time. A sample stamped
+behind the platform's time (out of order) only updates the input; a jump back by more than 1
+s or to near zero (sim reset) restarts the time base. A timer at ``rate_hz`` holds when no
+sample was *received* for 1.5 periods (or none yet): then it steps on every tick (holding
+the last input, then, after ``stale_timeout_s``, driving the platform to neutral).
 Staleness is judged by *receive* time on the steady clock. ``header.stamp`` of a command is
 the stamp of the IMU sample it renders, so latency can be measured end to end from stamps;
 a timer step (hold or stale) is stamped one output period after the previous step, so the

@@ -910,6 +910,7 @@ class SimNode(Node):
 
 USAGE = """usage: sim [--ros-args -p NAME:=VALUE ... --params-file P.yaml]
        sim --batch SCENARIO.yaml [--duration S] --record OUT.mcap [--rate HZ] [--feeds-rate HZ]
+                   [--imu-seed N] [--no-imu-noise]
 
 Live: the amphibious vehicle paced to the wall clock; starts IDLE, commanded through the
 sim/command service (START, PAUSE, RESUME, RESET, EXIT, LOAD_SCENARIO); publishes /clock,

@@ -154,13 +154,13 @@ TYPE_OF = {'imu': 'sensor_msgs/msg/Imu', 'euler': 'geometry_msgs/msg/Vector3Stam
 _READ_ONLY = ('topic', 'msg_type', 'qos_depth')
 _DESCRIPTIONS = {
     'topic': 'roll source topic (relative)', 'msg_type': "'imu' (sensor_msgs/Imu) or "
-    "'euler' (geometry_msgs/Vector3Stamped, deg)", 'qos_depth': 'subscription depth',
+    "'euler' (geometry_msgs/Vector3Stamped, deg)", 'qos_depth': 'subscription depth, 1 .. 100000',
     'frame': 'earth frame of the orientation: ENU, NWU or NED',
     'model': 'terms: linear (eq. 9), paper (eq. 10) or a comma list',
-    'optimizer': 'fast, ga or auto', 'seed': 'GA seed',
+    'optimizer': 'fast, ga or auto', 'seed': 'GA seed, 0 .. 2^31-1',
     'segments': 'segmented identification: none, auto or a number of stages',
-    'idle_timeout_s': 's, log a silence this long (wall time); a decay in progress is kept '
-    'open across it and closed after 5 x as long',
+    'idle_timeout_s': 's, 0.1 .. 600, log a silence this long (wall time); a decay in '
+    'progress is kept open across it and closed after 5 x as long',
     'trigger_deg': 'deg, excursion from rest that arms the detector',
     'end_amplitude_deg': 'deg, decay over below this half-cycle amplitude',
     'end_fraction': '1, ... or below this fraction of the initial amplitude',
