@@ -622,8 +622,8 @@ REMOVED: Mapping[str, str] = {
                              'vehicle.max_yaw_rate_rps; afloat the jets steer with '
                              'driveline.thrust_arm_m)',
     'hull.bow_plate_angle_rad': 'removed: nothing used it (F_WAV of eqs. 7, 8 is the '
-                                'Froude-Krylov force of a regular wave on the immersed hull, '
-                                'applied at the centre of buoyancy; no bow plate is modelled)',
+                                'Froude-Krylov load of a regular wave on the wetted hull and '
+                                'side-body faces; no bow plate is modelled)',
     'soil.adhesion_coeff': 'derived, not settable: u_R = soil.adhesion_factor (tan('
                            'soil.friction_angle_rad) + soil.cohesion_pa A / W) with the '
                            'vehicle\'s weight W and track contact area A = 2 b l; set '

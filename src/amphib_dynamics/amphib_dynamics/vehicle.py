@@ -265,6 +265,8 @@ class AmphibVehicle:
         self._brake_max = v.max_brake_force_n
         self._yaw_max = v.max_yaw_rate_rps
         self._wave = _we.RegularWave.from_params(p)
+        self._wave_on = self._wave.active
+        self._wc = (0j,) * 5  # Froude-Krylov coefficients, refreshed with the exact hull
         self._hull_every = p.solver.hull_update_steps
         self._fn_afloat = p.solver.afloat_support_frac * self._w
         self._hold_s = p.solver.afloat_hold_s
@@ -299,6 +301,7 @@ class AmphibVehicle:
         self._cob = (0.0, 0.0, 0.0)
         self._awp = 0.0
         self._d_hull = 0.0
+        self._wc = (0j,) * 5
         self._wetted_once = False
         self._splashed = False
         self._grounded = False
@@ -450,6 +453,8 @@ class AmphibVehicle:
             self._k_hull = self._hull_every
             vol, cob, awp = _hull.immersion(self._boxes, roll, pitch, d)
             self._vol, self._cob, self._awp, self._d_hull = vol, cob, awp, d
+            if self._wave_on:  # the wave's wetted faces, with the exact hull (water_entry.py)
+                self._wc = self._wave.load_coefficients(self._boxes, d, pitch, self._yaw)
             return vol
         if self._awp <= 0.0:
             return self._vol
@@ -471,7 +476,6 @@ class AmphibVehicle:
         q_b = 0.0
         cn = cg * self._cr  # normal to the terrain: the cross-slope roll takes its part
         q_theta = -w * (xcg * cn + ncg * sg)  # gravity moment about the rear edge (bow up +)
-        bs = bn = 0.0
         if d > -self._reach:
             vol = self._update_hull(d, self._roll_g, self._pitch)
             if vol > 0.0:
@@ -491,15 +495,15 @@ class AmphibVehicle:
                 if not self._splashed and vol > 0.25 * self._vol_float:
                     self._splashed = True
                     self._events = (*self._events, 'splash')
-        # --- wave force (Froude-Krylov, water_entry.py), zero in calm water
+        # --- wave force (Froude-Krylov on the wetted faces, water_entry.py), 0 in calm water
         fw_s = fw_n = 0.0
-        if q_b > 0.0 and self._wave.active:
-            fx, fz = self._wave.force(self._t, self._X, self._y, self._yaw,
-                                      self._vol / max(self._awp, 1e-9))
+        if q_b > 0.0 and self._wave_on:
+            fx, _, fz, _, my = self._wave.loads(self._t, self._X, self._y, self._wc)
             fw_s = fx * cg - fz * sg
             fw_n = fx * sg + fz * cg
-            # FK force applied at the centre of buoyancy (pressure on the wetted hull)
-            q_theta += fz * (bs * cg + bn * sg) + fx * (bs * sg - bn * cg)
+            # moment about the rear edge: the force at the CG plus the (bow-down) pitch
+            # moment of the pressure about the CG; lateral force and roll moment dropped
+            q_theta += fz * (xcg * cg + ncg * sg) + fx * (xcg * sg - ncg * cg) - my
         # --- ground support F_N, normal to the ground
         if phase == 2:
             fn = self._m * (xcg * self._thdd - ncg * self._thd * self._thd) \
@@ -782,17 +786,19 @@ class AmphibVehicle:
         cy, sy = self._cyaw, self._syaw
         v_rel = u - (self._wind[0] * cy + self._wind[1] * sy)
         f_l = self._k_air * v_rel * (v_rel if v_rel > 0.0 else -v_rel)  # Eq. (6)
-        fwx = fwz = 0.0
-        if self._wave.active and vol > 0.0:
-            fwx, fwz = self._wave.force(self._t, self._X, self._y, self._yaw,
-                                        vol / max(self._awp, 1e-9))
+        fwx = fwz = mwx = mwy = 0.0
+        if self._wave_on and vol > 0.0:
+            # Froude-Krylov surge/heave force and roll/pitch moment (water_entry.py); the
+            # beam-sea lateral force is dropped (no sway)
+            fwx, _, fwz, mwx, mwy = self._wave.loads(self._t, self._X, self._y, self._wc)
         du = (thrust - r_w - f_l + fwx) / af.m_surge
         dw = (q_b - self._w - af.c_heave * self._wz + fwz) / af.m_heave
-        dq = (-self._rh * q_b - af.c_pitch * self._q) / af.i_pitch
+        dq = (-self._rh * q_b - af.c_pitch * self._q + mwy) / af.i_pitch
         pr = self._p
         # roll: exact hydrostatic moment, I + A and damping from roll.py if present
         # TODO(dyn-roll): radiation memory / side-body emergence damping (afloat.py).
-        dp = (self._ry * q_b - self._roll_n * pr - self._roll_d * abs(pr) * pr) / af.i_roll
+        dp = (self._ry * q_b - self._roll_n * pr - self._roll_d * abs(pr) * pr
+              + mwx) / af.i_roll
         steer = cmd.steering
         yr = self._yaw_rate
         if steer != 0.0 or yr != 0.0:

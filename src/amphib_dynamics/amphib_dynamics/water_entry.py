@@ -27,11 +27,40 @@ from the paper:
 * **Mass factor.** delta (eq. 2) multiplies the track coordinate ``s`` only; the rotation
   uses I_y + m d^2 (parallel axes). Added mass on the ramp is neglected (the paper neglects
   water resistance in stage 1 for the same reason: low speed).
-* **Wave force.** F_WAV is the Froude-Krylov force of a regular deep-water Airy wave on the
-  box hull's bow/stern faces (horizontal) and bottom (vertical); it replaces the paper's
+* **Wave force.** F_WAV is the Froude-Krylov force *and moment* of a regular deep-water
+  Airy wave on the box hull and side bodies (hull.vehicle_boxes); it replaces the paper's
   unspecified F_WAV with angle beta. References: J.M.J. Journee, W.W. Massie, *Offshore
   Hydromechanics*, TU Delft, 2001, ch. 6 (Froude-Krylov forces); J.N. Newman, *Marine
-  Hydrodynamics*, MIT Press, 1977, ch. 6.
+  Hydrodynamics*, MIT Press, 1977, ch. 6. The incident pressure ``p = rho g zeta_a e^(k z)
+  cos(k (x cos mu + y sin mu) - omega t)`` (``z`` below the calm surface) is integrated in
+  closed form over the wetted part of every box face (:meth:`RegularWave.load_coefficients`),
+  with these approximations:
+
+  - linear theory: incident-wave pressure only (no diffraction, no radiation by the wave;
+    the heave/pitch/roll damping stays the lumped equivalent of afloat.py); deep-water
+    dispersion ``omega^2 = g k`` also in the shallow water at the bank;
+  - the pressure is taken below the *calm* surface and the faces are wetted by the calm
+    plane (the same cut as hull.py's immersion, which ignores the wave elevation too): no
+    Wheeler stretching, no wetting/drying by the wave itself;
+  - bottom, deck (when submerged) and bow/stern faces: exact wetted part at the actual pitch
+    (the keel interval and end-face heights where the calm plane cuts them), the phase
+    integrated exactly along the length *and* the beam (no long-wave or small-beam
+    approximation any more; at zero trim in head/following seas the main hull's force is
+    the former closed form ``B (1 - e^(-k T))/k`` on the ends and ``e^(-k T) B int cos dx``
+    on the bottom). Roll is taken as 0 in the face geometry (heel enters only through the
+    hydrostatics): the moments are about the CG in body axes, the roll moment is applied
+    about the level x axis (small pitch afloat);
+  - side faces (beam-sea lateral pressure): the wetted height at each box's mid-length
+    (exact while the waterline on the side does not cross the keel or deck edge);
+  - the geometric coefficients are refreshed with the exact hull (every
+    ``solver.hull_update_steps`` steps) and held in between; the phase at the CG is
+    evaluated every step;
+  - afloat the surge and heave forces and the pitch and roll moments act; the lateral
+    (beam-sea sway) force is computed but dropped (the afloat model has no sway), and the
+    yaw moment is not computed. On the ramp (planar entry, eqs. 7-8) the horizontal and
+    vertical forces and the pitch moment act (moment about the rear contact edge = force
+    at the CG + the pitch moment about the CG); the lateral force and the roll moment are
+    dropped.
 * **Afloat detection.** Afloat when F_N < 0 (the edge would have to pull) or when F_N stays
   below ``solver.afloat_support_frac`` x weight for ``solver.afloat_hold_s`` (hysteresis
   against a single-step dip); the switch is one-way (re-grounding is not modelled).
@@ -39,6 +68,7 @@ from the paper:
 
 from __future__ import annotations
 
+import cmath
 from dataclasses import dataclass
 import math
 
@@ -169,11 +199,15 @@ class RegularWave:
 
     def force(self, t_s: float, x_m: float, y_m: float, yaw_rad: float, draft_m: float
               ) -> tuple[float, float]:
-        """Froude-Krylov force (along the heading, vertical up), N.
+        """Froude-Krylov force (along the heading, vertical up) on the whole main hull, N.
 
-        Pressure p = rho g zeta_a e^(k z) cos(phase) integrated over the bow and stern faces
-        (``B (1 - e^(-k T))/k``) and the bottom at depth T (``e^(-k T) B int cos dx``); the
-        beam is taken small against the wave length.
+        Closed-form reference, not used by the vehicle step (which integrates over the wetted
+        faces of all boxes, :meth:`load_coefficients`): pressure p = rho g zeta_a e^(k z)
+        cos(phase) integrated over the full bow and stern faces (``B (1 - e^(-k T))/k``) and
+        the full bottom at depth T (``e^(-k T) B int cos dx``), level, about the hull centre;
+        the beam is taken small against the wave length. It is the limit of
+        :meth:`load_coefficients` for the main hull alone at zero trim in head/following
+        seas.
         """
         if self.amplitude_m <= 0.0 or draft_m <= 0.0:
             return 0.0, 0.0
@@ -191,3 +225,108 @@ class RegularWave:
             integral = 2.0 * half * math.cos(ph0)
         fz = rga * ekt * self.beam_m * integral
         return fx, fz
+
+    def load_coefficients(self, boxes: tuple[_hull.Box, ...], d_m: float, pitch_rad: float,
+                          yaw_rad: float) -> tuple[complex, complex, complex, complex, complex]:
+        """Complex Froude-Krylov coefficients ``(F_x, F_y, F_z, M_x, M_y)`` of the boxes.
+
+        The loads at time ``t`` are ``Re(C e^(i phi))`` (:meth:`loads`) with ``phi`` the wave
+        phase at the CG. ``F_x`` forward (horizontal, along the heading), ``F_y`` left,
+        ``F_z`` up, N; ``M_x`` (roll, left side up +) and ``M_y`` (pitch, bow down +) about
+        the CG, N m. ``d_m`` is the calm water height above the CG, ``pitch_rad`` the bow-down
+        pitch (roll taken as 0 in the geometry), ``yaw_rad`` the heading.
+
+        In body axes the pressure is ``rho g zeta_a e^(-k d) Re(e^(i phi) e^(a_x x + a_y y +
+        a_z z))`` with ``a_x = -k sin(theta) + i k_x cos(theta)``, ``a_z = k cos(theta) + i k_x
+        sin(theta)``, ``a_y = i k_y`` (``k_x = k cos(mu - psi)``, ``k_y = k sin(mu - psi)``), so
+        every face integral is a product of 1-D integrals ``int e^(a u) du`` and ``int u e^(a
+        u) du`` over the wetted interval (the calm plane ``-sin(theta) x + cos(theta) z < d``,
+        as in hull.py). Bottom (force +z) and submerged deck (-z) over their wetted keel
+        interval, stern (+x) and bow (-x) faces over their wetted height, the two sides (+-y)
+        over the wetted height at mid-length.
+        """
+        zero = 0j
+        if self.amplitude_m <= 0.0:
+            return zero, zero, zero, zero, zero
+        k = self.k_rpm
+        rel = self.direction_rad - yaw_rad
+        kx, ky = k * math.cos(rel), k * math.sin(rel)
+        s, c = math.sin(pitch_rad), math.cos(pitch_rad)
+        a_x = complex(-k * s, kx * c)
+        a_z = complex(k * c, kx * s)
+        a_y = complex(0.0, ky)
+        g0 = self.rho * G_MPS2 * self.amplitude_m * math.exp(-k * d_m)
+        fxb = fy = fzb = mx = my = zero
+        for b in boxes:
+            x1, x2 = b.cx - b.ax, b.cx + b.ax
+            y1, y2 = b.cy - b.ay, b.cy + b.ay
+            zb, zt = b.cz - b.az, b.cz + b.az
+            if c * zb - s * (x2 if s > 0.0 else x1) >= d_m:
+                continue  # dry (the lowest keel corner is above the calm plane)
+            iy0, iy1 = _exp_integrals(a_y, y1, y2)
+            for zf, sign in ((zb, 1.0), (zt, -1.0)):  # bottom pushed up, deck down
+                lo, hi = x1, x2
+                lim = c * zf - d_m  # wet where s x > lim
+                if s > 0.0:
+                    lo = max(lo, lim / s)
+                elif s < 0.0:
+                    hi = min(hi, lim / s)
+                elif lim >= 0.0:
+                    continue
+                if hi <= lo:
+                    continue
+                ix0, ix1 = _exp_integrals(a_x, lo, hi)
+                gz = sign * g0 * cmath.exp(a_z * zf)
+                fzb += gz * ix0 * iy0
+                mx += gz * ix0 * iy1      # y F_z
+                my -= gz * ix1 * iy0      # -x F_z
+            for xf, sign in ((x1, 1.0), (x2, -1.0)):  # stern pushed forward, bow aft
+                top = min(zt, (d_m + s * xf) / c)
+                if top <= zb:
+                    continue
+                iz0, iz1 = _exp_integrals(a_z, zb, top)
+                gx = sign * g0 * cmath.exp(a_x * xf)
+                fxb += gx * iz0 * iy0
+                my += gx * iz1 * iy0      # z F_x
+            if ky != 0.0:  # the sides' pressures cancel without a lateral phase
+                top = min(zt, (d_m + s * b.cx) / c)
+                if top > zb:
+                    iz0, iz1 = _exp_integrals(a_z, zb, top)
+                    ix0, _ = _exp_integrals(a_x, x1, x2)
+                    gy = g0 * (cmath.exp(a_y * y1) - cmath.exp(a_y * y2)) * ix0
+                    fy += gy * iz0
+                    mx -= gy * iz1        # -z F_y
+        return c * fxb + s * fzb, fy, -s * fxb + c * fzb, mx, my
+
+    def loads(self, t_s: float, x_m: float, y_m: float,
+              coefs: tuple[complex, complex, complex, complex, complex]
+              ) -> tuple[float, float, float, float, float]:
+        """``(F_x, F_y, F_z, M_x, M_y)`` now (N, N m) from :meth:`load_coefficients` with the
+        CG at odom ``(x_m, y_m)``."""
+        mu = self.direction_rad
+        ph = self.k_rpm * (x_m * math.cos(mu) + y_m * math.sin(mu)) - self.omega_rps * t_s
+        cp, sp = math.cos(ph), math.sin(ph)
+        fx, fy, fz, mx, my = coefs
+        return (fx.real * cp - fx.imag * sp, fy.real * cp - fy.imag * sp,
+                fz.real * cp - fz.imag * sp, mx.real * cp - mx.imag * sp,
+                my.real * cp - my.imag * sp)
+
+
+def _exp_integrals(a: complex, lo: float, hi: float) -> tuple[complex, complex]:
+    """``(int_lo^hi e^(a u) du, int_lo^hi u e^(a u) du)``, exact (series for ``|a (hi - lo)|
+    < 0.05``, relative error < 1e-11)."""
+    span = hi - lo
+    if span <= 0.0:
+        return 0j, 0j
+    z = a * span
+    if abs(z) < 0.05:
+        z2 = z * z
+        f1 = 1.0 + z / 2.0 + z2 / 6.0 + z2 * z / 24.0 + z2 * z2 / 120.0 + z2 * z2 * z / 720.0
+        f2 = 0.5 + z / 3.0 + z2 / 8.0 + z2 * z / 30.0 + z2 * z2 / 144.0 + z2 * z2 * z / 840.0
+    else:
+        ez = cmath.exp(z)
+        f1 = (ez - 1.0) / z
+        f2 = (ez * (z - 1.0) + 1.0) / (z * z)
+    e = cmath.exp(a * lo) * span
+    i0 = e * f1
+    return i0, lo * i0 + e * span * f2
