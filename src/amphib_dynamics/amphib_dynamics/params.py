@@ -571,9 +571,9 @@ def _check_tip_over(p: SimParams) -> None:
     ahead of the vehicle (the ramp falls along the heading; the crest's rounding and the flat
     bottom are gentler) the weight's support point lies ``x = a + h tan(alpha)`` ahead of the
     rear edge (vehicle.py's ``x_N = -Q_theta/F_N`` without buoyancy). Forward tip-over: ``x >=
-    l``. The uphill mirror case ``a - h tan(alpha) <= 0`` needs the bow up the slope, which
-    this terrain (a bank falling along +X, the bow always down-slope on it) cannot pose; the
-    rearward limit is therefore that of flat land, ``a > 0``.
+    l``. Facing up the slope (the vehicle steered round on the bank: the ramp acts along
+    the heading) the support point is ``a - h tan(alpha)`` ahead of the rear edge: rearward
+    tip-over when it is <= 0 (on flat land ``a <= 0``).
     """
     v, r = p.vehicle, p.ramp
     a, h, l_c = v.contact_length_m / 2.0 + v.cg_forward_m, v.cg_height_m, v.contact_length_m
@@ -592,6 +592,15 @@ def _check_tip_over(p: SimParams) -> None:
                          f'behind the rear track edge (vehicle.contact_length_m = {l_c:g} m): '
                          f'the vehicle would tip over rearward on flat land; valid range > '
                          f'{-l_c / 2.0:g} m')
+    x_up = a - h * math.tan(r.slope_rad)
+    if x_up <= 0.0:
+        lim = h * math.tan(r.slope_rad) - l_c / 2.0
+        raise ParamError(f'vehicle.cg_forward_m = {v.cg_forward_m:g} m: with vehicle.cg_height_m '
+                         f'= {h:g} m, facing up the ramp (ramp.slope_rad = {r.slope_rad:g} rad) '
+                         f'the weight line falls {-x_up:.2f} m behind the rear track edge (a - '
+                         f'h tan(slope), a = {a:.2f} m): the vehicle would tip over rearward; '
+                         f'valid range > {lim:.2f} m (or a lower vehicle.cg_height_m, a gentler '
+                         f'ramp.slope_rad)')
 
 
 def _check_adhesion(p: SimParams) -> None:

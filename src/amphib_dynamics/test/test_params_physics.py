@@ -87,11 +87,23 @@ def test_cg_behind_the_rear_track_edge_is_refused() -> None:
                               'ramp.waterline_distance_m': 15.0})
 
 
+def test_a_cg_that_tips_over_facing_up_the_ramp_is_refused() -> None:
+    """The ramp acts along the heading: steered round on the bank the vehicle faces up the
+    slope, where a CG far aft and high puts the weight line behind the rear track edge."""
+    bad = {'vehicle.cg_forward_m': -1.5, 'vehicle.cg_height_m': 2.5, 'ramp.slope_rad': 0.4}
+    with pytest.raises(ParamError, match='facing up the ramp') as err:
+        updated(SimParams(), bad)           # a - h tan = 0.6 - 1.06 < 0
+    assert 'tip over rearward' in str(err.value)
+    updated(SimParams(), {**bad, 'vehicle.cg_height_m': 1.0})   # 0.6 - 0.42 > 0
+
+
 def test_defaults_and_shipped_scenarios_are_stable_with_margin() -> None:
     for p in _shipped():
         v = p.vehicle
         x = v.contact_length_m / 2 + v.cg_forward_m + v.cg_height_m * math.tan(p.ramp.slope_rad)
         assert 0.0 < v.contact_length_m / 2 + v.cg_forward_m and x < v.contact_length_m
+        up = v.contact_length_m / 2 + v.cg_forward_m - v.cg_height_m * math.tan(p.ramp.slope_rad)
+        assert up > 0.0
 
 
 # ------------------------------------------------------------------ 3. no idle parameters
