@@ -54,6 +54,12 @@ from amphib_rollid.loaders import G_MPS2
 from amphib_rollid.summary import fit_trial, parse_segments, parse_terms, result_dict, run_segments
 from amphib_rollid.trial import Trial
 
+#: The node's own parameters' valid ranges (lo, hi, unit), beside the detector's
+#: DETECTOR_RANGES: enforced by IdentifyParams, declared in the descriptors, shown by --help.
+NODE_RANGES: dict[str, tuple[float, float, str]] = {
+    'qos_depth': (1, 100000, ''), 'seed': (0, 2 ** 31 - 1, ''),
+    'idle_timeout_s': (0.1, 600.0, 's')}
+
 
 @dataclass(frozen=True)
 class IdentifyParams:
@@ -100,19 +106,22 @@ class IdentifyParams:
     detector: DetectorParams = DetectorParams()
 
     def __post_init__(self) -> None:
+        lo_q, hi_q, _ = NODE_RANGES['qos_depth']
+        lo_s, hi_s, _ = NODE_RANGES['seed']
+        lo_i, hi_i, _ = NODE_RANGES['idle_timeout_s']
         if not self.topic or ' ' in self.topic:
             raise ValueError(f'topic {self.topic!r} is not a topic name')
         if self.msg_type not in ('imu', 'euler'):
             raise ValueError(f"msg_type {self.msg_type!r}: use 'imu' or 'euler'")
-        if not 1 <= self.qos_depth <= 100000:
+        if not lo_q <= self.qos_depth <= hi_q:
             raise ValueError(f'qos_depth = {self.qos_depth} is outside 1 .. 100000')
         if self.frame not in ('ENU', 'NWU', 'NED'):
             raise ValueError(f"frame {self.frame!r}: use 'ENU', 'NWU' or 'NED'")
         if self.optimizer not in ('fast', 'ga', 'auto'):
             raise ValueError(f"optimizer {self.optimizer!r}: use 'fast', 'ga' or 'auto'")
-        if not 0 <= self.seed <= 2 ** 31 - 1:
+        if not lo_s <= self.seed <= hi_s:
             raise ValueError(f'seed = {self.seed} is outside 0 .. 2^31-1')
-        if not 0.1 <= self.idle_timeout_s <= 600.0:
+        if not lo_i <= self.idle_timeout_s <= hi_i:
             raise ValueError(f'idle_timeout_s = {self.idle_timeout_s} s is outside 0.1 .. 600 s')
         try:
             lib = parse_terms(self.model)
@@ -154,13 +163,13 @@ TYPE_OF = {'imu': 'sensor_msgs/msg/Imu', 'euler': 'geometry_msgs/msg/Vector3Stam
 _READ_ONLY = ('topic', 'msg_type', 'qos_depth')
 _DESCRIPTIONS = {
     'topic': 'roll source topic (relative)', 'msg_type': "'imu' (sensor_msgs/Imu) or "
-    "'euler' (geometry_msgs/Vector3Stamped, deg)", 'qos_depth': 'subscription depth, 1 .. 100000',
+    "'euler' (geometry_msgs/Vector3Stamped, deg)", 'qos_depth': 'subscription depth',
     'frame': 'earth frame of the orientation: ENU, NWU or NED',
     'model': 'terms: linear (eq. 9), paper (eq. 10) or a comma list',
-    'optimizer': 'fast, ga or auto', 'seed': 'GA seed, 0 .. 2^31-1',
+    'optimizer': 'fast, ga or auto', 'seed': 'GA seed',
     'segments': 'segmented identification: none, auto or a number of stages',
-    'idle_timeout_s': 's, 0.1 .. 600, log a silence this long (wall time); a decay in '
-    'progress is kept open across it and closed after 5 x as long',
+    'idle_timeout_s': 's, log a silence this long (wall time); a decay in progress is kept '
+    'open across it and closed after 5 x as long',
     'trigger_deg': 'deg, excursion from rest that arms the detector',
     'end_amplitude_deg': 'deg, decay over below this half-cycle amplitude',
     'end_fraction': '1, ... or below this fraction of the initial amplitude',
@@ -186,11 +195,11 @@ class IdentifyNode(Node):
                 lo, hi, _ = DETECTOR_RANGES[name]
                 desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
             elif name == 'idle_timeout_s':
-                desc.floating_point_range = [FloatingPointRange(from_value=0.1, to_value=600.0)]
-            elif name == 'qos_depth':
-                desc.integer_range = [IntegerRange(from_value=1, to_value=100000)]
-            elif name == 'seed':
-                desc.integer_range = [IntegerRange(from_value=0, to_value=2 ** 31 - 1)]
+                lo, hi, _ = NODE_RANGES[name]
+                desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
+            elif name in NODE_RANGES:
+                lo, hi, _ = NODE_RANGES[name]
+                desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi))]
             if name == 'segments':          # 'none', 'auto' or a number: 3 parses as int
                 desc.dynamic_typing = True
             try:
@@ -472,8 +481,8 @@ def _parser() -> argparse.ArgumentParser:
     flat.update(asdict(defaults.detector))
     lines = []
     for name, value in flat.items():
-        rng = DETECTOR_RANGES.get(name)
-        extra = f' [{rng[0]:g} .. {rng[1]:g}]' if rng else ''
+        rng = DETECTOR_RANGES.get(name) or NODE_RANGES.get(name)
+        extra = f' [{rng[0]:.10g} .. {rng[1]:.10g}]' if rng else ''
         ro = ' (read-only)' if name in _READ_ONLY else ''
         lines.append(f'  {name} = {value!r}{extra}{ro}: {_DESCRIPTIONS.get(name, name)}')
     return argparse.ArgumentParser(
