@@ -38,7 +38,7 @@ from amphib_rollid.diagnose import (
     twin_of,
 )
 from amphib_rollid.failures import SHAPES
-from amphib_rollid.summary import result_dict
+from amphib_rollid.summary import MISSING, fmt_num, result_dict
 from amphib_rollid.trial import Trial
 
 __all__ = ['plot_schemes', 'write_diagnosis_report', 'write_fit_report',
@@ -70,11 +70,11 @@ def _band(x: NDArray[np.float64]) -> float:
 
 
 def _fmt(v: Any, spec: str = '.5g') -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return '—'
+    """A table cell: :func:`~amphib_rollid.summary.fmt_num` of a finite number,
+    :data:`~amphib_rollid.summary.MISSING` for None or a non-finite one, text escaped."""
     if isinstance(v, int | float):
-        return format(v, spec)
-    return html.escape(str(v))
+        return fmt_num(v, spec) if math.isfinite(v) else MISSING
+    return MISSING if v is None else html.escape(str(v))
 
 
 def _table(rows: Sequence[Sequence[Any]], head: Sequence[str], left: int = 1) -> str:
