@@ -54,14 +54,6 @@ def leading_stamp_ns(data: bytes) -> int | None:
     return sec * 1_000_000_000 + nsec
 
 
-def resolve_topic(name: str, namespace: str = '/') -> str:
-    """Fully qualified name of a relative or absolute topic in ``namespace``."""
-    if name.startswith('/'):
-        return name
-    ns = namespace.rstrip('/')
-    return f'{ns}/{name}'
-
-
 def parse_assignments(items: list[str] | tuple[str, ...]) -> dict[str, str]:
     """``['a=1', 'b.c=x']`` -> ``{'a': '1', 'b.c': 'x'}``; ValueError naming a bad item."""
     out: dict[str, str] = {}

@@ -3,7 +3,8 @@
 import subprocess
 import sys
 
-MODULES = ('params', 'land', 'hull', 'water_entry', 'afloat', 'vehicle', 'scenario', 'figures')
+MODULES = ('params', 'land', 'hull', 'water_entry', 'afloat', 'vehicle', 'scenario', 'figures',
+           'topic_names')
 
 
 def test_pure_modules_do_not_import_rclpy() -> None:

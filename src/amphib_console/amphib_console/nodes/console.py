@@ -63,11 +63,12 @@ from amphib_console.nodes.rosutil import (
     stop_on_signals,
 )
 from amphib_console.summary import RunSummary
-from amphib_console.topics import DEFAULT_TOPICS, resolve_topic
+from amphib_console.topics import DEFAULT_TOPICS
 from amphib_dynamics.mcap_bag import BagError, bag_topics
 from amphib_dynamics.nodes.convert import driver_input
 from amphib_dynamics.nodes.rt import own_args
 from amphib_dynamics.scenario import Scenario, ScenarioError, parse_scenario
+from amphib_dynamics.topic_names import resolve_topic
 from amphib_msgs.msg import DriverInput, MotionCue, VehicleState
 from amphib_msgs.srv import SimCommand
 

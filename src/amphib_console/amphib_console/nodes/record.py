@@ -52,10 +52,10 @@ from amphib_console.topics import (
     DEFAULT_TOPICS,
     leading_stamp_ns,
     parse_assignments,
-    resolve_topic,
 )
 from amphib_dynamics.mcap_bag import BagError, BagWriter
 from amphib_dynamics.nodes.rt import EXECUTORS, make_executor, own_args
+from amphib_dynamics.topic_names import resolve_topic
 
 #: Subscription history depth: deep enough that a 100 ms stall at 10 kmsg/s loses nothing.
 DEFAULT_DEPTH = 1000

@@ -53,8 +53,9 @@ from amphib_console.nodes.rosutil import (
     publisher_qos,
     stop_on_signals,
 )
-from amphib_console.topics import leading_stamp_ns, resolve_topic
+from amphib_console.topics import leading_stamp_ns
 from amphib_dynamics.nodes.rt import own_args
+from amphib_dynamics.topic_names import resolve_topic
 
 #: MCAP magic: the first and the last 8 bytes of a finished file.
 MCAP_MAGIC = b'\x89MCAP0\r\n'

@@ -22,9 +22,10 @@ from rclpy.validate_namespace import validate_namespace
 from rclpy.validate_node_name import validate_node_name
 
 from amphib_console.errors import ConsoleError
-from amphib_console.topics import STAMP_FIRST_FIELD_TYPES, resolve_topic
+from amphib_console.topics import STAMP_FIRST_FIELD_TYPES
 from amphib_dynamics.mcap_bag import qos_yaml
 from amphib_dynamics.scenario import ScenarioError, read_scenario_text
+from amphib_dynamics.topic_names import resolve_topic
 
 #: Upper end of every ``--timeout`` (a wait for the graph), s: the valid range is
 #: (0, MAX_WAIT_S]; ``inf`` would never end and ``nan`` compares false to every deadline.
@@ -86,7 +87,7 @@ def check_topic_names(names: Iterable[str], what: str) -> None:
     """ConsoleError ``'<what> <name>: not a valid topic name (...)'`` for the first bad one.
 
     Names are checked as the recorder uses them: relative ones resolved in a namespace
-    (:func:`amphib_console.topics.resolve_topic`, no ``~`` or ``{}`` substitution).
+    (:func:`amphib_dynamics.topic_names.resolve_topic`, no ``~`` or ``{}`` substitution).
     """
     for name in names:
         try:

@@ -77,6 +77,7 @@ from amphib_dynamics.nodes.rt import (
 from amphib_dynamics.params import ParamError, SimParams, flatten, param_specs, updated
 from amphib_dynamics.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 from amphib_dynamics.sensors import ImuNoiseStream, MtiNoise
+from amphib_dynamics.topic_names import resolve_topic
 from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand, InitialConditions, Phase
 from amphib_msgs.msg import CockpitInstruments, DriverInput, SoundCue, VehicleState
 from amphib_msgs.srv import SimCommand
@@ -248,7 +249,7 @@ def batch_main(argv: list[str]) -> int:
         steps_out = max(int(round(1.0 / (args.rate * core.dt_s))), 1)
         feed_every = max(int(round(args.rate / args.feeds_rate)), 1)
         wanted = _wanted_topics(scen) | {'/driver/input'}   # the inputs: always recorded
-        wanted_rel = {t for t, _ in FAST_TOPICS + FEED_TOPICS if _full(t) in wanted}
+        wanted_rel = {t for t, _ in FAST_TOPICS + FEED_TOPICS if resolve_topic(t) in wanted}
         n_out = int(math.floor(duration / (steps_out * core.dt_s) + 1e-9))
         meta = {'amphib_run': _run_metadata(scen, duration),
                 'amphib_scenario': {'path': args.batch,
@@ -259,8 +260,8 @@ def batch_main(argv: list[str]) -> int:
             (t_b, cmd) for t_b, cmd in scen.driver.breakpoints if 0.0 < t_b <= duration]
         with BagWriter(args.record, metadata=meta) as bag:
             for topic, msg_type in FAST_TOPICS + FEED_TOPICS + INPUT_TOPICS:
-                if _full(topic) in wanted:
-                    bag.add_topic(_full(topic), msg_type)
+                if resolve_topic(topic) in wanted:
+                    bag.add_topic(resolve_topic(topic), msg_type)
             for k in range(n_out + 1):
                 if k:
                     core.advance(steps_out, scen.driver.at)
@@ -272,7 +273,7 @@ def batch_main(argv: list[str]) -> int:
                     bag.write('/driver/input', serialize_message(convert.driver_input(
                         cmd, t_in)), convert.stamp_ns(t_b), convert.stamp_ns(t_b))
                 for topic, msg in core.messages(RUN_RUNNING, k % feed_every == 0, wanted_rel):
-                    bag.write(_full(topic), serialize_message(msg), ns, ns)
+                    bag.write(resolve_topic(topic), serialize_message(msg), ns, ns)
             counts = dict(bag.message_counts)
     except (ScenarioError, ParamError, BagError, OSError) as err:
         print(f'sim --batch: {err}', file=sys.stderr)
@@ -286,15 +287,11 @@ def batch_main(argv: list[str]) -> int:
     return 0
 
 
-def _full(topic: str) -> str:
-    return topic if topic.startswith('/') else '/' + topic
-
-
 def _wanted_topics(scen: Scenario) -> set[str]:
-    every = {_full(t) for t, _ in FAST_TOPICS + FEED_TOPICS + INPUT_TOPICS}
+    every = {resolve_topic(t) for t, _ in FAST_TOPICS + FEED_TOPICS + INPUT_TOPICS}
     if not scen.record_topics:
         return every
-    wanted = {_full(t) for t in scen.record_topics}
+    wanted = {resolve_topic(t) for t in scen.record_topics}
     unknown = sorted(wanted - every)
     if unknown:
         raise ScenarioError(f'record.topics: {unknown[0]} is not a sim topic (sim topics: '

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from amphib_dynamics.mcap_bag import BagError, bag_metadata, bag_topics, read_messages
+from amphib_dynamics.topic_names import resolve_topic
 from amphib_rollid.errors import RollIdError
 
 __all__ = ['CHANNELS', 'CHANNEL_UNITS', 'DriverTrack', 'RecordedRun', 'load_run',
@@ -173,23 +174,11 @@ def input_gaps(t_s: NDArray[np.float64]) -> str:
             'one is replayed late (a misfit there may be the record\'s, not the model\'s)')
 
 
-def _absolute(topic: str) -> str:
-    """A recorded topic name as an absolute one (the trial writer records ``vehicle/odom``,
-    ``ros2 bag record`` ``/vehicle/odom``)."""
-    return '/' + topic.lstrip('/')
-
-
-def _in_namespace(name: str, namespace: str) -> str:
-    """Absolute name of the relative topic ``name`` in ``namespace`` (ROS name resolution,
-    as ``amphib_console.topics.resolve_topic``)."""
-    return f'{namespace.rstrip("/")}/{name}'
-
-
 def _odom_namespaces(topics: Iterable[str]) -> list[str]:
     """The namespaces (``/`` the root) in which ``vehicle/odom`` is recorded, sorted."""
     suffix = '/' + ODOM_TOPIC
-    return sorted({_absolute(t)[:-len(suffix)] or '/' for t in topics
-                   if _absolute(t).endswith(suffix)})
+    return sorted({resolve_topic(t)[:-len(suffix)] or '/' for t in topics
+                   if resolve_topic(t).endswith(suffix)})
 
 
 def run_namespace(topics: Iterable[str], namespace: str | None = None) -> str:
@@ -252,10 +241,10 @@ def load_run(path: str | os.PathLike[str], namespace: str | None = None) -> Reco
         namespace = run_namespace(topics, namespace)
     except RollIdError as err:
         raise RollIdError(f'{p}: {err}') from None
-    recorded = {_absolute(t): t for t in topics}
+    recorded = {resolve_topic(t): t for t in topics}
     key: dict[str, str] = {}        # recorded name -> relative name
     for need in (ODOM_TOPIC, IMU_TOPIC, DRIVER_TOPIC):
-        full = _in_namespace(need, namespace)
+        full = resolve_topic(need, namespace)
         if full not in recorded:
             where = '' if namespace == '/' else f' in namespace {namespace}'
             held = [h for h in _odom_namespaces(topics) if h != namespace]
