@@ -43,11 +43,13 @@ class Harness:
         self.clock = clock
         self.node = MotionCueNode(context=ctx, parameter_overrides=overrides or [])
         self.cues: list[Cue] = []
+        self.frames: set[str] = set()
         harness = self
 
         class Recorder:
             def publish(self, msg: object) -> None:
                 st = msg.header.stamp  # type: ignore[attr-defined]
+                harness.frames.add(msg.header.frame_id)  # type: ignore[attr-defined]
                 p, v, _ = harness.node._mc.state_vectors()
                 harness.cues.append(Cue(harness.clock.now, st.sec + 1e-9 * st.nanosec,
                                         bool(msg.stale), p, v))  # type: ignore[attr-defined]
@@ -203,6 +205,15 @@ def test_before_the_first_sample_cues_come_at_the_output_rate(rig: Rig) -> None:
     h.run([], 1.0)
     assert len(h.cues) == pytest.approx(100, abs=1)
     assert all(c.stale for c in h.cues)
+
+
+def test_cues_are_given_in_the_platform_base_frame(rig: Rig) -> None:
+    """The header names the fixed frame the pose is given in (as odom for base_link), not
+    the moving top itself; before the first sample and while fed alike."""
+    h = rig.make()
+    h.run([], 0.2)
+    h.run(stream(100.0, 0.2, 1.0, pulse), 1.0)
+    assert len(h.cues) > 50 and h.frames == {'platform_base'}
 
 
 @pytest.mark.parametrize('tick_phase', [0.3, 0.7])

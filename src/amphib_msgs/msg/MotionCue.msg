@@ -1,5 +1,8 @@
 # Motion-platform command from amphib_dynamics/motion_cue (classical washout).
-# Platform frame `platform` : x fwd, y left, z up (REP-103), neutral = all zero.
+# header.frame_id `platform_base`: the platform's fixed frame at its neutral pose, x fwd,
+# y left, z up (REP-103); pose/velocity/acceleration are those of the moving top `platform`
+# in it (neutral = all zero). *_in: the vehicle's body frame (imu_link); specific_force_cued:
+# the moving top's frame.
 std_msgs/Header header
 geometry_msgs/Pose pose               # m, quaternion: commanded platform pose
 geometry_msgs/Twist velocity          # m/s; angular: rates of the commanded roll/pitch/yaw (Euler), rad/s

@@ -31,6 +31,10 @@ from amphib_msgs.msg import CockpitInstruments, DriverInput, SoundCue, VehicleSt
 ODOM_FRAME = 'odom'
 BASE_FRAME = 'base_link'
 IMU_FRAME = 'imu_link'
+#: The motion platform's fixed frame, at its neutral pose (x fwd, y left, z up): the frame
+#: of ``motion/cue``'s header, in which the commanded pose of the moving top, ``platform``,
+#: is given.
+PLATFORM_BASE_FRAME = 'platform_base'
 
 MODE_NAMES = {DriverInput.MODE_AUTO: 'auto', DriverInput.MODE_LAND: 'land',
               DriverInput.MODE_WATER: 'water'}

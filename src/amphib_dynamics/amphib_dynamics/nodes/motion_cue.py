@@ -51,6 +51,7 @@ from sensor_msgs.msg import Imu
 
 from amphib_dynamics.cue_clock import CueClock
 from amphib_dynamics.cueing import CueingParams, CueOutput, MotionCueing
+from amphib_dynamics.nodes.convert import PLATFORM_BASE_FRAME
 from amphib_dynamics.nodes.rt import (
     declare_executor,
     declare_rt_priority,
@@ -212,7 +213,7 @@ class MotionCueNode(Node):
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
         else:                                   # before the first sample
             msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = 'platform'
+        msg.header.frame_id = PLATFORM_BASE_FRAME
         self._pub.publish(msg)
         if out.stale != self._was_stale:
             self._was_stale = out.stale
