@@ -23,6 +23,13 @@ that band, so an operator's slow heel does not drag it along. Amplitudes are com
 the same side of rest and the end uses peak-to-peak swings, so that a rest level off by a
 little (which makes alternate half cycles larger and smaller) splits no decay.
 
+The rest level is known only once it has been taken from a steady roll: the detector does
+not arm before that. A stream that begins at rest is steady after one second and is
+followed as above. A stream that begins mid-oscillation (the node started during a trial,
+a bag cut mid-decay) is not: this is noted once (``roll not at rest at start ...``) and the
+detector waits as after a dropout (below), from the moment the roll is steady: the
+oscillation it came in on has no release or rest before it and is not a decay.
+
 After :meth:`~DecayDetector.flush` or a decay closed at a gap, the detector arms again only
 after ``pre_s`` of roll within ``trigger_deg`` of rest: the rest of an oscillation seen
 again after a dropout is not a new release. Shorter gaps inside a decay are kept (the
@@ -65,6 +72,8 @@ REST_GATE_SIGMAS = 3.0
 STEADY_WINDOW_S = 1.0
 #: Sensor time between re-estimates of the noise and of a steady rest level, s.
 _UPDATE_S = 0.5
+#: Fewest samples a steady rest level is taken from (also kept at rest, a slow stream).
+_MIN_WINDOW = 10
 #: Floor of the noise-based tolerances (a noise-free or quantised stream), rad.
 _SIGMA_FLOOR = math.radians(0.005)
 #: An interval longer than this many median intervals, inside a decay, is a gap (notes).
@@ -141,6 +150,7 @@ class DecayDetector:
         self._t_update = -math.inf     # sensor time of the last noise / steady-rest estimate
         self._need_quiet = False       # after a flush or a gap: wait for pre_s of quiet
         self._t_quiet: float | None = None
+        self._rest_known = False       # a rest level taken from a steady roll (not arming before)
         self._reset(rest=None)
 
     def _reset(self, rest: float | None) -> None:
@@ -167,12 +177,19 @@ class DecayDetector:
         """'rest', 'armed' (heeled or pushed) or 'decay'."""
         return 'decay' if self._in_decay else ('armed' if self._armed else 'rest')
 
+    @property
+    def waiting_for_rest(self) -> bool:
+        """True while the detector will not arm: no steady rest level yet (the start), or
+        not yet ``pre_s`` at rest (after a flush, a gap, or a start mid-oscillation)."""
+        return not self._in_decay and not self._armed and (
+            not self._rest_known or self._need_quiet)
+
     def _trim(self) -> None:
-        """Keep pre_s of history while at rest."""
+        """Keep pre_s of history while at rest (and at least _MIN_WINDOW samples)."""
         if self._armed or self._in_decay:
             return
         t_keep = self._t[-1] - self.params.pre_s
-        while len(self._t) > 2 and self._t[0] < t_keep:
+        while len(self._t) > _MIN_WINDOW and self._t[0] < t_keep:
             self._t.popleft()
             self._phi.popleft()
             for d in self._aux.values():
@@ -183,21 +200,40 @@ class DecayDetector:
         return max(REST_GATE_SIGMAS * self._sigma, _SIGMA_FLOOR)
 
     def _update_rest(self, t_s: float) -> None:
-        """At rest, every _UPDATE_S: re-estimate the noise, re-take a steady rest level."""
-        if t_s - self._t_update < _UPDATE_S or len(self._t) < 20:
+        """At rest, every _UPDATE_S: re-estimate the noise, re-take a steady rest level.
+
+        The window is the last STEADY_WINDOW_S, or ``pre_s`` if shorter (the history kept),
+        and at least _MIN_WINDOW samples (a slow stream). The first full window that is not
+        steady before any rest level was known means the stream began mid-oscillation:
+        noted, and the detector waits for ``pre_s`` at rest once the roll is steady.
+        """
+        n = len(self._t)
+        window = min(STEADY_WINDOW_S, self.params.pre_s)
+        if t_s - self._t_update < _UPDATE_S or n < _MIN_WINDOW or (
+                n < 2 * _MIN_WINDOW and t_s - self._t[0] < window):
             return
         self._t_update = t_s
         t = np.asarray(self._t)
         phi = np.asarray(self._phi)
         self._sigma = noise_sigma(phi[-500:])
-        w = phi[int(np.searchsorted(t, t_s - STEADY_WINDOW_S, 'left')):]
-        if w.size < 10 or t_s - t[-w.size] < 0.9 * STEADY_WINDOW_S:
+        i0 = min(int(np.searchsorted(t, t_s - STEADY_WINDOW_S, 'left')), n - _MIN_WINDOW)
+        w = phi[i0:]
+        span = t_s - float(t[i0])
+        if span < 0.9 * window:
             return
         tol = max(self._sigma, _SIGMA_FLOOR)
         half = w.size // 2
         trend = abs(float(np.median(w[half:])) - float(np.median(w[:half])))
-        if float(np.ptp(w)) < 10.0 * tol and trend < tol:
+        ptp = float(np.ptp(w))
+        if ptp < 10.0 * tol and trend < tol:
             self._rest = float(np.median(w))
+            self._rest_known = True
+        elif not self._rest_known and not self._need_quiet:
+            self.notes.append(
+                f'roll not at rest at start ({math.degrees(ptp):.2f} deg peak-to-peak over '
+                f'the last {span:.1f} s); waiting for rest before arming (a steady roll, then '
+                f'{self.params.pre_s:g} s within trigger_deg of it)')
+            self._wait_for_quiet()
 
     def _gap_in_decay(self, t_s: float) -> Trial | None:
         """A sample after a gap in a decay: note the gap, close the decay if too long."""
@@ -259,8 +295,9 @@ class DecayDetector:
         if not self._armed and not self._in_decay:
             self._update_rest(t_s)
             x = phi - self._rest
-            if self._need_quiet:
-                if self._t_quiet is None or abs(x) > trigger:
+            if not self._rest_known or self._need_quiet:
+                # Not before a steady rest level is known; then pre_s within trigger_deg.
+                if not self._rest_known or self._t_quiet is None or abs(x) > trigger:
                     self._t_quiet = t_s
                 elif t_s - self._t_quiet >= self.params.pre_s:
                     self._need_quiet = False

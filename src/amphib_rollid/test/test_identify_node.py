@@ -485,3 +485,118 @@ def test_segments_refuses_a_boolean(ros: None) -> None:
         assert not bad.successful and 'boolean' in bad.reason
     finally:
         node.destroy_node()
+
+
+# -- a stream that begins mid-oscillation (the node started during a trial) ------------------
+
+def mid_oscillation_record(amp_deg: float, phase: float, release_s: float | None = None,
+                           seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The stream begins mid-decay, with no rest or release before it: eq. 9 (N_TRUE,
+    K_TRUE) free, ``amp_deg * exp(-N u) cos(wd u + phase)`` from u = 0 at t = 1000 s, for
+    40 s; with ``release_s``, also a heel to 5 deg in 1 s from ``release_s - 2`` s into the
+    stream, held 1 s, released at ``release_s`` (20 s of decay, then 5 s of rest). Noise
+    0.01 deg."""
+    dt = 0.01
+    end = 40.0 if release_s is None else release_s + 25.0
+    u = np.arange(0.0, end, dt)
+    wd = math.sqrt(K_TRUE - N_TRUE ** 2)
+    phi = math.radians(amp_deg) * np.exp(-N_TRUE * u) * np.cos(wd * u + phase)
+    if release_s is not None:       # the free part is below 0.001 deg by then
+        phi0 = math.radians(5.0)
+        v = u - release_s
+        heel = np.where(v >= 0.0, phi0 * np.exp(-N_TRUE * np.maximum(v, 0.0))
+                        * (np.cos(wd * v) + N_TRUE / wd * np.sin(wd * v)), phi0)
+        heel[v < -2.0] = 0.0
+        ramp = (v >= -2.0) & (v < -1.0)
+        heel[ramp] = phi0 * (v[ramp] + 2.0)
+        phi = phi + heel
+    rng = np.random.default_rng(seed)
+    return 1000.0 + u, phi + rng.normal(0.0, math.radians(0.01), u.size)
+
+
+@pytest.mark.parametrize('amp_deg', [4.0, 1.5])
+@pytest.mark.parametrize('phase', [0.0, math.pi / 2, 2.0, math.pi])
+def test_detector_does_not_arm_on_the_oscillation_it_starts_in(amp_deg: float,
+                                                               phase: float) -> None:
+    """A stream that begins mid-oscillation: the roll was never seen at rest, so it is not a
+    decay (the first sample was taken as the rest level and the oscillation about it armed
+    the detector: a 'decay released' 0.5 s into the stream, or an armed state that never
+    ended and swallowed the next release). Waited out, noted once."""
+    t, phi = mid_oscillation_record(amp_deg, phase)
+    det = DecayDetector(DetectorParams())
+    states = set()
+    trials = []
+    for a, b in zip(t, phi):
+        tr = det.feed(float(a), float(b))
+        states.add(det.state)
+        if tr is not None:
+            trials.append(tr)
+    last = det.flush()
+    assert trials == [] and last is None, [(tr.t_release_s, tr.meta['end']) for tr in trials]
+    assert states == {'rest'}, det.rejected
+    start = [n for n in det.notes if 'not at rest at start' in n]
+    assert len(start) == 1 and len(det.notes) == 1, det.notes
+    assert 'waiting for rest before arming' in start[0]
+    assert not det.waiting_for_rest          # settled for pre_s by the end: armed now
+
+
+@pytest.mark.parametrize('phase', [0.0, math.pi / 2, math.pi])
+def test_detector_mid_oscillation_start_then_a_real_release(phase: float) -> None:
+    """Mid-oscillation at start, settles, then a real heel and release: exactly one trial,
+    the real release, with the true coefficients; the detector is ready only after the roll
+    has been steady and then pre_s at rest."""
+    t_rel = 40.0
+    t, phi = mid_oscillation_record(4.0, phase, release_s=t_rel)
+    det = DecayDetector(DetectorParams())
+    ready = None
+    trials = []
+    for a, b in zip(t, phi):
+        tr = det.feed(float(a), float(b))
+        if ready is None and not det.waiting_for_rest:
+            ready = float(a)
+        if tr is not None:
+            trials.append(tr)
+    last = det.flush()
+    trials += [last] if last is not None else []
+    assert len(trials) == 1, [(tr.t_release_s, tr.meta['end']) for tr in trials]
+    assert trials[0].meta['end'] == 'faded'
+    assert trials[0].t_release_s == pytest.approx(1000.0 + t_rel, abs=0.05)
+    assert ready is not None and 1000.0 + 10.0 < ready < 1000.0 + t_rel - 2.0
+    params = result_dict(fit_trial(trials[0], 'linear', optimizer='fast'), trials[0])['params']
+    assert params['N/Ix'] == pytest.approx(N_TRUE, rel=0.03)
+    assert params['k/Ix'] == pytest.approx(K_TRUE, rel=0.01)
+    assert len([n for n in det.notes if 'not at rest at start' in n]) == 1
+
+
+def test_detector_start_at_rest_is_armed_without_waiting() -> None:
+    """A stream that begins at rest is ready within the first second (the steady rest
+    level), with no note: the heel 2 s into it is taken as before."""
+    t, phi = truth_record()
+    det = DecayDetector(DetectorParams())
+    ready = None
+    for a, b in zip(t, phi):
+        det.feed(float(a), float(b))
+        if ready is None and not det.waiting_for_rest:
+            ready = float(a) - 1000.0
+    assert ready is not None and ready < 1.5
+    assert det.notes == [] and det.count == 1
+
+
+def test_mid_oscillation_start_is_logged_once(ros: None) -> None:
+    """The node logs the detector's wait once, in words, and publishes only the real
+    release."""
+    t, phi = mid_oscillation_record(4.0, math.pi / 2, release_s=40.0)
+    node = _node()
+    logs = _Logs(node)
+    try:
+        for ti, p in zip(t, phi):
+            node._on_imu(_imu_msg(float(ti), float(p)))
+    finally:
+        node.destroy_node()
+    said = logs.find('warning', 'roll not at rest at start', 'deg peak-to-peak',
+                     'waiting for rest before arming')
+    assert len(said) == 1, logs.lines
+    released = logs.find('info', 'released at')
+    assert len(released) == 1, logs.lines
+    t_rel = float(released[0].split('released at ')[1].split(' s')[0])
+    assert t_rel == pytest.approx(1040.0, abs=0.05)

@@ -7,12 +7,14 @@ bag being replayed. A :class:`~amphib_rollid.live.DecayDetector` (pure) finds ea
 and the end of its decay in sensor time; the decay is then identified in a worker thread
 (so the executor keeps taking messages) and published as ``amphib_msgs/RollIdResult`` on
 ``rollid/result``, with a one-line log summary. Every decay the detector drops is logged
-with its reason. Nothing on the topic within ``idle_timeout_s`` of the start gives one
-warning naming the topic's publishers and their types and the Imu / Vector3Stamped topics
-that exist; Imu samples without an orientation (``orientation_covariance[0] == -1``, a raw
-IMU) are not fed and warned about once. A silence of ``idle_timeout_s`` is logged; a decay
-in progress is kept open across it (a dropout: the trial's model runs through the gap) and
-closed only after ``5 x idle_timeout_s`` without a message (the bag or the sensor stopped).
+with its reason; a roll already oscillating when the stream begins is waited out (the
+detector's note, logged once: it arms only after the roll has been at rest). Nothing on
+the topic within ``idle_timeout_s`` of the start gives one warning naming the topic's
+publishers and their types and the Imu / Vector3Stamped topics that exist; Imu samples
+without an orientation (``orientation_covariance[0] == -1``, a raw IMU) are not fed and
+warned about once. A silence of ``idle_timeout_s`` is logged; a decay in progress is kept
+open across it (a dropout: the trial's model runs through the gap) and closed only after
+``5 x idle_timeout_s`` without a message (the bag or the sensor stopped).
 
 Parameters (all validated together, an invalid set is rejected atomically with a reason):
 ``topic``, ``msg_type``, ``qos_depth`` (read-only), ``frame`` (ENU/NWU/NED), ``model``,
