@@ -16,10 +16,16 @@ with the edge constrained to the ramp give (``delta`` from eq. 2 on the track co
 with ``(x_c, n_c)`` the CG relative to the edge in ramp axes, ``Q_s`` the force along the
 ramp (eqs. 7, 8: F_T - F_BUG - R_c + (F_G - Q) sin(alpha) - F_WAV ...) and ``Q_theta`` the
 moment of gravity, buoyancy and wave force about the edge. In stage 1 the ground takes the
-moment (``theta`` locked) as long as ``Q_theta <= 0``; stage 2 starts on the step it turns
-positive, i.e. when the buoyancy moment exceeds the gravity moment about the rear contact
-edge (see water_entry.py for why the *rear* edge). F_N is the constraint force normal to the
-ramp (eq. 7 in stage 1; with the inertial term of the rotation in stage 2).
+moment (``theta`` locked) as long as ``Q_theta + m n_c s'' <= 0`` (the second row with
+``theta'' = 0``: the d'Alembert moment of the acceleration along the ramp, ``s''`` this
+step's); stage 2 starts on the step it turns positive, i.e. when the buoyancy moment plus
+that inertial moment exceeds the gravity moment about the rear contact edge (see
+water_entry.py for why the *rear* edge), which is where the 2-DOF equations give ``theta''
+> 0``. If stage 2 brings ``theta`` back to 0 the track lands (plastic impact keeping the
+first row's momentum ``delta m s' - m n_c theta'``) and stage 1 resumes. F_N is the
+constraint force normal to the ramp (eq. 7 in stage 1; with the inertial term of the
+rotation in stage 2); in stage 1 it acts at ``x_N = -(Q_theta + m n_c s'')/F_N`` from the
+edge, solved together with the soil resistance of the loaded length (``_stage1_support``).
 
 Heading: the terrain falls along odom +X; at heading ``psi`` the ground phases use the slope
 along the heading, ``tan(gamma_h) = tan(gamma) cos(psi)`` (pitch, grade force, path), and
@@ -133,7 +139,8 @@ class VehicleSnapshot:
     ``events`` holds what happened on the step just taken: ``'water_contact'`` (the hull
     first touches the water: LAND -> RAMP_STAGE1), ``'splash'`` (the immersed volume first
     exceeds 25 % of the floating displacement), ``'stage2'`` (rotation about the rear
-    contact edge begins), ``'afloat'``, ``'slip'`` (the tracks start to slip) and
+    contact edge begins), ``'stage1'`` (stage 2 rotated back to theta = 0: the track lands
+    and stage 1 resumes), ``'afloat'``, ``'slip'`` (the tracks start to slip) and
     ``'grounded'`` (afloat, a track end touches the terrain). Extra fields beyond the
     contract: CG velocity/acceleration in odom, the support point of F_N from the rear
     contact edge (m) and the stage-2 rotation theta (rad, bow up).
@@ -508,12 +515,9 @@ class AmphibVehicle:
         if phase == 2:
             fn = self._m * (xcg * self._thdd - ncg * self._thd * self._thd) \
                 + (w - q_b) * cn - fw_n
-            x_n = 0.0
         else:
             fn = (w - q_b) * cn - fw_n  # Eq. (7), F_z row with dv_z/dt = 0
-            x_n = -q_theta / fn if fn > 1e-9 else 0.0  # support point from the edge
         self._fn = fn
-        self._support_pt = x_n
         fn_pos = fn if fn > 0.0 else 0.0
         # --- soil (dry -> wet along the ramp), Bekker eq. (5), eq. (4), compaction
         soil = self._soil_dry
@@ -529,18 +533,14 @@ class AmphibVehicle:
                 soil = soil.blend(self._soil_wet, wet)
         if soil.rigid or fn_pos == 0.0:
             zs = f_bug = r_c = 0.0
-        else:
-            le = self._l
-            if phase:
-                le = _we.effective_contact_length(le, x_n)
-            pres = fn_pos / (2.0 * self._b * le)
+        else:  # over the whole contact length l; scaled below for a shorter loaded length
+            pres = fn_pos / (2.0 * self._b * self._l)
             zs = (pres / soil.k_eq) ** soil.inv_n  # Eq. (5) solved for t_g
             f_bug = 2.0 * self._b * zs * pres * (soil.tan_phi + self._tan_entry)  # Eq. (4)
             n1 = soil.n + 1.0
             r_c = 2.0 * self._b * soil.k_eq * zs ** n1 / n1  # Bekker compaction resistance
         # internal resistance of tracks/running gear (land.internal_resistance)
         r_in = fn_pos * self._rin_k * (self._rin_a + self._rin_b * (v if v > 0.0 else -v))
-        self._sinkage = zs
         # --- driveline (land.traction_demand inlined), adhesion cap eq. (3)
         itr = self._itr[gear + 1]
         thr = cmd.throttle
@@ -597,6 +597,26 @@ class AmphibVehicle:
         grade = (w - q_b) * sg  # (F_G - Q) sin(alpha), + down-slope
         ext = grade + (thrust - f_l) * cg + fw_s  # external force along the ramp
         drive = ft + ext
+        delta_m = self._delta_m[gear + 1]
+        m_nc = self._m * ncg  # d'Alembert moment about the edge per m/s^2 along the ramp
+        # --- loaded length of the track (trapezoid / triangle of the support point,
+        # water_entry.effective_contact_length): p ~ 1/l_e, t_g ~ p^(1/n), F_BUG and R_c
+        # ~ p^(1 + 1/n). LAND: the whole length; stage 2: the rear edge (x_N = 0); stage 1:
+        # x_N with the d'Alembert moment of this step's acceleration, which depends on
+        # the resistances of that length: solved together (implicit, _stage1_support)
+        if phase and f_bug + r_c > 0.0:
+            if phase == 2:
+                le = _we.effective_contact_length(self._l, 0.0)
+            else:
+                le = self._stage1_support(q_theta, m_nc, fn, f_bug + r_c, soil.inv_n, r_in,
+                                          drive, vs, v, ext, demand, brake, lim, delta_m)
+            if le < self._l:
+                r = self._l / le
+                sc = r ** soil.inv_n
+                zs *= sc
+                f_bug *= sc * r
+                r_c *= sc * r
+        self._sinkage = zs
         resist = f_bug + r_c + r_in
         held = False
         if v == 0.0:  # at rest: static friction of the soil and the brake-locked tracks
@@ -604,10 +624,22 @@ class AmphibVehicle:
             held = q_s == 0.0
         else:
             q_s = drive - resist * vs
-        delta_m = self._delta_m[gear + 1]
-        if phase == 1 and q_theta > 0.0:
-            phase = self._phase = Phase.RAMP_STAGE2  # buoyancy moment > gravity moment
-            self._events = (*self._events, 'stage2')
+        x_n = 0.0
+        if phase != 2:
+            # Eq. (1) / (7): delta (F_G/g) dv/dt = sum F_x (0 when held: soil resistance
+            # and brakes hold the vehicle)
+            acc = 0.0 if held else q_s / delta_m
+            # moment about the rear edge with the d'Alembert moment m n_c s'' of this
+            # step's acceleration (water_entry.support_point): the ground must supply
+            # -q_dyn; stage 2 when it cannot (x_N < 0), exactly where the stage-2
+            # equations below, from theta = theta' = 0, give theta'' > 0
+            q_dyn = q_theta + m_nc * acc
+            x_n = -q_dyn / fn if fn > 1e-9 else 0.0
+            if phase == 1 and q_dyn > 0.0:
+                phase = self._phase = Phase.RAMP_STAGE2
+                self._events = (*self._events, 'stage2')
+                x_n = 0.0
+        self._support_pt = x_n
         if phase == 2:
             m = self._m
             b_ = -m * ncg
@@ -616,10 +648,7 @@ class AmphibVehicle:
             acc = (r1 * self._ip - b_ * q_theta) / det
             thdd = (delta_m * q_theta - b_ * r1) / det
         else:
-            acc = q_s / delta_m  # Eq. (1) / (7): delta (F_G/g) dv/dt = sum F_x
-            thdd = 0.0
-        if held and phase != 2:
-            acc = 0.0  # static: soil resistance and brakes hold the vehicle
+            thdd = 0.0  # acc above
         self._acc = acc
         self._thdd = thdd
         # --- semi-implicit Euler: velocities, then positions with the new velocities
@@ -633,9 +662,17 @@ class AmphibVehicle:
             self._thd += thdd * dt
             self._th += self._thd * dt
             if self._th < 0.0:
-                self._th = 0.0
-                if self._thd < 0.0:
-                    self._thd = 0.0
+                # pitched back down (theta' < 0): the front of the track lands, a plastic
+                # impact whose normal impulse on the track line does no work along the
+                # ramp, so delta m s' - m n_c theta' is kept (water_entry.py, Back to
+                # stage 1); the ground takes the moment again
+                v_new -= m_nc * self._thd / delta_m
+                self._v = v_new
+                self._track_speed = v_new + (slip_v if f_ground > 0.0 else -slip_v)
+                self._th = self._thd = self._thdd = 0.0
+                self._low_support_s = 0.0
+                phase = self._phase = Phase.RAMP_STAGE1
+                self._events = (*self._events, 'stage1')
         step = v_new * cg * dt  # the contact centre follows the (rounded) path
         self._xm += step * cy
         if sy != 0.0:
@@ -654,6 +691,68 @@ class AmphibVehicle:
             self._low_support_s = self._low_support_s + dt if low else 0.0
             if fn < 0.0 or (low and self._low_support_s >= self._hold_s):
                 self._to_afloat()
+
+    def _stage1_support(self, q_theta: float, m_nc: float, fn: float, rs_full: float,
+                        inv_n: float, r_in: float, drive: float, vs: float, v: float,
+                        ext: float, demand: float, brake: float, lim: float,
+                        delta_m: float) -> float:
+        """Loaded track length in stage 1, m, with the support point solved implicitly.
+
+        ``x_N = G(x_N)``: the support point ``-(Q_theta + m n_c s'')/F_N``
+        (water_entry.support_point) with the acceleration ``s''`` that the soil
+        resistances of the loaded length ``l_e(x_N)`` give (``rs_full``: bulldozing +
+        compaction over the whole length, ``~ (l/l_e)^(1 + 1/n)``). With last step's
+        acceleration instead, the iteration ``x_N -> G`` is the time step's: near the
+        switch on soft soil (x_N just above the 15 % floor) ``|dG/dx_N|`` reached 1.7
+        (dry sand) and the acceleration flipped between -0.39 and -0.61 m/s^2 from step
+        to step. ``G`` is bounded by its values at the longest and the shortest length
+        (the resistances move the acceleration monotonically), so the root is bracketed;
+        regula falsi (Illinois) to 1e-9 m, a few evaluations, only in stage 1.
+        """
+        length = self._l
+        k = 1.0 + inv_n
+
+        def g(le: float) -> float:
+            resist = r_in + rs_full * (length / le) ** k
+            if v != 0.0:
+                q_s = drive - resist * vs
+            else:
+                q_s = self._rest_force(ext, demand, brake, lim, resist)
+            return -(q_theta + m_nc * q_s / delta_m) / fn
+
+        if fn <= 1e-9:
+            return _we.effective_contact_length(length, 0.0)
+        xa = g(length)
+        le = _we.effective_contact_length(length, xa)
+        if le >= length:
+            return length  # within the middle third: the whole length carries load
+        le_min = _we.effective_contact_length(length, 0.0)
+        xb = g(le_min)
+        lo, hi = (xa, xb) if xa <= xb else (xb, xa)
+        h_lo = lo - g(_we.effective_contact_length(length, lo))
+        h_hi = hi - g(_we.effective_contact_length(length, hi))
+        if h_lo >= 0.0:
+            return _we.effective_contact_length(length, lo)
+        if h_hi <= 0.0:
+            return _we.effective_contact_length(length, hi)
+        x, side = lo, 0
+        for _ in range(60):
+            x = (lo * h_hi - hi * h_lo) / (h_hi - h_lo)
+            le = _we.effective_contact_length(length, x)
+            hx = x - g(le)
+            if -1e-9 < hx < 1e-9 or hi - lo < 1e-9:
+                break
+            if hx > 0.0:
+                hi, h_hi = x, hx
+                if side > 0:
+                    h_lo *= 0.5
+                side = 1
+            else:
+                lo, h_lo = x, hx
+                if side < 0:
+                    h_hi *= 0.5
+                side = -1
+        return _we.effective_contact_length(length, x)
 
     @staticmethod
     def _rest_force(ext: float, demand: float, brake: float, lim: float,

@@ -16,17 +16,48 @@ from the paper:
   edge. (The ramp's crest plays no role: the vehicle is fully on the slope when the bow
   touches the water, which params.py enforces.)
 * **Ground support.** F_N acts at the point of the trapezoidal pressure distribution found
-  from the moment balance about the rear edge, ``x_N = -Q_theta / F_N``; stage 1 lasts while
-  ``x_N > 0`` (the ground can still take the moment); ``x_N = 0`` is the stage-1 -> 2 switch.
-  In eq. (7) F_N is the normal-direction balance (F_G - Q) cos(alpha) - F_WAV cos(beta);
-  in stage 2 we add the inertial term of the rotation (the paper's eq. (8) rows are
-  written as static force sums with theta).
+  from the moment balance about the rear edge *with the d'Alembert moment* of the
+  acceleration along the ramp, ``x_N = -(Q_theta + m n_c s'') / F_N``
+  (:func:`support_point`); stage 1 lasts while ``x_N > 0`` (the ground can still take the
+  moment); ``x_N = 0`` is the stage-1 -> 2 switch, i.e. ``Q_theta + m n_c s'' > 0``. The
+  paper says the support point moves but eq. (7) is a force balance only; a rigid body
+  that accelerates along the ramp needs the inertial force ``-m s''`` at its CG (height
+  ``n_c`` above the track contact) in the moment balance: throttle squats (support
+  rearward, stage 2 earlier), braking dives (support forward, stage 2 later). It is the
+  theta row of vehicle.py's Lagrange equations with theta locked, so the switch is exactly
+  where the stage-2 equations, started at ``theta = theta' = 0``, give ``theta'' > 0`` (no
+  spurious dip below 0 on the first stage-2 step). ``s''`` is this step's acceleration,
+  solved together with the soil resistance of the loaded length ``l_e(x_N)`` that it
+  depends on (vehicle.py ``_stage1_support``). Stage 2's own equations already hold the
+  term (the coupling ``-m n_c`` of the mass matrix); nothing is added there. In eq. (7) F_N
+  is the normal-direction balance (F_G - Q) cos(alpha) - F_WAV cos(beta); in stage 2 we add
+  the inertial term of the rotation (the paper's eq. (8) rows are written as static force
+  sums with theta).
+* **Back to stage 1.** When stage 2 pitches the vehicle back down to ``theta = 0`` (e.g.
+  hard braking on the ramp: the d'Alembert moment is bow-down), the front of the track
+  lands again: a plastic impact (tracked running gear on soil, no rebound) with the normal
+  impulse on the track line, which does no work along the ramp, so the generalised momentum
+  ``delta m s' - m n_c theta'`` is kept (the CG's momentum along the ramp plus the
+  rotating parts' share): ``s'`` gains ``-m n_c theta' / (delta m)``, ``theta' = 0``, and
+  the vehicle is in stage 1 again (event ``'stage1'``); the lost energy is the relative
+  rotation's, ``theta'^2 (I_y + m d^2 - (m n_c)^2 / (delta m)) / 2 >= 0``.
 * **Traction in stage 2.** The paper projects (F_T - F_BUG) with cos(theta) onto rotated
   axes; the ground reaction is tangent to the ramp at the edge, so we keep F_T - F_BUG
   along the ramp and F_N normal to it (the same forces, resolved in ramp axes).
 * **Mass factor.** delta (eq. 2) multiplies the track coordinate ``s`` only; the rotation
-  uses I_y + m d^2 (parallel axes). Added mass on the ramp is neglected (the paper neglects
-  water resistance in stage 1 for the same reason: low speed).
+  uses I_y + m d^2 (parallel axes), and the s-theta coupling (the d'Alembert moment of
+  ``s''`` about the edge) the body's mass ``m``, not ``delta m``: the inertial force of
+  the translation, ``m s''``, acts at the CG, while the rotating parts' share of delta,
+  ``(delta - 1) m s''`` (engine, gears, sprockets and road wheels, the tracks' circulation
+  about the hull), is a torque ``sum I_i i_i s'' / r_z`` on the hull, about the axles'
+  height, not a force at the CG. At the defaults that reaction is ~2 kN m per m/s^2
+  (the tracks' circulation ``2 A m_L / P`` ~1.7 for an assumed 4.6 m x 0.7 m loop of area
+  A and perimeter P, the running gear and final drive 0.15, the engine 0.15 and only if
+  its shaft is transverse) against ``m h`` = 27.5 kN m per m/s^2, i.e. ~7 %; it is
+  neglected, as in the Lagrange equations (no s-theta cross term of the rotating parts).
+  Using ``delta m`` there would overstate the moment by 72 % in 1st gear (delta = 1.72).
+  Added mass on the ramp is neglected (the paper neglects water resistance in stage 1 for
+  the same reason: low speed).
 * **Wave force.** F_WAV is the Froude-Krylov force *and moment* of a regular deep-water
   Airy wave on the box hull and side bodies (hull.vehicle_boxes); it replaces the paper's
   unspecified F_WAV with angle beta. References: J.M.J. Journee, W.W. Massie, *Offshore
@@ -123,6 +154,28 @@ def effective_contact_length(length_m: float, support_from_rear_m: float) -> flo
         le = 3.0 * (length_m - x)
     floor = 0.15 * length_m
     return le if le > floor else floor
+
+
+def support_point(edge_moment_nm: float, mass_kg: float, cg_normal_m: float,
+                  accel_mps2: float, normal_n: float) -> float:
+    """Support point ``x_N`` of F_N ahead of the rear contact edge, theta locked, m.
+
+    Moment balance about the rear edge (bow up +) of the body held flat on its tracks: the
+    moment ``Q_theta`` of gravity, buoyancy and wave force (:func:`edge_moments` gives the
+    first two), the ground's ``F_N x_N`` and the d'Alembert moment ``m n_c s''`` of the
+    inertial force ``-m s''`` (``s''`` the acceleration down the ramp, ``n_c`` the CG's
+    height above the contact plane)::
+
+        Q_theta + m n_c s'' + F_N x_N = 0   =>   x_N = -(Q_theta + m n_c s'') / F_N
+
+    the theta row of vehicle.py's Lagrange equations with ``theta'' = theta' = 0`` and the
+    ground's moment added. ``mass_kg`` is the body's mass ``m``, not ``delta m`` (module
+    docstring, *Mass factor*). Stage 2 begins when ``x_N`` would go below 0. 0 without
+    support (``normal_n <= 1e-9``), as in vehicle.py.
+    """
+    if normal_n <= 1e-9:
+        return 0.0
+    return -(edge_moment_nm + mass_kg * cg_normal_m * accel_mps2) / normal_n
 
 
 def trapezoid_pressures(normal_n: float, length_m: float, width_m: float,
