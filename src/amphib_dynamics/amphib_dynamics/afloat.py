@@ -5,7 +5,7 @@ Equations (level heading frame: x forward horizontal, z up; REP-103 angles)::
     (m + A11) du/dt = T(u) - k u|u| - F_L + F_WAV,x                        surge
     (m + A33) dw/dt = rho g V - m g - c_w w + F_WAV,z                        heave
     (I_y + A55) dq/dt = -x_B rho g V - c_q q                                 pitch (bow down +)
-    (I_x + A44) dp/dt = y_B rho g V - N p - d |p| p                          roll (left up +)
+    (I_x + A44) dp/dt = y_B rho g V - N(phi) p - D(phi) |p| p - M_mem + M_WAV,x  roll (left up +)
     I_z dr/dt = T s b_jet - N_r r                                            yaw
 
 ``V`` and the centre of buoyancy ``(x_B, y_B)`` (relative to the CG, level frame) come from
@@ -17,23 +17,29 @@ paper gives none). The thrust deduction is linear, T = T0 throttle (1 - u/u0), a
 first model of water-jet thrust (e.g. ITTC 1996 water-jet committee report). Resistance
 ``k u|u|``: the paper neglects water resistance on the ramp and gives no formula afloat.
 
-Roll: branch ``dyn-roll`` owns the roll model (``roll.py``: nonlinear restoring with side
-bodies lifting out, quadratic/cubic damping, Cummins radiation memory). When ``roll.py`` is
-installed, :meth:`AfloatModel.from_params` takes the roll inertia ``I + A`` (incl. the side
-bodies' mass and added inertia) and the upright linear and quadratic damping from its
-``RollModel`` (built with ``RollParams.from_sim``); the restoring moment stays the exact 3-D
-hydrostatics of hull.py (the same box geometry). Otherwise the params ``roll`` group's
-placeholder coefficients are used. Radiation memory is not in the 1 kHz vehicle step.
-TODO(dyn-roll): the memory states and side-body emergence damping in the vehicle step.
+Roll: ``roll.py`` owns the roll model (the tank test's truth: nonlinear restoring with side
+bodies lifting out, damping with the side bodies' emergence, Cummins radiation memory).
+:meth:`AfloatModel.from_params` builds its ``RollModel`` for the vehicle
+(``RollParams.from_sim``, default ``RollEffects``: the physics as computed, as the tank
+test of the same vehicle and scheme) and takes from it the roll inertia ``I + A`` (incl. the
+side bodies' mass and added inertia); :func:`roll_terms` gives the vehicle step its damping
+``N(phi)``, ``D(phi)`` (``RollModel.damping_function``: each side body's share scaled by its
+immersed fraction at the heel) and its radiation memory ``M_mem = (I + A) a z_r``
+(``roll.MemoryStepper``: the kernel states driven by the delayed roll rate). The
+restoring moment stays the exact 3-D hydrostatics of hull.py (the same box geometry).
+If ``RollModel`` refuses the parameters (e.g. a CG below the keel or GM <= 0), the params
+``roll`` group's placeholder inertia and constant damping are used, without memory.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-import importlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
 import math
+from typing import Any
 
 from amphib_dynamics import hull as _hull
+from amphib_dynamics import roll as _roll
 from amphib_dynamics.params import G_MPS2, SimParams
 
 
@@ -81,6 +87,7 @@ class AfloatModel:
     roll_linear_damping: float = 0.0
     roll_quadratic_damping: float = 0.0
     roll_source: str = 'params.roll'
+    roll_model: Any = field(default=None, compare=False, repr=False)  # roll.RollModel or None
 
     @classmethod
     def from_params(cls, p: SimParams, boxes: tuple[_hull.Box, ...]) -> AfloatModel:
@@ -92,34 +99,51 @@ class AfloatModel:
         k_pitch = pitch_stiffness(boxes, rho, d0)
         m_heave = m * (1.0 + h.added_mass_heave_frac)
         i_pitch = v.inertia_pitch_kgm2 * (1.0 + h.added_inertia_pitch_frac)
-        i_roll, n_roll, d_roll, src = _roll_coefficients(p)
+        i_roll, n_roll, d_roll, src, model = _roll_coefficients(p)
         return cls(
             m_surge=m * (1.0 + h.added_mass_surge_frac), m_heave=m_heave, i_pitch=i_pitch,
             i_roll=i_roll, i_yaw=v.inertia_yaw_kgm2,
             c_heave=equivalent_damping(h.heave_damping_ratio, k_heave, m_heave),
             c_pitch=equivalent_damping(h.pitch_damping_ratio, k_pitch, i_pitch),
             heave_stiffness=k_heave, pitch_stiffness=k_pitch, d_float_m=d0,
-            roll_linear_damping=n_roll, roll_quadratic_damping=d_roll, roll_source=src)
+            roll_linear_damping=n_roll, roll_quadratic_damping=d_roll, roll_source=src,
+            roll_model=model)
 
 
-def _roll_coefficients(p: SimParams) -> tuple[float, float, float, str]:
-    """Roll inertia I + A (kg m^2), linear (N m s) and quadratic (N m s^2) damping.
+def _roll_coefficients(p: SimParams) -> tuple[float, float, float, str, Any]:
+    """Roll inertia I + A (kg m^2), upright linear (N m s) and quadratic (N m s^2) damping,
+    their source and the ``roll.RollModel`` (None in the fallback).
 
-    From dyn-roll's ``roll.RollModel`` when that module is installed and accepts these
-    parameters; else the ``roll`` group of params.py.
+    From ``roll.RollModel(RollParams.from_sim(p))`` when it accepts these parameters; else
+    the ``roll`` group of params.py.
     """
-    fallback = (p.vehicle.inertia_roll_kgm2 * (1.0 + p.roll.added_inertia_frac),
-                p.roll.linear_damping_n_m_s, p.roll.quadratic_damping_n_m_s2, 'params.roll')
     try:
-        roll = importlib.import_module('amphib_dynamics.roll')
-    except ImportError:
-        return fallback
-    try:
-        model = roll.RollModel(roll.RollParams.from_sim(p))
-        inertia = float(model.inertia)
-        return inertia, float(model.c_ix) * inertia, float(model.d_ix) * inertia, 'roll.py'
-    except (AttributeError, TypeError, ValueError):  # roll.py of another shape: say so
-        return fallback
+        model = _roll.RollModel(_roll.RollParams.from_sim(p))
+    except ValueError:  # parameters the roll model refuses (CG below the keel, GM <= 0, ...)
+        return (p.vehicle.inertia_roll_kgm2 * (1.0 + p.roll.added_inertia_frac),
+                p.roll.linear_damping_n_m_s, p.roll.quadratic_damping_n_m_s2, 'params.roll',
+                None)
+    inertia = float(model.inertia)
+    return (inertia, float(model.c_ix) * inertia, float(model.d_ix) * inertia, 'roll.py',
+            model)
+
+
+def roll_terms(af: AfloatModel, dt_s: float
+               ) -> tuple[Callable[[float, float], float], _roll.MemoryStepper]:
+    """The afloat roll's damping and radiation memory for a vehicle step of ``dt_s`` (s).
+
+    ``damping(phi, p) -> rad/s^2`` (per unit inertia ``I + A``) and a
+    ``roll.MemoryStepper`` (its ``moment_ix()`` in rad/s^2, ``step(p_new)`` after each
+    step): those of ``af.roll_model`` (:meth:`roll.RollModel.damping_function`, with the
+    side bodies' emergence; :meth:`roll.MemoryStepper.from_model`), or for the params
+    fallback its constant damping and no memory.
+    """
+    model = af.roll_model
+    if model is not None:
+        return model.damping_function(), _roll.MemoryStepper.from_model(model, dt_s)
+    return (_roll.tabulated_damping([af.roll_linear_damping / af.i_roll],
+                                    [af.roll_quadratic_damping / af.i_roll]),
+            _roll.MemoryStepper.off(dt_s))
 
 
 def pitch_stiffness(boxes: tuple[_hull.Box, ...], rho: float, d_float_m: float,

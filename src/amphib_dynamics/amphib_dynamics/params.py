@@ -414,17 +414,21 @@ class AirParams(_Group):
 
 @dataclass(frozen=True)
 class RollParams(_Group):
-    """Afloat roll (placeholder group; branch dyn-roll owns the roll model in ``roll.py``).
+    """Afloat roll: ``roll.py``'s ``RollModel`` is the roll model (inertia, damping with the
+    side bodies' emergence, radiation memory; :mod:`amphib_dynamics.afloat`).
 
-    Until ``roll.py`` lands, :mod:`amphib_dynamics.afloat` uses these with the hull's exact
-    hydrostatic restoring moment: (I + A) phi'' + N phi' + d |phi'| phi' = M_hydrostatic.
+    ``added_inertia_frac`` goes into that model (``RollParams.from_sim``). The two damping
+    coefficients are a fallback only, used (constant, no memory) when ``RollModel`` refuses
+    the parameter set: (I + A) phi'' + N phi' + d |phi'| phi' = M_hydrostatic.
     """
 
     GROUP = 'roll'
     added_inertia_frac: float = _p(0.2, '1', 0.0, 3.0, 'roll added inertia / roll inertia')
-    linear_damping_n_m_s: float = _p(2.0e4, 'N m s/rad', 0.0, 1.0e8, 'linear roll damping N')
+    linear_damping_n_m_s: float = _p(2.0e4, 'N m s/rad', 0.0, 1.0e8,
+                                     'linear roll damping N (fallback: used only if roll.py\'s '
+                                     'RollModel refuses the parameters)')
     quadratic_damping_n_m_s2: float = _p(1.0e4, 'N m s^2/rad^2', 0.0, 1.0e8,
-                                         'quadratic roll damping d')
+                                         'quadratic roll damping d (fallback, as N)')
 
 
 HULL_INTERVAL_MAX_S = 0.01

@@ -98,7 +98,7 @@ References
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields, replace
 import functools
 import math
@@ -108,8 +108,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
-    'RESTORING_MODES', 'RollEffects', 'RollModel', 'RollParams', 'RollSolution', 'RollStepper',
-    'section_hydrostatics', 'upright_hydrostatics',
+    'RESTORING_MODES', 'MemoryStepper', 'RollEffects', 'RollModel', 'RollParams',
+    'RollSolution', 'RollStepper', 'section_hydrostatics', 'tabulated_damping',
+    'upright_hydrostatics',
 ]
 
 FloatArray = NDArray[np.float64]
@@ -521,6 +522,41 @@ class RollSolution:
     # 'slosh_psi_dot' (rad/s)
 
 
+def tabulated_damping(c_ix: Sequence[float], d_ix: Sequence[float], d_extra_ix: float = 0.0,
+                      step_rad: float = _TABLE_STEP_RAD) -> Callable[..., float]:
+    """Linear plus quadratic roll damping per unit inertia as a fast scalar function.
+
+    ``damping(phi, phi_dot, base=0.0) -> base - c(|phi|) phi' - d(|phi|) |phi'| phi'``
+    (rad/s^2; pure Python floats), with ``c`` (1/s) and ``d`` (1/rad, plus the constant
+    ``d_extra_ix``) tabulated at ``|phi| = 0, step_rad, 2 step_rad, ...`` and interpolated
+    linearly, the last entry held beyond the table; one entry each gives constant
+    coefficients. ``base`` is the rest of the acceleration it is added to.
+    :meth:`RollModel.damping_function` fills the tables with the side bodies' emergence.
+    """
+    c, d = [float(x) for x in c_ix], [float(x) for x in d_ix]
+    if not c or len(c) != len(d):
+        raise ValueError(f'tabulated_damping: {len(c)} linear and {len(d)} quadratic '
+                         'coefficients; give the same number, at least one')
+    c_s = [b - a for a, b in zip(c, c[1:])] + [0.0]
+    d_s = [b - a for a, b in zip(d, d[1:])] + [0.0]
+    d = [x + d_extra_ix for x in d]
+    i_end = len(c) - 1
+    step_inv = 1.0 / step_rad
+
+    def damping(phi: float, v: float, base: float = 0.0) -> float:
+        r = (phi if phi >= 0.0 else -phi) * step_inv
+        i = int(r)
+        if i < i_end:
+            fr = r - i
+            cc = c[i] + fr * c_s[i]
+            dd = d[i] + fr * d_s[i]
+        else:
+            cc, dd = c[i_end], d[i_end]
+        return base - cc * v - dd * (v if v >= 0.0 else -v) * v
+
+    return damping
+
+
 class RollModel:
     """The resolved truth model, eq. (1) of this module, ready to integrate.
 
@@ -718,6 +754,21 @@ class RollModel:
             ext += e.coupling_pitch_ix * pitch
         return ext
 
+    def damping_function(self) -> Callable[..., float]:
+        """The damping of eq. (1), ``-N(phi) phi' - D(phi) |phi'| phi'``, per unit inertia.
+
+        ``damping(phi, phi_dot[, base]) -> rad/s^2`` (:func:`tabulated_damping`), ``N``,
+        ``D`` on the hydrostatic table's heel grid: the hull's part plus each side-body
+        pair's part times its immersed fraction at that heel (side-body emergence, when
+        ``effects.side_body_emergence`` and the geometric restoring are on; else the upright
+        values), ``D`` plus ``effects.quadratic_damping_ix``. Used by
+        :meth:`accel_function` and by the live vehicle's afloat roll (vehicle.py, through
+        afloat.py).
+        """
+        inv_i = 1.0 / self.inertia
+        return tabulated_damping((self._n_t * inv_i).tolist(), (self._d_t * inv_i).tolist(),
+                                 self.effects.quadratic_damping_ix)
+
     def accel_function(self) -> Callable[[float, float, float, float, float, float],
                                          tuple[float, float]]:
         """The right-hand side of eq. (1) as a fast scalar function (pure Python floats).
@@ -733,10 +784,7 @@ class RollModel:
         step_inv = 1.0 / _TABLE_STEP_RAD
         mr = (self._mr_t * inv_i).tolist()
         mr_s = (np.diff(self._mr_t * inv_i)).tolist() + [0.0]
-        n_t = (self._n_t * inv_i).tolist()
-        n_s = np.diff(self._n_t * inv_i).tolist() + [0.0]
-        d_t = (self._d_t * inv_i + e.quadratic_damping_ix).tolist()
-        d_s = np.diff(self._d_t * inv_i).tolist() + [0.0]
+        damping = self.damping_function()
         n_max = len(mr) - 2
         p_ix, q_ix = e.quadratic_restoring_ix, e.cubic_restoring_ix
         dk_ix, phib = e.breakpoint_dk_ix, e.breakpoint_phi_rad
@@ -763,17 +811,12 @@ class RollModel:
                 i = int(r)
                 if i > n_max:
                     i = n_max
-                fr = r - i
-                m = mr[i] + fr * mr_s[i]
-                nn = n_t[i] + fr * n_s[i]
-                dd = d_t[i] + fr * d_s[i]
+                m = mr[i] + (r - i) * mr_s[i]
                 if x < 0.0:
                     m = -m
             else:
                 m = -k_ix * x
-                nn = n_t[0]
-                dd = d_t[0]
-            acc = m - nn * v - dd * (v if v >= 0.0 else -v) * v + u
+            acc = damping(x, v, m) + u
             if p_ix:
                 acc -= p_ix * x * ax
             if q_ix:
@@ -1034,6 +1077,161 @@ class RollModel:
         return x
 
 
+class MemoryStepper:
+    """The radiation memory of eq. (2) stepped at a fixed step: kernel states and history.
+
+    The two states ``z = (z_r, z_i)`` of the kernel ``K`` (eq. 2 of this module),
+    ``z' = (-1/tau_k + i omega_k) z + phi'(t - tau_d)`` (:meth:`derivative`), and the ring
+    buffer of the roll rate at the past ``n = round(tau_d / dt)`` steps that gives the
+    delayed rate; the memory moment per unit inertia is ``-a z_r`` (:meth:`moment_ix`).
+    :meth:`reset` starts it at rest (the body held still before: zero rates in the
+    history, the rate at the reset last). :class:`RollStepper` integrates the states inside
+    its RK4 of eq. (1); the live vehicle's afloat roll (vehicle.py), whose roll rate is
+    advanced first (semi-implicit Euler), calls :meth:`step` with the new rate.
+
+    Parameters
+    ----------
+    gain_ix : float, 1/s^2
+        Kernel amplitude ``a`` per unit inertia (0: off; :meth:`step` does nothing).
+    tau_s : float, s
+        Kernel decay time ``tau_k`` (> 0).
+    omega_rps : float, rad/s
+        Kernel frequency ``omega_k``.
+    delay_s : float, s
+        Delay ``tau_d`` (>= 0; below ``dt / 2`` the current rate drives the states).
+    dt_s : float, s
+        Fixed step (1e-4 .. 0.02).
+    """
+
+    def __init__(self, gain_ix: float, tau_s: float, omega_rps: float, delay_s: float,
+                 dt_s: float) -> None:
+        if not 1e-4 <= dt_s <= 0.02:
+            raise ValueError(f'MemoryStepper.dt_s = {dt_s} s: valid range 0.0001 .. 0.02 s')
+        if not (math.isfinite(gain_ix) and math.isfinite(omega_rps) and math.isfinite(tau_s)
+                and tau_s > 0.0 and math.isfinite(delay_s) and delay_s >= 0.0):
+            raise ValueError(f'MemoryStepper: gain {gain_ix} 1/s^2, tau {tau_s} s, omega '
+                             f'{omega_rps} rad/s, delay {delay_s} s: finite, tau > 0, '
+                             'delay >= 0')
+        self.gain_ix, self.tau_s, self.omega_rps = float(gain_ix), float(tau_s), float(omega_rps)
+        self.delay_s, self.dt_s = float(delay_s), float(dt_s)
+        self.on = self.gain_ix != 0.0
+        self.delay_steps = int(round(self.delay_s / self.dt_s)) if self.on else 0
+        self._decay = 1.0 / self.tau_s
+        # RK4 over one step is linear in (z_r, z_i, vd0, vd2) for this linear equation: its
+        # map, from the stages of _rk4 applied to the unit cases (the same arithmetic up to
+        # rounding, a fraction of the cost)
+        cols = [self._rk4(1.0, 0.0, 0.0, 0.0), self._rk4(0.0, 1.0, 0.0, 0.0),
+                self._rk4(0.0, 0.0, 1.0, 0.0), self._rk4(0.0, 0.0, 0.0, 1.0)]
+        self._map = tuple(c[0] for c in cols) + tuple(c[1] for c in cols)
+        self.reset()
+
+    @classmethod
+    def from_model(cls, model: RollModel, dt_s: float) -> MemoryStepper:
+        """The memory of ``model`` (its ``mem_a``, ``mem_tau``, ``mem_omega``, ``mem_delay``)."""
+        return cls(model.mem_a if model.memory_on else 0.0, model.mem_tau, model.mem_omega,
+                   model.mem_delay, dt_s)
+
+    @classmethod
+    def off(cls, dt_s: float) -> MemoryStepper:
+        """No memory (a model without it)."""
+        return cls(0.0, 1.0, 0.0, 0.0, dt_s)
+
+    def with_step(self, dt_s: float) -> MemoryStepper:
+        """The same kernel at another step, carrying this memory's motion over."""
+        out = MemoryStepper(self.gain_ix, self.tau_s, self.omega_rps, self.delay_s, dt_s)
+        out.carry_from(self)
+        return out
+
+    def reset(self, phi_dot: float = 0.0) -> None:
+        """At rest: ``z = 0`` and no roll rate in the past, ``phi_dot`` (rad/s) now."""
+        self.z = (0.0, 0.0)
+        self._hist = [0.0] * (self.delay_steps + 1)
+        self._hist[-1] = float(phi_dot)
+        self._ih = 0                          # the oldest entry; the newest is before it
+
+    def derivative(self, zr: float, zi: float, vd: float) -> tuple[float, float]:
+        """``dz/dt`` of the kernel states at ``z = (zr, zi)`` under the delayed rate ``vd``."""
+        s, w = self._decay, self.omega_rps
+        return -s * zr - w * zi + vd, w * zr - s * zi
+
+    def moment_ix(self) -> float:
+        """The memory moment per unit inertia now, ``-a z_r`` (rad/s^2)."""
+        return -self.gain_ix * self.z[0]
+
+    def delayed_rates(self) -> tuple[float, float]:
+        """Roll rate at ``t - tau_d`` and ``t + dt - tau_d`` (rad/s; ``delay_steps >= 1``)."""
+        h, i = self._hist, self._ih
+        return h[i], h[i + 1 if i + 1 < len(h) else 0]
+
+    def record(self, phi_dot: float) -> None:
+        """Store the roll rate at the end of the step (it replaces the oldest)."""
+        h = self._hist
+        h[self._ih] = phi_dot
+        self._ih = self._ih + 1 if self._ih + 1 < len(h) else 0
+
+    def _rk4(self, zr: float, zi: float, vd0: float, vd2: float) -> tuple[float, float]:
+        """The states after one classical RK4 step from ``(zr, zi)`` under a delayed rate
+        going linearly from ``vd0`` to ``vd2`` over the step: the stages of
+        :class:`RollStepper` (``vd0``, the mean twice, ``vd2``)."""
+        vd1 = 0.5 * (vd0 + vd2)
+        h, hh = self.dt_s, 0.5 * self.dt_s
+        f = self.derivative
+        a1, b1 = f(zr, zi, vd0)
+        a2, b2 = f(zr + hh * a1, zi + hh * b1, vd1)
+        a3, b3 = f(zr + hh * a2, zi + hh * b2, vd1)
+        a4, b4 = f(zr + h * a3, zi + h * b3, vd2)
+        return (zr + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+                zi + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4))
+
+    def step(self, phi_dot_new: float) -> None:
+        """Advance the states over one step ``[t, t + dt]`` and record ``phi_dot_new``.
+
+        For an integrator that has already advanced the roll rate to ``phi_dot_new`` (rad/s,
+        at ``t + dt``): the states take the delayed rate over the step from the history
+        (with ``delay_steps = 0`` the rates at ``t`` and ``t + dt``), linear in between, and
+        are integrated by the classical RK4 of :class:`RollStepper` (:meth:`_rk4`, applied
+        as its precomputed linear map).
+        """
+        if not self.on:
+            return
+        # delayed_rates() then record(phi_dot_new), inlined (the vehicle's 1 kHz step)
+        h, i = self._hist, self._ih
+        j = i + 1 if i + 1 < len(h) else 0
+        if self.delay_steps:
+            vd0, vd2 = h[i], h[j]
+        else:
+            vd0, vd2 = h[0], phi_dot_new
+        h[i] = phi_dot_new
+        self._ih = j
+        zr, zi = self.z
+        m = self._map
+        self.z = (m[0] * zr + m[1] * zi + m[2] * vd0 + m[3] * vd2,
+                  m[4] * zr + m[5] * zi + m[6] * vd0 + m[7] * vd2)
+
+    def rates(self) -> list[float]:
+        """The stored roll rates, newest first (lags 0, dt, 2 dt, ...), rad/s."""
+        h, n = self._hist, len(self._hist)
+        return [h[(self._ih - 1 - j) % n] for j in range(n)]
+
+    def carry_from(self, other: MemoryStepper) -> None:
+        """Take over ``other``'s motion (the same vehicle before a parameter or step change):
+        its kernel states, and its roll-rate history resampled to this step and delay
+        (linear in the lag; beyond ``other``'s oldest rate that rate is held)."""
+        self.z = other.z
+        old, dt_old = other.rates(), other.dt_s
+        n = len(self._hist)
+        new = []
+        for j in range(n):
+            x = j * self.dt_s / dt_old
+            k = int(x)
+            if k + 1 < len(old):
+                new.append(old[k] + (x - k) * (old[k + 1] - old[k]))
+            else:
+                new.append(old[-1])
+        self._hist = new[::-1]                # oldest first
+        self._ih = 0
+
+
 class RollStepper:
     """Step eq. (1) one fixed step at a time (for the live simulator's afloat phase).
 
@@ -1041,7 +1239,9 @@ class RollStepper:
     states kept between steps and the delayed roll rate of the memory kernel in a ring
     buffer of past steps; the wave, offset and pitch coupling of ``model.effects`` are
     evaluated at the stepper's own time (from :meth:`reset`), and the caller may add a
-    moment (e.g. the vehicle's wave or thrust moment) and the measured pitch.
+    moment (e.g. the vehicle's wave or thrust moment) and the measured pitch. The memory
+    states and their delayed roll rate are a :class:`MemoryStepper` (``memory``), the one
+    the live vehicle's afloat roll uses.
 
     Parameters
     ----------
@@ -1056,19 +1256,20 @@ class RollStepper:
         self.model = model
         self.dt_s = dt_s
         self._accel = model.accel_function()
+        self.memory = MemoryStepper.from_model(model, dt_s)
         self.reset()
+
+    @property
+    def z(self) -> tuple[float, float]:
+        """The memory states (rad)."""
+        return self.memory.z
 
     def reset(self, phi: float = 0.0, phi_dot: float = 0.0) -> None:
         """Restart at ``t = 0`` from ``(phi, phi_dot)`` (rad, rad/s) with the memory at rest."""
         self.t_s = 0.0
         self.phi, self.phi_dot = float(phi), float(phi_dot)
-        self.z = (0.0, 0.0)
         self.q = (-float(phi), 0.0) if self.model.effects.second_mode_mu > 0.0 else (0.0, 0.0)
-        m = self.model
-        n = int(round(m.mem_delay / self.dt_s)) if m.memory_on else 0
-        self._hist = [0.0] * (n + 1)
-        self._hist[-1] = self.phi_dot
-        self._ih = 0
+        self.memory.reset(self.phi_dot)
         self.phi_ddot = self._accel(self.phi, self.phi_dot, 0.0, self.q[0], self.q[1],
                                     self._known(0.0, 0.0))[0]
 
@@ -1089,21 +1290,20 @@ class RollStepper:
         u0 = self._known(t, pitch_rad) + extra
         u1 = self._known(t + hh, pitch_rad) + extra
         u2 = self._known(t + h, pitch_rad) + extra
-        mem, slosh = m.memory_on, m.effects.second_mode_mu > 0.0
-        s_m, w_m = 1.0 / m.mem_tau, m.mem_omega
-        delayed = len(self._hist) > 1
+        memory = self.memory
+        mem, slosh = memory.on, m.effects.second_mode_mu > 0.0
+        delayed = memory.delay_steps > 0
         vd0 = vd2 = 0.0
         if delayed:
-            vd0 = self._hist[self._ih]
-            vd2 = self._hist[(self._ih + 1) % len(self._hist)]
+            vd0, vd2 = memory.delayed_rates()
         x, v = self.phi, self.phi_dot
-        zr, zi = self.z
+        zr, zi = memory.z
         q, qd = self.q
 
         def f(y: list[float], u: float, vd: float) -> list[float]:
             acc, qacc = self._accel(y[0], y[1], y[2], y[4], y[5], u)
             if mem:
-                da, db = -s_m * y[2] - w_m * y[3] + vd, w_m * y[2] - s_m * y[3]
+                da, db = memory.derivative(y[2], y[3], vd)
             else:
                 da = db = 0.0
             return [y[1], acc, da, db, (y[5] if slosh else 0.0), (qacc if slosh else 0.0)]
@@ -1119,11 +1319,9 @@ class RollStepper:
         y = [yi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d)
              for yi, a, b, c, d in zip(y, k1, k2, k3, k4)]
         self.phi, self.phi_dot = y[0], y[1]
-        self.z, self.q = (y[2], y[3]), (y[4], y[5])
+        memory.z, self.q = (y[2], y[3]), (y[4], y[5])
         self.t_s = t + h
-        if delayed:
-            self._hist[self._ih] = self.phi_dot
-            self._ih = (self._ih + 1) % len(self._hist)
+        memory.record(self.phi_dot)
         self.phi_ddot = self._accel(self.phi, self.phi_dot, self.z[0], self.q[0], self.q[1],
                                     u2)[0]
         if not abs(self.phi) < _TABLE_MAX_RAD:

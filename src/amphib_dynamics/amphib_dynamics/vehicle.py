@@ -254,8 +254,8 @@ class AmphibVehicle:
             for b in self._boxes)
         self._vol_float = self._m / self._rho
         self._af = _afloat.AfloatModel.from_params(p, self._boxes)
-        self._roll_n = self._af.roll_linear_damping
-        self._roll_d = self._af.roll_quadratic_damping
+        # afloat roll damping (side-body emergence) and radiation memory of roll.py
+        self._roll_damping, self._roll_mem = _afloat.roll_terms(self._af, p.solver.dt_s)
         self._soil_dry = _we.SoilBlend.from_soil(p.soil, self._b)
         self._soil_wet = _we.SoilBlend.from_soil(p.wet_soil, self._b)
         self._tan_entry = math.tan(v.track_entry_angle_rad)
@@ -302,6 +302,7 @@ class AmphibVehicle:
         self._u = self._wz = self._q = 0.0
         self._du = self._dw = self._dq = 0.0
         self._roll = self._p = self._dp = 0.0
+        self._roll_mem.reset()
         # hull cache
         self._k_hull = 0
         self._vol = 0.0
@@ -333,7 +334,9 @@ class AmphibVehicle:
         :meth:`reset` instead (they would move the pose under the state).
         """
         self.params = params
+        mem = self._roll_mem
         self._setup()
+        self._roll_mem.carry_from(mem)  # the radiated wave already in the water stays
         self._k_hull = 0  # recompute the exact hull on the next step
         if self._phase != Phase.AFLOAT:
             self._gamma_cached = float('nan')
@@ -857,6 +860,7 @@ class AmphibVehicle:
         self._dq = (q - self._q_prev) / dt if dt > 0.0 else 0.0
         # the cross-slope roll carries on afloat (roll.py's dynamics take it from there)
         self._roll, self._p = self._roll_g, pr
+        self._roll_mem.reset(pr)  # radiation memory at rest (no wave radiated on the ground)
         self._dp = (pr - self._p_prev) / dt if dt > 0.0 else 0.0
         self._phase = Phase.AFLOAT
         self._events = (*self._events, 'afloat')
@@ -894,10 +898,13 @@ class AmphibVehicle:
         dw = (q_b - self._w - af.c_heave * self._wz + fwz) / af.m_heave
         dq = (-self._rh * q_b - af.c_pitch * self._q + mwy) / af.i_pitch
         pr = self._p
-        # roll: exact hydrostatic moment, I + A and damping from roll.py if present
-        # TODO(dyn-roll): radiation memory / side-body emergence damping (afloat.py).
-        dp = (self._ry * q_b - self._roll_n * pr - self._roll_d * abs(pr) * pr
-              + mwx) / af.i_roll
+        # roll: exact hydrostatic moment (hull.py); I + A, the damping with the side bodies'
+        # emergence and the radiation memory of roll.py's RollModel (afloat.roll_terms)
+        mem = self._roll_mem
+        if dt != mem.dt_s:  # stepped at another dt than solver.dt_s (rollid: 5 ms)
+            mem = self._roll_mem = mem.with_step(dt)
+        dp = ((self._ry * q_b + mwx) / af.i_roll + self._roll_damping(roll, pr)
+              + mem.moment_ix())
         steer = cmd.steering
         yr = self._yaw_rate
         if steer != 0.0 or yr != 0.0:
@@ -910,6 +917,7 @@ class AmphibVehicle:
         self._wz += dw * dt
         self._q += dq * dt
         self._p = pr + dp * dt
+        mem.step(self._p)  # memory states over the step, driven by the delayed roll rate
         self._X += u * cy * dt
         if sy != 0.0:
             self._y += u * sy * dt

@@ -320,3 +320,45 @@ def test_slosh_excited_by_the_push_matches_an_independent_integration() -> None:
     assert qd == pytest.approx(ref.y[1, -1], abs=1e-7)
     amp = math.hypot(q + a, qd / 3.0)      # slosh amplitude about level (psi = q + phi)
     assert amp > 0.02 * a                  # still sloshing at release
+
+
+def test_radiation_memory_stepped_the_vehicle_way_equals_the_cummins_convolution() -> None:
+    # The live vehicle advances its roll rate first and then MemoryStepper.step(new
+    # rate); the memory moment must be -int K(tau) phi'(t - tau) dtau of eq. (2) for the
+    # rate it was given, also across a change of step (with_step: rollid steps the
+    # vehicle at 5 ms) and from rest. Truth: the convolution of the closed-form rate by
+    # quadrature. Delay 1.95 s: a whole number of steps at 1 and 5 ms.
+    from amphib_dynamics.roll import MemoryStepper
+
+    model = RollModel(RollParams(), RollEffects(memory_delay_s=1.95))
+    a, tk, wk, td = model.mem_a, model.mem_tau, model.mem_omega, model.mem_delay
+
+    def rate(t: np.ndarray | float) -> np.ndarray | float:
+        return 0.1 * np.exp(-0.3 * t) * np.sin(3.0 * t)          # rad/s, 0 at release
+
+    def truth(t: float) -> float:
+        if t <= td:
+            return 0.0
+        tau = np.linspace(td, t, 200001)
+        kern = a * np.exp(-(tau - td) / tk) * np.cos(wk * (tau - td))
+        return -float(np.trapezoid(kern * rate(t - tau), tau))
+
+    mem = MemoryStepper.from_model(model, 1e-3)
+    mem.reset(0.0)
+    got, t, k = {}, 0.0, 0
+    for dt, n in ((1e-3, 4000), (5e-3, 1200)):                    # 0-4 s, then 4-10 s
+        if dt != mem.dt_s:
+            mem = mem.with_step(dt)
+        t0 = t
+        for j in range(1, n + 1):
+            t = t0 + j * dt
+            mem.step(float(rate(t)))
+            k += 1
+            if k % 250 == 0:
+                got[round(t, 6)] = mem.moment_ix()
+    assert mem.delay_steps == 390
+    exact = {tt: truth(tt) for tt in got}
+    scale = max(abs(v) for v in exact.values())
+    assert scale > 0.01                                            # rad/s^2: it acts
+    assert all(got[tt] == 0.0 for tt in got if tt < td)            # nothing before the delay
+    assert max(abs(got[tt] - exact[tt]) for tt in got) < 1e-4 * scale

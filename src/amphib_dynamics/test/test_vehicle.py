@@ -1,12 +1,15 @@
-"""AmphibVehicle (contract C): continuity across phases, afloat equilibrium, steering."""
+"""AmphibVehicle (contract C): continuity across phases, afloat equilibrium, steering, and
+the afloat roll against the tank model (roll.py) of the same vehicle."""
 
 import math
 
+import numpy as np
 import pytest
 
-from amphib_dynamics import afloat, hull
+from amphib_dynamics import afloat, hull, roll
 from amphib_dynamics.params import G_MPS2, SimParams, updated
 from amphib_dynamics.scenario import DriverProfile, default_scenario
+from amphib_dynamics.schemes import get_scheme
 from amphib_dynamics.vehicle import (
     AmphibVehicle,
     DriverCommand,
@@ -160,7 +163,9 @@ def test_afloat_small_roll_period_from_exact_hull_geometry() -> None:
                               'solver.hull_update_steps': 1})
     veh = AmphibVehicle(p)
     af = veh.afloat_model
-    veh._roll_n = veh._roll_d = 0.0  # undamped (roll.py, when present, supplies damping)
+    # undamped, without radiation memory (roll.py supplies both through afloat.roll_terms)
+    veh._roll_damping = roll.tabulated_damping([0.0], [0.0])
+    veh._roll_mem = roll.MemoryStepper.off(1e-3)
     veh._to_afloat()
     veh._X, veh._pitch, veh._u, veh._wz, veh._q = 0.0, 0.0, 0.0, 0.0, 0.0
     veh._Z = veh._z_water - af.d_float_m
@@ -432,3 +437,110 @@ def test_facing_uphill_the_bow_is_up_and_the_body_z_axis_is_the_terrain_normal()
         assert normal_body[2] == pytest.approx(1.0, abs=1e-12)
         assert s.specific_force_body_mps2 == pytest.approx(
             tuple(G_MPS2 * r[2][i] for i in range(3)), abs=1e-9)
+
+
+# ---------------------------------------------------------------- afloat roll vs the tank
+def _released_afloat(p: SimParams, phi0: float, t_end: float, dt: float = 1e-3,
+                     set_params_at_s: float | None = None) -> np.ndarray:
+    """Roll (rad) at every step of the vehicle placed afloat at its calm upright float
+    (heading +X, at rest, no throttle), heeled to ``phi0`` and released at t = 0 (as the
+    tank test releases the model: held still before, so the radiation memory is at rest;
+    ``_to_afloat`` on level land at rest resets it with a zero roll rate); optionally
+    ``set_params(p)`` at ``set_params_at_s`` (the live sim's parameter change)."""
+    veh = AmphibVehicle(p)
+    veh._to_afloat()
+    veh._X, veh._pitch, veh._u, veh._wz, veh._q = 0.0, 0.0, 0.0, 0.0, 0.0
+    veh._Z = veh._z_water - veh.afloat_model.d_float_m
+    veh._roll, veh._p = phi0, 0.0
+    cmd = DriverCommand(throttle=0.0)
+    k_set = -1 if set_params_at_s is None else round(set_params_at_s / dt)
+    out = [veh._roll]
+    for k in range(round(t_end / dt)):
+        if k == k_set:
+            veh.set_params(p)
+        veh.step(dt, cmd)
+        out.append(veh._roll)
+    return np.array(out)
+
+
+def _tank_truth(p: SimParams, phi0: float, t_end: float, rate_hz: float) -> np.ndarray:
+    """The tank test's truth for the same vehicle: ``roll.RollModel`` of
+    ``RollParams.from_sim(p)`` with the default effects, integrated by its own RK4."""
+    return roll.RollModel(roll.RollParams.from_sim(p)).simulate(t_end, rate_hz, phi0).phi
+
+
+def _scheme(scheme: str, **changes: object) -> SimParams:
+    lay = get_scheme(scheme)
+    return updated(SimParams(), {'side_bodies.front_gap_m': lay.front_gap_m,
+                                 'side_bodies.rear_gap_m': lay.rear_gap_m, **changes})
+
+
+def _regrowth(x: np.ndarray, dt: float) -> tuple[float, float, float]:
+    """Largest growth of the roll amplitude: max over the peaks of |x| of a peak over the
+    smallest earlier one, with both peaks' times (s); < 1 for a monotone decay."""
+    a = np.abs(x)
+    i = np.nonzero((a[1:-1] > a[:-2]) & (a[1:-1] >= a[2:]))[0] + 1
+    best = (0.0, 0.0, 0.0)
+    for j in range(1, len(i)):
+        k = i[np.argmin(a[i[:j]])]
+        if a[i[j]] / a[k] > best[0]:
+            best = (float(a[i[j]] / a[k]), k * dt, i[j] * dt)
+    return best
+
+
+@pytest.mark.parametrize(('scheme', 'heel_deg', 'hull_steps', 'dt', 'tol', 'set_at'), [
+    ('a', 5.0, 10, 1e-3, 0.02, None),    # the default solver
+    ('a', 5.0, 1, 1e-3, 0.003, None),    # exact hull every step
+    ('b', -6.0, 10, 1e-3, 0.02, None),
+    ('f', 5.0, 10, 1e-3, 0.02, None),
+    ('a', 5.0, 2, 5e-3, 0.02, None),     # stepped at 5 ms, solver.dt_s 1 ms (rollid's fits)
+    ('a', 5.0, 10, 1e-3, 0.02, 2.5),     # a live set_params keeps the memory (14 % if not)
+], ids=['a-default', 'a-hull-every-step', 'b-left', 'f', 'a-5ms', 'a-set-params'])
+def test_afloat_roll_decay_follows_the_tank_model_of_the_same_vehicle(
+        scheme: str, heel_deg: float, hull_steps: int, dt: float, tol: float,
+        set_at: float | None) -> None:
+    # Released from a heel in calm water, the vehicle's afloat roll (exact 3-D hull
+    # restoring, I + A, damping with the side bodies' emergence, radiation memory) follows
+    # the tank model RollModel.simulate of the same vehicle and scheme over 12 s (Fig. 7's
+    # decay, regrowth and decay in scheme a) within tol x the heel. What remains: the exact
+    # 3-D hull with its own heave/pitch vs the 2-D constant-displacement tables, and
+    # semi-implicit Euler vs RK4 (0.2 % of the heel, hull every step), and at the default
+    # the centre of buoyancy held over the 10 ms between exact hull updates, a lag that
+    # takes ~4 % of the damping (1.3 % of the heel in scheme a; b 1.4 %, f 1.6 %). Without
+    # the memory and the emergence (the former step) it was 15 % of the heel in scheme a.
+    p = _scheme(scheme, **{'solver.hull_update_steps': hull_steps})
+    phi0 = math.radians(heel_deg)
+    got = _released_afloat(p, phi0, 12.0, dt, set_at)
+    truth = _tank_truth(p, phi0, 12.0, 1.0 / dt)     # sampled at the vehicle's steps
+    assert len(got) == len(truth)
+    assert np.max(np.abs(got - truth)) < tol * abs(phi0)
+
+
+def test_afloat_roll_grows_again_where_the_tank_model_does_fig7() -> None:
+    # Fig. 7 of [Luo] (scheme a): rapid decay, an inverse increase of the roll amplitude
+    # (the wave between side body and hull), then decay again; the narrow scheme f decays
+    # monotonically. The tank model of the same vehicle shows both (test_roll.py); the
+    # driver must feel the same: the vehicle's amplitude grows in the same segment by
+    # nearly the same factor (scheme a: 3.1 -> 4.9 s, x 2.03 in the tank, x 1.86 here),
+    # where its former step, without the memory, kept decaying (x 0.5 per period).
+    dt, phi0 = 1e-3, math.radians(5.0)
+    p = _scheme('a')
+    tank = _regrowth(_tank_truth(p, phi0, 12.0, 1.0 / dt), dt)
+    veh = _regrowth(_released_afloat(p, phi0, 12.0, dt), dt)
+    assert tank[0] > 1.5                                     # the truth regrows
+    assert veh[0] == pytest.approx(tank[0], rel=0.15)
+    assert veh[1] == pytest.approx(tank[1], abs=0.2)        # from the same trough ...
+    assert veh[2] == pytest.approx(tank[2], abs=0.2)        # ... to the same crest (s)
+    p = _scheme('f')
+    assert _regrowth(_tank_truth(p, phi0, 12.0, 1.0 / dt), dt)[0] < 1.0
+    assert _regrowth(_released_afloat(p, phi0, 12.0, dt), dt)[0] < 1.0
+
+
+def test_straight_entry_in_calm_water_never_rolls(
+        default_run: tuple[AmphibVehicle, list[VehicleSnapshot]]) -> None:
+    # The shipped scenario (down the fall line, no waves) has no roll moment anywhere, so
+    # roll and roll rate stay exactly 0 on the ramp and afloat, with the memory and the
+    # emergence damping driven by them (a guard: it held before them too).
+    _, run = default_run
+    assert run[-1].phase == Phase.AFLOAT
+    assert all(s.rpy_rad[0] == 0.0 and s.angular_rate_body_rps[0] == 0.0 for s in run)
