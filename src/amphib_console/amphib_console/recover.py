@@ -5,7 +5,8 @@ which the indexed ``mcap`` reader refuses. This module makes one sequential
 :class:`mcap.stream_reader.StreamReader` pass over what is readable, copies the header
 profile, schemas, channels, messages, metadata and attachments into a fresh chunked and
 indexed file, and stops at the first record that is cut short or fails its CRC (the chunk
-the writer had not finished). Pure: no rclpy.
+the writer had not finished). Nothing recovered (not one message) is a failure: one line,
+exit 1, and no output file is left. Pure: no rclpy.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from mcap.writer import CompressionType, Writer
 import zstandard
 
 from amphib_console.errors import ConsoleError, fail
+from amphib_dynamics.outputs import OutputError, check_new_file
 
 
 @dataclass
@@ -123,14 +125,38 @@ def recover(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str],
     Raises
     ------
     ConsoleError
-        The input is not an MCAP file at all, or the output exists already.
+        The input is not an MCAP file at all, the output exists already (or is a folder,
+        or its folder does not exist), or not one message could be recovered (the output
+        is then removed; the input is never touched).
     OSError
         The input cannot be read or the output cannot be written.
     """
     src, dst = Path(in_path), Path(out_path)
-    if dst.exists():
-        raise ConsoleError(f'recover: {dst}: exists; refusing to overwrite')
+    try:
+        check_new_file(dst, noun='it')
+    except OutputError as err:
+        raise ConsoleError(f'recover: {err}') from None
     report = RecoverReport(input_size=src.stat().st_size)
+    if src.is_dir():
+        raise ConsoleError(f'recover: {src}: is a directory, not an MCAP recording')
+    try:
+        _copy(src, dst, report, chunk_size)
+    except BaseException:
+        dst.unlink(missing_ok=True)   # ours, half written: the input still holds it all
+        raise
+    if report.messages == 0:
+        dst.unlink(missing_ok=True)
+        if report.reason == 'complete':
+            raise ConsoleError(f'recover: {src}: holds no message (the file is complete: '
+                               'nothing to recover); nothing written')
+        raise ConsoleError(f'recover: {src}: no message recovered, nothing written (stopped '
+                           f'at byte {report.stopped_at} of {report.input_size}: '
+                           f'{report.reason})')
+    return report
+
+
+def _copy(src: Path, dst: Path, report: RecoverReport, chunk_size: int) -> None:
+    """The pass of :func:`recover` (``dst`` checked to be new)."""
     with open(src, 'rb') as fin:
         strict = _StrictStream(fin)
         try:
@@ -167,7 +193,6 @@ def recover(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str],
                                  else f'{type(err).__name__}: {err}'.strip().rstrip(':'))
             report.stopped_at = good_offset
             writer.finish()
-    return report
 
 
 class _Copier:

@@ -57,7 +57,7 @@ def test_bad_scenario_files_refused_before_reaching_the_sim(ros_env, bad_scenari
     line = _one_line_failure(_console(ros_env, verb, str(bad_scenarios['not UTF-8'])))
     assert line.endswith('not UTF-8 text (byte 0x80 at offset 128)'), line
     line = _one_line_failure(_console(ros_env, verb, str(tmp_path / 'missing.yaml')))
-    assert 'No such file' in line
+    assert line == f'console {verb}: scenario {tmp_path / "missing.yaml"}: no such file', line
 
 
 def test_run_outputs_refused_before_reaching_the_sim(ros_env, tmp_path) -> None:
@@ -69,7 +69,7 @@ def test_run_outputs_refused_before_reaching_the_sim(ros_env, tmp_path) -> None:
     blocker = tmp_path / 'file'
     blocker.write_text('')
     for extra, want in ((['--record', str(existing)], 'exists; refusing to overwrite'),
-                        (['--record', str(blocker / 'x.mcap')], 'cannot create its folder'),
+                        (['--record', str(blocker / 'x.mcap')], f'{blocker} is not a folder'),
                         (['--no-record', '--summary-json', str(blocker / 's.json')],
                          '--summary-json')):
         t0 = time.monotonic()
@@ -256,3 +256,47 @@ def test_a_one_line_scenario_that_looks_like_a_path_is_read_as_yaml(ros_env, tmp
     f.write_text('name: x.yaml')
     line = _one_line_failure(_console(ros_env, '--timeout', '1', 'run', str(f), '--no-record'))
     assert 'no sim answering' in line, line     # valid: it got as far as the sim
+
+
+def test_run_outputs_are_tried_not_guessed(tmp_path: Path) -> None:
+    """``--summary-json /proc/x.json`` passed the up-front check (``os.access`` says yes to
+    root) and failed after the whole run; a folder given for --record said ``exists``; a
+    missing folder was created silently (``/nonexistent/`` as root). In process: no sim."""
+    from amphib_console.errors import ConsoleError  # noqa: PLC0415
+    from amphib_console.nodes.console import run_outputs  # noqa: PLC0415
+
+    scen = SimpleNamespace(name='s')
+    folder = tmp_path / 'adir'
+    folder.mkdir()
+
+    def refused(**kw: object) -> str:
+        args = SimpleNamespace(**{'summary_json': None, 'no_record': False, 'record': None,
+                                  **kw})
+        with pytest.raises(ConsoleError) as err:
+            run_outputs(args, scen)  # type: ignore[arg-type]
+        return str(err.value)
+
+    assert refused(summary_json='/proc/amphib_x.json', no_record=True).startswith(
+        'console run: --summary-json /proc/amphib_x.json: cannot create')
+    assert refused(record=str(folder)) == f'console run: --record {folder}: is a directory'
+    assert refused(record=str(tmp_path / 'nodir' / 'r.mcap')) == (
+        f'console run: --record {tmp_path / "nodir" / "r.mcap"}: folder '
+        f'{tmp_path / "nodir"} does not exist')
+    assert not (tmp_path / 'nodir').exists()
+    summary = tmp_path / 's.json'
+    summary.write_text('{}')                   # a report: replaced, not refused
+    args = SimpleNamespace(summary_json=str(summary), no_record=False,
+                           record=str(tmp_path / 'r.mcap'))
+    assert run_outputs(args, scen) == tmp_path / 'r.mcap'  # type: ignore[arg-type]
+    assert summary.read_text() == '{}' and not (tmp_path / 'r.mcap').exists()
+
+
+def test_summary_write_error_names_the_file() -> None:
+    """A write that fails (``/dev/full``) carries no file name: ``No space left on device``."""
+    from amphib_console.errors import ConsoleError  # noqa: PLC0415
+    from amphib_console.nodes.console import write_summary  # noqa: PLC0415
+
+    with pytest.raises(ConsoleError) as err:
+        write_summary('/dev/full', {'a': 1}, Path('run.mcap'))
+    assert str(err.value) == ('console run: --summary-json /dev/full: write failed (No space '
+                              'left on device) (the recording run.mcap is complete)')

@@ -265,3 +265,40 @@ def test_duration_counts_from_ready_after_discovery(ros, tmp_path: Path) -> None
         stamps = [m.log_time for _, _, m in make_reader(f).iter_messages()]
     span_s = (max(stamps) - min(stamps)) * 1e-9
     assert len(stamps) >= 120 and span_s >= 1.5, (len(stamps), span_s)
+
+
+def test_record_validates_scenario_and_output_before_the_file_exists(tmp_path: Path) -> None:
+    """``record --scenario list.yaml`` (a YAML list) exited 0 and stored it with no
+    amphib_parameters and no warning; ``-o adir`` (a folder) said ``exists``."""
+    from amphib_console.errors import ConsoleError  # noqa: PLC0415
+    from amphib_console.nodes.record import _open_bag, _parser  # noqa: PLC0415
+
+    out = tmp_path / 'r.mcap'
+    listed = tmp_path / 'list.yaml'
+    listed.write_text('- a\n- b\n')
+    unknown = tmp_path / 'unknown.yaml'
+    unknown.write_text('name: x\nturbo: true\n')
+    folder = tmp_path / 'adir'
+    folder.mkdir()
+    for args, says in (
+            (['-o', str(out), '--scenario', str(listed)],
+             f'record: --scenario {listed}: expected a mapping with keys name, '),
+            (['-o', str(out), '--scenario', str(unknown)],
+             f'record: --scenario {unknown}: turbo: unknown key'),
+            (['-o', str(out), '--scenario', str(folder)],
+             f'record: scenario {folder}: is a directory'),
+            (['-o', str(folder)], f'record: {folder}: is a directory'),
+            (['-o', str(tmp_path / 'nodir' / 'r.mcap')],
+             f'record: {tmp_path / "nodir" / "r.mcap"}: folder '),
+    ):
+        with pytest.raises(ConsoleError) as err:
+            _open_bag(_parser().parse_args(args)).close()
+        assert str(err.value).startswith(says), (args, str(err.value))
+        assert not out.exists()
+    good = tmp_path / 'good.yaml'
+    good.write_text('name: ok\nduration_s: 1e1\n')
+    bag = _open_bag(_parser().parse_args(['-o', str(out), '--scenario', str(good)]))
+    bag.close()
+    from amphib_dynamics.mcap_bag import bag_metadata  # noqa: PLC0415
+    assert bag_metadata(out)['amphib_run']['scenario'] == 'ok'
+    assert 'amphib_parameters' in bag_metadata(out)

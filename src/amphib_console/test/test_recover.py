@@ -92,3 +92,43 @@ def test_recover_bad_input_one_line(tmp_path: Path, content: bytes) -> None:
                        capture_output=True, text=True, timeout=60, check=False)
     assert r.returncode == 1
     assert len(r.stderr.strip().splitlines()) == 1 and 'Traceback' not in r.stderr
+
+
+def test_nothing_recovered_is_an_error_and_leaves_no_file(tmp_path: Path, capsys) -> None:
+    """A file cut inside its first chunk gave ``0 messages on 0 topics recovered``, exit 0,
+    and an empty output file."""
+    src = tmp_path / 'full.mcap'
+    with BagWriter(src) as bag:
+        bag.add_topic('/x', 'std_msgs/msg/String')
+        for k in range(200):
+            bag.write_msg('/x', {'data': 'x' * 100}, log_time_ns=k)
+    with open(src, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    (chunk,) = summary.chunk_indexes
+    cut = tmp_path / 'cut.mcap'                 # inside its only chunk
+    cut.write_bytes(src.read_bytes()[: chunk.chunk_start_offset + chunk.chunk_length // 2])
+    out = tmp_path / 'out.mcap'
+    assert recover_main([str(cut), str(out)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert '\n' not in err and err.startswith(f'recover: {cut}: no message recovered')
+    assert not out.exists()
+    folder = tmp_path / 'adir'
+    folder.mkdir()
+    assert recover_main([str(src), str(folder)]) == 1
+    assert capsys.readouterr().err.strip() == f'recover: {folder}: is a directory'
+
+
+def test_tank_test_bag_cut_in_half_keeps_the_seconds_before_the_cut(tmp_path: Path) -> None:
+    """A batch-written bag (tank_test, sim --batch) was one chunk: cut anywhere, nothing was
+    recovered. Chunked by log time now, a cut loses about the last second before it."""
+    from amphib_dynamics.tank import TankTestConfig, run_tank_test, write_mcap  # noqa: PLC0415
+
+    rec = run_tank_test(TankTestConfig(duration_s=12.0, rate_hz=100.0))
+    src = tmp_path / 'a.mcap'
+    write_mcap(rec, src)
+    half = tmp_path / 'half.mcap'
+    half.write_bytes(src.read_bytes()[: src.stat().st_size // 2])
+    rep = recover(half, tmp_path / 'fixed.mcap')
+    total = 2 * len(rec.t_s)
+    assert rep.messages >= 0.4 * total, (rep.messages, total)
+    assert rep.last_log_time_ns - rep.first_log_time_ns >= 0.4 * (rec.t_s[-1] - rec.t_s[0]) * 1e9

@@ -244,3 +244,49 @@ def test_signal_stops_a_replay_cleanly(ros, tmp_path, sig: int) -> None:
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith('replay: stopped by SIGTERM after '), err
     assert len(got) < 500
+
+
+def _damage_second_chunk(path: Path, what: str) -> None:
+    """Flip 4 bytes of the second chunk (file order): its zstd frame magic (``'zstd'``: it
+    no longer decompresses) or its stored CRC (``'crc'``: it decompresses, CRC mismatch).
+    Chunk record: opcode, length, start, end, uncompressed size, CRC (4), compression (4 +
+    name), records (8 + data)."""
+    import struct  # noqa: PLC0415
+
+    from mcap.reader import make_reader  # noqa: PLC0415
+
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    start = sorted(c.chunk_start_offset for c in summary.chunk_indexes)[1]
+    data = bytearray(path.read_bytes())
+    crc_at = start + 1 + 8 + 24
+    (name_len,) = struct.unpack_from('<I', data, crc_at + 4)
+    at = crc_at if what == 'crc' else crc_at + 4 + 4 + name_len + 8
+    for i in range(4):
+        data[at + i] ^= 0xA5
+    path.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize('what, error', [('zstd', 'ZstdError'), ('crc', 'CRCValidationError')])
+def test_damaged_chunk_is_refused_before_anything_is_published(tmp_path: Path, what: str,
+                                                               error: str) -> None:
+    """A chunk that did not decompress was a 37-line ZstdError traceback mid-replay; one
+    with a bad CRC was replayed as if sound (3902 messages, exit 0)."""
+    from amphib_console.errors import ConsoleError  # noqa: PLC0415
+    from amphib_console.nodes.replay import open_recording  # noqa: PLC0415
+
+    path = tmp_path / f'{what}.mcap'
+    with BagWriter(path, chunk_time_s=0.25, clock=lambda: 0.0) as bag:   # written at once
+        bag.add_topic('/dmg/imu', 'sensor_msgs/msg/Imu')
+        for i in range(100):
+            if i and i % 12 == 0:
+                bag.flush()               # chunks of 12 x 20 ms, whatever the chunk policy
+            bag.write_msg('/dmg/imu', {'header': {'frame_id': str(i)}},
+                          1_000_000_000_000 + i * DT_NS)
+    _damage_second_chunk(path, what)
+    with pytest.raises(ConsoleError) as err:
+        f, _, _ = open_recording(str(path))
+        f.close()
+    msg = str(err.value)
+    assert '\n' not in msg and msg.startswith(f'replay: {path}: corrupt at chunk 2 of ')
+    assert error in msg and f'recover {path} FIXED.mcap' in msg

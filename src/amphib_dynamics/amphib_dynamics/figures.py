@@ -8,23 +8,31 @@ runs the scenario (default: the shipped ``ramp_entry.yaml``) with the fixed-step
 plots the CG's acceleration, velocity and position in odom X (forward, toward the water)
 and Z (up; the paper's Z points down, we keep REP-103 and say so on the axis) through
 land -> ramp stage 1 -> ramp stage 2 -> afloat, phase boundaries marked.
+
+``--out`` is checked before the run: its extension names the format (one of matplotlib's,
+:func:`image_formats`; a path without one, or ``fig.txt``, is refused in one line listing
+them: matplotlib appended ``.png`` to the first and wrote ``adir.png`` for ``--out adir``
+while the summary said ``wrote adir``), an existing folder is refused, an existing figure is
+replaced, a missing folder is refused (:func:`amphib_dynamics.outputs.check_new_file`).
 """
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+from pathlib import Path
 import sys
 
 import numpy as np
 from numpy.typing import NDArray
 
+from amphib_dynamics.outputs import OutputError, check_new_file, write_error
 from amphib_dynamics.params import ParamError
 from amphib_dynamics.scenario import (
     Scenario,
     ScenarioError,
     default_scenario_path,
-    load_scenario,
+    load_scenario_file,
 )
 from amphib_dynamics.vehicle import AmphibVehicle, Phase
 
@@ -152,6 +160,24 @@ def plot_fig5(tr: dict[str, NDArray[np.float64]], out_path: str, title: str = ''
     plt.close(fig)
 
 
+def image_formats() -> list[str]:
+    """File extensions matplotlib can write (``png``, ``pdf``, ``svg``, ...), sorted."""
+    from matplotlib.figure import Figure
+    return sorted(Figure().canvas.get_supported_filetypes())
+
+
+def check_out(path: str) -> None:
+    """OutputError (one line) unless ``path`` can be written as a figure: a writable path
+    whose extension (any case) is a format of :func:`image_formats`."""
+    check_new_file(path, '--out', overwrite=True)
+    ext = Path(path).suffix.lower().lstrip('.')
+    formats = image_formats()
+    if ext not in formats:
+        why = f'.{ext} is not an image format' if ext else 'no extension to name the format'
+        raise OutputError(f'--out {path}: {why}; use one of '
+                          f'{", ".join("." + f for f in formats)}')
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """``ramp_figure``: run a scenario and write Fig. 5 as PNG. Returns the exit status."""
     ap = argparse.ArgumentParser(prog='ramp_figure', description=__doc__.splitlines()[0])
@@ -163,10 +189,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if not args.rate_hz > 0:
             raise ScenarioError(f'--rate-hz = {args.rate_hz}: must be > 0')
-        sc = load_scenario(args.scenario or default_scenario_path())
+        check_out(args.out)
+        sc = load_scenario_file(args.scenario or default_scenario_path())
         tr = trace(sc, args.rate_hz)
-        plot_fig5(tr, args.out, title='')
-    except (ScenarioError, ParamError, OSError) as err:
+        try:
+            plot_fig5(tr, args.out, title='')
+        except OSError as err:      # checked up front: a full disk, say
+            raise write_error(args.out, err, '--out') from None
+    except (ScenarioError, ParamError, OutputError) as err:
         print(f'ramp_figure: {err}', file=sys.stderr)
         return 1
     reached = sorted({int(x) for x in tr['phase']})

@@ -9,9 +9,18 @@ module writes (see docs/recording.md and ``../shared/notes/ros-on-pip.md``):
 - channels with ``message_encoding`` ``cdr`` and the metadata ``offered_qos_profiles`` (YAML,
   in Jazzy's string style) and ``topic_type_hash`` (RIHS01, from the installed type
   description);
-- chunked and indexed; a chunk is closed at the latest ``chunk_time_s`` of wall time after
-  its first message, so that a writer killed with SIGKILL loses at most that much (the
-  ``recover`` command of amphib_console rebuilds such a file);
+- chunked and indexed, one chunk policy for every writer (:class:`BagWriter`): a chunk
+  spans less than ``chunk_time_s`` of *log time* and stays open at most ``chunk_time_s`` of
+  *wall time* after its first message (and holds at most 4 MiB), so that a writer killed
+  with SIGKILL loses at most that much wall time, and a file cut anywhere loses at most
+  about that much log time (the ``recover`` command of amphib_console rebuilds such a
+  file). Live, log time is the receive time and both bounds coincide; a batch writer (the
+  sim's ``--batch``, ``tank_test``) writes a whole trial in well under a second, where only
+  the log-time bound cuts it into chunks (a wall-time bound alone gave one to three chunks
+  per trial, so any cut lost the whole trial);
+- read back with every chunk's CRC checked (``validate_crcs``: ~3 ms per 8 MB of
+  uncompressed data, under 1 % of decoding it); a chunk that does not decompress or fails
+  its CRC is one line naming the chunk, with the ``recover`` hint;
 - ``log_time`` is the receive (or simulation) time, ``publish_time`` the send time.
 
 The ``.msg`` definitions are read from ``share/<pkg>/msg/<Type>.msg`` under each prefix of
@@ -36,17 +45,36 @@ import sys
 import time
 from typing import Any
 
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import Chunk
+from mcap.stream_reader import breakup_chunk, get_chunk_data_stream
 from mcap.writer import CompressionType, Writer
 from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 
+from amphib_dynamics.outputs import OutputError, check_new_file
+
+try:  # the mcap reader needs it for zstd chunks; without it such a chunk is a McapError
+    from zstandard import ZstdError
+except ImportError:  # pragma: no cover
+    class ZstdError(Exception):  # type: ignore[no-redef]
+        """Stand-in when zstandard is absent."""
+
 __all__ = [
-    'BagError', 'BagMessage', 'BagWriter', 'QOS_PRESETS', 'bag_metadata', 'bag_topics',
-    'qos_yaml',
-    'read_messages', 'schema_text', 'type_hash',
+    'BATCH_CHUNK_TIME_S', 'CHUNK_TIME_S', 'QOS_PRESETS', 'READ_ERRORS', 'BagError',
+    'BagMessage', 'BagWriter', 'bag_metadata', 'bag_topics', 'check_chunks', 'qos_yaml',
+    'read_error', 'read_messages', 'schema_text', 'type_hash',
 ]
+
+#: ``chunk_time_s`` of the live recorder (``record --chunk-time``) and :class:`BagWriter`'s
+#: default: a writer killed hard loses at most this much.
+CHUNK_TIME_S = 0.25
+#: ``chunk_time_s`` of the batch writers (``sim --batch``, ``tank_test``), s of log time: a
+#: 60 s ``sim --batch`` run is 61 chunks, 1 % larger than in one chunk (241 chunks and 5 %
+#: at 0.25 s); a file cut anywhere keeps all but about the last second before the cut.
+BATCH_CHUNK_TIME_S = 1.0
 
 _SEPARATOR = '=' * 80
 _BUILTINS = frozenset({
@@ -59,6 +87,15 @@ _INFINITE = {'sec': 9223372036, 'nsec': 854775807}
 
 class BagError(Exception):
     """A bag cannot be written or read; the message is one line meant for the user."""
+
+
+#: What reading a damaged MCAP file can raise: the mcap reader's own errors (a bad CRC is
+#: its ``CRCValidationError``, a ValueError), a record cut short (EOFError, struct.error),
+#: a zstd chunk that does not decompress (``zstandard.ZstdError``), an lz4 one
+#: (``lz4.frame`` raises RuntimeError), an absurd length read from garbage (MemoryError).
+READ_ERRORS: tuple[type[BaseException], ...] = (
+    McapError, EOFError, ValueError, KeyError, IndexError, OSError, struct.error, ZstdError,
+    RuntimeError, MemoryError)
 
 
 def qos_yaml(reliability: str, durability: str, depth: int, history: str = 'keep_last') -> str:
@@ -210,10 +247,15 @@ class BagWriter:
     Parameters
     ----------
     path : str or Path
-        Output file; its folder is created. An existing file is refused.
+        Output file; its folder is created (a command-line tool checks a path the user
+        gave first, :func:`amphib_dynamics.outputs.check_new_file`). An existing file or
+        folder is refused.
     chunk_time_s : float, s
-        Wall-clock bound on how long a chunk stays open (0.01 .. 10). A process killed hard
-        loses at most the open chunk.
+        Bound of a chunk (0.01 .. 10), on two clocks: a chunk spans less than this much
+        log time (the next message past it opens a new chunk) and stays open at most this
+        much wall time (checked on every write and by :meth:`tick`); chunks also close at
+        4 MiB. A process killed hard loses at most the open chunk; a file cut anywhere
+        loses at most about this much log time.
     metadata : dict of dict, optional
         MCAP metadata records written at once (name -> {key: value}, strings).
     compression : {'zstd', 'none'}
@@ -226,7 +268,7 @@ class BagWriter:
     ...     bag.write_msg('/imu/data', imu_dict, log_time_ns=t_ns)
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, chunk_time_s: float = 0.25,
+    def __init__(self, path: str | os.PathLike[str], *, chunk_time_s: float = CHUNK_TIME_S,
                  metadata: dict[str, dict[str, str]] | None = None,
                  compression: str = 'zstd', clock: Callable[[], float] = time.monotonic):
         if not 0.01 <= chunk_time_s <= 10.0:
@@ -234,11 +276,11 @@ class BagWriter:
         if compression not in ('zstd', 'none'):
             raise BagError(f"compression {compression!r}: use 'zstd' or 'none'")
         self.path = Path(path)
-        if self.path.exists():
-            raise BagError(f'{self.path}: exists; refusing to overwrite a recording')
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._stream = open(self.path, 'wb')  # noqa: SIM115 - closed in close()
+            check_new_file(self.path, make_folder=True, noun='a recording')
+            self._stream = open(self.path, 'xb')  # noqa: SIM115 - closed in close()
+        except OutputError as err:
+            raise BagError(str(err)) from None
         except OSError as err:
             raise BagError(f'{self.path}: cannot create ({err.strerror})') from err
         self._writer = Writer(
@@ -247,7 +289,9 @@ class BagWriter:
         self._writer.start(profile='ros2', library='amphib mcap_bag')
         self._clock = clock
         self._chunk_time_s = chunk_time_s
-        self._chunk_opened: float | None = None
+        self._chunk_time_ns = int(round(chunk_time_s * 1e9))
+        self._chunk_opened: float | None = None     # wall clock at its first message
+        self._chunk_log0: int | None = None          # log time of its first message
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._types: dict[str, str] = {}
@@ -304,11 +348,15 @@ class BagWriter:
             channel = self._channels[topic]
         except KeyError:
             raise BagError(f'{topic}: not declared (call add_topic first)') from None
+        log_time_ns = int(log_time_ns)
+        if self._chunk_log0 is not None and \
+                abs(log_time_ns - self._chunk_log0) >= self._chunk_time_ns:
+            self.flush()     # the log-time bound: this message opens the next chunk
         seq = self._sequence[topic]
         self._sequence[topic] = seq + 1
         try:
             self._writer.add_message(
-                channel_id=channel, log_time=int(log_time_ns),
+                channel_id=channel, log_time=log_time_ns,
                 publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
                 data=bytes(data), sequence=seq)
         except OSError as err:
@@ -317,9 +365,9 @@ class BagWriter:
         self.message_counts[topic] += 1
         now = self._clock()
         if self._chunk_opened is None:
-            self._chunk_opened = now
+            self._chunk_opened, self._chunk_log0 = now, log_time_ns
         elif now - self._chunk_opened >= self._chunk_time_s:
-            self.flush()
+            self.flush()     # the wall-time bound
 
     def write_msg(self, topic: str, msg: Any, log_time_ns: int,
                   publish_time_ns: int | None = None) -> None:
@@ -357,7 +405,7 @@ class BagWriter:
         except OSError as err:
             raise BagError(f'{self.path}: write failed ({err.strerror}); '
                            'what was flushed before is kept') from err
-        self._chunk_opened = None
+        self._chunk_opened = self._chunk_log0 = None
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """Add an MCAP metadata record (strings only; other values are converted)."""
@@ -369,9 +417,17 @@ class BagWriter:
             return
         try:
             self._writer.finish()
+            self._stream.close()
+        except OSError as err:
+            raise BagError(f'{self.path}: write failed ({err.strerror}); '
+                           'what was flushed before is kept') from err
         finally:
             self._closed = True
-            self._stream.close()
+            if not self._stream.closed:
+                try:
+                    self._stream.close()
+                except OSError:
+                    pass
 
     def __enter__(self) -> BagWriter:
         return self
@@ -409,9 +465,83 @@ def _bag_files(path: str | os.PathLike[str]) -> list[Path]:
     return [p]
 
 
-def _decode_error(path: Path, err: Exception) -> BagError:
-    return BagError(f'{path}: unreadable MCAP ({type(err).__name__}: {err}); if the recording '
+_RECOVER_HINT = ('`ros2 run amphib_console recover {file} FIXED.mcap` copies what is '
+                 'readable before it')
+
+
+def _reason(err: BaseException) -> str:
+    text = ' '.join(str(err).split())
+    return f'{type(err).__name__}: {text}' if text else type(err).__name__
+
+
+def _decode_error(path: Path, err: BaseException) -> BagError:
+    return BagError(f'{path}: unreadable MCAP ({_reason(err)}); if the recording '
                     'was killed, rebuild it with `ros2 run amphib_console recover`')
+
+
+def _chunk_damage(f: Any, summary: Any) -> str | None:
+    """``'corrupt at chunk i of n (...)'`` for the first chunk of an indexed file that does
+    not read, decompress or pass its CRC; ``None`` when every chunk is sound."""
+    chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    stats = summary.statistics
+    t0 = stats.message_start_time if stats and stats.message_count else (
+        min((c.message_start_time for c in chunks), default=0))
+    for i, index in enumerate(chunks, start=1):
+        try:
+            f.seek(index.chunk_start_offset + 1 + 8)      # past the opcode and the length
+            chunk = Chunk.read(ReadDataStream(f))
+            if chunk.uncompressed_crc:
+                get_chunk_data_stream(chunk, validate_crc=True)   # decompressed, CRC checked
+            else:       # written without CRCs: at least its records must parse
+                breakup_chunk(chunk)
+        except READ_ERRORS as err:
+            return (f'corrupt at chunk {i} of {len(chunks)} (byte '
+                    f'{index.chunk_start_offset}, log time '
+                    f'{(index.message_start_time - t0) * 1e-9:.3f}..'
+                    f'{(index.message_end_time - t0) * 1e-9:.3f} s from the start): '
+                    f'{_reason(err)}')
+    return None
+
+
+def read_error(path: str | os.PathLike[str], err: BaseException) -> BagError:
+    """The one-line :class:`BagError` for ``err`` (one of :data:`READ_ERRORS`) met while
+    reading the MCAP file ``path``: the damaged chunk named, with the ``recover`` hint, when
+    a chunk is at fault; else the reader's own error."""
+    file = Path(path)
+    try:
+        with open(file, 'rb') as f:
+            summary = make_reader(f).get_summary()
+            damage = _chunk_damage(f, summary) if summary is not None else None
+    except READ_ERRORS:
+        damage = None
+    if damage is None:
+        return _decode_error(file, err)
+    return BagError(f'{file}: {damage}; ' + _RECOVER_HINT.format(file=file))
+
+
+def check_chunks(path: str | os.PathLike[str]) -> int:
+    """Read, decompress and CRC-check every chunk of an indexed MCAP file (a pass costs
+    about one decompression of the file); returns the number of chunks.
+
+    Raises
+    ------
+    BagError
+        One line naming the first bad chunk (with the ``recover`` hint), or why the file
+        has no usable index.
+    """
+    file = Path(path)
+    try:
+        with open(file, 'rb') as f:
+            summary = make_reader(f).get_summary()
+            if summary is None:
+                raise BagError(f'{file}: has no summary (unfinished recording?); rebuild it '
+                               'with `ros2 run amphib_console recover`')
+            damage = _chunk_damage(f, summary)
+    except READ_ERRORS as err:
+        raise _decode_error(file, err) from err
+    if damage is not None:
+        raise BagError(f'{file}: {damage}; ' + _RECOVER_HINT.format(file=file))
+    return len(summary.chunk_indexes)
 
 
 def read_messages(path: str | os.PathLike[str],
@@ -434,19 +564,22 @@ def read_messages(path: str | os.PathLike[str],
     Raises
     ------
     BagError
-        Not a bag, truncated, or corrupt.
+        Not a bag, truncated, or corrupt: a chunk that does not decompress or fails its CRC
+        (every chunk read is CRC-checked) is named, with the ``recover`` hint. Messages of
+        the chunks before it have been yielded by then.
     """
     wanted = None if topics is None else list(topics)
     for file in _bag_files(path):
         try:
             with open(file, 'rb') as f:
-                reader = make_reader(f, decoder_factories=[DecoderFactory()])
+                reader = make_reader(f, validate_crcs=True,
+                                     decoder_factories=[DecoderFactory()])
                 for schema, channel, message, decoded in reader.iter_decoded_messages(
                         topics=wanted, log_time_order=True):
                     yield BagMessage(channel.topic, schema.name if schema else '',
                                      message.log_time, message.publish_time, decoded)
-        except (McapError, EOFError, ValueError, KeyError, IndexError, OSError) as err:
-            raise _decode_error(file, err) from err
+        except READ_ERRORS as err:
+            raise read_error(file, err) from err
 
 
 def bag_topics(path: str | os.PathLike[str]) -> dict[str, tuple[str, int]]:
@@ -456,7 +589,7 @@ def bag_topics(path: str | os.PathLike[str]) -> dict[str, tuple[str, int]]:
         try:
             with open(file, 'rb') as f:
                 summary = make_reader(f).get_summary()
-        except (McapError, EOFError, ValueError, KeyError, OSError) as err:
+        except READ_ERRORS as err:
             raise _decode_error(file, err) from err
         if summary is None:
             raise BagError(f'{file}: has no summary (unfinished recording?); rebuild it with '
@@ -478,6 +611,6 @@ def bag_metadata(path: str | os.PathLike[str]) -> dict[str, dict[str, str]]:
             with open(file, 'rb') as f:
                 for record in make_reader(f).iter_metadata():
                     out[record.name] = dict(record.metadata)
-        except (McapError, EOFError, ValueError, KeyError, OSError) as err:
+        except READ_ERRORS as err:
             raise _decode_error(file, err) from err
     return out

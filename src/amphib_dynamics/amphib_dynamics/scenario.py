@@ -16,6 +16,14 @@ YAML form::
 
 Driver breakpoints are *held* from their ``t_s`` until the next one (a scripted driver
 moves the controls in steps); fields left out of a breakpoint keep their previous value.
+
+Numbers may be written in exponent form without a dot (``duration_s: 1e3``, ``2e4``): YAML
+1.2 reads them as numbers, PyYAML's YAML 1.1 as strings, which gave ``duration_s = '1e3':
+must be a number`` (:func:`load_yaml`).
+
+Files are read by one function, :func:`read_scenario_text` (a missing file, a folder, a
+binary file are one line each), and parsed by :func:`parse_scenario`;
+:func:`load_scenario_file` does both.
 """
 
 from __future__ import annotations
@@ -24,7 +32,9 @@ from collections.abc import Mapping
 import dataclasses
 from dataclasses import dataclass
 import math
+import os
 from pathlib import Path
+import re
 from typing import Any
 
 import yaml
@@ -133,31 +143,67 @@ def _num(v: object, name: str, lo: float, hi: float, unit: str) -> float:
     return float(v)
 
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader that also takes ``1e9``, ``-2E-3``, ``1.5e9`` for floats (YAML
+    1.2 does; PyYAML's YAML 1.1 wants a dot in the mantissa and a sign in the exponent,
+    ``1.5e+9``, and left the others strings)."""
+
+
+# Tried after PyYAML's own resolvers, so only plain scalars that would have been strings
+# become floats (``1_000``, ``0x1f``, ``.inf`` keep their meaning).
+_Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$'),
+    list('-+0123456789.'))
+
+
+def load_yaml(text: str) -> Any:
+    """YAML text of a scenario -> Python data (see :class:`_Loader`); ``yaml.YAMLError`` as
+    ``yaml.safe_load``."""
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+
+
 def read_scenario_text(path: str | Path) -> str:
-    """The text of a scenario file: ScenarioError (one line) when it is not UTF-8 text (a
-    binary file), OSError when it cannot be read."""
+    """The text of a scenario file, or ScenarioError (one line): ``scenario FILE: no such
+    file``, ``scenario FILE: is a directory``, ``scenario FILE: <reason>`` when it cannot be
+    read, ``FILE: not UTF-8 text (...)`` for a binary file."""
     try:
         return Path(path).read_text(encoding='utf-8')
     except UnicodeDecodeError as err:
         raise ScenarioError(f'{path}: not UTF-8 text (byte {err.object[err.start]:#04x} at '
                             f'offset {err.start})') from None
+    except FileNotFoundError:
+        raise ScenarioError(f'scenario {path}: no such file') from None
+    except IsADirectoryError:
+        raise ScenarioError(f'scenario {path}: is a directory') from None
+    except OSError as err:
+        raise ScenarioError(f'scenario {path}: {err.strerror or err}') from None
+
+
+def load_scenario_file(path: str | Path) -> Scenario:
+    """Scenario from the file ``path`` (whatever its name ends with; see
+    :func:`read_scenario_text` for the errors). ScenarioError, one line."""
+    return parse_scenario(read_scenario_text(path), str(path))
 
 
 def load_scenario(path_or_yaml_text: str | Path) -> Scenario:
     """Scenario from a YAML file path or YAML text.
 
+    A :class:`~pathlib.Path`, or a one-line string that ends with ``.yaml``/``.yml`` or
+    names an existing file or folder, is a path (a folder given for a scenario used to be
+    parsed as the YAML text ``adir``: ``expected a mapping``); a caller that knows it has a
+    path calls :func:`load_scenario_file`.
+
     Raises
     ------
     ScenarioError
-        One line: unknown key, bad value, a parameter error (its text), a file that is not
-        UTF-8 text (:func:`read_scenario_text`).
-    OSError
-        The file cannot be read.
+        One line: unknown key, bad value, a parameter error (its text), a file that cannot
+        be read or is not UTF-8 text (:func:`read_scenario_text`).
     """
     src = path_or_yaml_text
-    if isinstance(src, Path) or (isinstance(src, str) and '\n' not in src
-                                 and src.strip().endswith(('.yaml', '.yml'))):
-        return parse_scenario(read_scenario_text(src), str(src))
+    if isinstance(src, Path) or (isinstance(src, str) and '\n' not in src and src.strip() and (
+            src.strip().endswith(('.yaml', '.yml')) or os.path.exists(src))):
+        return load_scenario_file(src)
     return parse_scenario(str(src))
 
 
@@ -172,7 +218,7 @@ def parse_scenario(text: str, where: str = 'scenario') -> Scenario:
         One line, as :func:`load_scenario`.
     """
     try:
-        data = yaml.safe_load(text)
+        data = load_yaml(text)
     except yaml.YAMLError as err:
         raise ScenarioError(f'{where}: not valid YAML ({str(err).splitlines()[0]})') from None
     if not isinstance(data, Mapping):

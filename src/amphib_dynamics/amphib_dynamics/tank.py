@@ -268,7 +268,7 @@ def write_mcap(record: TankRecord, path: str | Path) -> None:
     ``amphib_tank_test`` = ``record.meta`` (no effect switches). Raises
     ``amphib_dynamics.mcap_bag.BagError`` (one line) when the file cannot be written.
     """
-    from amphib_dynamics.mcap_bag import BagWriter
+    from amphib_dynamics.mcap_bag import BATCH_CHUNK_TIME_S, BagWriter
 
     rate = record.rate_hz
     d2r = math.pi / 180.0
@@ -283,9 +283,11 @@ def write_mcap(record: TankRecord, path: str | Path) -> None:
     w = record.imu_gyro_rps.tolist()
     a = record.imu_accel_mps2.tolist()
     eu = record.euler_deg.tolist()
-    # offline: the whole file is written at once, so chunks are bounded by size, not time
+    # offline: the whole file is written in a fraction of a second, so the chunks are cut by
+    # log time (1 s of trial each, mcap_bag's batch policy): a file cut short keeps every
+    # second before the cut (with one chunk per trial, a cut lost all of it)
     with BagWriter(path, metadata={'amphib_tank_test': dict(record.meta)},
-                   chunk_time_s=10.0) as bag:
+                   chunk_time_s=BATCH_CHUNK_TIME_S) as bag:
         bag.add_topic(IMU_TOPIC, 'sensor_msgs/msg/Imu')
         bag.add_topic(EULER_TOPIC, 'geometry_msgs/msg/Vector3Stamped')
         for i, ns in enumerate(stamps.tolist()):

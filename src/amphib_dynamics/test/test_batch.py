@@ -162,3 +162,47 @@ def test_sim_core_surfaces_engine_overspeed_in_cockpit_and_diagnostics() -> None
     values = {kv.key: kv.value for kv in status.values}
     assert float(values['engine_speed_peak_ratio']) > 1.3
     assert float(values['overspeed_s']) == pytest.approx(23.0 - 21.4, abs=0.1)
+
+
+def test_batch_options_and_paths_are_refused_naming_what_is_wrong(tmp_path: Path,
+                                                                 capsys) -> None:
+    """``--rate 3`` said ``--rate must be 1..1000 Hz and --feeds-rate 0.1..rate`` (the
+    default --feeds-rate 20 was wrong); a folder given for --record said ``exists``, a
+    folder given for the scenario ``scenario: expected a mapping``. Nothing is written."""
+    out = tmp_path / 'o.mcap'
+    folder = tmp_path / 'adir'
+    folder.mkdir()
+    cases = [
+        (['--batch', str(CONFIG), '--rate', '3'],
+         '--feeds-rate 20 (its default): must be in 0.1 .. 3 Hz'),
+        (['--batch', str(CONFIG), '--rate', '50', '--feeds-rate', '60'],
+         '--feeds-rate 60: must be in 0.1 .. 50 Hz'),
+        (['--batch', str(CONFIG), '--rate', '0.5'], '--rate 0.5: must be in 1 .. 1000 Hz'),
+        (['--batch', str(folder)], f'scenario {folder}: is a directory'),
+        (['--batch', str(tmp_path / 'missing.yaml')],
+         f'scenario {tmp_path / "missing.yaml"}: no such file'),
+    ]
+    for args, says in cases:
+        assert batch_main([*args, '--record', str(out)]) == 1, args
+        err = capsys.readouterr().err.strip()
+        assert err == f'sim --batch: {says}' or err.startswith(f'sim --batch: {says}'), err
+        assert not out.exists()
+    assert batch_main(['--batch', str(CONFIG), '--duration', '0.1', '--record',
+                       str(folder)]) == 1
+    assert capsys.readouterr().err.strip() == f'sim --batch: --record {folder}: is a directory'
+    assert batch_main(['--batch', str(CONFIG), '--duration', '0.1', '--record',
+                       str(tmp_path / 'nodir' / 'o.mcap')]) == 1
+    assert 'folder' in capsys.readouterr().err and not (tmp_path / 'nodir').exists()
+
+
+def test_batch_bag_is_chunked_by_simulation_time(tmp_path: Path) -> None:
+    """A 3 s run is written in well under a second: 1-3 chunks when only wall time bounded
+    them (any cut lost the whole run); now one per second of simulation time."""
+    out = tmp_path / 'run.mcap'
+    assert batch_main(['--batch', str(_scenario_without_record(tmp_path)), '--duration', '3',
+                       '--record', str(out)]) == 0
+    with open(out, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and len(summary.chunk_indexes) >= 3
+    assert all(c.message_end_time - c.message_start_time < 1_000_000_000
+               for c in summary.chunk_indexes)

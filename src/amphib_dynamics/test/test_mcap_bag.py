@@ -145,3 +145,96 @@ def test_truncated_file_reads_as_bag_error(tmp_path: Path):
     cut.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
     with pytest.raises(BagError, match='recover'):
         list(read_messages(cut))
+
+
+# -- damaged chunks, chunk policy, output paths ------------------------------------------
+def _chunked_bag(path: Path, seconds: int = 4, flush: bool = False) -> int:
+    """A bag written at once (frozen wall clock) over ``seconds`` s of log time at 50 Hz,
+    as a batch writer writes one; ``flush``: a chunk closed by hand every second too (the
+    damage tests do not depend on the chunk policy). Returns the number of messages."""
+    n = 50 * seconds
+    with BagWriter(path, chunk_time_s=1.0, clock=lambda: 0.0) as bag:
+        bag.add_topic('/imu/data', 'sensor_msgs/msg/Imu')
+        for i in range(n):
+            if flush and i and i % 50 == 0:
+                bag.flush()
+            bag.write_msg('/imu/data', _imu_dict(i), log_time_ns=i * 20_000_000)
+    return n
+
+
+def _chunk_field_offsets(path: Path, k: int) -> tuple[int, int]:
+    """(offset of the stored uncompressed CRC, offset of the compressed data) of the k-th
+    chunk (0-based, file order), from the chunk index and the Chunk record layout: opcode,
+    length, start, end, uncompressed size (8 bytes each but the opcode), CRC (4),
+    compression (4-byte length + name), records (8-byte length + data)."""
+    import struct
+
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    start = sorted(c.chunk_start_offset for c in summary.chunk_indexes)[k]
+    crc_at = start + 1 + 8 + 24
+    data = path.read_bytes()
+    (name_len,) = struct.unpack_from('<I', data, crc_at + 4)
+    return crc_at, crc_at + 4 + 4 + name_len + 8
+
+
+def _flip(path: Path, offset: int, n: int = 4) -> None:
+    data = bytearray(path.read_bytes())
+    for i in range(n):
+        data[offset + i] ^= 0xA5
+    path.write_bytes(bytes(data))
+
+
+def test_chunks_are_bounded_by_log_time_when_written_at_once(tmp_path: Path):
+    """A batch writer writes a trial in a fraction of a second: bounded by wall time alone
+    it was one chunk (a cut lost it all); now each chunk spans < chunk_time_s of log time."""
+    path = tmp_path / 'batch.mcap'
+    _chunked_bag(path, seconds=4)
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and len(summary.chunk_indexes) == 4
+    assert all(c.message_end_time - c.message_start_time < 1_000_000_000
+               for c in summary.chunk_indexes)
+
+
+def test_undecompressable_chunk_is_one_line_naming_it(tmp_path: Path):
+    """A zstd chunk that does not decompress was a ZstdError traceback (rollid, replay)."""
+    path = tmp_path / 'zstd.mcap'
+    _chunked_bag(path, flush=True)
+    _, data_at = _chunk_field_offsets(path, 1)
+    _flip(path, data_at)                       # the zstd frame magic of the second chunk
+    got = []
+    with pytest.raises(BagError) as err:
+        for m in read_messages(path):
+            got.append(m)
+    msg = str(err.value)
+    assert '\n' not in msg and 'corrupt at chunk 2 of 4' in msg and 'ZstdError' in msg
+    assert 'log time 1.000..1.980 s' in msg and 'amphib_console recover' in msg
+    assert len(got) == 50                      # the first chunk was read
+    from amphib_dynamics.mcap_bag import check_chunks
+    with pytest.raises(BagError, match='corrupt at chunk 2 of 4'):
+        check_chunks(path)
+
+
+def test_chunk_with_a_bad_crc_is_refused(tmp_path: Path):
+    """A chunk whose CRC does not match was decoded as if sound (CRCs were not checked)."""
+    path = tmp_path / 'crc.mcap'
+    _chunked_bag(path, flush=True)
+    crc_at, _ = _chunk_field_offsets(path, 2)
+    _flip(path, crc_at)
+    with pytest.raises(BagError, match=r'corrupt at chunk 3 of 4 .*CRCValidationError'):
+        list(read_messages(path))
+    from amphib_dynamics.mcap_bag import check_chunks
+    with pytest.raises(BagError, match='corrupt at chunk 3 of 4'):
+        check_chunks(path)
+    intact = tmp_path / 'intact.mcap'
+    _chunked_bag(intact, flush=True)
+    assert check_chunks(intact) == 4
+
+
+def test_existing_folder_is_refused_as_a_directory(tmp_path: Path):
+    folder = tmp_path / 'adir'
+    folder.mkdir()
+    with pytest.raises(BagError, match=r'adir: is a directory$'):
+        BagWriter(folder)

@@ -68,7 +68,7 @@ def test_scenario_file_path(tmp_path: Path) -> None:
     f.write_text('name: flat\nduration_s: 5\nsoil: clay\n')
     s = load_scenario(f)
     assert s.params.soil.name == 'clay' and s.duration_s == 5.0
-    with pytest.raises(OSError):
+    with pytest.raises(ScenarioError, match='no such file'):
         load_scenario(tmp_path / 'missing.yaml')
 
 
@@ -85,3 +85,42 @@ def test_parse_scenario_never_opens_a_path() -> None:
     from amphib_dynamics.scenario import parse_scenario
 
     assert parse_scenario('name: x.yaml').name == 'x.yaml'
+
+
+def test_exponent_numbers_without_a_dot_are_numbers() -> None:
+    """PyYAML (YAML 1.1) reads ``1e3`` as the string '1e3': ``duration_s = '1e3': must be a
+    number``; the user wrote a number (YAML 1.2 reads it so)."""
+    s = load_scenario('name: x\nduration_s: 1e3\nparams: {vehicle: {mass_kg: 2.5e4}}\n'
+                      'driver: [{t_s: 0, throttle: 0.5}, {t_s: 5E1, throttle: 0.1}]\n')
+    assert s.duration_s == 1000.0 and s.params.vehicle.mass_kg == 25000.0
+    assert [t for t, _ in s.driver.breakpoints] == [0.0, 50.0]
+    with pytest.raises(ScenarioError, match=r'duration_s = 1e\+300: must be a number in'):
+        load_scenario('duration_s: 1e300\n')
+    # a quoted one stays a string; names, hex, underscores keep their meaning
+    with pytest.raises(ScenarioError, match="duration_s = '1e3': must be a number"):
+        load_scenario("duration_s: '1e3'\n")
+    assert load_scenario('name: 1e3x\n').name == '1e3x'
+    import yaml
+    assert yaml.safe_load('a: 1e3') == {'a': '1e3'}       # PyYAML itself left unchanged
+
+
+def test_scenario_files_that_cannot_be_read_are_one_line(tmp_path: Path) -> None:
+    """A folder given as a scenario said ``scenario: expected a mapping`` (its name parsed
+    as YAML text); a missing file a raw ``[Errno 2] No such file or directory: '...'``."""
+    from amphib_dynamics.scenario import read_scenario_text
+
+    folder = tmp_path / 'adir'
+    folder.mkdir()
+    for load in (load_scenario, read_scenario_text):
+        with pytest.raises(ScenarioError) as err:
+            load(str(folder))
+        assert str(err.value) == f'scenario {folder}: is a directory', load
+        with pytest.raises(ScenarioError) as err:
+            load(str(tmp_path / 'missing.yaml'))
+        assert str(err.value) == f'scenario {tmp_path / "missing.yaml"}: no such file', load
+    from amphib_dynamics.scenario import load_scenario_file
+    with pytest.raises(ScenarioError, match=r'adir: is a directory$'):
+        load_scenario_file(folder)
+    plain = tmp_path / 'scenario.txt'                  # any name, when the caller has a path
+    plain.write_text('name: t\nduration_s: 2\n')
+    assert load_scenario_file(plain).name == 't' and load_scenario(str(plain)).name == 't'

@@ -298,3 +298,77 @@ def test_pacer_is_real_time_only_while_paced() -> None:
         wait_for(lambda: _thread_policy(tid) == os.SCHED_OTHER, 5.0, 'pacer back to normal')
     finally:
         rig.close()
+
+
+def test_undeclared_parameter_overrides_are_named_in_one_warning(
+        tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    """``-p vehicle.mas_kg:=24000.0`` ran with the default mass without a word (ROS ignores
+    undeclared overrides). Now one WARN line names them, with "did you mean"; a params
+    file's ``/**`` section counts (it is given to this node), another node's does not."""
+    params = tmp_path / 'p.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    use_sim_time: false\n'
+                      '    shared_knob: 1\n'
+                      'other_node:\n  ros__parameters:\n    not_for_us: 2\n'
+                      'sim:\n  ros__parameters:\n    realtme: false\n'
+                      'motion_cue:\n  ros__parameters:\n    rate_hzz: 100.0\n')
+    ctx = Context()
+    rclpy.init(context=ctx, args=['--ros-args', '--params-file', str(params),
+                                  '-p', 'vehicle.mas_kg:=24000.0'])
+    try:
+        capfd.readouterr()
+        node = SimNode(context=ctx)
+        err = capfd.readouterr().err
+        warn = [line for line in err.splitlines() if 'not declared' in line]
+        assert len(warn) == 1 and '[WARN]' in warn[0], err
+        assert warn[0].endswith(
+            '3 parameter overrides not declared by /sim, ignored: realtme (did you mean '
+            'realtime?), shared_knob, vehicle.mas_kg (did you mean vehicle.mass_kg?)'), warn
+        assert node._core.params.vehicle.mass_kg != 24000.0        # ignored, as ROS does
+        node.stop()
+        node.destroy_node()
+        from amphib_dynamics.nodes.rt import (  # noqa: PLC0415
+            undeclared_overrides,
+            warn_undeclared_overrides,
+        )
+        cue = MotionCueNode(context=ctx)
+        assert undeclared_overrides(cue) == ['rate_hzz', 'shared_knob', 'vehicle.mas_kg']
+        line = warn_undeclared_overrides(cue)
+        assert line is not None and 'rate_hzz (did you mean rate_hz?)' in line
+        assert 'not_for_us' not in line and 'use_sim_time' not in line
+        cue.destroy_node()
+        clean = SimNode(context=ctx, cli_args=['--ros-args', '-p', 'realtime:=false'],
+                        use_global_arguments=False)
+        assert warn_undeclared_overrides(clean) is None
+        clean.stop()
+        clean.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.parametrize('exe', ['sim', 'motion_cue'])
+@pytest.mark.parametrize('argv, says', [
+    (['--bacth', 'ramp_entry.yaml', '--record', 'x.mcap'],
+     "unrecognized argument '--bacth' and 3 more (did you mean --batch?)"),
+    (['--frob'], "unrecognized argument '--frob'"),
+    (['--ros-args', '-p', 'realtime:=false', '--', 'stray'], "unrecognized argument 'stray'"),
+])
+def test_live_nodes_refuse_arguments_outside_ros_args(
+        exe: str, argv: list[str], says: str, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """``sim --bacth S.yaml --record x.mcap`` started a live sim that never ended (every
+    argument before --ros-args but --batch and --help was ignored)."""
+    import importlib  # noqa: PLC0415
+
+    module = importlib.import_module(f'amphib_dynamics.nodes.{exe}')
+
+    def no_live_node(*_args: object) -> None:
+        raise AssertionError('would have started the live node')
+
+    monkeypatch.setattr(module, 'init_or_exit', no_live_node)
+    with pytest.raises(SystemExit) as stop:
+        module.main(argv)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip()
+    if exe == 'motion_cue':
+        says = says.replace(' (did you mean --batch?)', '')
+    assert '\n' not in err and err.startswith(f'{exe}: {says}'), err

@@ -154,3 +154,49 @@ def test_direct_cdr_packing_equals_the_schema_encoder() -> None:
         ref_v = serialize_dynamic(t, schema_text(t))[t]({'header': header,
                                                          'vector': dict(zip('xyz', w))})
         assert cdr_vector3_stamped(ns, frame, w) == bytes(ref_v)
+
+
+def test_every_output_is_checked_before_the_trial_runs(tmp_path: Path) -> None:
+    """``--mt-export`` overwrote an existing file silently (``--out`` refused one), and a
+    bad export path failed only after the .mcap was written, so the corrected re-run was
+    refused with "exists". Now both are checked first and a refused run writes nothing."""
+    from amphib_dynamics.nodes.tank_test import run
+
+    out = tmp_path / 't.mcap'
+    precious = tmp_path / 'precious.txt'
+    precious.write_text('precious\n')
+    folder = tmp_path / 'adir'
+    folder.mkdir()
+    cases = [
+        (['--mt-export', str(precious)], f'--mt-export {precious}: exists; refusing'),
+        (['--mt-export', str(folder)], f'--mt-export {folder}: is a directory'),
+        (['--mt-export', str(tmp_path / 'nodir' / 'x.txt')], 'does not exist'),
+        (['--mt-export', '/proc/amphib_x.txt'], '--mt-export /proc/amphib_x.txt: cannot'),
+        (['--mt-export', str(out)], 'the same file as --out'),
+    ]
+    for extra, says in cases:
+        rc = run(['--duration', '2', '--out', str(out), *extra])
+        assert isinstance(rc, str) and rc.startswith('tank_test: ') and says in rc, (extra, rc)
+        assert '\n' not in rc
+        assert not out.exists(), extra          # nothing written by a refused run
+    assert precious.read_text() == 'precious\n'
+    rc = run(['--duration', '2', '--out', str(folder)])
+    assert rc == f'tank_test: --out {folder}: is a directory'
+    assert run(['--duration', '2', '--out', str(out), '--mt-export',
+                str(tmp_path / 'x.txt')]) == 0
+    assert out.exists() and (tmp_path / 'x.txt').exists()
+
+
+def test_tank_bag_is_chunked_by_log_time(tmp_path: Path) -> None:
+    """The trial is written in a fraction of a second: a 10 s wall-time bound made it one
+    chunk, so a file cut anywhere recovered nothing. Now one chunk per second of trial."""
+    rec = run_tank_test(TankTestConfig(duration_s=5.0, rate_hz=100.0))
+    path = tmp_path / 'trial.mcap'
+    write_mcap(rec, path)
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    span_s = (rec.t_s[-1] - rec.t_s[0])
+    assert len(summary.chunk_indexes) >= int(span_s)
+    assert all(c.message_end_time - c.message_start_time < 1_000_000_000
+               for c in summary.chunk_indexes)

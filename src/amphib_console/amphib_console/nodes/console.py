@@ -67,6 +67,7 @@ from amphib_console.topics import DEFAULT_TOPICS
 from amphib_dynamics.mcap_bag import BagError, bag_topics
 from amphib_dynamics.nodes.convert import driver_input
 from amphib_dynamics.nodes.rt import own_args
+from amphib_dynamics.outputs import OutputError, check_new_file, write_error
 from amphib_dynamics.scenario import Scenario, ScenarioError, parse_scenario
 from amphib_dynamics.topic_names import resolve_topic
 from amphib_msgs.msg import DriverInput, MotionCue, VehicleState
@@ -472,32 +473,36 @@ def _run_topics(args: argparse.Namespace, scen: Scenario) -> list[str]:
 def run_outputs(args: argparse.Namespace, scen: Scenario) -> Path | None:
     """The recording path of ``console run`` (None with --no-record; the default path is
     fixed into ``args.record``), after checking that it and ``--summary-json`` can be
-    written: ConsoleError otherwise. Called before anything is sent to the sim, so a bad
-    path leaves the sim as it was (it used to be found after RESET and LOAD, the summary's
-    only after the whole run)."""
-    def writable_dir(path: Path, what: str) -> None:
-        parent = path.parent if str(path.parent) else Path('.')
-        try:
-            parent.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise ConsoleError(f'console run: {what} {path}: cannot create its folder '
-                               f'({err.strerror or err})') from None
-        if path.is_dir():
-            raise ConsoleError(f'console run: {what} {path}: is a folder')
-        if not os.access(parent, os.W_OK | os.X_OK):
-            raise ConsoleError(f'console run: {what} {path}: folder not writable')
+    written (:func:`amphib_dynamics.outputs.check_new_file`: the file is created and
+    removed, so ``/proc/x.json`` or a read-only folder is found; a missing folder is
+    refused, the default ``out/run/`` created; an existing summary is replaced, an existing
+    recording refused): ConsoleError otherwise. Called before anything is sent to the sim,
+    so a bad path leaves the sim as it was (it used to be found after RESET and LOAD, the
+    summary's only after the whole run)."""
+    try:
+        if args.summary_json:
+            check_new_file(args.summary_json, '--summary-json', overwrite=True)
+        if args.no_record:
+            return None
+        default = not args.record
+        if default:
+            args.record = str(Path('out') / 'run' /
+                              f'{scen.name}-{datetime.now():%Y%m%d-%H%M%S}.mcap')
+        return check_new_file(args.record, '--record', make_folder=default,
+                              noun='a recording')
+    except OutputError as err:
+        raise ConsoleError(f'console run: {err}') from None
 
-    if args.summary_json:
-        writable_dir(Path(args.summary_json), '--summary-json')
-    if args.no_record:
-        return None
-    if not args.record:
-        args.record = str(Path('out') / 'run' / f'{scen.name}-{datetime.now():%Y%m%d-%H%M%S}.mcap')
-    out = Path(args.record)
-    if out.exists():
-        raise ConsoleError(f'console run: {out}: exists; refusing to overwrite a recording')
-    writable_dir(out, '--record')
-    return out
+
+def write_summary(path: str, result: dict[str, Any], out: Path | None) -> None:
+    """``--summary-json``: ``result`` as JSON; ConsoleError naming the file when the write
+    fails (``/dev/full``: the error of a write carries no file name)."""
+    try:
+        Path(path).write_text(json.dumps(result, indent=1))
+    except OSError as err:
+        kept = f' (the recording {out} is complete)' if out is not None else ''
+        raise ConsoleError(f'console run: {write_error(path, err, "--summary-json")}{kept}'
+                           ) from None
 
 
 def _record_command() -> list[str]:
@@ -650,7 +655,7 @@ def run_scenario(node: ConsoleNode, scen: Scenario, text: str, args: argparse.Na
         result['mcap'] = str(out)
         result['recorded'] = {t: n for t, (_, n) in counts.items()}
     if args.summary_json:
-        Path(args.summary_json).write_text(json.dumps(result, indent=1))
+        write_summary(args.summary_json, result, out)
     return 0
 
 

@@ -53,8 +53,10 @@ from amphib_console.topics import (
     leading_stamp_ns,
     parse_assignments,
 )
-from amphib_dynamics.mcap_bag import BagError, BagWriter
+from amphib_dynamics.mcap_bag import CHUNK_TIME_S, BagError, BagWriter
 from amphib_dynamics.nodes.rt import EXECUTORS, make_executor, own_args
+from amphib_dynamics.outputs import OutputError, check_new_file
+from amphib_dynamics.scenario import ScenarioError, parse_scenario
 from amphib_dynamics.topic_names import resolve_topic
 
 #: Subscription history depth: deep enough that a 100 ms stall at 10 kmsg/s loses nothing.
@@ -208,9 +210,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--scenario', help='scenario YAML of the run (stored as metadata)')
     p.add_argument('--meta', nargs='+', default=[], metavar='KEY=VALUE',
                    help='extra run metadata (e.g. seed=3)')
-    p.add_argument('--chunk-time', type=float, default=0.25, metavar='S',
+    p.add_argument('--chunk-time', type=float, default=CHUNK_TIME_S, metavar='S',
                    help='close a chunk at most this long after it opens '
-                        '(s, in [0.01, 10], default 0.25)')
+                        f'(s, in [0.01, 10], default {CHUNK_TIME_S:g})')
     p.add_argument('--depth', type=int, default=DEFAULT_DEPTH,
                    help='subscription history depth (messages, in '
                         f'[{DEPTH_RANGE[0]}, {DEPTH_RANGE[1]}], default {DEFAULT_DEPTH})')
@@ -243,11 +245,23 @@ def _check(args: argparse.Namespace) -> None:
 
 
 def _open_bag(args: argparse.Namespace) -> BagWriter:
-    out = Path(args.out) if args.out else (
-        Path('out') / 'record' / f'{datetime.now():%Y%m%d-%H%M%S}.mcap')
+    """The output, after checking the path (``-o``: a new file in an existing folder; the
+    default ``out/record/`` is created) and the scenario (validated as ``console load``
+    does: a list, an unknown key, a bad value is one line, before the file exists)."""
+    if args.out:
+        try:
+            out = check_new_file(args.out, noun='a recording')
+        except OutputError as err:
+            raise ConsoleError(f'record: {err}') from None
+    else:
+        out = Path('out') / 'record' / f'{datetime.now():%Y%m%d-%H%M%S}.mcap'
     scenario_text = None
     if args.scenario:
         scenario_text = read_text(args.scenario, 'record')
+        try:
+            parse_scenario(scenario_text, f'--scenario {args.scenario}')
+        except ScenarioError as err:
+            raise ConsoleError(f'record: {err}') from None
     try:
         extra = parse_assignments(args.meta)
     except ValueError as err:

@@ -18,6 +18,11 @@ recorded ``/clock`` messages are then not republished (``--topics /clock`` with 
 plays the clock alone). ``--topics`` limits the replay; ``--wait-subscribers N`` waits
 (bounded by ``--timeout``) until each publisher has N subscribers before starting.
 
+Before anything is published, every chunk is read, decompressed and CRC-checked
+(:func:`amphib_dynamics.mcap_bag.check_chunks`, about one decompression of the file): a
+damaged chunk is one line naming it, with the ``recover`` hint (a chunk that did not
+decompress was a traceback; one with a bad CRC was replayed as if sound).
+
 Usage::
 
     replay run.mcap [--rate 1.0 | --fast] [--clock] [--topics vehicle/state imu/data]
@@ -30,13 +35,11 @@ from bisect import bisect_right
 from collections.abc import Sequence
 import os
 import signal
-import struct
 import sys
 import tempfile
 import time
 from typing import Any, BinaryIO
 
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
 import rclpy
 from rclpy.duration import Duration
@@ -54,6 +57,7 @@ from amphib_console.nodes.rosutil import (
     stop_on_signals,
 )
 from amphib_console.topics import leading_stamp_ns
+from amphib_dynamics.mcap_bag import READ_ERRORS, BagError, check_chunks, read_error
 from amphib_dynamics.nodes.rt import own_args
 from amphib_dynamics.topic_names import resolve_topic
 
@@ -123,7 +127,9 @@ def open_recording(path: str) -> tuple[BinaryIO, Any, Any]:
 
     An empty file, a file that is no MCAP, and a recording cut short (no closing magic: the
     recorder was killed; ``recover`` rebuilds it) are told apart before the reader runs:
-    the reader's own error for a cut file is a random record length read at the end.
+    the reader's own error for a cut file is a random record length read at the end. Then
+    every chunk is checked (:func:`~amphib_dynamics.mcap_bag.check_chunks`), and the reader
+    checks each chunk's CRC again as it plays.
     """
     try:
         f = open(path, 'rb')  # noqa: SIM115 - closed by the caller (or here on error)
@@ -144,12 +150,16 @@ def open_recording(path: str) -> tuple[BinaryIO, Any, Any]:
                                f'recorder was killed?): run `recover {path} FIXED.mcap`, '
                                'then replay FIXED.mcap')
         f.seek(0)
-        reader = make_reader(f)
+        reader = make_reader(f, validate_crcs=True)
         summary = reader.get_summary()
         if summary is None:
             raise ConsoleError(f'replay: {path}: no summary section (index): run '
                                f'`recover {path} FIXED.mcap`, then replay FIXED.mcap')
-    except (McapError, ValueError, EOFError, struct.error, OSError) as err:
+        try:
+            check_chunks(path)
+        except BagError as err:
+            raise ConsoleError(f'replay: {err}') from None
+    except READ_ERRORS as err:     # McapError, ValueError, EOFError, struct.error, OSError...
         f.close()
         why = str(err) or type(err).__name__
         raise ConsoleError(f'replay: {path}: not a readable MCAP ({why})') from None
@@ -256,8 +266,7 @@ class Replayer(Node):
         if clock and clock_channels:
             log_ns: list[int] = []
             value_ns: list[int] = []
-            for _, _, message in self._reader.iter_messages(topics=[CLOCK_TOPIC],
-                                                            log_time_order=True):
+            for _, _, message in self._messages(topics=[CLOCK_TOPIC], log_time_order=True):
                 if message.channel_id not in clock_channels:
                     continue
                 value = leading_stamp_ns(message.data)
@@ -269,6 +278,19 @@ class Replayer(Node):
         self.clock_ticks = 0
         self._clock_period = 0.01
         self._next_tick = 0.0
+
+    def _messages(self, **kwargs: Any) -> Any:
+        """``self._reader.iter_messages(**kwargs)``; a read error (a chunk damaged since
+        :func:`open_recording` checked it) is a ConsoleError naming the chunk."""
+        messages = self._reader.iter_messages(**kwargs)
+        while True:
+            try:
+                item = next(messages)
+            except StopIteration:
+                return
+            except READ_ERRORS as err:
+                raise ConsoleError(f'replay: {read_error(self.path, err)}') from None
+            yield item
 
     def wait_subscribers(self, n: int, timeout_s: float) -> bool:
         """Until every publisher (``/clock`` too) has ``n`` subscribers (or the timeout)."""
@@ -328,7 +350,7 @@ class Replayer(Node):
         position = 0
         total = 0
         since_ack: dict[int, int] = {}
-        for _, channel, message in self._reader.iter_messages(log_time_order=True):
+        for _, channel, message in self._messages(log_time_order=True):
             if channel.id not in self._span:
                 continue
             if t0_log is None:

@@ -57,8 +57,11 @@ from amphib_dynamics.nodes.rt import (
     declare_rt_priority,
     init_or_exit,
     make_executor,
+    own_args,
+    refuse_own_args,
     set_realtime_priority,
     spin_until_shutdown,
+    warn_undeclared_overrides,
 )
 from amphib_msgs.msg import MotionCue
 
@@ -156,6 +159,7 @@ class MotionCueNode(Node):
         self._pub = self.create_publisher(MotionCue, 'motion/cue', 10)
         self._sub = self.create_subscription(Imu, 'imu/data', self._on_imu, 10)
         self._timer = self.create_timer(self._dt, self._on_timer)
+        warn_undeclared_overrides(self)
         self.get_logger().info(f'{NODE_NAME}: washout at {self._rate_hz:g} Hz, stale after '
                                f'{self._params.stale_timeout_s:g} s')
 
@@ -235,10 +239,13 @@ input drives the platform to neutral. See docs/graph.md."""
 
 def main(args: list[str] | None = None) -> None:
     argv = sys.argv[1:] if args is None else list(args)
-    own = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
+    own = own_args(NODE_NAME, [NODE_NAME, *argv])[1:]    # outside --ros-args ... [--]
     if '-h' in own or '--help' in own:
         print(USAGE)
         sys.exit(0)
+    refuse_own_args(NODE_NAME, own, ('--help', '--ros-args'),
+                    'motion_cue takes only ROS arguments, after --ros-args '
+                    '(see motion_cue --help)')
     init_or_exit(NODE_NAME, args)
     try:
         node = MotionCueNode()

@@ -1,5 +1,8 @@
 """Real-time aids for the live nodes: SCHED_FIFO for the time-critical thread, the executor,
-and start-up (ROS arguments that rcl refuses end in one line).
+and start-up: ROS arguments that rcl refuses end in one line, so do arguments outside
+``--ros-args`` that the node does not take (:func:`refuse_own_args`: ``sim --bacth ...``
+started a live sim that never ended), and parameter overrides the node does not declare
+are named in one warning (:func:`warn_undeclared_overrides`: ROS ignores them silently).
 
 The executor is ``rclpy.experimental.EventsExecutor`` by default: its event queue and timers
 run in C++, so a callback costs far less Python (and GIL) time than with the
@@ -9,6 +12,8 @@ run in C++, so a callback costs far less Python (and GIL) time than with the
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+import difflib
 import os
 import sys
 from typing import Any
@@ -32,6 +37,60 @@ def own_args(name: str, argv: list[str]) -> list[str]:
     except RuntimeError as err:            # rclpy's RCLError and RCLInvalidROSArgsError
         raise SystemExit(f'{name}: invalid ROS arguments: {" ".join(str(err).split())}'
                          ) from None
+
+
+def _did_you_mean(word: str, choices: Sequence[str], cutoff: float = 0.75) -> str:
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=cutoff)
+    return f' (did you mean {close[0]}?)' if close else ''
+
+
+def refuse_own_args(name: str, own: Sequence[str], known: Sequence[str] = (),
+                    usage: str = '') -> None:
+    """Exit with status 2 and one line on stderr when ``own`` (the command line outside
+    ``--ros-args``, without the program name: :func:`own_args` ``[1:]``) holds an argument,
+    as argparse refuses an unknown one; a live node takes nothing but ``-h``/``--help``
+    there, which the caller has handled. ``known``: the node's options, offered as "did
+    you mean" (``--bacth`` -> ``--batch``); ``usage``: appended hint."""
+    if not own:
+        return
+    bad = own[0]
+    word = bad.split('=', 1)[0]
+    hint = _did_you_mean(word, known) if word.startswith('-') else ''
+    more = f' and {len(own) - 1} more' if len(own) > 1 else ''
+    text = f'{name}: unrecognized argument {bad!r}{more}{hint}'
+    print(f'{text}; {usage}' if usage else text, file=sys.stderr)
+    raise SystemExit(2)
+
+
+def undeclared_overrides(node: Node) -> list[str]:
+    """Names of the parameter overrides given for ``node`` that it has not declared.
+
+    The overrides are what rcl resolved for this node (``-p NAME:=VALUE``, the sections of
+    a params file that name this node or ``/**``) plus the constructor's
+    ``parameter_overrides``: rclpy's ``Node._parameter_overrides``.
+    """
+    overrides = getattr(node, '_parameter_overrides', None) or {}
+    return sorted(name for name in overrides if not node.has_parameter(name))
+
+
+def warn_undeclared_overrides(node: Node) -> str | None:
+    """Log one WARN line naming the overrides ``node`` does not declare (call it once every
+    parameter is declared); returns the line, ``None`` when there are none.
+
+    Not an error: ROS ignores such overrides, and a ``/**`` section of a shared params file
+    legitimately carries other nodes' parameters. But a typo (``vehicle.mas_kg:=25000``)
+    used to run with the default without a word; the line says which were ignored, with a
+    "did you mean" for a declared name that is close (difflib).
+    """
+    names = undeclared_overrides(node)
+    if not names:
+        return None
+    declared = list(node.list_parameters([], 0).names)
+    named = ', '.join(f'{n}{_did_you_mean(n, declared, 0.8)}' for n in names)
+    line = (f'{len(names)} parameter override{"s" if len(names) > 1 else ""} not declared '
+            f'by {node.get_fully_qualified_name()}, ignored: {named}')
+    node.get_logger().warning(line)
+    return line
 
 
 def init_or_exit(name: str, args: list[str] | None = None) -> None:

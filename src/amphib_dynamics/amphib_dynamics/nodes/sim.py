@@ -25,7 +25,12 @@ Batch: ``sim --batch SCENARIO.yaml [--duration S] --record OUT.mcap`` (parsed be
 rclpy initialisation; no DDS): the same vehicle, driver profile of the scenario, the same
 topics and conversions (:mod:`amphib_dynamics.nodes.convert`) with simulation-time stamps,
 as fast as possible, into a rosbag2-compatible MCAP (:class:`amphib_dynamics.mcap_bag.
-BagWriter`); one summary line on stdout; a bad scenario gives one line on stderr, exit 1.
+BagWriter`, chunks of 1 s of simulation time); one summary line on stdout; a bad scenario,
+option or output path gives one line on stderr, exit 1, before anything is written.
+
+An argument outside ``--ros-args`` that the live node does not take (``sim --bacth ...``,
+``sim --frob``) is refused in one line, exit 2 (it used to start a live sim that never
+ended); parameter overrides the node does not declare are named in one warning at start-up.
 """
 
 from __future__ import annotations
@@ -36,7 +41,6 @@ from dataclasses import dataclass, field, fields, replace
 import gc
 import importlib.metadata
 import math
-from pathlib import Path
 import re
 import sys
 import threading
@@ -63,19 +67,29 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
 from amphib_dynamics.feeds import FeedParams, FeedState
-from amphib_dynamics.mcap_bag import BagError, BagWriter
+from amphib_dynamics.mcap_bag import BATCH_CHUNK_TIME_S, BagError, BagWriter
 from amphib_dynamics.nodes import convert
 from amphib_dynamics.nodes.rt import (
     declare_executor,
     declare_rt_priority,
     init_or_exit,
     make_executor,
+    own_args,
+    refuse_own_args,
     set_normal_priority,
     set_realtime_priority,
     spin_until_shutdown,
+    warn_undeclared_overrides,
 )
+from amphib_dynamics.outputs import OutputError, check_new_file
 from amphib_dynamics.params import ParamError, SimParams, flatten, param_specs, updated
-from amphib_dynamics.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+from amphib_dynamics.scenario import (
+    Scenario,
+    ScenarioError,
+    load_scenario_file,
+    parse_scenario,
+    read_scenario_text,
+)
 from amphib_dynamics.sensors import ImuNoiseStream, MtiNoise
 from amphib_dynamics.topic_names import resolve_topic
 from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand, InitialConditions, Phase
@@ -93,6 +107,11 @@ FAST_TOPICS = (('/clock', 'rosgraph_msgs/msg/Clock'), ('vehicle/odom', 'nav_msgs
                ('visual/pose', 'geometry_msgs/msg/PoseStamped'))
 FEED_TOPICS = (('sound/cue', 'amphib_msgs/msg/SoundCue'),
                ('cockpit/instruments', 'amphib_msgs/msg/CockpitInstruments'))
+#: ``--feeds-rate`` of ``--batch`` when not given, Hz (the live ``feeds_rate_hz``'s default).
+DEFAULT_FEEDS_RATE_HZ = 20.0
+#: Options of ``sim`` outside ``--ros-args`` (for "did you mean" on a typo).
+SIM_OPTIONS = ('--batch', '--duration', '--record', '--rate', '--feeds-rate', '--imu-seed',
+               '--no-imu-noise', '--help', '--ros-args')
 #: What ``--batch`` records besides the sim's outputs: the scenario's driver profile.
 INPUT_TOPICS = (('driver/input', 'amphib_msgs/msg/DriverInput'),)
 
@@ -226,8 +245,9 @@ def batch_main(argv: list[str]) -> int:
     ap.add_argument('--record', metavar='OUT.mcap', required=True)
     ap.add_argument('--rate', type=float, default=100.0, metavar='HZ',
                     help='output rate of odom/imu/state/pose/clock (default 100)')
-    ap.add_argument('--feeds-rate', type=float, default=20.0, metavar='HZ',
-                    help='rate of sound/cue and cockpit/instruments (default 20)')
+    ap.add_argument('--feeds-rate', type=float, default=None, metavar='HZ',
+                    help=f'rate of sound/cue and cockpit/instruments (default '
+                         f'{DEFAULT_FEEDS_RATE_HZ:g}, at most --rate)')
     ap.add_argument('--imu-seed', type=int, default=0, metavar='N',
                     help='seed of the MTi noise on imu/data (default 0), as the live sim')
     ap.add_argument('--no-imu-noise', action='store_true',
@@ -235,30 +255,33 @@ def batch_main(argv: list[str]) -> int:
     args = ap.parse_args(argv)
     t_wall = time.perf_counter()
     try:
-        scen = load_scenario(args.batch)
+        text = read_scenario_text(args.batch)
+        scen = parse_scenario(text, args.batch)
         duration = scen.duration_s if args.duration is None else args.duration
         if not (0.0 < duration <= 1e6) or not math.isfinite(duration):
             raise ScenarioError(f'--duration {args.duration}: must be in (0, 1e6] s')
-        if not (1.0 <= args.rate <= 1000.0 and 0.1 <= args.feeds_rate <= args.rate):
-            raise ScenarioError('--rate must be 1..1000 Hz and --feeds-rate 0.1..rate')
+        _check_rates(args)
         if not 0 <= args.imu_seed < 2**31:
             raise ScenarioError(f'--imu-seed {args.imu_seed}: must be 0 .. 2^31-1')
+        check_new_file(args.record, '--record', noun='a recording')
         imu_noise = None if args.no_imu_noise else ImuNoiseStream(MtiNoise(), args.rate,
                                                                   args.imu_seed)
         core = SimCore(scen.params, scen.initial, imu_noise=imu_noise)
         steps_out = max(int(round(1.0 / (args.rate * core.dt_s))), 1)
         feed_every = max(int(round(args.rate / args.feeds_rate)), 1)
-        wanted = _wanted_topics(scen) | {'/driver/input'}   # the inputs: always recorded
+        try:
+            wanted = _wanted_topics(scen) | {'/driver/input'}   # the inputs: always recorded
+        except ScenarioError as err:
+            raise ScenarioError(f'{args.batch}: {err}') from None
         wanted_rel = {t for t, _ in FAST_TOPICS + FEED_TOPICS if resolve_topic(t) in wanted}
         n_out = int(math.floor(duration / (steps_out * core.dt_s) + 1e-9))
         meta = {'amphib_run': _run_metadata(scen, duration),
-                'amphib_scenario': {'path': args.batch,
-                                    'yaml': Path(args.batch).read_text(encoding='utf-8')}}
+                'amphib_scenario': {'path': args.batch, 'yaml': text}}
         # the driver profile as the inputs the run was driven with: one message at 0 and one
         # at each later breakpoint (held in between, as the sim holds driver/input)
         inputs = [(0.0, scen.driver.at(0.0))] + [
             (t_b, cmd) for t_b, cmd in scen.driver.breakpoints if 0.0 < t_b <= duration]
-        with BagWriter(args.record, metadata=meta) as bag:
+        with BagWriter(args.record, metadata=meta, chunk_time_s=BATCH_CHUNK_TIME_S) as bag:
             for topic, msg_type in FAST_TOPICS + FEED_TOPICS + INPUT_TOPICS:
                 if resolve_topic(topic) in wanted:
                     bag.add_topic(resolve_topic(topic), msg_type)
@@ -275,7 +298,7 @@ def batch_main(argv: list[str]) -> int:
                 for topic, msg in core.messages(RUN_RUNNING, k % feed_every == 0, wanted_rel):
                     bag.write(resolve_topic(topic), serialize_message(msg), ns, ns)
             counts = dict(bag.message_counts)
-    except (ScenarioError, ParamError, BagError, OSError) as err:
+    except (ScenarioError, ParamError, BagError, OutputError, OSError) as err:
         print(f'sim --batch: {err}', file=sys.stderr)
         return 1
     wall = time.perf_counter() - t_wall
@@ -285,6 +308,20 @@ def batch_main(argv: list[str]) -> int:
           f'{" > ".join(core.phases_reached)}, {sum(counts.values())} messages on '
           f'{len(counts)} topics -> {args.record}')
     return 0
+
+
+def _check_rates(args: argparse.Namespace) -> None:
+    """``--rate`` in 1 .. 1000 Hz, ``--feeds-rate`` in 0.1 .. --rate (the default filled
+    in); ScenarioError naming the one that is wrong (one message named both)."""
+    if not 1.0 <= args.rate <= 1000.0:
+        raise ScenarioError(f'--rate {args.rate:g}: must be in 1 .. 1000 Hz')
+    default = args.feeds_rate is None
+    if default:
+        args.feeds_rate = DEFAULT_FEEDS_RATE_HZ
+    if not 0.1 <= args.feeds_rate <= args.rate:
+        given = ' (its default)' if default else ''
+        raise ScenarioError(f'--feeds-rate {args.feeds_rate:g}{given}: must be in 0.1 .. '
+                            f'{args.rate:g} Hz (not above --rate {args.rate:g})')
 
 
 def _wanted_topics(scen: Scenario) -> set[str]:
@@ -476,9 +513,9 @@ class SimNode(Node):
         initial = None
         if scenario_path:
             try:
-                self._scenario = load_scenario(scenario_path)
-            except (ScenarioError, OSError) as err:
-                raise StartupError(f'{NODE_NAME}: scenario {scenario_path}: {err}') from None
+                self._scenario = load_scenario_file(scenario_path)
+            except ScenarioError as err:   # 'scenario F: no such file', 'F: duration_s ...'
+                raise StartupError(f'{NODE_NAME}: {err}') from None
             params = self._scenario.params
             initial = self._scenario.initial
         self._core = SimCore(params, initial, feed_params, ImuNoiseStream(
@@ -509,6 +546,7 @@ class SimNode(Node):
             self._run_state = RUN_RUNNING
         self._thread = threading.Thread(target=self._loop, name='sim-pacer', daemon=True)
         self._thread.start()
+        warn_undeclared_overrides(self)
         self.get_logger().info(
             f'{NODE_NAME}: IDLE; step {self._core.dt_s * 1e3:g} ms, output '
             f'{self._out_rate:g} Hz, feeds {self._feeds_rate:g} Hz, '
@@ -919,12 +957,14 @@ See docs/graph.md and docs/interfaces.md."""
 
 def main(args: list[str] | None = None) -> None:
     argv = sys.argv[1:] if args is None else list(args)
-    own = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
-    if '--batch' in own:
+    own = own_args(NODE_NAME, [NODE_NAME, *argv])[1:]    # outside --ros-args ... [--]
+    if any(a == '--batch' or a.startswith('--batch=') for a in own):
         sys.exit(batch_main(own))
     if '-h' in own or '--help' in own:
         print(USAGE)
         sys.exit(0)
+    refuse_own_args(NODE_NAME, own, SIM_OPTIONS,
+                    'the live sim takes only ROS arguments, after --ros-args (see sim --help)')
     init_or_exit(NODE_NAME, args)
     try:
         node = SimNode()

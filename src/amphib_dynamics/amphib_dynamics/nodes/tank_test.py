@@ -2,16 +2,21 @@
 
 An offline generator (no ROS graph, so no rclpy): ``ros2 run amphib_dynamics tank_test
 --scheme a --heel-deg 5 --side right --out trial.mcap``. Prints one summary line; a bad
-option gives one line on stderr and exit status 1 (argparse's own errors: 2).
+option gives one line on stderr and exit status 1 (argparse's own errors: 2). Both output
+paths (``--out``, ``--mt-export``) are checked before the trial is simulated
+(:func:`amphib_dynamics.outputs.check_new_file`): an existing file or folder, a missing
+folder or one that cannot be written is refused, so a refused run writes nothing.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 import sys
 
 from amphib_dynamics.mcap_bag import BagError
+from amphib_dynamics.outputs import OutputError, check_new_file, write_error
 from amphib_dynamics.roll import RollModel, RollParams
 from amphib_dynamics.schemes import SCHEMES, apply_scheme
 from amphib_dynamics.sensors import MtiNoise
@@ -47,6 +52,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run(argv: list[str] | None = None) -> int | str:
     args = build_parser().parse_args(argv)
+    try:  # every output before any work: a refused run leaves nothing behind
+        check_new_file(args.out, '--out', noun='a recording')
+        if args.mt_export:
+            if Path(args.mt_export).absolute() == Path(args.out).absolute():
+                raise OutputError(f'--mt-export {args.mt_export}: the same file as --out')
+            check_new_file(args.mt_export, '--mt-export', noun='an export')
+    except OutputError as err:
+        return f'tank_test: {err}'
     try:
         params = apply_scheme(RollParams(), args.scheme)
         k_ix = RollModel(params).k_ix
@@ -58,13 +71,18 @@ def run(argv: list[str] | None = None) -> int | str:
         rec = run_tank_test(cfg)
         from amphib_dynamics.tank import write_mcap
         write_mcap(rec, args.out)
-        if args.mt_export:
-            from amphib_dynamics.mt_export import write_mt_export
-            write_mt_export(rec, args.mt_export)
     except (ValueError, BagError) as err:
         return f'tank_test: {err}'
     except OSError as err:
-        return f'tank_test: {err.filename or ""}: {err.strerror}'
+        return f'tank_test: {write_error(err.filename or args.out, err)}'
+    if args.mt_export:
+        from amphib_dynamics.mt_export import write_mt_export
+        try:
+            write_mt_export(rec, args.mt_export)
+        except OSError as err:   # checked up front: a full disk, say; the .mcap is complete
+            Path(args.mt_export).unlink(missing_ok=True)     # our own partial export
+            return (f'tank_test: {write_error(args.mt_export, err, "--mt-export")} '
+                    f'({args.out} was written and is complete)')
     tr = rec.truth
     print(f'tank_test: wrote {args.out} ({len(rec.t_s)} samples at {args.rate:g} Hz, '
           f'scheme {args.scheme}, heel {args.heel_deg:g} deg {args.side}, release at '
