@@ -64,6 +64,7 @@ from amphib_rollid.simulate import Problem
 from amphib_rollid.terms import (
     Coupling,
     DelayedMemory,
+    EffectError,
     IdentificationError,
     RadiationMemory,
     RestoringBreakpoint,
@@ -71,6 +72,7 @@ from amphib_rollid.terms import (
     Term,
     TermLibrary,
     WaveExcitation,
+    is_user_term,
     read_delayed,
     terms_from_spec,
 )
@@ -1000,7 +1002,13 @@ def candidate_specs(library: Sequence[str], baseline: TermLibrary,
             continue
         if not add:
             continue                # a user spec whose term the model already has
-        if set(k for t in add for k in t.keys) & set(baseline.keys):
+        shared = sorted(set(k for t in add for k in t.keys) & set(baseline.keys))
+        mine = [t.name for t in add if is_user_term(t)]
+        if shared and mine:
+            raise IdentificationError(f'effect {mine[-1]} ({name}): its coefficient '
+                                      f'{", ".join(shared)} is already in the model '
+                                      f'{baseline.spec()} (give it a key of its own)')
+        if shared:
             # an alternative form of a term already there (radiation_memory beside a
             # delayed_memory share a_r, tau_r, omega_r): not a further effect
             _log.info('candidate %s skipped: its coefficients are already in the model', name)
@@ -1062,6 +1070,10 @@ def _score(spec: str, term: Term, fm: FittedModel, ref: FittedModel, sigma: floa
     if n_eff > k1 + 2 and k1 > k0:
         nt = stats.nested_test(ref.sse, k0, fm.sse, k1, n_eff)
         p, dbic, f_stat = nt.f_p, nt.delta_bic, nt.f_stat
+    elif n_eff > k1 + 2 and k1 == k0:
+        # an effect without coefficients (a known moment): no test (p stays 1, never
+        # significant), but its BIC tells whether the record prefers it
+        dbic = stats.bic(fm.sse, n_eff, k1) - stats.bic(ref.sse, n_eff, k0)
     n_nonlin = sum(1 for q in term.params if not q.linear)
     if n_nonlin and p < 1.0:
         # Global search over the non-linear coefficients (Davies' problem): Bonferroni over
@@ -1096,7 +1108,7 @@ def _score(spec: str, term: Term, fm: FittedModel, ref: FittedModel, sigma: floa
     sig = bool(p < cfg.alpha / max(m, 1) and dbic < 0.0)
     n_r = float(n_rank) if n_rank is not None else n_eff
     dbic_rank = dbic
-    if n_r > k1 + 1 and k1 > k0:
+    if n_r > k1 + 1 and k1 >= k0:
         dbic_rank = (stats.bic(fm.sse * n_r / fm.n, n_r, k1) -
                      stats.bic(ref.sse * n_r / ref.n, n_r, k0))
     added = {k: fm.params_[k] for k in term.keys}
@@ -1208,6 +1220,11 @@ def rank_candidates(rec: _Record, base_lib: TermLibrary, base: FittedModel, sigm
     for spec in others:
         res = fits[spec]
         if isinstance(res, str):
+            mine = [t for t in terms_from_spec(spec) if is_user_term(t)]
+            if mine:
+                # the user asked for this effect by name: its failure is an answer, not a
+                # candidate quietly left out of the ranking
+                raise EffectError(f'effect {mine[-1].name} ({spec}): its fit failed: {res}')
             _log.info('candidate %s failed: %s', spec, res)
             continue
         term = res.terms.terms[-1]

@@ -55,7 +55,7 @@ estimated on the whole record after the release, whatever ``end_s``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 import csv
 from dataclasses import dataclass, field
 import io
@@ -122,6 +122,9 @@ class RawRecord:
         Auxiliary channels on the same grid (REP-103, SI).
     meta : dict of str to str
         Provenance ('source', 'format', 'topic', 'frame', bag metadata ...).
+    no_value_t_s : ndarray, s
+        Source times of the samples dropped for having no roll value (a blank or NaN cell,
+        a lost packet; see :func:`_clean`): they are gaps of the record.
     """
 
     name: str
@@ -129,6 +132,7 @@ class RawRecord:
     phi: NDArray[np.float64]
     aux: dict[str, NDArray[np.float64]] = field(default_factory=dict)
     meta: dict[str, str] = field(default_factory=dict)
+    no_value_t_s: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
 
 # ------------------------------------------------------------------------------------------
@@ -179,11 +183,20 @@ def detect_format(path: str | os.PathLike[str]) -> str:
 
 def rpy_from_quat(x: NDArray[np.float64], y: NDArray[np.float64], z: NDArray[np.float64],
                    w: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """ZYX roll and pitch (rad) of a unit quaternion (normalised here)."""
-    n = np.sqrt(x * x + y * y + z * z + w * w)
-    x, y, z, w = x / n, y / n, z / n, w / n
-    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    """ZYX roll and pitch (rad) of a unit quaternion (normalised here).
+
+    A quaternion whose norm is not finite, overflows or underflows (garbage read from a
+    damaged bag: components of 1e200), or that is all zero, gives NaN (no value: a gap),
+    without NumPy's overflow warnings.
+    """
+    x, y, z, w = (np.asarray(a, dtype=np.float64) for a in (x, y, z, w))
+    with np.errstate(all='ignore'):
+        n = np.sqrt(x * x + y * y + z * z + w * w)
+        # a norm that overflowed, underflowed or is not finite: no orientation (NaN)
+        n = np.where(np.isfinite(n) & (n > 1e-150) & (n < 1e150), n, np.nan)
+        x, y, z, w = x / n, y / n, z / n, w / n
+        roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+        pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
     return roll, pitch
 
 
@@ -219,6 +232,28 @@ def _frame_from_meta(meta: Mapping[str, Mapping[str, str]]) -> str | None:
     return None
 
 
+def _check_not_cut_short(p: Path) -> None:
+    """RollIdError, in the words of ``amphib_console replay``, for an MCAP file (or one of
+    a bag folder's) that does not end with the MCAP magic: a recording cut short (the
+    recorder killed, a copy interrupted), whose reader would otherwise report a random
+    record length read where the file stops."""
+    files = sorted(p.glob('*.mcap')) if p.is_dir() else [p]
+    for f in files:
+        try:
+            with open(f, 'rb') as fh:
+                size = os.fstat(fh.fileno()).st_size
+                if size < 2 * len(_MCAP_MAGIC) or fh.read(len(_MCAP_MAGIC)) != _MCAP_MAGIC:
+                    continue            # not an MCAP at all: the bag reader says so
+                fh.seek(-len(_MCAP_MAGIC), os.SEEK_END)
+                tail = fh.read(len(_MCAP_MAGIC))
+        except OSError:
+            continue                    # the bag reader reports it
+        if tail != _MCAP_MAGIC:
+            raise RollIdError(f'{f}: recording cut short (no MCAP footer: the recorder was '
+                              f'killed?): run `ros2 run amphib_console recover {f} FIXED.mcap`,'
+                              ' then use FIXED.mcap')
+
+
 def _load_mcap(p: Path, topic: str | None, frame: str | None) -> RawRecord:
     """Roll (and aux channels) of an MCAP bag: ``topic``, else the first usable of the
     default topics, then of the other roll-type topics (by type, then name). A topic is
@@ -228,6 +263,7 @@ def _load_mcap(p: Path, topic: str | None, frame: str | None) -> RawRecord:
     from amphib_dynamics.mcap_bag import BagError, bag_metadata, bag_topics, read_messages
 
     src = str(p)
+    _check_not_cut_short(p)
     try:
         topics = bag_topics(p)
         meta_recs = bag_metadata(p)
@@ -333,7 +369,8 @@ def _roll_of_messages(rows: list[Any], log_t: list[int], mtype: str, want: str, 
         else:
             o = [m.pose.pose.orientation for m in rows]
             q = np.array([[a.x, a.y, a.z, a.w] for a in o], dtype=np.float64)
-        norm = np.linalg.norm(q, axis=1)
+        with np.errstate(all='ignore'):     # garbage components (1e200): no warning
+            norm = np.linalg.norm(q, axis=1)
         if np.all(norm < 1e-9):
             raise RollIdError(f'{src}: {want} orientation is all zero: no roll channel')
         bad = norm < 1e-9
@@ -360,16 +397,42 @@ def _split(line: str, sep: str | None) -> list[str]:
     return [c.strip() for c in line.rstrip('\r\n').split(sep)]
 
 
-def _to_float(cells: list[str]) -> NDArray[np.float64]:
+#: Cells that hold no value (read as a gap, as a missing row is).
+_NO_VALUE = ('', 'nan', 'na', 'n/a', '-')
+
+
+def _to_float(cells: list[str], bad: list[tuple[int, str]] | None = None
+              ) -> NDArray[np.float64]:
+    """The cells as floats, NaN where a cell holds no value (:data:`_NO_VALUE`); a cell that
+    holds something else that is not a finite number (text, ``inf``) is NaN too and, with
+    ``bad``, listed there as (column index, cell) for :func:`_refuse_bad_cells`."""
     out = np.full(len(cells), np.nan)
     for i, c in enumerate(cells):
         c = c.strip()
-        if c and c.lower() not in ('nan', 'na', 'n/a', '-'):
-            try:
-                out[i] = float(c)
-            except ValueError:
-                out[i] = np.nan
+        if c.lower() in _NO_VALUE:
+            continue
+        try:
+            v = float(c)
+        except ValueError:
+            v = math.nan
+        if math.isinf(v) or (math.isnan(v) and c.lower().lstrip('+-') != 'nan'):
+            if bad is not None:
+                bad.append((i, c))
+            continue
+        out[i] = v
     return out
+
+
+def _refuse_bad_cells(bad: Sequence[tuple[int, int, str]], used: Mapping[int, str],
+                      src: str) -> None:
+    """RollIdError for the first (line, column index, cell) of ``bad`` in a column that is
+    read (``used``: index -> name): a value that is not a number is bad input, not a gap."""
+    for line, i, cell in bad:
+        if i in used:
+            what = 'not a finite number' if cell.lower().lstrip('+-') in (
+                'inf', 'infinity') else 'not a number'
+            raise RollIdError(f'{src}: line {line}, column {used[i]!r}: {cell!r} is {what} '
+                              '(a blank or NaN cell is read as a gap)')
 
 
 def _unwrap_counter(c: NDArray[np.float64], modulus: float) -> NDArray[np.float64]:
@@ -413,16 +476,24 @@ def _load_mt(p: Path, topic: str | None, frame: str | None) -> RawRecord:
                                                    (',' if ',' in hline else None))
     names = _split(hline, sep)
     col = {n: j for j, n in enumerate(names) if n}
-    body = [ln for ln in lines[header_i + 1:] if ln.strip() and not ln.lstrip().startswith('//')]
+    body = [(k, ln) for k, ln in enumerate(lines[header_i + 1:], start=header_i + 2)
+            if ln.strip() and not ln.lstrip().startswith('//')]
     if not body:
         raise RollIdError(f'{src}: MT Manager export has a header but no data rows')
     rows = []
-    for ln in body:
+    bad: list[tuple[int, int, str]] = []
+    for k, ln in body:
         cells = _split(ln, sep)
         if len(cells) < len(names):
             cells = cells + [''] * (len(names) - len(cells))
-        rows.append(_to_float(cells[:len(names)]))
+        row_bad: list[tuple[int, str]] = []
+        rows.append(_to_float(cells[:len(names)], row_bad))
+        bad += [(k, i, c) for i, c in row_bad]
     data = np.vstack(rows)
+    read = (topic,) if topic else ('Roll', 'Euler_X', 'Pitch', 'Euler_Y', *(
+        f'Quat_q{q}' for q in range(4)))
+    _refuse_bad_cells(bad, {col[n]: n for n in (*read, 'SampleTimeFine', 'PacketCounter')
+                            if n in col}, src)
 
     def column(name: str) -> NDArray[np.float64] | None:
         return data[:, col[name]] if name in col else None
@@ -536,14 +607,36 @@ def _parse_units(units: str | Mapping[str, str] | None, roll_col: str,
         for part in u.split(','):
             if '=' not in part:
                 raise RollIdError(f'{src}: --units {units!r}: expected NAME=UNIT[,NAME=UNIT]')
-            k, v = part.split('=', 1)
-            out[k.strip()] = v.strip()
+            k, v = (x.strip() for x in part.split('=', 1))
+            if k in out:
+                raise RollIdError(f'{src}: --units {units!r}: column {k!r} is given twice '
+                                  f'({k}={out[k]}, {k}={v}): give each column one unit')
+            out[k] = v
         return out
     path = Path(u)
     if path.is_file():
         return _read_units_file(path)
     raise RollIdError(f'{src}: --units {units!r} is neither deg, rad, NAME=UNIT[,...] nor a '
                       'units file')
+
+
+def _units_to_columns(unit_map: Mapping[str, str], named: Mapping[str, tuple[str, str]],
+                      src: str) -> dict[str, str]:
+    """The NAME=UNIT pairs of --units keyed by the header cells they name (a header cell,
+    or its name without the unit, any case); a name that is no column is refused, not
+    ignored."""
+    out: dict[str, str] = {}
+    for k, v in unit_map.items():
+        col = next((h for h in named if h == k), None) or next(
+            (h for h, (n, _) in named.items() if k.lower() in (h.lower(), n.lower())), None)
+        if col is None:
+            raise RollIdError(f'{src}: --units {k}={v}: no column {k!r} (columns: '
+                              f'{", ".join(named)})')
+        if col in out:
+            raise RollIdError(f'{src}: --units: column {col!r} is given twice: give each '
+                              'column one unit')
+        out[col] = v
+    return out
 
 
 def _angle_scale(name: str, units: Mapping[str, str], src: str) -> float | None:
@@ -572,7 +665,9 @@ def _name_and_unit(header: str) -> tuple[str, str]:
 def _load_csv(p: Path, topic: str | None, units: str | Mapping[str, str] | None) -> RawRecord:
     src = str(p)
     text = p.read_text(encoding='utf-8-sig', errors='replace')
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith('#')]
+    numbered = [(k, ln) for k, ln in enumerate(text.splitlines(), start=1)
+                if ln.strip() and not ln.lstrip().startswith('#')]
+    lines = [ln for _, ln in numbered]
     if not lines:
         raise RollIdError(f'{src}: empty CSV file')
     first = lines[0]
@@ -596,6 +691,8 @@ def _load_csv(p: Path, topic: str | None, units: str | Mapping[str, str] | None)
             raise RollIdError(f'{src}: no roll column (one of {", ".join(_ROLL_NAMES)}; '
                               f'columns: {", ".join(header)})')
     unit_map = _parse_units(units, roll_col, src)
+    if isinstance(units, Mapping) or (isinstance(units, str) and '=' in units):
+        unit_map = _units_to_columns(unit_map, named, src)
     ufile = ''
     if not unit_map:
         uf = _units_file_for(p)
@@ -614,19 +711,24 @@ def _load_csv(p: Path, topic: str | None, units: str | Mapping[str, str] | None)
         raise RollIdError(f'{src}: unit {tu!r} of time column {time_col!r} is not a time unit')
     ncol = len(header)
     rows = []
-    for k, ln in enumerate(lines[1:], start=2):
+    bad: list[tuple[int, int, str]] = []
+    for k, ln in numbered[1:]:
         cells = [c.strip().strip('"') for c in ln.split(sep)]
         if len(cells) != ncol:
             raise RollIdError(f'{src}: line {k} has {len(cells)} fields, the header {ncol}')
-        rows.append(_to_float(cells))
+        row_bad: list[tuple[int, str]] = []
+        rows.append(_to_float(cells, row_bad))
+        bad += [(k, i, c) for i, c in row_bad]
     if not rows:
         raise RollIdError(f'{src}: CSV has a header but no data rows')
     data = np.vstack(rows)
+    pitch_col = next((lower[n] for n in _PITCH_NAMES if n in lower and lower[n] != roll_col),
+                     None)
+    _refuse_bad_cells(bad, {header.index(c): c for c in (time_col, roll_col, pitch_col)
+                            if c is not None}, src)
     t = data[:, header.index(time_col)] * _TIME_UNITS[tu]
     phi = data[:, header.index(roll_col)] * scale
     aux: dict[str, NDArray[np.float64]] = {}
-    pitch_col = next((lower[n] for n in _PITCH_NAMES if n in lower and lower[n] != roll_col),
-                     None)
     if pitch_col is not None:
         ps = _angle_scale(pitch_col, unit_map, src)
         if ps is not None:
@@ -657,12 +759,15 @@ def _clean(raw: RawRecord) -> RawRecord:
     first, last = int(np.argmax(ok)), int(ok.size - np.argmax(ok[::-1]) - 1)
     keep = np.flatnonzero(ok[first:last + 1]) + first
     meta = dict(raw.meta)
+    no_value = np.asarray(raw.no_value_t_s, dtype=np.float64)
     if keep.size < last + 1 - first:
-        i = int(np.argmax(~ok[first:last + 1])) + first
-        where = f'after t = {t[i - 1]:.3f} s' if i > 0 and np.isfinite(t[i - 1]) else \
-            f'at sample {i}'
-        meta['nan_samples'] = (f'{last + 1 - first - keep.size} samples with no value dropped '
-                               f'(first {where}): read as a gap')
+        # the samples inside with no value: where (in the source's time, the sample before
+        # a dropped one where its own time is not known) is said with the trial's window
+        # (trial_from_raw), in one time base
+        inside = np.arange(first, last + 1)
+        gone = inside[~ok[first:last + 1]]
+        at = np.where(np.isfinite(t[gone]), t[gone], t[np.maximum(gone - 1, 0)])
+        no_value = np.sort(np.r_[no_value, at[np.isfinite(at)]])
     t, phi = t[keep], phi[keep]
     d = np.diff(t)
     if np.any(d <= 0.0):
@@ -679,7 +784,7 @@ def _clean(raw: RawRecord) -> RawRecord:
             dropped.append(k)
     if dropped:
         meta['aux_dropped'] = ','.join(dropped) + ' (NaN values)'
-    return RawRecord(name=raw.name, t_s=t, phi=phi, aux=aux, meta=meta)
+    return RawRecord(name=raw.name, t_s=t, phi=phi, aux=aux, meta=meta, no_value_t_s=no_value)
 
 
 def load_raw(path: str | os.PathLike[str], *, topic: str | None = None,
@@ -803,6 +908,12 @@ def load_trial(path: str | os.PathLike[str], *, topic: str | None = None,
     return trial_from_raw(raw, start_s=start_s, end_s=end_s, duration_s=duration_s)
 
 
+def _num(v: float | None) -> str:
+    """A number as a user would have written it: all its digits, no exponent below 1e15
+    (``8``, ``7.25``, ``1767225607.5``)."""
+    return 'none' if v is None else f'{float(v):.15g}'
+
+
 def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
                    end_s: float | None = None, duration_s: float | None = None) -> Trial:
     """Cut a checked record at the release, remove the offset, check it is a decay.
@@ -824,17 +935,34 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
     def in_record(v: float | None) -> float | None:
         return float(t[0]) + v if v is not None and v < t[0] and 0.0 <= v <= t[-1] - t[0] \
             else v
+    # the numbers in the messages are the user's, in full (not '1.76723e+09' for a bag's
+    # epoch stamps, nor an "into the record" time turned into one)
+    given = {'--start': start_s, '--end': end_s}
     start_s, end_s = in_record(start_s), in_record(end_s)
     if start_s is not None and end_s is not None and not end_s > start_s:
-        raise RollIdError(f'{src}: --end {end_s:g} s must be after --start {start_s:g} s')
+        raise RollIdError(f'{src}: --end {_num(given["--end"])} s must be after --start '
+                          f'{_num(given["--start"])} s')
     if duration_s is not None and not 0.0 < duration_s < math.inf:
-        raise RollIdError(f'{src}: duration {duration_s:g} s must be finite and > 0')
+        raise RollIdError(f'{src}: duration {_num(duration_s)} s must be finite and > 0')
     for name, val in (('--start', start_s), ('--end', end_s)):
         if val is not None and not (t[0] <= val <= t[-1]):
-            raise RollIdError(f'{src}: {name} {val:g} s outside the record '
+            raise RollIdError(f'{src}: {name} {_num(given[name])} s outside the record '
                               f'({t[0]:.3f}..{t[-1]:.3f} s, or 0..{t[-1] - t[0]:.3f} s into '
                               'it)')
     sigma = noise_sigma(phi)
+    floor = max(10.0 * sigma, math.radians(0.05))   # what a release must stand out by
+    if start_s is None:
+        # no heel let go: a constant roll, a vehicle on land, a hull at rest (the release
+        # found would be the record's last sample: "too short: 1 samples after it")
+        span = float(np.ptp(phi))      # a heel let go spans at least the release's roll
+        if span <= floor:
+            how_flat = (f'the roll is constant ({math.degrees(float(phi[0])):.4g} deg)'
+                        if span == 0.0 else
+                        f'the roll never leaves its rest level (it spans '
+                        f'{math.degrees(span):.3g} deg, the noise is '
+                        f'{math.degrees(sigma):.2g} deg)')
+            raise RollIdError(f'{src}: no decay: no release found: {how_flat}, and a free '
+                              'decay needs a heel released')
     r_auto, rest0 = find_release(t, phi, sigma)
     if start_s is not None:
         r = int(np.searchsorted(t, start_s, 'left'))
@@ -842,6 +970,12 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
     else:
         r = r_auto
         how = 'auto (first extremum after let-go)'
+        if t.size - r < MIN_SAMPLES:
+            raise RollIdError(
+                f'{src}: no decay: no release found: the largest heel '
+                f'({math.degrees(abs(phi[r] - rest0)):.3g} deg from rest) is held to the end '
+                f'of the record ({t[-1] - t[r]:.3f} s before it ends): was the model let go '
+                'before the recording stopped? (--start S gives the release)')
     offset, method, offset_se = _offset(t, phi, r, rest0, sigma)
     t_end = t[-1] if end_s is None else end_s
     if duration_s is not None:
@@ -849,7 +983,8 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
     e = int(np.searchsorted(t, t_end, 'right'))
     if e - r < MIN_SAMPLES:
         raise RollIdError(f'{src}: too short: {e - r} samples after the release at '
-                          f't = {t[r]:.3f} s, at least {MIN_SAMPLES} needed')
+                          f'{t[r] - t[0]:.3f} s into the record, at least {MIN_SAMPLES} '
+                          'needed')
     x = phi[r:e] - offset
     tw = t[r:e]
     grid, _ = fill_gaps(tw)
@@ -866,7 +1001,8 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
             raise RollIdError(f'{src}: too short: the record ends {tw[-1] - tw[0]:.2f} s after '
                               'the release, before one roll period')
         raise RollIdError(f'{src}: no decay: fewer than 3 roll extrema after the release at '
-                          f't = {t[r]:.3f} s (not an oscillating free decay)')
+                          f'{t[r] - t[0]:.3f} s into the record (not an oscillating free '
+                          'decay)')
     # A given --start may fall mid-swing: compare with the larger of the first two extrema.
     first, later = float(np.max(np.abs(c.amp[:2]))), np.abs(c.amp[2:])
     if np.max(later) >= 1.05 * first or np.abs(c.amp[-1]) >= 0.98 * first:
@@ -880,10 +1016,15 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
             f'roll period {period:.4g} s is outside {PLAUSIBLE_PERIOD_S[0]:g}..'
             f'{PLAUSIBLE_PERIOD_S[1]:g} s, implausible for a roll decay: is the time column in '
             'another unit? (--units time=ms)')
-    gaps = describe_gaps(tw - tw[0])
+    # every time of the gap description is after the release, as the trial's t_s
+    gaps = describe_gaps(tw - tw[0], origin='the release')
+    nv = raw.no_value_t_s
+    nv = nv[(nv >= tw[0]) & (nv <= tw[-1])] - tw[0]
+    if nv.size:
+        meta['nan_samples'] = (f'{nv.size} samples with no value (blank or NaN cells) dropped, '
+                               f'the first at {nv[0]:.3f} s after the release: read as a gap')
     if gaps:
-        meta['gaps'] = gaps if 'nan_samples' not in meta else \
-            f"{gaps}; {meta['nan_samples']}"
+        meta['gaps'] = gaps if not nv.size else f"{gaps}; {meta['nan_samples']}"
     meta.update({'release': how, 'offset_method': method, 'offset_se_rad': f'{offset_se:.4g}',
                  'noise_sigma_rad': f'{sigma:.3g}',
                  'record': f'{t[0]:.3f}..{t[-1]:.3f} s', 'record_start_s': repr(float(t[0]))})

@@ -520,7 +520,7 @@ class RollDecayModel:
         self._check_fitted()
         t = np.asarray(t_s, dtype=float)
         prob = Problem(self.terms, t, np.zeros_like(t), dict(aux or {}),
-                       self.problem_.substeps, self.problem_.scales)
+                       self.problem_.substeps, self.problem_.scales, check_effects=False)
         th = np.concatenate([self.theta_[:self.terms.n_params], [phi0, phi_dot0]])
         return prob.simulate(th)
 

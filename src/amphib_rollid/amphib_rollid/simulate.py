@@ -52,6 +52,7 @@ from amphib_rollid.terms import (
     MATH_NS,
     NUMPY_NS,
     DataScales,
+    EffectError,
     IdentificationError,
     LinearDamping,
     LinearRestoring,
@@ -59,6 +60,8 @@ from amphib_rollid.terms import (
     RollOffset,
     Term,
     TermLibrary,
+    check_effect_moments,
+    is_user_term,
 )
 from amphib_rollid.trial import fill_gaps
 
@@ -78,7 +81,11 @@ def _term_stage(t: Term, ti: int, cn: list[str], sn: list[str], an: dict[str, st
             lines.append(f'{name} = {st.format(x=xv, v=vv, t=tv)}')
     else:  # user term without a template: call its accel()/state_rate()
         aux = '{' + ', '.join(f'{k!r}: {v}' for k, v in an.items()) + '}'
-        args = f'{xv}, {vv}, {tv}, ({", ".join(cn)},), {aux}, ({", ".join(sn)}{"," if sn else ""})'
+        # tuples of the coefficients and states: '(c0,)', '()' for none (an effect that is
+        # a known moment without coefficients)
+        coefs = f'({", ".join(cn)}{"," if cn else ""})'
+        states = f'({", ".join(sn)}{"," if sn else ""})'
+        args = f'{xv}, {vv}, {tv}, {coefs}, {aux}, {states}'
         lines.append(f'{acc} += _T{ti}.accel({args})')
         if srates:
             lines.append(f'{", ".join(srates)}, = _T{ti}.state_rate({args})')
@@ -490,6 +497,29 @@ def auto_substeps(dt_s: float, omega_max_rps: float, target: float = 0.15) -> in
 _SCALAR_BATCH_MAX = 16
 
 
+def _one_each(term: Term, what: str, got: Sequence[Any]) -> None:
+    """A user effect's ``search_bounds()`` / ``start()``: one entry per coefficient (and a
+    box a pair of numbers), else EffectError."""
+    n = len(term.params)
+    if len(got) != n:
+        raise EffectError(f'effect {term.name}: {what} gave {len(got)} entries for {n} '
+                          f'coefficient(s)')
+    if what == 'search_bounds()':
+        for b in got:
+            try:
+                lo, hi = (float(z) for z in b)
+            except (TypeError, ValueError):
+                raise EffectError(f'effect {term.name}: {what} gave {b!r}, not a '
+                                  f'(lower, upper) pair') from None
+    else:
+        for z in got:
+            try:
+                float(z)
+            except (TypeError, ValueError):
+                raise EffectError(f'effect {term.name}: {what} gave {z!r}, not a '
+                                  f'number') from None
+
+
 @dataclass
 class Problem:
     """A library bound to one record: the output-error residual and its bounds.
@@ -504,6 +534,10 @@ class Problem:
     aux : mapping of str to ndarray (same grid)
     substeps : int
     scales : DataScales
+    check_effects : bool
+        Evaluate the user effects of ``lib`` on ``phi`` first
+        (:func:`~amphib_rollid.terms.check_effect_moments`; default True). False where
+        ``phi`` is no record (a free run of a fitted model).
     """
 
     lib: TermLibrary
@@ -512,6 +546,7 @@ class Problem:
     aux: Mapping[str, Array]
     substeps: int
     scales: DataScales
+    check_effects: bool = True
 
     def __post_init__(self) -> None:
         self.t_s = np.ascontiguousarray(self.t_s, dtype=float)
@@ -565,10 +600,17 @@ class Problem:
         self.upper = np.array(hi, dtype=float)
         sb: list[tuple[float, float]] = []
         for t in self.lib.terms:
-            sb += t.search_bounds(self.scales)
+            box = list(t.search_bounds(self.scales))
+            if is_user_term(t):
+                _one_each(t, 'search_bounds()', box)
+            sb += box
         sb += [(y0 - 0.05 * a, y0 + 0.05 * a), (-0.1 * w, 0.1 * w)]
         self.search_lower = np.clip(np.array([b[0] for b in sb]), self.lower, self.upper)
         self.search_upper = np.clip(np.array([b[1] for b in sb]), self.lower, self.upper)
+        # a user effect is evaluated on the record once before any estimator runs it: one
+        # line naming it when it raises or returns NaN/inf (EffectError), not a traceback
+        if self.check_effects:
+            check_effect_moments(self.lib, self.t_s, self.phi, self.aux, self.start())
 
     def _on_grid(self, a: Array) -> Array:
         """A sampled channel on the integration grid (linear between samples, as the
@@ -588,7 +630,10 @@ class Problem:
         """Data-scaled start (coefficients) with phi0 = first sample, phi_dot0 = 0."""
         th: list[float] = []
         for t in self.lib.terms:
-            th += t.start(self.scales)
+            st = list(t.start(self.scales))
+            if is_user_term(t):
+                _one_each(t, 'start()', st)
+            th += st
         th += [float(self.phi[0]), 0.0]
         return np.clip(np.array(th, dtype=float), self.lower, self.upper)
 

@@ -60,14 +60,18 @@ def finite_or_none(x: Any) -> Any:
     return x
 
 
-def parse_terms(spec: str) -> Any:
-    """A TermLibrary from a ``--model`` spec; RollIdError (one line) when it is invalid."""
+def parse_terms(spec: str, option: str = '--model') -> Any:
+    """A TermLibrary from a term spec; RollIdError (one line) when it is invalid.
+
+    ``option``: how the error names where the spec came from ('--model', '--add',
+    '--start-model', or a node's parameter as ``'model ='``).
+    """
     from amphib_rollid.terms import terms_from_spec
 
     try:
         return terms_from_spec(spec)
-    except (ValueError, KeyError) as err:
-        raise RollIdError(f'--model {spec}: {err}') from err
+    except (RollIdError, ValueError, KeyError) as err:
+        raise RollIdError(f'{option} {spec}: {err}') from err
 
 
 def fit_trial(trial: Trial, terms: Any, *, optimizer: str = 'auto', seed: int = 0,
@@ -133,8 +137,9 @@ def initial_amplitude_rad(trial: Trial) -> float:
     return float(np.max(np.abs(phi[:max(end, 1)])))
 
 
-def parse_segments(value: str) -> str | int | None:
-    """--segments: 'auto', 'none' -> None, or an int K >= 1."""
+def parse_segments(value: str, option: str = '--segments') -> str | int | None:
+    """--segments: 'auto', 'none' -> None, or an int K >= 1 (``option``: how an error names
+    it, e.g. ``'segments ='`` for a node's parameter)."""
     v = value.strip().lower()
     if v == 'none':
         return None
@@ -143,9 +148,9 @@ def parse_segments(value: str) -> str | int | None:
     try:
         k = int(v)
     except ValueError:
-        raise RollIdError(f'--segments {value}: use auto, none or a number of stages') from None
+        raise RollIdError(f'{option} {value}: use auto, none or a number of stages') from None
     if not 1 <= k <= 10:
-        raise RollIdError(f'--segments {value}: the number of stages must be 1..10')
+        raise RollIdError(f'{option} {value}: the number of stages must be 1..10')
     return k
 
 

@@ -38,19 +38,23 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
+import functools
 import importlib.metadata
 import importlib.util
 import math
 from pathlib import Path
+import re
 import sys
 from typing import Any, ClassVar
+import warnings
 
 import numpy as np
 from numpy.typing import NDArray
 
 from amphib_rollid.errors import RollIdError
 
-__all__ = ['IdentificationError',
+__all__ = ['IdentificationError', 'EffectError', 'ROLES', 'check_effect_moments',
+    'is_user_term',
     'ParamDef', 'Term', 'TermLibrary', 'DataScales', 'TERMS', 'terms_from_spec',
     'LinearDamping', 'LinearRestoring', 'QuadraticDamping', 'CubicDamping',
     'QuadraticRestoring', 'CubicRestoring', 'CoulombFriction', 'RestoringBreakpoint',
@@ -62,6 +66,21 @@ class IdentificationError(RollIdError, ValueError):
     """A user-caused error of the identification core (bad term spec, data that are not a
     decay, a missing auxiliary channel): one line; a RollIdError for the CLI and a
     ValueError for library callers."""
+
+
+class EffectError(RollIdError):
+    """A user effect (a term from a file or an entry point) misbehaved while it was
+    evaluated: its moment raised, returned NaN/inf on the data, or returned something that
+    is not a number. One line naming the effect and what it did.
+
+    Deliberately *not* a ValueError: the estimators take a ValueError (or an arithmetic
+    error) inside a free run for a diverging candidate and go on; a broken effect must
+    stop the fit instead of vanishing from it.
+    """
+
+
+#: The roles a term can have (what it models; see :attr:`Term.role`).
+ROLES = ('damping', 'restoring', 'external', 'memory', 'output')
 
 
 #: Entry-point group through which installed distributions contribute user terms.
@@ -159,6 +178,88 @@ class DataScales:
         return self.omega_rps ** 2 * self.phi_amp_rad
 
 
+def is_user_class(cls: type) -> bool:
+    """Whether a term class is a user effect (defined outside the amphib_rollid package)."""
+    mod = str(getattr(cls, '__module__', '') or '')
+    return not (mod == 'amphib_rollid' or mod.startswith('amphib_rollid.'))
+
+
+def is_user_term(term: object) -> bool:
+    """Whether ``term`` is a user effect (see :func:`is_user_class`)."""
+    return is_user_class(type(term))
+
+
+def _effect_label(term: object) -> str:
+    name = getattr(term, 'name', '')
+    return name if isinstance(name, str) and name else type(term).__name__
+
+
+def _raised(err: BaseException) -> str:
+    """``Type: message`` of an exception, on one line."""
+    text = ' '.join(str(err).split())
+    return f'{type(err).__name__}: {text}' if text else type(err).__name__
+
+
+def _not_a_number(out: Any) -> str | None:
+    """What ``out`` is when it is not a real number or a real NumPy array (else None)."""
+    if isinstance(out, (bool, np.bool_)):
+        return 'bool'
+    if isinstance(out, (int, float, np.integer, np.floating)):
+        return None
+    if isinstance(out, np.ndarray):
+        return None if out.dtype.kind in 'iuf' else f'an array of {out.dtype}'
+    return 'None' if out is None else type(out).__name__
+
+
+def _guarded(fn: Callable[..., Any], meth: str) -> Callable[..., Any]:
+    """``fn`` (a user term's method) with its failures as one-line :class:`EffectError`.
+
+    ``accel`` / ``state_rate``: arithmetic errors and ValueError pass unchanged (a free run
+    of a diverging candidate raises them, and the estimators take it as diverged; on the
+    data such an error is caught by :func:`check_effect_moments`); any other exception or
+    a ``SystemExit`` is the effect's failure; so is a result that is not a number. The
+    other methods (``code``, ``search_bounds``, ``start``, ...): any exception.
+    """
+    evaluation = meth in ('accel', 'state_rate')
+    what = {'accel': 'its moment', 'state_rate': 'its state_rate()'}.get(meth, f'its {meth}()')
+
+    @functools.wraps(fn)
+    def guarded(self: Any, *args: Any, **kwargs: Any) -> Any:
+        try:
+            out = fn(self, *args, **kwargs)
+        except RollIdError:
+            raise
+        except (ArithmeticError, ValueError) as err:
+            if evaluation:
+                raise
+            raise EffectError(f'effect {_effect_label(self)}: {what} raised {_raised(err)}'
+                              ) from err
+        except (Exception, SystemExit) as err:
+            raise EffectError(f'effect {_effect_label(self)}: {what} raised {_raised(err)}'
+                              ) from err
+        if meth == 'accel' and type(out) is not float:
+            bad = _not_a_number(out)
+            if bad is not None:
+                raise EffectError(f'effect {_effect_label(self)}: its moment returned {bad}, '
+                                  f'not a float array')
+        elif meth == 'state_rate':
+            bad = 'None' if out is None else (
+                None if isinstance(out, (list, tuple)) else type(out).__name__)
+            bad = bad or next((b for b in map(_not_a_number, out) if b is not None), None)
+            if bad is not None:
+                raise EffectError(f'effect {_effect_label(self)}: its state_rate() returned '
+                                  f'{bad}, not a list of float arrays')
+        return out
+
+    guarded._effect_guarded = True  # type: ignore[attr-defined]
+    return guarded
+
+
+#: The methods of a user term that are guarded (see :meth:`Term.__init_subclass__`).
+_GUARDED = ('accel', 'state_rate', 'code', 'state_code', 'output_code', 'aux_names',
+            'search_bounds', 'start')
+
+
 @dataclass(frozen=True)
 class Term:
     """Base class of a named term: a contribution to ``phi_ddot`` (rad/s^2).
@@ -193,6 +294,19 @@ class Term:
     role: str = 'damping'
 
     n_states: ClassVar[int] = 0
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """A term class defined outside amphib_rollid (a user effect) gets the methods it
+        overrides guarded (:func:`_guarded`): an exception (in :meth:`accel` /
+        :meth:`state_rate` one that is not arithmetic), a ``SystemExit``, or a moment that
+        is not a number becomes an :class:`EffectError` naming the effect, wherever the
+        estimators call it."""
+        super().__init_subclass__(**kwargs)
+        if is_user_class(cls):
+            for meth in _GUARDED:
+                fn = cls.__dict__.get(meth)
+                if callable(fn) and not getattr(fn, '_effect_guarded', False):
+                    setattr(cls, meth, _guarded(fn, meth))
 
     # --- evaluation -------------------------------------------------------------------
     def accel(self, phi: Any, phi_dot: Any, t: Any, coef: Sequence[Any],
@@ -900,19 +1014,31 @@ def _load_file_term(item: str) -> Term:
     sys.modules[spec.name] = module
     try:
         spec.loader.exec_module(module)
-    except (ImportError, SyntaxError, NameError) as err:
+    except (Exception, SystemExit) as err:
+        # whatever the file's top level raises (a SyntaxError, an ImportError, a bad
+        # ParamDef, a RuntimeError of its own, a sys.exit()) is a bad effect file
         sys.modules.pop(spec.name, None)
-        raise IdentificationError(f'term spec {item!r}: {type(err).__name__}: {err}') from err
-    obj = getattr(module, cls_name, None)
-    return _instantiate(obj, item)
+        raise IdentificationError(f'{path_s}: importing it raised {_raised(err)}') from err
+    if not hasattr(module, cls_name):
+        raise IdentificationError(f'term spec {item!r}: {path_s} defines no {cls_name!r}')
+    return _instantiate(getattr(module, cls_name), item)
 
 
 def _instantiate(obj: Any, item: str, arg: str | None = None) -> Term:
     if isinstance(obj, Term):
-        return obj
+        return check_effect(obj, item) if is_user_term(obj) else obj
     if isinstance(obj, type) and issubclass(obj, Term):
         if arg is None:
-            return obj()
+            if not is_user_class(obj):
+                return obj()
+            try:
+                term = obj()
+            except RollIdError:
+                raise
+            except (Exception, SystemExit) as err:
+                raise IdentificationError(f'term spec {item!r}: {obj.__name__}() raised '
+                                          f'{_raised(err)}') from err
+            return check_effect(term, item)
         if obj is Coupling:
             return Coupling(channel=arg)
         if obj is RollOffset:
@@ -921,14 +1047,77 @@ def _instantiate(obj: Any, item: str, arg: str | None = None) -> Term:
     raise IdentificationError(f'term spec {item!r}: not a Term subclass or instance')
 
 
+#: What a user effect's name may be: it is written in specs (comma lists), tables and JSON.
+_NAME_RE = re.compile(r'[A-Za-z_][A-Za-z0-9_]*')
+
+#: How to write an effect (the reason given with every refusal of :func:`check_effect`).
+_HOWTO = 'docs/adding-an-effect.md'
+
+
+def check_effect(term: Term, item: str) -> Term:
+    """``term`` when it is a well-formed user effect, else IdentificationError (one line).
+
+    An effect sets ``name`` (letters, digits, _; not a library term's or shorthand's
+    name), ``symbol`` and ``meaning`` (non-empty text), ``params`` (a tuple of
+    :class:`ParamDef` with distinct keys; empty for a known moment with no coefficient),
+    a ``role`` of :data:`ROLES`, and implements :meth:`Term.accel` (or :meth:`Term.code`).
+    """
+    cls = type(term).__name__
+
+    def refuse(why: str) -> IdentificationError:
+        return IdentificationError(f'term spec {item!r}: {why} ({_HOWTO})')
+
+    name = term.name
+    if not isinstance(name, str) or not name:
+        raise refuse(f'{cls} sets no name (an effect sets name, symbol, meaning, params, '
+                     f'role and implements accel())')
+    if not _NAME_RE.fullmatch(name):
+        raise refuse(f'effect name {name!r}: only letters, digits and _ (no spaces, commas or '
+                     f'brackets: the name is written in specs, tables and JSON)')
+    if name in TERMS or name in _SHORTHANDS:
+        raise refuse(f'effect name {name!r} is the library\'s {name}: give the effect a name '
+                     f'of its own (it would stand twice in the results, indistinguishable)')
+    for attr in ('symbol', 'meaning'):
+        val = getattr(term, attr, None)
+        if not isinstance(val, str) or not val.strip():
+            raise refuse(f'effect {name}: {attr} is not set (a text)')
+    if not isinstance(term.equation, str):
+        raise refuse(f'effect {name}: equation must be a text, not '
+                     f'{type(term.equation).__name__}')
+    if term.role not in ROLES:
+        raise refuse(f'effect {name}: role {term.role!r} is not one of {", ".join(ROLES)}')
+    params = term.params
+    if not isinstance(params, tuple | list) or \
+            not all(isinstance(q, ParamDef) for q in params):
+        raise refuse(f'effect {name}: params must be a tuple of ParamDef (or () for a moment '
+                     f'without coefficients)')
+    keys = [q.key for q in params]
+    dup = sorted({k for k in keys if keys.count(k) > 1})
+    if dup:
+        raise refuse(f'effect {name}: coefficient {", ".join(dup)} given twice')
+    n_states = getattr(term, 'n_states', 0)
+    if not isinstance(n_states, int) or isinstance(n_states, bool) or n_states < 0:
+        raise refuse(f'effect {name}: n_states must be an integer >= 0, got {n_states!r}')
+    cn = [f'c{i}' for i in range(len(params))]
+    sn = [f's{i}' for i in range(n_states)]
+    an = {a: f'a{i}' for i, a in enumerate(term.aux_names())}
+    if type(term).accel is Term.accel and term.code(cn, sn, an) is None:
+        raise refuse(f'effect {name}: implements neither accel() nor code()')
+    if n_states and type(term).state_rate is Term.state_rate and \
+            len(term.state_code(cn, sn, an)) != n_states:
+        raise refuse(f'effect {name}: has {n_states} state(s) but implements neither '
+                     f'state_rate() nor state_code() for them')
+    return term
+
+
 def _entry_point_term(name: str) -> Term | None:
     for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
         if ep.name == name:
             try:
                 obj = ep.load()
-            except (ImportError, AttributeError) as err:
+            except (Exception, SystemExit) as err:
                 raise IdentificationError(f'term {name!r}: entry point {ep.value} failed: '
-                                 f'{err}') from err
+                                          f'{_raised(err)}') from err
             return _instantiate(obj, name)
     return None
 
@@ -959,7 +1148,8 @@ def terms_from_spec(spec: str | TermLibrary | Iterable[Term]) -> TermLibrary:
     Raises
     ------
     ValueError
-        Unknown name, bad file, or duplicate term (one-line message).
+        Unknown name, bad file or effect, or a term named twice (one-line message); a
+        term that a shorthand also brings is taken once.
     """
     if isinstance(spec, TermLibrary):
         return spec
@@ -971,37 +1161,126 @@ def terms_from_spec(spec: str | TermLibrary | Iterable[Term]) -> TermLibrary:
                                   'terms)')
     terms: list[Term] = []
     seen: set[str] = set()
+    named: dict[str, str] = {}      # term -> the item that named it (not a shorthand)
+    given: set[str] = set()
 
-    def add(t: Term) -> None:
-        if t.name in seen and not isinstance(t, Coupling):
+    def add(t: Term, item: str, shorthand: bool = False) -> None:
+        label = f'coupling[{t.channel}]' if isinstance(t, Coupling) else t.name
+        if not shorthand:
+            if label in named:
+                by = '' if named[label] == item else f' (by {named[label]!r} and {item!r})'
+                raise IdentificationError(f'{label} is named twice{by}: name each term once')
+            named[label] = item
+        if label in seen:           # in a shorthand as well: once is enough
             return
-        seen.add(t.name if not isinstance(t, Coupling) else f'coupling[{t.channel}]')
+        seen.add(label)
         terms.append(t)
 
     for item in items:
+        if item in given and item in _SHORTHANDS:
+            raise IdentificationError(f'{item} is named twice: name each term once')
+        given.add(item)
         if item in _SHORTHANDS:
             for n in _SHORTHANDS[item]:
-                add(TERMS[n]())
+                add(TERMS[n](), item, shorthand=True)
             continue
         if '.py:' in item:
-            add(_load_file_term(item))
+            add(_load_file_term(item), item)
             continue
         name, arg = item, None
         if item.endswith(']') and '[' in item:
             name, arg = item[:-1].split('[', 1)
         if name in TERMS:
-            add(_instantiate(TERMS[name], item, arg))
+            add(_instantiate(TERMS[name], item, arg), item)
             continue
         ep = _entry_point_term(name)
         if ep is None:
             raise IdentificationError(f'unknown term {item!r} (known: '
                                       f'{", ".join(available_terms())})')
-        add(ep)
+        add(ep, item)
     names = [t.name for t in terms]
     for req in ('linear_restoring', 'linear_damping'):
         if req not in names:
             terms.insert(0, TERMS[req]())
     return TermLibrary(tuple(terms))
+
+
+def _coef_text(term: Term, coef: Sequence[float]) -> str:
+    return ', '.join(f'{q.key} = {c:.4g}' for q, c in zip(term.params, coef))
+
+
+def check_effect_moments(lib: TermLibrary, t_s: Any, phi: Any,
+                         aux: Mapping[str, Any], theta: Any) -> None:
+    """Evaluate every user effect of ``lib`` on a record before it is fitted.
+
+    Each user term's moment (and state rates) is evaluated along the measured roll
+    (``phi_dot`` by finite differences, the states at 0) at its start coefficients
+    ``theta`` and, as the equation-error start does, at each linear coefficient set to 1
+    (the other linear ones at 0). A moment that raises, returns something that is not a
+    number, an array of another length, or NaN/inf where the record is finite raises an
+    :class:`EffectError` naming the effect, what it did and where (one line), instead of a
+    traceback or a candidate that silently fails. Built-in terms are not checked.
+    """
+    users = [(term, sl) for term, sl in zip(lib.terms, lib.slices()) if is_user_term(term)]
+    if not users:
+        return
+    t = np.asarray(t_s, dtype=float)
+    x = np.asarray(phi, dtype=float)
+    v = np.gradient(x, t) if x.size > 1 else np.zeros_like(x)
+    auxa = {k: np.asarray(a, dtype=float) for k, a in aux.items()}
+    th = [float(c) for c in np.asarray(theta, dtype=float)]
+    for term, sl in users:
+        finite = np.isfinite(x) & np.isfinite(v) & np.isfinite(t)
+        for a in term.aux_names():
+            if a in auxa and auxa[a].shape == x.shape:
+                finite &= np.isfinite(auxa[a])
+        coef0 = th[sl]
+        lin = [i for i, q in enumerate(term.params) if q.linear]
+        probes = [coef0]
+        for i in lin:
+            unit = [0.0 if j in lin else c for j, c in enumerate(coef0)]
+            unit[i] = 1.0
+            probes.append(unit)
+        for coef in probes:
+            _probe(term, 'accel', (x, v, t, coef, auxa), finite)
+            if term.n_states:
+                _probe(term, 'state_rate', (x, v, t, coef, auxa), finite)
+
+
+def _probe(term: Term, meth: str, args: tuple[Any, ...], finite: NDArray[np.bool_]) -> None:
+    """One evaluation of :func:`check_effect_moments` (EffectError when it misbehaves)."""
+    x, v, t, coef, auxa = args
+    label = _effect_label(term)
+    at = f' (coefficients {_coef_text(term, coef)})' if term.params else ''
+    what, kind = (('its moment', 'a float array') if meth == 'accel' else
+                  ('its state_rate()', 'a list of float arrays'))
+    states = [np.zeros_like(x) for _ in range(term.n_states)]
+    with np.errstate(all='ignore'), warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        try:
+            out = getattr(term, meth)(x, v, t, list(coef), auxa, states)
+        except RollIdError:
+            raise
+        except (Exception, SystemExit) as err:
+            raise EffectError(f'effect {label}: {what} raised {_raised(err)}{at}') from err
+    vals = [out] if meth == 'accel' else list(out)
+    for val in vals:
+        bad = _not_a_number(val)
+        if bad is not None:
+            raise EffectError(f'effect {label}: {what} returned {bad}, not {kind}')
+        arr = np.asarray(val, dtype=float)
+        if arr.ndim and arr.shape != x.shape:
+            raise EffectError(f'effect {label}: {what} returned an array of shape '
+                              f'{arr.shape} for {x.size} samples (it must work elementwise '
+                              f'on NumPy arrays)')
+        arr = np.broadcast_to(arr, x.shape)
+        nonfinite = ~np.isfinite(arr) & finite
+        if nonfinite.any():
+            j = int(np.argmax(nonfinite))
+            got = 'NaN' if math.isnan(float(arr[j])) else f'{float(arr[j]):+}'
+            raise EffectError(f'effect {label}: {what} returned {got} at t = '
+                              f'{t[j]:.3f} s after the release (phi = {x[j]:.4g} rad, phi_dot = '
+                              f'{v[j]:.4g} rad/s){at}')
 
 
 def make_linear_library() -> TermLibrary:

@@ -59,8 +59,12 @@ def fill_gaps(t_s: Array) -> tuple[Array, NDArray[np.intp] | None]:
     return grid, take
 
 
-def describe_gaps(t_s: Array) -> str:
-    """Words for a record's gaps (:func:`fill_gaps`), '' when it has none."""
+def describe_gaps(t_s: Array, origin: str | None = None) -> str:
+    """Words for a record's gaps (:func:`fill_gaps`), '' when it has none.
+
+    ``origin``: what ``t_s`` counts from (e.g. 'the release'), said with the time of the
+    longest gap ("from 5.070 s after the release"); None: "after t = 5.070 s".
+    """
     t = np.asarray(t_s, dtype=np.float64)
     grid, take = fill_gaps(t)
     if take is None:
@@ -69,8 +73,9 @@ def describe_gaps(t_s: Array) -> str:
     parts = np.diff(take)
     where = np.flatnonzero(parts > 1)
     j = int(where[np.argmax(h[where])])
+    at = f'after t = {t[j]:.3f} s' if origin is None else f'from {t[j]:.3f} s after {origin}'
     return (f'{where.size} (samples missing: {int(np.sum(parts[where] - 1))}; longest '
-            f'{h[j]:.3f} s after t = {t[j]:.3f} s); the model runs through them')
+            f'{h[j]:.3f} s {at}); the model runs through them')
 
 
 #: Optional auxiliary channels a loader may fill (name -> unit).

@@ -103,7 +103,10 @@ def also_specs(args: argparse.Namespace) -> list[str]:
     specs = [s.strip() for s in args.also.split(',') if s.strip()]
     if not specs:
         raise RollIdError(f'--also {args.also!r}: no effect named (a comma list of terms)')
-    for spec in specs:
+    for i, spec in enumerate(specs):
+        if spec in specs[:i]:
+            raise RollIdError(f'--also {args.also}: {spec} is named twice: name each effect '
+                              'once')
         try:
             terms_from_spec(spec)
         except RollIdError as err:

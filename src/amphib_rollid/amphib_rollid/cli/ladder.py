@@ -22,6 +22,7 @@ from amphib_rollid.cli.common import (
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.ladder import BIC_LEGEND, param_text, step_units
 from amphib_rollid.summary import parse_terms, trial_dict
+from amphib_rollid.terms import terms_from_spec
 
 
 def ladder_steps(d: dict[str, Any]) -> list[dict[str, Any]]:
@@ -90,13 +91,21 @@ class LadderVerb:
         add_output_arguments(parser)
 
     def main(self, *, args: argparse.Namespace) -> int | str:
-        parse_terms(args.start_model)
+        parse_terms(args.start_model, '--start-model')
         manual = None
-        if args.add:
+        if args.add is not None:
             manual = [s.strip() for s in args.add.split(',') if s.strip()]
             if not manual:
                 raise RollIdError(f'--add {args.add!r}: no effect named (a comma list of terms)')
-            parse_terms(','.join([args.start_model, *manual]))
+            for spec in manual:         # each effect on its own: the error names it
+                parse_terms(spec, '--add')
+            parse_terms(','.join(manual), '--add')
+            # effects that clash with the first step's model (a coefficient key, a name)
+            try:
+                terms_from_spec(','.join([args.start_model, *manual]))
+            except (RollIdError, ValueError, KeyError) as err:
+                raise RollIdError(f'--add {args.add} with --start-model {args.start_model}: '
+                                  f'{err}') from err
         also = also_specs(args)
         if manual is not None and also:
             raise RollIdError('--also is for the automatic ladder (it adds the candidates the '

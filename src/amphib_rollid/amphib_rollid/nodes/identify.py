@@ -126,8 +126,9 @@ class IdentifyParams:
         if not lo_i <= self.idle_timeout_s <= hi_i:
             raise ValueError(f'idle_timeout_s = {self.idle_timeout_s} s is outside 0.1 .. 600 s')
         try:
-            lib = parse_terms(self.model)
-            parse_segments(self.segments)
+            # named as the node's parameters (not the rollid CLI's --model / --segments)
+            lib = parse_terms(self.model, 'model =')
+            parse_segments(self.segments, 'segments =')
         except RollIdError as err:
             raise ValueError(str(err)) from err
         have = AUX_OF[self.msg_type]
@@ -411,8 +412,9 @@ class IdentifyNode(Node):
     def _identify(self, trial: Trial, p: IdentifyParams) -> None:
         try:
             t0 = time.monotonic()
-            model = fit_trial(trial, p.model, optimizer=p.optimizer, seed=p.seed)
-            k = parse_segments(p.segments)
+            model = fit_trial(trial, parse_terms(p.model, 'model ='), optimizer=p.optimizer,
+                              seed=p.seed)
+            k = parse_segments(p.segments, 'segments =')
             segs = None if k is None else run_segments(trial, k, p.optimizer, p.seed)
             res = result_dict(model, trial, spec=p.model, segments=segs)
             msg = self._to_msg(res, model)
