@@ -394,3 +394,46 @@ def test_console_run_ends_when_the_sim_dies_mid_run(launch, probe, tmp_path) -> 
         assert reader.get_summary() is not None
         n = sum(1 for _ in reader.iter_messages(topics=['/vehicle/state']))
     assert n > 100
+
+
+def test_console_run_in_a_namespace_records_the_run_there(launch, tmp_path) -> None:
+    """sim and motion_cue in /veh1. ``console run ... --ros-args -r __ns:=/veh1 -p
+    use_sim_time:=true`` records the /veh1 topics, log times in sim time (the recorder
+    child got none of the console's ROS arguments: it sat in / and the run exited 0 with 0
+    messages recorded); a run whose recording holds nothing of the run fails in one line
+    and keeps the file; ``console --sim-node /veh1/sim status`` reaches the sim (it waited
+    for /vehicle/state)."""
+    ns = ('--ros-args', '-r', '__ns:=/veh1')
+    launch('amphib_dynamics', 'sim', *ns)
+    launch('amphib_dynamics', 'motion_cue', *ns)
+    scen = _short_scenario(tmp_path)
+    bag = tmp_path / 'ns.mcap'
+    run = launch('amphib_console', 'console', '--timeout', '20', 'run', str(scen),
+                 '--duration', '2', '--record', str(bag), *ns, '-p', 'use_sim_time:=true')
+    assert _wait_exit(run, 120) == 0, (run.stdout, run.stderr)
+    with open(bag, 'rb') as f:
+        reader = make_reader(f)
+        counts: dict[str, int] = {}
+        last_log = 0
+        for _, ch, m in reader.iter_messages():
+            counts[ch.topic] = counts.get(ch.topic, 0) + 1
+            last_log = max(last_log, m.log_time)
+    # the scenario's record.topics plus driver/input, all in /veh1, each with messages
+    assert set(counts) == {'/veh1/vehicle/state', '/veh1/vehicle/odom', '/veh1/imu/data',
+                           '/veh1/driver/input'}, counts
+    assert min(counts.values()) > 50, counts
+    assert 2e9 <= last_log < 4e9, last_log          # sim time (2 s run), not 1.8e18 ns
+
+    empty = tmp_path / 'nothing.mcap'
+    run = launch('amphib_console', 'console', '--timeout', '20', '--sim-node', '/veh1/sim',
+                 'run', str(scen), '--duration', '1', '--record', str(empty), '--topics',
+                 'not/published')
+    line = _one_line_refusal(run)
+    assert line.startswith(f'console run: {empty} holds no message of the run'), line
+    assert '/veh1/not/published' in line and line.endswith('the file is kept'), line
+    assert empty.exists()
+
+    status = launch('amphib_console', 'console', '--timeout', '30', '--sim-node', '/veh1/sim',
+                    'status')
+    assert _wait_exit(status, 60) == 0, status.stderr
+    assert status.stdout.startswith('PAUSED') and 'platform' in status.stdout, status.stdout

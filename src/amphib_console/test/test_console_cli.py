@@ -300,3 +300,85 @@ def test_summary_write_error_names_the_file() -> None:
         write_summary('/dev/full', {'a': 1}, Path('run.mcap'))
     assert str(err.value) == ('console run: --summary-json /dev/full: write failed (No space '
                               'left on device) (the recording run.mcap is complete)')
+
+
+def test_the_recorder_child_gets_the_consoles_namespace_remaps_and_sim_time() -> None:
+    """``console run ... --ros-args -r __ns:=/veh1`` started ``record`` without the
+    console's ROS arguments: it sat in ``/`` and recorded 0 messages of a run in /veh1."""
+    from amphib_console.nodes.rosutil import child_ros_args, remap_rules  # noqa: PLC0415
+
+    argv = ['console', 'run', 'S.yaml', '--record', 'x.mcap', '--ros-args', '-r',
+            '__ns:=/veh1', '--remap', 'imu/data:=/my/imu', '-p', 'use_sim_time:=true',
+            '--params-file', 'p.yaml', '-r', 'console:__node:=desk', '-r', 'console:a:=b',
+            '-r', 'record:c:=d', '--', '--summary-json', 's.json']
+    rules = remap_rules(argv)
+    assert rules == ['__ns:=/veh1', 'imu/data:=/my/imu', 'console:__node:=desk',
+                     'console:a:=b', 'record:c:=d']
+    # the namespace as resolved (the sim's), the plain rules, the console's own rules as
+    # plain ones, another node's as they are; never the console's name (two nodes of one
+    # name) nor its __ns rule (the namespace given stands for it)
+    assert child_ros_args(rules, 'console', '/veh1', True) == [
+        '--ros-args', '-r', '__ns:=/veh1', '-r', 'imu/data:=/my/imu', '-r', 'a:=b',
+        '-r', 'record:c:=d', '-p', 'use_sim_time:=true']
+    assert child_ros_args([], 'console', '/', False) == ['--ros-args', '-r', '__ns:=/']
+
+
+def test_console_resolves_the_sims_names_in_the_sims_namespace(ros) -> None:
+    """``--sim-node /veh1/sim``: the command service, vehicle/state, motion/cue and
+    driver/input are the sim's, in /veh1 (they were resolved in the console's own
+    namespace: ``status`` and ``start`` failed while ``set`` worked)."""
+    from amphib_console.nodes.console import ConsoleNode  # noqa: PLC0415
+
+    node = ros.add(ConsoleNode('/veh1/sim', context=ros.context))
+    assert node._cmd.srv_name == '/veh1/sim/command'
+    assert node.driver_pub.topic_name == '/veh1/driver/input'
+    assert {'/veh1/vehicle/state', '/veh1/motion/cue'} <= {
+        s.topic_name for s in node.subscriptions}
+    # the default sim is the console's neighbour, in the console's namespace
+    cab = ros.add(ConsoleNode(context=ros.context, namespace='/cab'))
+    assert cab.sim_namespace == '/cab' and cab._cmd.srv_name == '/cab/sim/command'
+    assert '/cab/vehicle/state' in {s.topic_name for s in cab.subscriptions}
+
+
+def _console_spun(ros, *args: str) -> subprocess.CompletedProcess[str]:
+    """``console ARGS`` in the in-process domain, ``ros`` spun meanwhile (its nodes answer)."""
+    proc = subprocess.Popen([str(CONSOLE), *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    try:
+        ros.spin_until(lambda: proc.poll() is not None, 60.0, f'console {" ".join(args)}')
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    out, err = proc.communicate()
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+def test_console_finds_a_sim_in_another_namespace(ros) -> None:
+    """A sim (here its command service and vehicle/state) in /veh1: ``--sim-node
+    /veh1/sim`` reaches it for ``start`` and ``status`` (they waited for /sim/command and
+    /vehicle/state), and without it the refusal says where the sim is and what to type."""
+    from rclpy.node import Node  # noqa: PLC0415
+
+    from amphib_msgs.msg import VehicleState  # noqa: PLC0415
+    from amphib_msgs.srv import SimCommand  # noqa: PLC0415
+
+    sim = ros.add(Node('sim', namespace='/veh1', context=ros.context))
+
+    def answer(_req: SimCommand.Request, res: SimCommand.Response) -> SimCommand.Response:
+        res.success, res.reason, res.run_state = True, 'started', VehicleState.RUN_RUNNING
+        return res
+    sim.create_service(SimCommand, 'sim/command', answer)
+    state = sim.create_publisher(VehicleState, 'vehicle/state', 10)
+    sim.create_timer(0.05, lambda: state.publish(VehicleState(phase_name='LAND')))
+
+    hint = 'one runs as /veh1/sim: use --sim-node /veh1/sim or --ros-args -r __ns:=/veh1'
+    line = _one_line_failure(_console_spun(ros, '--timeout', '5', 'start'))
+    assert line == f'console start: sim/command: no sim in / answering within 5 s; {hint}', line
+    line = _one_line_failure(_console_spun(ros, '--timeout', '5', 'status'))
+    assert line == f'console status: no vehicle/state from a sim in / within 5 s; {hint}', line
+    r = _console_spun(ros, '--timeout', '20', '--sim-node', '/veh1/sim', 'start')
+    assert r.returncode == 0 and 'console start: started [RUNNING' in r.stdout, r
+    r = _console_spun(ros, '--timeout', '20', '--sim-node', '/veh1/sim', 'status')
+    assert r.returncode == 0 and r.stdout.startswith('IDLE') and 'LAND' in r.stdout, r
+    r = _console_spun(ros, '--timeout', '20', 'start', '--ros-args', '-r', '__ns:=/veh1')
+    assert r.returncode == 0, r

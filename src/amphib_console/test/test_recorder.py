@@ -302,3 +302,75 @@ def test_record_validates_scenario_and_output_before_the_file_exists(tmp_path: P
     from amphib_dynamics.mcap_bag import bag_metadata  # noqa: PLC0415
     assert bag_metadata(out)['amphib_run']['scenario'] == 'ok'
     assert 'amphib_parameters' in bag_metadata(out)
+
+
+def test_recorder_resolves_topics_through_the_remap_rules(ros, tmp_path: Path) -> None:
+    """``record --topics remap_test/imu --ros-args -r remap_test/imu:=/remap_test/my_imu``
+    records the remapped topic, as the node's own subscription would resolve it (the
+    recorder resolved names itself, ignored the rule and recorded nothing)."""
+    pub = ros.node('remap_pub').create_publisher(Imu, '/remap_test/my_imu',
+                                                 QoSProfile(depth=100))
+    path = tmp_path / 'remap.mcap'
+    bag = BagWriter(path, chunk_time_s=0.05)
+    rec = Recorder(bag, ['remap_test/imu'], wait_for=['remap_test/imu'],
+                   discovery_timeout_s=5.0, announce=lambda _line: None, context=ros.context,
+                   cli_args=['--ros-args', '-r', 'remap_test/imu:=/remap_test/my_imu'])
+    ros.add(rec)
+    got: list[str] = []
+
+    def ready_after_a_message() -> bool:   # --wait-for: ready once a message came through
+        if len(got) < 200:
+            pub.publish(Imu())
+            got.append('')
+        return rec.ready
+    ros.spin_until(ready_after_a_message, 10.0, 'recorder ready')
+    assert rec.received.get('/remap_test/my_imu', 0) > 0, rec.received
+    bag.close()
+    from amphib_dynamics.mcap_bag import bag_topics  # noqa: PLC0415
+    assert set(bag_topics(path)) == {'/remap_test/my_imu'}
+
+
+def test_record_under_use_sim_time_with_the_sim_idle_gets_ready_and_logs_sim_time(
+        ros, tmp_path: Path) -> None:
+    """A ``/**: use_sim_time: true`` params file (the simulation habit) while the sim is
+    IDLE (``/clock`` published, standing still at 42 s): the recorder says ready, records,
+    and its log_time is the sim time of receipt (as ``ros2 bag record --use-sim-time``).
+    Its graph-poll and chunk timer ran on the node's clock, frozen sim time: it never said
+    ready, subscribed to nothing, and ``console run`` waited for it in vain."""
+    import time
+
+    node = ros.node('simtime_pub')
+    clock_pub = node.create_publisher(Clock, '/clock', 10)
+    imu_pub = node.create_publisher(Imu, 'simtime_test/imu', QoSProfile(depth=1000))
+    idle = Clock()
+    idle.clock.sec = 42
+    node.create_timer(0.01, lambda: clock_pub.publish(idle))   # wall-clock timer
+    params = tmp_path / 'params.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    use_sim_time: true\n')
+    out = tmp_path / 'simtime.mcap'
+    proc = subprocess.Popen(
+        [str(RECORD), '-o', str(out), '--topics', 'simtime_test/imu', '--duration', '1',
+         '--wait-for', 'simtime_test/imu', '--discovery-timeout', '20',
+         '--ros-args', '--params-file', str(params)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    try:
+        ros.spin_until(lambda: imu_pub.get_subscription_count() > 0, 20.0, 'recorder match')
+        # the recorder's clock has taken /clock once it holds a message stamped 42 s; then
+        # stream until it exits (--duration 1 counts from `ready`, on the steady clock)
+        t_end = time.monotonic() + 40.0
+        while proc.poll() is None and time.monotonic() < t_end:
+            imu_pub.publish(Imu())
+            ros.executor.spin_once(timeout_sec=0.01)
+        assert proc.poll() is not None, 'record never finished: stuck before ready?'
+        out_text, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, err
+    assert 'record: ready, 1 topics' in out_text, out_text
+    with open(out, 'rb') as f:
+        logs = [m.log_time for _, _, m in make_reader(f).iter_messages()]
+    assert len(logs) > 20, len(logs)
+    # after the first /clock, every log_time is the sim time (42 s), not the wall clock
+    assert logs[-1] == 42 * 10**9 and set(logs) <= {0, 42 * 10**9}, sorted(set(logs))

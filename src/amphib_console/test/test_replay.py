@@ -112,12 +112,40 @@ def test_replay_bad_inputs_one_line(tmp_path) -> None:
             ([str(good), '--timeout', 'inf'], '--timeout inf: must be'),
             ([str(good), '--rate', 'inf'], '--rate inf: must be'),
             ([str(good), '--rate', 'nan'], '--rate nan: must be'),
-            ([str(good), '--wait-subscribers', '-1'], '--wait-subscribers -1: must be >= 0')):
+            ([str(good), '--wait-subscribers', '-1'], '--wait-subscribers -1: must be >= 0'),
+            ([str(good), '--remap', '/rp_bad/nope:=/x'], '--remap /rp_bad/nope:=/x: no topic '
+                                                         '/rp_bad/nope in the file'),
+            ([str(good), '--remap', '/rp_bad/imu'], "--remap '/rp_bad/imu': not FROM:=TO"),
+            ([str(good), '--remap', '/rp_bad/imu:=/x', '/rp_bad/text:=/x'],
+             'and sensor_msgs/msg/Imu on one topic /x'),
+            ([str(good), '--remap', '/rp_bad/imu:=/a', '--remap', '/rp_bad/imu:=/b'],
+             '--remap /rp_bad/imu: given twice (/a, /b)')):
         r = subprocess.run([str(REPLAY), *args], capture_output=True, text=True, timeout=60,
                            check=False)
         assert r.returncode == 1, (args, r.stderr)
         assert len(r.stderr.strip().splitlines()) == 1 and 'Traceback' not in r.stderr
         assert says in r.stderr, (args, r.stderr)
+
+
+def test_replay_remaps_recorded_topics(ros, tmp_path) -> None:
+    """``--remap FROM:=TO`` (exact names, as ``ros2 bag play --remap``) replays a recorded
+    absolute name under another one (there was no way to replay /veh1/... elsewhere), and
+    rcl's ``--ros-args -r`` rules apply to the published names too."""
+    path = tmp_path / 'm.mcap'
+    _bag(path, 'rp_remap')                  # /rp_remap/imu, /rp_remap/text
+    node = ros.node('rp_remap_sub')
+    imu: list[Imu] = []
+    text: list[str] = []
+    node.create_subscription(Imu, '/rp_other/imu', imu.append, QoSProfile(depth=1000))
+    node.create_subscription(String, '/rp_other/text', lambda m: text.append(m.data),
+                             QoSProfile(depth=1000))
+    out = _play(ros, [str(path), '--fast', '--wait-subscribers', '1', '--timeout', '20',
+                      '--remap', '/rp_remap/imu:=/rp_other/imu',
+                      '--ros-args', '-r', '/rp_remap/text:=/rp_other/text'],
+                lambda: len(imu) >= N and len(text) >= N // 10, 'the remapped messages')
+    assert f'published {N + N // 10} messages on 2 topics' in out, out
+    assert [int(m.header.frame_id) for m in imu] == list(range(N))
+    assert text == [f'm{i}' for i in range(0, N, 10)]
 
 
 def _seconds(out: str) -> float:

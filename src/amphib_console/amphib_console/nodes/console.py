@@ -20,7 +20,10 @@ after START leaves the sim PAUSED and the recording finished; a second signal du
 clean-up is held (``rosutil.signals_deferred``).
 
 The console talks to a sim that is already running; every command first waits (bounded)
-for the ``sim/command`` service, so a restarted sim is found again. A refusal from the sim
+for the ``sim/command`` service, so a restarted sim is found again. The sim's names are
+resolved in the sim's namespace (``--sim-node /veh1/sim``, or the console's own), and the
+recorder child of ``run`` runs there with the console's remap rules and ``use_sim_time``;
+a run whose recording holds no message of the run fails. A refusal from the sim
 (e.g. resume while not paused, a bad scenario key) is printed as one line, exit status 1;
 the sim keeps running.
 """
@@ -58,7 +61,9 @@ from amphib_console.nodes.rosutil import (
     Terminated,
     check_node_name,
     check_topic_names,
+    child_ros_args,
     read_text,
+    remap_rules,
     signals_deferred,
     stop_on_signals,
 )
@@ -89,6 +94,9 @@ DRIVER_DEPTH = 100
 #: Topics the sim (and motion_cue) publish continuously, even while IDLE.
 CONTINUOUS = ('/clock', 'vehicle/odom', 'imu/data', 'vehicle/state', 'visual/pose',
               'motion/cue')
+#: The sim's diagnostics topic, as contract G names it (``topics.DEFAULT_TOPICS``).
+DIAGNOSTICS = next(t for t in DEFAULT_TOPICS if t.rpartition('/')[2] == 'diagnostics')
+SIM_COMMAND_TYPE = 'amphib_msgs/srv/SimCommand'
 
 
 class ConsoleNode(Node):
@@ -97,16 +105,23 @@ class ConsoleNode(Node):
     Parameters
     ----------
     sim_node : str
-        Name of the sim node whose parameter services are used (default ``sim``).
+        Name of the sim node whose parameter services are used (default ``sim``,
+        resolved in this node's namespace). Its namespace is where the sim's command
+        service and topics are resolved (``/veh1/sim``: ``/veh1/sim/command``,
+        ``/veh1/vehicle/state`` ...), whatever this node's own namespace.
     **kwargs
         Passed to :class:`rclpy.node.Node` (e.g. ``context``).
     """
 
     def __init__(self, sim_node: str = 'sim', **kwargs: Any):
         super().__init__('console', **kwargs)
-        self._cmd = self.create_client(SimCommand, 'sim/command')
         target = sim_node if sim_node.startswith('/') else resolve_topic(
             sim_node, self.get_namespace())
+        #: full name of the sim node and its namespace (``/veh1/sim``, ``/veh1``)
+        self.sim_node = target
+        self.sim_namespace = target.rpartition('/')[0] or '/'
+        self._sim_node_relative = not sim_node.startswith('/')
+        self._cmd = self.create_client(SimCommand, self.sim_name('sim/command'))
         self._set_params = self.create_client(
             SetParametersAtomically, f'{target}/set_parameters_atomically')
         self._get_params = self.create_client(GetParameters, f'{target}/get_parameters')
@@ -114,7 +129,8 @@ class ConsoleNode(Node):
         # history (a recorder starved of CPU on a loaded host) still gets every input by
         # retransmission (with 10, 0.2 s, a CI run under load lost the first 5 of 252: a
         # reader that falls behind the history is the likely cause)
-        self.driver_pub = self.create_publisher(DriverInput, 'driver/input', DRIVER_DEPTH)
+        self.driver_pub = self.create_publisher(DriverInput, self.sim_name('driver/input'),
+                                                DRIVER_DEPTH)
         self.lock = threading.Lock()
         self.state: VehicleState | None = None
         self.state_wall = 0.0
@@ -124,9 +140,59 @@ class ConsoleNode(Node):
         self.summary: RunSummary | None = None
         self.state_listeners: list[Callable[[VehicleState], None]] = []
         depth = QoSProfile(depth=1000)
-        self.create_subscription(VehicleState, 'vehicle/state', self._on_state, depth)
-        self.create_subscription(MotionCue, 'motion/cue', self._on_cue, depth)
-        self.create_subscription(DiagnosticArray, 'diagnostics', self._on_diag, 10)
+        self.create_subscription(VehicleState, self.sim_name('vehicle/state'), self._on_state,
+                                 depth)
+        self.create_subscription(MotionCue, self.sim_name('motion/cue'), self._on_cue, depth)
+        self.create_subscription(DiagnosticArray, self.sim_name(DIAGNOSTICS), self._on_diag, 10)
+
+    def sim_name(self, name: str) -> str:
+        """Topic or service ``name`` of the sim, resolved in the sim's namespace (the one
+        rule, :func:`~amphib_dynamics.topic_names.resolve_topic`; remap rules still apply
+        to the result)."""
+        return resolve_topic(name, self.sim_namespace)
+
+    def other_sims(self) -> list[tuple[str, str]]:
+        """(node, namespace) of each node on the graph that offers a ``sim/command``
+        service outside the sim namespace this console uses, sorted."""
+        found: set[tuple[str, str]] = set()
+        for name, ns in self.get_node_names_and_namespaces():
+            try:
+                services = self.get_service_names_and_types_by_node(name, ns)
+            except RuntimeError:           # the node left the graph meanwhile
+                continue
+            for service, types in services:
+                where = service.removesuffix('/sim/command') or '/'
+                if (service.endswith('/sim/command') and SIM_COMMAND_TYPE in types
+                        and where != self.sim_namespace):
+                    found.add((resolve_topic(name, ns), where))
+        return sorted(found)
+
+    def sims_elsewhere(self) -> str:
+        """``'one runs as /veh1/sim: use --sim-node /veh1/sim or --ros-args -r
+        __ns:=/veh1'``, naming the sims found on the graph in other namespaces (as ``rollid
+        vehicle-diagnose`` finds a run's namespace by itself); ``''`` when there are none."""
+        others = self.other_sims()
+        if len(others) > 1:
+            return (f'{len(others)} run elsewhere: {", ".join(n for n, _ in others)}: use '
+                    '--sim-node with one of them')
+        if not others:
+            return ''
+        node, ns = others[0]
+        use = f'--sim-node {node}'
+        if self._sim_node_relative and (node.rpartition('/')[2]
+                                        == self.sim_node.rpartition('/')[2]):
+            use += f' or --ros-args -r __ns:={ns}'    # the default name, in that namespace
+        return f'one runs as {node}: use {use}'
+
+    def no_sim(self, what: str, timeout_s: float) -> str:
+        """``'<what>: no sim answering within S s (...)'``, or with the sims found in
+        other namespaces, ``'<what>: no sim in / answering within S s; one runs as ...'``."""
+        elsewhere = self.sims_elsewhere()
+        if elsewhere:
+            return (f'{what}: no sim in {self.sim_namespace} answering within {timeout_s:g} s; '
+                    f'{elsewhere}')
+        return (f'{what}: no sim answering within {timeout_s:g} s (is `sim` running in this '
+                'ROS domain?)')
 
     # -- subscriptions ---------------------------------------------------------------------
     def _on_state(self, msg: VehicleState) -> None:
@@ -157,8 +223,7 @@ class ConsoleNode(Node):
     # -- commands --------------------------------------------------------------------------
     def _wait_service(self, client: Any, what: str, timeout_s: float) -> None:
         if not client.wait_for_service(timeout_sec=timeout_s):
-            raise ConsoleError(f'{what}: no sim answering within {timeout_s:g} s '
-                               '(is `sim` running in this ROS domain?)')
+            raise ConsoleError(self.no_sim(what, timeout_s))
 
     def command(self, name: str, scenario_yaml: str = '', timeout_s: float = 10.0
                 ) -> tuple[bool, str, int, float]:
@@ -365,6 +430,10 @@ class StatusVerb(Verb):
         while node.state is None and time.monotonic() < deadline:
             time.sleep(0.02)
         if node.state is None:
+            elsewhere = node.sims_elsewhere()
+            if elsewhere:
+                return (f'console status: no vehicle/state from a sim in '
+                        f'{node.sim_namespace} within {args.timeout:g} s; {elsewhere}')
             return (f'console status: no vehicle/state from a sim within {args.timeout:g} s '
                     '(is `sim` running in this ROS domain?)')
         # the timing comes with the 1 Hz diagnostics, the platform with motion/cue: give
@@ -521,13 +590,14 @@ class RecorderChild:
     """The ``record`` executable as a child process; :meth:`stop` sends SIGINT."""
 
     def __init__(self, out: Path, topics: Sequence[str], wait_for: Sequence[str],
-                 scenario_path: str, meta: dict[str, str]):
+                 scenario_path: str, meta: dict[str, str], ros_args: Sequence[str] = ()):
         self.out = out
         cmd = [*_record_command(), '-o', str(out), '--topics', *topics,
                '--scenario', scenario_path, '--discovery-timeout', '15',
                '--meta', *(f'{k}={v}' for k, v in meta.items())]
         if wait_for:
             cmd += ['--wait-for', *wait_for]
+        cmd += ros_args     # its namespace, remaps and use_sim_time (child_ros_args)
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, env=dict(os.environ))
         self.lines: list[str] = []
@@ -583,13 +653,20 @@ def run_scenario(node: ConsoleNode, scen: Scenario, text: str, args: argparse.Na
     print(f'console run: {reason}')
     recorder = None
     out = run_outputs(args, scen)    # checked again: the file may have appeared since
+    topics: list[str] = []
     if out is not None:
         topics = _run_topics(args, scen)
         wait_for = [t for t in topics if t in CONTINUOUS and node.count_publishers(
-            resolve_topic(t, node.get_namespace())) > 0]
+            node.resolve_topic_name(node.sim_name(t))) > 0]
+        # the recorder in the sim's namespace (the console's own, unless --sim-node names
+        # another), with the console's remap rules and use_sim_time: it resolves the
+        # topics as the console does (it sat in / and recorded nothing of a run in /veh1)
+        ros_args = child_ros_args(getattr(args, 'remaps', ()), node.get_name(),
+                                  node.sim_namespace,
+                                  bool(node.get_parameter('use_sim_time').value))
         recorder = RecorderChild(out, topics, wait_for, args.scenario,
                                  {'scenario': scen.name, 'seed': str(scen.seed),
-                                  'duration_s': f'{duration_s:g}'})
+                                  'duration_s': f'{duration_s:g}'}, ros_args)
     started = aborted = False
     try:
         if recorder is not None:
@@ -654,6 +731,17 @@ def run_scenario(node: ConsoleNode, scen: Scenario, text: str, args: argparse.Na
             print(f'  {topic:24s} {n:7d}  {typ}')
         result['mcap'] = str(out)
         result['recorded'] = {t: n for t, (_, n) in counts.items()}
+        # nothing of the run in the file (the console's own driver/input aside, unless it
+        # was all that was asked for) is a failed recording, not a run to report as done
+        own = node.driver_pub.topic_name
+        of_run = sum(n for t, (_, n) in counts.items() if t != own)
+        asked = {node.resolve_topic_name(node.sim_name(t)) for t in topics}
+        if total == 0 or (of_run == 0 and asked != {own}):
+            if args.summary_json:
+                write_summary(args.summary_json, result, out)
+            missing = ', '.join(sorted(asked - {t for t, (_, n) in counts.items() if n}))
+            return (f'console run: {out} holds no message of the run ({total} in all; '
+                    f'topics without one: {missing}); the file is kept')
     if args.summary_json:
         write_summary(args.summary_json, result, out)
     return 0
@@ -841,8 +929,10 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``console``; returns the exit status (message on stderr, 1)."""
-    argv = own_args('console', list(args if args is not None else sys.argv))[1:]
+    full = list(args if args is not None else sys.argv)
+    argv = own_args('console', full)[1:]
     opts = _parser().parse_args(argv)
+    opts.remaps = remap_rules(full)      # passed on to the recorder child of `run`
     if not 0 < opts.timeout <= MAX_WAIT_S:
         return fail('console', f'--timeout {opts.timeout:g}: must be in (0, {MAX_WAIT_S:g}] s')
     verb = next((v for v in VERBS if v.name == opts.verb), None)

@@ -1,13 +1,16 @@
 """``record``: the graph's MCAP recorder (rosbag2-compatible, raw CDR, no rosbag2 needed).
 
-Subscribes with ``raw=True`` to a list of topics (default: every topic of contract G),
-discovering each topic's type and publisher QoS from the graph; topics that have no
-publisher yet are subscribed as soon as one appears. Messages go unchanged (CDR bytes)
+Subscribes with ``raw=True`` to a list of topics (default: every topic of contract G;
+names resolved by the node, with its namespace and remap rules), discovering each topic's
+type and publisher QoS from the graph; topics that have no publisher yet are subscribed as
+soon as one appears. Messages go unchanged (CDR bytes)
 into :class:`amphib_dynamics.mcap_bag.BagWriter`: profile ``ros2``, ``ros2msg`` schemas,
 ``cdr``, ``offered_qos_profiles``; chunks are closed at most ``--chunk-time`` (0.25 s)
 after they open, also when messages stop arriving (a timer calls ``tick()``), so a crash
-loses less than that and ``recover`` rebuilds the rest. ``log_time`` is the wall-clock
-receive time; ``publish_time`` the message's header stamp (or leading ``Time``) when it has
+loses less than that and ``recover`` rebuilds the rest (that timer, like every timeout
+here, runs on the steady clock). ``log_time`` is the receive time: wall clock, or with
+``use_sim_time`` the node's clock (sim time, as ``ros2 bag record --use-sim-time``);
+``publish_time`` the message's header stamp (or leading ``Time``) when it has
 one, else the receive time. Run metadata (software version, scenario, parameters, seed)
 goes into MCAP metadata records.
 
@@ -35,6 +38,7 @@ import time
 from typing import Any
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -57,7 +61,6 @@ from amphib_dynamics.mcap_bag import CHUNK_TIME_S, BagError, BagWriter
 from amphib_dynamics.nodes.rt import EXECUTORS, make_executor, own_args
 from amphib_dynamics.outputs import OutputError, check_new_file
 from amphib_dynamics.scenario import ScenarioError, parse_scenario
-from amphib_dynamics.topic_names import resolve_topic
 
 #: Subscription history depth: deep enough that a 100 ms stall at 10 kmsg/s loses nothing.
 DEFAULT_DEPTH = 1000
@@ -111,11 +114,19 @@ class Recorder(Node):
             raise ConsoleError(f'record: depth {depth} must be >= 1')
         self._bag = bag
         self._all = topics is None
-        ns = self.get_namespace()
+        # names resolved as this node's subscriptions resolve them: its namespace and the
+        # remap rules (`-r imu/data:=/my/imu`); resolved name -> the name subscribed to
+        self._source: dict[str, str] = {}
+        for name in [*(topics or ()), *wait_for]:
+            self._source.setdefault(self.resolve_topic_name(name), name)
         self._wanted = [] if topics is None else list(
-            dict.fromkeys(resolve_topic(t, ns) for t in topics))
-        self._wait_for = {resolve_topic(t, ns) for t in wait_for}
+            dict.fromkeys(self.resolve_topic_name(t) for t in topics))
+        self._wait_for = {self.resolve_topic_name(t) for t in wait_for}
         self._wanted += [t for t in sorted(self._wait_for) if t not in self._wanted]
+        # log_time: the receive time on the node's clock with use_sim_time (the sim time,
+        # as `ros2 bag record --use-sim-time`), else the wall clock
+        self._sim_clock = (self.get_clock() if self.get_parameter('use_sim_time').value
+                           else None)
         self._depth = depth
         self._announce = announce
         self._subs: dict[str, Any] = {}
@@ -126,7 +137,9 @@ class Recorder(Node):
         self.ready = False
         self.received: dict[str, int] = {}
         self._discover()
-        self.create_timer(0.05, self._on_timer)
+        # on the steady clock: under use_sim_time the node's clock stands still while the
+        # sim is IDLE or PAUSED, and a timer on it never fired (no discovery, no `ready`)
+        self.create_timer(0.05, self._on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # -- graph discovery -------------------------------------------------------------------
     def _discover(self) -> None:
@@ -151,14 +164,16 @@ class Recorder(Node):
             self._bag.add_topic(topic, type_name, qos_name)
             self.received[topic] = 0
             self._subs[topic] = self.create_subscription(
-                cls, topic, self._callback(topic, starts_with_stamp(cls)), qos, raw=True)
+                cls, self._source.get(topic, topic),
+                self._callback(topic, starts_with_stamp(cls)), qos, raw=True)
 
     def _callback(self, topic: str, stamped: bool) -> Callable[[bytes], None]:
         write = self._bag.write
         received = self.received
+        clock = self._sim_clock
 
         def on_message(data: bytes) -> None:
-            now = time.time_ns()
+            now = time.time_ns() if clock is None else clock.now().nanoseconds
             write(topic, data, now, leading_stamp_ns(data) if stamped else None)
             received[topic] += 1
         return on_message

@@ -17,6 +17,9 @@ it was recorded, consistent with the stamps of the sim's messages), else the log
 recorded ``/clock`` messages are then not republished (``--topics /clock`` with ``--clock``
 plays the clock alone). ``--topics`` limits the replay; ``--wait-subscribers N`` waits
 (bounded by ``--timeout``) until each publisher has N subscribers before starting.
+``--remap FROM:=TO`` publishes the recorded topic FROM on TO (exact names, as ``ros2 bag
+play --remap``: ``/veh1/imu/data:=/veh2/imu/data``); rcl's own ``--ros-args -r`` rules apply
+to the published names too.
 
 Before anything is published, every chunk is read, decompressed and CRC-checked
 (:func:`amphib_dynamics.mcap_bag.check_chunks`, about one decompression of the file): a
@@ -26,6 +29,7 @@ decompress was a traceback; one with a bad CRC was replayed as if sound).
 Usage::
 
     replay run.mcap [--rate 1.0 | --fast] [--clock] [--topics vehicle/state imu/data]
+                    [--remap /veh1/imu/data:=/veh2/imu/data ...]
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ from amphib_console.errors import ConsoleError, fail
 from amphib_console.nodes.rosutil import (
     MAX_WAIT_S,
     Terminated,
+    check_topic_names,
     message_class,
     publisher_qos,
     stop_on_signals,
@@ -213,16 +218,22 @@ class Replayer(Node):
         Only these topics (with ``clock``, ``/clock`` among them plays the clock alone).
     clock : bool
         Publish ``/clock`` with the replayed time (see :class:`ClockMap`).
+    remap : dict of str to str, optional
+        Recorded topic -> topic it is published on (names resolved in this node's
+        namespace); each recorded topic named must be in the file.
     **kwargs
         Passed to :class:`rclpy.node.Node`.
     """
 
     def __init__(self, path: str, topics: Sequence[str] | None = None, *, clock: bool = False,
-                 depth: int = 1000, **kwargs: Any):
+                 depth: int = 1000, remap: dict[str, str] | None = None, **kwargs: Any):
         super().__init__('replay', **kwargs)
         self.path = path
         self._f, self._reader, summary = open_recording(path)
         try:
+            ns = self.get_namespace()
+            self._remap = {resolve_topic(a, ns): resolve_topic(b, ns)
+                           for a, b in (remap or {}).items()}
             self._setup(summary, topics, clock, depth)
         except BaseException:
             self._f.close()
@@ -240,6 +251,13 @@ class Replayer(Node):
                           if ch.topic == CLOCK_TOPIC and ch.message_encoding == 'cdr'
                           and getattr(summary.schemas.get(ch.schema_id), 'name', None)
                           == CLOCK_TYPE]
+        unknown = sorted(set(self._remap) - {ch.topic for ch in summary.channels.values()})
+        if unknown:
+            raise ConsoleError(f'replay: {self.path}: --remap {unknown[0]}:='
+                               f'{self._remap[unknown[0]]}: no topic {unknown[0]} in the file')
+        #: the published name of each channel, and the type published on each name
+        self._names: dict[int, str] = {}
+        types: dict[str, str] = {}
         for cid, ch in summary.channels.items():
             if wanted is not None and ch.topic not in wanted:
                 continue
@@ -252,8 +270,13 @@ class Replayer(Node):
                 self.get_logger().warning(f'{ch.topic}: not CDR with a ROS 2 schema, skipped')
                 continue
             cls = message_class(schema.name)
+            name = self._remap.get(ch.topic, ch.topic)
+            if types.setdefault(name, schema.name) != schema.name:
+                raise ConsoleError(f'replay: {self.path}: --remap puts {schema.name} and '
+                                   f'{types[name]} on one topic {name}')
+            self._names[cid] = name
             self._pubs[cid] = self.create_publisher(
-                cls, ch.topic, publisher_qos(_qos_name(dict(ch.metadata)), depth))
+                cls, name, publisher_qos(_qos_name(dict(ch.metadata)), depth))
             self._span.add(cid)
         if wanted is not None:
             missing = wanted - {summary.channels[c].topic for c in self._span}
@@ -261,7 +284,8 @@ class Replayer(Node):
                 raise ConsoleError(f'replay: {self.path}: no topic '
                                    f'{", ".join(sorted(missing))}')
         self.clock = clock
-        self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, 10) if clock else None
+        self._clock_pub = (self.create_publisher(
+            Clock, self._remap.get(CLOCK_TOPIC, CLOCK_TOPIC), 10) if clock else None)
         self.clock_map = ClockMap()
         if clock and clock_channels:
             log_ns: list[int] = []
@@ -368,7 +392,8 @@ class Replayer(Node):
                 continue
             pub.publish(message.data)
             total += 1
-            self.published[channel.topic] = self.published.get(channel.topic, 0) + 1
+            name = self._names[channel.id]
+            self.published[name] = self.published.get(name, 0) + 1
             if fast:
                 k = since_ack.get(channel.id, 0) + 1
                 if k >= batch:
@@ -403,6 +428,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--clock-hz', type=float, default=100.0,
                    help='/clock messages per second of wall time, in (0, 1000] (default 100)')
     p.add_argument('--topics', nargs='+', metavar='TOPIC', help='only these topics')
+    p.add_argument('--remap', nargs='+', action='extend', default=[], metavar='FROM:=TO',
+                   help='publish the recorded topic FROM on TO (exact names; repeatable)')
     p.add_argument('--batch', type=int, default=100,
                    help='--fast: wait for acknowledgements every this many messages')
     p.add_argument('--wait-subscribers', type=int, default=0, metavar='N',
@@ -433,22 +460,76 @@ def _range_error(opts: argparse.Namespace) -> str | None:
     return None
 
 
+def take_remaps(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """``argv`` without the values of ``--remap`` outside ``--ros-args``, and those values.
+
+    rcl reads any ``FROM:=TO`` outside ``--ros-args`` as a remap rule of its deprecated
+    syntax (with a warning) and ``remove_ros_args`` drops it, so argparse would never see
+    them. The values are the arguments after ``--remap`` that contain ``:=`` (or
+    ``--remap=FROM:=TO``); a ``--remap`` without one stays for argparse to refuse.
+    """
+    rest: list[str] = []
+    items: list[str] = []
+    in_ros = False
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if in_ros:
+            in_ros = arg != '--'
+        elif arg == '--ros-args':
+            in_ros = True
+        elif arg.startswith('--remap='):
+            items.append(arg.partition('=')[2])
+            i += 1
+            continue
+        elif arg == '--remap':
+            j = i + 1
+            while j < len(argv) and ':=' in argv[j] and not argv[j].startswith('-'):
+                j += 1
+            if j > i + 1:
+                items += argv[i + 1:j]
+                i = j
+                continue
+        rest.append(arg)
+        i += 1
+    return rest, items
+
+
+def parse_remaps(items: Sequence[str]) -> dict[str, str]:
+    """``['/a:=/b', ...]`` -> ``{'/a': '/b', ...}``; ConsoleError naming a bad item (not
+    ``FROM:=TO``, not topic names, one FROM given two targets)."""
+    out: dict[str, str] = {}
+    for item in items:
+        src, sep, dst = item.partition(':=')
+        if not sep or not src or not dst:
+            raise ConsoleError(f'replay: --remap {item!r}: not FROM:=TO')
+        check_topic_names([src, dst], f'replay: --remap {item!r}:')
+        if out.setdefault(src, dst) != dst:
+            raise ConsoleError(f'replay: --remap {src}: given twice ({out[src]}, {dst})')
+    return out
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``replay``; returns the exit status."""
-    argv = own_args('replay', list(args if args is not None else sys.argv))[1:]
+    full, remap_items = take_remaps(list(args if args is not None else sys.argv))
+    argv = own_args('replay', full)[1:]
     opts = _parser().parse_args(argv)
     bad = _range_error(opts)
     if bad:
         return fail('replay', bad)
+    try:
+        remap = parse_remaps([*remap_items, *opts.remap])
+    except ConsoleError as err:
+        return fail('replay', err)
     profiles = fast_heartbeats()
     node = None
     status = 0
     try:
         # rclpy's signal handlers would invalidate the context under a publish in progress
         # (RCLError on SIGTERM): SIGINT/SIGTERM raise in the main thread instead
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(args=full, signal_handler_options=SignalHandlerOptions.NO)
         stop_on_signals()
-        node = Replayer(opts.file, opts.topics, clock=opts.clock)
+        node = Replayer(opts.file, opts.topics, clock=opts.clock, remap=remap)
         if opts.wait_subscribers and not node.wait_subscribers(opts.wait_subscribers,
                                                                opts.timeout):
             raise ConsoleError(f'replay: fewer than {opts.wait_subscribers} subscribers '

@@ -3,7 +3,7 @@ checks of names and input files, signals."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 import contextlib
 import importlib
 import signal
@@ -106,6 +106,58 @@ def check_node_name(name: str, what: str) -> None:
     except NameValidationException as err:
         raise ConsoleError(
             f'{what} {name!r}: not a valid node name ({_reason(err)})') from None
+
+
+#: ROS arguments followed by a value (rcl's ``rcl_parse_arguments``): the value is skipped.
+_ROS_ARGS_WITH_VALUE = frozenset({'-r', '--remap', '-p', '--param', '--params-file', '-e',
+                                  '--enclave', '--log-level', '--log-config-file',
+                                  '--log-file-name'})
+
+
+def remap_rules(argv: Sequence[str]) -> list[str]:
+    """The remap rules (``-r FROM:=TO``, ``--remap FROM:=TO``) of the ``--ros-args``
+    sections of ``argv``, in order (rcl has checked them: :func:`own_args` ran first)."""
+    rules: list[str] = []
+    in_ros = False
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == '--ros-args':
+            in_ros = True
+        elif arg == '--':
+            in_ros = False
+        elif in_ros and arg in _ROS_ARGS_WITH_VALUE:
+            if arg in ('-r', '--remap') and i + 1 < len(argv):
+                rules.append(argv[i + 1])
+            i += 1
+        i += 1
+    return rules
+
+
+def child_ros_args(rules: Sequence[str], node_name: str, namespace: str,
+                   use_sim_time: bool) -> list[str]:
+    """ROS arguments that put a child node (the recorder of ``console run``) where the
+    node ``node_name`` looks: in ``namespace``, with the same remap rules and
+    ``use_sim_time``.
+
+    A rule that renames the node or sets its namespace (``__node``, ``__name``, ``__ns``)
+    is not passed on (``namespace`` stands for it); one given for ``node_name`` alone
+    (``console:imu/data:=/x``) is passed on for every node, one for another node as it is.
+    """
+    out = ['--ros-args', '-r', f'__ns:={namespace}']
+    for rule in rules:
+        lhs, sep, rhs = rule.partition(':=')
+        node, colon, match = lhs.partition(':')
+        if not colon:
+            node, match = '', lhs
+        if node == node_name:
+            node = ''
+        if not sep or (not node and match in ('__node', '__name', '__ns')):
+            continue
+        out += ['-r', f'{node}:{match}:={rhs}' if node else f'{match}:={rhs}']
+    if use_sim_time:
+        out += ['-p', 'use_sim_time:=true']
+    return out
 
 
 def read_text(path: str, who: str) -> str:
