@@ -113,6 +113,7 @@ echo "demo: [lab 4/6] scheme study (Fig. 9) -> $lab/schemes/"
 
 echo "demo: [lab 5/6] a trial with a hidden effect: compare, see where it fails, learn what is"
 echo "demo:           missing, add it, watch the error fall -> $lab/hidden/"
+mkdir -p "$lab/hidden"    # rollid --report creates one folder level, not a tree
 python - "$lab/hidden.mcap" <<'PY'
 import sys
 from amphib_dynamics.hidden_effects import make_trial

@@ -36,6 +36,19 @@ again after a dropout is not a new release. Shorter gaps inside a decay are kept
 trial's model runs through them) and reported in :attr:`DecayDetector.notes`. The
 parameters are read at every sample: a change of ``trigger_deg`` applies at once.
 
+Sensor time is the only time base (no wall time is mixed in). A sample stamped not after
+the previous one, by up to :data:`TIME_JUMP_S`, is not new information and is skipped: a
+standing stamp is a frozen clock (the sim publishes its state stamped 0 while IDLE, the
+same stamp while PAUSED; a publisher that does not stamp at all), a stamp a little before
+the previous one a reordered message. A run of them is said once in
+:attr:`DecayDetector.events`. A stamp more than :data:`TIME_JUMP_S` before the previous one
+is a time jump (a sim RESET restarts at 0, a bag played again): the detector is reset to
+its state at construction, as a TF buffer is cleared on a jump back (a decay or a heel in
+progress is dropped, its reason in :attr:`DecayDetector.rejected`; the jump is said in
+``events``), the sample is the first of the new stream, and the rest-before-arming rule
+above applies afresh. Jumps that come again within a few samples of each other (two clocks
+on one topic) are said once, as a note.
+
 The closed record (from ``pre_s`` before the excitation to the end) goes through the same
 release/offset/checks as a file (:func:`amphib_rollid.loaders.trial_from_raw`), so a live
 trial and the same data loaded from a bag give the same Trial.
@@ -56,7 +69,7 @@ from amphib_rollid.errors import RollIdError
 from amphib_rollid.loaders import RawRecord, trial_from_raw
 from amphib_rollid.trial import Trial
 
-__all__ = ['DETECTOR_RANGES', 'DecayDetector', 'DetectorParams']
+__all__ = ['DETECTOR_RANGES', 'TIME_JUMP_S', 'DecayDetector', 'DetectorParams']
 
 
 #: Valid range and unit of each DetectorParams field (also the node's parameter ranges).
@@ -78,6 +91,9 @@ _MIN_WINDOW = 10
 _SIGMA_FLOOR = math.radians(0.005)
 #: An interval longer than this many median intervals, inside a decay, is a gap (notes).
 _GAP_FACTOR = 5.0
+#: A stamp more than this before the previous sample's is a time jump back (the detector is
+#: reset); one not after it by up to this is a sample that is not new (skipped), s.
+TIME_JUMP_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -146,11 +162,26 @@ class DecayDetector:
         self.rejected: list[str] = []
         #: Events worth a warning: gaps kept in a decay, waits for quiet (drained likewise).
         self.notes: list[str] = []
+        #: Changes of the time base that are no fault: a run of samples whose stamp is not
+        #: new, a time jump back (drained likewise; the node logs them at INFO).
+        self.events: list[str] = []
+        #: Samples skipped as not after the previous one (standing or reordered stamps).
+        self.skipped = 0
+        #: Time jumps back (each reset the detector).
+        self.jumps = 0
+        self._since_stale = _MIN_WINDOW   # samples taken since the last skipped one
+        self._since_jump = _MIN_WINDOW    # samples taken since the last jump back
+        self._jumps_noted = False         # repeated jumps said (two clocks on one topic)
+        self._restart()
+
+    def _restart(self) -> None:
+        """The state at construction (parameters, name, meta, counts and lists kept)."""
         self._sigma = 0.0              # noise estimate at rest (rad), 0 = not yet known
         self._t_update = -math.inf     # sensor time of the last noise / steady-rest estimate
         self._need_quiet = False       # after a flush or a gap: wait for pre_s of quiet
         self._t_quiet: float | None = None
         self._rest_known = False       # a rest level taken from a steady roll (not arming before)
+        self._t_last: float | None = None   # sensor time of the last sample taken
         self._reset(rest=None)
 
     def _reset(self, rest: float | None) -> None:
@@ -169,8 +200,9 @@ class DecayDetector:
 
     @property
     def last_t(self) -> float | None:
-        """Sensor time of the last sample taken (s), None before the first."""
-        return self._t[-1] if self._t else None
+        """Sensor time of the last sample taken (s), None before the first (and after a
+        time jump back, before the first sample of the new time base)."""
+        return self._t_last
 
     @property
     def state(self) -> str:
@@ -268,14 +300,23 @@ class DecayDetector:
              ) -> Trial | None:
         """Add one sample (sensor time, s; roll, rad); returns a Trial when a decay closed.
 
-        Samples not after the previous one are ignored (duplicates, reordered messages).
-        The parameters are read at each sample, so a change of :attr:`params` (e.g.
-        ``trigger_deg``) applies from the next sample on.
+        A sample not after the previous one by up to :data:`TIME_JUMP_S` is skipped (a
+        standing or reordered stamp; a run of them is said once in :attr:`events`); one
+        further back is a time jump: the detector is reset (see the module docstring) and
+        the sample starts the new stream. The parameters are read at each sample, so a
+        change of :attr:`params` (e.g. ``trigger_deg``) applies from the next sample on.
         """
         if not (math.isfinite(t_s) and math.isfinite(phi)):
             return None
-        if self._t and t_s <= self._t[-1]:
-            return None
+        last = self._t_last
+        if last is not None and t_s <= last:
+            if t_s >= last - TIME_JUMP_S:
+                self._skip(t_s, last)
+                return None
+            self._time_jump(t_s, last)
+        self._t_last = t_s
+        self._since_stale += 1
+        self._since_jump += 1
         closed = self._gap_in_decay(t_s)
         aux = aux or {}
         if not self._t:
@@ -360,6 +401,45 @@ class DecayDetector:
         if t_s - self._t_cross > self.params.max_decay_s:
             return self._close(end_index=len(self._t) - 1, why='timeout')
         return None
+
+    def _skip(self, t_s: float, last: float) -> None:
+        """A sample that is not new: counted; the first of a run is said in events."""
+        self.skipped += 1
+        if self._since_stale >= _MIN_WINDOW:     # a new run (not the same one going on)
+            if t_s == last:
+                self.events.append(
+                    f'samples stamped {t_s:.3f} s again and again (a standing clock: a sim '
+                    'IDLE or paused, or a publisher that does not stamp): not new, skipped '
+                    'until the stamp moves on')
+            else:
+                self.events.append(
+                    f'a sample stamped {t_s:.3f} s, {1e3 * (last - t_s):.1f} ms before the '
+                    f'previous one (reordered, or two publishers on the topic): skipped, as '
+                    f'is every sample until the stamps pass {last:.3f} s')
+        self._since_stale = 0
+
+    def _time_jump(self, t_s: float, last: float) -> None:
+        """Sensor time went back by more than TIME_JUMP_S: drop what is open, start afresh."""
+        self.jumps += 1
+        back = (f'sensor time jumped back from {last:.3f} s to {t_s:.3f} s (a sim RESET, a bag '
+                'played again)')
+        if self._in_decay:
+            self.rejected.append(f'the decay in progress (crossed rest at {self._t_cross:.3f} '
+                                 f's) dropped: {back}')
+        elif self._armed:
+            self.rejected.append(f'the heel in progress (armed at {self._t_armed:.3f} s, not yet '
+                                 f'released) dropped: {back}')
+        if self._since_jump >= _MIN_WINDOW:
+            self._jumps_noted = False
+            self.events.append(f'{back}: detector reset, it arms again after a steady rest '
+                               'level, as at a start')
+        elif not self._jumps_noted:
+            self._jumps_noted = True
+            self.notes.append(f'{back}, again within {self._since_jump} samples of the last '
+                              'jump: two clocks on one topic? Each jump resets the detector; '
+                              'further jumps in a row are not logged')
+        self._since_jump = 0
+        self._restart()
 
     def _max_excursion(self) -> float:
         rest = self._rest if self._rest is not None else 0.0

@@ -11,11 +11,13 @@ quaternions. The run is the installed executable (what ``ros2 run`` execs).
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 import math
 import os
 from pathlib import Path
 import subprocess
+import time
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -441,3 +443,20 @@ def test_the_node_names_its_parameters_and_survives_a_bad_effect_file(ros: None,
             _node(**overrides).destroy_node()   # type: ignore[attr-defined]
         text = str(exc.value.code)
         assert says in text and '\n' not in text and '--' not in text, text
+
+
+def test_the_installed_node_names_a_mistyped_parameter(launch: Callable[..., Any]) -> None:
+    """``identify --ros-args -p trigger:=2.0`` (meant: trigger_deg) ran with the default
+    without a word; now one warning at start-up names the override it ignored."""
+    proc = launch('amphib_rollid', 'identify', '--ros-args', '-p', 'trigger:=2.0',
+                  '-p', 'topic:=/nobody', '-p', 'idle_timeout_s:=600.0')
+    deadline = time.monotonic() + 20.0
+    while 'waiting for roll decays' not in proc.stderr:
+        assert proc.popen.poll() is None, proc.stderr
+        assert time.monotonic() < deadline, proc.stderr
+        time.sleep(0.05)
+    time.sleep(0.3)
+    assert proc.stop() == 0, proc.stderr
+    said = [ln for ln in proc.stderr.splitlines() if 'not declared' in ln]
+    assert len(said) == 1 and '[WARN]' in said[0] and said[0].endswith('ignored: trigger'), \
+        proc.stderr

@@ -278,6 +278,65 @@ def test_ctrl_c_is_130_and_oserror_is_one_line(monkeypatch: pytest.MonkeyPatch,
     assert rc == 1 and len(err) == 1 and err[0].startswith('rollid fit: ')
 
 
+# -- output paths: checked before the run, no folder tree made, a failed write named -----------
+
+@pytest.mark.parametrize('verb', ['fit', 'schemes', 'diagnose', 'ladder', 'vehicle-diagnose',
+                                  'vehicle-ladder'])
+def test_output_paths_are_checked_before_the_run(verb: str, tmp_path: Path) -> None:
+    """``--json`` into a folder that does not exist is refused before anything is loaded
+    or fitted (the input is missing too: the output's error comes first), and no folder is
+    made (``/nonexistent/x.json`` created ``/nonexistent/``); ``--report`` under a missing
+    parent likewise."""
+    missing = tmp_path / 'nope' / 'x.json'
+    line = assert_one_line_error(rollid(verb, tmp_path / 'no_input.csv', '--json', missing),
+                                 verb=verb, match=f'--json {missing}: folder ')
+    assert 'does not exist' in line and not missing.parent.exists()
+    deep = tmp_path / 'a' / 'b'
+    line = assert_one_line_error(rollid(verb, tmp_path / 'no_input.csv', '--json', '-',
+                                        '--report', deep), verb=verb,
+                                 match=f'--report {deep}: folder {deep.parent} does not exist')
+    assert not deep.parent.exists()
+
+
+def test_report_folder_rules_and_a_failed_write_names_the_file(decay_csv: Path,
+                                                               tmp_path: Path) -> None:
+    """A report folder is created when its parent exists; a file of that name is refused;
+    ``--json /dev/full`` says which file could not be written (it said only ``No space
+    left on device``)."""
+    fast = ('--model', 'linear', '--optimizer', 'fast')
+    proc = rollid('fit', decay_csv, *fast, '--report', tmp_path / 'new')
+    assert proc.returncode == 0 and (tmp_path / 'new' / 'index.html').is_file(), proc.stderr
+    blocker = tmp_path / 'file'
+    blocker.write_text('')
+    assert_one_line_error(rollid('fit', decay_csv, *fast, '--report', blocker),
+                          match=f'--report {blocker}: exists and is not a folder')
+    assert_one_line_error(rollid('fit', decay_csv, *fast, '--json', tmp_path),
+                          match=f'--json {tmp_path}: is a directory')
+    if Path('/dev/full').exists():
+        assert_one_line_error(rollid('fit', decay_csv, *fast, '--json', '/dev/full'),
+                              match='--json /dev/full: write failed (No space left on device)')
+
+
+def test_a_report_write_that_fails_names_the_folder(monkeypatch: pytest.MonkeyPatch,
+                                                    decay_csv: Path, tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    """A disk that fills while the report is written: one line naming ``--report DIR``."""
+    import errno
+
+    from amphib_rollid import cli, report
+
+    def full(*args: object, **kw: object) -> Path:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(report, 'write_fit_report', full)
+    out = tmp_path / 'rep'
+    rc = cli.main(['fit', str(decay_csv), '--model', 'linear', '--optimizer', 'fast',
+                   '--report', str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and err == [f'rollid fit: --report {out}: write failed (No space left on '
+                               'device)'], err
+
+
 # -- the real KVLCC2 record ------------------------------------------------------------------
 
 

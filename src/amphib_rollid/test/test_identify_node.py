@@ -600,3 +600,194 @@ def test_mid_oscillation_start_is_logged_once(ros: None) -> None:
     assert len(released) == 1, logs.lines
     t_rel = float(released[0].split('released at ')[1].split(' s')[0])
     assert t_rel == pytest.approx(1040.0, abs=0.05)
+
+
+# -- the sensor time base: stamp 0 while the sim is IDLE, stamps restarting at a RESET --------
+
+def sim_record() -> tuple[np.ndarray, np.ndarray]:
+    """:func:`truth_record` on a sim's time base: stamps from 0.01 s (the first step after
+    START) to 22.00 s, release at 4.01 s."""
+    t, phi = truth_record()
+    return t - 1000.0 + 0.01, phi
+
+
+def test_detector_skips_standing_stamps() -> None:
+    """The sim publishes its state stamped 0 while IDLE: a standing stamp is not a new
+    sample (skipped, said once); the run after START is detected as usual. A stamp a little
+    before the previous one (reordered) is skipped too, not taken for a time jump."""
+    t, phi = sim_record()
+    det = DecayDetector(DetectorParams())
+    for _ in range(300):
+        assert det.feed(0.0, 0.0) is None
+    trials = _detect(det, t, phi)
+    assert len(trials) == 1 and trials[0].t_release_s == pytest.approx(4.01, abs=0.1)
+    assert det.skipped == 299 and det.jumps == 0
+    assert len(det.events) == 1 and 'stamped 0.000 s again' in det.events[0], det.events
+    assert det.feed(float(t[-1]) - 0.005, 0.0) is None          # 5 ms back: reordered
+    assert det.skipped == 300 and det.jumps == 0 and det.last_t == pytest.approx(t[-1])
+    assert len(det.events) == 2 and '5.0 ms before the previous one' in det.events[1]
+
+
+def test_detector_restarts_on_a_jump_back() -> None:
+    """Stamps restart at 0.01 s after a sim RESET: the detector is reset (said once) and
+    waits for a steady rest as at a start; the second run's decay is found (it was lost
+    without a word: every sample was 'not after the previous one')."""
+    t, phi = sim_record()
+    det = DecayDetector(DetectorParams())
+    first = _detect(det, t, phi, flush=False)
+    assert det.feed(float(t[0]), float(phi[0])) is None
+    waiting, last_t = det.waiting_for_rest, det.last_t
+    second = _detect(det, t[1:], phi[1:])
+    assert [tr.t_release_s for tr in first + second] == pytest.approx([4.01, 4.01], abs=0.1)
+    assert waiting and last_t == pytest.approx(t[0]) and det.jumps == 1
+    said = [e for e in det.events if 'jumped back from 22.000 s to 0.010 s' in e]
+    assert len(said) == 1 and 'detector reset' in said[0], det.events
+    assert det.rejected == [] and det.notes == []
+
+
+def test_detector_drops_a_decay_open_at_a_jump_back() -> None:
+    """A RESET 4 s into a decay: that decay is dropped with its reason (the two time bases
+    are not one record), the next run is identified."""
+    t, phi = sim_record()
+    det = DecayDetector(DetectorParams())
+    cut = t < 8.0
+    assert _detect(det, t[cut], phi[cut], flush=False) == [] and det.state == 'decay'
+    trials = _detect(det, t, phi)
+    assert len(trials) == 1 and trials[0].t_release_s == pytest.approx(4.01, abs=0.1)
+    assert len(det.rejected) == 1, det.rejected
+    assert 'decay in progress' in det.rejected[0] and 'dropped' in det.rejected[0]
+    assert 'jumped back from 7.990 s to 0.010 s' in det.rejected[0]
+
+
+def test_detector_two_clocks_on_one_topic_are_noted_once() -> None:
+    """Two publishers with different clocks on one topic: every other sample jumps back;
+    the first jump is an event, the storm one note (not a line per sample)."""
+    det = DecayDetector(DetectorParams())
+    for i in range(200):
+        det.feed(100.0 + 0.01 * i, 0.0)
+        det.feed(0.01 * (i + 1), 0.0)
+    assert det.jumps == 200                      # each A -> B (B -> A runs forward)
+    assert len([e for e in det.events if 'jumped back' in e]) == 1, det.events
+    assert len([n for n in det.notes if 'two clocks on one topic' in n]) == 1, det.notes
+
+
+def test_node_identifies_after_stamp_zero_samples_and_after_resets(ros: None) -> None:
+    """The audit's ``pub_decay.py --zero-first 3 --repeat 2``, in process, and a RESET in a
+    decay: 300 samples stamped 0 (the sim IDLE, identify started before START), a run, a
+    run cut 4 s into its decay, a run. Two decays are identified, the cut one is dropped
+    with its reason, and each change of the time base is one INFO line. Before, a zero
+    stamp was replaced by the wall clock (~1.8e9 s), after which every real stamp was
+    older and dropped without a word: no decay at all."""
+    t, phi = sim_record()
+    cut = t < 8.0
+    node = _node()
+    logs = _Logs(node)
+    try:
+        for _ in range(300):
+            node._on_imu(_imu_msg(0.0, 0.0))
+        for tt, pp in ((t, phi), (t[cut], phi[cut]), (t, phi)):
+            for ti, p in zip(tt, pp):
+                node._on_imu(_imu_msg(float(ti), float(p)))
+    finally:
+        node.destroy_node()
+    released = logs.find('info', 'released at')
+    assert len(released) == 2, logs.lines
+    assert all('released at 4.0' in r for r in released), released
+    assert len(logs.find('info', 'samples stamped 0.000 s again', 'skipped')) == 1, logs.lines
+    assert len(logs.find('info', 'jumped back from 22.000 s to 0.010 s', 'reset')) == 1
+    assert len(logs.find('info', 'jumped back from 7.990 s to 0.010 s', 'reset')) == 1
+    dropped = logs.find('info', 'decay ignored', 'decay in progress', 'dropped')
+    assert len(dropped) == 1, logs.lines
+    assert not logs.find('warning'), logs.lines
+
+
+# -- the watchdogs' clock, undeclared parameters, the result's QoS ----------------------------
+
+def test_watchdogs_run_on_the_steady_clock_under_sim_time(ros: None) -> None:
+    """``use_sim_time:=true`` with a /clock that stands still (here: none): the watchdogs
+    still fire in wall time (on the node's clock they never did: no 'no roll sample'
+    warning, no silence line)."""
+    node = _node(use_sim_time=True, idle_timeout_s=0.5, topic='imu/nobody')
+    logs = _Logs(node)
+    try:
+        assert node.get_clock().now().nanoseconds == 0     # sim time, no /clock
+        _spin_until([node], lambda: bool(logs.find('warning', 'no roll sample')), 5.0)
+        assert len(logs.find('warning', 'no roll sample on /imu/nobody in')) == 1, logs.lines
+        node._on_imu(_imu_msg(1000.0, 0.0))
+        _spin_until([node], lambda: bool(logs.find('info', 'no message on')), 5.0)
+        assert logs.find('info', 'no message on imu/nobody', 'sensor time 1000.000 s'), logs.lines
+    finally:
+        node.destroy_node()
+
+
+def test_an_undeclared_parameter_is_warned(ros: None, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``-p trigger:=2.0`` (meant: trigger_deg) ran with the default without a word: one
+    warning names it (rt.warn_undeclared_overrides, as sim and motion_cue)."""
+    lines: list[tuple[str, str]] = []
+    real = IdentifyNode.get_logger
+
+    class _Rec:
+        def __init__(self, logger: Any) -> None:
+            self.logger = logger
+
+        def info(self, text: str, **kw: Any) -> None:
+            lines.append(('info', text))
+            self.logger.info(text, **kw)
+
+        def warning(self, text: str, **kw: Any) -> None:
+            lines.append(('warning', text))
+            self.logger.warning(text, **kw)
+
+    monkeypatch.setattr(IdentifyNode, 'get_logger', lambda self: _Rec(real(self)))
+    _node(trigger=2.0).destroy_node()
+    said = [t for lv, t in lines if lv == 'warning' and 'not declared' in t]
+    assert len(said) == 1 and said[0].endswith('ignored: trigger'), lines
+    lines.clear()
+    _node(trigger_deg=2.0, use_sim_time=False).destroy_node()
+    assert not [t for lv, t in lines if 'not declared' in t], lines
+
+
+def test_results_are_kept_for_a_late_subscriber(ros: None) -> None:
+    """rollid/result is reliable and transient-local, depth 10: a dashboard that joins
+    late gets the last 10 results (it got none: volatile), and a default (volatile)
+    subscriber is compatible and gets the new ones only. The publisher's QoS is what the
+    recorder reads to subscribe alike (rosutil.subscription_qos)."""
+    from rclpy.qos import DurabilityPolicy
+
+    depth = 10                    # RESULT_DEPTH, as docs/rollid.md says
+    node = _node()
+    ctx = rclpy.Context()         # another participant, as a dashboard in its own process
+    rclpy.init(context=ctx)
+    late = rclpy.create_node('dashboard', context=ctx)
+    kept: list[str] = []
+    new: list[str] = []
+    try:
+        for k in range(depth + 2):
+            node._pub.publish(RollIdResult(source=f'r{k}'))
+        late.create_subscription(
+            RollIdResult, 'rollid/result', lambda m: kept.append(m.source),
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        late.create_subscription(RollIdResult, 'rollid/result',
+                                 lambda m: new.append(m.source), 10)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(late)
+        deadline = time.monotonic() + 10.0
+        while len(kept) < depth or node._pub.get_subscription_count() < 2:
+            assert time.monotonic() < deadline, (kept, node._pub.get_subscription_count())
+            ex.spin_once(timeout_sec=0.05)
+        node._pub.publish(RollIdResult(source='fresh'))
+        info = late.get_publishers_info_by_topic('/rollid/result')   # what record reads
+        deadline = time.monotonic() + 10.0
+        while 'fresh' not in new or 'fresh' not in kept:
+            assert time.monotonic() < deadline, (kept, new)
+            ex.spin_once(timeout_sec=0.05)
+        ex.shutdown()
+    finally:
+        late.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        node.destroy_node()
+    assert kept == [f'r{k}' for k in range(2, depth + 2)] + ['fresh']
+    assert new == ['fresh']
+    assert [(i.qos_profile.durability, i.qos_profile.reliability) for i in info] == [
+        (DurabilityPolicy.TRANSIENT_LOCAL, ReliabilityPolicy.RELIABLE)]

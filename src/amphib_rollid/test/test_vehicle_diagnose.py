@@ -14,6 +14,7 @@ import math
 from pathlib import Path
 import subprocess
 import sys
+from typing import cast
 
 import numpy as np
 import pytest
@@ -28,7 +29,7 @@ from amphib_rollid.vehicle.compare import estimate_noise, noise_unit, residuals
 from amphib_rollid.vehicle.diagnose import diagnose, ladder
 from amphib_rollid.vehicle.effects import EFFECTS
 from amphib_rollid.vehicle.model import model_for_run
-from amphib_rollid.vehicle.run import CHANNELS, load_run
+from amphib_rollid.vehicle.run import CHANNELS, RecordedRun, load_run
 
 LAND_S = 25.0
 
@@ -341,6 +342,7 @@ def test_cli_ladder_adds_the_hidden_effect_then_stops(land_trials: dict[str, Pat
     (['__RUN__', '--effects', 'air_drag,air_drag'], 'effect air_drag given twice'),
     (['__RUN__', '--fit-dt', '0.5'], '--fit-dt 0.5'),
     (['__RUN__', '--scenario', '__BAD_SCN__'], 'mass_kg'),
+    (['__RUN__', '--scenario', '/no/such/plan'], 'scenario /no/such/plan: no such file'),
 ])
 def test_cli_bad_input_is_one_line(argv: list[str], fragment: str, tmp_path: Path,
                                    land_trials: dict[str, Path],
@@ -361,6 +363,21 @@ def test_cli_bad_input_is_one_line(argv: list[str], fragment: str, tmp_path: Pat
     assert len(err.splitlines()) == 1, err
     assert err.startswith('rollid vehicle-diagnose: ')
     assert fragment in err
+
+
+@pytest.mark.parametrize('name, says', [('no_such_plan', 'no such file'),
+                                        ('a_folder', 'is a directory'),
+                                        ('binary.yaml', 'not UTF-8 text')])
+def test_scenario_is_read_as_a_file(name: str, says: str, tmp_path: Path) -> None:
+    """``--scenario`` is a file, read by amphib_dynamics.scenario.load_scenario_file (the one
+    reader of scenario files), whose ScenarioError is caught: a mistyped name was parsed as
+    the YAML text ``no_such_plan`` ('expected a mapping')."""
+    (tmp_path / 'a_folder').mkdir()
+    (tmp_path / 'binary.yaml').write_bytes(b'\xff\xfe\x00')
+    run = cast(RecordedRun, None)       # the file is read before the run is looked at
+    with pytest.raises(RollIdError) as exc:
+        model_for_run(run, tmp_path / name)
+    assert f'{tmp_path / name}' in str(exc.value) and says in str(exc.value), exc.value
 
 
 def test_cli_standalone_process_bad_input_exit_status(tmp_path: Path) -> None:

@@ -2,10 +2,12 @@
 
 Verbs, one class each (ros2cli style, ``docs/style.md`` 1.2): the docstring's first line is
 the verb's help, ``add_arguments(parser)`` adds its options, ``main(*, args)`` returns 0 or
-a one-line message, which :func:`main` prints on stderr with exit status 1. The dispatcher
-catches :class:`~amphib_rollid.errors.RollIdError` and ``OSError`` (one line, status 1),
-turns Ctrl-C into 130 and leaves argparse its 2; anything else is a bug and keeps its
-traceback.
+a one-line message, which :func:`main` prints on stderr with exit status 1. Before a verb
+runs, the dispatcher checks its ``--json`` and ``--report`` paths
+(:func:`~amphib_rollid.cli.common.check_outputs`: a path that cannot be written is one line
+before any fit, no folder tree is created). The dispatcher catches
+:class:`~amphib_rollid.errors.RollIdError` and ``OSError`` (one line, status 1), turns
+Ctrl-C into 130 and leaves argparse its 2; anything else is a bug and keeps its traceback.
 
 Examples
 --------
@@ -22,6 +24,7 @@ from collections.abc import Sequence
 import os
 import sys
 
+from amphib_rollid.cli.common import check_outputs
 from amphib_rollid.cli.diagnose import DiagnoseVerb
 from amphib_rollid.cli.fit import FitVerb
 from amphib_rollid.cli.ladder import LadderVerb
@@ -61,6 +64,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
+        check_outputs(args)             # before any work: a bad path costs no run
         rc = verb.main(args=args)
     except BrokenPipeError:
         # stdout closed early (``rollid fit x | head``): nothing left to say to anyone.

@@ -7,7 +7,7 @@ from collections.abc import Callable
 import sys
 from typing import TYPE_CHECKING, Any
 
-from amphib_rollid.cli.common import path_type, write_json
+from amphib_rollid.cli.common import REPORT_HELP, path_type, write_json, writing_report
 from amphib_rollid.errors import RollIdError
 
 if TYPE_CHECKING:
@@ -34,9 +34,10 @@ def add_vehicle_arguments(parser: argparse.ArgumentParser) -> None:
                         help='simulator step while fitting, s (defect-corrected against the '
                         '1 ms reference run; default 0.005)')
     parser.add_argument('--json', metavar='OUT', type=path_type, default=None,
-                        help='write the result as JSON to OUT (- for stdout)')
+                        help='write the result as JSON to OUT (- for stdout; its folder must '
+                        'exist, an existing file is replaced)')
     parser.add_argument('--report', metavar='DIR', type=path_type, default=None,
-                        help='write index.html and PNG plots into DIR')
+                        help=f'write index.html and PNG plots into DIR ({REPORT_HELP})')
 
 
 def load_vehicle_run(args: argparse.Namespace, verb: str) -> RecordedRun:
@@ -100,4 +101,6 @@ def write_outputs(args: argparse.Namespace, data: dict[str, Any],
     if args.json:
         write_json(data, args.json)
     if args.report:
-        print(f'report: {report(args.report)}', file=sys.stderr)
+        with writing_report(args.report):
+            page = report(args.report)
+        print(f'report: {page}', file=sys.stderr)

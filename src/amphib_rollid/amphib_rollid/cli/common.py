@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Iterator
+from contextlib import contextmanager
 import json
+import os
 from pathlib import Path
 import sys
 from typing import TYPE_CHECKING, Any, TextIO
 
+from amphib_dynamics.outputs import OutputError, check_new_file, write_error
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.loaders import load_trial
 from amphib_rollid.summary import finite_or_none, fmt_num
@@ -18,9 +22,15 @@ from amphib_rollid.trial import Trial
 if TYPE_CHECKING:
     from amphib_rollid.diagnose import DiagnoseConfig
 
-__all__ = ['add_diagnose_arguments', 'add_fit_arguments', 'add_output_arguments',
-           'add_seed_argument', 'add_trial_arguments', 'also_specs', 'diagnose_config', 'fmt_num',
-           'load_args', 'path_type', 'seed_type', 'segments_k', 'table_stream', 'write_json']
+__all__ = ['REPORT_HELP', 'add_diagnose_arguments', 'add_fit_arguments', 'add_output_arguments',
+           'add_seed_argument', 'add_trial_arguments', 'also_specs', 'check_output_file',
+           'check_outputs', 'check_report_folder', 'diagnose_config', 'fmt_num', 'load_args',
+           'path_type', 'seed_type', 'segments_k', 'table_stream', 'write_json',
+           'writing_report']
+
+#: How ``--report DIR`` is taken (the help of every verb that has it).
+REPORT_HELP = ('the folder is created if its parent exists (a missing parent is refused); '
+               'files of an earlier report there are replaced')
 
 
 def add_trial_arguments(parser: argparse.ArgumentParser, *, many: bool = False) -> None:
@@ -135,9 +145,10 @@ def add_output_arguments(parser: argparse.ArgumentParser, *, json_required: bool
     """--json OUT and --report DIR."""
     parser.add_argument('--json', metavar='OUT', type=path_type, default=None,
                         required=json_required,
-                        help='write the result as JSON to OUT (- for stdout)')
+                        help='write the result as JSON to OUT (- for stdout; its folder must '
+                        'exist, an existing file is replaced)')
     parser.add_argument('--report', metavar='DIR', type=path_type, default=None,
-                        help='write an HTML report with PNG plots into DIR')
+                        help=f'write an HTML report with PNG plots into DIR ({REPORT_HELP})')
 
 
 def load_args(args: argparse.Namespace, path: str) -> Trial:
@@ -165,13 +176,74 @@ def table_stream(args: argparse.Namespace) -> TextIO:
     return sys.stderr if args.json == '-' else sys.stdout
 
 
+def check_output_file(path: str | os.PathLike[str], what: str) -> Path:
+    """An output file of a verb (``--json OUT``, the plot beside it), checked before any
+    work by :func:`amphib_dynamics.outputs.check_new_file` (an existing file is replaced, a
+    missing folder is refused, not created): RollIdError in one line naming it."""
+    try:
+        return check_new_file(path, what, overwrite=True)
+    except OutputError as err:
+        raise RollIdError(str(err)) from None
+
+
+def check_report_folder(folder: str | os.PathLike[str]) -> Path:
+    """``--report DIR``, checked before any work (RollIdError in one line naming it).
+
+    An existing folder is written into (its ``index.html`` must be writable; the files of
+    an earlier report are replaced); a missing one is created by the report, one level
+    only: its parent must be an existing folder in which it can be created (a typo in a
+    path creates no tree of folders); anything else of that name is refused.
+    """
+    p = Path(folder)
+    try:
+        if p.is_dir():
+            check_new_file(p / 'index.html', '--report', overwrite=True)
+        elif p.exists() or p.is_symlink():
+            raise OutputError(f'--report {p}: exists and is not a folder')
+        else:       # may it be created there? (a file of that name, made and removed)
+            check_new_file(p, '--report')
+    except OutputError as err:
+        raise RollIdError(str(err)) from None
+    return p
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """``--json`` and ``--report`` of any verb, before it loads or fits anything (the
+    dispatcher calls it): a path that cannot be written costs no run."""
+    out = getattr(args, 'json', None)
+    if out and out != '-':
+        check_output_file(out, '--json')
+    folder = getattr(args, 'report', None)
+    if folder:
+        check_report_folder(folder)
+
+
+@contextmanager
+def writing_report(path: str | os.PathLike[str], what: str = '--report') -> Iterator[None]:
+    """Around the writing of a ``--report`` folder (or a plot, ``what`` names it): a write
+    that fails without naming its file (a full disk: ``No space left on device``) is one
+    line naming it."""
+    try:
+        yield
+    except OSError as err:
+        if err.filename:            # open() names it: the dispatcher says which
+            raise
+        raise RollIdError(str(write_error(path, err, what))) from None
+
+
 def write_json(obj: Any, out: str) -> None:
-    """Write JSON (NaN -> null) to a file, or to stdout for ``-``."""
+    """Write JSON (NaN -> null) to a file, or to stdout for ``-``.
+
+    The file's folder must exist (:func:`check_outputs` said so before the run; nothing
+    is created); a failed write is a RollIdError naming the file (``--json /dev/full:
+    write failed (No space left on device)``).
+    """
     text = json.dumps(finite_or_none(obj), indent=2, allow_nan=False)
     if out == '-':
         sys.stdout.write(text + '\n')
         return
-    path = Path(out)
-    if path.parent and not path.parent.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text + '\n')
+    try:
+        with open(out, 'w', encoding='utf-8') as f:
+            f.write(text + '\n')
+    except OSError as err:
+        raise RollIdError(str(write_error(out, err, '--json'))) from None

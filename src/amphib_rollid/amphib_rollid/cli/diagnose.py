@@ -17,6 +17,7 @@ from amphib_rollid.cli.common import (
     table_stream,
     trial_lines,
     write_json,
+    writing_report,
 )
 from amphib_rollid.diagnose import implausible_notes, significance_label
 from amphib_rollid.errors import RollIdError
@@ -106,6 +107,7 @@ class DiagnoseVerb:
         if args.report:
             from amphib_rollid.report import write_diagnosis_report
 
-            page = write_diagnosis_report(args.report, trial, d, diagnosis=result)
+            with writing_report(args.report):
+                page = write_diagnosis_report(args.report, trial, d, diagnosis=result)
             print(f'report    {page}', file=out)
         return 0

@@ -12,6 +12,7 @@ from amphib_rollid.cli.common import (
     segments_k,
     table_stream,
     write_json,
+    writing_report,
 )
 from amphib_rollid.summary import fit_trial, parse_terms, result_dict, run_segments, summary_lines
 
@@ -50,7 +51,8 @@ class FitVerb:
 
             linear = None if terms.is_linear_model() else fit_trial(
                 trial, 'linear', optimizer=args.optimizer, seed=args.seed)
-            page = write_fit_report(args.report, trial, model, result=res, linear=linear,
-                                    segments=segments)
+            with writing_report(args.report):
+                page = write_fit_report(args.report, trial, model, result=res, linear=linear,
+                                        segments=segments)
             print(f'report    {page}', file=out)
         return 0

@@ -18,6 +18,7 @@ from amphib_rollid.cli.common import (
     table_stream,
     trial_lines,
     write_json,
+    writing_report,
 )
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.ladder import BIC_LEGEND, param_text, step_units
@@ -128,6 +129,7 @@ class LadderVerb:
         if args.report:
             from amphib_rollid.ladder_report import write_ladder_page
 
-            page = write_ladder_page(args.report, trial, result)
+            with writing_report(args.report):
+                page = write_ladder_page(args.report, trial, result)
             print(f'report    {page}', file=out)
         return 0

@@ -9,9 +9,11 @@ from amphib_rollid.cli.common import (
     add_fit_arguments,
     add_output_arguments,
     add_trial_arguments,
+    check_output_file,
     load_args,
     table_stream,
     write_json,
+    writing_report,
 )
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.schemes_study import COLUMNS, LEGACY_KEYS, NOTES, study, table_lines
@@ -39,6 +41,9 @@ class SchemesVerb:
 
     def main(self, *, args: argparse.Namespace) -> int | str:
         parse_terms(args.model)
+        png = None if args.json == '-' else Path(args.json).with_suffix('.png')
+        if png is not None:         # the plot beside the JSON, checked before the fits
+            check_output_file(png, 'plot beside --json')
         trials = [load_args(args, path) for path in args.trials]
         names = [t.meta.get('scheme') or t.name for t in trials]
         dup = sorted({n for n in names if names.count(n) > 1})
@@ -56,13 +61,14 @@ class SchemesVerb:
                'schemes': rows}
         from amphib_rollid.report import plot_schemes, write_schemes_report
 
-        if args.json != '-':
-            png = plot_schemes(rows, Path(args.json).with_suffix('.png'))
+        if png is not None:
+            with writing_report(png, 'plot beside --json'):
+                png = plot_schemes(rows, png)
             doc['plot'] = str(png)
             print(f'plot      {png}', file=out)
         if args.report:
-
-            page = write_schemes_report(args.report, rows)
+            with writing_report(args.report):
+                page = write_schemes_report(args.report, rows)
             doc['report'] = str(page)
             print(f'report    {page}', file=out)
         write_json(doc, args.json)

@@ -14,7 +14,16 @@ publishers and their types and the Imu / Vector3Stamped topics that exist; Imu s
 without an orientation (``orientation_covariance[0] == -1``, a raw IMU) are not fed and
 warned about once. A silence of ``idle_timeout_s`` is logged; a decay in progress is kept
 open across it (a dropout: the trial's model runs through the gap) and closed only after
-``5 x idle_timeout_s`` without a message (the bag or the sensor stopped).
+``5 x idle_timeout_s`` without a message (the bag or the sensor stopped). These watchdogs
+run on the steady clock: they measure wall time, also under ``use_sim_time`` with a
+``/clock`` that stands still.
+
+Time is the messages' stamps alone (never the node's clock): samples whose stamp stands
+still (the sim publishes stamp 0 while IDLE) are skipped, a stamp that goes back (a sim
+RESET) resets the detector; both said in one INFO line (see :mod:`amphib_rollid.live`).
+``rollid/result`` is reliable and transient-local with depth :data:`RESULT_DEPTH`: a
+dashboard that joins late gets the last results. Parameter overrides the node does not
+declare (``-p trigger:=2.0``) are named in one warning at start-up.
 
 Parameters (all validated together, an invalid set is rejected atomically with a reason):
 ``topic``, ``msg_type``, ``qos_depth`` (read-only), ``frame`` (ENU/NWU/NED), ``model``,
@@ -41,14 +50,15 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
 
-from amphib_dynamics.nodes.rt import init_or_exit, own_args
+from amphib_dynamics.nodes.rt import init_or_exit, own_args, warn_undeclared_overrides
 from amphib_msgs.msg import RollIdResult, RollSegment, RollTerm
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.live import DETECTOR_RANGES, DecayDetector, DetectorParams
@@ -160,6 +170,16 @@ AUX_OF = {'imu': ('phi_dot', 'pitch', 'yaw_rate', 'heave_acc'), 'euler': ('pitch
 #: A decay in progress is closed after this many ``idle_timeout_s`` without a message.
 CLOSE_AFTER = 5.0
 
+#: History kept for late joiners of ``rollid/result`` (transient-local, reliable).
+RESULT_DEPTH = 10
+
+#: ``rollid/result``: a sparse, event-like topic (one message per decay), so transient-local:
+#: a subscriber that joins late (a dashboard, a recorder started after the trial) gets the
+#: last RESULT_DEPTH results; a default (volatile) subscriber is compatible and gets new ones.
+RESULT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RESULT_DEPTH,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
 #: The ROS type each msg_type subscribes to (for the no-data diagnosis).
 TYPE_OF = {'imu': 'sensor_msgs/msg/Imu', 'euler': 'geometry_msgs/msg/Vector3Stamped'}
 
@@ -229,16 +249,20 @@ class IdentifyNode(Node):
         self._silence: str | None = None   # state when a silence was logged (None: none)
         self._no_data_warned = False
         self._no_orientation_warned = False
-        self._pub = self.create_publisher(RollIdResult, 'rollid/result', 10)
+        self._pub = self.create_publisher(RollIdResult, 'rollid/result', RESULT_QOS)
         qos = QoSProfile(depth=p.qos_depth, reliability=ReliabilityPolicy.RELIABLE)
         if p.msg_type == 'imu':
             self._sub = self.create_subscription(Imu, p.topic, self._on_imu, qos)
         else:
             self._sub = self.create_subscription(Vector3Stamped, p.topic, self._on_euler, qos)
-        self._timer = self.create_timer(0.5, self._on_idle)
+        # Wall-time watchdogs: on the steady clock (the node's clock stands still under
+        # use_sim_time while /clock does, and so did every timer on it).
+        self._timer = self.create_timer(0.5, self._on_idle,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'identify: waiting for roll decays on {self.resolve_topic_name(p.topic)} '
             f'({p.msg_type}, {p.frame}), model {p.model}, optimizer {p.optimizer}')
+        warn_undeclared_overrides(self)     # -p trigger:=2.0 was ignored without a word
 
     # -- parameters ------------------------------------------------------------------------
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
@@ -256,10 +280,11 @@ class IdentifyNode(Node):
             self._detector.meta['frame'] = new.frame
 
     # -- input -----------------------------------------------------------------------------
-    def _stamp_s(self, msg: Any) -> float:
+    @staticmethod
+    def _stamp_s(msg: Any) -> float:
+        """The message's stamp, s: the sensor time base, whatever it holds (a stamp 0 is a
+        standing clock, not "now": wall time mixed in made every later sample old)."""
         st = msg.header.stamp
-        if st.sec == 0 and st.nanosec == 0:
-            return self.get_clock().now().nanoseconds * 1e-9
         return float(st.sec) + 1e-9 * float(st.nanosec)
 
     def _on_imu(self, msg: Imu) -> None:
@@ -300,7 +325,7 @@ class IdentifyNode(Node):
         self.received += 1
         with self._lock:
             trial = self._detector.feed(t_s, roll, aux)
-            rejected, notes = self._drain()
+            rejected, notes, events = self._drain()
         if self._silence is not None:
             text = (f'identify: messages again on {self._params.topic} after {silent:.1f} s '
                     f'without (sensor time {t_s:.3f} s)')
@@ -309,18 +334,22 @@ class IdentifyNode(Node):
             else:
                 self.get_logger().info(text)
             self._silence = None
-        self._report(rejected, notes)
+        self._report(rejected, notes, events)
         if trial is not None:
             self._submit(trial)
 
-    def _drain(self) -> tuple[list[str], list[str]]:
-        """The detector's rejections and notes so far (call with the lock held)."""
-        rejected, notes = list(self._detector.rejected), list(self._detector.notes)
-        self._detector.rejected.clear()
-        self._detector.notes.clear()
-        return rejected, notes
+    def _drain(self) -> tuple[list[str], list[str], list[str]]:
+        """The detector's rejections, notes and events so far (call with the lock held)."""
+        det = self._detector
+        out = list(det.rejected), list(det.notes), list(det.events)
+        det.rejected.clear()
+        det.notes.clear()
+        det.events.clear()
+        return out
 
-    def _report(self, rejected: list[str], notes: list[str]) -> None:
+    def _report(self, rejected: list[str], notes: list[str], events: list[str]) -> None:
+        for e in events:        # the time base: a standing stamp, a jump back (no fault)
+            self.get_logger().info(f'identify: {self._params.topic}: {e}')
         for r in rejected:
             self.get_logger().info(f'identify: decay ignored: {r}')
         for n in notes:
@@ -347,7 +376,7 @@ class IdentifyNode(Node):
             last = float('nan') if last_t is None else last_t
             close = state == 'decay' and silent >= CLOSE_AFTER * p.idle_timeout_s
             trial = self._detector.flush() if close else None
-            rejected, notes = self._drain()
+            rejected, notes, events = self._drain()
         log = self.get_logger()
         if self._silence is None:
             self._silence = state
@@ -363,7 +392,7 @@ class IdentifyNode(Node):
             self._silence = 'rest'
             log.warning(f'identify: no message on {p.topic} for {silent:.1f} s: decay closed '
                         '(stream ended); the detector arms again after pre_s at rest')
-        self._report(rejected, notes)
+        self._report(rejected, notes, events)
         if trial is not None:
             self._submit(trial)
 

@@ -16,7 +16,7 @@ from amphib_dynamics.params import ParamError, SimParams
 from amphib_dynamics.scenario import (
     ScenarioError,
     default_scenario,
-    load_scenario,
+    load_scenario_file,
     parse_scenario,
 )
 from amphib_dynamics.vehicle import InitialConditions
@@ -43,23 +43,28 @@ def model_for_run(run: RecordedRun,
                   scenario: str | os.PathLike[str] | None = None) -> ModelUnderTest:
     """The model under test for ``run`` (see the module docstring).
 
+    ``scenario`` is always a file (:func:`amphib_dynamics.scenario.load_scenario_file`, the
+    one reader of scenario files: ``scenario X: no such file``, ``... is a directory``),
+    never taken for YAML text (a mistyped name was parsed as the YAML ``x``: "expected a
+    mapping").
+
     Raises
     ------
     RollIdError
-        The scenario file or the stored scenario is invalid.
+        The scenario file or the stored scenario is invalid (the ScenarioError's line).
     """
     try:
         if scenario is not None:
-            s = load_scenario(os.fspath(scenario))
+            s = load_scenario_file(os.fspath(scenario))
             return _checked_start(run, s.params, s.initial, f'scenario file {scenario}')
         text = run.meta.get(META_NAME, {}).get('scenario_yaml')
         if text:
-            s = parse_scenario(text)
+            s = parse_scenario(text, f'test plan stored in the run ({META_NAME})')
             return _checked_start(run, s.params, s.initial,
                                   f'test plan stored in the run ({s.name})')
         text = run.meta.get(RECORDED_SCENARIO, {}).get('yaml')
         if text:    # the console's `record`: the scenario the sim ran (it used to be ignored)
-            s = parse_scenario(text)
+            s = parse_scenario(text, f'scenario recorded with the run ({RECORDED_SCENARIO})')
             return _checked_start(run, s.params, s.initial,
                                   f'scenario recorded with the run ({s.name})')
         s = default_scenario()
