@@ -11,7 +11,7 @@ quaternions. The run is the installed executable (what ``ros2 run`` execs).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 import math
 import os
 from pathlib import Path
@@ -405,17 +405,6 @@ def test_effect_errors_from_the_library(tmp_path: Path) -> None:
 
 
 # -- the identify node -------------------------------------------------------------------
-
-@pytest.fixture
-def ros() -> Iterator[None]:
-    import rclpy
-
-    rclpy.init()
-    try:
-        yield
-    finally:
-        rclpy.try_shutdown()
-
 
 def _node(**overrides: object) -> object:
     from rclpy.parameter import Parameter

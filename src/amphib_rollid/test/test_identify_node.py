@@ -6,7 +6,6 @@ then released, with noise); the node sees only the Imu messages.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 import math
 import time
 from typing import Any
@@ -46,19 +45,19 @@ def truth_record(rate_hz: float = 100.0, seed: int = 0) -> tuple[np.ndarray, np.
     return t, phi + rng.normal(0.0, math.radians(0.01), t.size)
 
 
-@pytest.fixture
-def ros() -> Iterator[None]:
-    rclpy.init()
-    try:
-        yield
-    finally:
-        rclpy.try_shutdown()
-
-
 def _node(**overrides: object) -> IdentifyNode:
     params = [Parameter(k, value=v) for k, v in {'model': 'linear', 'optimizer': 'fast',
                                                   **overrides}.items()]
     return IdentifyNode(parameter_overrides=params)
+
+
+def _feed(node: IdentifyNode, t: np.ndarray, phi: np.ndarray) -> None:
+    """Every sample of ``(t, phi)`` to the node's Imu callback in turn, then destroy it."""
+    try:
+        for ti, p in zip(t, phi):
+            node._on_imu(_imu_msg(float(ti), float(p)))
+    finally:
+        node.destroy_node()
 
 
 def _imu_msg(ti: float, p: float) -> Imu:
@@ -393,11 +392,7 @@ def test_rejected_decays_are_logged(ros: None) -> None:
     t, phi, _ = heel_record(0.3, n=2.0)         # one overshoot of 0.3 deg, then noise
     node = _node()
     logs = _Logs(node)
-    try:
-        for ti, p in zip(t, phi):
-            node._on_imu(_imu_msg(float(ti), float(p)))
-    finally:
-        node.destroy_node()
+    _feed(node, t, phi)
     assert not logs.find('info', 'released at'), logs.lines
     assert logs.find('info', 'decay ignored', 'no decay'), logs.lines
 
@@ -588,11 +583,7 @@ def test_mid_oscillation_start_is_logged_once(ros: None) -> None:
     t, phi = mid_oscillation_record(4.0, math.pi / 2, release_s=40.0)
     node = _node()
     logs = _Logs(node)
-    try:
-        for ti, p in zip(t, phi):
-            node._on_imu(_imu_msg(float(ti), float(p)))
-    finally:
-        node.destroy_node()
+    _feed(node, t, phi)
     said = logs.find('warning', 'roll not at rest at start', 'deg peak-to-peak',
                      'waiting for rest before arming')
     assert len(said) == 1, logs.lines
