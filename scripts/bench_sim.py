@@ -142,7 +142,7 @@ def main() -> int:
                              1000)
     node.create_subscription(MotionCue, 'motion/cue', lambda m: cue_rx.append(
         (ns(m.header.stamp), time.monotonic(), m.stale)), 1000)
-    node.create_subscription(DiagnosticArray, 'diagnostics', lambda m: diags.append(
+    node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diags.append(
         {**{kv.key: kv.value for kv in m.status[0].values}, 'rx': time.monotonic()}), 100)
     cli = node.create_client(SimCommand, 'sim/command')
     try:

@@ -40,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / 'src' / 'amphib_dynamics' / 'config' / 'ramp_entry.yaml'
 FAST = ('/clock', '/vehicle/odom', '/imu/data', '/vehicle/state', '/visual/pose')
 ALL_TOPICS = ('/clock', 'vehicle/odom', 'imu/data', 'vehicle/state', 'visual/pose',
-              'sound/cue', 'cockpit/instruments', 'diagnostics', 'driver/input', 'motion/cue')
+              'sound/cue', 'cockpit/instruments', '/diagnostics', 'driver/input', 'motion/cue')
 
 
 class Probe:

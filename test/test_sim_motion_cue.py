@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 import math
 from pathlib import Path
+import random
 import signal
 import time
 
@@ -28,6 +29,8 @@ from amphib_msgs.msg import MotionCue, VehicleState
 from amphib_msgs.srv import SimCommand
 
 ROOT = Path(__file__).resolve().parents[1]
+#: Signals per executable in the shutdown stress test (half SIGINT, half SIGTERM).
+STRESS_ROUNDS = 6
 SCENARIO = ROOT / 'src' / 'amphib_dynamics' / 'config' / 'ramp_entry.yaml'
 
 
@@ -167,8 +170,11 @@ def test_sim_and_motion_cue_graph(launch, probe: Probe) -> None:
     assert all(abs(s_c - (s_last + t - t_last)) < 0.5 for t, s_c in later), later[:3]
 
 
-def test_exit_command_ends_the_sim_with_status_0(launch, probe: Probe) -> None:
-    sim = launch('amphib_dynamics', 'sim')
+@pytest.mark.parametrize('sim_time', ['false', 'true'])
+def test_exit_command_ends_the_sim_with_status_0(launch, probe: Probe, sim_time: str) -> None:
+    """Also under ``use_sim_time:=true``: the exit delay was a timer on the sim's clock, its
+    own /clock, standing still while IDLE (it replied ``exiting`` and lived on)."""
+    sim = launch('amphib_dynamics', 'sim', '--ros-args', '-p', f'use_sim_time:={sim_time}')
     assert probe.cli.wait_for_service(timeout_sec=20.0)
     res = probe.command(SimCommand.Request.EXIT)
     assert res.success
@@ -265,3 +271,58 @@ def test_unknown_executor_is_refused_in_one_line(launch, exe: str) -> None:
     assert proc.popen.wait(30) == 1
     lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
     assert len(lines) == 1 and 'executor must be one of events, single' in lines[0], lines
+
+
+def test_motion_cue_under_use_sim_time_goes_stale_when_the_sim_dies(launch, probe: Probe) -> None:
+    """``motion_cue -p use_sim_time:=true`` went silent when the sim died (its hold/stale
+    timer ran on /clock, which died with the sim): no stale flag, no return to neutral."""
+    sim = launch('amphib_dynamics', 'sim', '--ros-args', '-p', 'autostart:=true',
+                 '-p', 'use_sim_time:=true', '-p', 'rt_priority:=0')
+    cue = launch('amphib_dynamics', 'motion_cue', '--ros-args', '-p', 'use_sim_time:=true',
+                 '-p', 'rt_priority:=0')
+    probe.spin_until(lambda: len(probe.cues) > 50 and not any(
+        m.stale for _, m in probe.cues[-20:]) and bool(probe.clock) and probe.clock[-1][1] > 0,
+        30.0, 'fresh motion cues while the sim runs')
+    sim.signal(signal.SIGKILL)
+    t_kill = time.monotonic()
+    probe.spin_until(lambda: probe.cues[-1][0] > t_kill + 1.5, 10.0,
+                     'motion cues 1.5 s after the sim died')
+    late = [m for t, m in probe.cues if t > t_kill + 0.5]
+    assert len(late) >= 50, f'{len(late)} cues in the second after the first 0.5 s'
+    assert all(m.stale for m in late)
+    assert 'imu/data stale (> 0.1 s): platform to neutral' in cue.stderr, cue.stderr
+
+
+@pytest.mark.parametrize('exe', ['motion_cue', 'sim'])
+def test_sigint_and_sigterm_at_random_moments_exit_0_without_a_traceback(
+        launch, probe: Probe, exe: str) -> None:
+    """rclpy's signal handler shuts the context down from its own thread, maybe while a
+    callback publishes: motion_cue exited 1 with ``RCLError: Failed to publish: publisher's
+    context is invalid`` (2 of 6 stops in the audit). Each of a handful of SIGINT/SIGTERM
+    at a random moment while the node works must end it with status 0 and no traceback.
+    motion_cue is fed a 1 kHz IMU (``output_rate_hz:=1000``) at ``rate_hz:=1000``: ten
+    times the callbacks of the default, so the old code failed in 6 of 10 stops here."""
+    rng = random.Random()
+    fast = ['-p', 'rt_priority:=0']
+    if exe == 'motion_cue':
+        launch('amphib_dynamics', 'sim', '--ros-args', '-p', 'autostart:=true',
+               '-p', 'output_rate_hz:=1000.0', *fast)
+        probe.spin_until(lambda: len(probe.odom) > 5, 30.0, 'the sim publishing')
+        extra, working = ['-p', 'rate_hz:=1000.0'], 'imu/data fresh: washout engaged'
+    else:
+        extra, working = ['-p', 'autostart:=true'], ' ms, output 100 Hz'
+    problems = []
+    for i in range(STRESS_ROUNDS):
+        sig = (signal.SIGTERM, signal.SIGINT)[i % 2]
+        proc = launch('amphib_dynamics', exe, '--ros-args', *fast, *extra)
+        probe.spin_until(lambda: working in proc.stderr, 30.0, f'{exe} working')  # noqa: B023
+        deadline = time.monotonic() + rng.uniform(0.1, 1.0)
+        while time.monotonic() < deadline:
+            probe.executor.spin_once(timeout_sec=0.01)
+        proc.signal(sig)
+        rc = proc.popen.wait(15)
+        err = proc.stderr
+        bad = [w for w in ('Traceback', 'FATAL', 'RCLError') if w in err]
+        if rc != 0 or bad:
+            problems.append(f'{exe} {sig.name} stop {i}: rc={rc} {bad}\n{err[-3000:]}')
+    assert not problems, '\n'.join(problems)

@@ -14,7 +14,7 @@ import struct
 #: namespace; ``/clock`` is absolute).
 DEFAULT_TOPICS: tuple[str, ...] = (
     '/clock', 'vehicle/odom', 'imu/data', 'vehicle/state', 'visual/pose', 'sound/cue',
-    'cockpit/instruments', 'diagnostics', 'driver/input', 'motion/cue',
+    'cockpit/instruments', '/diagnostics', 'driver/input', 'motion/cue',
 )
 
 #: Message types whose serialized form starts with a ``builtin_interfaces/Time`` (directly,

@@ -135,12 +135,13 @@ def test_sim_core_surfaces_engine_overspeed_in_cockpit_and_diagnostics() -> None
 
     from diagnostic_msgs.msg import DiagnosticStatus  # noqa: PLC0415
 
+    from amphib_dynamics.nodes.convert import diagnostic_name  # noqa: PLC0415
     from amphib_dynamics.nodes.sim import RUN_RUNNING, SimCore, SimNode  # noqa: PLC0415
     from amphib_dynamics.scenario import default_scenario  # noqa: PLC0415
     scen = default_scenario()
     core = SimCore(scen.params, scen.initial)
     node = SimpleNamespace(_lock=threading.RLock(), _core=core, _out_rate=100.0,
-                           get_name=lambda: 'sim')
+                           _diag_names={'vehicle': diagnostic_name('/sim', 'vehicle')})
 
     def until(t_s: float) -> tuple[list[str], DiagnosticStatus]:
         warnings: list[str] = []

@@ -331,3 +331,115 @@ def test_cue_clock_counts_one_step_per_period_under_jitter(imu_hz: float) -> Non
     assert steps == pytest.approx(n_s * 100, abs=2)
     assert np.all(np.diff(np.array(stamps, dtype=np.int64)) >= 0)
     assert len(stamps) >= n_s * 100 * 0.97
+
+
+# ---------------------------------------------------------------- audit: use_sim_time
+@pytest.mark.parametrize('executor', ['events', 'single'])
+def test_under_use_sim_time_the_watchdog_runs_in_wall_time_when_the_sim_dies(
+        executor: str, ros_env: dict[str, str]) -> None:
+    """``motion_cue -p use_sim_time:=true`` went silent when the sim died: its hold/stale
+    timer ran on the node's clock, i.e. on /clock, which stops with the sim. Real executor,
+    real time, no /clock in this domain (sim time stands at 0, as a dead sim's stands):
+    fresh cues while samples come, then stale cues at the output rate."""
+    import time  # noqa: PLC0415
+
+    from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
+    from rclpy.experimental import EventsExecutor  # noqa: PLC0415
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(ros_env['ROS_DOMAIN_ID']))
+    node = MotionCueNode(context=ctx, parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('rt_priority', value=0)])
+    cues: list[tuple[float, bool]] = []
+
+    class Recorder:
+        def publish(self, msg: object) -> None:
+            cues.append((time.monotonic(), bool(msg.stale)))  # type: ignore[attr-defined]
+
+    node._pub = Recorder()  # type: ignore[assignment]
+    ex = (EventsExecutor(context=ctx) if executor == 'events'
+          else SingleThreadedExecutor(context=ctx))
+    ex.add_node(node)
+    try:
+        t0 = time.monotonic()
+        k = 0
+        while time.monotonic() < t0 + 0.5:             # the sim alive: 100 Hz samples
+            if time.monotonic() >= t0 + 0.01 * k:
+                node._on_imu(imu(100.0 + 0.01 * k, (0.5, 0.0, G_MPS2)))
+                k += 1
+            ex.spin_once(timeout_sec=0.002)
+        t_dead = time.monotonic()
+        assert cues and not cues[-1][1]                # fresh while fed
+        while time.monotonic() < t_dead + 1.0:         # the sim dead
+            ex.spin_once(timeout_sec=0.01)
+        after = [c for c in cues if c[0] > t_dead]
+        assert len(after) >= 50, f'{len(after)} cues in 1 s after the sim died'
+        assert after[-1][1], 'not stale 1 s after the last sample'
+        assert node.get_clock().clock_type == rclpy.clock.ClockType.ROS_TIME
+        assert node.get_clock().now().nanoseconds == 0   # sim time stood still meanwhile
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+# ---------------------------------------------------------------- audit: clean shutdown
+def test_a_publish_failing_because_the_context_shut_down_ends_quietly(
+        ros_env: dict[str, str]) -> None:
+    """SIGINT/SIGTERM: rclpy's handler shuts the context down from another thread, maybe
+    while a callback publishes: RCLError ``publisher's context is invalid``, a traceback and
+    exit status 1 (2 of 6 stops in the audit). Now that callback and the spin end quietly;
+    the same error while the context is ok still propagates (real errors are not hidden)."""
+    from amphib_dynamics.nodes.rt import spin_until_shutdown  # noqa: PLC0415
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(ros_env['ROS_DOMAIN_ID']))
+    node = MotionCueNode(context=ctx)
+    try:
+        node._on_imu(imu(100.0, (0.0, 0.0, G_MPS2)))       # published: the context is ok
+        real = node._pub
+
+        class Broken:
+            def publish(self, msg: object) -> None:
+                raise RuntimeError('Failed to publish: something else')
+
+        node._pub = Broken()  # type: ignore[assignment]
+        with pytest.raises(RuntimeError, match='something else'):
+            node._on_imu(imu(100.01, (0.0, 0.0, G_MPS2)))
+        node._pub = real
+
+        class Executor:
+            """spin_once runs a callback that publishes after the signal shut down."""
+
+            def add_node(self, _node: object) -> None:
+                pass
+
+            def spin_once(self, timeout_sec: float) -> None:
+                rclpy.try_shutdown(context=ctx)             # the signal handler's thread
+                node._on_imu(imu(100.02, (0.0, 0.0, G_MPS2)))
+                raise RuntimeError("Failed to publish: publisher's context is invalid")
+
+        spin_until_shutdown(node, Executor())  # type: ignore[arg-type]
+        node._on_imu(imu(100.03, (0.0, 0.0, G_MPS2)))       # publish after shutdown: quiet
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_spin_until_shutdown_lets_a_real_error_through(ros_env: dict[str, str]) -> None:
+    from amphib_dynamics.nodes.rt import spin_until_shutdown  # noqa: PLC0415
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(ros_env['ROS_DOMAIN_ID']))
+    node = MotionCueNode(context=ctx)
+
+    class Executor:
+        def add_node(self, _node: object) -> None:
+            pass
+
+        def spin_once(self, timeout_sec: float) -> None:
+            raise RuntimeError('a real failure')
+
+    try:
+        with pytest.raises(RuntimeError, match='a real failure'):
+            spin_until_shutdown(node, Executor())  # type: ignore[arg-type]
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

@@ -16,11 +16,13 @@ from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
 
+from amphib_dynamics.nodes import motion_cue
 from amphib_dynamics.nodes.motion_cue import MotionCueNode
 from amphib_dynamics.nodes.sim import RUN_IDLE, RUN_PAUSED, RUN_RUNNING, SimNode, StartupError
 from amphib_dynamics.scenario import default_scenario_path
-from amphib_msgs.msg import DriverInput
+from amphib_msgs.msg import DriverInput, VehicleState
 from amphib_msgs.srv import SimCommand
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'ramp_entry.yaml'
@@ -39,22 +41,41 @@ def wait_for(pred: Callable[[], bool], timeout_s: float, what: str) -> None:
 class Rig:
     """A SimNode and a client node spun by a background executor in a private context."""
 
-    def __init__(self, overrides: list[Parameter] | None = None):
+    def __init__(self, overrides: list[Parameter] | None = None,
+                 domain_id: int | None = None, namespace: str | None = None,
+                 watch_clock: bool = False):
         self.context = Context()
-        rclpy.init(context=self.context)
-        self.sim = SimNode(context=self.context, parameter_overrides=overrides or [])
-        self.client_node = Node('sim_test_client', context=self.context)
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.sim = SimNode(context=self.context, parameter_overrides=overrides or [],
+                           namespace=namespace)
+        self.client_node = Node('sim_test_client', context=self.context, namespace=namespace)
         self.cli = self.client_node.create_client(SimCommand, 'sim/command')
         self.driver = self.client_node.create_publisher(DriverInput, 'driver/input', 10)
         self.diags: list[DiagnosticArray] = []
-        self.client_node.create_subscription(DiagnosticArray, 'diagnostics',
+        self.client_node.create_subscription(DiagnosticArray, '/diagnostics',
                                              self.diags.append, 10)
+        self.clock_ns: list[int] = []          # /clock stamps (watch_clock)
+        self.states: list[VehicleState] = []   # vehicle/state (watch_clock)
+        if watch_clock:      # subscribed before the executor spins (it is not thread-safe)
+            def on_clock(m: Clock) -> None:
+                self.clock_ns.append(m.clock.sec * 10**9 + m.clock.nanosec)
+            self.client_node.create_subscription(Clock, '/clock', on_clock, 100)
+            self.client_node.create_subscription(VehicleState, 'vehicle/state',
+                                                 self.states.append, 100)
         self.executor = MultiThreadedExecutor(num_threads=2, context=self.context)
         self.executor.add_node(self.sim)
         self.executor.add_node(self.client_node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._spinning = True
+        self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
         assert self.cli.wait_for_service(timeout_sec=10.0), 'sim/command not available'
+
+    def _spin(self) -> None:
+        # spin_once in a loop that close() ends before the executor's shutdown (rclpy 7.1.5's
+        # shutdown destroys its guard condition without waiting for the spin thread or the
+        # callbacks in flight: "cannot use Destroyable" at teardown)
+        while self._spinning and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
 
     def command(self, cmd: int, yaml_text: str = '') -> SimCommand.Response:
         res = self.cli.call(Req(command=cmd, scenario_yaml=yaml_text), timeout_sec=10.0)
@@ -63,6 +84,9 @@ class Rig:
 
     def close(self) -> None:
         self.sim.stop()
+        self._spinning = False
+        self.thread.join(timeout=2.0)
+        self.executor._executor.shutdown(wait=True)    # the callbacks in flight too
         self.executor.shutdown(timeout_sec=2.0)
         self.sim.destroy_node()
         self.client_node.destroy_node()
@@ -226,9 +250,15 @@ def test_params_file_loads_with_integer_values_and_bad_values_stop_startup(
         node = SimNode(context=ctx)
         assert node._core.params.vehicle.mass_kg == 24000.0
         assert node._core.params.ramp.slope_rad == 0.3
+        # an integer is the double it means: stored and shown as a double (it read back
+        # as an integer under dynamic typing)
+        mass = node.get_parameter('vehicle.mass_kg')
+        assert mass.type_ == Parameter.Type.DOUBLE and mass.value == 24000.0
         node.stop()
         node.destroy_node()
-        for value, word in ((-1.0, 'mass_kg'), ('heavy', 'must be a number')):
+        for value, word in ((-1.0, 'mass_kg'),
+                            ('heavy', "'vehicle.mass_kg' to 'heavy' of type 'STRING', "
+                                      "expecting type 'DOUBLE'")):
             with pytest.raises(StartupError, match=word):
                 SimNode(context=ctx, parameter_overrides=[Parameter('vehicle.mass_kg',
                                                                     value=value)])
@@ -372,3 +402,169 @@ def test_live_nodes_refuse_arguments_outside_ros_args(
     if exe == 'motion_cue':
         says = says.replace(' (did you mean --batch?)', '')
     assert '\n' not in err and err.startswith(f'{exe}: {says}'), err
+
+
+# ------------------------------------------------------------------- audit of the graph
+def test_exit_under_use_sim_time_ends_the_process_in_wall_time() -> None:
+    """``sim -p use_sim_time:=true``: EXIT replied ``exiting`` and the process lived on (the
+    0.3 s exit delay was a timer on the node's clock, which follows the sim's own /clock:
+    standing still while IDLE). It ends the context 0.3 s of wall time later."""
+    rig = Rig([Parameter('use_sim_time', value=True)])
+    try:
+        assert rig.sim.get_clock().clock_type == rclpy.clock.ClockType.ROS_TIME
+        t0 = time.monotonic()
+        res = rig.command(Req.EXIT)
+        assert res.success and res.reason == 'exiting'
+        wait_for(lambda: not rig.context.ok(), 3.0, 'the EXIT command to end the context')
+        assert time.monotonic() - t0 < 2.0
+    finally:
+        rig.close()
+
+
+@pytest.mark.parametrize('attempt', [1, 2])   # the old offset was random: 1 in 10 on grid
+def test_autostart_puts_the_stamps_on_the_output_grid(attempt: int) -> None:
+    """``autostart:=true`` skipped START's grid anchoring (stamps 6.583, 14.001 s); it goes
+    through START now: every stamp a multiple of 10 ms, as after ``console start``."""
+    rig = Rig([Parameter('autostart', value=True)], watch_clock=True)
+    try:
+        wait_for(lambda: sum(s > 0 for s in rig.clock_ns) >= 30, 10.0, '30 advancing stamps')
+        assert rig.states and rig.states[-1].run_state == RUN_RUNNING
+        off = [s / 1e9 for s in rig.clock_ns if s % 10_000_000]
+        assert not off, f'off the 10 ms grid: {off[:5]}'
+    finally:
+        rig.close()
+
+
+def test_diagnostics_on_absolute_topic_and_a_second_clock_warned_once(
+        ros_env: dict[str, str], capfd: pytest.CaptureFixture[str]) -> None:
+    """``/diagnostics`` is absolute (it was ``/veh1/diagnostics`` in a namespace, where no
+    aggregator listens), its statuses carry the node's fully qualified name (two namespaced
+    sims told apart); ``/clock`` stays absolute and the second sim says once that another
+    node publishes it (they published both, silently)."""
+    domain = int(ros_env['ROS_DOMAIN_ID'])
+    fast = [Parameter('diagnostics_rate_hz', value=10.0)]
+    capfd.readouterr()
+    one = Rig(fast, domain_id=domain, namespace='/veh1')
+    two = None
+    try:
+        two = Rig(fast, domain_id=domain, namespace='/veh2')
+
+        def names() -> set[str]:
+            return {st.name for arr in list(one.diags) for st in arr.status}
+        want = {'/veh1/sim: timing', '/veh1/sim: vehicle',
+                '/veh2/sim: timing', '/veh2/sim: vehicle'}
+        wait_for(lambda: want <= names(), 10.0, f'{want} on /diagnostics')
+        err = ''
+
+        def warned() -> list[str]:
+            nonlocal err
+            err += capfd.readouterr().err
+            return [line for line in err.splitlines() if 'also published by' in line]
+        wait_for(lambda: any('[veh2.sim]' in line for line in warned()), 12.0,
+                 'the second sim to warn about /clock')
+        wait_for(lambda: two.sim._clock_timer.is_canceled(), 1.0, 'its checks to end')
+        time.sleep(1.5)     # a repeated warning would come within a check period
+        warns = warned()
+        mine = [line for line in warns if '[veh2.sim]' in line]
+        assert len(mine) == 1 and '[WARN]' in mine[0], err
+        assert '/veh1/sim' in mine[0] and 'use_sim_time' in mine[0]
+        # the first sim may say it too (the second came within its first checks), once
+        assert len(warns) - len(mine) <= 1, err
+    finally:
+        if two is not None:
+            two.close()
+        one.close()
+
+
+def test_a_lone_sim_does_not_warn_about_clock_and_names_its_statuses_plainly(
+        ros_env: dict[str, str]) -> None:
+    rig = Rig([Parameter('diagnostics_rate_hz', value=10.0)],
+              domain_id=int(ros_env['ROS_DOMAIN_ID']))
+    try:
+        wait_for(lambda: len(rig.diags) > 0, 5.0, 'diagnostics')
+        assert [st.name for st in rig.diags[-1].status] == ['sim: timing', 'sim: vehicle']
+        wait_for(lambda: rig.sim._clock_timer.is_canceled(), 12.0, 'the /clock checks to end')
+        assert rig.sim.clock_warning is None
+    finally:
+        rig.close()
+
+
+def test_integer_for_a_double_parameter_is_that_double_other_types_refused() -> None:
+    """sim: ``set vehicle.mass_kg=24000`` was taken and read back as an integer (dynamic
+    typing); motion_cue refused it (``Wrong parameter type``). Both now take an integer for
+    a double, at start-up (``-p x:=1``: YAML types it an integer) and later, and store the
+    double; another type is refused with the reason."""
+    ctx = Context()
+    rclpy.init(context=ctx, args=['--ros-args', '-p', 'vehicle.mass_kg:=24000',
+                                  '-p', 'stale_timeout_s:=1', '-p', 'rate_hz:=100'])
+    try:
+        sim = SimNode(context=ctx)
+        cue = MotionCueNode(context=ctx)
+        for node, name, value in ((sim, 'vehicle.mass_kg', 24000.0),
+                                  (cue, 'stale_timeout_s', 1.0), (cue, 'rate_hz', 100.0)):
+            p = node.get_parameter(name)
+            assert p.type_ == Parameter.Type.DOUBLE and p.value == value, (name, p.value)
+        assert cue._params.stale_timeout_s == 1.0
+        sets: list[tuple[Node, str, int]] = [(sim, 'vehicle.mass_kg', 25000),
+                                             (sim, 'feeds.heel_warn_rad', 0),
+                                             (cue, 'stale_timeout_s', 2)]
+        for target, name, whole in sets:
+            res = target.set_parameters_atomically([Parameter(name, value=whole)])
+            assert res.successful, (name, res.reason)
+            p = target.get_parameter(name)
+            assert p.type_ == Parameter.Type.DOUBLE and p.value == float(whole), name
+        assert sim._core.params.vehicle.mass_kg == 25000.0
+        assert cue._params.stale_timeout_s == 2.0
+        # an integer array for a double array
+        res = cue.set_parameters([Parameter('acceleration_limit_mps2', value=[6, 6, 5])])[0]
+        assert res.successful, res.reason
+        p = cue.get_parameter('acceleration_limit_mps2')
+        assert p.type_ == Parameter.Type.DOUBLE_ARRAY and list(p.value) == [6.0, 6.0, 5.0]
+        assert cue._params.acceleration_limit_mps2 == (6.0, 6.0, 5.0)
+        wrong: list[tuple[Node, str, object]] = [(sim, 'vehicle.mass_kg', 'heavy'),
+                                                 (sim, 'vehicle.mass_kg', True),
+                                                 (cue, 'stale_timeout_s', 'soon')]
+        for target, name, bad in wrong:
+            res = target.set_parameters([Parameter(name, value=bad)])[0]
+            assert not res.successful and 'Wrong parameter type' in res.reason, res.reason
+            assert target.get_parameter(name).type_ == Parameter.Type.DOUBLE
+        assert sim.describe_parameter('vehicle.mass_kg').dynamic_typing is False
+        sim.stop()
+        sim.destroy_node()
+        cue.destroy_node()
+        with pytest.raises(motion_cue.StartupError, match="to 'x' of type 'STRING'"):
+            MotionCueNode(context=ctx, parameter_overrides=[Parameter('stale_timeout_s',
+                                                                      value='x')])
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_logs_name_the_node_once_whatever_it_is_called(
+        capfd: pytest.CaptureFixture[str]) -> None:
+    """After ``-r __node:=other`` the log read ``[other]: sim: IDLE ...``: the ROS logger
+    names the node, the text no longer repeats a fixed name."""
+    ctx = Context()
+    rclpy.init(context=ctx, args=['--ros-args', '-r', '__node:=other',
+                                  '-p', 'rt_priority:=0'])
+    try:
+        capfd.readouterr()
+        sim = SimNode(context=ctx)
+        res = sim._on_command(Req(command=Req.START), SimCommand.Response())
+        assert res.success
+        sim._on_command(Req(command=Req.RESUME), SimCommand.Response())     # refused
+        sim.stop()
+        sim.destroy_node()
+        cue = MotionCueNode(context=ctx)
+        cue.destroy_node()
+        err = capfd.readouterr().err
+        lines = [line for line in err.splitlines() if '[other]' in line]
+        assert any(line.endswith('[other]: IDLE; step 1 ms, output 100 Hz, feeds 20 Hz, '
+                                 'real time') for line in lines), err
+        assert any(line.endswith('[other]: started: RUNNING') for line in lines), err
+        assert any(line.endswith('[other]: resume refused: sim is RUNNING, not PAUSED')
+                   for line in lines), err
+        assert any('[other]: washout at 100 Hz' in line for line in lines), err
+        assert not [line for line in lines if '[other]: sim:' in line
+                    or '[other]: motion_cue:' in line], err
+    finally:
+        rclpy.try_shutdown(context=ctx)

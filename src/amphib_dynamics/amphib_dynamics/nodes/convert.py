@@ -36,6 +36,21 @@ IMU_FRAME = 'imu_link'
 #: is given.
 PLATFORM_BASE_FRAME = 'platform_base'
 
+#: The sim's diagnostics topic: absolute, as diagnostic_updater publishes it (the
+#: aggregator and rqt_robot_monitor listen there only; a relative name became
+#: ``/veh1/diagnostics`` in a namespace).
+DIAGNOSTICS_TOPIC = '/diagnostics'
+
+
+def diagnostic_name(node_fqn: str, task: str) -> str:
+    """Name of a diagnostics status: diagnostic_updater's ``node: task`` with the node's
+    fully qualified name, so that sims in two namespaces are told apart on the one
+    ``/diagnostics`` (``/veh1/sim: timing``); a node in the root namespace by its name alone
+    (``sim: timing``, as before)."""
+    ns, _, name = node_fqn.rpartition('/')
+    return f'{node_fqn if ns else name}: {task}'
+
+
 MODE_NAMES = {DriverInput.MODE_AUTO: 'auto', DriverInput.MODE_LAND: 'land',
               DriverInput.MODE_WATER: 'water'}
 PHASE_NAMES = {0: 'LAND', 1: 'RAMP_STAGE1', 2: 'RAMP_STAGE2', 3: 'AFLOAT'}

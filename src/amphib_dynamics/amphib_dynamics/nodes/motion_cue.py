@@ -15,7 +15,10 @@ behind the platform's time (out of order) only updates the input; a jump back by
 s or to near zero (sim reset) restarts the time base. A timer at ``rate_hz`` holds when no
 sample was *received* for 1.5 periods (or none yet): then it steps on every tick (holding
 the last input, then, after ``stale_timeout_s``, driving the platform to neutral).
-Staleness is judged by *receive* time on the steady clock. ``header.stamp`` of a command is
+Staleness is judged by *receive* time on the steady clock, and the timer runs on the steady
+clock too (:func:`~amphib_dynamics.nodes.rt.steady_clock`): with ``use_sim_time`` the node's
+clock follows ``/clock``, which stops with the sim, and a timer on it went silent just when
+the platform had to go to neutral. ``header.stamp`` of a command is
 the stamp of the IMU sample it renders, so latency can be measured end to end from stamps;
 a timer step (hold or stale) is stamped one output period after the previous step, so the
 topic keeps one time base (the sample's: simulation time). Only before the first sample is
@@ -25,7 +28,8 @@ Parameters: one per :class:`~amphib_dynamics.cueing.CueingParams` field (descrip
 unit and source; range enforced by constructing the dataclass in the on-set callback, which
 also refuses ``tracker_omega_rps / rate_hz > 0.5`` and limits the platform could not stop
 inside from its current state; the post-set callback swaps the filter in, continuing from
-the current platform pose), plus ``rate_hz`` (read-only).
+the current platform pose), plus ``rate_hz`` (read-only). An integer given for a double
+(array) is taken as that double (:class:`~amphib_dynamics.nodes.rt.TypedNode`).
 """
 
 from __future__ import annotations
@@ -45,7 +49,6 @@ from rcl_interfaces.msg import (
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu
 
@@ -53,6 +56,7 @@ from amphib_dynamics.cue_clock import CueClock
 from amphib_dynamics.cueing import CueingParams, CueOutput, MotionCueing
 from amphib_dynamics.nodes.convert import PLATFORM_BASE_FRAME
 from amphib_dynamics.nodes.rt import (
+    TypedNode,
     declare_executor,
     declare_rt_priority,
     init_or_exit,
@@ -60,7 +64,9 @@ from amphib_dynamics.nodes.rt import (
     own_args,
     refuse_own_args,
     set_realtime_priority,
+    sigint_without_keyboard_interrupt,
     spin_until_shutdown,
+    steady_clock,
     warn_undeclared_overrides,
 )
 from amphib_msgs.msg import MotionCue
@@ -117,7 +123,7 @@ class StartupError(Exception):
     """Invalid start-up configuration (one line)."""
 
 
-class MotionCueNode(Node):
+class MotionCueNode(TypedNode):
     """Washout from the vehicle IMU to the motion platform command."""
 
     def __init__(self, **kwargs: Any) -> None:
@@ -158,9 +164,10 @@ class MotionCueNode(Node):
         self.add_post_set_parameters_callback(self._post_set)
         self._pub = self.create_publisher(MotionCue, 'motion/cue', 10)
         self._sub = self.create_subscription(Imu, 'imu/data', self._on_imu, 10)
-        self._timer = self.create_timer(self._dt, self._on_timer)
+        # the hold/stale watchdog: wall time, also under use_sim_time (the sim may be dead)
+        self._timer = self.create_timer(self._dt, self._on_timer, clock=steady_clock())
         warn_undeclared_overrides(self)
-        self.get_logger().info(f'{NODE_NAME}: washout at {self._rate_hz:g} Hz, stale after '
+        self.get_logger().info(f'washout at {self._rate_hz:g} Hz, stale after '
                                f'{self._params.stale_timeout_s:g} s')
 
     # ------------------------------------------------------------ parameters (style 3.5)
@@ -195,7 +202,7 @@ class MotionCueNode(Node):
         a, w = msg.linear_acceleration, msg.angular_velocity
         if not self._mc.feed(now, (a.x, a.y, a.z), (w.x, w.y, w.z)):
             self.get_logger().warning(
-                f'{NODE_NAME}: non-finite IMU sample ignored ({self._mc.rejected_inputs} so far)',
+                f'non-finite IMU sample ignored ({self._mc.rejected_inputs} so far)',
                 throttle_duration_sec=5.0)
             return
         st = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
@@ -218,15 +225,20 @@ class MotionCueNode(Node):
         else:                                   # before the first sample
             msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = PLATFORM_BASE_FRAME
-        self._pub.publish(msg)
+        try:
+            self._pub.publish(msg)
+        except RuntimeError:                 # rclpy's RCLError once the context shut down
+            if self.context.ok():
+                raise
+            return                           # SIGINT/SIGTERM under this callback: the end
         if out.stale != self._was_stale:
             self._was_stale = out.stale
             if out.stale:
-                self.get_logger().warning(f'{NODE_NAME}: imu/data stale (> '
+                self.get_logger().warning(f'imu/data stale (> '
                                           f'{self._params.stale_timeout_s:g} s): platform to '
                                           'neutral')
             else:
-                self.get_logger().info(f'{NODE_NAME}: imu/data fresh: washout engaged')
+                self.get_logger().info('imu/data fresh: washout engaged')
 
 
 USAGE = """usage: motion_cue [--ros-args -p NAME:=VALUE ... --params-file P.yaml]
@@ -246,6 +258,7 @@ def main(args: list[str] | None = None) -> None:
     refuse_own_args(NODE_NAME, own, ('--help', '--ros-args'),
                     'motion_cue takes only ROS arguments, after --ros-args '
                     '(see motion_cue --help)')
+    sigint_without_keyboard_interrupt()
     init_or_exit(NODE_NAME, args)
     try:
         node = MotionCueNode()

@@ -2,7 +2,12 @@
 and start-up: ROS arguments that rcl refuses end in one line, so do arguments outside
 ``--ros-args`` that the node does not take (:func:`refuse_own_args`: ``sim --bacth ...``
 started a live sim that never ended), and parameter overrides the node does not declare
-are named in one warning (:func:`warn_undeclared_overrides`: ROS ignores them silently).
+are named in one warning (:func:`warn_undeclared_overrides`: ROS ignores them silently);
+:class:`TypedNode`: an integer given for a double parameter is taken as that double;
+:func:`steady_clock`: the clock of the nodes' wall-time timers, whatever ``use_sim_time``
+says; :func:`spin_until_shutdown`: a publication that fails because SIGINT/SIGTERM shut the
+context down under a callback ends the spin (exit status 0), as the signal meant, and
+:func:`sigint_without_keyboard_interrupt` keeps Ctrl-C from raising inside a callback.
 
 The executor is ``rclpy.experimental.EventsExecutor`` by default: its event queue and timers
 run in C++, so a callback costs far less Python (and GIL) time than with the
@@ -15,17 +20,74 @@ from __future__ import annotations
 from collections.abc import Sequence
 import difflib
 import os
+import signal
 import sys
 from typing import Any
 
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, ParameterType
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
 
 EXECUTORS = ('events', 'single')
 """Values of the nodes' ``executor`` parameter."""
+
+
+def steady_clock() -> Clock:
+    """The steady clock, for the timers that measure wall time (a watchdog, a delay).
+
+    A node's own clock follows ``/clock`` under ``use_sim_time``: a timer on it stands still
+    when the sim stops publishing (motion_cue went silent when the sim died, a sim's exit
+    delay never elapsed). ``create_timer(..., clock=steady_clock())`` fires in wall time.
+    """
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def as_double(param: Parameter, expected: int) -> Parameter:
+    """``param`` as a double (array) when it is an integer (array) given for a parameter of
+    type ``expected`` (a ``ParameterType`` value) DOUBLE (DOUBLE_ARRAY); otherwise as it is
+    (rclpy's type check then refuses another type with its reason)."""
+    if expected == ParameterType.PARAMETER_DOUBLE and param.type_ == Parameter.Type.INTEGER:
+        return Parameter(param.name, Parameter.Type.DOUBLE, float(param.value))
+    if (expected == ParameterType.PARAMETER_DOUBLE_ARRAY
+            and param.type_ == Parameter.Type.INTEGER_ARRAY):
+        return Parameter(param.name, Parameter.Type.DOUBLE_ARRAY,
+                         [float(x) for x in param.value])
+    return param
+
+
+class TypedNode(Node):
+    """A node whose double parameters take an integer, stored as the double it means.
+
+    ``-p vehicle.mass_kg:=24000`` (the override is typed by YAML: an integer), a params file
+    with ``mass_kg: 24000`` or an integer through the parameter services (``ros2 param set
+    /sim vehicle.mass_kg 24000``) give 24000.0; rclpy alone refuses an integer for a double
+    parameter (``Wrong parameter type``), and ``dynamic_typing`` took it but then stored and
+    showed an integer. Any other type is refused by rclpy's type check with its reason.
+    Overrides are converted as each parameter is declared (the pre-set callback is not
+    called at declaration), later sets by a pre-set callback.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.add_pre_set_parameters_callback(self._integers_as_doubles)
+
+    def declare_parameter(self, name: str, value: Any = None,
+                          descriptor: ParameterDescriptor | None = None,
+                          ignore_override: bool = False) -> Parameter:
+        expected = (descriptor.type if descriptor is not None and descriptor.type else
+                    Parameter.Type.from_parameter_value(value).value)
+        override = self._parameter_overrides.get(name)
+        if override is not None and not ignore_override:
+            self._parameter_overrides[name] = as_double(override, expected)
+        return super().declare_parameter(name, value, descriptor, ignore_override)
+
+    def _integers_as_doubles(self, params: list[Parameter]) -> list[Parameter]:
+        return [as_double(p, self.describe_parameter(p.name).type)
+                if self.has_parameter(p.name) else p for p in params]
 
 
 def own_args(name: str, argv: list[str]) -> list[str]:
@@ -101,6 +163,25 @@ def init_or_exit(name: str, args: list[str] | None = None) -> None:
         rclpy.init(args=args)
     except RuntimeError as err:
         raise SystemExit(f'{name}: cannot start: {" ".join(str(err).split())}') from None
+
+
+def sigint_without_keyboard_interrupt() -> None:
+    """Ctrl-C ends a live node through rclpy alone: call before ``rclpy.init``.
+
+    rclpy's handler (SIGINT and SIGTERM) shuts the context down and the spin ends; it also
+    calls the handler it found, Python's, which raised KeyboardInterrupt in the main thread
+    at whatever line it was running: inside a callback the executor logged it as ``[FATAL]
+    Exception in 'subscriptions' callback`` with its stack (exit status 0 nonetheless). A
+    second SIGINT still raises KeyboardInterrupt, the way out of a stuck shutdown.
+    """
+    seen: list[int] = []
+
+    def on_sigint(signum: int, _frame: Any) -> None:
+        seen.append(signum)
+        if len(seen) > 1:
+            raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_sigint)
 
 
 def set_realtime_priority(priority: int, logger: Any, all_threads: bool = False) -> bool:
@@ -188,7 +269,18 @@ def spin_until_shutdown(node: Node, executor: Executor) -> None:
 
     ``spin_once`` in a loop rather than ``spin()``: the EventsExecutor's ``spin()`` does not
     return when the context shuts down on a signal (measured with rclpy 7.1.6).
+
+    rclpy's signal handler shuts the context down from another thread, possibly while a
+    callback is publishing (or the executor sends a service reply): that raises rclpy's
+    RCLError ("publisher's context is invalid"), a traceback and exit status 1 for a plain
+    Ctrl-C (2 of 6 motion_cue stops). An error raised once the context is no longer ok is
+    that shutdown: the spin ends; one raised while it is ok is a real error and propagates.
     """
     executor.add_node(node)
     while rclpy.ok(context=node.context):
-        executor.spin_once(timeout_sec=0.1)
+        try:
+            executor.spin_once(timeout_sec=0.1)
+        except RuntimeError:                 # rclpy's RCLError
+            if rclpy.ok(context=node.context):
+                raise
+            break

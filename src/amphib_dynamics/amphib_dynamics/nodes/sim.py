@@ -10,9 +10,14 @@ Live (contract G): ``ros2 run amphib_dynamics sim [--ros-args --params-file P.ya
   up after a late wake-up with extra substeps (at most ``max_catchup_steps``; beyond that the
   steps are dropped, counted, and the sim falls behind the wall clock) and publishes
   ``/clock``, ``vehicle/odom``, ``imu/data``, ``vehicle/state``, ``visual/pose``; ``sound/cue`` and
-  ``cockpit/instruments`` at ``feeds_rate_hz`` (20 Hz); ``diagnostics`` at 1 Hz with its own
-  timing (lateness percentiles, substeps, real-time factor, dropped steps, CPU, driver-input
-  counters). With ``realtime: false`` it runs as fast as possible;
+  ``cockpit/instruments`` at ``feeds_rate_hz`` (20 Hz); ``/diagnostics`` (absolute, as
+  diagnostic_updater publishes it; statuses named after the node's fully qualified name) at
+  1 Hz with its own timing (lateness percentiles, substeps, real-time factor, dropped steps,
+  CPU, driver-input counters). With ``realtime: false`` it runs as fast as possible;
+* wall time, whatever ``use_sim_time`` says: the pacer, the feeds and the diagnostics run on
+  ``time.monotonic`` in the pacing thread, the EXIT delay and the one-time check for another
+  ``/clock`` publisher on ROS timers on the steady clock (the sim publishes ``/clock``
+  itself: its own sim time stands still while IDLE);
 * ``driver/input`` (amphib_msgs/DriverInput): NaN/inf or an unknown mode is rejected,
   out-of-range values are clamped; both are counted and reported, never integrated;
 * every vehicle/terrain/ramp/wave/solver setting is a ROS parameter generated from
@@ -60,7 +65,6 @@ from rcl_interfaces.msg import (
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
@@ -70,6 +74,7 @@ from amphib_dynamics.feeds import FeedParams, FeedState
 from amphib_dynamics.mcap_bag import BATCH_CHUNK_TIME_S, BagError, BagWriter
 from amphib_dynamics.nodes import convert
 from amphib_dynamics.nodes.rt import (
+    TypedNode,
     declare_executor,
     declare_rt_priority,
     init_or_exit,
@@ -78,7 +83,9 @@ from amphib_dynamics.nodes.rt import (
     refuse_own_args,
     set_normal_priority,
     set_realtime_priority,
+    sigint_without_keyboard_interrupt,
     spin_until_shutdown,
+    steady_clock,
     warn_undeclared_overrides,
 )
 from amphib_dynamics.outputs import OutputError, check_new_file
@@ -114,6 +121,13 @@ SIM_OPTIONS = ('--batch', '--duration', '--record', '--rate', '--feeds-rate', '-
                '--no-imu-noise', '--help', '--ros-args')
 #: What ``--batch`` records besides the sim's outputs: the scenario's driver profile.
 INPUT_TOPICS = (('driver/input', 'amphib_msgs/msg/DriverInput'),)
+#: EXIT: the reply goes out, the process ends this long after it (steady clock), s.
+EXIT_DELAY_S = 0.3
+#: Another ``/clock`` publisher is looked for every this (steady clock), s, ...
+CLOCK_CHECK_PERIOD_S = 1.0
+#: ... this many times from start-up, warned about once (discovery of another process's
+#: publisher took 2.5 s on loopback here).
+CLOCK_CHECKS = 10
 
 
 def max_gear() -> int:
@@ -412,8 +426,7 @@ def _sim_descriptors() -> list[tuple[str, Any, ParameterDescriptor]]:
                                            if s.needs_reset else ''))
         d = ParameterDescriptor(name=s.name, description=desc)
         if s.type is float:
-            d.type = ParameterType.PARAMETER_DOUBLE
-            d.dynamic_typing = True   # an integer in a params file is fine (checked below)
+            d.type = ParameterType.PARAMETER_DOUBLE   # an integer is taken (TypedNode)
             if s.lo is not None and s.hi is not None:
                 d.floating_point_range = [FloatingPointRange(
                     from_value=float(s.lo), to_value=float(s.hi), step=0.0)]
@@ -430,7 +443,7 @@ def _sim_descriptors() -> list[tuple[str, Any, ParameterDescriptor]]:
     return out
 
 
-class SimNode(Node):
+class SimNode(TypedNode):
     """The live simulator (contract G)."""
 
     def __init__(self, **kwargs: Any) -> None:
@@ -525,6 +538,10 @@ class SimNode(Node):
         self._steps_per_output = max(int(round(1.0 / (self._out_rate * self._core.dt_s))), 1)
         self._feed_every = max(int(round(self._out_rate / self._feeds_rate)), 1)
         self._anchor_wall = time.monotonic()
+        # the output grid: origin now, one period apart (the pacer keeps it; START anchors
+        # the sim time on it)
+        self._period = 1.0 / self._out_rate
+        self._next_t = self._anchor_wall
         self._anchor_steps = 0
         self._dropped = 0
         self._skipped_outputs = 0
@@ -535,20 +552,29 @@ class SimNode(Node):
         # --- interfaces
         self._pubs = {topic: self.create_publisher(_TYPES[topic], topic, 10)
                       for topic, _ in FAST_TOPICS + FEED_TOPICS}
-        self._diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, convert.DIAGNOSTICS_TOPIC, 10)
+        self._diag_names = {task: convert.diagnostic_name(self.get_fully_qualified_name(), task)
+                            for task in ('timing', 'vehicle')}
         self.create_subscription(DriverInput, 'driver/input', self._on_driver, 10)
         self.create_service(SimCommand, 'sim/command', self._on_command)
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._post_set)
         if self._scenario is not None:
             self._sync_ros_params(self._core.params)
-        if autostart:
-            self._run_state = RUN_RUNNING
+        if autostart:   # START as the command does it: sim time anchored on the output grid
+            with self._lock:
+                self._command(SimCommand.Request.START, '')
         self._thread = threading.Thread(target=self._loop, name='sim-pacer', daemon=True)
         self._thread.start()
         warn_undeclared_overrides(self)
+        # /clock is absolute (every sim in every namespace publishes the one /clock): say so
+        # once if another publisher is on the graph (checked while discovery settles)
+        self._clock_checks = 0
+        self.clock_warning: str | None = None
+        self._clock_timer = self.create_timer(CLOCK_CHECK_PERIOD_S, self._check_clock,
+                                              clock=steady_clock())
         self.get_logger().info(
-            f'{NODE_NAME}: IDLE; step {self._core.dt_s * 1e3:g} ms, output '
+            f'{RUN_NAMES[self._run_state]}; step {self._core.dt_s * 1e3:g} ms, output '
             f'{self._out_rate:g} Hz, feeds {self._feeds_rate:g} Hz, '
             f'{"real time" if self._realtime else "as fast as possible"}')
 
@@ -580,10 +606,11 @@ class SimNode(Node):
         # The executor thread may hold the GIL when the pacer wakes; by default CPython hands
         # it over only after 5 ms (sys.getswitchinterval), a full half output period.
         sys.setswitchinterval(self._switch_interval_s)
-        period = 1.0 / self._out_rate
-        self._period = period
+        period = self._period
         diag_period = 1.0 / self._diag_rate
-        self._next_t = time.monotonic()
+        with self._lock:     # the grid set at start-up (START may have anchored on it)
+            behind = int((time.monotonic() - self._next_t) / period)
+            self._next_t += max(behind, 0) * period
         k = 0
         self._timing = _Timing(time.monotonic(), time.process_time(), 0.0, [], [])
         next_diag = self._next_t + diag_period
@@ -736,7 +763,7 @@ class SimNode(Node):
             warn.append(f'p99 lateness {p99 * 1e3:.1f} ms')
         status = DiagnosticStatus(
             level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
-            name=f'{self.get_name()}: timing', hardware_id='amphib_sim',
+            name=self._diag_names['timing'], hardware_id='amphib_sim',
             message='; '.join(warn) if warn else f'{values["run_state"]}, timing ok',
             values=[KeyValue(key=k, value=v) for k, v in values.items()])
         arr = DiagnosticArray(status=[status, self._vehicle_status()])
@@ -748,7 +775,8 @@ class SimNode(Node):
                 raise
 
     def _vehicle_status(self) -> DiagnosticStatus:
-        """Status 'sim: vehicle': engine overspeed over this diagnostics window."""
+        """Status '<node>: vehicle' ('sim: vehicle'): engine overspeed over this diagnostics
+        window."""
         with self._lock:
             win = self._core.feeds.take_engine_window()
             frac = self._core.feeds.params.overspeed_warn_frac
@@ -765,7 +793,7 @@ class SimNode(Node):
         }
         return DiagnosticStatus(
             level=DiagnosticStatus.WARN if over else DiagnosticStatus.OK,
-            name=f'{self.get_name()}: vehicle', hardware_id='amphib_sim',
+            name=self._diag_names['vehicle'], hardware_id='amphib_sim',
             message=(f'engine overspeed: {win.peak_rps * rpm:.0f} rpm = '
                      f'{100 * win.peak_ratio:.0f} % of governed (limit {100 * frac:.0f} %)'
                      if over else 'engine speed ok'),
@@ -782,7 +810,7 @@ class SimNode(Node):
                                                    mode=mode, gear=gear)
                 return
             problem = self._inputs.last_problem
-        self.get_logger().warning(f'{NODE_NAME}: driver/input {problem}',
+        self.get_logger().warning(f'driver/input {problem}',
                                   throttle_duration_sec=2.0)
 
     # ------------------------------------------------------------- commands
@@ -794,9 +822,9 @@ class SimNode(Node):
             res.reason = reason
             res.run_state = self._run_state
         if ok:
-            self.get_logger().info(f'{NODE_NAME}: {reason}')
+            self.get_logger().info(reason)
         else:
-            self.get_logger().warning(f'{NODE_NAME}: {reason}')
+            self.get_logger().warning(reason)
         return res
 
     def _command(self, cmd: int, text: str) -> tuple[bool, str]:
@@ -827,8 +855,9 @@ class SimNode(Node):
             self._exit_requested = True
             self._run_state = RUN_IDLE
             # time for the reply to reach the client before the process ends (the console
-            # also takes the sim leaving the graph as done)
-            self.create_timer(0.3, self._exit_now)
+            # also takes the sim leaving the graph as done); wall time: under use_sim_time a
+            # timer on the node's clock waited for a /clock that stands still while IDLE
+            self.create_timer(EXIT_DELAY_S, self._exit_now, clock=steady_clock())
             return True, 'exiting'
         if cmd == SimCommand.Request.LOAD_SCENARIO:
             # validate first, so a bad scenario is reported as such in any state
@@ -853,8 +882,26 @@ class SimNode(Node):
     def _exit_now(self) -> None:
         # shut the context: the spin loop ends and main returns, exit status 0 (a SystemExit
         # raised here was logged as "[FATAL] Exception in 'timers' callback")
-        self.get_logger().info(f'{NODE_NAME}: exiting (EXIT command)')
+        self.get_logger().info('exiting (EXIT command)')
         rclpy.try_shutdown(context=self.context)
+
+    def _check_clock(self) -> None:
+        """One WARN when another node publishes ``/clock`` too (a second sim, a replay)."""
+        self._clock_checks += 1
+        me = (self.get_namespace(), self.get_name())
+        infos = self.get_publishers_info_by_topic('/clock')
+        others = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos
+                         if (i.node_namespace, i.node_name) != me})
+        if sum((i.node_namespace, i.node_name) == me for i in infos) > 1:   # one is ours
+            others.insert(0, f'another {self.get_fully_qualified_name()}')
+        if others:
+            self.clock_warning = (
+                f'/clock is also published by {", ".join(others)}: /clock is absolute, so '
+                'nodes with use_sim_time:=true get two clocks; run one sim per ROS domain '
+                '(ROS_DOMAIN_ID) or remap /clock (-r /clock:=...)')
+            self.get_logger().warning(self.clock_warning)
+        if others or self._clock_checks >= CLOCK_CHECKS:
+            self._clock_timer.cancel()
 
     # ------------------------------------------------------------- parameters
     def _sync_ros_params(self, params: SimParams) -> int:
@@ -938,6 +985,7 @@ class SimNode(Node):
             self._sync_ros_params(self._core.params)
 
     def stop(self) -> None:
+        self._clock_timer.cancel()
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
@@ -950,7 +998,7 @@ USAGE = """usage: sim [--ros-args -p NAME:=VALUE ... --params-file P.yaml]
 Live: the amphibious vehicle paced to the wall clock; starts IDLE, commanded through the
 sim/command service (START, PAUSE, RESUME, RESET, EXIT, LOAD_SCENARIO); publishes /clock,
 vehicle/odom, imu/data, vehicle/state, visual/pose (100 Hz), sound/cue, cockpit/instruments
-(20 Hz), diagnostics (1 Hz); reads driver/input. Every vehicle/terrain/ramp/wave setting is
+(20 Hz), /diagnostics (1 Hz); reads driver/input. Every vehicle/terrain/ramp/wave setting is
 a ROS parameter (group.field). Batch: the same dynamics as fast as possible into an MCAP.
 See docs/graph.md and docs/interfaces.md."""
 
@@ -965,6 +1013,7 @@ def main(args: list[str] | None = None) -> None:
         sys.exit(0)
     refuse_own_args(NODE_NAME, own, SIM_OPTIONS,
                     'the live sim takes only ROS arguments, after --ros-args (see sim --help)')
+    sigint_without_keyboard_interrupt()
     init_or_exit(NODE_NAME, args)
     try:
         node = SimNode()
