@@ -11,7 +11,7 @@ from __future__ import annotations
 import struct
 
 #: Every topic of the ROS graph contract G, as relative names (resolved in the recorder's
-#: namespace; ``/clock`` is absolute).
+#: namespace; ``/clock`` and ``/diagnostics`` are absolute, as ROS tools expect them).
 DEFAULT_TOPICS: tuple[str, ...] = (
     '/clock', 'vehicle/odom', 'imu/data', 'vehicle/state', 'visual/pose', 'sound/cue',
     'cockpit/instruments', '/diagnostics', 'driver/input', 'motion/cue',

@@ -340,6 +340,28 @@ def test_console_resolves_the_sims_names_in_the_sims_namespace(ros) -> None:
     assert '/cab/vehicle/state' in {s.topic_name for s in cab.subscriptions}
 
 
+def test_console_takes_the_timing_of_its_own_sim_from_the_shared_diagnostics(ros) -> None:
+    """/diagnostics is absolute, shared by every sim: the console's status takes the status
+    named after its sim's full name (it took any status with 'timing' in its name)."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: PLC0415
+
+    from amphib_console.nodes.console import ConsoleNode  # noqa: PLC0415
+
+    def status(name: str, rtf: str) -> DiagnosticStatus:
+        return DiagnosticStatus(name=name, values=[KeyValue(key='rtf', value=rtf)])
+
+    node = ros.add(ConsoleNode('/veh1/sim', context=ros.context))
+    assert '/diagnostics' in {s.topic_name for s in node.subscriptions}
+    node._on_diag(DiagnosticArray(status=[status('/veh1/sim: timing', '1.00'),
+                                          status('/veh2/sim: timing', '0.50'),
+                                          status('sim: timing', '0.25')]))
+    assert node.diag == {'rtf': '1.00'}
+    root = ros.add(ConsoleNode(context=ros.context))
+    root._on_diag(DiagnosticArray(status=[status('/veh1/sim: timing', '1.00'),
+                                          status('sim: timing', '0.25')]))
+    assert root.diag == {'rtf': '0.25'}
+
+
 def _console_spun(ros, *args: str) -> subprocess.CompletedProcess[str]:
     """``console ARGS`` in the in-process domain, ``ros`` spun meanwhile (its nodes answer)."""
     proc = subprocess.Popen([str(CONSOLE), *args], stdout=subprocess.PIPE,

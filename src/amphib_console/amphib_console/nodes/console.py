@@ -70,7 +70,7 @@ from amphib_console.nodes.rosutil import (
 from amphib_console.summary import RunSummary
 from amphib_console.topics import DEFAULT_TOPICS
 from amphib_dynamics.mcap_bag import BagError, bag_topics
-from amphib_dynamics.nodes.convert import driver_input
+from amphib_dynamics.nodes.convert import diagnostic_name, driver_input
 from amphib_dynamics.nodes.rt import own_args
 from amphib_dynamics.outputs import OutputError, check_new_file, write_error
 from amphib_dynamics.scenario import Scenario, ScenarioError, parse_scenario
@@ -217,7 +217,7 @@ class ConsoleNode(Node):
         with self.lock:
             self.counts['diagnostics'] += 1
             for st in msg.status:
-                if 'timing' in st.name:
+                if st.name == diagnostic_name(self.sim_node, 'timing'):  # this sim's
                     self.diag = {kv.key: kv.value for kv in st.values}
 
     # -- commands --------------------------------------------------------------------------
