@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import difflib
 import math
 from pathlib import Path
+import re
 from typing import Any, ClassVar
 
 import yaml
@@ -775,10 +776,30 @@ def from_mapping(d: Mapping[str, object]) -> SimParams:
     return updated(SimParams(), flat)
 
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader that also takes ``1e9``, ``-2E-3``, ``1.5e9`` for floats (YAML
+    1.2 does; PyYAML's YAML 1.1 wants a dot in the mantissa and a sign in the exponent,
+    ``1.5e+9``, and left the others strings)."""
+
+
+# Tried after PyYAML's own resolvers, so only plain scalars that would have been strings
+# become floats (``1_000``, ``0x1f``, ``.inf`` keep their meaning).
+_Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$'),
+    list('-+0123456789.'))
+
+
+def load_yaml(text: str) -> Any:
+    """YAML text of a scenario or a parameter file -> Python data (see :class:`_Loader`);
+    ``yaml.YAMLError`` as ``yaml.safe_load``."""
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+
+
 def load_params(path: str | Path) -> SimParams:
     """SimParams from a YAML file of ``{group: {field: value}}`` (or ``{params: {...}}``)."""
     try:
-        data = yaml.safe_load(Path(path).read_text())
+        data = load_yaml(Path(path).read_text())
     except yaml.YAMLError as err:
         raise ParamError(f'{path}: not valid YAML ({str(err).splitlines()[0]})') from None
     if data is None:

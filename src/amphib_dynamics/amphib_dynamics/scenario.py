@@ -34,7 +34,6 @@ from dataclasses import dataclass
 import math
 import os
 from pathlib import Path
-import re
 from typing import Any
 
 import yaml
@@ -44,6 +43,7 @@ from amphib_dynamics.params import (
     ParamError,
     SimParams,
     from_mapping,
+    load_yaml,
     to_mapping,
 )
 from amphib_dynamics.vehicle import DriverCommand, InitialConditions
@@ -141,26 +141,6 @@ def _num(v: object, name: str, lo: float, hi: float, unit: str) -> float:
             or not lo <= v <= hi:
         raise ScenarioError(f'{name} = {v!r}: must be a number in {lo:g} .. {hi:g} {unit}')
     return float(v)
-
-
-class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader that also takes ``1e9``, ``-2E-3``, ``1.5e9`` for floats (YAML
-    1.2 does; PyYAML's YAML 1.1 wants a dot in the mantissa and a sign in the exponent,
-    ``1.5e+9``, and left the others strings)."""
-
-
-# Tried after PyYAML's own resolvers, so only plain scalars that would have been strings
-# become floats (``1_000``, ``0x1f``, ``.inf`` keep their meaning).
-_Loader.add_implicit_resolver(
-    'tag:yaml.org,2002:float',
-    re.compile(r'^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$'),
-    list('-+0123456789.'))
-
-
-def load_yaml(text: str) -> Any:
-    """YAML text of a scenario -> Python data (see :class:`_Loader`); ``yaml.YAMLError`` as
-    ``yaml.safe_load``."""
-    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
 
 
 def read_scenario_text(path: str | Path) -> str:

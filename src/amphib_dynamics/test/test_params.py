@@ -105,6 +105,15 @@ def test_yaml_round_trip(tmp_path: Path) -> None:
     assert load_params(path) == p
 
 
+def test_parameter_file_reads_exponent_numbers_as_scenarios_do(tmp_path: Path) -> None:
+    """``2.2e4`` and ``1e3`` are numbers in a parameter file too (PyYAML alone left the
+    second a string: 'must be a number'), with the scenarios' one YAML reader."""
+    path = tmp_path / 'p.yaml'
+    path.write_text('vehicle: {mass_kg: 2.2e4}\nwater: {density_kg_m3: 1e3}\n')
+    p = load_params(path)
+    assert (p.vehicle.mass_kg, p.water.density_kg_m3) == (22000.0, 1000.0)
+
+
 def test_bool_and_int_types_checked() -> None:
     with pytest.raises(ParamError) as err:
         updated(SimParams(), {'side_bodies.enabled': 'yes'})
