@@ -117,6 +117,19 @@ def test_bad_scenario_gives_one_line_and_exit_1(tmp_path: Path) -> None:
     assert 'Traceback' not in res.stderr
 
 
+@pytest.mark.parametrize('name', ['sim', 'motion_cue'])
+def test_help_into_a_pipe_closed_early_ends_quietly(name: str) -> None:
+    """``sim --help | head -0``: the reader is gone before the help is written; exit 0 and
+    no BrokenPipeError traceback (there was one)."""
+    exe = ROOT / 'install' / 'amphib_dynamics' / 'lib' / 'amphib_dynamics' / name
+    proc = subprocess.Popen([str(exe), '--help'], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    proc.stdout.close()                 # before the node has imported anything
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0 and 'Traceback' not in err, err
+
+
 def test_bad_imu_seed_gives_one_line_and_exit_1(tmp_path: Path) -> None:
     exe = ROOT / 'install' / 'amphib_dynamics' / 'lib' / 'amphib_dynamics' / 'sim'
     res = subprocess.run([str(exe), '--batch', str(default_scenario_path()), '--duration', '1',

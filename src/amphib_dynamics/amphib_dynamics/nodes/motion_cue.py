@@ -62,6 +62,7 @@ from amphib_dynamics.nodes.rt import (
     init_or_exit,
     make_executor,
     own_args,
+    print_help,
     refuse_own_args,
     set_realtime_priority,
     sigint_without_keyboard_interrupt,
@@ -253,7 +254,7 @@ def main(args: list[str] | None = None) -> None:
     argv = sys.argv[1:] if args is None else list(args)
     own = own_args(NODE_NAME, [NODE_NAME, *argv])[1:]    # outside --ros-args ... [--]
     if '-h' in own or '--help' in own:
-        print(USAGE)
+        print_help(USAGE)
         sys.exit(0)
     refuse_own_args(NODE_NAME, own, ('--help', '--ros-args'),
                     'motion_cue takes only ROS arguments, after --ros-args '

@@ -165,6 +165,17 @@ def init_or_exit(name: str, args: list[str] | None = None) -> None:
         raise SystemExit(f'{name}: cannot start: {" ".join(str(err).split())}') from None
 
 
+def print_help(text: str) -> None:
+    """Print a node's ``--help`` text; a reader that closes the pipe early (``sim --help |
+    head``) ends it quietly instead of a BrokenPipeError traceback (the Python docs' recipe,
+    *Note on SIGPIPE*: stdout goes to devnull so the exit's flush cannot fail again)."""
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+
+
 def sigint_without_keyboard_interrupt() -> None:
     """Ctrl-C ends a live node through rclpy alone: call before ``rclpy.init``.
 

@@ -80,6 +80,7 @@ from amphib_dynamics.nodes.rt import (
     init_or_exit,
     make_executor,
     own_args,
+    print_help,
     refuse_own_args,
     set_normal_priority,
     set_realtime_priority,
@@ -1009,7 +1010,7 @@ def main(args: list[str] | None = None) -> None:
     if any(a == '--batch' or a.startswith('--batch=') for a in own):
         sys.exit(batch_main(own))
     if '-h' in own or '--help' in own:
-        print(USAGE)
+        print_help(USAGE)
         sys.exit(0)
     refuse_own_args(NODE_NAME, own, SIM_OPTIONS,
                     'the live sim takes only ROS arguments, after --ros-args (see sim --help)')
