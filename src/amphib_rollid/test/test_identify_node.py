@@ -732,7 +732,8 @@ def test_an_undeclared_parameter_is_warned(ros: None, monkeypatch: pytest.Monkey
     monkeypatch.setattr(IdentifyNode, 'get_logger', lambda self: _Rec(real(self)))
     _node(trigger=2.0).destroy_node()
     said = [t for lv, t in lines if lv == 'warning' and 'not declared' in t]
-    assert len(said) == 1 and said[0].endswith('ignored: trigger'), lines
+    assert len(said) == 1 and said[0].endswith(
+        'ignored: trigger (did you mean trigger_deg?)'), lines
     lines.clear()
     _node(trigger_deg=2.0, use_sim_time=False).destroy_node()
     assert not [t for lv, t in lines if 'not declared' in t], lines

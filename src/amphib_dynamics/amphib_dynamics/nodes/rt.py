@@ -148,7 +148,7 @@ def warn_undeclared_overrides(node: Node) -> str | None:
     if not names:
         return None
     declared = list(node.list_parameters([], 0).names)
-    named = ', '.join(f'{n}{_did_you_mean(n, declared, 0.8)}' for n in names)
+    named = ', '.join(f'{n}{_did_you_mean(n, declared, 0.75)}' for n in names)
     line = (f'{len(names)} parameter override{"s" if len(names) > 1 else ""} not declared '
             f'by {node.get_fully_qualified_name()}, ignored: {named}')
     node.get_logger().warning(line)
