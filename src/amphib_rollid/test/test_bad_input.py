@@ -447,5 +447,5 @@ def test_the_installed_node_names_a_mistyped_parameter(launch: Callable[..., Any
     time.sleep(0.3)
     assert proc.stop() == 0, proc.stderr
     said = [ln for ln in proc.stderr.splitlines() if 'not declared' in ln]
-    assert len(said) == 1 and '[WARN]' in said[0] and said[0].endswith('ignored: trigger'), \
-        proc.stderr
+    assert len(said) == 1 and '[WARN]' in said[0] and said[0].endswith(
+        'ignored: trigger (did you mean trigger_deg?)'), proc.stderr
