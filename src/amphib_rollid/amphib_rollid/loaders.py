@@ -72,6 +72,7 @@ from numpy.typing import NDArray
 from amphib_rollid.decay import cycles, find_release, noise_sigma, rest_level
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.stats import effective_sample_size
+from amphib_rollid.summary import fmt_num
 from amphib_rollid.trial import Trial, describe_gaps, fill_gaps
 
 __all__ = ['G_MPS2', 'RawRecord', 'detect_format', 'load_raw', 'load_trial', 'rpy_from_quat',
@@ -908,12 +909,6 @@ def load_trial(path: str | os.PathLike[str], *, topic: str | None = None,
     return trial_from_raw(raw, start_s=start_s, end_s=end_s, duration_s=duration_s)
 
 
-def _num(v: float | None) -> str:
-    """A number as a user would have written it: all its digits, no exponent below 1e15
-    (``8``, ``7.25``, ``1767225607.5``)."""
-    return 'none' if v is None else f'{float(v):.15g}'
-
-
 def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
                    end_s: float | None = None, duration_s: float | None = None) -> Trial:
     """Cut a checked record at the release, remove the offset, check it is a decay.
@@ -935,18 +930,19 @@ def trial_from_raw(raw: RawRecord, *, start_s: float | None = None,
     def in_record(v: float | None) -> float | None:
         return float(t[0]) + v if v is not None and v < t[0] and 0.0 <= v <= t[-1] - t[0] \
             else v
-    # the numbers in the messages are the user's, in full (not '1.76723e+09' for a bag's
-    # epoch stamps, nor an "into the record" time turned into one)
+    # the numbers in the messages are the user's, in full (.15g: all their digits, not
+    # '1.76723e+09' for a bag's epoch stamps, nor an "into the record" time turned into one)
     given = {'--start': start_s, '--end': end_s}
     start_s, end_s = in_record(start_s), in_record(end_s)
     if start_s is not None and end_s is not None and not end_s > start_s:
-        raise RollIdError(f'{src}: --end {_num(given["--end"])} s must be after --start '
-                          f'{_num(given["--start"])} s')
+        raise RollIdError(f'{src}: --end {fmt_num(given["--end"], ".15g")} s must be after '
+                          f'--start {fmt_num(given["--start"], ".15g")} s')
     if duration_s is not None and not 0.0 < duration_s < math.inf:
-        raise RollIdError(f'{src}: duration {_num(duration_s)} s must be finite and > 0')
+        raise RollIdError(f'{src}: duration {fmt_num(duration_s, ".15g")} s must be finite '
+                          'and > 0')
     for name, val in (('--start', start_s), ('--end', end_s)):
         if val is not None and not (t[0] <= val <= t[-1]):
-            raise RollIdError(f'{src}: {name} {_num(given[name])} s outside the record '
+            raise RollIdError(f'{src}: {name} {fmt_num(given[name], ".15g")} s outside the record '
                               f'({t[0]:.3f}..{t[-1]:.3f} s, or 0..{t[-1] - t[0]:.3f} s into '
                               'it)')
     sigma = noise_sigma(phi)
