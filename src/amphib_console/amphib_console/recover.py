@@ -1,26 +1,45 @@
 """``recover IN.mcap OUT.mcap``: rebuild an indexed MCAP file from a killed recording.
 
 A recorder killed with SIGKILL (or a power cut) leaves a file without a summary section,
-which the indexed ``mcap`` reader refuses. This module makes one sequential
-:class:`mcap.stream_reader.StreamReader` pass over what is readable, copies the header
-profile, schemas, channels, messages, metadata and attachments into a fresh chunked and
-indexed file, and stops at the first record that is cut short or fails its CRC (the chunk
-the writer had not finished). Nothing recovered (not one message) is a failure: one line,
-exit 1, and no output file is left. Pure: no rclpy.
+which the indexed ``mcap`` reader refuses. This module makes one sequential pass over the
+records of the input, framed by their own length prefixes, and copies the header profile,
+schemas, channels, messages, metadata and attachments into a fresh chunked and indexed file.
+
+- A chunk is copied only once the whole of it has decompressed and passed its CRC. A chunk
+  whose framing is intact but whose content is not (bad CRC, corrupt zstd, fields that run
+  past its length) is skipped by its length prefix and the pass goes on with the next
+  record; the messages it held are counted from the message indexes the writer put after
+  it, and reported (:class:`LostChunk`).
+- A broken framing ends the pass there: a record that runs past the end of the file (the
+  cut of a killed recording, or a damaged length), an invalid opcode (0x00), a record
+  outside a chunk that does not parse (no CRC tells a damaged length from damaged
+  content), or a read error of the input (:data:`amphib_dynamics.mcap_bag.READ_ERRORS`).
+  Records are not searched for past that point.
+
+Exit status of the executable: 0 when the output was written and nothing inside the
+recording was lost (a killed recording loses only its cut end, as expected);
+:data:`EXIT_PARTIAL` (3) when the output was written but data inside the recording is lost
+(a damaged chunk skipped, messages whose channel was lost, a pass that stopped anywhere
+but at the end of the file, or anywhere before the summary of a finished file), one line
+per loss on stderr; 1 when nothing was written (not an MCAP file, not one message
+recovered, an output that cannot be written; the input is never touched). Pure: no rclpy.
 """
 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+import io
 import os
 from pathlib import Path
 import struct
 import sys
 from typing import IO, cast
 
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
+from mcap.opcode import Opcode
 from mcap.records import (
     Attachment,
     Channel,
@@ -28,16 +47,60 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
+    McapRecord,
     Message,
+    MessageIndex,
     Metadata,
     Schema,
 )
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType, Writer
-import zstandard
 
 from amphib_console.errors import ConsoleError, fail
-from amphib_dynamics.outputs import OutputError, check_new_file
+from amphib_dynamics.mcap_bag import READ_ERRORS
+from amphib_dynamics.outputs import OutputError, check_new_file, write_error
+
+#: Exit status of ``recover`` when the output was written but data inside the recording
+#: was lost (0: nothing lost but the cut end of a killed recording; 1: nothing written;
+#: 2: argparse's usage errors).
+EXIT_PARTIAL = 3
+_MAGIC = b'\x89MCAP0\r\n'
+
+
+@dataclass
+class LostChunk:
+    """A chunk :func:`recover` skipped: its record framing was intact, its content was not.
+
+    Attributes
+    ----------
+    offset : int
+        Byte offset of the chunk record in the input.
+    reason : str
+        Why its content was refused (``CRCValidationError: ...``, ``ZstdError: ...``).
+    messages : int or None
+        Messages it held, from the message index records the writer put after it; ``None``
+        when none followed it (the count is unknown).
+    start_ns, end_ns : int or None
+        Log-time span of those messages, ns: from the message indexes (exact), else from
+        the chunk's own header fields (which its CRC does not cover); ``None`` when
+        neither could be read.
+    """
+
+    offset: int
+    reason: str
+    messages: int | None = None
+    start_ns: int | None = None
+    end_ns: int | None = None
+
+    def add_index(self, log_times: list[int]) -> None:
+        """Count the messages of one message index record of this chunk."""
+        if self.messages is None:   # the first index: its times replace the header's
+            self.messages, self.start_ns, self.end_ns = 0, None, None
+        self.messages += len(log_times)
+        if log_times:
+            lo, hi = min(log_times), max(log_times)
+            self.start_ns = lo if self.start_ns is None else min(self.start_ns, lo)
+            self.end_ns = hi if self.end_ns is None else max(self.end_ns, hi)
 
 
 @dataclass
@@ -61,6 +124,16 @@ class RecoverReport:
         damage found (truncated record, CRC mismatch, ...).
     skipped_messages : int
         Messages whose channel record was never seen (cannot be written).
+    lost_chunks : list of LostChunk
+        Damaged chunks skipped, in file order.
+    finished : bool
+        The input ends with the MCAP magic: its writer finished it, so a pass that stops
+        before its summary lost what follows.
+    cut : bool
+        The pass ended at the end of the file (no byte left, or a record running past it):
+        the cut end of a killed recording, its expected loss. A pass that stopped anywhere
+        else (an invalid opcode, a damaged record outside a chunk, a read error) lost what
+        follows.
     """
 
     messages: int = 0
@@ -71,6 +144,19 @@ class RecoverReport:
     input_size: int = 0
     reason: str = 'end of data'
     skipped_messages: int = 0
+    lost_chunks: list[LostChunk] = field(default_factory=list)
+    finished: bool = False
+    cut: bool = False
+
+    @property
+    def stopped_early(self) -> bool:
+        """The pass stopped before the end of the recording's data."""
+        return self.reason != 'complete' and (self.finished or not self.cut)
+
+    @property
+    def data_lost(self) -> bool:
+        """Data inside the recording is lost (the exit status :data:`EXIT_PARTIAL`)."""
+        return bool(self.lost_chunks or self.skipped_messages or self.stopped_early)
 
     def line(self) -> str:
         """One-line human summary."""
@@ -79,30 +165,77 @@ class RecoverReport:
                 f'({span:.3f} s of log time); stopped at byte {self.stopped_at} of '
                 f'{self.input_size}: {self.reason}')
 
+    def loss_lines(self) -> list[str]:
+        """One line per loss inside the recording (none when :attr:`data_lost` is false).
 
-class _Truncated(McapError):
-    """A record ends beyond the end of the file."""
+        Log times are given from the first log time seen in the input (of a recovered
+        message or of a skipped chunk), as ``mcap_bag.check_chunks`` names a bad chunk.
+        """
+        starts = [c.start_ns for c in self.lost_chunks if c.start_ns is not None]
+        if self.messages:
+            starts.append(self.first_log_time_ns)
+        t0 = min(starts, default=0)
+        lines = []
+        for c in self.lost_chunks:
+            what = ('an unknown number of messages (no message index followed it)'
+                    if c.messages is None else f'{c.messages} messages')
+            when = ('' if c.start_ns is None or c.end_ns is None else
+                    f', log time {(c.start_ns - t0) * 1e-9:.3f}..'
+                    f'{(c.end_ns - t0) * 1e-9:.3f} s from the start')
+            lines.append(f'damaged chunk at byte {c.offset} skipped: {what} lost{when} '
+                         f'({c.reason})')
+        if self.skipped_messages:
+            lines.append(f'{self.skipped_messages} messages skipped (their channel was lost)')
+        if self.stopped_early:
+            where = ('of a finished file (it ends with the MCAP magic)' if self.finished
+                     else 'before the end of the file')
+            lines.append(f'reading stopped at byte {self.stopped_at} {where}: nothing in '
+                         f'bytes {self.stopped_at}..{self.input_size} is recovered '
+                         f'({self.reason})')
+        return lines
 
 
-class _StrictStream:
-    """File wrapper whose ``read(n)`` returns exactly ``n`` bytes or raises.
+class _Framing(McapError):
+    """The record framing is broken here: the pass cannot find the next record."""
 
-    The mcap ``ReadDataStream`` accepts short reads silently, which on a truncated file
-    turns into a garbled record; here a short read is the end of the recording.
+
+class _Cut(_Framing):
+    """The file ends here, or inside the record that starts here."""
+
+
+class _Exact:
+    """A record's content whose ``read(n)`` returns exactly ``n`` bytes or raises.
+
+    The mcap ``ReadDataStream`` accepts short reads silently, which turns a record whose
+    fields run past its length into a garbled record.
     """
 
-    def __init__(self, f: IO[bytes]):
-        self._f = f
-        self.offset = 0
+    def __init__(self, data: bytes):
+        self._b = io.BytesIO(data)
 
     def read(self, n: int = -1) -> bytes:
-        data = self._f.read(n)
+        data = self._b.read(n)
         if n is not None and n >= 0 and len(data) < n:
-            if not data:
-                raise _Truncated('end of data without a footer (the recording was killed)')
-            raise _Truncated(f'record cut short at byte {self.offset + len(data)}')
-        self.offset += len(data)
+            raise McapError('its fields run past the record length')
         return data
+
+
+def _content(body: bytes) -> ReadDataStream:
+    return ReadDataStream(cast(IO[bytes], _Exact(body)))
+
+
+def _why(err: BaseException) -> str:
+    if isinstance(err, _Framing):
+        return str(err)
+    return ' '.join(f'{type(err).__name__}: {err}'.split()).rstrip(':')
+
+
+def _name(opcode: int) -> str:
+    """``'chunk'`` for 0x06, ``'0x42'`` for an opcode the mcap library does not know."""
+    try:
+        return Opcode(opcode).name.lower().replace('_', ' ')
+    except ValueError:
+        return f'0x{opcode:02x}'
 
 
 def recover(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str],
@@ -126,10 +259,11 @@ def recover(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str],
     ------
     ConsoleError
         The input is not an MCAP file at all, the output exists already (or is a folder,
-        or its folder does not exist), or not one message could be recovered (the output
-        is then removed; the input is never touched).
+        or its folder does not exist), not one message could be recovered, or writing
+        the output failed midway (``OUT: write failed (...)``). The output is then
+        removed; the input is never touched.
     OSError
-        The input cannot be read or the output cannot be written.
+        The input cannot be opened.
     """
     src, dst = Path(in_path), Path(out_path)
     try:
@@ -146,53 +280,163 @@ def recover(in_path: str | os.PathLike[str], out_path: str | os.PathLike[str],
         raise
     if report.messages == 0:
         dst.unlink(missing_ok=True)
-        if report.reason == 'complete':
+        if report.reason == 'complete' and not report.data_lost:
             raise ConsoleError(f'recover: {src}: holds no message (the file is complete: '
                                'nothing to recover); nothing written')
+        skipped = (f'; {len(report.lost_chunks)} damaged chunks skipped'
+                   if report.lost_chunks else '')
         raise ConsoleError(f'recover: {src}: no message recovered, nothing written (stopped '
                            f'at byte {report.stopped_at} of {report.input_size}: '
-                           f'{report.reason})')
+                           f'{report.reason}{skipped})')
     return report
 
 
 def _copy(src: Path, dst: Path, report: RecoverReport, chunk_size: int) -> None:
-    """The pass of :func:`recover` (``dst`` checked to be new)."""
+    """The pass of :func:`recover` (``dst`` checked to be new): :func:`_records` reads,
+    this writes. Read errors end or skip inside :func:`_records`; an ``OSError`` met here
+    is therefore the output's."""
+    size = report.input_size
     with open(src, 'rb') as fin:
-        strict = _StrictStream(fin)
+        header = _read_header(fin, src, size)
+        report.finished = _ends_with_magic(fin, size)
+        records = _records(fin, size, report)
         try:
-            records = iter(StreamReader(cast(IO[bytes], strict), emit_chunks=True).records)
-            first = next(records)
-        except (McapError, struct.error, StopIteration) as err:
-            raise ConsoleError(f'recover: {src}: not an MCAP recording ({err or "empty"})') \
-                from None
-        profile = first.profile if isinstance(first, Header) else ''
-        library = first.library if isinstance(first, Header) else ''
-        with open(dst, 'wb') as fout:
-            writer = Writer(fout, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-            writer.start(profile=profile, library=f'amphib recover ({library})')
-            copier = _Copier(writer, report)
-            good_offset = strict.offset
-            try:
+            with open(dst, 'wb') as fout:
+                writer = Writer(fout, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+                library = header.library if header else ''
+                writer.start(profile=header.profile if header else '',
+                             library=f'amphib recover ({library})')
+                copier = _Copier(writer, report)
                 for record in records:
-                    if isinstance(record, Chunk):
-                        # A chunk is all-or-nothing: validate it before copying any of it.
-                        inner = breakup_chunk(record, validate_crc=True)
-                        for rec in inner:
-                            copier.copy(rec)
-                    elif isinstance(record, (Footer, DataEnd)):
-                        report.reason = 'complete'
-                        good_offset = strict.offset
-                        break
-                    else:
-                        copier.copy(record)
-                    good_offset = strict.offset
-            except (McapError, struct.error, ValueError, EOFError, MemoryError,
-                    zstandard.ZstdError, RuntimeError) as err:
-                # RuntimeError: lz4.frame's error for a corrupt frame.
-                report.reason = (str(err) if isinstance(err, _Truncated)
-                                 else f'{type(err).__name__}: {err}'.strip().rstrip(':'))
-            report.stopped_at = good_offset
-            writer.finish()
+                    copier.copy(record)
+                writer.finish()
+        except OSError as err:
+            raise ConsoleError(f'recover: {write_error(dst, err)}; nothing written, {src} is '
+                               'untouched') from None
+
+
+def _read_header(f: IO[bytes], src: Path, size: int) -> Header | None:
+    """Check the magic and read the Header record; ``None`` when it does not parse, or when
+    the first record is another one (the file position then back after the magic): a
+    damaged header costs only the profile."""
+    try:
+        magic = f.read(len(_MAGIC))
+        if magic != _MAGIC:
+            raise _Framing('no MCAP magic' if magic else 'empty file')
+        opcode, body = _next_record(f, len(_MAGIC), size)
+    except READ_ERRORS as err:
+        raise ConsoleError(f'recover: {src}: not an MCAP recording ({_why(err)})') from None
+    if opcode != Opcode.HEADER:
+        f.seek(len(_MAGIC))
+        return None
+    try:
+        return Header.read(_content(body))
+    except READ_ERRORS:
+        return None
+
+
+def _ends_with_magic(f: IO[bytes], size: int) -> bool:
+    pos = f.tell()
+    try:
+        f.seek(size - len(_MAGIC))
+        return size >= 2 * len(_MAGIC) + 9 and f.read(len(_MAGIC)) == _MAGIC
+    except READ_ERRORS:
+        return False
+    finally:
+        f.seek(pos)
+
+
+def _next_record(f: IO[bytes], offset: int, size: int) -> tuple[int, bytes]:
+    """(opcode, content) of the record at ``offset`` of a ``size``-byte file.
+
+    Raises
+    ------
+    _Framing
+        At an invalid opcode; :class:`_Cut` at the end of the file or when the record's
+        length runs past it (the cut of a killed recording, or a damaged length).
+    """
+    head = f.read(9)
+    if not head:
+        raise _Cut('end of data without a footer (the recording was killed)')
+    if len(head) < 9:
+        raise _Cut(f'record cut short at byte {offset + len(head)}')
+    opcode, length = struct.unpack('<BQ', head)
+    if opcode == 0:
+        raise _Framing(f'invalid opcode 0x00 at byte {offset}')
+    if length > size - offset - 9:
+        raise _Cut(f'record cut short at byte {size} (the {_name(opcode)} record at '
+                   f'byte {offset} is {length} bytes long)')
+    body = f.read(length)
+    if len(body) < length:     # the file shrank under us
+        raise _Cut(f'record cut short at byte {offset + 9 + len(body)}')
+    return opcode, body
+
+
+#: Records copied from outside chunks (the writer rebuilds indexes and statistics; a
+#: DataEnd or Footer ends the pass). Unknown opcodes are skipped, as the mcap readers do.
+_TOP_LEVEL: dict[int, Callable[[ReadDataStream, int], McapRecord]] = {
+    Opcode.SCHEMA: lambda s, _: Schema.read(s), Opcode.CHANNEL: lambda s, _: Channel.read(s),
+    Opcode.MESSAGE: Message.read, Opcode.METADATA: lambda s, _: Metadata.read(s),
+    Opcode.ATTACHMENT: lambda s, _: Attachment.read(s),
+    Opcode.DATA_END: lambda s, _: DataEnd.read(s), Opcode.FOOTER: lambda s, _: Footer.read(s)}
+
+
+def _records(f: IO[bytes], size: int, report: RecoverReport) -> Iterator[McapRecord]:
+    """The reading half of :func:`recover`: the records to copy, from the file position
+    (after the header) on, in file order; a chunk's records once the whole chunk has
+    decompressed and passed its CRC.
+
+    A chunk with bad content is skipped by its length prefix and appended to
+    ``report.lost_chunks`` (with the message indexes that follow it); a broken framing or
+    a bad record outside a chunk ends the pass. ``report.stopped_at`` and
+    ``report.reason`` say where and why. Every read error (:data:`READ_ERRORS`) is caught
+    here, never in the writing loop that consumes this.
+    """
+    offset = f.tell()
+    lost: LostChunk | None = None      # the chunk just skipped: its message indexes follow
+    while True:
+        report.stopped_at = offset
+        try:
+            opcode, body = _next_record(f, offset, size)
+        except READ_ERRORS as err:
+            report.reason, report.cut = _why(err), isinstance(err, _Cut)
+            return
+        start, offset = offset, offset + 9 + len(body)
+        if opcode == Opcode.MESSAGE_INDEX:
+            if lost is not None:
+                try:
+                    lost.add_index([t for t, _ in MessageIndex.read(_content(body)).records])
+                except READ_ERRORS:
+                    pass                # an index is never copied: its damage costs nothing
+            continue
+        lost = None
+        if opcode == Opcode.CHUNK:
+            chunk = None
+            try:
+                chunk = Chunk.read(_content(body))
+                inner = breakup_chunk(chunk, validate_crc=True)
+            except READ_ERRORS as err:
+                lost = LostChunk(start, _why(err))
+                if chunk is not None:
+                    lost.start_ns, lost.end_ns = chunk.message_start_time, chunk.message_end_time
+                report.lost_chunks.append(lost)
+                continue
+            yield from inner
+            continue
+        parse = _TOP_LEVEL.get(opcode)
+        if parse is None:
+            continue
+        try:
+            record = parse(_content(body), len(body))
+        except READ_ERRORS as err:
+            report.stopped_at = start
+            report.reason = f'damaged {_name(opcode)} record at byte {start}: {_why(err)}'
+            return
+        if isinstance(record, DataEnd | Footer):
+            report.stopped_at = offset
+            report.reason = 'complete'
+            return
+        yield record
 
 
 class _Copier:
@@ -253,10 +497,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f'recover: {args.output}: {report.line()}')
     for topic, n in sorted(report.per_topic.items()):
         print(f'  {topic}: {n}')
-    if report.skipped_messages:
-        print(f'recover: {report.skipped_messages} messages skipped (their channel was lost)',
-              file=sys.stderr)
-    return 0
+    for line in report.loss_lines():
+        print(f'recover: {args.input}: {line}', file=sys.stderr)
+    return EXIT_PARTIAL if report.data_lost else 0
 
 
 if __name__ == '__main__':

@@ -465,8 +465,8 @@ def _bag_files(path: str | os.PathLike[str]) -> list[Path]:
     return [p]
 
 
-_RECOVER_HINT = ('`ros2 run amphib_console recover {file} FIXED.mcap` copies what is '
-                 'readable before it')
+_RECOVER_HINT = ('`ros2 run amphib_console recover {file} FIXED.mcap` copies every chunk '
+                 'that reads (damaged ones are skipped and reported)')
 
 
 def _reason(err: BaseException) -> str:
