@@ -7,7 +7,9 @@ YAML form::
     seed: 0
     soil: sandy_loam            # optional: a SOILS name for the dry soil
     scheme: a                   # optional: side-body scheme a-f (Table 1, schemes.py)
-    initial: {x_m: 0, y_m: 0, yaw_rad: 0, speed_mps: 0}
+    initial: {x_m: 0, y_m: 0, yaw_rad: 0, speed_mps: 0}   # on land (InitialConditions)
+    # or afloat, heeled and released in calm water (a roll decay; x_m over deep water):
+    # initial: {x_m: 100, afloat: true, roll_rad: 0.087}
     params: {vehicle: {mass_kg: 25000}, ramp: {slope_rad: 0.26}}
     driver:                     # breakpoints, held (zero-order) until the next one
       - {t_s: 0, throttle: 0.6, gear: 1}
@@ -46,7 +48,7 @@ from amphib_dynamics.params import (
     load_yaml,
     to_mapping,
 )
-from amphib_dynamics.vehicle import DriverCommand, InitialConditions
+from amphib_dynamics.vehicle import DriverCommand, InitialConditions, afloat_start_height
 
 
 class ScenarioError(ValueError):
@@ -236,12 +238,16 @@ def _from_mapping(d: Mapping[str, Any]) -> Scenario:
     names = {f.name for f in dataclasses.fields(InitialConditions)}
     for key in init:
         if key not in names:
-            unitful = [n for n in names if n.startswith(f'{key}_')]
+            unitful = sorted(n for n in names if n.startswith(f'{key}_'))
+            if str(key).startswith('heel'):
+                unitful = ['roll_rad']  # the heel is the roll (REP-103)
             hint = f'; did you mean initial.{unitful[0]}?' if unitful else \
                 f'; valid keys: {", ".join(sorted(names))}'
             raise ScenarioError(f'initial.{key}: unknown key{hint}')
     try:
         initial = InitialConditions(**init)
+        if initial.afloat:  # over water deep enough for this vehicle and ramp
+            afloat_start_height(params, initial)
     except (TypeError, ValueError) as err:
         raise ScenarioError(f'initial: {err}') from None
     record = d.get('record')

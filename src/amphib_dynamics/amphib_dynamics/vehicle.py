@@ -22,7 +22,13 @@ step's); stage 2 starts on the step it turns positive, i.e. when the buoyancy mo
 that inertial moment exceeds the gravity moment about the rear contact edge (see
 water_entry.py for why the *rear* edge), which is where the 2-DOF equations give ``theta''
 > 0``. If stage 2 brings ``theta`` back to 0 the track lands (plastic impact keeping the
-first row's momentum ``delta m s' - m n_c theta'``) and stage 1 resumes. F_N is the
+first row's momentum ``delta m s' - m n_c theta'``) and stage 1 resumes. At rest
+(``s' = 0``) the tracks are a static (Coulomb) contact in every ground phase
+(``_rest_force``); in stage 2, with ``s`` held, the theta row alone moves the hull,
+``(I_y + m (a^2 + h^2)) theta'' = Q_theta``, and the first row with ``s'' = 0`` leaves the
+contact to balance ``Q_s,ext + m n_c theta'' + m x_c theta'^2`` along the ramp (the
+external force plus the rotation's reaction at the edge): held while that is within the
+brake/adhesion/resistance limits, otherwise it slides with the contact at its limit. F_N is the
 constraint force normal to the ramp (eq. 7 in stage 1; with the inertial term of the
 rotation in stage 2); in stage 1 it acts at ``x_N = -(Q_theta + m n_c s'')/F_N`` from the
 edge, solved together with the soil resistance of the loaded length (``_stage1_support``).
@@ -42,6 +48,9 @@ corrected linearly with the water-plane area for the change of immersion (heave)
 
 Velocity is continuous across every phase change: each switch maps the generalised
 velocities of one phase to the next (CG velocity and pitch rate unchanged).
+
+A run starts on land (the default) or afloat (``InitialConditions.afloat``: released from
+rest at the calm float of a start heel, e.g. for a roll decay; :func:`afloat_start_height`).
 """
 
 from __future__ import annotations
@@ -93,23 +102,97 @@ class DriverCommand:
             raise ValueError(f'gear = {self.gear!r}: valid range -1 .. 5 (0 = neutral)')
 
 
+ROLL_START_MAX_RAD = 0.5
+"""Largest heel of an afloat start, rad (28.6 deg): below the deck-edge immersion of the
+default hull (35 deg: closed boxes, no green water or flooding modelled) and within the
+40 deg tables of roll.py's tank model, whose damping and memory the afloat roll uses
+(Luo's decay tests start at 2-7 deg)."""
+
+
 @dataclass(frozen=True)
 class InitialConditions:
-    """Start pose on land: CG odom x/y (m, x as on flat ground), yaw (rad), speed (m/s)."""
+    """Start pose: on land (default) or afloat in calm water.
+
+    ``x_m``, ``y_m``: CG odom x/y, m (on land x as on flat ground; afloat the CG's odom X,
+    which must be over water deep enough, :func:`afloat_start_height`). ``yaw_rad``:
+    heading, rad (REP-103, 0 = odom +X, the bank's fall line). ``speed_mps``: along the
+    body x axis, m/s (on land the track speed, afloat the surge). ``afloat``: start
+    floating, released from rest at the calm float instead of on land. ``roll_rad``: the
+    heel at release, rad, afloat only (REP-103 roll about body x: positive = left side
+    up, right side down), ``|roll_rad| <= ROLL_START_MAX_RAD``; on land the tracks sit on
+    the ground, so a heel there is refused.
+    """
 
     x_m: float = 0.0
     y_m: float = 0.0
     yaw_rad: float = 0.0
     speed_mps: float = 0.0
+    afloat: bool = False
+    roll_rad: float = 0.0
 
     def __post_init__(self) -> None:
         for name, lim in (('x_m', 1e5), ('y_m', 1e5), ('yaw_rad', math.pi),
-                          ('speed_mps', 30.0)):
+                          ('speed_mps', 30.0), ('roll_rad', ROLL_START_MAX_RAD)):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, int | float) \
                     or not math.isfinite(val) or not -lim <= val <= lim:
                 raise ValueError(f'{name} = {val!r}: valid range {-lim:g} .. {lim:g}')
             object.__setattr__(self, name, float(val))
+        if not isinstance(self.afloat, bool):
+            raise ValueError(f'afloat = {self.afloat!r}: must be true or false')
+        if self.roll_rad != 0.0 and not self.afloat:
+            raise ValueError(f'roll_rad = {self.roll_rad:g}: a start on land has no free heel '
+                             '(the tracks sit on the ground); set afloat: true to release '
+                             'it heeled in the water')
+
+
+def afloat_start_height(params: SimParams, initial: InitialConditions,
+                        boxes: tuple[_hull.Box, ...] | None = None) -> float:
+    """Water height above the CG of the afloat start, m; ValueError (one line) if it grounds.
+
+    The start is the calm float at the start heel (displacement = weight, level trim,
+    hull.float_equilibrium), as a tank test releases its model: held heeled, free to
+    heave. Every corner of the hull and side-body boxes and the tracks' ground line (its
+    ends, taken across the hull's beam) must then be above the terrain (vehicle's bank
+    profile, falling along odom +X), at the start heel and at its mirror (a released heel
+    swings to the other side). The refusal names the shallowest ``x_m`` that clears it.
+    """
+    v, r = params.vehicle, params.ramp
+    if boxes is None:
+        boxes = _hull.vehicle_boxes(params)
+    d = _hull.float_equilibrium(boxes, v.mass_kg, params.water.density_kg_m3,
+                                roll_rad=initial.roll_rad)
+    a = v.contact_length_m / 2.0 + v.cg_forward_m
+    half_b = params.hull.beam_m / 2.0
+    pts = [(b.cx + i * b.ax, b.cy + j * b.ay, b.cz + k * b.az) for b in boxes
+           for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]
+    pts += [(x, y, -v.cg_height_m) for x in (-a, v.contact_length_m - a)
+            for y in (-half_b, half_b)]
+    tan_a = math.tan(r.slope_rad)
+    z_water = -r.waterline_distance_m * math.sin(r.slope_rad)
+    z_bottom = -r.length_m * math.sin(r.slope_rad)
+    z_cg = z_water - d
+    cy, sy = math.cos(initial.yaw_rad), math.sin(initial.yaw_rad)
+    x_min, z_low = -math.inf, 0.0
+    for roll in (initial.roll_rad, -initial.roll_rad):
+        cr, sr = math.cos(roll), math.sin(roll)
+        for x, y, z in pts:
+            dx = x * cy - (y * cr - z * sr) * sy  # odom X offset of R = Rz(yaw) Rx(roll)
+            zp = z_cg + y * sr + z * cr
+            z_low = min(z_low, zp)
+            if zp < 0.0:  # below the land: clear once the bank has fallen below it
+                x_min = max(x_min, r.crest_x_m - zp / tan_a - dx)
+    if z_low < z_bottom:
+        raise ValueError(f'roll_rad = {initial.roll_rad:g}: afloat at this heel the hull or '
+                         f'tracks reach {z_water - z_low:.2f} m below the waterline, deeper '
+                         f'than the water at the ramp foot ({z_water - z_bottom:.2f} m); '
+                         'valid: a smaller heel or a longer ramp.length_m')
+    if initial.x_m < x_min:
+        lim = math.ceil(x_min * 1000.0) / 1000.0
+        raise ValueError(f'x_m = {initial.x_m:g} m: afloat the hull or tracks would touch '
+                         f'the bank there; valid range >= {lim:.3f} m (CG odom X over water '
+                         'deep enough)')
+    return d
 
 
 @dataclass(frozen=True)
@@ -280,7 +363,8 @@ class AmphibVehicle:
 
     # ------------------------------------------------------------------ state
     def reset(self, initial: InitialConditions | None = None) -> None:
-        """Back to the initial conditions (on land, moving at ``speed_mps``)."""
+        """Back to the initial conditions: on land moving at ``speed_mps``, or afloat
+        (:meth:`_start_afloat`); ValueError (one line) for an afloat start that grounds."""
         ic = initial if initial is not None else InitialConditions()
         self._ic = ic
         self._t = 0.0
@@ -325,6 +409,22 @@ class AmphibVehicle:
         self._gear = 1
         self._pose_ground()
         self._fn = self._w * self._cg * self._cr
+        if ic.afloat:
+            self._start_afloat(ic)
+
+    def _start_afloat(self, ic: InitialConditions) -> None:
+        """Released afloat: the calm float at the start heel (:func:`afloat_start_height`),
+        level trim, heading ``yaw_rad``, surge ``speed_mps``, otherwise at rest; the
+        radiation memory at rest (reset above: held still before, as in the tank)."""
+        d = afloat_start_height(self.params, ic, self._boxes)
+        self._phase = Phase.AFLOAT
+        self._X, self._y, self._Z = ic.x_m, ic.y_m, self._z_water - d
+        self._pitch, self._roll, self._u = 0.0, ic.roll_rad, ic.speed_mps
+        self._v = self._fn = self._track_speed = 0.0
+        self._wetted_once = self._splashed = True  # no entry events afloat
+        self._vol, self._cob, self._awp = _hull.immersion(self._boxes, ic.roll_rad, 0.0, d)
+        self._d_hull = d
+        self._k_hull = 0  # the first step evaluates the exact hull (and its CB levers)
 
     def set_params(self, params: SimParams) -> None:
         """Swap in new parameters keeping the motion state (time, pose, velocities, phase).
@@ -622,6 +722,7 @@ class AmphibVehicle:
         self._sinkage = zs
         resist = f_bug + r_c + r_in
         held = False
+        ext_hold = ext  # the force along the ramp the static contact must balance at rest
         if v == 0.0:  # at rest: static friction of the soil and the brake-locked tracks
             q_s = self._rest_force(ext, demand, brake, lim, resist)
             held = q_s == 0.0
@@ -645,19 +746,31 @@ class AmphibVehicle:
         self._support_pt = x_n
         if phase == 2:
             m = self._m
-            b_ = -m * ncg
-            r1 = q_s + m * xcg * self._thd * self._thd
-            det = delta_m * self._ip - b_ * b_
-            acc = (r1 * self._ip - b_ * q_theta) / det
-            thdd = (delta_m * q_theta - b_ * r1) / det
+            spin = m * xcg * self._thd * self._thd
+            # static contact with s held (s'' = 0): theta follows its own row, I theta'' =
+            # Q_theta, and the first row leaves the contact to balance ext + m n_c theta''
+            # + m x_c theta'^2 along the ramp (the rotation's reaction at the edge)
+            ext_hold = ext + m_nc * q_theta / self._ip + spin
+            if v == 0.0:
+                f_rest = self._rest_force(ext_hold, demand, brake, lim, resist)
+                held = f_rest == 0.0
+                q_s = f_rest + ext - ext_hold  # sliding: ext + the contact at its limit
+            if held:
+                acc = 0.0
+                thdd = q_theta / self._ip
+            else:
+                b_ = -m_nc
+                r1 = q_s + spin
+                det = delta_m * self._ip - b_ * b_
+                acc = (r1 * self._ip - b_ * q_theta) / det
+                thdd = (delta_m * q_theta - b_ * r1) / det
         else:
             thdd = 0.0  # acc above
         self._acc = acc
         self._thdd = thdd
         # --- semi-implicit Euler: velocities, then positions with the new velocities
         v_new = v + acc * dt
-        if v_new * v < 0.0 and phase != 2 \
-                and self._rest_force(ext, demand, brake, lim, resist) == 0.0:
+        if v_new * v < 0.0 and self._rest_force(ext_hold, demand, brake, lim, resist) == 0.0:
             v_new = 0.0  # brakes/resistances stop the vehicle (and hold it), never reverse it
         self._v = v_new
         self._track_speed = v_new + (slip_v if f_ground > 0.0 else -slip_v)

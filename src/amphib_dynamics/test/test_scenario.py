@@ -12,7 +12,7 @@ from amphib_dynamics.scenario import (
     load_scenario,
     scenario_to_yaml,
 )
-from amphib_dynamics.vehicle import DriverCommand
+from amphib_dynamics.vehicle import DriverCommand, InitialConditions
 
 
 def test_default_scenario_is_shipped_and_loads() -> None:
@@ -33,6 +33,14 @@ def test_yaml_round_trip() -> None:
         s.duration_s, s.seed, s.record_topics)
 
 
+def test_afloat_start_round_trip() -> None:
+    """``initial: {afloat, roll_rad}`` (a roll decay: heeled and released afloat) loads into
+    InitialConditions and survives scenario_to_yaml."""
+    s = load_scenario('name: decay\ninitial: {x_m: 100.0, afloat: true, roll_rad: -0.087}\n')
+    assert s.initial == InitialConditions(x_m=100.0, afloat=True, roll_rad=-0.087)
+    assert load_scenario(scenario_to_yaml(s)).initial == s.initial
+
+
 def test_driver_profile_holds_breakpoints_and_inherits_fields() -> None:
     prof = DriverProfile.from_list([{'t_s': 0.0, 'throttle': 0.5, 'gear': 2},
                                     {'t_s': 10.0, 'brake': 0.3}])
@@ -50,6 +58,17 @@ def test_driver_profile_holds_breakpoints_and_inherits_fields() -> None:
      'ramp.waterline_distance_m'),
     ('soil: mud\n', "soil = 'mud'"),
     ('initial: {x: 3}\n', 'initial.x_m'),
+    ('initial: {heel: 0.1}\n', 'initial.heel: unknown key; did you mean initial.roll_rad?'),
+    ('initial: {roll: 0.1}\n', 'initial.roll: unknown key; did you mean initial.roll_rad?'),
+    ('initial: {roll_rad: 0.1}\n', 'initial: roll_rad = 0.1: a start on land has no free heel'),
+    ('initial: {afloat: true, x_m: 100, roll_rad: 0.7}\n',
+     'initial: roll_rad = 0.7: valid range -0.5 .. 0.5'),
+    ('initial: {afloat: 1, x_m: 100}\n', 'initial: afloat = 1: must be true or false'),
+    ('initial: {afloat: true}\n',
+     'initial: x_m = 0 m: afloat the hull or tracks would touch the bank there; valid range >='),
+    # checked against the scenario's own ramp: 100 m is on the bank when the crest is at 90
+    ('initial: {afloat: true, x_m: 100}\nparams: {ramp: {crest_x_m: 90}}\n',
+     'initial: x_m = 100 m: afloat the hull or tracks would touch the bank'),
     ('driver: [{t_s: 0, throttle: 2}]\n', 'throttle'),
     ('driver: [{time: 0, throttle: 0.2}]\n', 't_s'),
     ('driver: [{t_s: 5, throttle: 0.2}, {t_s: 1, throttle: 0.4}]\n',

@@ -143,6 +143,29 @@ def test_load_scenario_applies_parameters_and_shows_them_as_ros_parameters(rig: 
     assert rig.sim._core.params.ramp.slope_rad == pytest.approx(0.3)
 
 
+def test_afloat_start_runs_afloat_and_a_change_that_would_ground_it_is_refused(
+        rig: Rig) -> None:
+    # A scenario that starts afloat (x_m = 100 m, heeled): the run's phases start AFLOAT
+    # (they said LAND > AFLOAT), and while IDLE a ramp change that would put the bank under
+    # the hull at the start is refused with the reason; before, it was accepted and the
+    # RESET it triggers raised inside the parameter callback.
+    text = CONFIG.read_text().replace(
+        'initial: {x_m: 0.0, y_m: 0.0, yaw_rad: 0.0, speed_mps: 0.0}',
+        'initial: {x_m: 100.0, afloat: true, roll_rad: 0.05}')
+    assert 'afloat: true' in text
+    res = rig.command(Req.LOAD_SCENARIO, text)
+    assert res.success, res.reason
+    assert rig.sim._core.vehicle.phase.name == 'AFLOAT'
+    assert rig.sim._core.phases_reached == ['AFLOAT']
+    crest = rig.sim.get_parameter('ramp.crest_x_m').value
+    res = rig.sim.set_parameters([Parameter('ramp.crest_x_m', value=crest + 60.0)])[0]
+    assert not res.successful
+    assert 'x_m = 100 m' in res.reason and 'valid range >=' in res.reason, res.reason
+    assert rig.sim.get_parameter('ramp.crest_x_m').value == crest
+    assert rig.sim._core.vehicle.phase.name == 'AFLOAT'
+    assert rig.sim._core.vehicle.snapshot().position_m[0] == pytest.approx(100.0)
+
+
 def test_invalid_parameters_rejected_atomically_with_reason(rig: Rig) -> None:
     mass = rig.sim.get_parameter('vehicle.mass_kg').value
     res = rig.sim.set_parameters_atomically([

@@ -18,6 +18,8 @@ from amphib_dynamics.vehicle import (
     VehicleSnapshot,
 )
 
+_DEEP_X_M = 100.0  # CG odom X over the flat bottom beyond the default ramp's foot (68.6 m)
+
 
 def _run(veh: AmphibVehicle, profile: DriverProfile, t_end: float) -> list[VehicleSnapshot]:
     out = [veh.snapshot()]
@@ -145,6 +147,15 @@ def test_driver_command_and_initial_conditions_validate() -> None:
         DriverCommand(gear=9)
     with pytest.raises(ValueError, match='speed_mps'):
         InitialConditions(speed_mps=float('nan'))
+    # a heel only afloat, within +-0.5 rad (ROLL_START_MAX_RAD); afloat a real boolean
+    with pytest.raises(ValueError, match=r'^roll_rad = 0.1: a start on land has no free '
+                                         r'heel .*set afloat: true'):
+        InitialConditions(roll_rad=0.1)
+    with pytest.raises(ValueError, match=r'^roll_rad = -0.6: valid range -0.5 \.\. 0.5$'):
+        InitialConditions(afloat=True, roll_rad=-0.6)
+    with pytest.raises(ValueError, match=r"^afloat = 'yes': must be true or false$"):
+        InitialConditions(afloat='yes')  # type: ignore[arg-type]
+    assert InitialConditions(afloat=True, roll_rad=0.5).roll_rad == 0.5
 
 
 def test_reset_restores_initial_state() -> None:
@@ -161,15 +172,11 @@ def test_afloat_small_roll_period_from_exact_hull_geometry() -> None:
     p = updated(SimParams(), {'roll.linear_damping_n_m_s': 0.0,
                               'roll.quadratic_damping_n_m_s2': 0.0,
                               'solver.hull_update_steps': 1})
-    veh = AmphibVehicle(p)
+    veh = AmphibVehicle(p, InitialConditions(x_m=_DEEP_X_M, afloat=True, roll_rad=0.02))
     af = veh.afloat_model
     # undamped, without radiation memory (roll.py supplies both through afloat.roll_terms)
     veh._roll_damping = roll.tabulated_damping([0.0], [0.0])
     veh._roll_mem = roll.MemoryStepper.off(1e-3)
-    veh._to_afloat()
-    veh._X, veh._pitch, veh._u, veh._wz, veh._q = 0.0, 0.0, 0.0, 0.0, 0.0
-    veh._Z = veh._z_water - af.d_float_m
-    veh._roll = 0.02
     k_roll = afloat.roll_stiffness(veh.boxes, p.water.density_kg_m3, af.d_float_m)
     truth = 2 * math.pi * math.sqrt(af.i_roll / k_roll)
     rolls, ts = [], []
@@ -372,6 +379,144 @@ def test_brakes_hold_at_rest_only_within_the_soil_adhesion() -> None:
     assert _braked_on_slope('sandy_loam', 0.5, 3.0) < 0.5    # stops, then holds
 
 
+def _gentle_ramp() -> SimParams:
+    """8 deg bank ramp, 30 m to the waterline (tan 8 deg = 0.14 < u_R 0.206 of the wet bank
+    soil: the brake-locked tracks can hold the grade), the exact hull on every step (the
+    moments about the edge then match water_entry.edge_moments to rounding)."""
+    return updated(SimParams(), {'ramp.slope_rad': math.radians(8.0), 'ramp.length_m': 80.0,
+                                 'ramp.waterline_distance_m': 30.0,
+                                 'solver.hull_update_steps': 1})
+
+
+def _rear_edge(p: SimParams, s: VehicleSnapshot) -> tuple[float, float]:
+    """Odom X, Z of the rear contact edge (the stage-2 pivot) from the CG pose (heading +X,
+    no roll): the CG is ``(a, 0, h)`` from it in body axes."""
+    a, h = p.vehicle.contact_length_m / 2.0 + p.vehicle.cg_forward_m, p.vehicle.cg_height_m
+    pitch = s.rpy_rad[1]
+    return (s.position_m[0] - a * math.cos(pitch) - h * math.sin(pitch),
+            s.position_m[2] + a * math.sin(pitch) - h * math.cos(pitch))
+
+
+def _edge_inertia(p: SimParams) -> float:
+    """Pitch inertia about the rear contact edge, I_y + m (a^2 + h^2), kg m^2."""
+    v = p.vehicle
+    a = v.contact_length_m / 2.0 + v.cg_forward_m
+    return v.inertia_pitch_kgm2 + v.mass_kg * (a * a + v.cg_height_m ** 2)
+
+
+def test_braked_to_rest_in_stage2_the_tracks_hold_and_theta_swings_on_its_own() -> None:
+    """Coasting slowly into stage 2 on a gentle ramp, full brake as the bow lifts: the
+    vehicle stops in stage 2 and the tracks hold (static Coulomb contact, as on land and in
+    stage 1): the rear contact edge stays put, s' = 0, while the hull keeps pitching about
+    it on the buoyancy, theta on its own row I theta'' = Q_theta. Its kinetic energy then
+    changes by the work of the exact gravity and buoyancy moments about the edge
+    (water_entry.edge_moments; with s'' != 0 the coupling would exchange energy with s).
+    Before, stage 2 had no rest clamp: the edge chattered at +-2 mm/s, never at rest."""
+    p = _gentle_ramp()
+    veh = AmphibVehicle(p, InitialConditions(x_m=68.5, speed_mps=0.3))
+    brake = 0.0
+    held: list[tuple[VehicleSnapshot, float]] = []
+    while veh.t_s < 9.0 - 1e-9:
+        veh.step(1e-3, DriverCommand(brake=brake, gear=0))
+        s = veh.snapshot()
+        if 'stage2' in s.events:
+            brake = 1.0
+        if s.t_s > 3.0 - 1e-9:  # stopped by 2.3 s
+            m_g, m_b = veh.edge_moments()
+            held.append((s, m_b - m_g))
+    assert brake == 1.0 and all(s.phase == Phase.RAMP_STAGE2 for s, _ in held)
+    e0 = _rear_edge(p, held[0][0])
+    drift = max(math.dist(_rear_edge(p, s), e0) for s, _ in held)
+    assert drift < 1e-9, drift                                # 6 s held (was mm)
+    theta = [s.theta_rad for s, _ in held]
+    assert max(theta) - min(theta) > 2e-3                     # the hull still swings
+    ip = _edge_inertia(p)
+    ke = [0.5 * ip * s.angular_rate_body_rps[1] ** 2 for s, _ in held]  # theta' = -q
+    work, worst = 0.0, 0.0
+    for k in range(1, len(held)):
+        (s0, q0), (s1, q1) = held[k - 1], held[k]
+        work += 0.5 * (q0 + q1) * (s1.theta_rad - s0.theta_rad)
+        worst = max(worst, abs(ke[k] - ke[0] - work))
+    assert max(ke) > 1.0                                      # J: it does move
+    assert worst < 0.01 * max(ke), (worst, max(ke))
+
+
+def test_stage2_hold_limit_includes_the_rotations_reaction_at_the_edge() -> None:
+    """At rest deep in stage 2 (released at theta = 0 with the buoyancy moment well above
+    the gravity moment), full brake: the bow swings up and back about the held edge. With
+    s'' = 0 the first row leaves the contact to balance the grade *and* the rotation's
+    reaction, ``F = -(grade + m n_c theta'' + m x_c theta'^2)``; the tracks hold while that
+    is within ``min(F_brake, u_R F_N)`` + the soil and internal resistances (_rest_force).
+    The grade alone stays > 1 kN within that limit at every step, yet where the bow
+    accelerates up hardest the reaction breaks the hold and the vehicle slides a little,
+    then stops again. Each step from rest must slide exactly when the limit is exceeded,
+    with ``theta'' = (M_b - M_g)/I`` from the exact hull (water_entry.edge_moments), the
+    forces from the snapshot (steps within 2 % of the limit not judged)."""
+    p = _gentle_ramp()
+    veh = AmphibVehicle(p, InitialConditions(x_m=69.5))
+    v = p.vehicle
+    a, h, m = v.contact_length_m / 2.0 + v.cg_forward_m, v.cg_height_m, v.mass_kg
+    ip = _edge_inertia(p)
+    cmd = DriverCommand(brake=1.0, gear=0)
+    veh.step(1e-3, cmd)
+    at_rest, judged, slides, wrong, grade_margin = False, 0, 0, [], math.inf
+    while veh.t_s < 6.0 - 1e-9:
+        m_g, m_b = veh.edge_moments()
+        s0 = veh.snapshot()
+        veh.step(1e-3, cmd)
+        s1 = veh.snapshot()
+        moved = math.dist(_rear_edge(p, s0), _rear_edge(p, s1)) > 1e-12
+        if at_rest and s0.phase == s1.phase == Phase.RAMP_STAGE2:
+            f = s1.forces  # of this step, from the state before it
+            th, thd = s0.theta_rad, -s0.angular_rate_body_rps[1]
+            x_c = a * math.cos(th) - h * math.sin(th)
+            n_c = a * math.sin(th) + h * math.cos(th)
+            need = f.grade_force + m * n_c * (m_b - m_g) / ip + m * x_c * thd * thd
+            limit = (min(cmd.brake * v.max_brake_force_n, f.adhesion_limit)
+                     + f.bulldozing_resistance + f.compaction_resistance
+                     + f.internal_resistance)
+            grade_margin = min(grade_margin, limit - abs(f.grade_force))
+            if abs(abs(need) - limit) > 0.02 * limit:
+                judged += 1
+                if (abs(need) > limit) != moved:
+                    wrong.append((round(s1.t_s, 3), need, limit, moved))
+            slides += moved
+        at_rest = not moved
+    assert judged > 3000 and not wrong, (judged, wrong[:5])
+    assert slides >= 1 and grade_margin > 1e3, (slides, grade_margin)
+
+
+def test_beyond_the_hold_limit_stage2_slides_from_rest_as_from_a_creep() -> None:
+    """The shipped 15 deg ramp (tan 15 deg = 0.27 > u_R 0.206 of the wet bank soil), at
+    rest in stage 2, full brake: the grade exceeds what the brake-locked tracks and the
+    soil can hold, so the vehicle slides at once, as from 1 mm/s (Coulomb: the hold is only
+    a state within the limit), on every step, never stuck."""
+    p = updated(SimParams(), {'solver.hull_update_steps': 1})
+
+    def slide(v0: float) -> tuple[float, float]:
+        veh = AmphibVehicle(p, InitialConditions(x_m=45.5, speed_mps=v0))
+        cmd = DriverCommand(brake=1.0, gear=0)
+        veh.step(1e-3, cmd)
+        s = veh.snapshot()
+        f = s.forces
+        assert s.phase == Phase.RAMP_STAGE2 and f.grade_force > (
+            f.adhesion_limit + f.bulldozing_resistance + f.compaction_resistance
+            + f.internal_resistance) + 500.0                  # the premise, N
+        x0 = prev = _rear_edge(p, s)[0]
+        least = math.inf
+        while veh.t_s < 3.0 - 1e-9:
+            veh.step(1e-3, cmd)
+            x = _rear_edge(p, veh.snapshot())[0]
+            least, prev = min(least, x - prev), x
+        assert veh.phase == Phase.RAMP_STAGE2
+        return (prev - x0) / math.cos(p.ramp.slope_rad), least
+
+    from_rest, least = slide(0.0)
+    creeping, _ = slide(0.001)
+    assert least > 0.0 and from_rest > 0.2, (least, from_rest)
+    assert from_rest == pytest.approx(creeping, abs=0.02)
+
+
 def _coast_on_slope(yaw_deg: float, t_end: float = 3.0
                     ) -> tuple[float, float, float, VehicleSnapshot]:
     """Neutral, no brake, from rest on a straight 15 deg slope of hard ground at heading
@@ -442,24 +587,27 @@ def test_facing_uphill_the_bow_is_up_and_the_body_z_axis_is_the_terrain_normal()
 # ---------------------------------------------------------------- afloat roll vs the tank
 def _released_afloat(p: SimParams, phi0: float, t_end: float, dt: float = 1e-3,
                      set_params_at_s: float | None = None) -> np.ndarray:
-    """Roll (rad) at every step of the vehicle placed afloat at its calm upright float
-    (heading +X, at rest, no throttle), heeled to ``phi0`` and released at t = 0 (as the
-    tank test releases the model: held still before, so the radiation memory is at rest;
-    ``_to_afloat`` on level land at rest resets it with a zero roll rate); optionally
-    ``set_params(p)`` at ``set_params_at_s`` (the live sim's parameter change)."""
-    veh = AmphibVehicle(p)
-    veh._to_afloat()
-    veh._X, veh._pitch, veh._u, veh._wz, veh._q = 0.0, 0.0, 0.0, 0.0, 0.0
-    veh._Z = veh._z_water - veh.afloat_model.d_float_m
-    veh._roll, veh._p = phi0, 0.0
+    """Roll (rad) at every step of the vehicle started afloat (the public path,
+    ``InitialConditions(afloat=True, roll_rad=phi0)``: at its calm float heeled to ``phi0``
+    over deep water, heading +X, at rest, the radiation memory at rest as in the tank, held
+    still before the release at t = 0), no throttle; optionally ``set_params(p)`` at
+    ``set_params_at_s`` (the live sim's parameter change)."""
+    veh = AmphibVehicle(p, InitialConditions(x_m=_DEEP_X_M, afloat=True, roll_rad=phi0))
+    return _roll_trace(veh, t_end, dt, set_params_at_s)
+
+
+def _roll_trace(veh: AmphibVehicle, t_end: float, dt: float = 1e-3,
+                set_params_at_s: float | None = None) -> np.ndarray:
+    """Reported roll (rad) now and after every step of ``dt`` up to ``t_end``, no throttle;
+    ``veh.set_params(veh.params)`` at ``set_params_at_s`` when given."""
     cmd = DriverCommand(throttle=0.0)
     k_set = -1 if set_params_at_s is None else round(set_params_at_s / dt)
-    out = [veh._roll]
+    out = [veh.snapshot().rpy_rad[0]]
     for k in range(round(t_end / dt)):
         if k == k_set:
-            veh.set_params(p)
+            veh.set_params(veh.params)
         veh.step(dt, cmd)
-        out.append(veh._roll)
+        out.append(veh.snapshot().rpy_rad[0])
     return np.array(out)
 
 
@@ -504,16 +652,127 @@ def test_afloat_roll_decay_follows_the_tank_model_of_the_same_vehicle(
     # the tank model RollModel.simulate of the same vehicle and scheme over 12 s (Fig. 7's
     # decay, regrowth and decay in scheme a) within tol x the heel. What remains: the exact
     # 3-D hull with its own heave/pitch vs the 2-D constant-displacement tables, and
-    # semi-implicit Euler vs RK4 (0.2 % of the heel, hull every step), and at the default
-    # the centre of buoyancy held over the 10 ms between exact hull updates, a lag that
-    # takes ~4 % of the damping (1.3 % of the heel in scheme a; b 1.4 %, f 1.6 %). Without
-    # the memory and the emergence (the former step) it was 15 % of the heel in scheme a.
+    # semi-implicit Euler vs RK4 (0.1 % of the heel, hull every step; 0.2 % when it was
+    # released at the upright float's height instead of the heeled float's), and at the
+    # default the centre of buoyancy held over the 10 ms between exact hull updates, a lag
+    # that takes ~4 % of the damping (1.2 % of the heel in scheme a; b 1.3 %, f 1.6 %).
+    # Without the memory and the emergence (the former step) it was 15 % of the heel in
+    # scheme a.
     p = _scheme(scheme, **{'solver.hull_update_steps': hull_steps})
     phi0 = math.radians(heel_deg)
     got = _released_afloat(p, phi0, 12.0, dt, set_at)
     truth = _tank_truth(p, phi0, 12.0, 1.0 / dt)     # sampled at the vehicle's steps
     assert len(got) == len(truth)
     assert np.max(np.abs(got - truth)) < tol * abs(phi0)
+
+
+def test_afloat_start_scenario_decays_like_the_tank_model() -> None:
+    """A scenario's ``initial: {afloat: true, roll_rad: 0.087}`` (over deep water, x_m
+    100 m) starts the run afloat: the calm float at that heel (its displacement is the
+    weight: exact hull at the published pose), level, at rest, phase AFLOAT from t = 0 with
+    no entry events; released, its roll follows the tank model of the same vehicle and
+    scheme (``RollModel.simulate`` from the same heel, radiation memory at rest) within 2 %
+    of the heel over 12 s, as the comparison above."""
+    from amphib_dynamics.scenario import load_scenario
+    sc = load_scenario('name: roll_decay\nduration_s: 12\nscheme: a\n'
+                       'initial: {x_m: 100.0, afloat: true, roll_rad: 0.087}\n')
+    p = sc.params
+    veh = AmphibVehicle(p, sc.initial)
+    s = veh.snapshot()
+    assert s.phase == Phase.AFLOAT and s.rpy_rad == (0.087, 0.0, 0.0)
+    assert s.position_m[:2] == (100.0, 0.0) and s.velocity_world_mps == (0.0, 0.0, 0.0)
+    z_water = -p.ramp.waterline_distance_m * math.sin(p.ramp.slope_rad)
+    vol, _, _ = hull.immersion(veh.boxes, 0.087, 0.0, z_water - s.position_m[2])
+    assert vol * p.water.density_kg_m3 == pytest.approx(p.vehicle.mass_kg, rel=1e-9)
+    got = _roll_trace(veh, sc.duration_s)
+    truth = _tank_truth(p, 0.087, sc.duration_s, 1000.0)
+    assert np.max(np.abs(got - truth)) < 0.02 * 0.087
+    assert veh.phase == Phase.AFLOAT and np.ptp(got[-2000:]) < 0.2 * 0.087  # it decayed
+
+
+def test_afloat_start_moves_at_its_surge_speed_on_its_heading() -> None:
+    """``speed_mps`` afloat is the surge along the heading (body x, level trim): the
+    published speed and odom velocity at t = 0, and the jets' thrust/resistance balance
+    from there (full throttle: it approaches the closed-form terminal speed)."""
+    p = SimParams()
+    veh = AmphibVehicle(p, InitialConditions(x_m=120.0, y_m=-3.0, yaw_rad=0.5, speed_mps=1.5,
+                                             afloat=True))
+    s = veh.snapshot()
+    assert s.speed_mps == pytest.approx(1.5, abs=1e-12)
+    assert s.velocity_world_mps == pytest.approx((1.5 * math.cos(0.5), 1.5 * math.sin(0.5),
+                                                  0.0), abs=1e-12)
+    assert s.position_m[:2] == (120.0, -3.0) and s.rpy_rad[2] == 0.5
+    for _ in range(40000):
+        veh.step(1e-3, DriverCommand(throttle=1.0))
+    d = p.driveline
+    u_t = afloat.terminal_speed(d.bollard_thrust_n, d.thrust_zero_speed_mps, 1.0,
+                                p.hull.resistance_coeff_n_s2_m2)
+    assert veh.snapshot().speed_mps == pytest.approx(u_t, rel=0.01)
+
+
+def _hull_face_points(boxes: tuple[hull.Box, ...], n: int = 9
+                      ) -> list[tuple[float, float, float]]:
+    """An n x n grid on every face of every box (body axes)."""
+    grid = [-1.0 + 2.0 * i / (n - 1) for i in range(n)]
+    pts = []
+    for b in boxes:
+        for u in grid:
+            for w in grid:
+                for s in (-1.0, 1.0):
+                    pts += [(b.cx + s * b.ax, b.cy + u * b.ay, b.cz + w * b.az),
+                            (b.cx + u * b.ax, b.cy + s * b.ay, b.cz + w * b.az),
+                            (b.cx + u * b.ax, b.cy + w * b.ay, b.cz + s * b.az)]
+    return pts
+
+
+@pytest.mark.parametrize(('roll_rad', 'yaw_rad'), [(0.0, 0.0), (0.3, 0.0), (-0.2, 1.0),
+                                                   (0.5, -2.5)])
+def test_afloat_start_over_the_bank_is_refused_naming_the_shallowest_x(
+        roll_rad: float, yaw_rad: float) -> None:
+    """An afloat start where the floating hull or tracks would be in the bank is refused in
+    one line naming the shallowest allowed x_m; from there the vehicle starts, and there
+    (the truth: a grid over every hull face and the tracks' ground line, placed by the
+    published pose, against the published terrain profile) it just clears the bank at the
+    start heel or its mirror, while 5 cm shallower it would be in it."""
+    p = SimParams()
+    with pytest.raises(ValueError) as err:
+        AmphibVehicle(p, InitialConditions(x_m=30.0, yaw_rad=yaw_rad, afloat=True,
+                                           roll_rad=roll_rad))
+    msg = str(err.value)
+    assert '\n' not in msg and msg.startswith('x_m = 30 m: afloat the hull or tracks would')
+    x_min = float(msg.split('valid range >= ')[1].split(' m')[0])
+    veh = AmphibVehicle(p, InitialConditions(x_m=x_min, yaw_rad=yaw_rad, afloat=True,
+                                             roll_rad=roll_rad))
+    s = veh.snapshot()
+    v = p.vehicle
+    a = v.contact_length_m / 2.0 + v.cg_forward_m
+    track = [(x, y, -v.cg_height_m) for x in np.linspace(-a, v.contact_length_m - a, 9)
+             for y in np.linspace(-p.hull.beam_m / 2.0, p.hull.beam_m / 2.0, 5)]
+    pts = _hull_face_points(veh.boxes) + track
+
+    def clearance(x_cg: float) -> float:
+        worst = math.inf
+        for roll_ in (roll_rad, -roll_rad):
+            q = _quat_of(roll_, 0.0, yaw_rad)
+            r = _rot(q)
+            for pt in pts:
+                wx = x_cg + sum(r[0][k] * pt[k] for k in range(3))
+                wz = s.position_m[2] + sum(r[2][k] * pt[k] for k in range(3))
+                worst = min(worst, wz - veh.terrain_z(wx))
+        return worst
+
+    assert 0.0 <= clearance(x_min) < 2e-3            # m: just clear (x_min rounded up 1 mm)
+    assert clearance(x_min - 0.05) < 0.0
+    assert s.phase == Phase.AFLOAT
+
+
+def _quat_of(roll_: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """ZYX quaternion (x, y, z, w), written out here as the test's own truth."""
+    cr, sr = math.cos(roll_ / 2), math.sin(roll_ / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
 
 
 def test_afloat_roll_grows_again_where_the_tank_model_does_fig7() -> None:

@@ -100,7 +100,12 @@ from amphib_dynamics.scenario import (
 )
 from amphib_dynamics.sensors import ImuNoiseStream, MtiNoise
 from amphib_dynamics.topic_names import resolve_topic
-from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand, InitialConditions, Phase
+from amphib_dynamics.vehicle import (
+    AmphibVehicle,
+    DriverCommand,
+    InitialConditions,
+    afloat_start_height,
+)
 from amphib_msgs.msg import CockpitInstruments, DriverInput, SoundCue, VehicleState
 from amphib_msgs.srv import SimCommand
 
@@ -159,7 +164,7 @@ class SimCore:
         self.feeds = FeedState(feed_params)
         self.command = DriverCommand()
         self.steps = 0
-        self.phases_reached: list[str] = [Phase.LAND.name]
+        self.phases_reached: list[str] = [self.vehicle.phase.name]  # LAND, or AFLOAT
 
     @property
     def dt_s(self) -> float:
@@ -178,7 +183,7 @@ class SimCore:
         if self.imu_noise is not None:
             self.imu_noise.restart()      # a new record: new sensor biases
         self.steps = 0
-        self.phases_reached = [Phase.LAND.name]
+        self.phases_reached = [self.vehicle.phase.name]
 
     def apply_live(self, params: SimParams) -> None:
         """Swap in parameters that do not need a reset, keeping the vehicle's state.
@@ -941,7 +946,9 @@ class SimNode(TypedNode):
         sim, feeds, _ = self._split(params)
         with self._lock:
             try:
-                updated(self._core.params, sim)
+                new = updated(self._core.params, sim)
+                if self._core.initial.afloat:   # the next RESET must still find deep water
+                    afloat_start_height(new, self._core.initial)
                 replace(self._core.feeds.params, **feeds)
             except (ParamError, ValueError, TypeError) as err:
                 return SetParametersResult(successful=False, reason=str(err))
