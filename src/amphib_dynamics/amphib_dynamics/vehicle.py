@@ -109,6 +109,15 @@ default hull (35 deg: closed boxes, no green water or flooding modelled) and wit
 (Luo's decay tests start at 2-7 deg)."""
 
 
+INITIAL_LIMITS: dict[str, float] = {
+    'x_m': 1e5, 'y_m': 1e5, 'yaw_rad': math.pi, 'speed_mps': 30.0,
+    'roll_rad': ROLL_START_MAX_RAD}
+"""Symmetric valid range ``-lim .. lim`` of each number of :class:`InitialConditions` (m,
+m, rad, m/s, rad): a test field of 100 km, a heading within one turn, 30 m/s above the
+vehicle's top speed on land, the afloat heel above; the sim's ``initial.*`` parameters are
+described with them."""
+
+
 @dataclass(frozen=True)
 class InitialConditions:
     """Start pose: on land (default) or afloat in calm water.
@@ -131,8 +140,7 @@ class InitialConditions:
     roll_rad: float = 0.0
 
     def __post_init__(self) -> None:
-        for name, lim in (('x_m', 1e5), ('y_m', 1e5), ('yaw_rad', math.pi),
-                          ('speed_mps', 30.0), ('roll_rad', ROLL_START_MAX_RAD)):
+        for name, lim in INITIAL_LIMITS.items():
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, int | float) \
                     or not math.isfinite(val) or not -lim <= val <= lim:

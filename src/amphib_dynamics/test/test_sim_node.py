@@ -21,7 +21,7 @@ from rosgraph_msgs.msg import Clock
 from amphib_dynamics.nodes import motion_cue
 from amphib_dynamics.nodes.motion_cue import MotionCueNode
 from amphib_dynamics.nodes.sim import RUN_IDLE, RUN_PAUSED, RUN_RUNNING, SimNode, StartupError
-from amphib_dynamics.scenario import default_scenario_path
+from amphib_dynamics.scenario import default_scenario_path, load_scenario_file
 from amphib_msgs.msg import DriverInput, VehicleState
 from amphib_msgs.srv import SimCommand
 
@@ -164,6 +164,172 @@ def test_afloat_start_runs_afloat_and_a_change_that_would_ground_it_is_refused(
     assert rig.sim.get_parameter('ramp.crest_x_m').value == crest
     assert rig.sim._core.vehicle.phase.name == 'AFLOAT'
     assert rig.sim._core.vehicle.snapshot().position_m[0] == pytest.approx(100.0)
+
+
+INITIAL = ('initial.x_m', 'initial.y_m', 'initial.yaw_rad', 'initial.speed_mps',
+           'initial.afloat', 'initial.roll_rad')
+
+
+def _initial_params(sim: SimNode) -> dict[str, object]:
+    return {n: sim.get_parameter(n).value for n in INITIAL}
+
+
+def _reason(call: Callable[[], object]) -> str:
+    """The one-line ValueError of a vehicle API call (what the sim must pass on)."""
+    with pytest.raises(ValueError) as err:
+        call()
+    return str(err.value)
+
+
+def test_initial_parameters_are_described_with_the_range_initial_conditions_accepts(
+        rig: Rig) -> None:
+    """Each number's FloatingPointRange ends where InitialConditions stops accepting it
+    (the next float beyond each end refused by it and by the sim), not read-only, unit in
+    the description."""
+    from amphib_dynamics.vehicle import InitialConditions  # noqa: PLC0415
+    units = {'x_m': '[m]', 'y_m': '[m]', 'yaw_rad': '[rad]', 'speed_mps': '[m/s]',
+             'roll_rad': '[rad]'}
+    for name in INITIAL:
+        d = rig.sim.describe_parameter(name)
+        assert not d.read_only
+        field = name.split('.', 1)[1]
+        if field == 'afloat':
+            assert d.type == Parameter.Type.BOOL.value and not d.floating_point_range
+            continue
+        assert units[field] in d.description, d.description
+        (rng,) = d.floating_point_range
+        for end, out in ((rng.from_value, -math.inf), (rng.to_value, math.inf)):
+            InitialConditions(**{field: end, 'afloat': True})
+            beyond = math.nextafter(end, out)
+            with pytest.raises(ValueError):
+                InitialConditions(**{field: beyond, 'afloat': True})
+            assert not rig.sim.set_parameters([Parameter(name, value=beyond)])[0].successful
+
+
+def test_initial_conditions_set_while_idle_start_the_vehicle_afloat_heeled_at_once(
+        rig: Rig) -> None:
+    """initial.afloat and initial.x_m together in one atomic set (each alone is refused:
+    afloat at x_m = 0 touches the bank); IDLE: the vehicle is at the new start at once,
+    where a vehicle built from the same InitialConditions starts, and RESET keeps it."""
+    from amphib_dynamics.vehicle import AmphibVehicle, InitialConditions  # noqa: PLC0415
+    assert not rig.sim.set_parameters([Parameter('initial.afloat', value=True)])[0].successful
+    res = rig.sim.set_parameters_atomically([
+        Parameter('initial.afloat', value=True), Parameter('initial.x_m', value=100),
+        Parameter('initial.roll_rad', value=0.087)])
+    assert res.successful, res.reason
+    want = AmphibVehicle(rig.sim._core.params, InitialConditions(
+        x_m=100.0, afloat=True, roll_rad=0.087)).snapshot()
+    for _ in range(2):          # at once, and again after a RESET
+        snap = rig.sim._core.vehicle.snapshot()
+        assert snap.phase.name == 'AFLOAT'
+        assert snap.position_m == pytest.approx(want.position_m, abs=1e-12)
+        assert snap.rpy_rad == pytest.approx(want.rpy_rad, abs=1e-12)
+        assert snap.rpy_rad[0] == pytest.approx(0.087) and snap.position_m[0] == 100.0
+        assert rig.command(Req.RESET).success
+    assert _initial_params(rig.sim) == {**dict.fromkeys(INITIAL, 0.0), 'initial.afloat': True,
+                                        'initial.x_m': 100.0, 'initial.roll_rad': 0.087}
+    assert rig.sim.get_parameter('initial.x_m').type_ == Parameter.Type.DOUBLE
+
+
+def test_initial_conditions_refused_while_running_or_paused_with_the_reset_reason(
+        rig: Rig) -> None:
+    before = _initial_params(rig.sim)
+    assert rig.command(Req.START).success
+    for state in ('RUNNING', 'PAUSED'):
+        if state == 'PAUSED':
+            assert rig.command(Req.PAUSE).success
+        res = rig.sim.set_parameters_atomically([Parameter('initial.x_m', value=5.0),
+                                                 Parameter('initial.yaw_rad', value=0.3)])
+        assert not res.successful
+        assert res.reason == (f'initial.x_m, initial.yaw_rad: needs a reset; the sim is '
+                              f'{state}: send RESET, then set it while IDLE'), res.reason
+        assert _initial_params(rig.sim) == before
+        assert rig.sim._core.initial.x_m == 0.0
+    assert rig.command(Req.RESET).success
+    assert rig.sim.set_parameters([Parameter('initial.x_m', value=5.0)])[0].successful
+    assert rig.sim._core.vehicle.snapshot().position_m[0] == pytest.approx(5.0)
+
+
+def test_initial_combination_refused_with_its_reason_and_nothing_changed(rig: Rig) -> None:
+    """A heel on land, an afloat start over the bank (on the parameters of the same set):
+    refused with InitialConditions' / afloat_start_height's line; nothing of the set
+    applied (ROS parameters, the sim's parameters, its start, the vehicle)."""
+    from amphib_dynamics.params import updated  # noqa: PLC0415
+    from amphib_dynamics.vehicle import InitialConditions, afloat_start_height  # noqa: PLC0415
+    sim = rig.sim
+    before, params, veh = _initial_params(sim), sim._core.params, sim._core.vehicle
+    mass = sim.get_parameter('vehicle.mass_kg').value
+    heel = _reason(lambda: InitialConditions(roll_rad=0.087))
+    res = sim.set_parameters_atomically([Parameter('initial.roll_rad', value=0.087),
+                                         Parameter('vehicle.mass_kg', value=mass + 1000.0)])
+    assert not res.successful and res.reason == f'initial.{heel}', res.reason
+    new = updated(params, {'vehicle.mass_kg': mass + 1000.0})
+    start = InitialConditions(x_m=35.0, afloat=True)
+    bank = _reason(lambda: afloat_start_height(new, start))
+    res = sim.set_parameters_atomically([Parameter('initial.afloat', value=True),
+                                         Parameter('initial.x_m', value=35.0),
+                                         Parameter('vehicle.mass_kg', value=mass + 1000.0)])
+    assert not res.successful and res.reason == f'initial.{bank}', res.reason
+    assert res.reason.startswith('initial.x_m = 35 m: afloat the hull or tracks would touch')
+    assert _initial_params(sim) == before
+    assert sim.get_parameter('vehicle.mass_kg').value == mass
+    assert sim._core.params is params and sim._core.vehicle is veh
+    assert sim._core.initial == InitialConditions()
+    assert sim._core.vehicle.snapshot().phase.name == 'LAND'
+
+
+def test_load_scenario_shows_its_initial_conditions_as_the_initial_parameters(
+        rig: Rig) -> None:
+    assert rig.sim.set_parameters([Parameter('initial.x_m', value=5.0)])[0].successful
+    text = CONFIG.read_text().replace(
+        'initial: {x_m: 0.0, y_m: 0.0, yaw_rad: 0.0, speed_mps: 0.0}',
+        'initial: {x_m: 100.0, y_m: 2.0, afloat: true, roll_rad: 0.05}')
+    assert 'afloat: true' in text
+    res = rig.command(Req.LOAD_SCENARIO, text)
+    assert res.success and '(4 parameters changed)' in res.reason, res.reason
+    assert _initial_params(rig.sim) == {**dict.fromkeys(INITIAL, 0.0), 'initial.x_m': 100.0,
+                                        'initial.y_m': 2.0, 'initial.afloat': True,
+                                        'initial.roll_rad': 0.05}
+    assert rig.sim._core.vehicle.snapshot().phase.name == 'AFLOAT'
+    res = rig.command(Req.LOAD_SCENARIO, CONFIG.read_text())
+    assert res.success, res.reason
+    assert _initial_params(rig.sim) == {**dict.fromkeys(INITIAL, 0.0), 'initial.afloat': False}
+
+
+def test_initial_conditions_at_start_up_from_overrides_or_a_params_file_and_a_scenario_wins(
+        tmp_path: Path) -> None:
+    """-p / --params-file give the start (an integer x_m is the double it means); a bad
+    combination stops start-up in one line; with ``scenario`` its ``initial:`` replaces
+    them, as it replaces the other parameters."""
+    pfile = tmp_path / 'p.yaml'
+    pfile.write_text('sim:\n  ros__parameters:\n    initial:\n      x_m: 100\n'
+                     '      afloat: true\n      roll_rad: 0.087\n')
+    ctx = Context()
+    rclpy.init(context=ctx, args=['--ros-args', '--params-file', str(pfile)])
+    try:
+        node = SimNode(context=ctx)
+        try:
+            assert node._core.initial.x_m == 100.0 and node._core.initial.afloat
+            snap = node._core.vehicle.snapshot()
+            assert snap.phase.name == 'AFLOAT' and snap.rpy_rad[0] == pytest.approx(0.087)
+            assert node.get_parameter('initial.x_m').value == 100.0
+        finally:
+            node.stop()
+            node.destroy_node()
+        node = SimNode(context=ctx, parameter_overrides=[
+            Parameter('scenario', value=str(CONFIG)), Parameter('initial.y_m', value=7.0)])
+        try:     # the file's afloat start and the override both replaced by the scenario's
+            assert node._core.initial == load_scenario_file(str(CONFIG)).initial
+            assert _initial_params(node) == {**dict.fromkeys(INITIAL, 0.0),
+                                             'initial.afloat': False}
+        finally:
+            node.stop()
+            node.destroy_node()
+        # x_m over the bank with the file's afloat: true (the file applies to every node)
+        with pytest.raises(StartupError, match=r'^sim: initial\.x_m = 5 m: afloat the hull'):
+            SimNode(context=ctx, parameter_overrides=[Parameter('initial.x_m', value=5.0)])
+    finally:
+        rclpy.try_shutdown(context=ctx)
 
 
 def test_invalid_parameters_rejected_atomically_with_reason(rig: Rig) -> None:

@@ -24,7 +24,13 @@ Live (contract G): ``ros2 run amphib_dynamics sim [--ros-args --params-file P.ya
   :func:`amphib_dynamics.params.param_specs` (``group.field``, description with unit, range,
   source); a set of changes is validated as a whole by :func:`~amphib_dynamics.params.updated`
   and rejected atomically with its reason; changes are applied at once while IDLE, otherwise
-  at the next RESET (the result's reason says so).
+  at the next RESET (the result's reason says so);
+* the run's start (``InitialConditions``) is the parameters ``initial.x_m``, ``initial.y_m``,
+  ``initial.yaw_rad``, ``initial.speed_mps``, ``initial.afloat``, ``initial.roll_rad`` (ranges
+  InitialConditions' own, :func:`initial_specs`): checked as a whole with the set's other
+  changes (an afloat start on the new parameters, :func:`_checked_initial`), refused while
+  RUNNING/PAUSED (needs a reset), applied at once while IDLE; LOAD_SCENARIO and a
+  ``scenario`` at start-up replace them (and every ``group.field``) with the scenario's.
 
 Batch: ``sim --batch SCENARIO.yaml [--duration S] --record OUT.mcap`` (parsed before any
 rclpy initialisation; no DDS): the same vehicle, driver profile of the scenario, the same
@@ -41,8 +47,9 @@ ended); parameter overrides the node does not declare are named in one warning a
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field, fields, replace
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import asdict, dataclass, field, fields, replace
+import functools
 import gc
 import importlib.metadata
 import math
@@ -90,7 +97,14 @@ from amphib_dynamics.nodes.rt import (
     warn_undeclared_overrides,
 )
 from amphib_dynamics.outputs import OutputError, check_new_file
-from amphib_dynamics.params import ParamError, SimParams, flatten, param_specs, updated
+from amphib_dynamics.params import (
+    ParamError,
+    ParamSpec,
+    SimParams,
+    flatten,
+    param_specs,
+    updated,
+)
 from amphib_dynamics.scenario import (
     Scenario,
     ScenarioError,
@@ -101,6 +115,7 @@ from amphib_dynamics.scenario import (
 from amphib_dynamics.sensors import ImuNoiseStream, MtiNoise
 from amphib_dynamics.topic_names import resolve_topic
 from amphib_dynamics.vehicle import (
+    INITIAL_LIMITS,
     AmphibVehicle,
     DriverCommand,
     InitialConditions,
@@ -420,10 +435,49 @@ class _Timing:
     running_sim_s: float = 0.0
 
 
-def _sim_descriptors() -> list[tuple[str, Any, ParameterDescriptor]]:
-    """(name, default, descriptor) for every SimParams parameter."""
+#: The run's start (:class:`~amphib_dynamics.vehicle.InitialConditions`) as the ROS
+#: parameters ``initial.<field>``: unit and meaning (the ranges are InitialConditions' own
+#: check, :func:`initial_specs`).
+INITIAL_FIELDS = {
+    'x_m': ('m', "start: CG odom X (afloat: over water deep enough, "
+                 "vehicle.afloat_start_height)"),
+    'y_m': ('m', 'start: CG odom Y'),
+    'yaw_rad': ('rad', "start heading (REP-103; 0 = odom +X, the bank's fall line)"),
+    'speed_mps': ('m/s', 'start speed along body x (on land the track speed, afloat the '
+                         'surge)'),
+    'afloat': ('', 'start floating in calm water, released at the calm float, instead of '
+                   'on land'),
+    'roll_rad': ('rad', 'heel at the release, afloat only (REP-103: positive = left side '
+                        'up)'),
+}
+
+
+@functools.cache
+def initial_specs() -> tuple[ParamSpec, ...]:
+    """A :class:`ParamSpec` per InitialConditions field (``initial.x_m`` ...; needs a reset).
+
+    The range of a number is the one ``InitialConditions`` checks
+    (``vehicle.INITIAL_LIMITS``), so the two cannot differ.
+    """
+    default = InitialConditions()
     out = []
-    for s in param_specs():
+    for f in fields(InitialConditions):
+        unit, text = INITIAL_FIELDS[f.name]
+        value = getattr(default, f.name)
+        lim = INITIAL_LIMITS.get(f.name)
+        lo, hi = (None, None) if lim is None else (-lim, lim)
+        out.append(ParamSpec(
+            name=f'initial.{f.name}', default=value, unit=unit, lo=lo, hi=hi,
+            description=text, source="vehicle.InitialConditions (a scenario's initial:)",
+            needs_reset=True, type=type(value)))
+    return tuple(out)
+
+
+def _sim_descriptors(specs: Iterable[ParamSpec] | None = None
+                     ) -> list[tuple[str, Any, ParameterDescriptor]]:
+    """(name, default, descriptor) for every SimParams parameter (or of ``specs``)."""
+    out = []
+    for s in param_specs() if specs is None else specs:
         rng = ('any value' if s.lo is None and s.hi is None else
                f'{"-inf" if s.lo is None else f"{s.lo:g}"} .. '
                f'{"inf" if s.hi is None else f"{s.hi:g}"}')
@@ -447,6 +501,20 @@ def _sim_descriptors() -> list[tuple[str, Any, ParameterDescriptor]]:
             d.type = ParameterType.PARAMETER_STRING
         out.append((s.name, s.default, d))
     return out
+
+
+def _checked_initial(params: SimParams, initial: InitialConditions,
+                     changes: dict[str, Any]) -> InitialConditions:
+    """``initial`` with the ``initial.*`` ``changes`` (by field), checked as a whole on
+    ``params`` (an afloat start over water deep enough); ValueError with
+    InitialConditions' / afloat_start_height's one line, named ``initial.<field>``."""
+    try:
+        new = replace(initial, **changes)
+        if new.afloat:
+            afloat_start_height(params, new)
+    except ValueError as err:
+        raise ValueError(f'initial.{err}') from None
+    return new
 
 
 class SimNode(TypedNode):
@@ -523,13 +591,18 @@ class SimNode(TypedNode):
         values: dict[str, Any] = {}
         for name, default, desc in _sim_descriptors():
             values[name] = self.declare_parameter(name, default, desc).value
+        self._initial_specs = {s.name: s for s in initial_specs()}
+        start = {name[len('initial.'):]: self.declare_parameter(name, default, desc).value
+                 for name, default, desc in _sim_descriptors(self._initial_specs.values())}
         try:
             params = updated(SimParams(), values)
             feed_params = FeedParams(**feed_values)
+            initial = _checked_initial(params, InitialConditions(), start)
         except (ParamError, ValueError) as err:
             raise StartupError(f'{NODE_NAME}: {err}') from None
         self._scenario: Scenario | None = None
-        initial = None
+        # a scenario replaces the parameters and the start given with -p / --params-file
+        # (its file is the whole run); the parameters then show the scenario's values
         if scenario_path:
             try:
                 self._scenario = load_scenario_file(scenario_path)
@@ -566,7 +639,7 @@ class SimNode(TypedNode):
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._post_set)
         if self._scenario is not None:
-            self._sync_ros_params(self._core.params)
+            self._sync_ros_params(self._core.params, self._core.initial)
         if autostart:   # START as the command does it: sim time anchored on the output grid
             with self._lock:
                 self._command(SimCommand.Request.START, '')
@@ -876,7 +949,7 @@ class SimNode(TypedNode):
             if self._run_state == RUN_RUNNING:
                 return False, (f'load_scenario refused: scenario {scen.name!r} is valid, but '
                                'the sim is RUNNING, not IDLE or PAUSED (PAUSE or RESET first)')
-            changed = self._sync_ros_params(scen.params)
+            changed = self._sync_ros_params(scen.params, scen.initial)
             self._scenario = scen
             self._core.reset(scen.params, scen.initial)
             self._run_state = RUN_IDLE
@@ -910,10 +983,11 @@ class SimNode(TypedNode):
             self._clock_timer.cancel()
 
     # ------------------------------------------------------------- parameters
-    def _sync_ros_params(self, params: SimParams) -> int:
-        """Make the ROS parameters show ``params`` (bypassing the change policy)."""
-        current = {p: self.get_parameter(p).value for p in self._specs}
-        new = flatten(params)
+    def _sync_ros_params(self, params: SimParams, initial: InitialConditions) -> int:
+        """Make the ROS parameters show ``params`` and the start ``initial`` (bypassing the
+        change policy)."""
+        current = {p: self.get_parameter(p).value for p in [*self._specs, *self._initial_specs]}
+        new = {**flatten(params), **{f'initial.{k}': v for k, v in asdict(initial).items()}}
         changes = [Parameter(k, value=v) for k, v in new.items() if current.get(k) != v]
         if changes:
             self._syncing = True
@@ -923,16 +997,20 @@ class SimNode(TypedNode):
                 self._syncing = False
         return len(changes)
 
-    def _split(self, params: list[Parameter]) -> tuple[dict[str, Any], dict[str, Any], list]:
-        sim, feeds, other = {}, {}, []
+    def _split(self, params: list[Parameter]
+               ) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any], list]:
+        """(SimParams changes by ``group.field``, feeds.* and initial.* by field, others)."""
+        sim, feeds, start, other = {}, {}, {}, []
         for p in params:
             if p.name in self._specs:
                 sim[p.name] = p.value
             elif p.name.startswith('feeds.'):
                 feeds[p.name[len('feeds.'):]] = p.value
+            elif p.name in self._initial_specs:
+                start[p.name[len('initial.'):]] = p.value
             else:
                 other.append(p)
-        return sim, feeds, other
+        return sim, feeds, start, other
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         """Validate the whole set (atomic); a needs-reset change is refused unless IDLE.
@@ -943,17 +1021,19 @@ class SimNode(TypedNode):
         """
         if getattr(self, '_syncing', False):
             return SetParametersResult(successful=True)
-        sim, feeds, _ = self._split(params)
+        sim, feeds, start, _ = self._split(params)
         with self._lock:
             try:
                 new = updated(self._core.params, sim)
-                if self._core.initial.afloat:   # the next RESET must still find deep water
-                    afloat_start_height(new, self._core.initial)
+                # the start as a whole, on the new parameters: afloat and x_m in one set are
+                # valid together; the next RESET must still find deep water
+                _checked_initial(new, self._core.initial, start)
                 replace(self._core.feeds.params, **feeds)
             except (ParamError, ValueError, TypeError) as err:
                 return SetParametersResult(successful=False, reason=str(err))
             state = self._run_state
-        reset_needed = sorted(k for k in sim if self._specs[k].needs_reset)
+        reset_needed = sorted([k for k in sim if self._specs[k].needs_reset]
+                              + [f'initial.{k}' for k in start])
         if reset_needed and state != RUN_IDLE:
             return SetParametersResult(successful=False, reason=(
                 f'{", ".join(reset_needed)}: needs a reset; the sim is {RUN_NAMES[state]}: '
@@ -963,18 +1043,20 @@ class SimNode(TypedNode):
     def _post_set(self, params: list[Parameter]) -> None:
         if getattr(self, '_syncing', False):
             return
-        sim, feeds, other = self._split(params)
+        sim, feeds, start, other = self._split(params)
         derived = False
         with self._lock:
             if feeds:
                 self._core.feeds.params = replace(self._core.feeds.params, **feeds)
-            if sim:
+            if sim or start:
                 new = updated(self._core.params, sim)
+                initial = replace(self._core.initial, **start)
                 dt_changed = new.solver.dt_s != self._core.dt_s
                 if self._run_state == RUN_IDLE:
-                    self._core.reset(new)
-                else:
+                    self._core.reset(new, initial)
+                else:     # a new start is refused unless IDLE; the next RESET uses it
                     self._core.apply_live(new)
+                    self._core.initial = initial
                 if dt_changed:   # the step count to wall-time mapping starts afresh
                     self._steps_per_output = max(
                         int(round(1.0 / (self._out_rate * self._core.dt_s))), 1)
@@ -990,7 +1072,7 @@ class SimNode(TypedNode):
                     self._use_scenario_driver = bool(p.value)
         if derived:
             # a soil name loads that soil's whole entry: show its k_c, k_phi, ... as well
-            self._sync_ros_params(self._core.params)
+            self._sync_ros_params(self._core.params, self._core.initial)
 
     def stop(self) -> None:
         self._clock_timer.cancel()
@@ -1007,7 +1089,8 @@ Live: the amphibious vehicle paced to the wall clock; starts IDLE, commanded thr
 sim/command service (START, PAUSE, RESUME, RESET, EXIT, LOAD_SCENARIO); publishes /clock,
 vehicle/odom, imu/data, vehicle/state, visual/pose (100 Hz), sound/cue, cockpit/instruments
 (20 Hz), /diagnostics (1 Hz); reads driver/input. Every vehicle/terrain/ramp/wave setting is
-a ROS parameter (group.field). Batch: the same dynamics as fast as possible into an MCAP.
+a ROS parameter (group.field), the start too (initial.x_m, initial.afloat, initial.roll_rad,
+...). Batch: the same dynamics as fast as possible into an MCAP.
 See docs/graph.md and docs/interfaces.md."""
 
 
