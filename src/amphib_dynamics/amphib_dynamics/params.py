@@ -790,10 +790,66 @@ _Loader.add_implicit_resolver(
     list('-+0123456789.'))
 
 
+class DuplicateKeyError(yaml.YAMLError):
+    """A mapping of the YAML text gives one key twice. ``str(err)`` is one line,
+    ``line 7: duplicate key 'mass_kg' (first at line 3)``: a ``yaml.YAMLError``, so the
+    callers' ``not valid YAML (...)`` line carries it."""
+
+
+_MERGE_TAG = 'tag:yaml.org,2002:merge'
+_VALUE_TAG = 'tag:yaml.org,2002:value'   # a plain '=' key: a string once flattened
+
+
+def _check_unique_keys(loader: _Loader, root: yaml.Node) -> None:
+    """:class:`DuplicateKeyError` for the first key given twice in a mapping of ``root``.
+
+    PyYAML keeps the last of two equal keys without a word (``mass_kg: 25000``, later
+    ``mass_kg: 2500``): a typo that ran. Keys are compared as the values they load as (as a
+    dict would: ``1`` and ``1.0`` are one key). Checked on the nodes as written, before
+    merge keys (``<<: *base``) are expanded: a key that overrides a merged one is no
+    duplicate. Each node once (an alias is its anchor's node).
+    """
+    seen_nodes: set[int] = set()
+    stack = [root]
+    while stack:
+        node = stack.pop()
+        if id(node) in seen_nodes:
+            continue
+        seen_nodes.add(id(node))
+        if isinstance(node, yaml.SequenceNode):
+            stack.extend(node.value)
+        elif isinstance(node, yaml.MappingNode):
+            first: dict[Any, yaml.Node] = {}
+            for key_node, value_node in node.value:
+                stack.append(value_node)
+                if not isinstance(key_node, yaml.ScalarNode) or key_node.tag == _MERGE_TAG:
+                    stack.append(key_node)
+                    continue
+                key = key_node.value if key_node.tag == _VALUE_TAG else \
+                    loader.construct_object(key_node)
+                try:
+                    earlier = first.setdefault(key, key_node)
+                except TypeError:       # unhashable: the constructor says so
+                    continue
+                if earlier is not key_node:
+                    raise DuplicateKeyError(
+                        f'line {key_node.start_mark.line + 1}: duplicate key {key!r} (first '
+                        f'at line {earlier.start_mark.line + 1})')
+
+
 def load_yaml(text: str) -> Any:
     """YAML text of a scenario or a parameter file -> Python data (see :class:`_Loader`);
-    ``yaml.YAMLError`` as ``yaml.safe_load``."""
-    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+    ``yaml.YAMLError`` as ``yaml.safe_load``, and :class:`DuplicateKeyError` (one) for a
+    key given twice in a mapping."""
+    loader = _Loader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_unique_keys(loader, node)
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
 
 
 def load_params(path: str | Path) -> SimParams:

@@ -1,20 +1,26 @@
 """Parameter set (contract B): ranges, one-line errors, unknown/unit-less keys, YAML."""
 
 from pathlib import Path
+import subprocess
 
 import pytest
 
 from amphib_dynamics.params import (
     SOILS,
+    DuplicateKeyError,
     ParamError,
     SimParams,
     flatten,
     from_mapping,
     load_params,
+    load_yaml,
     param_specs,
     to_mapping,
     updated,
 )
+from amphib_dynamics.scenario import ScenarioError, parse_scenario
+
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def _one_line(err: pytest.ExceptionInfo[ParamError]) -> str:
@@ -112,6 +118,75 @@ def test_parameter_file_reads_exponent_numbers_as_scenarios_do(tmp_path: Path) -
     path.write_text('vehicle: {mass_kg: 2.2e4}\nwater: {density_kg_m3: 1e3}\n')
     p = load_params(path)
     assert (p.vehicle.mass_kg, p.water.density_kg_m3) == (22000.0, 1000.0)
+
+
+DUPLICATE = ('params:\n'
+             '  vehicle:\n'
+             '    mass_kg: 25000\n'
+             '    cg_height_m: 1.1\n'
+             '    mass_kg: 22500\n')
+
+
+def test_a_key_given_twice_is_refused_with_both_lines(tmp_path: Path) -> None:
+    """PyYAML kept the last of two equal keys without a word (``mass_kg: 25000`` then
+    ``mass_kg: 22500``: the vehicle was 22.5 t, in range, so nothing said so). Now one line
+    naming the key and both lines, through the callers' ``not valid YAML (...)``, in any
+    mapping."""
+    path = tmp_path / 'p.yaml'
+    path.write_text(DUPLICATE)
+    with pytest.raises(ParamError) as err:
+        load_params(path)
+    assert _one_line(err) == (f"{path}: not valid YAML (line 5: duplicate key 'mass_kg' "
+                              f"(first at line 3))")
+    with pytest.raises(ScenarioError) as serr:
+        parse_scenario('name: a\nduration_s: 5\nname: b\n', 'S.yaml')
+    assert str(serr.value) == ("S.yaml: not valid YAML (line 3: duplicate key 'name' (first "
+                               "at line 1))")
+    for text, says in (('a: {x: 1, x: 2}\n', "line 1: duplicate key 'x' (first at line 1)"),
+                       ('- {k: 1}\n- k: 2\n  j: 3\n  k: 4\n',
+                        "line 4: duplicate key 'k' (first at line 2)"),
+                       ('1: a\n1.0: b\n', 'line 2: duplicate key 1.0 (first at line 1)')):
+        with pytest.raises(DuplicateKeyError) as derr:
+            load_yaml(text)
+        assert str(derr.value) == says
+    assert load_yaml('- {k: 1}\n- {k: 2}\n') == [{'k': 1}, {'k': 2}]   # two mappings
+
+
+def test_merge_keys_still_merge_and_a_key_may_override_a_merged_one() -> None:
+    """``<<: *base`` (YAML merge keys) as before: a key next to the merge overrides the
+    merged one and is no duplicate, also when the merged mapping itself overrides one
+    (merged into another mapping before its own keys are read)."""
+    text = ('base: &base {mass_kg: 24000, cg_height_m: 1.0}\n'
+            'heavy: &heavy\n'
+            '  <<: *base\n'
+            '  mass_kg: 30000\n'
+            'tall:\n'
+            '  <<: *heavy\n'
+            '  cg_height_m: 1.4\n'
+            'both: {<<: [*base, *heavy]}\n')
+    data = load_yaml(text)
+    assert data['heavy'] == {'mass_kg': 30000, 'cg_height_m': 1.0}
+    assert data['tall']['cg_height_m'] == 1.4
+    import yaml
+    assert data == yaml.safe_load(text)     # PyYAML's own merge, whatever it makes of both
+
+
+def test_the_batch_sim_refuses_a_key_given_twice_in_one_line(tmp_path: Path) -> None:
+    """``sim --batch`` with a scenario giving vehicle.mass_kg twice ran at the second value
+    (exit 0, a recording of the typo); now exit 1, one line naming the file, key and lines,
+    nothing recorded."""
+    exe = ROOT / 'install' / 'amphib_dynamics' / 'lib' / 'amphib_dynamics' / 'sim'
+    if not exe.exists():
+        pytest.fail(f'{exe} not found: run scripts/setup.sh')
+    scen = tmp_path / 'dup.yaml'
+    scen.write_text('name: dup\nduration_s: 1.0\n' + DUPLICATE)
+    out = tmp_path / 'o.mcap'
+    res = subprocess.run([str(exe), '--batch', str(scen), '--record', str(out)],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 1, (res.returncode, res.stderr)
+    assert res.stderr.strip() == (f"sim --batch: {scen}: not valid YAML (line 7: duplicate "
+                                  f"key 'mass_kg' (first at line 5))"), res.stderr
+    assert not out.exists()
 
 
 def test_bool_and_int_types_checked() -> None:
