@@ -37,6 +37,7 @@ References
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
+import ctypes
 from dataclasses import dataclass, field, replace
 import functools
 import importlib.metadata
@@ -44,7 +45,9 @@ import importlib.util
 import math
 from pathlib import Path
 import re
+import signal
 import sys
+import threading
 from typing import Any, ClassVar
 import warnings
 
@@ -1219,7 +1222,9 @@ def check_effect_moments(lib: TermLibrary, t_s: Any, phi: Any,
     (the other linear ones at 0). A moment that raises, returns something that is not a
     number, an array of another length, or NaN/inf where the record is finite raises an
     :class:`EffectError` naming the effect, what it did and where (one line), instead of a
-    traceback or a candidate that silently fails. Built-in terms are not checked.
+    traceback or a candidate that silently fails; so does one that does not return within
+    :data:`EFFECT_PROBE_LIMIT_S` (an endless loop hung the tool; :func:`_call_limited`).
+    Built-in terms are not checked.
     """
     users = [(term, sl) for term, sl in zip(lib.terms, lib.slices()) if is_user_term(term)]
     if not users:
@@ -1247,8 +1252,109 @@ def check_effect_moments(lib: TermLibrary, t_s: Any, phi: Any,
                 _probe(term, 'state_rate', (x, v, t, coef, auxa), finite)
 
 
+#: Time limit of one probe of :func:`check_effect_moments` (s): one evaluation of a user
+#: effect's moment along the record. Normally microseconds to a millisecond (3.5 us for the
+#: example heel_damping on 2000 samples). A fit calls the moment about 300 times as often
+#: as the record has samples (655,676 calls for 2000 samples, optimizer fast), so a moment
+#: that needs 10 s for one pass could not be fitted in hours anyway: 10 s refuses no usable
+#: effect, even on a loaded machine, and turns a hung one (an endless loop) into one line
+#: instead of a tool that never ends.
+EFFECT_PROBE_LIMIT_S = 10.0
+
+
+class _ProbeOverrun(BaseException):
+    """Raised into a user's moment that overran :data:`EFFECT_PROBE_LIMIT_S`: a
+    BaseException, so the moment's own ``except Exception`` and :func:`_guarded` let it
+    through."""
+
+
+def _async_raise(tid: int, exc: type[BaseException] | None) -> None:
+    """Have thread ``tid`` raise ``exc`` at its next bytecode (``None``: withdraw it)."""
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(
+        ctypes.c_ulong(tid), None if exc is None else ctypes.py_object(exc))  # None: NULL
+
+
+def _call_limited(fn: Callable[[], Any], seconds: float) -> Any:
+    """``fn()``, or :class:`_ProbeOverrun` once it has run ``seconds``.
+
+    On the main thread with SIGALRM unused (the CLI; its diagnose workers): a one-shot
+    ``setitimer`` alarm, which also interrupts a sleep. Elsewhere (the identify node's fit
+    worker thread; SIGALRM taken, e.g. by pytest-timeout, whose handler and timer are left
+    alone): a watchdog thread that raises the exception into this one through CPython's
+    ``PyThreadState_SetAsyncExc``, seen at the next bytecode, so a blocking C call (a
+    sleep) ends first. Code that never returns to the interpreter (a C loop), or a moment
+    that swallows BaseException, cannot be stopped either way; without ``ctypes.pythonapi``
+    (not CPython) off the alarm's path, ``fn`` runs without a limit.
+    """
+    if (threading.current_thread() is threading.main_thread() and hasattr(signal, 'setitimer')
+            and signal.getsignal(signal.SIGALRM) in (signal.SIG_DFL, signal.SIG_IGN)
+            and signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)):
+        return _alarm_limited(fn, seconds)
+    if getattr(ctypes, 'pythonapi', None) is None:
+        return fn()
+    return _watchdog_limited(fn, seconds)
+
+
+def _alarm_limited(fn: Callable[[], Any], seconds: float) -> Any:
+    """:func:`_call_limited` by SIGALRM. The overrun is raised once: inside ``fn``, or
+    after it when the disarm finds the alarm expired, never later. The handler found is put
+    back at once when the alarm can no longer come, else by the alarm's handler when it
+    runs (a pending alarm that met SIG_DFL again would print "Signal 14 ignored due to race
+    condition")."""
+    done = False
+
+    def on_alarm(_signum: int, _frame: Any) -> None:
+        nonlocal done
+        signal.signal(signal.SIGALRM, old)
+        if not done:
+            done = True
+            raise _ProbeOverrun
+
+    old = signal.signal(signal.SIGALRM, on_alarm)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        return fn()
+    finally:
+        expired = signal.setitimer(signal.ITIMER_REAL, 0.0)[0] == 0.0
+        if not expired:
+            signal.signal(signal.SIGALRM, old)
+        if not done:
+            done = True
+            if expired:
+                raise _ProbeOverrun
+
+
+def _watchdog_limited(fn: Callable[[], Any], seconds: float) -> Any:
+    """:func:`_call_limited` by a watchdog thread. The exception is raised once, inside
+    the limit or in its place after ``fn`` (one sent as ``fn`` returned is withdrawn),
+    never later."""
+    tid = threading.get_ident()
+    lock = threading.Lock()
+    state = {'live': True, 'fired': False}
+
+    def fire() -> None:
+        with lock:
+            if state['live']:
+                state['fired'] = True
+                _async_raise(tid, _ProbeOverrun)
+
+    timer = threading.Timer(seconds, fire)
+    timer.daemon = True
+    timer.start()
+    try:
+        return fn()
+    finally:
+        timer.cancel()
+        with lock:
+            state['live'] = False
+        if state['fired']:
+            _async_raise(tid, None)
+            raise _ProbeOverrun
+
+
 def _probe(term: Term, meth: str, args: tuple[Any, ...], finite: NDArray[np.bool_]) -> None:
-    """One evaluation of :func:`check_effect_moments` (EffectError when it misbehaves)."""
+    """One evaluation of :func:`check_effect_moments` (EffectError when it misbehaves or
+    does not return within :data:`EFFECT_PROBE_LIMIT_S`)."""
     x, v, t, coef, auxa = args
     label = _effect_label(term)
     at = f' (coefficients {_coef_text(term, coef)})' if term.params else ''
@@ -1258,7 +1364,12 @@ def _probe(term: Term, meth: str, args: tuple[Any, ...], finite: NDArray[np.bool
     with np.errstate(all='ignore'), warnings.catch_warnings():
         warnings.simplefilter('ignore')
         try:
-            out = getattr(term, meth)(x, v, t, list(coef), auxa, states)
+            out = _call_limited(lambda: getattr(term, meth)(x, v, t, list(coef), auxa, states),
+                                EFFECT_PROBE_LIMIT_S)
+        except _ProbeOverrun:
+            raise EffectError(f'effect {label}: {what} did not return within '
+                              f'{EFFECT_PROBE_LIMIT_S:g} s, evaluated once along the record'
+                              f'{at}') from None
         except RollIdError:
             raise
         except (Exception, SystemExit) as err:

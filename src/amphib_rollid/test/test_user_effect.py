@@ -6,12 +6,16 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+import signal
+import threading
 
 import numpy as np
+import pytest
 from scipy.integrate import solve_ivp
 
+from amphib_rollid import terms
 from amphib_rollid.diagnose import DiagnoseConfig, diagnose
-from amphib_rollid.terms import terms_from_spec
+from amphib_rollid.terms import EffectError, check_effect_moments, terms_from_spec
 from amphib_rollid.trial import Trial
 
 EXAMPLE = Path(__file__).resolve().parent.parent / 'examples' / 'heel_damping.py'
@@ -76,3 +80,106 @@ def test_a_user_effect_already_in_the_model_is_no_further_candidate():
     with_it = terms_from_spec(f'linear,{SPEC}')
     assert candidate_specs([SPEC, 'cubic_damping'], with_it, {}) == ['cubic_damping']
     assert candidate_specs([SPEC], terms_from_spec('linear'), {}) == [SPEC]
+
+
+SLOW = '''from dataclasses import dataclass
+import time
+
+from amphib_rollid.terms import ParamDef, Term
+
+
+@dataclass(frozen=True)
+class Slow(Term):
+    name: str = 'slow'
+    symbol: str = '-(h/Ix)*phi_dot'
+    meaning: str = 'a moment that takes its time'
+    params: tuple = (ParamDef('h/Ix', '1/s', 0.0, 1.0e4, 0.0),)
+
+    def accel(self, phi, phi_dot, t, coef, aux, state):
+        {body}
+        return -coef[0] * phi_dot
+'''
+
+
+def _probe_slow(tmp_path: Path, body: str) -> None:
+    """terms.check_effect_moments (the probe before any fit) of an effect whose moment
+    runs ``body`` first, along a decay without it."""
+    f = tmp_path / 'slow.py'
+    f.write_text(SLOW.format(body=body))
+    lib = terms_from_spec(f'linear,{f}:Slow')
+    tr = _trial(0.0, seed=33)
+    check_effect_moments(lib, tr.t_s, tr.phi, {}, [0.03, W0 ** 2, 0.0])
+
+
+def _limit(monkeypatch: pytest.MonkeyPatch, seconds: float) -> str:
+    """A short probe limit for the test (raising=False: the same test runs on code
+    without it) and the line its overrun gives."""
+    monkeypatch.setattr(terms, 'EFFECT_PROBE_LIMIT_S', seconds, raising=False)
+    return (f'effect slow: its moment did not return within {seconds:g} s, evaluated once '
+            'along the record (coefficients h/Ix = 0)')
+
+
+def _in_a_thread(tmp_path: Path, body: str) -> list[BaseException]:
+    """:func:`_probe_slow` in a worker thread (as the identify node fits): what it raised.
+    The join timeout is only the guard against a worker that never ends."""
+    got: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            _probe_slow(tmp_path, body)
+        except BaseException as err:  # handed to the test's thread
+            got.append(err)
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    worker.join(60.0)
+    assert not worker.is_alive(), 'the probe in the worker thread never returned'
+    return got
+
+
+def test_a_moment_that_never_returns_is_stopped_off_the_main_thread(tmp_path, monkeypatch):
+    """The identify node fits in a worker thread, where no SIGALRM reaches: the watchdog's
+    exception stops the endless loop there (it hung the worker, and the node's exit, for
+    ever)."""
+    says = _limit(monkeypatch, 0.5)
+    got = _in_a_thread(tmp_path, 'while True: pass')
+    assert len(got) == 1 and isinstance(got[0], EffectError) and str(got[0]) == says
+
+
+def test_a_moment_that_never_returns_leaves_a_sigalrm_user_alone(tmp_path, monkeypatch):
+    """On the main thread with SIGALRM taken (here by pytest-timeout) the watchdog stops
+    the loop, and the handler and timer found are still there afterwards."""
+    says = _limit(monkeypatch, 0.5)
+    before = signal.getsignal(signal.SIGALRM), signal.getitimer(signal.ITIMER_REAL)[0] > 0.0
+    with pytest.raises(EffectError) as err:
+        _probe_slow(tmp_path, 'while True: pass')
+    assert str(err.value) == says
+    assert (signal.getsignal(signal.SIGALRM), signal.getitimer(signal.ITIMER_REAL)[0] > 0.0
+            ) == before
+
+
+def test_the_alarm_stops_a_sleeping_moment_and_is_put_back(tmp_path, monkeypatch):
+    """With SIGALRM free (the CLI), the alarm also wakes a moment asleep in C (which the
+    watchdog could not); afterwards no handler of the probe and no timer is left. The
+    test's own SIGALRM user (pytest-timeout) is set aside meanwhile."""
+    says = _limit(monkeypatch, 0.5)
+    theirs = signal.signal(signal.SIGALRM, signal.SIG_DFL)
+    left = signal.setitimer(signal.ITIMER_REAL, 0.0)[0]
+    try:
+        with pytest.raises(EffectError) as err:
+            _probe_slow(tmp_path, 'time.sleep(30.0)')
+        assert str(err.value) == says
+        assert signal.getsignal(signal.SIGALRM) == signal.SIG_DFL
+        assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
+    finally:
+        signal.signal(signal.SIGALRM, theirs)
+        if left > 0.0:
+            signal.setitimer(signal.ITIMER_REAL, left)
+
+
+def test_a_slow_moment_inside_the_limit_is_taken(tmp_path, monkeypatch):
+    """50 ms a call, under a 2 s limit: checked as before, no overrun, in the test's
+    thread and in a worker thread (the CLI tests' user effects pass the alarm's way)."""
+    _limit(monkeypatch, 2.0)
+    _probe_slow(tmp_path, 'time.sleep(0.05)')
+    assert _in_a_thread(tmp_path, 'time.sleep(0.05)') == []
