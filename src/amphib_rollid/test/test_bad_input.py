@@ -13,29 +13,18 @@ from __future__ import annotations
 
 from collections.abc import Callable
 import math
-import os
 from pathlib import Path
 import subprocess
 import time
 from typing import Any
 
+from _rollid_cli import rollid
 import numpy as np
 from numpy.typing import NDArray
 import pytest
 from scipy.integrate import solve_ivp
 
 from amphib_dynamics.mcap_bag import BagWriter
-
-ROOT = Path(__file__).resolve().parents[3]
-ROLLID = ROOT / 'install' / 'amphib_rollid' / 'lib' / 'amphib_rollid' / 'rollid'
-
-
-def rollid(*args: str | Path, timeout: float = 180.0) -> subprocess.CompletedProcess[str]:
-    if not ROLLID.exists():
-        pytest.fail(f'{ROLLID} not found: run scripts/setup.sh (colcon build)')
-    env = dict(os.environ, MPLBACKEND='Agg', PYTHONUNBUFFERED='1')
-    return subprocess.run([str(ROLLID), *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, env=env)
 
 
 def one_line_error(proc: subprocess.CompletedProcess[str], verb: str, *match: str) -> str:
@@ -191,6 +180,24 @@ def test_a_misbehaving_moment_is_one_line_naming_the_effect(
     spec = effect(tmp_path, stem, body)
     one_line_error(rollid('fit', decay_csv, '--model', f'linear,{spec}', '--optimizer', 'fast'),
                    'fit', f'effect e_{stem}: ', says)
+
+
+@pytest.mark.parametrize('verb, body', [
+    ('fit', 'while True: pass'),
+    ('fit', "__import__('time').sleep(3600)"),
+    ('diagnose', 'while True: pass'),
+])
+def test_a_moment_that_never_returns_is_one_line(decay_csv: Path, tmp_path: Path, verb: str,
+                                                 body: str) -> None:
+    """A moment in an endless loop (or asleep) hung the tool forever; the probe along the
+    record now gives up after terms.EFFECT_PROBE_LIMIT_S (10 s). The subprocess timeout
+    is only the guard against the old hang, no speed assertion."""
+    spec = effect(tmp_path, 'hang', body)
+    args = ('--model', f'linear,{spec}', '--optimizer', 'fast') if verb == 'fit' else \
+        ('--duration', '6', '--also', spec)
+    one_line_error(rollid(verb, decay_csv, *args, timeout=150.0), verb,
+                   'effect e_hang: its moment did not return within 10 s, evaluated once '
+                   'along the record (coefficients h/Ix = ')
 
 
 def test_a_misbehaving_moment_in_ladder_add(decay_csv: Path, tmp_path: Path) -> None:

@@ -14,24 +14,16 @@ from pathlib import Path
 import subprocess
 import sys
 
+from _rollid_cli import rollid
 import numpy as np
 from numpy.typing import NDArray
 import pytest
 from scipy.integrate import solve_ivp
 
 ROOT = Path(__file__).resolve().parents[3]
-ROLLID = ROOT / 'install' / 'amphib_rollid' / 'lib' / 'amphib_rollid' / 'rollid'
 # The shared data sit beside the repository (CI copies shared/ next to its clone).
 KVLCC2 = (Path(__file__).resolve().parents[4] / 'shared' / 'data' / 'kvlcc2-roll-decay'
           / 'model_test_21337.csv')
-
-
-def rollid(*args: str | Path, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
-    if not ROLLID.exists():
-        pytest.fail(f'{ROLLID} not found: run scripts/setup.sh (colcon build)')
-    env = dict(os.environ, MPLBACKEND='Agg', PYTHONUNBUFFERED='1')
-    return subprocess.run([str(ROLLID), *map(str, args)], capture_output=True, text=True,
-                          timeout=timeout, env=env)
 
 
 def assert_one_line_error(proc: subprocess.CompletedProcess[str], *, verb: str = 'fit',
