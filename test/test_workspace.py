@@ -187,6 +187,27 @@ def test_an_open_ended_range_takes_its_values(tmp_path: Path) -> None:
     assert r.returncode == 2 and 'cannot read the results' in last, r.stderr
 
 
+@pytest.mark.parametrize('pkg, exe', [
+    ('amphib_dynamics', 'sim'), ('amphib_rollid', 'identify'), ('amphib_console', 'record')])
+def test_nodes_refuse_a_params_file_that_gives_a_key_twice(pkg: str, exe: str,
+                                                           tmp_path: Path) -> None:
+    """rcl keeps the last of two equal keys of a params file without a word (a typo that
+    ran, e.g. a second ``mass_kg`` further down); every node refuses it in one line naming
+    the key and both lines, exit 1, before any DDS traffic."""
+    params = tmp_path / 'p.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    vehicle:\n      mass_kg: 24000.0\n'
+                      '      cg_height_m: 1.1\n      mass_kg: 22000.0\n')
+    r = subprocess.run([str(ROOT / 'install' / pkg / 'lib' / pkg / exe), '--ros-args',
+                        '--params-file', str(params)], capture_output=True, text=True,
+                       timeout=60,
+                       env={**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+    assert r.returncode == 1, (r.returncode, r.stderr)
+    lines = [x for x in r.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1, r.stderr
+    assert lines[0] == (f"{exe}: invalid ROS arguments: params file {params}: line 6: "
+                        "duplicate key 'mass_kg' (first at line 4)"), r.stderr
+
+
 @pytest.mark.parametrize('pkg, exe, ros_args', [
     ('amphib_dynamics', 'sim', ['--params-file', '/nonexistent/params.yaml']),
     ('amphib_dynamics', 'motion_cue', ['-p', 'output_rate_hz']),

@@ -20,6 +20,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 import difflib
 import os
+from pathlib import Path
 import signal
 import sys
 from typing import Any
@@ -31,6 +32,9 @@ from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
+import yaml
+
+from amphib_dynamics.params import DuplicateKeyError, load_yaml
 
 EXECUTORS = ('events', 'single')
 """Values of the nodes' ``executor`` parameter."""
@@ -95,10 +99,38 @@ def own_args(name: str, argv: list[str]) -> list[str]:
     them (a params file that is missing or does not parse, ``-p`` without ``:=``, a
     trailing ``-r``): rclpy raises its RCLError there, a traceback for a typing slip."""
     try:
-        return list(remove_ros_args(argv))
+        own = list(remove_ros_args(argv))
     except RuntimeError as err:            # rclpy's RCLError and RCLInvalidROSArgsError
         raise SystemExit(f'{name}: invalid ROS arguments: {" ".join(str(err).split())}'
                          ) from None
+    for path in _params_files(argv):
+        _refuse_duplicate_keys(name, path)
+    return own
+
+
+def _params_files(argv: list[str]) -> list[str]:
+    """The ``--params-file`` paths inside the ``--ros-args`` sections of ``argv``."""
+    out, ros = [], False
+    for i, arg in enumerate(argv):
+        if arg == '--ros-args':
+            ros = True
+        elif arg == '--':
+            ros = False
+        elif ros and arg == '--params-file' and i + 1 < len(argv):
+            out.append(argv[i + 1])
+    return out
+
+
+def _refuse_duplicate_keys(name: str, path: str) -> None:
+    """One line and exit 1 when the params file ``path`` gives a key twice in a mapping
+    (``params.load_yaml``'s check): rcl keeps the last without a word, so a typo ran. rcl
+    has read the file already; anything else wrong with it is rcl's to say."""
+    try:
+        load_yaml(Path(path).read_text(encoding='utf-8'))
+    except DuplicateKeyError as err:
+        raise SystemExit(f'{name}: invalid ROS arguments: params file {path}: {err}') from None
+    except (OSError, UnicodeError, yaml.YAMLError):
+        pass
 
 
 def _did_you_mean(word: str, choices: Sequence[str], cutoff: float = 0.75) -> str:
