@@ -1,23 +1,45 @@
 """Cycle analysis of a roll free decay: noise level, extrema, release, extinction, periods.
 
-Pure NumPy helpers shared by the loaders (release and offset detection, sanity checks), the
-report (extinction curve, period vs amplitude) and the live ``identify`` node (release and
-end-of-decay detection on a stream).
+NumPy helpers shared by the loaders (release and offset detection, sanity checks), the
+report (extinction curve, period vs amplitude, the classical extinction fit and the cycle
+table) and the live ``identify`` node (release and end-of-decay detection on a stream).
 
 A *half cycle* is a run of samples on one side of the rest level, entered when the roll
 leaves a hysteresis band of half-width ``band`` around it; its extremum is the sample of
-largest magnitude in the run. Zero crossings are interpolated linearly.
+largest magnitude in the run (or, with ``refine``, the vertex of a least-squares parabola
+through the samples around it). Zero crossings are interpolated linearly.
+
+Extinction analysis (Froude; Himeno 1981, ITTC 7.5-02-07-04.5)
+--------------------------------------------------------------
+Per half cycle ``k`` (extremum ``k`` to ``k + 1``): decrement ``dphi = |A_k| - |A_k+1|`` at
+the mean amplitude ``phi_m = (|A_k| + |A_k+1|) / 2``, fitted as ``dphi = a phi_m + b phi_m^2``
+(angles in rad). The energy balance of one half cycle of
+``phi_ddot + (B1/I) phi_dot + (B2/I) |phi_dot| phi_dot + omega^2 phi = 0`` (light damping)
+gives ``B1/I = 2 omega a / pi`` (1/s) and ``B2/I = 3 b / 4`` (1/rad), ``I`` the total roll
+inertia ``I44 + A44``. In rollid's terms ``B1/I = 2 N/Ix`` (eq. 9 writes ``2 N phi_dot``),
+``B2/I = d/Ix``, and the linear damping ratio is ``B1/(2 I omega) = (N/Ix)/omega``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import stats as _st
 
-__all__ = ['Cycles', 'cycles', 'extinction', 'find_release', 'noise_sigma', 'periods',
+from amphib_rollid.errors import RollIdError
+
+__all__ = ['CycleRow', 'Cycles', 'ExtinctionFit', 'band_for', 'cycle_table', 'cycles',
+           'extinction', 'extinction_fit', 'find_release', 'noise_sigma', 'periods',
            'rest_level', 'second_difference']
+
+#: Half-width of the parabola of ``cycles(refine=True)`` as a fraction of the half period
+#: (1/8: +-22.5 deg of phase, 0.16 s at KVLCC2's 2.54 s, where a cosine differs from its
+#: parabola by < 1e-3 of the amplitude; the vertex is unbiased to 1e-4 of it).
+REFINE_FRACTION = 0.125
 
 
 def second_difference(x: NDArray[np.float64], step: int = 1) -> NDArray[np.float64] | None:
@@ -70,15 +92,26 @@ class Cycles:
         Signed value at each extremum.
     t_zero : ndarray
         Interpolated zero-crossing times between successive half cycles (len(idx) - 1).
+    t_ext : ndarray, s
+        Time of each extremum (the sample's, or the parabola vertex's with ``refine``).
     """
 
     idx: NDArray[np.int64]
     amp: NDArray[np.float64]
     t_zero: NDArray[np.float64]
+    t_ext: NDArray[np.float64]
+
+
+def band_for(x: NDArray[np.float64]) -> float:
+    """The hysteresis band of the report's cycle analysis: ``max(3 noise sigma, 2 % of the
+    largest |x|)`` (a noise spike or a 2 % wobble near a zero crossing starts no cycle)."""
+    x = np.asarray(x, dtype=np.float64)
+    a0 = float(np.max(np.abs(x))) if x.size else 0.0
+    return max(3.0 * noise_sigma(x), 0.02 * a0)
 
 
 def cycles(t_s: NDArray[np.float64], x: NDArray[np.float64], band: float, *,
-           drop_incomplete: bool = True) -> Cycles:
+           drop_incomplete: bool = True, refine: bool = False) -> Cycles:
     """Split an oscillation about 0 into half cycles with a hysteresis band.
 
     Parameters
@@ -93,6 +126,15 @@ def cycles(t_s: NDArray[np.float64], x: NDArray[np.float64], band: float, *,
     drop_incomplete : bool
         Drop the last half cycle when its extremum is the last sample (the record ends
         before the roll turned back, so it is no extremum).
+    refine : bool
+        Amplitude and time of each extremum from a least-squares parabola through the
+        samples within :data:`REFINE_FRACTION` of the half period (median zero-crossing
+        spacing) around the largest sample (default False: the sample itself). Averages
+        the noise and the quantisation of a record's steps (KVLCC2: 0.005 deg steps) over
+        some 30 samples: the extinction fit's scatter falls by a fifth. The sample is kept
+        where the parabola has fewer than 5 samples or the wrong curvature; a vertex
+        outside the window is moved to its end; an extremum at the record's first or last
+        sample (a release) is the vertex of ``c0 + c2 u^2``.
 
     Returns
     -------
@@ -106,7 +148,7 @@ def cycles(t_s: NDArray[np.float64], x: NDArray[np.float64], band: float, *,
     nz = np.flatnonzero(state)
     if nz.size == 0:
         empty_i = np.zeros(0, dtype=np.int64)
-        return Cycles(empty_i, np.zeros(0), np.zeros(0))
+        return Cycles(empty_i, np.zeros(0), np.zeros(0), np.zeros(0))
     s = state[nz]
     change = np.flatnonzero(np.diff(s) != 0) + 1        # first nz position of each new run
     starts = np.r_[0, change]
@@ -132,7 +174,47 @@ def cycles(t_s: NDArray[np.float64], x: NDArray[np.float64], band: float, *,
         idx.pop()
         t_zero.pop()
     ii = np.asarray(idx, dtype=np.int64)
-    return Cycles(ii, x[ii].astype(np.float64), np.asarray(t_zero, dtype=np.float64))
+    tz = np.asarray(t_zero, dtype=np.float64)
+    amp, t_ext = x[ii].astype(np.float64), t_s[ii].astype(np.float64)
+    if refine and ii.size:
+        amp, t_ext = _refine_extrema(t_s, x, ii, tz, amp, t_ext)
+    return Cycles(ii, amp, tz, t_ext)
+
+
+def _refine_extrema(t_s: NDArray[np.float64], x: NDArray[np.float64], ii: NDArray[np.int64],
+                    tz: NDArray[np.float64], amp: NDArray[np.float64],
+                    t_ext: NDArray[np.float64]) -> tuple[NDArray[np.float64],
+                                                         NDArray[np.float64]]:
+    """Parabola vertices of :func:`cycles` (``refine=True``)."""
+    if tz.size >= 2:
+        half_period = float(np.median(np.diff(tz)))
+    elif tz.size == 1:
+        half_period = 2.0 * abs(float(tz[0] - t_ext[0]))
+    else:
+        return amp, t_ext
+    hw = REFINE_FRACTION * half_period
+    amp, t_ext = amp.copy(), t_ext.copy()
+    for j, i in enumerate(ii.tolist()):
+        lo = int(np.searchsorted(t_s, t_s[i] - hw, side='left'))
+        hi = int(np.searchsorted(t_s, t_s[i] + hw, side='right'))
+        if hi - lo < 5:
+            continue
+        u = t_s[lo:hi] - t_s[i]
+        if i in (0, x.size - 1):
+            # at the record's edge (the release, let go at rest): the vertex is the edge,
+            # an even parabola c0 + c2 u^2 (whose bias is that of the full ones, so that it
+            # cancels in a decrement ratio, 1e-5 of the amplitude vs 1.5e-4 one-sided)
+            c2, c0 = np.linalg.lstsq(np.column_stack([u * u, np.ones_like(u)]), x[lo:hi],
+                                     rcond=None)[0]
+            c1 = 0.0
+        else:
+            c2, c1, c0 = np.polyfit(u, x[lo:hi], 2)
+        if not np.sign(c2) == -np.sign(amp[j]):
+            continue
+        u_v = min(max(-c1 / (2.0 * c2), float(u[0])), float(u[-1]))
+        amp[j] = c0 + c1 * u_v + c2 * u_v * u_v
+        t_ext[j] = t_s[i] + u_v
+    return amp, t_ext
 
 
 def extinction(c: Cycles) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -165,6 +247,224 @@ def periods(c: Cycles) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     # Crossings k and k+2 enclose the extrema k+1 and k+2.
     amp = 0.5 * (a[1:1 + per.size] + a[2:2 + per.size])
     return amp, per
+
+
+@dataclass(frozen=True)
+class ExtinctionFit:
+    """Classical extinction fit ``dphi = a phi_m + b phi_m^2`` (module docstring).
+
+    Attributes
+    ----------
+    n : int
+        Half cycles (decrements) fitted.
+    quadratic : bool
+        False: ``dphi = a phi_m`` only (``b`` = 0).
+    a, a_se : float, 1 (rad per rad)
+        Linear extinction coefficient and its standard error.
+    b, b_se : float, 1/rad
+        Quadratic extinction coefficient and its standard error (0, 0 when not quadratic).
+    corr_ab : float
+        Correlation of ``a`` and ``b`` (NaN when not quadratic).
+    omega_rps : float, rad/s
+        Roll frequency used in ``B1/I``: ``2 pi / period_s`` unless given.
+    period_s, period_sd_s : float, s
+        Mean and standard deviation of the measured (damped) periods between zero
+        crossings of the same direction (:func:`periods`); NaN when fewer than 3 crossings.
+    b1_ix, b1_ix_se : float, 1/s
+        ``B1/I = 2 omega a / pi`` (= 2 N/Ix) and its standard error.
+    b2_ix, b2_ix_se : float, 1/rad
+        ``B2/I = 3 b / 4`` (= d/Ix) and its standard error.
+    b1_ix_ci, b2_ix_ci : (float, float)
+        Intervals at ``level``: ``+- t_{(1+level)/2, n - p} se`` (``p`` coefficients).
+    level : float
+    amp_min_rad, amp_max_rad : float, rad
+        Range of the mean amplitudes fitted (the fit holds there only).
+    rms_rad : float, rad
+        RMS of the decrement residuals.
+
+    Notes
+    -----
+    Ordinary least squares: the standard errors treat the decrements as independent.
+    Successive decrements share an extremum (its noise enters both, correlation -1/2),
+    which makes them conservative for the measurement noise; model-form error (a damping
+    not of the form ``B1 + B2 |phi_dot|``) is not in them.
+    """
+
+    n: int
+    quadratic: bool
+    a: float
+    a_se: float
+    b: float
+    b_se: float
+    corr_ab: float
+    omega_rps: float
+    period_s: float
+    period_sd_s: float
+    b1_ix: float
+    b1_ix_se: float
+    b2_ix: float
+    b2_ix_se: float
+    b1_ix_ci: tuple[float, float]
+    b2_ix_ci: tuple[float, float]
+    level: float
+    amp_min_rad: float
+    amp_max_rad: float
+    rms_rad: float
+
+    @property
+    def n_ix(self) -> float:
+        """rollid's ``N/Ix = B1/(2 I)``, 1/s."""
+        return 0.5 * self.b1_ix
+
+    @property
+    def zeta_linear(self) -> float:
+        """Linear damping ratio ``B1 / (2 I omega)``."""
+        return self.b1_ix / (2.0 * self.omega_rps)
+
+    def zeta_eq(self, amplitude_rad: float | NDArray[np.float64]) -> Any:
+        """Equivalent linear damping ratio at amplitude ``amplitude_rad`` (rad):
+        ``(B1/I + (8 / (3 pi)) omega A B2/I) / (2 omega)``, as
+        :meth:`amphib_rollid.model.RollDecayModel.damping_ratio` of the same damping."""
+        a = np.asarray(amplitude_rad, dtype=float)
+        z = (self.b1_ix + 8.0 / (3.0 * math.pi) * self.omega_rps * a * self.b2_ix) \
+            / (2.0 * self.omega_rps)
+        return float(z) if z.ndim == 0 else z
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON-ready; the derived N/Ix and zeta_linear included)."""
+        out = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+        out['n_ix'] = self.n_ix
+        out['zeta_linear'] = self.zeta_linear
+        return out
+
+
+def extinction_fit(c: Cycles, *, quadratic: bool = True, omega_rps: float | None = None,
+                   level: float = 0.95) -> ExtinctionFit:
+    """Classical (Froude) extinction analysis of the half cycles ``c`` (module docstring).
+
+    Parameters
+    ----------
+    c : Cycles
+        Half cycles of the decay, e.g. ``cycles(t, x, band_for(x), refine=True)`` of the
+        fitted window (the fit uses every half cycle in it).
+    quadratic : bool
+        Fit ``a phi_m + b phi_m^2`` (default) or ``a phi_m`` only.
+    omega_rps : float, optional, rad/s
+        Roll frequency for ``B1/I`` (> 0); default ``2 pi`` / the mean measured period.
+    level : float
+        Confidence level of the intervals, 0 < level < 1 (default 0.95).
+
+    Returns
+    -------
+    ExtinctionFit
+
+    Raises
+    ------
+    RollIdError
+        Too few half cycles (at least one more decrement than coefficients), no measured
+        period and no ``omega_rps``, or a bad ``omega_rps``/``level``.
+    """
+    if not (isinstance(level, float | int) and 0.0 < float(level) < 1.0):
+        raise RollIdError(f'extinction fit: level must be in (0, 1), got {level!r}')
+    mean_amp, dec = extinction(c)
+    p = 2 if quadratic else 1
+    if mean_amp.size < p + 1:
+        raise RollIdError(f'extinction fit: {mean_amp.size} half cycle(s) in the window, at '
+                          f'least {p + 1} needed for {p} coefficient(s) with standard errors')
+    _, per = periods(c)
+    period = float(np.mean(per)) if per.size else float('nan')
+    period_sd = float(np.std(per)) if per.size else float('nan')
+    if omega_rps is None:
+        if not per.size:
+            raise RollIdError('extinction fit: fewer than 3 zero crossings, no measured '
+                              'period: give omega_rps')
+        omega = 2.0 * math.pi / period
+    else:
+        if not (math.isfinite(omega_rps) and omega_rps > 0.0):
+            raise RollIdError(f'extinction fit: omega_rps must be finite and > 0 rad/s, got '
+                              f'{omega_rps!r}')
+        omega = float(omega_rps)
+    cols = [mean_amp, mean_amp ** 2][:p]
+    x = np.column_stack(cols)
+    coef, *_ = np.linalg.lstsq(x, dec, rcond=None)
+    r = dec - x @ coef
+    dof = mean_amp.size - p
+    s2 = float(r @ r) / dof
+    cov = s2 * np.linalg.inv(x.T @ x)
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    a, a_se = float(coef[0]), float(se[0])
+    b, b_se = (float(coef[1]), float(se[1])) if quadratic else (0.0, 0.0)
+    corr = float(cov[0, 1] / (se[0] * se[1])) if quadratic and se[0] * se[1] > 0 \
+        else float('nan')
+    tq = float(_st.t.ppf(0.5 + 0.5 * float(level), dof))
+    b1, b1_se = 2.0 * omega * a / math.pi, 2.0 * omega * a_se / math.pi
+    b2, b2_se = 0.75 * b, 0.75 * b_se
+    return ExtinctionFit(
+        n=int(mean_amp.size), quadratic=quadratic, a=a, a_se=a_se, b=b, b_se=b_se,
+        corr_ab=corr, omega_rps=omega, period_s=period, period_sd_s=period_sd,
+        b1_ix=b1, b1_ix_se=b1_se, b2_ix=b2, b2_ix_se=b2_se,
+        b1_ix_ci=(b1 - tq * b1_se, b1 + tq * b1_se), b2_ix_ci=(b2 - tq * b2_se, b2 + tq * b2_se),
+        level=float(level), amp_min_rad=float(np.min(mean_amp)),
+        amp_max_rad=float(np.max(mean_amp)), rms_rad=math.sqrt(float(r @ r) / r.size))
+
+
+@dataclass(frozen=True)
+class CycleRow:
+    """One half cycle of :func:`cycle_table` (extremum ``k`` to ``k + 1``).
+
+    Attributes
+    ----------
+    k : int
+        Half-cycle number (0 = from the first extremum of the window).
+    t_s : float, s
+        Zero crossing inside the half cycle.
+    t_start_s, t_end_s : float, s
+        Times of its two extrema.
+    amp_start_rad, amp_end_rad, mean_amp_rad : float, rad
+        ``|A_k|``, ``|A_k+1|`` and their mean ``phi_m``.
+    decrement_rad : float, rad
+        ``|A_k| - |A_k+1|`` (the extinction curve's ordinate).
+    zeta : float
+        ``delta / sqrt(pi^2 + delta^2)``, ``delta = ln(|A_k| / |A_k+1|)`` the half-cycle log
+        decrement (exact for a linear decay). A residual offset ``e`` alternates it from one
+        half cycle to the next by about ``2 e / (pi phi_m)``: read trends from the
+        extinction fit or the same-side values of the report's damping plot.
+    period_s : float, s
+        Zero crossing before ``A_k`` to the one after ``A_k+1`` (the :func:`periods` value
+        at this mean amplitude, offset-free); NaN for the first and the last half cycle.
+    """
+
+    k: int
+    t_s: float
+    t_start_s: float
+    t_end_s: float
+    amp_start_rad: float
+    amp_end_rad: float
+    mean_amp_rad: float
+    decrement_rad: float
+    zeta: float
+    period_s: float
+
+    def to_dict(self) -> dict[str, float]:
+        """Plain dict (JSON-ready)."""
+        return dict(asdict(self))
+
+
+def cycle_table(c: Cycles) -> list[CycleRow]:
+    """Per half cycle: time, amplitudes, decrement, damping ratio and period
+    (:class:`CycleRow`)."""
+    a = np.abs(c.amp)
+    rows: list[CycleRow] = []
+    tz = c.t_zero
+    for k in range(a.size - 1):
+        delta = math.log(a[k] / a[k + 1]) if a[k] > 0 and a[k + 1] > 0 else float('nan')
+        per = float(tz[k + 1] - tz[k - 1]) if 1 <= k and k + 1 < tz.size else float('nan')
+        rows.append(CycleRow(
+            k=k, t_s=float(tz[k]), t_start_s=float(c.t_ext[k]), t_end_s=float(c.t_ext[k + 1]),
+            amp_start_rad=float(a[k]), amp_end_rad=float(a[k + 1]),
+            mean_amp_rad=float(0.5 * (a[k] + a[k + 1])), decrement_rad=float(a[k] - a[k + 1]),
+            zeta=delta / math.sqrt(math.pi ** 2 + delta ** 2), period_s=per))
+    return rows
 
 
 def rest_level(v: NDArray[np.float64]) -> float:

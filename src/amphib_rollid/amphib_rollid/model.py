@@ -35,7 +35,11 @@ differences for libraries with memory states):
 ``cov = s^2 (J^T J)^-1 * n / n_eff`` with ``s^2 = SSE/(n - k)`` and ``n_eff`` the
 effective sample size of the residual (:func:`amphib_rollid.stats.effective_sample_size`),
 so that coherent (autocorrelated) residuals widen the intervals; half-width
-``t_{0.975, n_eff - k} * sqrt(diag cov)``, clipped to the hard bounds.
+``t_{0.975, n_eff - k} * sqrt(diag cov)``, clipped to the hard bounds. Derived quantities,
+the equivalent linear damping ratio ``zeta(A)`` and ``B_eq/I = 2 zeta omega`` at a roll
+amplitude (the damping a decay determines, where single coefficients are collinear), get
+theirs by the delta method on ``cov`` (:meth:`RollDecayModel.damping_ratio_ci`). All are
+conditional on the model form and the window (:mod:`amphib_rollid.sweep`).
 
 Metrics (:class:`FitMetrics`)
 -----------------------------
@@ -243,6 +247,11 @@ class RollDecayModel:
         95 % confidence interval of each coefficient and of 'phi0', 'phi_dot0'.
     corr_ : ndarray (k, k)
         Correlation matrix of (coefficients, phi0, phi_dot0).
+    cov_ : ndarray (k, k)
+        Their covariance (module docstring; rows of unidentifiable entries are not
+        meaningful, see ``unidentifiable_``).
+    unidentifiable_ : ndarray of bool (k,)
+        Entries the record does not determine (infinite standard deviation).
     x0_ : (float, float)
         Fitted initial state (rad, rad/s) at ``t0_``.
     cost_ : float, rad^2
@@ -437,6 +446,7 @@ class RollDecayModel:
         tq = float(_st.t.ppf(0.975, max(n_eff - k, 1.0)))
         self.cov_ = cov
         self.corr_ = corr
+        self.unidentifiable_ = unident
         self.ci_ = {}
         for i, key in enumerate(keys):
             lo, hi = th[i] - tq * sd[i], th[i] + tq * sd[i]
@@ -586,9 +596,7 @@ class RollDecayModel:
             aux = {k: np.asarray(v, dtype=float) for k, v in
                    dict(getattr(trial, 'aux', {}) or {}).items()}
         phi, phi_dot = self.simulate(t, self.x0_[0], self.x0_[1], aux)
-        offset = sum(self.params_[term.params[0].key] for term in self.terms.terms
-                     if term.output_code(['c']) is not None)
-        x = phi - offset
+        x = phi - self._output_offset()
         out: dict[str, Array] = {}
         for term in self.terms.terms:
             coef = [self.params_[p.key] for p in term.params]
@@ -596,6 +604,35 @@ class RollDecayModel:
             val = term.accel(x, phi_dot, t, coef, aux, states)
             out[term.name] = np.asarray(val, dtype=float) * np.ones_like(t)
         return out
+
+    def _output_offset(self) -> float:
+        """Sum of the fitted output offsets (rad): measured roll = state + offset."""
+        return float(sum(self.params_[term.params[0].key] for term in self.terms.terms
+                         if term.output_code(['c']) is not None))
+
+    def state_at(self, t_s: float) -> tuple[float, float]:
+        """State ``(phi, phi_dot)`` (rad, rad/s; no output offset) of the fitted free run at
+        ``t_s >= t0_`` (s, the fit's time base): the initial state of a refit from there
+        (:func:`amphib_rollid.sweep.start_sweep`). Stateless libraries without auxiliary
+        channels only (the run beyond the fitted window has none)."""
+        self._check_fitted()
+        if self.terms.n_states or self.terms.aux_names():
+            raise ValueError('state_at: libraries with memory states or auxiliary channels '
+                             'are not supported')
+        t = float(t_s)
+        if not (math.isfinite(t) and t >= self.t0_):
+            raise ValueError(f'state_at: t_s = {t_s!r} s must be finite and >= the fitted '
+                             f'start {self.t0_:g} s')
+        grid = self.problem_.t_s[self.problem_.t_s < t - 1e-12]
+        if grid.size == 0:
+            return self.x0_
+        last = float(grid[-1])
+        if t > last:
+            dt = float(np.median(np.diff(self.problem_.t_s))) if self.problem_.n > 1 else t
+            extra = np.arange(last + dt, t - 1e-9 * dt, dt)
+            grid = np.concatenate([grid, extra, [t]])
+        phi, phi_dot = self.simulate(grid, self.x0_[0], self.x0_[1])
+        return float(phi[-1]) - self._output_offset(), float(phi_dot[-1])
 
     def equation(self) -> str:
         """The fitted model as text, in the terms' names and symbols."""
@@ -626,9 +663,12 @@ class RollDecayModel:
         k = self._stiffness(amplitude_rad)
         return 2.0 * math.pi / math.sqrt(k) if k > 0 else float('inf')
 
-    def _harmonic(self, amp: float, omega: float) -> tuple[float, float]:
+    def _harmonic(self, amp: float, omega: float,
+                  params: Mapping[str, float] | None = None) -> tuple[float, float]:
         """In-phase stiffness and quadrature damping of the memoryless damping/restoring
-        terms for ``phi = A cos(psi)``, ``phi_dot = -A omega sin(psi)``."""
+        terms for ``phi = A cos(psi)``, ``phi_dot = -A omega sin(psi)``, with the fitted
+        coefficients or ``params`` (the delta method perturbs them)."""
+        par = self.params_ if params is None else params
         psi = np.linspace(0.0, 2.0 * math.pi, 256, endpoint=False)
         x = amp * np.cos(psi)
         v = -amp * omega * np.sin(psi)
@@ -636,7 +676,7 @@ class RollDecayModel:
         for term in self.terms.terms:
             if term.role in ('damping', 'restoring') and not term.n_states \
                     and not term.aux_names():
-                coef = [self.params_[p.key] for p in term.params]
+                coef = [par[p.key] for p in term.params]
                 acc = acc + np.asarray(term.accel(x, v, 0.0 * psi, coef, {}, []))
         a1 = 2.0 * float(np.mean(acc * np.cos(psi)))
         b1 = 2.0 * float(np.mean(acc * np.sin(psi)))
@@ -660,14 +700,100 @@ class RollDecayModel:
         self._check_fitted()
         if not amplitude_rad > 0:
             raise ValueError(f'amplitude_rad must be > 0, got {amplitude_rad}')
-        k = self._stiffness(amplitude_rad)
+        return self._equivalent_linear(amplitude_rad)[0]
+
+    def _equivalent_linear(self, amp: float, params: Mapping[str, float] | None = None
+                           ) -> tuple[float, float]:
+        """``(zeta, c_eq)`` of :meth:`damping_ratio` at amplitude ``amp`` (rad);
+        ``c_eq = B_eq/I = 2 zeta omega`` (1/s), omega = sqrt(k_eq). NaN when k_eq <= 0."""
+        k, _ = self._harmonic(max(amp, 1e-9), 1.0, params)
         if not k > 0:
-            return float('nan')
+            return float('nan'), float('nan')
         omega = math.sqrt(k)
+        c = 0.0
         for _ in range(3):
-            k, c = self._harmonic(amplitude_rad, omega)
+            k, c = self._harmonic(amp, omega, params)
             omega = math.sqrt(max(k, 1e-12))
-        return c / (2.0 * math.sqrt(max(k, 1e-12)))
+        return c / (2.0 * math.sqrt(max(k, 1e-12))), c
+
+    def damping_ratio_ci(self, amplitude_rad: float | Array, level: float = 0.95
+                         ) -> tuple[Any, Any, Any]:
+        """Equivalent linear damping ratio at roll amplitude(s) with its interval.
+
+        The delta method on the fit's covariance ``cov_`` (already widened by n / n_eff,
+        module docstring): ``var zeta = g^T cov g``, ``g`` the gradient of
+        :meth:`damping_ratio` over the coefficients (central differences, step 1e-6 of the
+        coefficient or 1e-8 of its search range); half-width ``t_{(1+level)/2, n_eff - k}
+        sd``, the quantile of the coefficient intervals. The interval is symmetric and not
+        cut at 0 (the coefficients' bounds are not applied: a linearisation). Conditional
+        on the model form: it does not hold the start-point or window spread
+        (:func:`amphib_rollid.sweep.start_sweep`).
+
+        Parameters
+        ----------
+        amplitude_rad : float or ndarray, rad
+            Roll amplitude(s), each finite and > 0.
+        level : float
+            Confidence level, 0 < level < 1 (default 0.95, that of ``ci_``).
+
+        Returns
+        -------
+        (zeta, lo, hi) : floats for a scalar amplitude, else ndarrays of its shape
+            Dimensionless. ``lo, hi`` are -inf, inf when a coefficient zeta depends on is
+            not identifiable from the record (``unidentifiable_``); all NaN where the
+            equivalent stiffness is <= 0.
+        """
+        return self._delta_ci(0, amplitude_rad, level)
+
+    def equivalent_damping_ci(self, amplitude_rad: float | Array, level: float = 0.95
+                              ) -> tuple[Any, Any, Any]:
+        """Equivalent linear damping per unit total roll inertia ``B_eq/I = 2 zeta omega``
+        (1/s, omega = sqrt(k_eq) at the amplitude) with its interval, by the same delta
+        method as :meth:`damping_ratio_ci` (same parameters and returns). It is the ITTC
+        ``B_44,eq / (I_44 + A_44)``: for eq. (9) ``2 N/Ix``; quadratic damping adds
+        ``(8 / (3 pi)) omega A d/Ix``, cubic ``(3/4) omega^2 A^2 e/Ix``."""
+        return self._delta_ci(1, amplitude_rad, level)
+
+    def _delta_ci(self, which: int, amplitude_rad: float | Array, level: float
+                  ) -> tuple[Any, Any, Any]:
+        """Value and delta-method interval of ``_equivalent_linear(A)[which]``."""
+        self._check_fitted()
+        if not (isinstance(level, float | int) and 0.0 < float(level) < 1.0):
+            raise ValueError(f'level must be a number in (0, 1), got {level!r}')
+        amps = np.asarray(amplitude_rad, dtype=float)
+        if amps.size == 0 or not np.all(np.isfinite(amps) & (amps > 0.0)):
+            raise ValueError(f'amplitude_rad must be finite and > 0, got {amplitude_rad!r}')
+        nc = self.terms.n_params
+        keys = self.terms.keys
+        prob = self.problem_
+        theta = self.theta_[:nc]
+        typ = np.maximum(prob.search_upper[:nc] - prob.search_lower[:nc], 1e-12)
+        h = np.maximum(1e-6 * np.abs(theta), 1e-8 * typ)
+        cov = self.cov_[:nc, :nc]
+        unident = np.asarray(self.unidentifiable_[:nc], dtype=bool)
+        m = self.metrics_
+        tq = float(_st.t.ppf(0.5 + 0.5 * float(level), max(m.n_eff - m.k, 1.0)))
+        val = np.empty(amps.shape)
+        half = np.empty(amps.shape)
+        for j, a in np.ndenumerate(amps):
+            v0 = self._equivalent_linear(float(a))[which]
+            grad = np.zeros(nc)
+            for i, key in enumerate(keys):
+                dp, dm = dict(self.params_), dict(self.params_)
+                dp[key] += h[i]
+                dm[key] -= h[i]
+                grad[i] = (self._equivalent_linear(float(a), dp)[which]
+                           - self._equivalent_linear(float(a), dm)[which]) / (2.0 * h[i])
+            val[j] = v0
+            if np.any(unident & (grad != 0.0)):
+                half[j] = math.inf
+            else:
+                g = np.where(unident, 0.0, grad)
+                half[j] = tq * math.sqrt(max(float(g @ cov @ g), 0.0))
+        lo, hi = val - half, val + half
+        if amps.ndim == 0:
+            return float(val), float(lo), float(hi)
+        return val, lo, hi
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready result: terms, params (+units), ci, metrics, x0, optimizer, ..."""

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.stats import t as stats_t
 
 from amphib_rollid import stats
 from amphib_rollid.model import RollDecayModel, eq12_predict, one_step_predict
@@ -290,3 +291,122 @@ def test_a_coefficient_the_fit_does_not_depend_on_gets_no_false_precision() -> N
     assert any('z is not identifiable' in w for w in m.warnings_)
     lo, hi = m.ci_['k/Ix']
     assert hi - lo < 0.1  # the others keep their intervals
+
+
+# --- damping ratio with its interval (delta method), B_eq/I, state_at -----------------------
+
+def _paper_zeta_beq(par: dict[str, float], amp: float) -> tuple[float, float]:
+    """Closed-form equivalent linearisation of eq. (10) (written here, not rollid's numeric
+    one): ``k_eq = k + (8/(3 pi)) p A``,
+    ``c_eq = 2N + (8/(3 pi)) omega A d + (3/4) omega^2 A^2 e``, ``zeta = c_eq / (2 omega)``;
+    returns ``(zeta, c_eq)``."""
+    c8 = 8.0 / (3.0 * math.pi)
+    w = math.sqrt(par['k/Ix'] + c8 * par['p/Ix'] * amp)
+    c_eq = 2.0 * par['N/Ix'] + c8 * w * amp * par['d/Ix'] + 0.75 * w * w * amp * amp * par['e/Ix']
+    return c_eq / (2.0 * w), c_eq
+
+
+def test_damping_ratio_ci_is_the_delta_method_on_cov() -> None:
+    y = noisy(truth(T30, 0.15, N=0.02, d=0.4, e=0.3, k=9.0, p=2.0), seed=21)
+    m = RollDecayModel('paper', optimizer='fast').fit(T30, y)
+    keys = list(m.terms.keys)
+    assert not np.any(m.unidentifiable_)
+    cov = m.cov_[:len(keys), :len(keys)]
+    tq = float(stats_t.ppf(0.975, m.metrics_.n_eff - m.metrics_.k))
+    amps = np.radians([3.0, 6.0, 8.5])
+    z, lo, hi = m.damping_ratio_ci(amps)
+    b, blo, bhi = m.equivalent_damping_ci(amps)
+    assert z.shape == lo.shape == hi.shape == (3,)
+    rng = np.random.default_rng(5)
+    draws = rng.multivariate_normal(m.theta_[:len(keys)], cov, size=4000)
+    for j, a in enumerate(amps.tolist()):
+        z_cf, b_cf = _paper_zeta_beq(m.params_, a)
+        assert z[j] == pytest.approx(z_cf, rel=1e-6)
+        assert z[j] == m.damping_ratio(a)
+        assert b[j] == pytest.approx(b_cf, rel=1e-6)
+        # analytic gradient of the closed form (central differences of it, step 1e-7 rel)
+        for which, (val, low, high) in enumerate(((z, lo, hi), (b, blo, bhi))):
+            g = np.zeros(len(keys))
+            for i, key in enumerate(keys):
+                dp, dm = dict(m.params_), dict(m.params_)
+                step = 1e-7 * max(abs(m.params_[key]), 1e-3)
+                dp[key] += step
+                dm[key] -= step
+                g[i] = (_paper_zeta_beq(dp, a)[which] - _paper_zeta_beq(dm, a)[which]) \
+                    / (2 * step)
+            half = tq * math.sqrt(g @ cov @ g)
+            assert high[j] - val[j] == pytest.approx(half, rel=1e-4)
+            assert val[j] - low[j] == pytest.approx(half, rel=1e-4)
+            # Monte-Carlo propagation of the same covariance through the closed form
+            mc = np.array([_paper_zeta_beq(dict(zip(keys, d)), a)[which] for d in draws])
+            assert np.std(mc) * tq == pytest.approx(half, rel=0.06)
+    # scalar in, floats out; a wider level gives a wider interval
+    z1, lo1, hi1 = m.damping_ratio_ci(float(amps[1]))
+    assert isinstance(z1, float) and z1 == pytest.approx(z[1])
+    _, lo99, hi99 = m.damping_ratio_ci(float(amps[1]), level=0.99)
+    assert hi99 - lo99 > hi1 - lo1
+    for bad in (0.0, -0.1, float('nan'), [0.1, float('inf')]):
+        with pytest.raises(ValueError, match='amplitude_rad'):
+            m.damping_ratio_ci(bad)
+    with pytest.raises(ValueError, match='level'):
+        m.damping_ratio_ci(0.1, level=1.0)
+    # eq. (9): B_eq/I is 2 N/Ix at every amplitude, its interval twice N/Ix's
+    lin = RollDecayModel('linear', optimizer='fast').fit(T30, y)
+    n_lo, n_hi = lin.ci_['N/Ix']
+    for a in (0.02, 0.1):
+        assert lin.equivalent_damping_ci(a) == pytest.approx(
+            (2 * lin.params_['N/Ix'], 2 * n_lo, 2 * n_hi), rel=1e-6)
+
+
+def _tank_decay(seed: int, heel_deg: float, duration_s: float, **effects: float
+                ) -> tuple[np.ndarray, np.ndarray, dict]:
+    """A virtual tank test (amphib_dynamics' truth and MTi model, which rollid never sees):
+    the MTi roll from the release, offset = mean before the push."""
+    from amphib_dynamics import roll, tank  # noqa: PLC0415  (only these tests need it)
+
+    cfg = tank.TankTestConfig(scheme='a', heel0_deg=heel_deg, duration_s=duration_s,
+                              seed=seed, effects=roll.RollEffects.linear(**effects))
+    rec = tank.run_tank_test(cfg)
+    phi = np.radians(rec.euler_deg[:, 0])
+    offset = float(np.mean(phi[rec.t_s < cfg.rest_s]))
+    sel = rec.t_s >= rec.truth['t_release_s'] - 1e-9
+    return rec.t_s[sel] - rec.t_s[sel][0], phi[sel] - offset, rec.truth
+
+
+def test_damping_ratio_ci_covers_the_tank_truth_at_the_nominal_rate() -> None:
+    """60 seeded tank trials (linear + quadratic damping, linear restoring: the form of the
+    fitted library), zeta(A) of the truth at 1.5, 3 and 4.5 deg (within the 5 deg decay):
+    measured coverage 94.4 % (170/180) of the 95 % intervals; the standardised errors have
+    sd 0.91-1.12 per amplitude (white MTi noise, n_eff ~ n)."""
+    lib = 'linear_damping,quadratic_damping,linear_restoring'
+    amps = np.radians([1.5, 3.0, 4.5])
+    hits, zs = [], []
+    for seed in range(60):
+        t, y, tr = _tank_decay(seed, 5.0, 20.0, quadratic_damping_scale=1.0,
+                               linear_damping_scale=0.2)
+        m = RollDecayModel(lib, optimizer='fast', linear_reference=False).fit(t, y)
+        w = math.sqrt(tr['k_ix'])
+        z_true = (tr['c_ix'] + 8.0 / (3.0 * math.pi) * w * amps * tr['d_ix']) / (2.0 * w)
+        z, lo, hi = m.damping_ratio_ci(amps)
+        hits.append((lo <= z_true) & (z_true <= hi))
+        zs.append((z - z_true) / ((hi - lo) / 2.0 / 1.96))
+    cover = float(np.mean(hits))
+    assert 0.89 <= cover <= 0.99, cover
+    sd = np.std(np.array(zs), axis=0)
+    assert np.all((sd > 0.75) & (sd < 1.3)), sd
+
+
+def test_state_at_follows_the_free_run() -> None:
+    y = noisy(truth(T30, 0.12, N=0.03, k=9.0, d=0.8), seed=22)
+    m = RollDecayModel('linear_damping,quadratic_damping,linear_restoring,roll_offset',
+                       optimizer='fast').fit(T30, y + 0.01)
+    assert m.state_at(m.t0_) == m.x0_
+    pred = m.predict(T30)
+    for i in (1, 250, 1789, T30.size - 1):
+        phi, _ = m.state_at(float(T30[i]))
+        assert phi + m.params_['b'] == pytest.approx(pred[i], abs=1e-12)
+    # beyond the window the run goes on at the sampling step: its rate at a peak is ~0
+    phi_far, v_far = m.state_at(31.0)
+    assert math.isfinite(phi_far) and math.isfinite(v_far)
+    with pytest.raises(ValueError, match='t_s'):
+        m.state_at(-1.0)
