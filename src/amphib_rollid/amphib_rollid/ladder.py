@@ -150,6 +150,21 @@ def param_text(params: dict[str, Any], units: dict[str, str], spec: str = '.4g')
                      for k, v in params.items())
 
 
+def not_hull_damping(terms: TermLibrary) -> str:
+    """The summary's caveat for a final model with a forcing (an external moment not from
+    a measured channel, e.g. ``wave_excitation``) or a memory term: part of the decay is
+    then the forcing's or the kernel's, so its damping coefficients are not the hull's
+    damping (KVLCC2 30 s: the ladder adds a wave excitation at 0.999 omega0 and ends at
+    N/Ix 0.025 1/s, 50 % above eq. 9's 0.0167). '' when there is none."""
+    names = [t.name for t in terms.terms
+             if t.role == 'memory' or (t.role == 'external' and not t.aux_names())]
+    if not names:
+        return ''
+    return (f" The final model has forcing or memory terms ({', '.join(names)}): its damping "
+            f"coefficients (N/Ix, ...) are not hull damping; take those from a fit without "
+            f"them (rollid fit --model linear or paper).")
+
+
 #: What the BIC columns are, one item a sentence (the table's footnote, the ladder page's);
 #: ``{n}``: ' = <sample count>' or ''.
 BIC_LEGEND = (
@@ -267,6 +282,7 @@ def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
     else:
         summary = (f'Nothing added ({stop}): NRMSE {100 * first.nrmse:.2f} %, '
                    f'{eon:.2f}x the noise floor.')
+    summary += not_hull_damping(last.model.terms)
     return Ladder(trial_name=str(getattr(trial, 'name', 'trial')), mode=mode, steps=steps,
                   summary=summary, noise_sigma_rad=sigma, candidates=cands_per_step,
                   timings_s={'total': time.perf_counter() - t0})

@@ -1,6 +1,8 @@
 """Plots and an HTML page for the error ladder (:mod:`amphib_rollid.ladder`).
 
-:func:`plot_ladder` draws NRMSE (with the noise floor) and BIC per step;
+:func:`plot_ladder` draws NRMSE (with the noise floor) and the dBIC (n_eff) of each step,
+the number the ladder decided on (the raw-n BIC fell by ~12,700 on KVLCC2 where the
+decisions were -142 and -53);
 :func:`plot_steps` overlays the measured roll and each step's free run with the residuals;
 :func:`write_ladder_page` writes ``index.html`` with both and the step table. The
 ``rollid ladder --report`` page of :mod:`amphib_rollid.report` (rollid-io) may use these.
@@ -16,18 +18,20 @@ from typing import Any
 import matplotlib
 
 matplotlib.use('Agg')
+from matplotlib.figure import Figure  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ['plot_ladder', 'plot_steps', 'write_ladder_page']
+__all__ = ['ladder_figure', 'plot_ladder', 'plot_steps', 'write_ladder_page']
 
 
-def plot_ladder(d: dict[str, Any], path: str | Path) -> Path:
-    """NRMSE (%) and BIC (raw sample count n) per step of ``Ladder.to_dict()``; returns
-    the PNG path."""
+def ladder_figure(d: dict[str, Any]) -> Figure:
+    """The figure of :func:`plot_ladder`: NRMSE (%) per step (left) and each step's
+    dBIC (n_eff) against the step before (right; negative = the added effect paid for its
+    parameters), from ``Ladder.to_dict()``."""
     steps = d.get('steps', [])
-    out = Path(path)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11.0, 3.8))
+    fig = Figure(figsize=(11.0, 3.8), layout='tight')
+    a1, a2 = fig.subplots(1, 2)
     x = np.arange(len(steps))
     labels = ['start' if s.get('added') is None else str(s['added']) for s in steps]
     a1.plot(x, [100 * (s.get('nrmse') or np.nan) for s in steps], 'o-', label='NRMSE')
@@ -37,15 +41,21 @@ def plot_ladder(d: dict[str, Any], path: str | Path) -> Path:
     a1.set_ylabel('NRMSE (%)')
     a1.set_yscale('log')
     a1.legend(fontsize=8)
-    a2.plot(x, [s.get('bic') or np.nan for s in steps], 's-', color='tab:red')
-    a2.set_ylabel('BIC (n: raw sample count)')
+    dbic = [np.nan if s.get('delta_bic') is None else float(s['delta_bic']) for s in steps]
+    a2.bar(x, dbic, color=['tab:green' if v < 0 else 'tab:red' for v in dbic])
+    a2.axhline(0.0, color='k', lw=0.8)
+    a2.set_ylabel('dBIC (n_eff) of the step')
     for ax in (a1, a2):
         ax.set_xticks(x, labels, rotation=20, fontsize=8)
         ax.grid(alpha=0.3)
     fig.suptitle(f"Error ladder: {d.get('trial', '')}")
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    return fig
+
+
+def plot_ladder(d: dict[str, Any], path: str | Path) -> Path:
+    """Save :func:`ladder_figure` of ``Ladder.to_dict()`` as a PNG; returns its path."""
+    out = Path(path)
+    ladder_figure(d).savefig(out, dpi=110)
     return out
 
 
@@ -74,7 +84,7 @@ def plot_steps(trial: Any, lad: Any, path: str | Path) -> Path:
 
 
 def write_ladder_page(out_dir: str | Path, trial: Any, lad: Any) -> Path:
-    """``index.html`` of the ladder: table, NRMSE/BIC plot, overlays; returns its path.
+    """``index.html`` of the ladder: table, NRMSE/dBIC plot, overlays; returns its path.
 
     The table's "BIC (n)" is the raw-n BIC of each step, "dBIC (n_eff)" and p the step's
     criteria with the effective sample size (:data:`amphib_rollid.cli.ladder.BIC_LEGEND`
@@ -117,7 +127,7 @@ def write_ladder_page(out_dir: str | Path, trial: Any, lad: Any) -> Path:
         + '</p>'
         + ''.join(f'<p>step {s["index"]}: {html.escape(s["note"])}</p>'
                   for s in d['steps'] if s['index'] > 0 and s.get('note')) +
-        '<p><img src="ladder.png" alt="NRMSE and BIC per step"></p>'
+        '<p><img src="ladder.png" alt="NRMSE and dBIC (n_eff) per step"></p>'
         '<p><img src="ladder_steps.png" alt="measured and model per step"></p>'
         '</body></html>\n', encoding='utf-8')
     return page

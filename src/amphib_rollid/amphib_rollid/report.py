@@ -10,9 +10,13 @@ display). A fit report holds:
 - the segments of a segmented identification (stages shaded, boundary ± 1 std, eta);
 - the extinction curve: amplitude decrement per half cycle vs mean amplitude, measured and
   model (the classic Froude plot: a linear damping gives a line through 0, quadratic
-  damping its slope);
+  damping its slope), its y axis from 0;
 - period vs amplitude, measured (zero crossings) and model;
-- a table of the coefficients with 95 % intervals and of the metrics.
+- the damping ratio from the full-cycle log decrement vs the amplitude of the middle extremum;
+- a table of the coefficients with 95 % intervals (a limit cut at a bound says so) and the
+  caveat that they are conditional on the model form and the start point, and a table of
+  the metrics: NRMSE, RMS error, AIC/BIC with the effective sample size n_eff, n_eff and the
+  residual's Ljung-Box p, the measured period and the model's T_n and T_d.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from amphib_rollid import stats
-from amphib_rollid.decay import cycles, extinction, noise_sigma, periods
+from amphib_rollid.decay import band_for, cycles, extinction, periods
 from amphib_rollid.diagnose import (
     RIVAL_CONFUSION,
     free_run_difference,
@@ -38,7 +42,17 @@ from amphib_rollid.diagnose import (
     twin_of,
 )
 from amphib_rollid.failures import SHAPES
-from amphib_rollid.summary import MISSING, fmt_num, result_dict
+from amphib_rollid.summary import (
+    INERTIA_BASIS,
+    MISSING,
+    dimensional_lines,
+    eta_text,
+    extinction_text,
+    fmt_num,
+    interval_caveat,
+    result_dict,
+    sweep_lines,
+)
 from amphib_rollid.trial import Trial
 
 __all__ = ['plot_schemes', 'write_diagnosis_report', 'write_fit_report',
@@ -62,11 +76,6 @@ def _fig(w: float = 11.0, h: float = 4.0) -> Figure:
 def _save(fig: Figure, out: Path, name: str) -> str:
     fig.savefig(out / name)
     return name
-
-
-def _band(x: NDArray[np.float64]) -> float:
-    a0 = float(np.max(np.abs(x))) if x.size else 0.0
-    return max(3.0 * noise_sigma(x), 0.02 * a0)
 
 
 def _fmt(v: Any, spec: str = '.5g') -> str:
@@ -131,30 +140,50 @@ def plot_residual(ax: Axes, trial: Trial, pred: NDArray[np.float64] | None,
     ax.legend(loc='upper right', fontsize=9)
 
 
-def plot_extinction(ax: Axes, trial: Trial, series: Mapping[str, NDArray[np.float64]]) -> None:
-    """Amplitude decrement per half cycle vs mean amplitude (deg)."""
-    band = _band(np.asarray(trial.phi))
+def plot_extinction(ax: Axes, trial: Trial, series: Mapping[str, NDArray[np.float64]],
+                    fit: Mapping[str, Any] | None = None) -> None:
+    """Amplitude decrement per half cycle vs mean amplitude (deg), the y axis from 0 (or
+    below it where a decrement is negative: a growing stage).
+
+    ``fit``: the classical extinction fit of the measured half cycles
+    (:func:`amphib_rollid.summary.extinction_dict`, ``dphi = a phi_m + b phi_m^2``), drawn
+    as a line over the mean amplitudes it was fitted on, dotted from there to 0.
+    """
+    band = band_for(np.asarray(trial.phi))
     styles: list[dict[str, Any]] = [dict(color='0.15', marker='o', ls='none', ms=4),
               dict(color='tab:red', marker='.', ls='-', lw=1.0),
               dict(color='tab:blue', marker='.', ls='--', lw=1.0)]
+    low = 0.0
     for (name, x), st in zip(series.items(), styles):
-        am, dec = extinction(cycles(trial.t_s, x, band))
+        am, dec = extinction(cycles(trial.t_s, x, band, refine=True))
         ax.plot(np.degrees(am), np.degrees(dec), label=name, **st)
+        if dec.size:
+            low = min(low, 1.1 * float(np.degrees(np.min(dec))))
+    if fit and fit.get('a') is not None and fit.get('amp_max_rad'):
+        a, b = float(fit['a']), float(fit.get('b') or 0.0)
+        lo, hi = float(fit['amp_min_rad']), float(fit['amp_max_rad'])
+        for p0, p1, ls, lab in ((0.0, lo, ':', None), (lo, hi, '-', 'extinction fit '
+                                 f"a phi_m + b phi_m^2 (B2/I {fmt_num(fit.get('b2_ix'), '.3g')}"
+                                 ' 1/rad)')):
+            phi = np.linspace(p0, p1, 50)
+            ax.plot(np.degrees(phi), np.degrees(a * phi + b * phi * phi), color='tab:green',
+                    ls=ls, lw=1.4, label=lab)
     ax.set_xlabel('mean amplitude of two successive extrema (deg)')
     ax.set_ylabel('decrement per half cycle (deg)')
     ax.set_xlim(left=0.0)
+    ax.set_ylim(bottom=low)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=9)
 
 
 def plot_periods(ax: Axes, trial: Trial, series: Mapping[str, NDArray[np.float64]]) -> None:
     """Period (zero crossing to zero crossing) vs amplitude."""
-    band = _band(np.asarray(trial.phi))
+    band = band_for(np.asarray(trial.phi))
     styles: list[dict[str, Any]] = [dict(color='0.15', marker='o', ls='none', ms=4),
               dict(color='tab:red', marker='.', ls='-', lw=1.0),
               dict(color='tab:blue', marker='.', ls='--', lw=1.0)]
     for (name, x), st in zip(series.items(), styles):
-        am, per = periods(cycles(trial.t_s, x, band))
+        am, per = periods(cycles(trial.t_s, x, band, refine=True))
         ax.plot(np.degrees(am), per, label=name, **st)
     ax.set_xlabel('amplitude (deg)')
     ax.set_ylabel('period (s)')
@@ -162,35 +191,57 @@ def plot_periods(ax: Axes, trial: Trial, series: Mapping[str, NDArray[np.float64
     ax.legend(fontsize=9)
 
 
-def plot_damping(ax: Axes, trial: Trial, series: Mapping[str, NDArray[np.float64]]) -> None:
-    """Equivalent damping ratio per half cycle vs amplitude, from the log decrement.
+def plot_damping(ax: Axes, trial: Trial, series: Mapping[str, NDArray[np.float64]],
+                 model: Any = None) -> None:
+    """Equivalent damping ratio vs amplitude, from the full-cycle log decrement.
 
     ``zeta = delta / sqrt(pi^2 + delta^2)`` with the half-cycle log decrement
     ``delta = ln(|A_k| / |A_k+2|) / 2`` from same-side extrema (exact for a linear decay,
     and insensitive to a residual offset), plotted at the amplitude ``|A_k+1|``.
+    ``model``: a fitted model with ``damping_ratio_ci``; its 95 % band of zeta(A) (delta
+    method, conditional on the model form) is shaded over the measured amplitudes.
     """
-    band = _band(np.asarray(trial.phi))
+    band = band_for(np.asarray(trial.phi))
     styles: list[dict[str, Any]] = [dict(color='0.15', marker='o', ls='none', ms=4),
                                     dict(color='tab:red', marker='.', ls='-', lw=1.0),
                                     dict(color='tab:blue', marker='.', ls='--', lw=1.0)]
+    span: tuple[float, float] | None = None
     for (name, x), st in zip(series.items(), styles):
-        a = np.abs(cycles(trial.t_s, x, band).amp)
+        a = np.abs(cycles(trial.t_s, x, band, refine=True).amp)
         if a.size < 3:
             continue
+        if span is None:            # the first series is the measured one
+            span = (float(np.min(a[1:-1])), float(np.max(a[1:-1])))
         # Same-side extrema k and k+2 (a full cycle): insensitive to a residual offset.
         delta = 0.5 * np.log(a[:-2] / a[2:])
         ax.plot(np.degrees(a[1:-1]), delta / np.sqrt(np.pi ** 2 + delta ** 2),
                 label=name, **st)
-    ax.set_xlabel('mean amplitude (deg)')
-    ax.set_ylabel('damping ratio per half cycle')
+    ci = getattr(model, 'damping_ratio_ci', None)
+    if ci is not None and span is not None and span[1] > span[0] > 0.0:
+        amps = np.linspace(span[0], span[1], 40)
+        try:
+            _, lo, hi = ci(amps)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            lo = hi = None
+        if lo is not None and np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
+            ax.fill_between(np.degrees(amps), lo, hi, color='tab:red', alpha=0.18, lw=0,
+                            label='model zeta(A), 95 % (conditional on the model)')
+    ax.set_xlabel('amplitude |A_k+1| of the middle extremum (deg)')
+    ax.set_ylabel('damping ratio zeta')
     ax.grid(alpha=0.3)
     ax.legend(fontsize=9)
 
 
-def plot_segments(fig: Figure, trial: Trial, segments: Sequence[Any]) -> None:
-    """Measured roll with the stages shaded and eta per stage."""
+def plot_segments(fig: Figure, trial: Trial, segments: Sequence[Any],
+                  eta_reference: Mapping[str, Any] | None = None) -> None:
+    """Measured roll with the stages shaded and eta per stage.
+
+    The measured trace is a thin dark line drawn last (on top: under the stage models it
+    was hidden); eta's bars span their stages edge to edge (a gap between them read as
+    missing time). ``eta_reference``: :func:`amphib_rollid.summary.eta_reference`, said
+    in the eta panel's title.
+    """
     ax, ax2 = fig.subplots(2, 1, height_ratios=[3, 1.3], sharex=True)
-    ax.plot(trial.t_s, np.degrees(trial.phi), **_MEAS)
     colours = ['tab:orange', 'tab:green', 'tab:purple', 'tab:cyan', 'tab:olive', 'tab:pink']
     for i, s in enumerate(segments):
         c = colours[i % len(colours)]
@@ -207,13 +258,17 @@ def plot_segments(fig: Figure, trial: Trial, segments: Sequence[Any]) -> None:
             ax.axvline(s.t_start_s, color='0.2', lw=1, ls='--')
             ax.axvspan(s.t_start_s - s.t_start_std_s, s.t_start_s + s.t_start_std_s,
                        color='0.5', alpha=0.25, label='boundary ± 1 std' if i == 1 else None)
-        ax2.bar(0.5 * (s.t_start_s + s.t_end_s), s.eta, width=0.9 * (s.t_end_s - s.t_start_s),
-                color=c, alpha=0.7)
+        ax2.bar(0.5 * (s.t_start_s + s.t_end_s), s.eta, width=s.t_end_s - s.t_start_s,
+                color=c, alpha=0.7, edgecolor='0.3', linewidth=0.6)
         ax2.text(0.5 * (s.t_start_s + s.t_end_s), s.eta, f'{s.eta:.3g}', ha='center',
                  va='bottom', fontsize=9)
+    ax.plot(trial.t_s, np.degrees(trial.phi), color='0.1', lw=0.6, label='measured',
+            zorder=5)
     ax.set_ylabel('roll (deg)')
     ax.grid(alpha=0.3)
     ax.legend(loc='upper right', fontsize=8)
+    if eta_reference:
+        ax2.set_title(eta_text(eta_reference), fontsize=8)
     etas = [float(s.eta) for s in segments if s.eta is not None and math.isfinite(s.eta)]
     if etas:
         ax2.set_ylim(min(0.0, min(etas) * 1.25), max(etas) * 1.25 if max(etas) > 0 else 1.0)
@@ -227,17 +282,30 @@ def plot_segments(fig: Figure, trial: Trial, segments: Sequence[Any]) -> None:
 
 
 def _param_table(res: Mapping[str, Any]) -> str:
+    """Coefficients with their 95 % interval limits, a limit cut at the term's bound marked
+    "(at bound)" (as :func:`amphib_rollid.summary.ci_text` prints them), and the caveat of
+    the intervals."""
     rows = []
+    cut = res.get('ci_at_bound') or {}
     for k, v in res['params'].items():
         lo, hi = res['ci'].get(k) or [None, None]
-        rows.append([html.escape(k), _fmt(v, '.6g'), _fmt(lo), _fmt(hi),
+        c_lo, c_hi = cut.get(k) or [False, False]
+        rows.append([html.escape(k), _fmt(v, '.6g'), _fmt(lo) + (' (at bound)' if c_lo else ''),
+                     _fmt(hi) + (' (at bound)' if c_hi else ''),
                      html.escape(res['units'].get(k, ''))])
-    return _table(rows, ['coefficient', 'value', '95 % low', '95 % high', 'unit'])
+    return (_table(rows, ['coefficient', 'value', '95 % low', '95 % high', 'unit'])
+            + f'<p class="warn">Intervals {html.escape(interval_caveat(res))}.</p>')
 
 
 def _metric_table(res: Mapping[str, Any], lin: Mapping[str, Any] | None) -> str:
+    """Fit metrics of the model (and of eq. 9): the information criteria with the
+    effective sample size n_eff (the raw-n ones over-reward terms on an autocorrelated
+    residual, docs/rollid.md 5), n_eff and the Ljung-Box p, and the periods: measured (the
+    one to log) and the model's T_n (undamped, A -> 0) and T_d (damped)."""
     keys = [('nrmse', 'NRMSE (%)', 100.0), ('rmse_deg', 'RMS error (deg)', 1.0),
-            ('aic', 'AIC', 1.0), ('bic', 'BIC', 1.0),
+            ('aic_eff', 'AIC (n_eff)', 1.0), ('bic_eff', 'BIC (n_eff)', 1.0),
+            ('n_eff', 'effective samples n_eff', 1.0),
+            ('ljung_box_p', 'Ljung-Box p of the residual (20 lags)', 1.0),
             ('rer_linear', 'rel. error rate, eq. 9', 1.0),
             ('rer_model', 'rel. error rate, model', 1.0), ('n', 'samples', 1.0),
             ('k', 'parameters', 1.0)]
@@ -247,11 +315,43 @@ def _metric_table(res: Mapping[str, Any], lin: Mapping[str, Any] | None) -> str:
         lv = None if lin is None else lin['metrics'].get(k)
         rows.append([html.escape(name), _fmt(None if v is None else v * f),
                      _fmt(None if lv is None else lv * f)])
-    rows.append(['natural period (s)', _fmt(res['natural_period_s']),
+    meas = (f"{_fmt(res.get('measured_period_s'), '.5g')} ± "
+            f"{_fmt(res.get('measured_period_sd_s'), '.2g')}")
+    rows.append(['period, measured (zero crossings, mean ± sd; damped) (s)', meas, meas])
+    rows.append(['T_n, undamped, model, extrapolated to A→0 (s)',
+                 _fmt(res['natural_period_s']),
                  _fmt(None if lin is None else lin['natural_period_s'])])
+    rows.append(['T_d = T_n / √(1 − ζ²), damped, model (s)', _fmt(res.get('damped_period_s')),
+                 _fmt(None if lin is None else lin.get('damped_period_s'))])
     rows.append([f"damping ratio at {res['damping_ratio_amplitude_deg']:.2f} deg",
                  _fmt(res['damping_ratio']), _fmt(None if lin is None else lin['damping_ratio'])])
     return _table(rows, ['metric', html.escape(res['model']), 'linear eq. (9)'])
+
+
+def _extinction_part(res: Mapping[str, Any]) -> list[str]:
+    """The classical numbers of the measured decay: the extinction fit (B1/I, B2/I with
+    intervals) and the per-half-cycle table (amplitudes, decrement, zeta, period)."""
+    out = ['<h2>Extinction analysis (measured half cycles)</h2>']
+    ext = res.get('extinction')
+    out.append(f'<p>{html.escape(extinction_text(ext))}; per unit total roll inertia '
+               'I44 + A44.</p>' if ext else '<p>Too few half cycles for an extinction fit.</p>')
+    rows = [[_fmt(r.get('k'), 'd'), _fmt(r.get('t_s'), '.3f'),
+             _fmt(_deg(r.get('amp_start_rad')), '.4g'), _fmt(_deg(r.get('amp_end_rad')), '.4g'),
+             _fmt(_deg(r.get('mean_amp_rad')), '.4g'), _fmt(_deg(r.get('decrement_rad')), '.3g'),
+             _fmt(r.get('zeta'), '.3g'), _fmt(r.get('period_s'), '.4f')]
+            for r in res.get('cycle_table') or []]
+    if rows:
+        out.append('<p>Per half cycle k (extremum k to k + 1): zeta from the half-cycle log '
+                   'decrement (a residual offset alternates it; read trends from the fit or '
+                   'the damping plot), period from the zero crossing before A_k to the one '
+                   'after A_k+1 (damped).</p>')
+        out.append(_table(rows, ['k', 'zero crossing (s)', '|A_k| (deg)', '|A_k+1| (deg)',
+                                 'mean (deg)', 'decrement (deg)', 'zeta', 'period (s)']))
+    return out
+
+
+def _deg(v: Any) -> Any:
+    return None if v is None else math.degrees(v)
 
 
 def write_fit_report(out_dir: str | Path, trial: Trial, model: Any, *,
@@ -297,7 +397,8 @@ def write_fit_report(out_dir: str | Path, trial: Trial, model: Any, *,
              f"{res['trial']['n']} samples"
              + (f"; gaps: {html.escape(res['trial']['gaps'])}" if res['trial'].get('gaps')
                 else '') + ".</p>",
-             f"<p>Equation: <code>{html.escape(res['equation'])}</code></p>",
+             f"<p>Equation: <code>{html.escape(res['equation'])}</code>; "
+             f"{html.escape(INERTIA_BASIS)}.</p>",
              _param_table(res), _metric_table(res, lin_res)]
     for w in res.get('warnings', []):
         parts.append(f'<p class="warn">warning: {html.escape(w)}</p>')
@@ -310,7 +411,7 @@ def write_fit_report(out_dir: str | Path, trial: Trial, model: Any, *,
     parts.append(_img(_save(fig, out, 'residual.png'), 'Residual'))
     if segments:
         fig = _fig(11.0, 5.5)
-        plot_segments(fig, trial, segments)
+        plot_segments(fig, trial, segments, res.get('eta_reference'))
         parts.append(_img(_save(fig, out, 'segments.png'), 'Segments (sec. 4.3)'))
         rows = [[str(i + 1), _fmt(s.t_start_s, '.3f'), _fmt(s.t_end_s, '.3f'),
                  _fmt(s.t_start_std_s, '.3f'), _fmt(s.n_over_ix), _fmt(s.eta, '.4g'),
@@ -318,22 +419,32 @@ def write_fit_report(out_dir: str | Path, trial: Trial, model: Any, *,
                 for i, s in enumerate(segments)]
         parts.append(_table(rows, ['stage', 'start (s)', 'end (s)', 'start std (s)', 'N/Ix',
                                    'eta', 'NRMSE (%)']))
+        parts.append(f'<p>{html.escape(eta_text(res.get("eta_reference") or {}))}</p>')
     series: dict[str, NDArray[np.float64]] = {'measured': np.asarray(trial.phi), label: pred}
     if lin is not None:
         series['linear eq. (9)'] = lin
     fig = _fig(5.4, 4.0)
-    plot_extinction(fig.add_subplot(), trial, series)
+    plot_extinction(fig.add_subplot(), trial, series, res.get('extinction'))
     ext = _save(fig, out, 'extinction.png')
     fig = _fig(5.4, 4.0)
     plot_periods(fig.add_subplot(), trial, series)
     per = _save(fig, out, 'period.png')
     fig = _fig(5.4, 4.0)
-    plot_damping(fig.add_subplot(), trial, series)
+    plot_damping(fig.add_subplot(), trial, series, model)
     zeta = _save(fig, out, 'damping.png')
     parts.append('<h2>Extinction curve, period and damping ratio vs amplitude</h2>'
                  f'<img src="{ext}" alt="extinction" style="width:49%">'
                  f'<img src="{per}" alt="period vs amplitude" style="width:49%">'
                  f'<img src="{zeta}" alt="damping ratio vs amplitude" style="width:49%">')
+    parts += _extinction_part(res)
+    if res.get('dimensional'):
+        parts += ['<h2>Dimensional values</h2>'] + [
+            f"<p>{'Full scale: ' if line.startswith('full') else ''}"
+            f'{html.escape(line[10:])}</p>' for line in dimensional_lines(res['dimensional'])]
+    if res.get('start_sweep'):
+        lines = sweep_lines(res['start_sweep'])
+        parts += ['<h2>Start-point sweep</h2>', f'<p>{html.escape(lines[0][10:])}</p>',
+                  '<pre>' + html.escape('\n'.join(lines[1:])) + '</pre>']
     return _page(out, title or f'rollid fit: {trial.name}', parts)
 
 

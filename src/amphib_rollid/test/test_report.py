@@ -121,7 +121,7 @@ def test_printed_summary_and_report_write_a_missing_value_alike(
     text = '\n'.join(lines)
     assert 'n/a' not in text, text
     k_line = next(ln for ln in lines if ln.lstrip().startswith('k/Ix ='))
-    assert k_line.count('—') == 3, k_line         # the +- and both ends of the CI
+    assert k_line.count('—') == 2, k_line         # both ends of the CI (no +- any more)
     assert 'linear eq. —, model 0.5' in text, text
     seg = segment_line({'index': 0, 't_start_s': 1.0, 't_start_std_s': None, 't_end_s': 5.0,
                         't_end_std_s': 0.25, 'n_over_ix': None, 'eta': 0.5, 'nrmse': None})

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 from amphib_dynamics.outputs import OutputError, check_new_file, write_error
 from amphib_rollid.errors import RollIdError
-from amphib_rollid.loaders import load_trial
+from amphib_rollid.loaders import load_raw, load_trial, trial_from_raw
 from amphib_rollid.summary import finite_or_none, fmt_num
 from amphib_rollid.summary import parse_segments as segments_k
 from amphib_rollid.terms import terms_from_spec
@@ -25,8 +25,8 @@ if TYPE_CHECKING:
 __all__ = ['REPORT_HELP', 'add_diagnose_arguments', 'add_fit_arguments', 'add_output_arguments',
            'add_seed_argument', 'add_trial_arguments', 'also_specs', 'check_output_file',
            'check_outputs', 'check_report_folder', 'diagnose_config', 'fmt_num', 'load_args',
-           'path_type', 'seed_type', 'segments_k', 'table_stream', 'write_json',
-           'writing_report']
+           'load_args_and_rest', 'path_type', 'seed_type', 'segments_k', 'table_stream',
+           'write_json', 'writing_report']
 
 #: How ``--report DIR`` is taken (the help of every verb that has it).
 REPORT_HELP = ('the folder is created if its parent exists (a missing parent is refused); '
@@ -155,6 +155,15 @@ def load_args(args: argparse.Namespace, path: str) -> Trial:
     """Load one trial with the loader options of ``args``."""
     return load_trial(path, topic=args.topic, start_s=args.start, end_s=args.end,
                       units=args.units, frame=args.frame, duration_s=args.duration)
+
+
+def load_args_and_rest(args: argparse.Namespace, path: str) -> tuple[Trial, Trial]:
+    """:func:`load_args`' trial and the record from the same release (and offset) to its
+    end, from one read of the file: the record a start sweep with windows as long as the
+    fitted one moves along (the release does not depend on ``--end``/``--duration``)."""
+    raw = load_raw(path, topic=args.topic, units=args.units, frame=args.frame)
+    trial = trial_from_raw(raw, start_s=args.start, end_s=args.end, duration_s=args.duration)
+    return trial, trial_from_raw(raw, start_s=args.start)
 
 
 def trial_lines(trial: Trial) -> list[str]:

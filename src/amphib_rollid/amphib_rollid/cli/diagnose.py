@@ -32,8 +32,13 @@ def diagnosis_lines(d: dict[str, Any]) -> list[str]:
     nr_pct = None if nr is None else 100 * nr
     terms = base.get('terms', '')
     terms = ','.join(terms) if isinstance(terms, list) else str(terms)
-    bic = metrics.get('bic', metrics.get('bic_eff'))
-    out = [f"baseline  {terms}  NRMSE {fmt_num(nr_pct, '.3f')} %  BIC {fmt_num(bic, '.1f')}"]
+    # the BIC of the decisions is the n_eff one; the raw-n one (unlabelled here before)
+    # is ~9000 lower on a 3000-sample KVLCC2 record and means nothing beside the dBICs
+    out = [f"baseline  {terms}  NRMSE {fmt_num(nr_pct, '.3f')} %  BIC (n_eff) "
+           f"{fmt_num(metrics.get('bic_eff'), '.1f')}  (n_eff "
+           f"{fmt_num(metrics.get('n_eff'), '.1f')} of {fmt_num(metrics.get('n'), '.0f')} "
+           f"samples; raw-n BIC "
+           f"{fmt_num(metrics.get('bic'), '.1f')})"]
     cands = d.get('candidates', []) or []
     if cands:
         out.append(f"{'rank':<5}{'effect':<28}{'dBIC':>10}{'NRMSE %':>10}{'error fall':>12}"
