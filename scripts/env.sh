@@ -10,7 +10,15 @@ case $- in *u*) _amphib_u=1; set +u;; *) _amphib_u=0;; esac
 source "$_amphib_root/install/setup.bash"
 [ "$_amphib_u" = 1 ] && set -u
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 1 ))}"
+# One ROS domain per checkout (and user), the same in every shell that sources this file, so
+# that a sim in one terminal and the console in another find each other; another checkout
+# (a CI clone) most likely gets another one. An exported ROS_DOMAIN_ID wins. (It was drawn at
+# random per shell: two terminals of one checkout could not see each other.)
+if [ -z "${ROS_DOMAIN_ID:-}" ]; then
+  _amphib_sum="$(printf '%s:%s' "${USER:-$(id -un)}" "$_amphib_root" | cksum)"
+  export ROS_DOMAIN_ID="$(( ${_amphib_sum%% *} % 100 + 1 ))"
+  unset _amphib_sum
+fi
 export PYTHONUNBUFFERED=1
 export MPLBACKEND=Agg
 unset _amphib_u

@@ -1,7 +1,9 @@
 """Scenarios (contract D): default file, round trip, one-line refusals."""
 
+import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from amphib_dynamics.scenario import (
@@ -10,9 +12,10 @@ from amphib_dynamics.scenario import (
     default_scenario,
     default_scenario_path,
     load_scenario,
+    load_scenario_file,
     scenario_to_yaml,
 )
-from amphib_dynamics.vehicle import DriverCommand, InitialConditions
+from amphib_dynamics.vehicle import AmphibVehicle, DriverCommand, InitialConditions, Phase
 
 
 def test_default_scenario_is_shipped_and_loads() -> None:
@@ -22,6 +25,29 @@ def test_default_scenario_is_shipped_and_loads() -> None:
     assert s.name == 'ramp_entry' and s.duration_s == 60.0
     assert s.params.soil.name == 'sandy_loam'
     assert s.record_topics is not None and 'vehicle/state' in s.record_topics
+
+
+def test_shipped_afloat_roll_decay_scenario_starts_heeled_afloat_and_regrows_as_fig7() -> None:
+    """config/roll_decay_afloat.yaml (the roll-decay rehearsal the README points to) loads,
+    starts afloat at its heel and, stepped with its own driver, shows Fig. 7's course in
+    scheme a: the amplitude decays, grows again (the side bodies' radiation memory), and
+    decays. The amplitudes are the |roll| peaks of the run itself (no stored numbers)."""
+    s = load_scenario_file(default_scenario_path().with_name('roll_decay_afloat.yaml'))
+    assert s.initial.afloat and s.initial.roll_rad == pytest.approx(math.radians(5.0), rel=0.01)
+    veh = AmphibVehicle(s.params, s.initial)
+    assert veh.phase == Phase.AFLOAT
+    dt = s.params.solver.dt_s
+    roll = []
+    for k in range(round(8.0 / dt)):
+        veh.step(dt, s.driver.at(k * dt))
+        roll.append(veh.snapshot().rpy_rad[0])
+    a = np.abs(np.array(roll))
+    peaks = [i for i in range(1, len(a) - 1) if a[i] > a[i - 1] and a[i] >= a[i + 1]]
+    amp = a[peaks]
+    low = int(np.argmin(amp[:len(amp) // 2 + 1]))
+    assert amp[low] < 0.5 * s.initial.roll_rad             # a rapid decay first
+    assert np.max(amp[low:]) > 1.3 * amp[low]               # then the inverse increase
+    assert veh.phase == Phase.AFLOAT
 
 
 def test_yaml_round_trip() -> None:
