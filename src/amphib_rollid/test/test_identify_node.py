@@ -170,6 +170,14 @@ def test_identify_publishes_the_decay_parameters(ros: None, msg_type: str) -> No
     assert params['k/Ix'].term == 'linear_restoring' and params['k/Ix'].unit == '1/s^2'
     assert res.t_release == pytest.approx(T_RELEASE, abs=0.03)
     assert res.natural_period == pytest.approx(2 * math.pi / math.sqrt(K_TRUE), rel=0.01)
+    # the truth's damped period 2 pi / sqrt(k - N^2), measured and modelled, and zeta =
+    # N / sqrt(k) inside its interval; BIC on the effective sample count beside the raw one
+    t_d = 2 * math.pi / math.sqrt(K_TRUE - N_TRUE ** 2)
+    assert res.measured_period == pytest.approx(t_d, rel=0.01)
+    assert res.damped_period == pytest.approx(t_d, rel=0.01)
+    assert 0.0 <= res.measured_period_sd < 0.01 * t_d
+    assert res.damping_ratio_ci_low <= N_TRUE / math.sqrt(K_TRUE) <= res.damping_ratio_ci_high
+    assert 1.0 < res.n_eff <= round(res.duration * 100.0) + 1 and res.bic_eff >= res.bic
     assert res.rmse_deg < 1.2 * 0.01
     assert res.terms and res.equation and res.source.startswith(topic)
     assert abs(res.offset) < math.radians(0.01)

@@ -63,7 +63,14 @@ from amphib_msgs.msg import RollIdResult, RollSegment, RollTerm
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.live import DETECTOR_RANGES, DecayDetector, DetectorParams
 from amphib_rollid.loaders import G_MPS2
-from amphib_rollid.summary import fit_trial, parse_segments, parse_terms, result_dict, run_segments
+from amphib_rollid.summary import (
+    fit_trial,
+    fmt_num,
+    parse_segments,
+    parse_terms,
+    result_dict,
+    run_segments,
+)
 from amphib_rollid.trial import Trial
 
 #: The node's own parameters' valid ranges (lo, hi, unit), beside the detector's
@@ -451,8 +458,10 @@ class IdentifyNode(Node):
             m = res['metrics']
             params = ', '.join(f'{k} {v:.4g}' for k, v in res['params'].items())
             self.get_logger().info(
-                f'identify: {trial.name}: {params}; period {res["natural_period_s"] or 0:.3f} '
-                f's, NRMSE {100 * (m["nrmse"] or 0):.2f} %, {m["rmse_deg"] or 0:.3f} deg RMS '
+                f'identify: {trial.name}: {params}; measured period '
+                f'{fmt_num(res.get("measured_period_s"), ".4g")} s (model T_n '
+                f'{fmt_num(res["natural_period_s"], ".4g")} s), '
+                f'NRMSE {100 * (m["nrmse"] or 0):.2f} %, {m["rmse_deg"] or 0:.3f} deg RMS '
                 f'({time.monotonic() - t0:.2f} s)')
         except (RollIdError, ValueError, ArithmeticError, RuntimeError) as err:
             self.get_logger().error(f'identify: {trial.name}: identification failed: {err}')
@@ -486,13 +495,20 @@ class IdentifyNode(Node):
         msg.duration = f(tr['duration_s'])
         msg.offset = f(tr['offset_rad'])
         msg.natural_period = f(res['natural_period_s'])
+        msg.damped_period = f(res.get('damped_period_s'))
+        msg.measured_period = f(res.get('measured_period_s'))
+        msg.measured_period_sd = f(res.get('measured_period_sd_s'))
         msg.damping_ratio = f(res['damping_ratio'])
+        msg.damping_ratio_ci_low, msg.damping_ratio_ci_high = (
+            f(v) for v in (res.get('damping_ratio_ci') or [None, None]))
         msg.nrmse = f(m.get('nrmse'))
         msg.rmse_deg = f(m.get('rmse_deg'))
         msg.rer_linear = f(m.get('rer_linear'))
         msg.rer_model = f(m.get('rer_model'))
         msg.aic = f(m.get('aic'))
         msg.bic = f(m.get('bic'))
+        msg.n_eff = f(m.get('n_eff'))
+        msg.bic_eff = f(m.get('bic_eff'))
         for s in res.get('segments', []) or []:
             msg.segments.append(RollSegment(
                 t_start=f(s['t_start_s']), t_end=f(s['t_end_s']),
