@@ -1,13 +1,15 @@
 """Summary of a scripted training run, built from the messages the console receives. Pure.
 
 It takes attribute objects (rclpy messages or decoded MCAP messages alike): phases reached
-with the simulation time of first entry, peak forces (N) over the running part, top speed,
-platform usage from ``motion/cue`` and per-topic message counts.
+with the simulation time of first entry, peak forces (N) and peak |roll|, |pitch| (deg, with
+their times) over the running part, top speed, platform usage from ``motion/cue`` and
+per-topic message counts.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 from typing import Any
 
 #: VehicleState force fields, N (amphib_msgs/VehicleState).
@@ -16,6 +18,8 @@ FORCE_FIELDS: tuple[str, ...] = (
     'compaction_resistance', 'air_drag', 'grade_force', 'buoyancy', 'ground_support',
     'wave_force', 'water_resistance', 'thrust',
 )
+#: VehicleState attitude fields, rad (REP-103: roll + = left side up, pitch + = bow down).
+ANGLE_FIELDS: tuple[str, ...] = ('roll', 'pitch')
 RUN_RUNNING = 1
 
 
@@ -29,6 +33,9 @@ class RunSummary:
         Phase name -> simulation time of first entry while running, s.
     peak_forces_n : dict[str, float]
         Largest magnitude of each force while running, N.
+    peak_angles_deg, peak_angle_times_s : dict[str, float]
+        Largest |roll| and |pitch| while running, deg (shown in deg: an instructor reads a
+        heel of 5 deg, not 0.087 rad), and the simulation time it was reached, s.
     max_speed_mps : float
     last_sim_time_s : float
     cue_max_usage : float
@@ -39,6 +46,8 @@ class RunSummary:
 
     phases: dict[str, float] = field(default_factory=dict)
     peak_forces_n: dict[str, float] = field(default_factory=dict)
+    peak_angles_deg: dict[str, float] = field(default_factory=dict)
+    peak_angle_times_s: dict[str, float] = field(default_factory=dict)
     max_speed_mps: float = 0.0
     last_sim_time_s: float = 0.0
     running_states: int = 0
@@ -60,6 +69,11 @@ class RunSummary:
             v = abs(float(getattr(msg, name)))
             if v > self.peak_forces_n.get(name, -1.0):
                 self.peak_forces_n[name] = v
+        for name in ANGLE_FIELDS:
+            deg = abs(math.degrees(float(getattr(msg, name))))
+            if deg > self.peak_angles_deg.get(name, -1.0):
+                self.peak_angles_deg[name] = deg
+                self.peak_angle_times_s[name] = t
 
     def add_cue(self, msg: Any) -> None:
         """One ``motion/cue`` message."""
@@ -72,6 +86,8 @@ class RunSummary:
         """JSON-ready form."""
         return {
             'phases': dict(self.phases), 'peak_forces_n': dict(self.peak_forces_n),
+            'peak_angles_deg': dict(self.peak_angles_deg),
+            'peak_angle_times_s': dict(self.peak_angle_times_s),
             'max_speed_mps': self.max_speed_mps, 'last_sim_time_s': self.last_sim_time_s,
             'running_states': self.running_states,
             'motion_cue': {'messages': self.cue_count, 'max_workspace_usage': self.cue_max_usage,
@@ -88,6 +104,10 @@ class RunSummary:
         if self.peak_forces_n:
             out.append('peak forces (N): ' + ', '.join(
                 f'{k} {v:.0f}' for k, v in self.peak_forces_n.items() if v > 0))
+        if self.peak_angles_deg:
+            out.append('peak angles (deg): ' + ', '.join(
+                f'|{k}| {v:.2f} at {self.peak_angle_times_s[k]:.2f} s'
+                for k, v in self.peak_angles_deg.items()))
         if self.cue_count:
             out.append(f'motion platform: max workspace usage {100 * self.cue_max_usage:.1f} %,'
                        f' limited in {self.cue_limited} of {self.cue_count} commands, '

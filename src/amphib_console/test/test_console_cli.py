@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 import select
@@ -166,6 +167,7 @@ def _state(t: float, phase: str, run: int = 1, **forces: float) -> SimpleNamespa
                           'bulldozing_resistance', 'compaction_resistance', 'air_drag',
                           'grade_force', 'buoyancy', 'ground_support', 'wave_force',
                           'water_resistance', 'thrust'), 0.0)
+    base.update(roll=0.0, pitch=0.0)
     base.update(forces)
     return SimpleNamespace(run_state=run, sim_time=t, phase_name=phase, speed=t / 10, **base)
 
@@ -188,6 +190,59 @@ def test_summary_phases_peaks_and_platform_usage() -> None:
     text = '\n'.join(s.lines())
     assert 'LAND at 0.50 s, RAMP_STAGE1 at 1.00 s, AFLOAT at 2.00 s' in text
     assert 'max workspace usage 70.0 %' in text
+
+
+def test_summary_gives_peak_roll_and_pitch_in_deg_with_their_times() -> None:
+    """Truth: roll -A sin(pi t / T) (peak |roll| A at T/2, on the left side down), pitch
+    B t / T (peak B at T), sampled at 100 Hz while RUNNING; a larger heel while IDLE and a
+    larger pitch while PAUSED do not count. The text and the JSON give them in deg."""
+    a_rad, b_rad, period = 0.1, math.radians(2.0), 4.0
+    s = RunSummary()
+    s.add_state(_state(0.0, 'AFLOAT', run=0, roll=0.4))
+    for i in range(401):
+        t = i / 100
+        s.add_state(_state(t, 'AFLOAT', roll=-a_rad * math.sin(math.pi * t / period),
+                           pitch=b_rad * t / period))
+    s.add_state(_state(4.0, 'AFLOAT', run=2, pitch=0.3))
+    assert s.peak_angles_deg == pytest.approx({'roll': math.degrees(a_rad), 'pitch': 2.0})
+    assert s.peak_angle_times_s == {'roll': period / 2, 'pitch': period}
+    d = s.to_dict()
+    assert d['peak_angles_deg'] == s.peak_angles_deg
+    assert d['peak_angle_times_s'] == s.peak_angle_times_s
+    assert f'peak angles (deg): |roll| {math.degrees(a_rad):.2f} at 2.00 s, |pitch| 2.00 at ' \
+        '4.00 s' in s.lines(), s.lines()
+
+
+def test_status_line_shows_roll_beside_pitch_in_deg_with_rep103_signs(ros) -> None:
+    """A vehicle heeled left side down (roll < 0) and bow up (pitch < 0, REP-103): both in
+    deg, signed, side by side (the line showed pitch only, in rad)."""
+    from amphib_console.nodes.console import ConsoleNode  # noqa: PLC0415
+    from amphib_msgs.msg import VehicleState  # noqa: PLC0415
+
+    node = ros.add(ConsoleNode(context=ros.context))
+    roll, pitch = -0.0873, -0.05
+    with node.lock:
+        node.state = VehicleState(phase_name='AFLOAT', roll=roll, pitch=pitch)
+        node.state_wall = time.monotonic()
+    line = node.status_line()
+    assert f'roll={math.degrees(roll):+6.2f} deg pitch={math.degrees(pitch):+6.2f} deg' in line
+    assert 'roll= -5.00 deg pitch= -2.86 deg' in line, line
+
+
+def test_no_sim_message_names_the_ros_domain(ros_env, monkeypatch) -> None:
+    """Two terminals in different domains cannot find each other: the message says which
+    domain this console is in (it said only "this ROS domain"); unset is domain 0."""
+    domain = ros_env['ROS_DOMAIN_ID']
+    want = f'ROS_DOMAIN_ID={domain} here: start sim with the same ROS_DOMAIN_ID'
+    line = _one_line_failure(_console(ros_env, '--timeout', '1', 'status'))
+    assert line == ('console status: no vehicle/state from a sim within 1 s (is `sim` '
+                    f'running in this ROS domain? {want})'), line
+    line = _one_line_failure(_console(ros_env, '--timeout', '1', 'start'))
+    assert line.startswith('console start: sim/command: no sim answering within 1 s') \
+        and line.endswith(f'{want})'), line
+    from amphib_console.nodes.console import not_in_domain  # noqa: PLC0415
+    monkeypatch.delenv('ROS_DOMAIN_ID')
+    assert 'ROS_DOMAIN_ID=0 (unset) here' in not_in_domain()
 
 
 @pytest.mark.parametrize('sig, exc', [(signal.SIGINT, KeyboardInterrupt),

@@ -250,6 +250,35 @@ def test_initial_conditions_refused_while_running_or_paused_with_the_reset_reaso
     assert rig.sim._core.vehicle.snapshot().position_m[0] == pytest.approx(5.0)
 
 
+def test_needs_a_reset_is_said_first_while_running_whatever_else_is_wrong(rig: Rig) -> None:
+    """A heel set while RUNNING on land: the refusal says it needs a reset (what the user
+    must do first), not the land-heel line it gets once IDLE; with a live change in the
+    same set, none of it is applied (atomic)."""
+    from amphib_dynamics.vehicle import InitialConditions  # noqa: PLC0415
+    heel = _reason(lambda: InitialConditions(roll_rad=0.05))
+    live = next(s for s in rig.sim._specs.values()
+                if not s.needs_reset and s.type is float and s.lo is not None
+                and s.hi is not None and s.lo < s.hi and s.default != s.hi)
+    before = {**_initial_params(rig.sim), live.name: rig.sim.get_parameter(live.name).value,
+              'vehicle.mass_kg': rig.sim.get_parameter('vehicle.mass_kg').value}
+    assert rig.command(Req.START).success
+    res = rig.sim.set_parameters_atomically([Parameter('initial.roll_rad', value=0.05)])
+    assert not res.successful
+    assert res.reason == ('initial.roll_rad: needs a reset; the sim is RUNNING: send RESET, '
+                          'then set it while IDLE'), res.reason
+    res = rig.sim.set_parameters_atomically([Parameter('vehicle.mass_kg', value=24000.0),
+                                             Parameter('initial.roll_rad', value=0.05),
+                                             Parameter(live.name, value=float(live.hi))])
+    assert not res.successful and res.reason.startswith(
+        'initial.roll_rad, vehicle.mass_kg: needs a reset; the sim is RUNNING'), res.reason
+    after = {**_initial_params(rig.sim), live.name: rig.sim.get_parameter(live.name).value,
+             'vehicle.mass_kg': rig.sim.get_parameter('vehicle.mass_kg').value}
+    assert after == before
+    assert rig.command(Req.RESET).success     # IDLE: the heel itself is what is wrong
+    res = rig.sim.set_parameters_atomically([Parameter('initial.roll_rad', value=0.05)])
+    assert not res.successful and res.reason == f'initial.{heel}', res.reason
+
+
 def test_initial_combination_refused_with_its_reason_and_nothing_changed(rig: Rig) -> None:
     """A heel on land, an afloat start over the bank (on the parameters of the same set):
     refused with InitialConditions' / afloat_start_height's line; nothing of the set

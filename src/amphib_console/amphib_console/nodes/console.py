@@ -31,11 +31,14 @@ the sim keeps running.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from datetime import datetime
+import difflib
 import json
+import math
 import os
 from pathlib import Path
+import re
 import select
 import shutil
 import signal
@@ -48,7 +51,12 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import GetParameters, SetParametersAtomically
+from rcl_interfaces.srv import (
+    DescribeParameters,
+    GetParameters,
+    ListParameters,
+    SetParametersAtomically,
+)
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -99,6 +107,16 @@ DIAGNOSTICS = next(t for t in DEFAULT_TOPICS if t.rpartition('/')[2] == 'diagnos
 SIM_COMMAND_TYPE = 'amphib_msgs/srv/SimCommand'
 
 
+def not_in_domain() -> str:
+    """``'is `sim` running in this ROS domain? ROS_DOMAIN_ID=53 here: start sim with the
+    same ROS_DOMAIN_ID'`` (``ROS_DOMAIN_ID=0 (unset)`` without one): the domain named, as
+    two terminals with different ones cannot find each other and said only "this domain"."""
+    domain = os.environ.get('ROS_DOMAIN_ID', '').strip()
+    here = f'ROS_DOMAIN_ID={domain}' if domain else 'ROS_DOMAIN_ID=0 (unset)'
+    return (f'is `sim` running in this ROS domain? {here} here: start sim with the same '
+            'ROS_DOMAIN_ID')
+
+
 class ConsoleNode(Node):
     """Client side of the sim: commands, parameters, live state, driver input.
 
@@ -125,6 +143,9 @@ class ConsoleNode(Node):
         self._set_params = self.create_client(
             SetParametersAtomically, f'{target}/set_parameters_atomically')
         self._get_params = self.create_client(GetParameters, f'{target}/get_parameters')
+        self._list_params = self.create_client(ListParameters, f'{target}/list_parameters')
+        self._describe_params = self.create_client(DescribeParameters,
+                                                   f'{target}/describe_parameters')
         # reliable, KEEP_LAST 100 (2 s at 50 Hz): a reader stalled for longer than the
         # history (a recorder starved of CPU on a loaded host) still gets every input by
         # retransmission (with 10, 0.2 s, a CI run under load lost the first 5 of 252: a
@@ -191,8 +212,7 @@ class ConsoleNode(Node):
         if elsewhere:
             return (f'{what}: no sim in {self.sim_namespace} answering within {timeout_s:g} s; '
                     f'{elsewhere}')
-        return (f'{what}: no sim answering within {timeout_s:g} s (is `sim` running in this '
-                'ROS domain?)')
+        return f'{what}: no sim answering within {timeout_s:g} s ({not_in_domain()})'
 
     # -- subscriptions ---------------------------------------------------------------------
     def _on_state(self, msg: VehicleState) -> None:
@@ -266,9 +286,12 @@ class ConsoleNode(Node):
             time.sleep(0.005)
         return False
 
-    def get_sim_parameters(self, names: Sequence[str], timeout_s: float = 10.0
-                            ) -> dict[str, ParameterValue]:
-        """Current values (with their types) of the sim's parameters ``names``."""
+    def get_sim_parameters(self, names: Sequence[str], timeout_s: float = 10.0,
+                           texts: Mapping[str, str] | None = None
+                           ) -> dict[str, ParameterValue]:
+        """Current values (with their types) of the sim's parameters ``names``; ConsoleError
+        for a name the sim has not declared, with the closest one it has
+        (:meth:`no_such_parameter`; ``texts``: the values asked for, by name)."""
         self._wait_service(self._get_params, 'get_parameters', timeout_s)
 
         def get(batch: list[str]) -> list[ParameterValue]:
@@ -284,7 +307,8 @@ class ConsoleNode(Node):
             for name in names:
                 one = get([name])
                 if not one:
-                    raise ConsoleError(f'console set: {name}: the sim has no such parameter')
+                    raise ConsoleError(self.no_such_parameter(
+                        name, (texts or {}).get(name, ''), timeout_s))
                 out[name] = one[0]
             return out
         return dict(zip(names, values))
@@ -292,7 +316,7 @@ class ConsoleNode(Node):
     def set_sim_parameters(self, assignments: dict[str, str], timeout_s: float = 10.0
                        ) -> tuple[bool, str]:
         """Set sim parameters atomically from text values, typed like the current ones."""
-        current = self.get_sim_parameters(list(assignments), timeout_s)
+        current = self.get_sim_parameters(list(assignments), timeout_s, assignments)
         params = []
         for name, text in assignments.items():
             value = _typed_value(name, text, current[name])
@@ -302,7 +326,54 @@ class ConsoleNode(Node):
                                     timeout_sec=timeout_s)
         if res is None:
             raise ConsoleError(f'set_parameters_atomically: no answer within {timeout_s:g} s')
-        return bool(res.result.successful), str(res.result.reason)
+        ok, reason = bool(res.result.successful), str(res.result.reason)
+        # rclpy's own range check names no unit ('Parameter initial.roll_rad out of range
+        # Min: -0.5, Max: 0.5, value: 5.0'): the descriptor's gives it
+        m = None if ok else RCLPY_RANGE.match(reason)
+        if m is not None:
+            try:
+                (unit,) = self.sim_parameter_units([m.group(1) or m.group(2)], timeout_s)
+            except ConsoleError:       # the sim gone meanwhile: its refusal as it is
+                unit = ''
+            reason += f' ({unit})' if unit else ''
+        return ok, reason
+
+    def sim_parameter_names(self, timeout_s: float) -> list[str]:
+        """Every parameter the sim has declared (ListParameters); [] when it does not say."""
+        self._wait_service(self._list_params, 'list_parameters', timeout_s)
+        res = self._list_params.call(ListParameters.Request(), timeout_sec=timeout_s)
+        return [] if res is None else list(res.result.names)
+
+    def sim_parameter_units(self, names: Sequence[str], timeout_s: float) -> list[str]:
+        """The unit of each of the sim's parameters ``names``, from its descriptor
+        (:func:`descriptor_unit`; ``''`` for none, or when the sim does not say)."""
+        self._wait_service(self._describe_params, 'describe_parameters', timeout_s)
+        res = self._describe_params.call(DescribeParameters.Request(names=list(names)),
+                                         timeout_sec=timeout_s)
+        if res is None or len(res.descriptors) != len(names):
+            return [''] * len(names)
+        return [descriptor_unit(d.description) for d in res.descriptors]
+
+    def no_such_parameter(self, name: str, text: str, timeout_s: float) -> str:
+        """``'console set: NAME: the sim has no such parameter'`` with the closest name the
+        sim has and its unit (:func:`closest_parameter`); a ``_deg`` name answered by its
+        ``_rad`` one gets ``text`` converted: ``...; did you mean initial.roll_rad (rad)? 5
+        deg = 0.08727 rad``."""
+        line = f'console set: {name}: the sim has no such parameter'
+        try:
+            close = closest_parameter(name, self.sim_parameter_names(timeout_s))
+            (unit,) = self.sim_parameter_units([close], timeout_s) if close else ('',)
+        except ConsoleError:           # the sim gone meanwhile: the line without a hint
+            return line
+        if close is None:
+            return line
+        line += f'; did you mean {close}' + (f' ({unit})' if unit else '') + '?'
+        if name.endswith('_deg') and close.endswith('_rad'):
+            try:
+                line += f' {text} deg = {math.radians(float(text)):.4g} rad'
+            except ValueError:
+                pass
+        return line
 
     def publish_driver(self, cmd: Any) -> None:
         """Publish a DriverCommand (amphib_dynamics.vehicle) as driver/input, stamped with
@@ -317,7 +388,11 @@ class ConsoleNode(Node):
             self.counts['driver/input'] = self.counts.get('driver/input', 0) + 1
 
     def status_line(self) -> str:
-        """One line: run state, time, phase, speed, main forces, timing."""
+        """One line: run state, time, phase, speed, main forces, roll and pitch, timing.
+
+        Roll and pitch in deg with their REP-103 signs (roll + = left side up, pitch + =
+        bow down), as the run summary gives their peaks: the heel of a roll decay reads
+        5.00 deg, not 0.087 rad."""
         with self.lock:
             s, diag, cue = self.state, dict(self.diag), self.cue
             age = time.monotonic() - self.state_wall
@@ -327,7 +402,8 @@ class ConsoleNode(Node):
         line = (f'{RUN_NAMES.get(s.run_state, s.run_state):7s} t={s.sim_time:7.2f} s '
                 f'{s.phase_name:11s} v={s.speed:5.2f} m/s traction={s.traction / 1e3:6.1f} kN '
                 f'buoyancy={s.buoyancy / 1e3:6.1f} kN '
-                f'water_drag={s.water_resistance / 1e3:5.1f} kN pitch={s.pitch:+.3f} rad')
+                f'water_drag={s.water_resistance / 1e3:5.1f} kN '
+                f'roll={math.degrees(s.roll):+6.2f} deg pitch={math.degrees(s.pitch):+6.2f} deg')
         if diag:
             line += (f' | rtf={diag.get("real_time_factor", "?")} '
                      f'p99={diag.get("lateness_p99_ms", "?")} ms')
@@ -335,6 +411,51 @@ class ConsoleNode(Node):
             flag = ' STALE' if cue.stale else ''
             line += f' | platform {100 * cue.workspace_usage:4.1f} %{flag}'
         return line + stale
+
+
+#: rclpy's refusals of a value outside the descriptor's range or step (node.py), by name.
+RCLPY_RANGE = re.compile(r'Parameter (\S+) out of range|The parameter value for (\S+) is not')
+#: The unit in a sim parameter's description: ``'... [rad]; range ...'`` (``sim.py``
+#: ``_sim_descriptors``) or ``'rate of ... [Hz] (contract G ...)'`` (its own parameters).
+DESCRIPTOR_UNIT = re.compile(r'\[([^\[\]]*)\](?=;| \(|$)')
+
+
+def descriptor_unit(description: str) -> str:
+    """The unit a parameter's description gives (its last ``[unit]`` before ``;``, `` (``
+    or the end; ``V[km/h])`` inside a formula is not one); ``''`` for none."""
+    found = DESCRIPTOR_UNIT.findall(description)
+    return found[-1] if found else ''
+
+
+def closest_parameter(name: str, known: Sequence[str]) -> str | None:
+    """The declared name ``name`` most likely meant, or None.
+
+    A unit first: ``initial.roll_deg`` -> ``initial.roll_rad`` (the sim's angles are in
+    rad), ``initial.roll`` or ``vehicle.mass_t`` -> the name with the sim's unit suffix;
+    else the closest spelling (difflib, ratio >= 0.75, as ``rt``'s did-you-mean), of the
+    field within a group the sim has.
+    """
+    def stem(n: str) -> str:      # 'vehicle.mass' of 'vehicle.mass_kg'; '' for 'wet_soil.k'
+        head, dot, leaf = n.rpartition('.')
+        base = leaf.rpartition('_')[0]
+        return f'{head}{dot}{base}' if base else ''
+
+    mine = stem(name)
+    if name.endswith('_deg') and f'{mine}_rad' in known:
+        return f'{mine}_rad'
+    unitful = sorted(k for k in known if k.startswith(f'{name}_')
+                     or (mine and stem(k) == mine))
+    if unitful:
+        return unitful[0]
+    # within the group by the field alone (the group's shared prefix made 'wet_soil.xyz'
+    # as close as 0.75 to 'wet_soil.k_c'), else the whole name (a misspelt group)
+    group, dot, leaf = name.rpartition('.')
+    fields = {k[len(group) + 1:]: k for k in known if dot and k.startswith(f'{group}.')}
+    if fields:
+        close = difflib.get_close_matches(leaf, list(fields), n=1, cutoff=0.75)
+        return fields[close[0]] if close else None
+    close = difflib.get_close_matches(name, list(known), n=1, cutoff=0.75)
+    return close[0] if close else None
 
 
 def _typed_value(name: str, text: str, current: ParameterValue) -> ParameterValue:
@@ -435,7 +556,7 @@ class StatusVerb(Verb):
                 return (f'console status: no vehicle/state from a sim in '
                         f'{node.sim_namespace} within {args.timeout:g} s; {elsewhere}')
             return (f'console status: no vehicle/state from a sim within {args.timeout:g} s '
-                    '(is `sim` running in this ROS domain?)')
+                    f'({not_in_domain()})')
         # the timing comes with the 1 Hz diagnostics, the platform with motion/cue: give
         # them a diagnostics period to arrive (the line used to leave them out)
         deadline = min(deadline, time.monotonic() + DIAG_WAIT_S)

@@ -1017,12 +1017,21 @@ class SimNode(TypedNode):
 
         rclpy drops the reason of a *successful* result, so "needs a reset" is said by
         refusing the change while RUNNING/PAUSED (the shown parameter then never differs
-        from what the vehicle uses).
+        from what the vehicle uses). That refusal comes first: a RESET is what the user must
+        do before anything else about the set matters (``initial.roll_rad`` while RUNNING
+        on land said "a start on land has no free heel", not that it needs a reset).
         """
         if getattr(self, '_syncing', False):
             return SetParametersResult(successful=True)
         sim, feeds, start, _ = self._split(params)
+        reset_needed = sorted([k for k in sim if self._specs[k].needs_reset]
+                              + [f'initial.{k}' for k in start])
         with self._lock:
+            state = self._run_state
+            if reset_needed and state != RUN_IDLE:
+                return SetParametersResult(successful=False, reason=(
+                    f'{", ".join(reset_needed)}: needs a reset; the sim is '
+                    f'{RUN_NAMES[state]}: send RESET, then set it while IDLE'))
             try:
                 new = updated(self._core.params, sim)
                 # the start as a whole, on the new parameters: afloat and x_m in one set are
@@ -1031,13 +1040,6 @@ class SimNode(TypedNode):
                 replace(self._core.feeds.params, **feeds)
             except (ParamError, ValueError, TypeError) as err:
                 return SetParametersResult(successful=False, reason=str(err))
-            state = self._run_state
-        reset_needed = sorted([k for k in sim if self._specs[k].needs_reset]
-                              + [f'initial.{k}' for k in start])
-        if reset_needed and state != RUN_IDLE:
-            return SetParametersResult(successful=False, reason=(
-                f'{", ".join(reset_needed)}: needs a reset; the sim is {RUN_NAMES[state]}: '
-                'send RESET, then set it while IDLE'))
         return SetParametersResult(successful=True)
 
     def _post_set(self, params: list[Parameter]) -> None:
