@@ -200,3 +200,37 @@ def test_tank_bag_is_chunked_by_log_time(tmp_path: Path) -> None:
     assert len(summary.chunk_indexes) >= int(span_s)
     assert all(c.message_end_time - c.message_start_time < 1_000_000_000
                for c in summary.chunk_indexes)
+
+
+def test_printed_t0_says_what_it_is_and_that_the_decay_period_differs(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``tank_test --scheme b`` printed ``T0 2.047 s`` unlabelled, and rollid measured
+    2.2455 s on the decay (audit item 7): T0 is the upright, undamped period of the linear
+    restoring over I + A, without the radiation memory. The label says so, with the GM and
+    inertia it is made of (T0 recomputed here from them and the vehicle's displacement),
+    and the decay's zero-crossing period (truth roll, no noise) is indeed not T0."""
+    import re
+
+    from amphib_dynamics.nodes.tank_test import run
+    from amphib_dynamics.roll import RollParams
+
+    out = tmp_path / 'b.mcap'
+    assert run(['--scheme', 'b', '--heel-deg', '6', '--side', 'left', '--out', str(out)]) == 0
+    line = capsys.readouterr().out.strip()
+    m = re.search(r'T0 ([\d.]+) s = 2 pi sqrt\(\(I\+A\)/\(rho g V GM\)\): upright GM '
+                  r'([\d.]+) m, I\+A (\d+) kg m\^2 \(dry \+ side bodies \+ added inertia\), '
+                  r'linear restoring, undamped, no radiation memory: not the decay\'s period',
+                  line)
+    assert m, line
+    t0, gm, inertia = float(m[1]), float(m[2]), float(m[3])
+    p = RollParams()
+    k = p.water_density_kg_m3 * p.gravity_mps2 * p.displacement_m3 * gm       # N m/rad
+    assert t0 == pytest.approx(2 * math.pi * math.sqrt(inertia / k), abs=1.5e-3)
+    rec = run_tank_test(TankTestConfig(scheme='b', heel0_deg=6.0, side='left',
+                                       noise=MtiNoise(orient_noise_deg=0.0)))
+    after = rec.t_s >= rec.truth['t_release_s']
+    t, x = rec.t_s[after], rec.phi_rad[after] - rec.truth['phi_rest_rad']
+    z = np.flatnonzero(np.sign(x[1:]) != np.sign(x[:-1]))
+    tz = t[z] - x[z] * (t[z + 1] - t[z]) / (x[z + 1] - x[z])
+    measured = 2.0 * float(np.mean(np.diff(tz)[:8]))
+    assert measured > 1.05 * t0, (measured, t0)     # the memory's returned wave: ~2.24 s

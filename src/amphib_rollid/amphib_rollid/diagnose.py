@@ -61,6 +61,7 @@ from amphib_rollid.auxfit import SinusoidFit, channel_fits, clean_channels
 from amphib_rollid.fast import FastConfig, derivatives, output_error
 from amphib_rollid.model import RollDecayModel
 from amphib_rollid.simulate import Problem
+from amphib_rollid.summary import fmt_num
 from amphib_rollid.terms import (
     Coupling,
     DelayedMemory,
@@ -1557,10 +1558,55 @@ def significance_label(c: Mapping[str, Any]) -> str:
     return 'yes*' if c.get('implausible') else 'yes'
 
 
+def candidate_label(c: Mapping[str, Any] | Candidate) -> str:
+    """A candidate's name in the tables (a ``to_dict()`` row or a :class:`Candidate`): its
+    spec (``coupling[pitch]`` tells the channel), but a user effect given by file
+    (``path/heel_damping.py:HeelDamping``) by the ``name`` it declares
+    (docs/adding-an-effect.md), its path said once by :func:`user_effect_notes` (the whole
+    path broke the table's columns)."""
+    get = c.get if isinstance(c, Mapping) else lambda key: getattr(c, key, None)
+    spec = str(get('spec') or get('effect') or '')
+    return str(get('effect') or spec) if '.py:' in spec else spec
+
+
+def spec_label(spec: str | None, cands: Sequence[Mapping[str, Any] | Candidate]) -> str | None:
+    """:func:`candidate_label` of the candidate whose spec is ``spec`` (the verdict's
+    missing effect, its rival); ``spec`` itself when none is."""
+    for c in cands:
+        if spec and (c.get('spec') if isinstance(c, Mapping) else c.spec) == spec:
+            return candidate_label(c)
+    return spec
+
+
+def user_effect_notes(cands: Sequence[Mapping[str, Any]], indent: str = '') -> list[str]:
+    """One line per candidate the tables name other than by its spec: which file it is, and
+    its dBIC on its own residual's n_eff (what ``ladder --add`` gives it, beside the
+    table's on the common n_eff)."""
+    return [f"{indent}{candidate_label(c)} = {c.get('spec')} (user effect; dBIC "
+            f"{fmt_num(c.get('delta_bic_own'), '+.1f')} on its own residual's n_eff "
+            f"{fmt_num(c.get('n_eff'), '.1f')})" for c in cands
+            if candidate_label(c) != str(c.get('spec') or c.get('effect') or '')]
+
+
+def rank_note(cands: Sequence[Mapping[str, Any]]) -> str:
+    """What the dBIC of the candidate table is on: one n_eff for all, the largest of the
+    candidates' residuals (b.mcap: 350.5, delayed_memory's), so it is not the dBIC of a
+    manual ladder step, on that step's own n_eff (the same user effect: -317 against
+    -18.4 at its own 23.1)."""
+    if not cands:
+        return ''
+    whitest = max(cands, key=lambda c: float(c.get('n_eff') or 0.0))
+    return (f"dBIC ranks every candidate on one effective sample size, n_eff "
+            f"{fmt_num(whitest.get('n_eff_rank'), '.1f')}, the largest of the candidates' "
+            f"residuals ({candidate_label(whitest)}'s); significant = p below "
+            f"alpha/candidates and dBIC < 0 on the candidate's own residual's n_eff, the "
+            f"one a manual ladder step (ladder --add) is scored on")
+
+
 def implausible_notes(cands: Sequence[Mapping[str, Any]], indent: str = '') -> list[str]:
     """One line per implausible candidate of ``Diagnosis.to_dict()['candidates']``: why it
     ranks after the physical candidates and is never named."""
-    return [f"{indent}* {c.get('spec') or c.get('effect')}: {c['implausible']} (ranked after "
+    return [f"{indent}* {candidate_label(c)}: {c['implausible']} (ranked after "
             f"the physical candidates, never named)" for c in cands if c.get('implausible')]
 
 

@@ -8,7 +8,10 @@ One entry point, :func:`load_trial`, recognises the format from the file itself:
   also gyro x as aux ``phi_dot``, pitch, yaw rate and heave acceleration),
   ``geometry_msgs/msg/Vector3Stamped`` (``/filter/euler``: Xsens Euler angles in degrees,
   x = roll), ``geometry_msgs/msg/QuaternionStamped`` and ``nav_msgs/msg/Odometry``.
-  Time = ``header.stamp`` when every message has one, else the log time.
+  Time = ``header.stamp`` when, after dropping the samples with a standing stamp (equal to
+  the previous one's, or the 0 a sim stamps while IDLE before START), the stamps are > 0
+  and increasing; else the receive (log) time. ``meta['time_note']`` says which and what
+  was dropped (the ``time`` line of ``fit``, ``diagnose`` and ``ladder``).
 - **MT Manager ASCII export**: ``//`` comment lines (``Update Rate``, ``Coordinate system``
   read from them), one header line found by its column names, tab (or ``;``/``,``)
   separated values, ``NaN`` or empty for missing values, Euler angles in degrees, time from
@@ -302,7 +305,7 @@ def _load_mcap(p: Path, topic: str | None, frame: str | None) -> RawRecord:
         except BagError as err:
             raise RollIdError(str(err)) from err
         try:
-            t, phi, aux, tsrc = _roll_of_messages(rows, log_t, mtype, want, src, fr)
+            t, phi, aux, tsrc, tnote = _roll_of_messages(rows, log_t, mtype, want, src, fr)
             if topic is None and len(cands) > 1:
                 _check_usable(phi, want, src)
         except RollIdError as err:
@@ -315,7 +318,7 @@ def _load_mcap(p: Path, topic: str | None, frame: str | None) -> RawRecord:
         raise RollIdError(f'{src}: no usable roll topic ({"; ".join(passed_over)}); '
                           'choose one with --topic')
     meta: dict[str, str] = {'source': src, 'format': 'mcap', 'topic': want, 'msg_type': mtype,
-                            'frame': fr, 'time': tsrc}
+                            'frame': fr, 'time': tsrc, 'time_note': tnote}
     if passed_over:
         meta['topics_passed_over'] = '; '.join(passed_over)
     name = p.stem if p.is_file() else p.name
@@ -339,17 +342,15 @@ def _check_usable(phi: NDArray[np.float64], want: str, src: str) -> None:
 
 def _roll_of_messages(rows: list[Any], log_t: list[int], mtype: str, want: str, src: str,
                       fr: str) -> tuple[NDArray[np.float64], NDArray[np.float64],
-                                        dict[str, NDArray[np.float64]], str]:
-    """(t s, roll rad, aux channels, time source) of one topic's messages."""
+                                        dict[str, NDArray[np.float64]], str, str]:
+    """(t s, roll rad, aux channels, time source, the ``time`` line) of one topic's
+    messages (:func:`_time_base`)."""
     if not rows:
         raise RollIdError(f'{src}: topic {want} has no messages')
-    stamps = np.array([_stamp_s(m) for m in rows])
-    if np.all(stamps > 0.0):
-        t = stamps
-        tsrc = 'header.stamp'
-    else:
-        t = np.asarray(log_t, dtype=np.float64) * 1e-9
-        tsrc = 'log_time'
+    t, keep, tsrc, note = _time_base(np.array([_stamp_s(m) for m in rows]),
+                                     np.asarray(log_t, dtype=np.float64) * 1e-9)
+    if keep is not None:
+        rows = [rows[i] for i in keep]
     sgn = _sign_for(fr)
     aux: dict[str, NDArray[np.float64]] = {}
     if mtype == _EULER:
@@ -385,7 +386,58 @@ def _roll_of_messages(rows: list[Any], log_t: list[int], mtype: str, want: str, 
             aux['phi_dot'] = gyro[:, 0]
             aux['yaw_rate'] = sgn * gyro[:, 2]
             aux['heave_acc'] = sgn * acc_z - G_MPS2
-    return t, phi, aux, tsrc
+    return t, phi, aux, tsrc, note
+
+
+def _time_base(stamps: NDArray[np.float64], log_s: NDArray[np.float64]
+               ) -> tuple[NDArray[np.float64], NDArray[np.intp] | None, str, str]:
+    """(t s, indices of the samples kept or None for all, time source, the ``time`` line).
+
+    The header stamps are the sensor's (or the sim's) clock, so they are the time base when,
+    after dropping the samples with a standing stamp (one equal to the previous sample's,
+    and the stamp 0 a sim publishes while IDLE before START: a clock that does not run,
+    so its samples are repeats, not new instants), the stamps left are > 0 and strictly
+    increasing. Else the receive (log) times, with all samples: they carry the recorder's
+    jitter and the wall time of any pause (``console run`` of the audit: 15.33 s of
+    receive time for 15.01 s simulated), so the line says why.
+    """
+    n = stamps.size
+    standing = np.zeros(n, dtype=bool)
+    standing[1:] = stamps[1:] == stamps[:-1]
+    zero = stamps == 0.0
+    kept = np.flatnonzero(~standing & ~zero)
+    ts = stamps[kept]
+    bad = ''
+    if not np.all(np.isfinite(stamps)) or np.any(stamps < 0.0):
+        bad = 'some are negative or not finite'
+    elif np.all(zero):
+        bad = 'all 0: not set by the publisher'
+    elif np.any(zero[int(np.argmax(~zero)):]):
+        i = int(np.argmax(~zero)) + int(np.argmax(zero[int(np.argmax(~zero)):]))
+        bad = (f'back to 0 at sample {i + 1} after {stamps[i - 1]:.3f} s: a sim RESET '
+               'within the record?')
+    elif kept.size < MIN_SAMPLES:
+        bad = f'only {kept.size} distinct stamps'
+    elif np.any(np.diff(ts) <= 0.0):
+        j = int(np.argmax(np.diff(ts) <= 0.0))
+        bad = (f'they go back at sample {kept[j + 1] + 1} ({ts[j]:.6f} s then '
+               f'{ts[j + 1]:.6f} s)')
+    if bad:
+        return (log_s, None, 'log_time',
+                f'receive times (the bag\'s log time: the recorder\'s clock, its jitter and '
+                f'any pause included): the header stamps are unusable ({bad})')
+    note = 'header stamps (the sensor\'s or the sim\'s clock)'
+    if kept.size < n:
+        lead = int(np.argmax(~zero))       # the stamp-0 samples before the clock runs
+        parts = [f'{lead} stamped 0 before the clock ran (a sim IDLE before START)'] \
+            if lead else []
+        later = n - kept.size - lead
+        if later:
+            first = int(np.flatnonzero(standing[lead:])[0]) + lead
+            parts.append(f'{later} repeating the previous stamp (a pause or a stopped '
+                         f'clock; the first at {stamps[first]:.3f} s)')
+        note += f'; {n - kept.size} samples with a standing stamp dropped: {", ".join(parts)}'
+    return ts, (kept if kept.size < n else None), 'header.stamp', note
 
 
 # ------------------------------------------------------------------------------------------

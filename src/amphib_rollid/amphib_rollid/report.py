@@ -36,10 +36,14 @@ from amphib_rollid import stats
 from amphib_rollid.decay import band_for, cycles, extinction, periods
 from amphib_rollid.diagnose import (
     RIVAL_CONFUSION,
+    candidate_label,
     free_run_difference,
     implausible_notes,
+    rank_note,
     significance_label,
+    spec_label,
     twin_of,
+    user_effect_notes,
 )
 from amphib_rollid.failures import SHAPES
 from amphib_rollid.summary import (
@@ -50,6 +54,7 @@ from amphib_rollid.summary import (
     extinction_text,
     fmt_num,
     interval_caveat,
+    quoted_amplitudes_rad,
     result_dict,
     sweep_lines,
 )
@@ -64,7 +69,7 @@ text-align:right}th{background:#eee}td.l,th.l{text-align:left}img{max-width:100%
 border:1px solid #ddd;margin:0.3em 0}code{background:#f4f4f4;padding:1px 4px}
 .warn{color:#a40}"""
 
-_MEAS: dict[str, Any] = dict(color='0.15', lw=1.0, label='measured')
+_MEAS: dict[str, Any] = dict(color='0.1', lw=0.6, label='measured', zorder=5)
 _MODEL: dict[str, Any] = dict(color='tab:red', lw=1.2)
 _LIN: dict[str, Any] = dict(color='tab:blue', lw=1.0, ls='--')
 
@@ -113,12 +118,29 @@ def _img(name: str, caption: str) -> str:
 
 
 def plot_fit(ax: Axes, trial: Trial, pred: NDArray[np.float64],
-             lin: NDArray[np.float64] | None, label: str) -> None:
-    """Measured vs model roll, degrees."""
-    ax.plot(trial.t_s, np.degrees(trial.phi), **_MEAS)
+             lin: NDArray[np.float64] | None, label: str,
+             x0: Sequence[float] | None = None, lin_x0: Sequence[float] | None = None
+             ) -> None:
+    """Measured vs model roll, degrees.
+
+    The models are free runs from their *fitted* initial state (phi0, phi_dot0 are
+    coefficients of the fit), so they need not start where the measured roll does (eq. 9
+    on b.mcap: -5.3 deg against -6.0 deg): the title says so, with ``x0`` (rad, rad/s)
+    the model's, ``lin_x0`` eq. (9)'s. The measured roll is a thin dark line drawn last:
+    over a long record (KVLCC2, 66 s) it was hidden under the models.
+    """
     if lin is not None:
         ax.plot(trial.t_s, np.degrees(lin), label='linear eq. (9)', **_LIN)
     ax.plot(trial.t_s, np.degrees(pred), label=label, **_MODEL)
+    ax.plot(trial.t_s, np.degrees(trial.phi), **_MEAS)
+    states = [f'{name} phi0 {math.degrees(x[0]):.2f} deg, phi_dot0 {math.degrees(x[1]):.3g} '
+              f'deg/s' for name, x in ((label, x0), ('eq. (9)', lin_x0))
+              if x is not None and len(x) >= 2]
+    title = 'free runs from the fitted initial state (phi0, phi_dot0 are fitted)'
+    if states:
+        title += (f"; measured phi(0) {math.degrees(float(trial.phi[0])):.2f} deg\n"
+                  f"{'; '.join(states)}")
+    ax.set_title(title, fontsize=9)
     ax.set_xlabel('time since release (s)')
     ax.set_ylabel('roll (deg)')
     ax.grid(alpha=0.3)
@@ -198,38 +220,44 @@ def plot_damping(ax: Axes, trial: Trial, series: Mapping[str, NDArray[np.float64
     ``zeta = delta / sqrt(pi^2 + delta^2)`` with the half-cycle log decrement
     ``delta = ln(|A_k| / |A_k+2|) / 2`` from same-side extrema (exact for a linear decay,
     and insensitive to a residual offset), plotted at the amplitude ``|A_k+1|``.
-    ``model``: a fitted model with ``damping_ratio_ci``; its 95 % band of zeta(A) (delta
-    method, conditional on the model form) is shaded over the measured amplitudes.
+    ``model``: a fitted model with ``damping_ratio_ci``; its zeta(A) (what ``fit`` prints
+    at the amplitudes) and 95 % band (delta method, conditional on the model form) are
+    drawn over the amplitudes the text quotes, A0 down to the smallest measured extremum
+    (:func:`amphib_rollid.summary.quoted_amplitudes_rad`): the points stop one extremum
+    short at each end, and the axis ended at 3.2 deg where the text gave zeta at 6 deg.
+    The legend sits below the axes: inside, it covered the measured points.
     """
     band = band_for(np.asarray(trial.phi))
     styles: list[dict[str, Any]] = [dict(color='0.15', marker='o', ls='none', ms=4),
-                                    dict(color='tab:red', marker='.', ls='-', lw=1.0),
+                                    dict(color='tab:red', marker='.', ls='none', ms=5),
                                     dict(color='tab:blue', marker='.', ls='--', lw=1.0)]
-    span: tuple[float, float] | None = None
     for (name, x), st in zip(series.items(), styles):
         a = np.abs(cycles(trial.t_s, x, band, refine=True).amp)
         if a.size < 3:
             continue
-        if span is None:            # the first series is the measured one
-            span = (float(np.min(a[1:-1])), float(np.max(a[1:-1])))
         # Same-side extrema k and k+2 (a full cycle): insensitive to a residual offset.
         delta = 0.5 * np.log(a[:-2] / a[2:])
         ax.plot(np.degrees(a[1:-1]), delta / np.sqrt(np.pi ** 2 + delta ** 2),
-                label=name, **st)
+                label=name if name == 'measured' else f'{name}, free run', **st)
     ci = getattr(model, 'damping_ratio_ci', None)
-    if ci is not None and span is not None and span[1] > span[0] > 0.0:
-        amps = np.linspace(span[0], span[1], 40)
+    lo_a, hi_a = quoted_amplitudes_rad(trial)
+    if ci is not None and hi_a > lo_a > 0.0:
+        amps = np.linspace(lo_a, hi_a, 40)
         try:
-            _, lo, hi = ci(amps)
+            z, lo, hi = ci(amps)
         except (ValueError, ArithmeticError, np.linalg.LinAlgError):
-            lo = hi = None
+            z = lo = hi = None
+        if z is not None and np.all(np.isfinite(z)):
+            ax.plot(np.degrees(amps), z, color='tab:red', lw=1.2,
+                    label='model zeta(A), as fit prints it')
         if lo is not None and np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
             ax.fill_between(np.degrees(amps), lo, hi, color='tab:red', alpha=0.18, lw=0,
                             label='model zeta(A), 95 % (conditional on the model)')
     ax.set_xlabel('amplitude |A_k+1| of the middle extremum (deg)')
     ax.set_ylabel('damping ratio zeta')
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=9)
+    ax.legend(fontsize=8, loc='upper center', bbox_to_anchor=(0.5, -0.2), ncol=2,
+              frameon=False)
 
 
 def plot_segments(fig: Figure, trial: Trial, segments: Sequence[Any],
@@ -395,6 +423,8 @@ def write_fit_report(out_dir: str | Path, trial: Trial, model: Any, *,
              f"({html.escape(res['trial']['offset_method'])}); fitted "
              f"{res['trial']['window_s'][0]:.2f}..{res['trial']['window_s'][1]:.2f} s, "
              f"{res['trial']['n']} samples"
+             + (f"; time: {html.escape(res['trial']['time_note'])}"
+                if res['trial'].get('time_note') else '')
              + (f"; gaps: {html.escape(res['trial']['gaps'])}" if res['trial'].get('gaps')
                 else '') + ".</p>",
              f"<p>Equation: <code>{html.escape(res['equation'])}</code>; "
@@ -404,8 +434,10 @@ def write_fit_report(out_dir: str | Path, trial: Trial, model: Any, *,
         parts.append(f'<p class="warn">warning: {html.escape(w)}</p>')
 
     fig = _fig()
-    plot_fit(fig.add_subplot(), trial, pred, lin, label)
-    parts.append(_img(_save(fig, out, 'fit.png'), 'Measured vs model (free run)'))
+    plot_fit(fig.add_subplot(), trial, pred, lin, label, x0=res.get('x0'),
+             lin_x0=None if lin_res is None else lin_res.get('x0'))
+    parts.append(_img(_save(fig, out, 'fit.png'), 'Measured vs model (free runs from the '
+                      'fitted initial state phi0, phi_dot0, not the measured one)'))
     fig = _fig(11.0, 3.2)
     plot_residual(fig.add_subplot(), trial, pred, lin, label)
     parts.append(_img(_save(fig, out, 'residual.png'), 'Residual'))
@@ -775,8 +807,8 @@ def named_fit(diagnosis: Any) -> tuple[Any, Any, str] | None:
     if best is None:
         return None
     real = twin_of(best, cands)
-    label = f'baseline + {best.spec}' + ('' if real is best else
-                                         f' (fitted as {real.spec} at its mode)')
+    label = f'baseline + {candidate_label(best)}' + (
+        '' if real is best else f' (fitted as {candidate_label(real)} at its mode)')
     return best, real.model, label
 
 
@@ -800,7 +832,7 @@ def _rival_part(out: Path, trial: Trial, diagnosis: Any, rival: Mapping[str, Any
     fig = _fig(11.0, 3.4)
     ax = fig.add_subplot()
     ax.plot(trial.t_s, np.degrees(diff), lw=0.9, color='tab:purple',
-            label=f'{best.spec} - {other.spec}')
+            label=f'{candidate_label(best)} - {candidate_label(other)}')
     ax.axhspan(-math.degrees(sigma), math.degrees(sigma), color='0.85', zorder=0,
                label='+- noise sigma')
     ax.set_xlabel('t (s)')
@@ -822,7 +854,7 @@ def _rival_part(out: Path, trial: Trial, diagnosis: Any, rival: Mapping[str, Any
     pc = 100 * float(rival['confusion_probability'])
     odds = (f'in {pc:.2g} % of such records' if pc >= 0.01 else
             'practically never')
-    words = (f"Nearest rival: <code>{html.escape(str(rival['effect']))}</code>, free runs "
+    words = (f"Nearest rival: <code>{html.escape(candidate_label(other))}</code>, free runs "
              f"{d_total:.2f} noise sigma apart over the record; an ideal test that knew "
              f"both curves exactly would take one for the other {odds} (in "
              f"{100 * RIVAL_CONFUSION:.0f} % at a sensor noise of "
@@ -841,11 +873,12 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     verdict = d.get('verdict', {}) or {}
-    parts = [f"<p><b>Verdict:</b> {html.escape(str(verdict.get('summary', '')))}</p>",
-             f"<p>missing effect: <code>{html.escape(str(verdict.get('missing_effect')))}"
-             f"</code>; unexplained structure: {bool(verdict.get('unexplained'))}</p>"]
     cands = d.get('candidates', []) or []
-    rows = [[html.escape(str(c.get('spec') or c.get('effect'))), _fmt(c.get('delta_bic'), '.1f'),
+    parts = [f"<p><b>Verdict:</b> {html.escape(str(verdict.get('summary', '')))}</p>",
+             f"<p>missing effect: <code>"
+             f"{html.escape(str(spec_label(verdict.get('missing_effect'), cands)))}"
+             f"</code>; unexplained structure: {bool(verdict.get('unexplained'))}</p>"]
+    rows = [[html.escape(candidate_label(c)), _fmt(c.get('delta_bic'), '.1f'),
              _fmt(None if c.get('nrmse') is None else 100 * c['nrmse'], '.3f'),
              _fmt(None if c.get('error_fall') is None else 100 * c['error_fall'], '.1f'),
              _fmt(c.get('p_value'), '.1e'), significance_label(c)] for c in cands]
@@ -853,10 +886,10 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
     parts.append(_table(rows, ['effect', 'delta BIC', 'NRMSE (%)', 'error fall (%)', 'p',
                                'significant']))
     parts += [f'<p>{html.escape(line)}</p>' for line in implausible_notes(cands)]
-    parts.append('<p>delta BIC ranks every candidate on one effective sample size (that of '
-                 'the whitest candidate residual); <i>significant</i> = p below alpha / '
-                 'number of candidates (Bonferroni) and delta BIC &lt; 0 on the candidate\'s '
-                 'own residual.</p>')
+    parts += [f'<p>{html.escape(line)}</p>' for line in user_effect_notes(cands)]
+    if cands:
+        parts.append(f'<p>{html.escape(rank_note(cands))} (p below alpha / number of '
+                     'candidates: Bonferroni).</p>')
     if cands:
         fig = _fig(8.0, 0.5 + 0.35 * len(cands))
         ax = fig.add_subplot()
@@ -864,7 +897,7 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
         colour = {'yes': 'tab:green', 'yes*': 'tab:orange', 'no': '0.6'}
         ax.barh(y, [float(c.get('delta_bic') or 0.0) for c in cands],
                 color=[colour[significance_label(c)] for c in cands])
-        ax.set_yticks(y, [str(c.get('spec') or c.get('effect'))
+        ax.set_yticks(y, [candidate_label(c)
                           + (' (implausible)' if c.get('implausible') else '') for c in cands])
         ax.set_xlabel('delta BIC when added (negative = better)\n'
                       'green: significant; orange: significant, not physical; grey: not '
@@ -887,7 +920,8 @@ def write_diagnosis_report(out_dir: str | Path, trial: Trial, d: Mapping[str, An
         if best_pred is not None:
             ax.plot(trial.t_s, np.degrees(pred), label='baseline', **_LIN)
             ax.legend(loc='upper right', fontsize=9)
-        parts.append(_img(_save(fig, out, 'fit.png'), 'Measured vs baseline and best candidate'))
+        parts.append(_img(_save(fig, out, 'fit.png'), 'Measured vs baseline and best '
+                          'candidate (free runs from their fitted initial states)'))
         fig = _fig(11.0, 3.2)
         plot_residual(fig.add_subplot(), trial, best_pred, pred, label, lin_label='baseline')
         parts.append(_img(_save(fig, out, 'residual.png'), 'Residuals'))

@@ -4,7 +4,8 @@ Shared by the CLI verbs, the report and the ``identify`` node, so that what is p
 is written as JSON and what is published are the same numbers. The layout (issue 5)::
 
     {'trial': {name, source, format, topic, t_release_s, offset_rad, offset_deg,
-               offset_method, release, duration_s, n, amplitude_deg, ...},
+               offset_method, release, duration_s, n, amplitude_deg,
+               time_source, time_note, ...},        # a bag's header stamps or log times
      'model': 'paper', 'terms': [...], 'equation': str, 'optimizer': str,
      'params': {'N/Ix': ..., 'k/Ix': ..., 'd/Ix': ..., ...},      # per term's keys
      'units': {'N/Ix': '1/s', ...},
@@ -219,6 +220,18 @@ def measured_periods(trial: Trial, c: Any = None) -> dict[str, Any]:
                                 if a.size else [nan, nan])}
 
 
+def quoted_amplitudes_rad(trial: Trial, meas: Mapping[str, Any] | None = None
+                          ) -> tuple[float, float]:
+    """(smallest, largest) amplitude, rad, of the model values quoted against amplitude
+    (``vs_amplitude``, the damping plot's model curve): from the initial amplitude A0
+    down to the smallest measured extremum (:func:`measured_periods`, ``meas`` when given),
+    never beyond the measured ones."""
+    amp = initial_amplitude_rad(trial)
+    meas = measured_periods(trial) if meas is None else meas
+    a_min = math.radians(meas['amplitude_range_deg'][0])
+    return (min(a_min, amp) if math.isfinite(a_min) else amp), amp
+
+
 def extinction_dict(c: Any, period_s: float) -> dict[str, Any] | None:
     """The classical extinction fit (:func:`amphib_rollid.decay.extinction_fit`) of the
     measured half cycles, at the measured period's frequency (so that the result has one
@@ -332,6 +345,7 @@ def trial_dict(trial: Trial) -> dict[str, Any]:
         'window_s': [float(trial.t_s[0]), float(trial.t_s[-1])],
         'duration_s': trial.duration_s, 'n': trial.n,
         'gaps': trial.meta.get('gaps', ''),
+        'time_source': trial.meta.get('time', ''), 'time_note': trial.meta.get('time_note', ''),
         'amplitude_deg': math.degrees(initial_amplitude_rad(trial))}
 
 
@@ -419,8 +433,7 @@ def result_dict(model: Any, trial: Trial, *, spec: str = '',
     meas = measured_periods(trial, meas_c)
     # zeta(A), T(A) only where the record has amplitudes: from A0 down to its smallest
     # extremum (they used to go down to 0.1 A0, far below a 30 s window's 0.6 A0)
-    a_min = math.radians(meas['amplitude_range_deg'][0])
-    a_min = min(a_min, amp) if math.isfinite(a_min) else amp
+    a_min, _ = quoted_amplitudes_rad(trial, meas)
     amps = np.linspace(amp, a_min, 5 if a_min < amp else 1)
     vs_amp, vs_damped = [], []
     for a in amps:
@@ -433,6 +446,7 @@ def result_dict(model: Any, trial: Trial, *, spec: str = '',
     z_ci = _delta_intervals(getattr(model, 'damping_ratio_ci', None), [amp, *amps])
     b_ci = _delta_intervals(getattr(model, 'equivalent_damping_ci', None), [amp, *amps])
     ci_cut = _ci_at_bound(model, ci)
+    ext = extinction_dict(meas_c, meas['period_s'])
     lib = getattr(model, 'terms', None) or getattr(model, 'terms_', None)
     names = list(getattr(lib, 'names', base.get('terms', [])))
     out: dict[str, Any] = dict(base)
@@ -465,11 +479,12 @@ def result_dict(model: Any, trial: Trial, *, spec: str = '',
                          'equivalent_damping_ix': [r[0] for r in b_ci[1:]],
                          'equivalent_damping_ix_ci': [r[1:] for r in b_ci[1:]],
                          'amplitude_range_deg': [math.degrees(a_min), math.degrees(amp)]},
-        'extinction': extinction_dict(meas_c, meas['period_s']),
+        'extinction': ext,
         'cycle_table': _cycle_rows(meas_c),
         'x0': [float(v) for v in getattr(model, 'x0_', base.get('x0', (0.0, 0.0)))],
         'warnings': ([trial.meta['time_warning']] if trial.meta.get('time_warning') else [])
-        + [str(w) for w in getattr(model, 'warnings_', base.get('warnings', []))],
+        + [str(w) for w in getattr(model, 'warnings_', base.get('warnings', []))]
+        + extinction_warnings(ext),
     })
     if segments is not None:
         out['segments'] = segment_dicts(segments)
@@ -623,16 +638,50 @@ def _at(d: Mapping[str, Any], key: str, i: int) -> Any:
 
 def extinction_text(ext: Mapping[str, Any]) -> str:
     """The classical extinction fit in one line: B1/I and B2/I with their intervals, over
-    the half cycles and mean amplitudes it was fitted on (:func:`extinction_dict`)."""
-    lo = ext.get('amp_min_rad')
-    hi = ext.get('amp_max_rad')
-    return (f"dphi = a phi_m + b phi_m^2 over {fmt_num(ext.get('n'), '.0f')} half cycles "
-            f"({fmt_num(None if lo is None else math.degrees(lo), '.2f')} .. "
-            f"{fmt_num(None if hi is None else math.degrees(hi), '.2f')} deg): B1/I "
+    the half cycles and mean amplitudes it was fitted on (:func:`extinction_dict`), and a
+    clause for a B1/I < 0 whose interval holds 0 (one wholly below 0 is a warning:
+    :func:`extinction_warnings`)."""
+    text = (f"dphi = a phi_m + b phi_m^2 over {fmt_num(ext.get('n'), '.0f')} half cycles "
+            f"({_amp_span(ext)} deg): B1/I "
             f"{fmt_num(ext.get('b1_ix'), '.4g')} {ci_text(ext.get('b1_ix_ci'), spec='.3g')} "
             f"1/s, B2/I {fmt_num(ext.get('b2_ix'), '.4g')} "
             f"{ci_text(ext.get('b2_ix_ci'), spec='.3g')} 1/rad (corr "
             f"{fmt_num(ext.get('corr_ab'), '+.2f')}; B1/I = 2 N/Ix, B2/I = d/Ix)")
+    if _negative_b1(ext) == 'within':
+        text += (f"; B1/I < 0 is not physical, but 0 is within its interval: the linear "
+                 f"and quadratic parts are not separable over {_amp_span(ext)} deg (corr "
+                 f"{fmt_num(ext.get('corr_ab'), '+.2f')})")
+    return text
+
+
+def _amp_span(ext: Mapping[str, Any]) -> str:
+    """The mean amplitudes an extinction fit was made on, ``lo .. hi`` (deg)."""
+    lo, hi = ext.get('amp_min_rad'), ext.get('amp_max_rad')
+    return (f"{fmt_num(None if lo is None else math.degrees(lo), '.2f')} .. "
+            f"{fmt_num(None if hi is None else math.degrees(hi), '.2f')}")
+
+
+def _negative_b1(ext: Mapping[str, Any]) -> str:
+    """'' for B1/I >= 0; 'within' when B1/I < 0 but its interval holds 0 (KVLCC2 30 s:
+    -0.0095 [-0.0226, 0.0036] 1/s, a and b correlated -0.99 over 5.9 .. 9.4 deg: the split
+    of the decrement into linear and quadratic is not determined); 'below' when the whole
+    interval is < 0: a linear damping that feeds the roll, not a passive hull."""
+    b1 = ext.get('b1_ix')
+    if not isinstance(b1, int | float) or not b1 < 0.0:
+        return ''
+    ci = ext.get('b1_ix_ci') or [None, None]
+    return 'below' if isinstance(ci[1], int | float) and ci[1] < 0.0 else 'within'
+
+
+def extinction_warnings(ext: Mapping[str, Any] | None) -> list[str]:
+    """The warning of an extinction fit whose B1/I interval lies wholly below 0."""
+    if not ext or _negative_b1(ext) != 'below':
+        return []
+    return [f"extinction fit: B1/I {fmt_num(ext.get('b1_ix'), '.4g')} "
+            f"{ci_text(ext.get('b1_ix_ci'), spec='.3g')} 1/s is below 0 over its whole "
+            f"interval: not physical for a passive hull (energy fed in); over "
+            f"{_amp_span(ext)} deg the decrement is not a phi_m + b phi_m^2 with a >= 0 "
+            f"(a forcing, a returning wave, a rest level off?)"]
 
 
 def residual_text(m: Mapping[str, Any]) -> str:
@@ -665,8 +714,9 @@ def period_lines(res: Mapping[str, Any]) -> list[str]:
     a_lo, a_hi = res.get('measured_amplitude_range_deg') or [None, None]
     return [
         f"period    {fmt_num(res.get('measured_period_s'), '.4f')} ± "
-        f"{fmt_num(res.get('measured_period_sd_s'), '.4f')} s natural (measured, damped: "
-        f"mean ± sd of {fmt_num(res.get('measured_period_count'), '.0f')} zero-crossing periods, "
+        f"{fmt_num(res.get('measured_period_sd_s'), '.4f')} s measured (damped; the period "
+        f"to log: mean ± sd of {fmt_num(res.get('measured_period_count'), '.0f')} zero-crossing "
+        f"periods, "
         f"{fmt_num(lo, '.4f')} .. {fmt_num(hi, '.4f')} s at {fmt_num(a_hi, '.2f')} .. "
         f"{fmt_num(a_lo, '.2f')} deg)",
         f"          model: T_n {fmt_num(res.get('natural_period_s'), '.4f')} s (undamped, "
@@ -688,6 +738,7 @@ def summary_lines(res: Mapping[str, Any]) -> list[str]:
     m = res['metrics']
     lines = [
         f"trial     {tr['name']}  ({tr['format']}, {tr['topic']})",
+        *([f"time      {tr['time_note']}"] if tr.get('time_note') else []),
         f"release   {tr['t_release_in_record_s']:.3f} s into the record"
         + (f" (source time {tr['t_release_s']:.3f} s)"
            if abs(tr['t_release_s'] - tr['t_release_in_record_s']) > 1e-9 else '')

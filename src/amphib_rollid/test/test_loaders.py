@@ -394,6 +394,81 @@ def test_bag_folder(tmp_path: Path) -> None:
     assert tr.name == 'bag' and tr.meta['format'] == 'mcap'
 
 
+def _sim_bag(path: Path, *, idle: int = 60, pause_at_s: float = 8.0, pause: int = 80,
+             reset: bool = False) -> tuple[Path, NDArray[np.float64], NDArray[np.float64]]:
+    """A ``console run``-like bag of the sim (its sim time, 100 Hz): ``idle`` samples stamped
+    0 while IDLE (the heel held), then the sim clock from 0.01 s; at ``pause_at_s`` the
+    clock stands for ``pause`` samples (a PAUSE: the same stamp and state again). The
+    receive times run on the wall clock (epoch 1.797e9 s, 0-4 ms jitter), through the
+    IDLE and the pause. ``reset``: the clock goes back to 0.01 s at 12 s (a RESET).
+    Returns (path, sim times of the distinct samples, their roll)."""
+    t, phi = truth_decay(hold_s=2.0, dur_s=14.0)            # t[0] = 0: the state at START
+    q = quat_from_rpy(phi, np.zeros_like(phi))
+    order = [0] * idle + list(range(1, t.size))
+    k = int(round(pause_at_s * 100))
+    order = order[:idle + k] + [k] * pause + order[idle + k:]
+    stamps = [0.0 if i == 0 else float(t[i]) for i in order]
+    if reset:
+        j = stamps.index(float(t[1200]))
+        stamps[j:] = [float(s_) - float(t[1199]) for s_ in stamps[j:]]
+    rng = np.random.default_rng(3)
+    wall = 1_797_202_800.0 + 0.01 * np.arange(len(order)) + rng.uniform(0.0, 0.004, len(order))
+    with BagWriter(path) as bag:
+        bag.add_topic('/imu/data', 'sensor_msgs/msg/Imu')
+        for i, st, w in zip(order, stamps, wall):
+            ns = int(round(st * 1e9))
+            bag.write_msg('/imu/data', {
+                'header': {'stamp': {'sec': ns // 10**9, 'nanosec': ns % 10**9}},
+                'orientation': dict(zip('xyzw', map(float, q[i])))}, int(round(w * 1e9)))
+    return path, t[1:], phi[1:]
+
+
+def test_sim_bag_stamps_with_idle_zeros_and_a_pause_are_the_time_base(tmp_path: Path) -> None:
+    """A bag of the sim recorded by ``console run``: the sim stamps its IDLE samples 0 and
+    its paused ones with the same stamp again; the loader fell back to the receive times
+    (`np.all(stamps > 0)` failed), so the window included the 0.6 s of IDLE and the 0.8 s
+    of pause (audit: 15.33 s of window for 15.01 s simulated). Now the sim's stamps, the
+    standing ones dropped, and one line says so."""
+    f, t_sim, phi_sim = _sim_bag(tmp_path / 'afloat.mcap')
+    tr = load_trial(f)
+    assert tr.meta['time'] == 'header.stamp'
+    assert tr.t_release_s == pytest.approx(2.0, abs=0.011)       # the sim's release instant
+    assert tr.t_s[-1] == pytest.approx(t_sim[-1] - tr.t_release_s, abs=1e-9)    # 13.99 s
+    np.testing.assert_allclose(tr.t_s + tr.t_release_s, t_sim[t_sim >= tr.t_release_s],
+                               atol=1e-9)
+    np.testing.assert_allclose(tr.phi + tr.offset_rad, phi_sim[t_sim >= tr.t_release_s],
+                               atol=1e-9)
+    note = tr.meta['time_note']
+    assert note.startswith('header stamps') and '140 samples with a standing stamp' in note
+    assert '60 stamped 0 before the clock ran' in note and '80 repeating the previous' in note
+    assert 'at 8.000 s' in note
+    # the receive-time fallback stays, said in the same line, when the stamps go back
+    g, _, _ = _sim_bag(tmp_path / 'reset.mcap', reset=True)
+    back = load_raw(g)
+    assert back.meta['time'] == 'log_time'
+    assert back.meta['time_note'].startswith('receive times (the bag\'s log time')
+    assert 'header stamps are unusable (they go back at sample' in back.meta['time_note']
+    assert back.t_s[0] == pytest.approx(1_797_202_800.0, abs=0.01)
+
+
+def test_the_time_line_is_printed_by_fit_diagnose_and_ladder(tmp_path: Path) -> None:
+    """Which time base a bag's trial is on was said nowhere (the audit took receive times
+    for sim time); ``fit`` prints it as its ``time`` line, diagnose and ladder in their
+    trial heading (:func:`trial_lines`)."""
+    from _rollid_cli import rollid
+
+    from amphib_rollid.cli.common import trial_lines
+
+    f, _, _ = _sim_bag(tmp_path / 'afloat.mcap')
+    proc = rollid('fit', f, '--model', 'linear', '--optimizer', 'fast')
+    assert proc.returncode == 0, proc.stderr
+    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith('time '))
+    assert line == 'time      ' + load_trial(f).meta['time_note']
+    assert 'release   1.990 s into the record (source time 2.000 s)' in proc.stdout
+    assert 'window    0.00 .. 13.99 s after release' in proc.stdout
+    assert trial_lines(load_trial(f))[1] == line
+
+
 # -- Bad input ----------------------------------------------------------------------------
 
 

@@ -64,7 +64,7 @@ def _line(text: str, start: str) -> str:
 # -- A1/A2: the period to log is the measured one; the model's are labelled -----------------
 
 
-def test_the_printed_natural_period_is_the_measured_one(kvlcc2_paper) -> None:
+def test_the_printed_period_is_the_measured_one(kvlcc2_paper) -> None:
     """A1: ``fit --model paper`` printed 2.5705 s as "natural", 2 pi / sqrt(k/Ix) at A -> 0,
     outside every measured period (hand check: 2.5397 s by zero crossings)."""
     res, text, _ = kvlcc2_paper
@@ -73,8 +73,10 @@ def test_the_printed_natural_period_is_the_measured_one(kvlcc2_paper) -> None:
     assert lo <= res['measured_period_s'] <= hi
     assert 0 < res['measured_period_sd_s'] < hi - lo
     line = _line(text, 'period ')
-    assert f"{res['measured_period_s']:.4f} ± {res['measured_period_sd_s']:.4f} s natural" \
-        in line and 'measured' in line, line
+    # one number, called what it is: measured and damped, not also "natural" (user audit
+    # item 10: "natural (measured, damped ...)")
+    assert (f"{res['measured_period_s']:.4f} ± {res['measured_period_sd_s']:.4f} s measured "
+            f"(damped; the period to log: ") in line and 'natural' not in line, line
     # natural_period_s keeps its meaning (the model's undamped A -> 0 value), now labelled
     k = res['params']['k/Ix']
     assert res['natural_period_s'] == pytest.approx(2 * math.pi / math.sqrt(k), rel=1e-5)
@@ -482,3 +484,108 @@ def test_new_fit_options_refuse_bad_values_in_one_line(args, match, tmp_path) ->
     out.write_text('{"earlier": true}\n')
     _one_line_error(rollid('fit', KVLCC2, '--duration', '30', *args, '--json', out), match)
     assert out.read_text() == '{"earlier": true}\n'
+
+
+# -- the new-user audit (/tmp/s13/audit_user.md, items 10, 11) --------------------------------
+
+
+def test_a_negative_b1_within_its_interval_of_zero_is_said_so(kvlcc2_paper) -> None:
+    """Item 10: KVLCC2 30 s gave ``B1/I -0.009504 [-0.0226, 0.00359] 1/s`` (a negative
+    linear damping) without a word. Its interval holds 0: the extinction line says it is
+    not physical and that the linear and quadratic parts are not separable there; no
+    warning (that is for an interval wholly below 0)."""
+    res, text, page = kvlcc2_paper
+    ext = res['extinction']
+    lo, hi = ext['b1_ix_ci']
+    assert ext['b1_ix'] < 0.0 < hi and lo < 0.0          # the audit's case
+    line = _line(text, 'extinct. ')
+    span = f"{math.degrees(ext['amp_min_rad']):.2f} .. {math.degrees(ext['amp_max_rad']):.2f}"
+    assert (f"B1/I < 0 is not physical, but 0 is within its interval: the linear and "
+            f"quadratic parts are not separable over {span} deg (corr "
+            f"{ext['corr_ab']:+.2f})") in line, line
+    assert not any('extinction fit' in w for w in res['warnings'])
+    assert 'B1/I &lt; 0 is not physical' in page
+
+
+def _feeding_decay(path: Path) -> Path:
+    """A decay whose linear damping feeds the roll (c/Ix = -0.08 1/s) and whose quadratic
+    damping (1.5 1/rad) takes it out, from 10 deg (truth: a scipy ODE), as a CSV in deg."""
+    from scipy.integrate import solve_ivp
+
+    w0 = 2 * math.pi / 2.0
+    t = np.arange(0.0, 40.0, 0.01)
+    sol = solve_ivp(lambda _t, s: [s[1], 0.08 * s[1] - 1.5 * abs(s[1]) * s[1] - w0 ** 2 * s[0]],
+                    (0.0, t[-1]), [math.radians(10.0), 0.0], t_eval=t, rtol=1e-10, atol=1e-12)
+    y = np.degrees(sol.y[0]) + np.random.default_rng(4).normal(0.0, 0.005, t.size)
+    path.write_text('time,phi_deg\n' + ''.join(f'{a:.4f},{b:.6f}\n' for a, b in zip(t, y)))
+    return path
+
+
+def test_a_b1_below_zero_over_its_whole_interval_is_a_warning(tmp_path) -> None:
+    """Item 10: the other case, B1/I < 0 with the whole interval below 0 (a truth whose
+    linear damping feeds energy in): a warning line, in the text and the JSON."""
+    res, text = _fit(tmp_path, 'feed', _feeding_decay(tmp_path / 'feed.csv'), '--model',
+                     'linear', '--optimizer', 'fast')
+    ext = res['extinction']
+    assert ext['b1_ix_ci'][1] < 0.0                          # truth c/Ix = -0.08 1/s
+    assert ext['b1_ix'] == pytest.approx(-0.08, abs=0.03)
+    warn = [w for w in res['warnings'] if w.startswith('extinction fit: B1/I')]
+    assert len(warn) == 1 and 'below 0 over its whole interval: not physical' in warn[0]
+    assert f'warning   {warn[0]}' in text
+    assert 'but 0 is within its interval' not in text
+
+
+def test_fit_plot_and_caption_say_the_free_runs_start_from_the_fitted_state(
+        kvlcc2_paper, kvlcc2_trial) -> None:
+    """Item 10: the eq. 9 curve started at -5.3 deg where the measured roll starts at -6.0
+    deg (the initial state is fitted), while the README says "from the measured initial
+    state": the plot's title and the page's caption say the free runs start from the
+    fitted (phi0, phi_dot0), with the numbers. Item 11: over the 30 s (66 s in the audit)
+    the measured line was hidden under the models: now a thin dark line on top."""
+    from amphib_rollid.report import plot_fit
+
+    res, _, page = kvlcc2_paper
+    phi0, dphi0 = res['x0']
+    assert 'Measured vs model (free runs from the fitted initial state' in page
+    phi = np.asarray(kvlcc2_trial.phi)
+    ax = Figure().add_subplot()
+    pred = phi * 0.98
+    plot_fit(ax, kvlcc2_trial, pred, phi * 0.97, 'model (paper)', x0=(phi0, dphi0),
+             lin_x0=(0.9 * phi0, 0.01))
+    title = ax.get_title()
+    assert 'free runs from the fitted initial state' in title
+    assert f'model (paper) phi0 {math.degrees(phi0):.2f} deg' in title
+    assert f'eq. (9) phi0 {math.degrees(0.9 * phi0):.2f} deg' in title
+    assert f'measured phi(0) {math.degrees(phi[0]):.2f} deg' in title
+    top = max(ax.lines, key=lambda ln: ln.get_zorder())
+    assert top.get_label() == 'measured' and top is ax.lines[-1]
+    assert top.get_linewidth() <= 0.8
+    np.testing.assert_allclose(top.get_ydata(), np.degrees(phi))
+
+
+def test_damping_plot_spans_the_quoted_amplitudes_and_its_legend_is_off_the_data(
+        kvlcc2_paper, kvlcc2_trial) -> None:
+    """Item 11: damping.png's x axis ended at the last middle extremum (3.2 deg on b.mcap)
+    while the text gives zeta at the initial amplitude (6 deg), and its legend covered the
+    measured points. The model's zeta(A) (line and band) now spans the amplitudes the
+    text quotes (A0 down to the smallest extremum), and the legend sits outside the
+    axes."""
+    from amphib_rollid.report import plot_damping
+    from amphib_rollid.summary import fit_trial
+
+    res, _, _ = kvlcc2_paper
+    a_lo, a_hi = res['vs_amplitude']['amplitude_range_deg']
+    model = fit_trial(kvlcc2_trial, 'paper', optimizer='fast')
+    fig = Figure(layout='constrained')
+    ax = fig.add_subplot()
+    plot_damping(ax, kvlcc2_trial, {'measured': np.asarray(kvlcc2_trial.phi)}, model)
+    line = next(ln for ln in ax.lines if str(ln.get_label()).startswith('model zeta(A)'))
+    x = line.get_xdata()
+    assert min(x) == pytest.approx(a_lo, abs=1e-6) and max(x) == pytest.approx(a_hi, abs=1e-6)
+    z0 = model.damping_ratio(math.radians(a_hi))
+    assert line.get_ydata()[np.argmax(x)] == pytest.approx(z0, rel=1e-6)
+    assert ax.get_xlim()[1] >= a_hi
+    legend = ax.get_legend()
+    fig.canvas.draw()
+    box, leg = ax.get_window_extent(), legend.get_window_extent()
+    assert leg.y1 <= box.y0 + 1 or leg.x0 >= box.x1 - 1 or leg.y0 >= box.y1 - 1, (box, leg)

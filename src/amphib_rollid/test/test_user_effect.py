@@ -82,6 +82,56 @@ def test_a_user_effect_already_in_the_model_is_no_further_candidate():
     assert candidate_specs([SPEC], terms_from_spec('linear'), {}) == [SPEC]
 
 
+def test_tables_name_a_user_effect_by_its_name_and_say_which_n_eff_scores_it(tmp_path):
+    """``diagnose --also path/heel_damping.py:HeelDamping`` put the whole path in the
+    candidate table (columns broken; the docs say ``name`` is what tables use), and the same
+    effect scored dBIC -317 there but -18.4 in ``ladder --add`` with nothing saying why.
+    Now the tables say ``heel_damping``, the path once below, with its dBIC on its own
+    residual's n_eff, which is what the manual ladder's step gets; the footnote gives the
+    common n_eff of the table's dBIC (the largest of the candidates')."""
+    from amphib_rollid.cli.diagnose import diagnosis_lines
+    from amphib_rollid.cli.ladder import ladder_lines
+    from amphib_rollid.ladder import ladder
+    from amphib_rollid.report import write_diagnosis_report
+
+    # truth: quadratic damping (a library effect, the whitest fit), which the user's heel
+    # damping explains in part, with a residual of its own n_eff
+    t = np.arange(0.0, 20.0, 0.01)
+    sol = solve_ivp(lambda tt, s: [s[1], -0.06 * s[1] - W0 ** 2 * s[0] - 3.0 * abs(s[1]) * s[1]],
+                    (0.0, t[-1]), [math.radians(6.0), 0.0], t_eval=t, rtol=1e-10,
+                    atol=1e-12, max_step=0.005)
+    y = sol.y[0] + np.random.default_rng(33).normal(0.0, math.radians(0.02), t.size)
+    trial = Trial(name='quadratic', t_s=t, phi=y)
+    res = diagnose(trial, 'linear', config=CFG, extra_terms=[SPEC])
+    d = res.to_dict()
+    lines = diagnosis_lines(d)
+    rank, mine = next((i, c) for i, c in enumerate(d['candidates'], start=1)
+                      if c['effect'] == 'heel_damping')
+    row = next(ln for ln in lines if ln.startswith(f'{rank:<5}'))
+    assert row.split()[1] == 'heel_damping' and str(EXAMPLE) not in row, row
+    assert sum(str(EXAMPLE) in ln for ln in lines) == 1
+    assert (f"     heel_damping = {SPEC} (user effect; dBIC {mine['delta_bic_own']:+.1f} on "
+            f"its own residual's n_eff {mine['n_eff']:.1f})") in lines
+    n_rank = max(c['n_eff'] for c in d['candidates'])
+    assert mine['n_eff_rank'] == pytest.approx(n_rank)
+    whitest = max(d['candidates'], key=lambda c: c['n_eff'])
+    label = whitest['effect'] if whitest['spec'] == SPEC else whitest['spec']
+    assert (f"one effective sample size, n_eff {n_rank:.1f}, the largest of the candidates' "
+            f"residuals ({label}'s)") in '\n'.join(lines)
+    # the manual ladder scores the same effect on its own residual's n_eff: the footnote's
+    # number, not the table's
+    lad = ladder(trial, manual=[SPEC], config=CFG)
+    step = lad.steps[1]
+    assert step.delta_bic == pytest.approx(mine['delta_bic_own'], rel=0.05)
+    assert abs(mine['delta_bic']) > 2 * abs(step.delta_bic)
+    lad_lines = ladder_lines(lad.to_dict())
+    assert lad_lines[2].split()[1] == 'heel_damping', lad_lines[2]
+    assert f'          heel_damping = {SPEC} (user effect)' in lad_lines
+    assert f'own residual\'s n_eff (step 1: {step.model.n_eff:.1f})' in ' '.join(lad_lines)
+    page = write_diagnosis_report(tmp_path / 'rep', trial, d, diagnosis=res).read_text()
+    assert '<td class="l">heel_damping</td>' in page and page.count(str(EXAMPLE)) == 1
+
+
 SLOW = '''from dataclasses import dataclass
 import time
 

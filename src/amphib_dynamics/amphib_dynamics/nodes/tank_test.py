@@ -62,7 +62,8 @@ def run(argv: list[str] | None = None) -> int | str:
         return f'tank_test: {err}'
     try:
         params = apply_scheme(RollParams(), args.scheme)
-        k_ix = RollModel(params).k_ix
+        upright = RollModel(params)
+        k_ix = upright.k_ix
         effects = parse_effects(args.effect, k_ix=k_ix)
         cfg = TankTestConfig(scheme=args.scheme, heel0_deg=args.heel_deg, side=args.side,
                              duration_s=args.duration, rate_hz=args.rate,
@@ -84,11 +85,23 @@ def run(argv: list[str] | None = None) -> int | str:
             return (f'tank_test: {write_error(args.mt_export, err, "--mt-export")} '
                     f'({args.out} was written and is complete)')
     tr = rec.truth
+    t0 = t0_label(tr['natural_period_s'], upright.hydrostatics.gm_m, tr['inertia_kgm2'])
     print(f'tank_test: wrote {args.out} ({len(rec.t_s)} samples at {args.rate:g} Hz, '
           f'scheme {args.scheme}, heel {args.heel_deg:g} deg {args.side}, release at '
-          f'{tr["t_release_s"]:.2f} s, T0 {tr["natural_period_s"]:.3f} s, '
-          f'peak roll {math.degrees(abs(rec.phi_rad).max()):.2f} deg)')
+          f'{tr["t_release_s"]:.2f} s, peak roll {math.degrees(abs(rec.phi_rad).max()):.2f} '
+          f'deg; {t0})')
     return 0
+
+
+def t0_label(t0_s: float, gm_m: float, inertia_kgm2: float) -> str:
+    """What the printed T0 is: the upright, undamped small-heel period of the linear
+    restoring over the total inertia, without the radiation memory (``RollModel.
+    natural_period_s``). A decay of the model does not show it: the damping lengthens the
+    period (scheme b: 2.089 s) and the memory's returned wave moves it further (2.250 s,
+    what rollid measures), see docs/roll-tank.md, section 2."""
+    return (f'T0 {t0_s:.3f} s = 2 pi sqrt((I+A)/(rho g V GM)): upright GM {gm_m:.3f} m, '
+            f'I+A {inertia_kgm2:.0f} kg m^2 (dry + side bodies + added inertia), linear '
+            f'restoring, undamped, no radiation memory: not the decay\'s period')
 
 
 def main(argv: list[str] | None = None) -> None:

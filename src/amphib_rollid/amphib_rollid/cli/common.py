@@ -167,12 +167,15 @@ def load_args_and_rest(args: argparse.Namespace, path: str) -> tuple[Trial, Tria
 
 
 def trial_lines(trial: Trial) -> list[str]:
-    """The trial's heading of ``rollid diagnose`` / ``ladder``: release, fitted span, gaps."""
+    """The trial's heading of ``rollid diagnose`` / ``ladder``: release, fitted span, the
+    time source (a bag's header stamps or receive times), gaps."""
     into = trial.t_release_s - float(trial.meta.get('record_start_s', 0.0) or 0.0)
     source = (f', source time {trial.t_release_s:.3f} s'
               if abs(into - trial.t_release_s) > 1e-9 else '')
     lines = [f'trial     {trial.name}  (release {into:.3f} s into the record{source}; '
              f'{trial.duration_s:.2f} s fitted)']
+    if trial.meta.get('time_note'):
+        lines.append(f"time      {trial.meta['time_note']}")
     if trial.meta.get('gaps'):
         lines.append(f"gaps      {trial.meta['gaps']}")
     if trial.meta.get('time_warning'):

@@ -19,7 +19,14 @@ from amphib_rollid.cli.common import (
     write_json,
     writing_report,
 )
-from amphib_rollid.diagnose import implausible_notes, significance_label
+from amphib_rollid.diagnose import (
+    candidate_label,
+    implausible_notes,
+    rank_note,
+    significance_label,
+    spec_label,
+    user_effect_notes,
+)
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.summary import parse_terms, trial_dict
 
@@ -46,26 +53,26 @@ def diagnosis_lines(d: dict[str, Any]) -> list[str]:
         for i, c in enumerate(cands, start=1):
             nrc = c.get('nrmse')
             fall = c.get('error_fall')
-            name = str(c.get('spec') or c.get('effect', ''))
+            name = candidate_label(c)
             out.append(f"{i:<5}{name:<28}{fmt_num(c.get('delta_bic'), '.1f'):>10}"
                        f"{fmt_num(None if nrc is None else 100 * nrc, '.3f'):>10}"
                        f"{fmt_num(None if fall is None else 100 * fall, '.1f') + ' %':>12}"
                        f"{fmt_num(c.get('p_value'), '.1e'):>10}"
                        f"{significance_label(c):>13}")
-        out.append('     (dBIC ranks every candidate on one effective sample size; significant'
-                   ' = p below alpha/candidates and dBIC < 0 on its own residual\'s)')
+        out.append(f'     ({rank_note(cands)})')
+        out += user_effect_notes(cands, '     ')
         out += implausible_notes(cands, '     ')
     verdict = d.get('verdict', {}) or {}
     out.append(f"verdict   {verdict.get('summary', '')}")
     note = ('  (structure remains that no library effect explains)'
             if verdict.get('unexplained') else '')
-    out.append(f"missing   {verdict.get('missing_effect') or 'none'}{note}")
+    out.append(f"missing   {spec_label(verdict.get('missing_effect'), cands) or 'none'}{note}")
     rival = verdict.get('rival')
     if rival:
         pc = 100 * rival['confusion_probability']
         conf = (f'an ideal test confuses them in {fmt_num(pc, ".2g")} %' if pc >= 0.01 else
                 'an ideal test would practically never confuse them')
-        out.append(f"rival     {rival['effect']}: free runs "
+        out.append(f"rival     {spec_label(rival['effect'], cands)}: free runs "
                    f"{fmt_num(rival['separation_sigma'], '.1f')} noise sigma apart over the "
                    f"record ({conf}; in 5 % at a noise of "
                    f"{fmt_num(rival['noise_needed_deg'], '.2g')} deg)")

@@ -23,7 +23,7 @@ from amphib_rollid.cli.common import (
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.ladder import BIC_LEGEND, param_text, step_units
 from amphib_rollid.summary import parse_terms, trial_dict
-from amphib_rollid.terms import terms_from_spec
+from amphib_rollid.terms import is_user_term, terms_from_spec
 
 
 def ladder_steps(d: dict[str, Any]) -> list[dict[str, Any]]:
@@ -47,7 +47,7 @@ def ladder_lines(d: dict[str, Any], *, n: int | None = None) -> list[str]:
         db = s.get('delta_bic')
         pv = s.get('p_value')
         terms = s.get('terms', [])
-        out.append(f"{i:<5}{str(s.get('added') or '(start)'):<26}"
+        out.append(f"{i:<5}{effect_label(s.get('added')) or '(start)':<26}"
                    f"{fmt_num(None if nr is None else 100 * nr, '.3f'):>10}"
                    f"{'' if fall is None else fmt_num(-100 * fall, '+.0f') + '%':>7}"
                    f"{fmt_num(bic, '.1f'):>12}"
@@ -58,6 +58,17 @@ def ladder_lines(d: dict[str, Any], *, n: int | None = None) -> list[str]:
     for item in BIC_LEGEND:
         out += textwrap.wrap(item.format(n=nn), 100, initial_indent=' ' * 10,
                              subsequent_indent=' ' * 12)
+    if isinstance(d, dict) and d.get('mode') == 'manual' and len(steps) > 1:
+        own = ', '.join(f"step {i}: {fmt_num(s.get('n_eff'), '.1f')}"
+                        for i, s in enumerate(steps) if i > 0)
+        out += textwrap.wrap(
+            f'Here each step is scored on its own residual\'s n_eff ({own}); rollid '
+            'diagnose ranks its candidates on one n_eff, the largest among them, so the '
+            'same effect has a larger dBIC there; its footnote gives a user effect\'s dBIC '
+            'on its own n_eff, the one to compare with this.', 100, initial_indent=' ' * 10,
+            subsequent_indent=' ' * 12)
+    out += [f"{' ' * 10}{effect_label(s['added'])} = {s['added']} (user effect)"
+            for s in steps if s.get('added') and effect_label(s['added']) != s['added']]
     for i, s in enumerate(steps):
         if s.get('params'):
             out.append(f"{'params' if i == 0 else '':<10}{i}: "
@@ -67,6 +78,18 @@ def ladder_lines(d: dict[str, Any], *, n: int | None = None) -> list[str]:
     if isinstance(d, dict) and d.get('summary'):
         out.append(f"summary   {d['summary']}")
     return out
+
+
+def effect_label(spec: str | None) -> str:
+    """A step's effect in the table: its spec, but a user effect given by file by the
+    ``name`` it declares (as :func:`amphib_rollid.diagnose.candidate_label`); its path is
+    said once below the table."""
+    if not spec or '.py:' not in spec:
+        return str(spec or '')
+    try:
+        return ','.join(t.name for t in terms_from_spec(spec) if is_user_term(t)) or spec
+    except (RollIdError, ValueError, KeyError):
+        return spec
 
 
 class LadderVerb:
