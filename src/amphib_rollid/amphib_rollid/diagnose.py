@@ -1636,6 +1636,76 @@ def _small(eon: float, cfg: DiagnoseConfig, p_lb: float = 0.0) -> str:
     return f': a leftover as small as the noise floor\'s own uncertainty, but {how}'
 
 
+def _outside(near_floor: str) -> str:
+    """The closing sentence of an unexplained verdict: something outside the library is
+    missing, said as a possibility when the leftover is within the floor (``near_floor``,
+    :func:`_near_floor`)."""
+    if near_floor:
+        return f'Something outside the library may be missing, but {near_floor}.'
+    return 'Something outside the library is missing (e.g. a second coupled mode).'
+
+
+def _near_floor(eon: float, cfg: DiagnoseConfig, ladder: bool = True) -> str:
+    """Plain words for an unexplained leftover within ``cfg.floor_ratio`` of the noise floor
+    ('' above it): too small to attribute, and what to check. User audit: "structure
+    remains ... 1.08x the noise floor" read as a large unexplained structure. ``ladder``:
+    also point to the ladder (which adds a further effect where one is significant; not
+    where nothing was)."""
+    if eon > cfg.floor_ratio:
+        return ''
+    corr = (f'check that --noise-corr ({cfg.noise_corr_s:g} s) covers the sensor\'s output '
+            f'filter' if cfg.noise_corr_s > 0.0 else
+            'check --noise-corr if the sensor filters its output')
+    more = (', or run `rollid ladder`, which adds a further effect where one is significant'
+            if ladder else '')
+    return (f'the remaining misfit is {eon:.2f}x the noise floor: too small to attribute; '
+            f'{corr}{more}')
+
+
+#: A fitted forcing within this relative distance of n times the model's natural frequency
+#: sqrt(k/Ix) counts as at n x the roll frequency (n = 1 .. :data:`HARMONIC_MAX`): 5 %, the
+#: tolerance the verdict used for "at the roll frequency itself" since the KVLCC2 audit
+#: (0.999 and 1.005 there); the calm-water tank decays of the thirteenth session's user
+#: audit fitted 3.04 and 3.06 (the roll's own frequency is not one number in a decay with
+#: memory and damping: sqrt(k/Ix) is the model's).
+HARMONIC_TOL = 0.05
+
+#: Highest multiple read as a harmonic: the odd nonlinear terms (GZ bending, |v|v) ring at
+#: 3 and 5 omega_0, an asymmetric one (a heel at rest) at 2; above 5 the windows of
+#: :data:`HARMONIC_TOL` would cover a quarter of the frequency axis.
+HARMONIC_MAX = 5
+
+
+def forcing_multiple(params: Mapping[str, float]) -> tuple[int, float] | None:
+    """(n, omega_w / omega_0) when a fitted model's forcing ``omega_w`` is within
+    :data:`HARMONIC_TOL` of n times omega_0 = sqrt(k/Ix), n = 1 .. :data:`HARMONIC_MAX`;
+    None otherwise or without a forcing or a restoring.
+
+    n = 1: the forcing stands for something at resonance (a damping that changes along the
+    record); n >= 2: the n-th harmonic of a nonlinear restoring or damping moment that the
+    model form does not capture exactly -- a calm-water decay of the virtual tank (geometric
+    GZ, side bodies leaving the water, eddy damping; no wave) got a forcing at 3.04 omega_0
+    that the truth side traced to those three terms together (with any one of them off a
+    library term is added instead, with all three off nothing beyond the memory).
+    """
+    w_w = float(params.get('omega_w', 0.0))
+    k = float(params.get('k/Ix', 0.0))
+    if not (w_w > 0.0 and k > 0.0):
+        return None
+    ratio = w_w / math.sqrt(k)
+    n = int(round(ratio))
+    if 1 <= n <= HARMONIC_MAX and abs(ratio / n - 1.0) < HARMONIC_TOL:
+        return n, ratio
+    return None
+
+
+def harmonic_words(n: int, ratio: float) -> str:
+    """What a forcing at ``n`` >= 2 times the roll frequency is (ladder note and verdict)."""
+    return (f'the fitted forcing is at {n} x the roll frequency (omega_w / omega_0 = '
+            f'{ratio:.3f}, omega_0 = sqrt(k/Ix)): a harmonic of a nonlinear term the model '
+            f'form does not capture exactly, not evidence of tank waves')
+
+
 def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Candidate],
              sigma: float, cfg: DiagnoseConfig
              ) -> tuple[str | None, bool, str, fl.Failures | None, Rival | None]:
@@ -1647,8 +1717,8 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
                 f'The model leaves structure that no effect of the library explains: the '
                 f'error is {base_eon:.2f}x the noise floor and the residual is not white '
                 f'({_tests_words(base_p, base, cfg)}){_small(base_eon, cfg, base_p)}, yet '
-                f'no added effect is significant. Something outside the library is missing '
-                f'(e.g. a second coupled mode).'), None, None
+                f'no added effect is significant. '
+                f'{_outside(_near_floor(base_eon, cfg, ladder=False))}'), None, None
         return None, False, (
             f'Nothing is missing: the model fits to {base_eon:.2f}x the noise floor '
             f'(NRMSE {100 * base.nrmse:.2f} %) and no added effect is significant.'), None, None
@@ -1688,12 +1758,17 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
         stats_s += (f'; the wave returns after tau_d = {td:.3g} s{per} (compare 2 x the '
                     f'side-body gap / the group speed g/(2 omega))')
     if best.effect == 'wave_excitation':
-        w_w = float(best.added_params.get('omega_w', 0.0))
-        k = float(best.model.params_.get('k/Ix', 0.0))
-        if k > 0 and abs(w_w / math.sqrt(k) - 1.0) < 0.05:
+        mult = forcing_multiple(best.model.params_)
+        if mult is not None and mult[0] == 1:
             stats_s += (f'; the fitted forcing is at the roll frequency itself (omega_w / '
-                        f'omega_0 = {w_w / math.sqrt(k):.3f}), so it may stand for a damping '
+                        f'omega_0 = {mult[1]:.3f}), so it may stand for a damping '
                         f'that changes along the record rather than a tank wave')
+        elif mult is not None:
+            n = mult[0]
+            shows = f'oscillates at {n} x the roll frequency'
+            missing_words = f'a moment at {n} x the roll frequency'
+            stats_s += (f'; {harmonic_words(*mult)} (another initial heel tells: a '
+                        f'harmonic grows faster than the heel, a wave does not scale with it)')
         else:
             # A linear coupled mode released with the roll adds a damped sinusoid at its own
             # frequency: in one free decay the same shape as a decaying external forcing.
@@ -1719,6 +1794,13 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
         return best.spec, False, (
             f'The residual {shows}{gone}: {missing_words} is missing, {stats_s}; what is '
             f'left is {eon:.2f}x the noise floor.'), final, rival
+    small = _near_floor(eon, cfg)
+    if best.error_fall >= 0.5 and small:
+        return best.spec, True, (
+            f'Adding {best.effect.replace("_", " ")} ({missing_words}) explains most of the '
+            f'misfit ({stats_s}). What is left is not white '
+            f'({_tests_words(left_p, real.model, cfg)}), so no effect of the library '
+            f'explains all of it, but {small}.'), final, rival
     if best.error_fall >= 0.5:
         return best.spec, True, (
             f'Adding {best.effect.replace("_", " ")} ({missing_words}) explains most of the '
@@ -1730,6 +1812,5 @@ def _verdict(trial: Any, base: FittedModel, fails: fl.Failures, cands: list[Cand
         f'noise floor; the best candidate ({best.effect}) lowers it by only '
         f'{100 * best.error_fall:.0f} % and leaves a residual at {eon:.2f}x the noise floor '
         f'that is not white ({_tests_words(left_p, real.model, cfg)}){_small(eon, cfg, left_p)}. '
-        f'Something outside the library is missing (e.g. a second coupled '
-        f'mode).'), final, None
+        f'{_outside(small)}'), final, None
 

@@ -7,7 +7,9 @@ effect, refit, and repeat until no effect is significant (or ``max_steps``). Man
 from the previous step and scored the same way (whether or not it is significant).
 
 Each step keeps its model, parameters, NRMSE, BIC (raw and with the effective sample size),
-what was added, its delta BIC / F-test p value against the previous step and the error fall.
+what was added, its delta BIC / F-test p value against the previous step and the error fall;
+a step that adds a forcing at n >= 2 times the roll frequency says so (``harmonic_of_roll``:
+a harmonic of a nonlinear term the model form misses, not tank waves).
 ``to_dict()`` is the ladder JSON (``{'steps': [...], 'summary': ...}``), :meth:`Ladder.table`
 a text table; plots and an HTML page are in :mod:`amphib_rollid.ladder_report`.
 """
@@ -35,6 +37,8 @@ from amphib_rollid.diagnose import (
     _score,
     fit_added,
     fit_baseline,
+    forcing_multiple,
+    harmonic_words,
     implausible,
     nearest_rival,
     rank_candidates,
@@ -43,7 +47,7 @@ from amphib_rollid.diagnose import (
     twin_of,
 )
 from amphib_rollid.summary import fmt_num
-from amphib_rollid.terms import RollOffset, TermLibrary, terms_from_spec
+from amphib_rollid.terms import RollOffset, TermLibrary, WaveExcitation, terms_from_spec
 
 __all__ = ['LadderStep', 'Ladder', 'ladder']
 
@@ -62,6 +66,9 @@ class LadderStep:
     significant: bool | None = None
     error_fall: float | None = None
     note: str = ''
+    #: n when the step adds a forcing at n >= 2 times the roll frequency (a harmonic of a
+    #: nonlinear term, :func:`amphib_rollid.diagnose.forcing_multiple`), else None
+    harmonic_of_roll: int | None = None
 
     @property
     def nrmse(self) -> float:
@@ -83,7 +90,8 @@ class LadderStep:
             'bic_eff': m.bic_eff, 'n_eff': m.n_eff, 'k': m.k,
             'delta_bic': self.delta_bic, 'p_value': self.p_value,
             'significant': self.significant, 'error_fall': self.error_fall,
-            'note': self.note, 'equation': m.equation(),
+            'note': self.note, 'harmonic_of_roll': self.harmonic_of_roll,
+            'equation': m.equation(),
             'metrics': {'nrmse': m.nrmse, 'bic': self.bic, 'bic_eff': m.bic_eff}})
 
 
@@ -123,6 +131,17 @@ class Ladder:
         lines += [f'     step {s.index}: {s.note}' for s in self.steps[1:] if s.note]
         lines.append(self.summary)
         return '\n'.join(lines)
+
+
+def _harmonic(fm: FittedModel, notes: list[str]) -> int | None:
+    """n of a forcing the step added at n >= 2 times the roll frequency, its words
+    appended to ``notes`` (calm-water tank decays got one at 3.04 and 3.06 omega_0 once at
+    the noise floor, read as tank waves); None otherwise."""
+    mult = forcing_multiple(fm.params_)
+    if mult is None or mult[0] < 2:
+        return None
+    notes.append(harmonic_words(*mult))
+    return mult[0]
 
 
 def _rebind(rec: _Record, fm: FittedModel) -> _Record:
@@ -242,11 +261,13 @@ def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
             if extra:
                 notes.append('with a nuisance roll offset (the removed rest level is an '
                              'estimate)')
+            harm = _harmonic(real.model, notes) if best.effect == 'wave_excitation' else None
             note = '; '.join(notes)
             steps.append(LadderStep(index=len(steps), added=best.spec, model=real.model,
                                     delta_bic=real.delta_bic, p_value=real.p_value,
                                     significant=True,
-                                    error_fall=1.0 - real.nrmse / cur.nrmse, note=note))
+                                    error_fall=1.0 - real.nrmse / cur.nrmse, note=note,
+                                    harmonic_of_roll=harm))
             cur = real.model
         else:
             stop = f'stopped after max_steps = {max_steps}'
@@ -267,12 +288,18 @@ def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
             fm = fit_added(lib, rec, cur.params_, cur.x0_, cfg)
             fm.rec = rec
             sc = _score(spec, new[-1], fm, cur, sigma, m, cfg, cur)
+            said: list[str] = []
+            harm = (_harmonic(fm, said) if any(isinstance(t, WaveExcitation) for t in new)
+                    else None)
             steps.append(LadderStep(index=len(steps), added=spec, model=fm,
                                     delta_bic=sc.delta_bic, p_value=sc.p_value,
-                                    significant=sc.significant, error_fall=sc.error_fall))
+                                    significant=sc.significant, error_fall=sc.error_fall,
+                                    note='; '.join(said), harmonic_of_roll=harm))
             cur = fm
     first, last = steps[0], steps[-1]
-    added = [s.added for s in steps[1:] if s.added]
+    added = [s.added + (f' (a harmonic at {s.harmonic_of_roll} x the roll frequency, not '
+                        f'tank waves: step {s.index})' if s.harmonic_of_roll else '')
+             for s in steps[1:] if s.added]
     eon = math.sqrt(last.model.sse / last.model.n) / sigma if sigma > 0 else math.inf
     if added:
         summary = (f"NRMSE {100 * first.nrmse:.2f} % -> {100 * last.nrmse:.2f} % "

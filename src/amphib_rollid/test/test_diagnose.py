@@ -310,3 +310,43 @@ def test_a_strong_coupling_is_named_though_a_wave_fits_it_without_the_pitch_nois
     assert w.missing_effect == 'wave_excitation' and w.candidates[0].twin == ''
     w_named = named_fit(w)
     assert w_named is not None and w_named[2] == 'baseline + wave_excitation'
+
+
+# ------------------------------------------------------------------------------------
+# the calm tank decay of the thirteenth session's user audit (items 3 and 8)
+# ------------------------------------------------------------------------------------
+def test_a_named_forcing_at_three_times_the_roll_frequency_is_called_a_harmonic(tmp_path):
+    """On top of the memory the calm tank decay's best effect is a forcing at 3.04 omega_0
+    (the third harmonic of the truth's nonlinear restoring and damping: test_ladder.py
+    checks that with those terms off none is added). The verdict named it 'an external
+    harmonic moment (tank waves)'; it still names the term (missing_effect), and says what
+    it is."""
+    from _tank_trials import AFTER_MEMORY, calm_tank
+    cfg = DiagnoseConfig(workers=1, library=('wave_excitation', 'restoring_breakpoint',
+                                             'cubic_restoring'))
+    d = diagnose(calm_tank(tmp_path), AFTER_MEMORY, config=cfg)
+    assert d.missing_effect == 'wave_excitation' and not d.unexplained, d.summary
+    assert 'a moment at 3 x the roll frequency is missing' in d.summary, d.summary
+    assert 'not evidence of tank waves' in d.summary
+    assert '(tank waves)' not in d.summary
+    assert 'another initial heel' in d.summary          # how to tell it from a real wave
+
+
+def test_an_unexplained_leftover_at_the_noise_floor_is_said_to_be_too_small(tmp_path):
+    """User audit item 8: the calm tank decay's delayed memory leaves 1.08x the noise
+    floor, a residual far from white (the forcing at 3 omega_0 the ladder adds next takes
+    it): the verdict said 'structure remains that no effect of the library explains',
+    as if the leftover were large. unexplained stays true (structure is left); the words
+    say how small it is and what to check."""
+    from _tank_trials import calm_tank
+    d = diagnose(calm_tank(tmp_path), 'linear', config=CFG)
+    assert d.missing_effect == 'delayed_memory' and d.unexplained, d.summary
+    eon = d.candidates[0].error_over_noise
+    assert eon <= CFG.floor_ratio
+    assert (f'the remaining misfit is {eon:.2f}x the noise floor: too small to attribute'
+            in d.summary), d.summary
+    assert 'check --noise-corr if the sensor filters its output' in d.summary
+    assert 'rollid ladder' in d.summary
+    assert 'structure remains' not in d.summary
+    out = json.loads(json.dumps(d.to_dict()))['verdict']
+    assert out['unexplained'] is True and out['summary'] == d.summary

@@ -167,3 +167,69 @@ def test_ladder_table_and_page_say_which_bic_and_give_the_units(two_effects, tmp
             pat = re.escape(q.key) + r' = [-+0-9.e]+ ' + re.escape(q.unit) + r'(,|$|<)'
             assert re.search(pat, params_line), (q.key, q.unit, params_line)
             assert re.search(pat.replace('$', '</td>'), page), (q.key, q.unit)
+
+
+# ------------------------------------------------------------------------------------
+# a forcing at a harmonic of the roll (thirteenth session's user audit, item 3)
+# ------------------------------------------------------------------------------------
+#: The three best effects after the memory on the calm tank decay (ranked in one round).
+_NEXT = ('wave_excitation', 'restoring_breakpoint', 'cubic_restoring')
+
+
+def test_a_forcing_at_three_times_the_roll_frequency_is_a_harmonic_not_tank_waves(tmp_path):
+    """On the calm tank decay the ladder adds a forcing at 3.04 omega_0 once the error is at
+    the noise floor (1.08x -> 1.00x); it was printed as a plain wave_excitation (the term
+    of 'tank waves'). The truth has no wave: with its three nonlinear terms (geometric GZ,
+    side bodies leaving the water, eddy damping) switched off no forcing is added, so the
+    forcing is their third harmonic. The step says so, in the note, the table, the summary
+    and the JSON (harmonic_of_roll = 3); automatic and manual alike."""
+    from _tank_trials import AFTER_MEMORY, calm_tank  # noqa: PLC0415
+    calm = calm_tank(tmp_path)
+    lad = ladder(calm, start=AFTER_MEMORY, config=CFG, library=_NEXT, max_steps=1)
+    step = lad.steps[1]
+    assert step.added == 'wave_excitation'
+    p = step.model.params_
+    assert 2.9 < p['omega_w'] / math.sqrt(p['k/Ix']) < 3.1
+    assert step.harmonic_of_roll == 3
+    assert 'at 3 x the roll frequency' in step.note
+    assert 'not evidence of tank waves' in step.note
+    assert f'step 1: {step.note}' in lad.table()
+    assert 'a harmonic at 3 x the roll frequency' in lad.summary
+    d = json.loads(json.dumps(lad.to_dict()))
+    assert [s['harmonic_of_roll'] for s in d['steps']] == [None, 3]
+    manual = ladder(calm, start=AFTER_MEMORY, manual=['wave_excitation'], config=CFG)
+    assert manual.steps[1].harmonic_of_roll == 3
+    assert 'not evidence of tank waves' in manual.steps[1].note
+    # truth side: the same tank with the nonlinear terms off gets no forcing at all
+    lin = calm_tank(tmp_path, 'linear', restoring='linear', side_body_emergence=False,
+                    quadratic_damping_scale=0.0)
+    lad_lin = ladder(lin, start=AFTER_MEMORY, config=CFG, library=_NEXT, max_steps=1)
+    assert [s.added for s in lad_lin.steps] == [None]
+
+
+def test_a_forcing_off_the_harmonics_is_not_called_one():
+    """A wave at 1.3 omega_0 (this file's ODE truth: a real external forcing) is added
+    and left unlabelled; the labelling reads the multiple within 5 % of 2 .. 5 omega_0."""
+    from amphib_rollid.diagnose import forcing_multiple  # noqa: PLC0415
+    t = np.arange(0.0, 20.0, 0.01)
+
+    def rhs(tt: float, s: list[float]) -> list[float]:
+        x, v = s
+        return [v, -0.06 * v - W0 ** 2 * x + 0.6 * math.exp(-0.1 * tt) * math.cos(1.3 * W0 * tt)]
+
+    sol = solve_ivp(rhs, (0.0, t[-1]), [math.radians(6.0), 0.0], t_eval=t, rtol=1e-10,
+                    atol=1e-12, max_step=0.005)
+    y = sol.y[0] + np.random.default_rng(5).normal(0.0, math.radians(0.02), t.size)
+    lad = ladder(Trial(name='wave', t_s=t, phi=y), config=CFG,
+                 library=('wave_excitation', 'quadratic_damping'), max_steps=1)
+    assert lad.steps[1].added == 'wave_excitation'
+    assert lad.steps[1].harmonic_of_roll is None
+    assert 'harmonic' not in lad.steps[1].note and 'harmonic' not in lad.summary
+    k = 9.0
+    w0 = math.sqrt(k)
+    assert forcing_multiple({'omega_w': 2.06 * w0, 'k/Ix': k}) == (2, pytest.approx(2.06))
+    assert forcing_multiple({'omega_w': 2.9 * w0, 'k/Ix': k})[0] == 3
+    assert forcing_multiple({'omega_w': 1.02 * w0, 'k/Ix': k})[0] == 1
+    for off in (0.6, 1.3, 1.6, 2.5, 3.4, 6.0):
+        assert forcing_multiple({'omega_w': off * w0, 'k/Ix': k}) is None, off
+    assert forcing_multiple({'k/Ix': k}) is None

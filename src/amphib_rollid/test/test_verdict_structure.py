@@ -295,3 +295,21 @@ def _kernel_damping(a_r: float, added: dict[str, float], w: float) -> float:
     from amphib_rollid.terms import DelayedMemory
     return float(DelayedMemory().radiation_damping(
         w, [a_r, added['tau_r'], added['omega_r'], added['tau_d']]))
+
+
+def test_the_near_floor_words_follow_the_floor_ratio_and_the_noise_corr() -> None:
+    """An unexplained leftover within ``floor_ratio`` of the floor is called too small to
+    attribute, with what to check (``--noise-corr``, given or not; the ladder only where a
+    candidate was significant); above it the verdict's former closing sentence stands."""
+    from amphib_rollid.diagnose import _near_floor, _outside  # noqa: PLC0415
+    cfg = DiagnoseConfig()
+    words = _near_floor(1.08, cfg)
+    assert words.startswith('the remaining misfit is 1.08x the noise floor: too small to '
+                            'attribute; check --noise-corr if the sensor filters its output')
+    assert 'rollid ladder' in words and 'rollid ladder' not in _near_floor(1.08, cfg, False)
+    assert _near_floor(cfg.floor_ratio + 0.01, cfg) == ''
+    assert _near_floor(1.15, DiagnoseConfig(floor_ratio=1.2)) != ''
+    assert '--noise-corr (0.03 s)' in _near_floor(1.0, DiagnoseConfig(noise_corr_s=0.03))
+    assert _outside('') == ('Something outside the library is missing (e.g. a second '
+                            'coupled mode).')
+    assert _outside(words) == f'Something outside the library may be missing, but {words}.'
