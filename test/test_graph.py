@@ -55,19 +55,27 @@ class Probe:
         self.events: list[tuple[float, int, float]] = []   # (wall, run_state, sim_time)
         self.node.state_listeners.append(
             lambda m: self.events.append((time.monotonic(), m.run_state, m.sim_time)))
+        self._spinning = True
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
     def _spin(self) -> None:
+        # spin_once in a loop that close() ends before the context's shutdown: a shutdown
+        # under a spin() in progress could meet it building its wait set (RCLError "the
+        # given context is not valid" in this thread, a CI run's warning), not only as the
+        # ExternalShutdownException spin() raises between waits
         try:
-            self.executor.spin()
+            while self._spinning and self.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
         except ExternalShutdownException:   # the context shut down at teardown
             pass
 
     def close(self) -> None:
-        rclpy.try_shutdown(context=self.context)
+        self._spinning = False
         self._thread.join(5)
+        self.executor.shutdown(timeout_sec=2.0)
         self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
 
     def wait(self, pred: Callable[[], bool], timeout_s: float, what: str) -> None:
         deadline = time.monotonic() + timeout_s
