@@ -35,6 +35,7 @@ from amphib_rollid.diagnose import (
     _linearise,
     _Record,
     _score,
+    candidate_label,
     fit_added,
     fit_baseline,
     forcing_multiple,
@@ -46,7 +47,7 @@ from amphib_rollid.diagnose import (
     tied,
     twin_of,
 )
-from amphib_rollid.summary import fmt_num
+from amphib_rollid.summary import _units, fmt_num
 from amphib_rollid.terms import RollOffset, TermLibrary, WaveExcitation, terms_from_spec
 
 __all__ = ['LadderStep', 'Ladder', 'ladder']
@@ -69,6 +70,15 @@ class LadderStep:
     #: n when the step adds a forcing at n >= 2 times the roll frequency (a harmonic of a
     #: nonlinear term, :func:`amphib_rollid.diagnose.forcing_multiple`), else None
     harmonic_of_roll: int | None = None
+    #: the added term's name (its candidate's ``effect``; a user effect's declared ``name``)
+    effect: str | None = None
+
+    @property
+    def label(self) -> str:
+        """The added effect as tables and the summary name it
+        (:func:`amphib_rollid.diagnose.candidate_label`: a user effect given by file by its
+        ``name``, not its path); '' for the start."""
+        return candidate_label({'spec': self.added, 'effect': self.effect}) if self.added else ''
 
     @property
     def nrmse(self) -> float:
@@ -83,9 +93,9 @@ class LadderStep:
     def to_dict(self) -> dict[str, Any]:
         m = self.model
         return fl._clean({
-            'index': self.index, 'added': self.added,
+            'index': self.index, 'added': self.added, 'effect': self.effect,
             'terms': list(m.terms.names), 'spec': m.terms.spec(),
-            'params': m.params_, 'x0': list(m.x0_), 'nrmse': m.nrmse,
+            'params': m.params_, 'units': _units(m), 'x0': list(m.x0_), 'nrmse': m.nrmse,
             'rmse_deg': math.degrees(math.sqrt(m.sse / m.n)), 'bic': self.bic,
             'bic_eff': m.bic_eff, 'n_eff': m.n_eff, 'k': m.k,
             'delta_bic': self.delta_bic, 'p_value': self.p_value,
@@ -126,7 +136,7 @@ class Ladder:
             fall = '' if s.error_fall is None else f'{-100 * s.error_fall:+.0f}%'
             db = '' if s.delta_bic is None else f'{s.delta_bic:+.0f}'
             p = '' if s.p_value is None else f'{s.p_value:.1e}'
-            lines.append(f"{s.index:<5}{s.added or '(start)':<24}{100 * s.nrmse:>9.3f}"
+            lines.append(f"{s.index:<5}{s.label or '(start)':<24}{100 * s.nrmse:>9.3f}"
                          f"{fall:>8}{s.bic:>11.0f}{db:>14}{p:>10}  {s.model.terms.spec()}")
         lines += [f'     step {s.index}: {s.note}' for s in self.steps[1:] if s.note]
         lines.append(self.summary)
@@ -154,13 +164,17 @@ def _rebind(rec: _Record, fm: FittedModel) -> _Record:
 
 
 def step_units(step: dict[str, Any]) -> dict[str, str]:
-    """Unit of each coefficient of a ladder step, from its terms' definitions
-    (:class:`amphib_rollid.terms.ParamDef`; the step's 'spec', else its 'terms')."""
+    """Unit of each coefficient of a ladder step: its 'units' (the fitted model's own term
+    definitions, as the fit JSON has them), else re-resolved from its 'spec' / 'terms' (a
+    ladder JSON without 'units'; a user effect's name does not resolve there, so its step
+    got no unit at all)."""
+    if step.get('units'):
+        return dict(step['units'])
     spec = step.get('spec') or ','.join(step.get('terms') or [])
     try:
         return {q.key: q.unit for q in terms_from_spec(spec).param_defs}
     except (ValueError, KeyError, TypeError):
-        return dict(step.get('units') or {})
+        return {}
 
 
 def param_text(params: dict[str, Any], units: dict[str, str], spec: str = '.4g') -> str:
@@ -267,7 +281,7 @@ def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
                                     delta_bic=real.delta_bic, p_value=real.p_value,
                                     significant=True,
                                     error_fall=1.0 - real.nrmse / cur.nrmse, note=note,
-                                    harmonic_of_roll=harm))
+                                    harmonic_of_roll=harm, effect=best.effect))
             cur = real.model
         else:
             stop = f'stopped after max_steps = {max_steps}'
@@ -294,10 +308,11 @@ def ladder(trial: Any, *, start: TermLibrary | str = 'linear',
             steps.append(LadderStep(index=len(steps), added=spec, model=fm,
                                     delta_bic=sc.delta_bic, p_value=sc.p_value,
                                     significant=sc.significant, error_fall=sc.error_fall,
-                                    note='; '.join(said), harmonic_of_roll=harm))
+                                    note='; '.join(said), harmonic_of_roll=harm,
+                                    effect=sc.effect))
             cur = fm
     first, last = steps[0], steps[-1]
-    added = [s.added + (f' (a harmonic at {s.harmonic_of_roll} x the roll frequency, not '
+    added = [s.label + (f' (a harmonic at {s.harmonic_of_roll} x the roll frequency, not '
                         f'tank waves: step {s.index})' if s.harmonic_of_roll else '')
              for s in steps[1:] if s.added]
     eon = math.sqrt(last.model.sse / last.model.n) / sigma if sigma > 0 else math.inf

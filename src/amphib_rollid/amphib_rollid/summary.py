@@ -701,7 +701,10 @@ def interval_caveat(res: Mapping[str, Any]) -> str:
     through n_eff only."""
     m = res.get('metrics') or {}
     tr = res.get('trial') or {}
-    return (f"95 %, conditional on the model form ({res.get('model', '')}) and the start "
+    form = str(res.get('model', ''))
+    if '.py' in form or '/' in form:    # a user effect by file: its path is on the model line
+        form = ','.join(res.get('terms') or []) or form
+    return (f"95 %, conditional on the model form ({form}) and the start "
             f"point (release {fmt_num(tr.get('t_release_in_record_s'), '.3f')} s into the "
             f"record) and widened by sqrt(n/n_eff) (n_eff {fmt_num(m.get('n_eff'), '.1f')} "
             f"of {fmt_num(m.get('n'), '.0f')}): another start or model can move a "

@@ -591,13 +591,19 @@ class RestoringBreakpoint(Term):
 class WaveExcitation(Term):
     """External harmonic moment ``(A_w) exp(-sigma_w t) cos(omega_w t + psi_w)``.
 
-    E.g. a tank wave or a seiche reflected from the walls, present during the decay.
+    E.g. a tank wave or a seiche reflected from the walls, present during the decay. Fitted
+    near 2-5 times the roll frequency it is more likely a harmonic of a nonlinear term the
+    model form misses (a calm-water tank decay got one at 3.04 omega_0;
+    :func:`amphib_rollid.diagnose.forcing_multiple`), which the meaning says too: it is the
+    candidate JSON's ``meaning``.
     """
 
     name: str = 'wave_excitation'
     symbol: str = 'A_w*exp(-sigma_w*t)*cos(omega_w*t + psi_w)'
     equation: str = 'decaying harmonic forcing'
-    meaning: str = 'external harmonic moment (tank waves, seiche) with fitted decay'
+    meaning: str = ('external harmonic moment (tank waves, seiche) with fitted decay, or, '
+                    'fitted near a multiple (2-5 x) of the roll frequency, more likely a '
+                    'harmonic of a nonlinear term the model form misses')
     params: tuple[ParamDef, ...] = (
         ParamDef('A_w', 'rad/s^2', 0.0, 1.0e4, 0.0, description='moment amplitude / Ix'),
         ParamDef('omega_w', 'rad/s', 0.01, 1.0e3, 1.0, linear=False, null=None,

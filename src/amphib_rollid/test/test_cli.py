@@ -626,3 +626,22 @@ def test_also_refuses_an_unknown_effect_and_a_manual_ladder(heel_damping_csv: Pa
                           verb='diagnose', match='--also')
     assert_one_line_error(rollid('ladder', heel_damping_csv, '--also', 'quadratic_damping',
                                  '--add', 'cubic_damping'), verb='ladder', match='--also')
+
+
+def test_fit_model_line_names_a_users_effect_with_its_path_once(heel_damping_csv: Path,
+                                                                tmp_path: Path) -> None:
+    """`rollid fit --model linear,path/heel_damping.py:HeelDamping` printed the spec as
+    typed on its `model` line (the whole path where the tables say `heel_damping`): the line
+    names the effect, its path once in brackets; the JSON keeps the spec as typed."""
+    spec = f'{HEEL_DAMPING}:HeelDamping'
+    out = tmp_path / 'fit.json'
+    proc = rollid('fit', heel_damping_csv, '--model', f'linear,{spec}', '--optimizer', 'fast',
+                  '--json', out)
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads(out.read_text())
+    (line,) = [ln for ln in proc.stdout.splitlines() if ln.startswith('model ')]
+    assert line == (f"model     linear,heel_damping [heel_damping = {spec}]  (optimizer "
+                    f"{res['optimizer']})"), line
+    assert res['model'] == f'linear,{spec}' and res['terms'][-1] == 'heel_damping'
+    assert res['params']['h/Ix'] == pytest.approx(8.0, rel=0.1)
+    assert proc.stdout.count(str(HEEL_DAMPING)) == 1, proc.stdout   # not on the caveat too

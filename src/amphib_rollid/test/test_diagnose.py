@@ -350,3 +350,48 @@ def test_an_unexplained_leftover_at_the_noise_floor_is_said_to_be_too_small(tmp_
     assert 'structure remains' not in d.summary
     out = json.loads(json.dumps(d.to_dict()))['verdict']
     assert out['unexplained'] is True and out['summary'] == d.summary
+
+
+def test_the_missing_line_says_a_leftover_at_the_noise_floor_is_too_small_to_attribute():
+    """User audit item 8, the CLI's side: with the verdict's summary saying the leftover is
+    within floor_ratio of the noise floor (too small to attribute), `rollid diagnose`'s
+    `missing` line still said '(structure remains that no library effect explains)'. The
+    summaries are the verdict's own words (_near_floor, _outside) at 1.05x and 2.0x the
+    floor; only the one within floor_ratio changes its bracket."""
+    from amphib_rollid.cli.diagnose import diagnosis_lines
+    from amphib_rollid.diagnose import _near_floor, _outside
+
+    def missing_line(eon: float, unexplained: bool = True) -> str:
+        summary = ('No effect of the library explains the misfit. '
+                   f'{_outside(_near_floor(eon, CFG))}')
+        d = {'candidates': [], 'verdict': {'missing_effect': None, 'unexplained': unexplained,
+                                           'summary': summary}}
+        (line,) = [ln for ln in diagnosis_lines(d) if ln.startswith('missing')]
+        return line
+
+    assert 1.05 <= CFG.floor_ratio < 2.0
+    assert missing_line(1.05) == ('missing   none  (a leftover at the noise floor remains: '
+                                  'too small to attribute)')
+    assert missing_line(2.0) == ('missing   none  (structure remains that no library effect '
+                                 'explains)')
+    assert missing_line(2.0, unexplained=False) == 'missing   none'
+
+
+def test_the_wave_excitation_meaning_says_a_forcing_at_a_multiple_may_be_a_harmonic():
+    """The candidate JSON's meaning of wave_excitation said 'tank waves, seiche' only, also
+    where the verdict calls the fitted forcing a harmonic of a nonlinear term (at 2 ..
+    HARMONIC_MAX x the roll frequency, forcing_multiple): now it says that too, over the
+    same range, in one sentence. The candidate is a real one (this file's linear ODE truth,
+    the library only wave_excitation)."""
+    from amphib_rollid.diagnose import HARMONIC_MAX, harmonic_words
+
+    cfg = DiagnoseConfig(workers=1, library=('wave_excitation',))
+    d = json.loads(json.dumps(diagnose(_ode_trial(None, seed=12), 'linear',
+                                       config=cfg).to_dict()))
+    (cand,) = d['candidates']
+    meaning = cand['meaning']
+    assert 'tank waves' in meaning
+    assert f'(2-{HARMONIC_MAX} x) of the roll frequency' in meaning, meaning
+    words = 'a harmonic of a nonlinear term the model form'
+    assert words in meaning and words in harmonic_words(3, 3.04)
+    assert '. ' not in meaning and not meaning.endswith('.')        # one sentence

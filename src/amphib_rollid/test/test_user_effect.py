@@ -233,3 +233,52 @@ def test_a_slow_moment_inside_the_limit_is_taken(tmp_path, monkeypatch):
     _limit(monkeypatch, 2.0)
     _probe_slow(tmp_path, 'time.sleep(0.05)')
     assert _in_a_thread(tmp_path, 'time.sleep(0.05)') == []
+
+
+
+def test_the_ladder_summary_names_a_user_effect_by_its_name():
+    """``rollid ladder --add path/heel_damping.py:HeelDamping``: the summary said 'by adding
+    /.../heel_damping.py:HeelDamping' while the tables say ``heel_damping``, and
+    ``Ladder.table()`` put the whole path in its 'added' column. The automatic ladder (the
+    effect given with --also) names it the same way; the JSON keeps the spec in 'added'."""
+    import json
+
+    from amphib_rollid.ladder import ladder
+
+    trial = _trial(8.0, seed=31)
+    manual = ladder(trial, manual=[SPEC], config=CFG)
+    auto = ladder(trial, config=CFG, library=(*CFG.library, SPEC), max_steps=1)
+    for lad in (manual, auto):
+        assert 'by adding heel_damping;' in lad.summary, lad.summary
+        assert str(EXAMPLE) not in lad.summary
+        assert lad.table().splitlines()[2].split()[1] == 'heel_damping', lad.table()
+        step = lad.steps[1]
+        assert step.added == SPEC and step.label == 'heel_damping', lad.mode
+    d = json.loads(json.dumps(manual.to_dict()))
+    assert d['steps'][1]['effect'] == 'heel_damping' and d['steps'][1]['added'] == SPEC
+
+
+def test_every_coefficient_of_a_ladder_step_with_a_user_effect_has_its_unit():
+    """The step with the user effect printed ``1: N/Ix = 0.03, k/Ix = 15.4, h/Ix = 7.99``
+    without units: ``step_units`` re-resolved the step's term names, and 'heel_damping' is
+    no library name. The units come from the fitted model's own terms now."""
+    import json
+    import re
+
+    from amphib_rollid.cli.ladder import ladder_lines
+    from amphib_rollid.ladder import ladder, step_units
+
+    lad = ladder(_trial(8.0, seed=31), manual=[SPEC], config=CFG)
+    d = json.loads(json.dumps(lad.to_dict()))
+    lines = ladder_lines(d)
+    for i, s in enumerate(lad.steps):
+        defs = s.model.terms.param_defs
+        (params_line,) = [ln for ln in lines if ln.removeprefix('params').lstrip()
+                          .startswith(f'{i}: ')]
+        for q in defs:
+            assert q.unit
+            assert re.search(re.escape(q.key) + r' = [-+0-9.e]+ ' + re.escape(q.unit)
+                             + r'(,|$)', params_line), (q.key, params_line)
+    # the example file's own unit, and the library's beside it
+    assert step_units(d['steps'][1])['h/Ix'] == '1/(rad s)'
+    assert step_units(d['steps'][1])['N/Ix'] == '1/s'

@@ -30,6 +30,11 @@ from amphib_rollid.diagnose import (
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.summary import parse_terms, trial_dict
 
+#: What the verdict's summary says of a leftover within ``floor_ratio`` of the noise floor
+#: (:func:`amphib_rollid.diagnose._near_floor`): its ``missing`` line then does not call it
+#: structure no library effect explains (user audit: read as a large leftover).
+NEAR_FLOOR = 'x the noise floor: too small to attribute'
+
 
 def diagnosis_lines(d: dict[str, Any]) -> list[str]:
     """Human summary of ``Diagnosis.to_dict()`` (contract F)."""
@@ -64,8 +69,10 @@ def diagnosis_lines(d: dict[str, Any]) -> list[str]:
         out += implausible_notes(cands, '     ')
     verdict = d.get('verdict', {}) or {}
     out.append(f"verdict   {verdict.get('summary', '')}")
-    note = ('  (structure remains that no library effect explains)'
-            if verdict.get('unexplained') else '')
+    note = ('' if not verdict.get('unexplained') else
+            '  (a leftover at the noise floor remains: too small to attribute)'
+            if NEAR_FLOOR in str(verdict.get('summary', '')) else
+            '  (structure remains that no library effect explains)')
     out.append(f"missing   {spec_label(verdict.get('missing_effect'), cands) or 'none'}{note}")
     rival = verdict.get('rival')
     if rival:

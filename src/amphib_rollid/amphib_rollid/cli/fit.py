@@ -16,6 +16,7 @@ from amphib_rollid.cli.common import (
     write_json,
     writing_report,
 )
+from amphib_rollid.cli.ladder import effect_label
 from amphib_rollid.errors import RollIdError
 from amphib_rollid.summary import (
     dimensional_dict,
@@ -26,6 +27,17 @@ from amphib_rollid.summary import (
     summary_lines,
     sweep_dict,
 )
+
+
+def model_label(spec: str) -> str:
+    """The model as the ``model`` line shows it: the spec as typed, but a user effect
+    given by file by the ``name`` it declares (:func:`amphib_rollid.cli.ladder.effect_label`,
+    as the diagnose and ladder tables), its path once in brackets; the JSON keeps the spec
+    as typed (``--model`` takes it back)."""
+    items = [s.strip() for s in spec.split(',') if s.strip()]
+    names = [effect_label(item) for item in items]
+    paths = [f'{n} = {item}' for n, item in zip(names, items) if n != item]
+    return ','.join(names) + (f" [{'; '.join(paths)}]" if paths else '')
 
 
 def parse_hydrostatics(text: str | None) -> Any:
@@ -169,7 +181,7 @@ class FitVerb:
         if n_sweep is not None:
             res['start_sweep'] = run_sweep(trial, rest, terms, n_sweep, model)
         out = table_stream(args)
-        print('\n'.join(summary_lines(res)), file=out)
+        print('\n'.join(summary_lines({**res, 'model': model_label(args.model)})), file=out)
         if args.json:
             write_json(res, args.json)
         if args.report:
