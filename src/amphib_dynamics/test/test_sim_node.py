@@ -786,3 +786,30 @@ def test_logs_name_the_node_once_whatever_it_is_called(
                     or '[other]: motion_cue:' in line], err
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def test_overrides_a_scenario_replaces_are_named_in_one_warning(
+        capfd: pytest.CaptureFixture[str]) -> None:
+    """With ``scenario:=F`` the scenario is the whole run: ``-p vehicle.mass_kg:=24000.0``
+    and ``-p initial.x_m:=5.0`` were dropped without a word. One WARN line names each
+    override the scenario replaces, with both values; one equal to the scenario's, or to
+    its default, is not named."""
+    ctx = Context()
+    rclpy.init(context=ctx, args=['--ros-args', '-p', 'vehicle.mass_kg:=24000.0',
+                                  '-p', 'initial.x_m:=5.0', '-p', 'ramp.slope_rad:=0.2618'])
+    try:
+        capfd.readouterr()
+        node = SimNode(context=ctx, parameter_overrides=[Parameter('scenario',
+                                                                   value=str(CONFIG))])
+        err = capfd.readouterr().err
+        warn = [line for line in err.splitlines() if 'replaces' in line]
+        assert len(warn) == 1 and '[WARN]' in warn[0], err
+        assert warn[0].endswith(
+            "scenario 'ramp_entry' replaces 2 parameter override(s) given with -p / "
+            "--params-file: vehicle.mass_kg (24000.0 -> 25000.0), initial.x_m (5.0 -> 0.0) "
+            "(the scenario is the whole run; set them after start-up, or in the scenario)"), warn
+        assert node._core.params.vehicle.mass_kg == 25000.0 and node._core.initial.x_m == 0.0
+        node.stop()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

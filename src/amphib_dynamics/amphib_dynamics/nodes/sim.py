@@ -503,6 +503,20 @@ def _sim_descriptors(specs: Iterable[ParamSpec] | None = None
     return out
 
 
+def _initial_values(initial: InitialConditions) -> dict[str, Any]:
+    """``initial`` as the ``initial.<field>`` parameters' values."""
+    return {f'initial.{k}': v for k, v in asdict(initial).items()}
+
+
+def _replaced_overrides(given: dict[str, Any], scenario: dict[str, Any],
+                        default: dict[str, Any]) -> list[str]:
+    """``name (given -> scenario's)`` of every parameter given other than its default
+    (an override of ``-p`` / ``--params-file``) that a scenario at start-up replaces with
+    another value: rcl took it, the scenario drops it, and it used to go without a word."""
+    return [f'{k} ({given[k]!r} -> {scenario.get(k)!r})' for k in given
+            if given[k] != default.get(k) and scenario.get(k) != given[k]]
+
+
 def _checked_initial(params: SimParams, initial: InitialConditions,
                      changes: dict[str, Any]) -> InitialConditions:
     """``initial`` with the ``initial.*`` ``changes`` (by field), checked as a whole on
@@ -608,6 +622,16 @@ class SimNode(TypedNode):
                 self._scenario = load_scenario_file(scenario_path)
             except ScenarioError as err:   # 'scenario F: no such file', 'F: duration_s ...'
                 raise StartupError(f'{NODE_NAME}: {err}') from None
+            replaced = _replaced_overrides({**flatten(params), **_initial_values(initial)},
+                                           {**flatten(self._scenario.params),
+                                            **_initial_values(self._scenario.initial)},
+                                           {**flatten(SimParams()),
+                                            **_initial_values(InitialConditions())})
+            if replaced:
+                self.get_logger().warning(
+                    f'scenario {self._scenario.name!r} replaces {len(replaced)} parameter '
+                    f'override(s) given with -p / --params-file: {", ".join(replaced)} (the '
+                    'scenario is the whole run; set them after start-up, or in the scenario)')
             params = self._scenario.params
             initial = self._scenario.initial
         self._core = SimCore(params, initial, feed_params, ImuNoiseStream(
@@ -987,7 +1011,7 @@ class SimNode(TypedNode):
         """Make the ROS parameters show ``params`` and the start ``initial`` (bypassing the
         change policy)."""
         current = {p: self.get_parameter(p).value for p in [*self._specs, *self._initial_specs]}
-        new = {**flatten(params), **{f'initial.{k}': v for k, v in asdict(initial).items()}}
+        new = {**flatten(params), **_initial_values(initial)}
         changes = [Parameter(k, value=v) for k, v in new.items() if current.get(k) != v]
         if changes:
             self._syncing = True
