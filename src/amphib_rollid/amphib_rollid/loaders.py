@@ -405,6 +405,8 @@ def _time_base(stamps: NDArray[np.float64], log_s: NDArray[np.float64]
     standing = np.zeros(n, dtype=bool)
     standing[1:] = stamps[1:] == stamps[:-1]
     zero = stamps == 0.0
+    if n > 1 and zero[0] and not zero[1]:
+        zero[0] = False     # a lone first stamp 0 is the clock's start (sim --batch)
     kept = np.flatnonzero(~standing & ~zero)
     ts = stamps[kept]
     bad = ''

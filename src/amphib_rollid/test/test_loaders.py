@@ -451,6 +451,24 @@ def test_sim_bag_stamps_with_idle_zeros_and_a_pause_are_the_time_base(tmp_path: 
     assert back.t_s[0] == pytest.approx(1_797_202_800.0, abs=0.01)
 
 
+def test_a_lone_first_stamp_0_is_the_clocks_start_not_an_idle_sample() -> None:
+    """``sim --batch`` stamps its first sample at sim time 0 and the next at 0.01 s: that
+    sample is the run's first instant, kept, and nothing is said dropped (it was dropped
+    as "stamped 0 before the clock ran (a sim IDLE before START)"); a run of zeros (IDLE)
+    is still dropped whole."""
+    from amphib_rollid.loaders import _time_base
+
+    stamps = np.arange(200) * 0.01
+    log = 1_797_202_800.0 + stamps
+    t, keep, src, note = _time_base(stamps, log)
+    assert src == 'header.stamp' and keep is None and t[0] == 0.0 and t.size == 200
+    assert note == "header stamps (the sensor's or the sim's clock)"
+    idle = np.concatenate([np.zeros(5), stamps[1:]])
+    t, keep, src, note = _time_base(idle, 1_797_202_800.0 + np.arange(idle.size) * 0.01)
+    assert src == 'header.stamp' and t[0] == pytest.approx(0.01) and t.size == 199
+    assert '5 stamped 0 before the clock ran' in note
+
+
 def test_the_time_line_is_printed_by_fit_diagnose_and_ladder(tmp_path: Path) -> None:
     """Which time base a bag's trial is on was said nowhere (the audit took receive times
     for sim time); ``fit`` prints it as its ``time`` line, diagnose and ladder in their
